@@ -1,0 +1,363 @@
+//! The frames. Field order is chosen so `#[repr(C)]` adds no padding (a test
+//! checks it): `tick`, then the `f64` signals, then `u32` fields in pairs.
+
+use crate::{FieldInfo, FieldKind, Frame};
+
+macro_rules! frame {
+    (
+        $(#[$meta:meta])*
+        $name:ident, $short:literal, $type_name:literal {
+            $( $(#[$fmeta:meta])* $field:ident : $ty:ty ),* $(,)?
+        }
+    ) => {
+        $(#[$meta])*
+        #[repr(C)]
+        #[derive(Debug, Clone, Copy, PartialEq, Default)]
+        pub struct $name {
+            $( $(#[$fmeta])* pub $field: $ty, )*
+        }
+
+        impl Frame for $name {
+            const NAME: &'static str = $short;
+            const TYPE_NAME: &'static str = $type_name;
+            const FIELDS: &'static [FieldInfo] = &[
+                $( FieldInfo {
+                    name: stringify!($field),
+                    ty: <$ty as FieldKind>::KIND,
+                    offset: ::core::mem::offset_of!($name, $field),
+                }, )*
+            ];
+
+            #[inline]
+            fn tick(&self) -> u64 {
+                self.tick
+            }
+
+            #[inline]
+            fn write_values(&self, out: &mut [f64]) {
+                let mut _i = 0usize;
+                $(
+                    out[_i] = self.$field as f64;
+                    _i += 1;
+                )*
+            }
+
+            fn value(&self, index: usize) -> f64 {
+                let mut _i = 0usize;
+                $(
+                    if index == _i {
+                        return self.$field as f64;
+                    }
+                    _i += 1;
+                )*
+                f64::NAN
+            }
+        }
+    };
+}
+
+frame! {
+    /// The plant's sensor frame: the plant state at `t = tick * 1 ms`.
+    Sensors, "sensors", "bus::Sensors" {
+        tick: u64,
+        vehicle_speed_mps: f64,
+        vehicle_accel_mps2: f64,
+        distance_m: f64,
+        wheel_speed_radps: f64,
+        ring_speed_radps: f64,
+        engine_speed_radps: f64,
+        /// Brake torque at the crankshaft (negative when motoring).
+        engine_torque_nm: f64,
+        engine_fuel_rate_gps: f64,
+        mg1_speed_radps: f64,
+        /// Mean electromagnetic torque over the last tick.
+        mg1_torque_nm: f64,
+        mg1_phase_a_current_a: f64,
+        mg1_phase_b_current_a: f64,
+        mg1_phase_c_current_a: f64,
+        /// Electrical rotor angle, wrapped to [0, 2π).
+        mg1_rotor_angle_rad: f64,
+        /// Current drawn by MG1's inverter from the DC bus (negative: generating).
+        mg1_dc_current_a: f64,
+        mg2_speed_radps: f64,
+        mg2_torque_nm: f64,
+        mg2_phase_a_current_a: f64,
+        mg2_phase_b_current_a: f64,
+        mg2_phase_c_current_a: f64,
+        mg2_rotor_angle_rad: f64,
+        mg2_dc_current_a: f64,
+        battery_soc_frac: f64,
+        battery_voltage_v: f64,
+        /// Positive: discharging.
+        battery_current_a: f64,
+        battery_ocv_v: f64,
+        /// What the battery may deliver now (BMS limit, from current and SOC limits).
+        battery_discharge_limit_w: f64,
+        /// What the battery may absorb now (positive number).
+        battery_charge_limit_w: f64,
+        battery_temperature_degc: f64,
+        dc_bus_voltage_v: f64,
+        /// Friction brake torque applied at the wheels (positive number).
+        friction_brake_torque_nm: f64,
+        clutch_engaged_flag: u32,
+        /// See [`fault`].
+        fault_bits: u32,
+    }
+}
+
+frame! {
+    /// The driver's pedals, and the reference it follows.
+    DriverCmd, "driver", "bus::DriverCmd" {
+        tick: u64,
+        accel_pedal_frac: f64,
+        brake_pedal_frac: f64,
+        ref_speed_mps: f64,
+        ref_accel_mps2: f64,
+        speed_error_mps: f64,
+    }
+}
+
+frame! {
+    /// The hybrid vehicle controller's decisions and set-points.
+    HvcCmd, "hvc", "bus::HvcCmd" {
+        tick: u64,
+        /// Driver's wheel torque request (negative: braking).
+        wheel_torque_req_nm: f64,
+        engine_power_req_w: f64,
+        engine_torque_req_nm: f64,
+        engine_speed_target_radps: f64,
+        mg1_torque_req_nm: f64,
+        mg2_torque_req_nm: f64,
+        /// Friction brake torque at the wheels (positive number).
+        friction_brake_torque_req_nm: f64,
+        /// Regenerative share of the braking request at the wheels (positive number).
+        regen_wheel_torque_nm: f64,
+        /// How long the driver has been braking.
+        braking_time_s: f64,
+        /// [`VehicleMode`].
+        vehicle_mode_enum: u32,
+        /// [`EngineMode`].
+        engine_mode_enum: u32,
+        clutch_engage_flag: u32,
+        /// 1: MG1 holds the engine speed target (speed control); 0: torque control.
+        mg1_speed_mode_flag: u32,
+        /// [`HvcState`].
+        hvc_state_enum: u32,
+        /// Engine start reason of the last start, see [`start_reason`].
+        start_reason_enum: u32,
+    }
+}
+
+frame! {
+    /// The engine ECU's actuator commands.
+    EngineCmd, "engine", "bus::EngineCmd" {
+        tick: u64,
+        /// 0: closed-throttle torque, 1: full-load torque at the current speed.
+        throttle_frac: f64,
+        /// The brake torque the ECU aims for.
+        torque_target_nm: f64,
+        fuel_enable_flag: u32,
+        /// [`EngineState`].
+        engine_state_enum: u32,
+    }
+}
+
+frame! {
+    /// The MG1 controller's current references to the inverter.
+    Mg1Cmd, "mg1", "bus::Mg1Cmd" {
+        tick: u64,
+        d_current_ref_a: f64,
+        q_current_ref_a: f64,
+        torque_cmd_nm: f64,
+        /// d/q currents from the sampled phase currents (Eq. 26).
+        d_current_meas_a: f64,
+        q_current_meas_a: f64,
+        /// Torque estimated from the measured currents (Eq. 25).
+        torque_est_nm: f64,
+        speed_target_radps: f64,
+        /// The torque limit in force (speed, power and current limits, derating).
+        torque_limit_nm: f64,
+        /// [`MgControlMode`].
+        control_mode_enum: u32,
+        derate_flag: u32,
+    }
+}
+
+frame! {
+    /// The MG2 controller's current references to the inverter.
+    Mg2Cmd, "mg2", "bus::Mg2Cmd" {
+        tick: u64,
+        d_current_ref_a: f64,
+        q_current_ref_a: f64,
+        torque_cmd_nm: f64,
+        d_current_meas_a: f64,
+        q_current_meas_a: f64,
+        torque_est_nm: f64,
+        speed_target_radps: f64,
+        torque_limit_nm: f64,
+        control_mode_enum: u32,
+        derate_flag: u32,
+    }
+}
+
+/// Vehicle mode, as in the report (Fig. 5.9): EV = 0, hybrid = 1.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u32)]
+pub enum VehicleMode {
+    #[default]
+    Ev = 0,
+    Hybrid = 1,
+}
+
+/// Engine (ICE) mode, as in the report (Fig. 5.7): off = 0, idle = 1, power = 2.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u32)]
+pub enum EngineMode {
+    #[default]
+    Off = 0,
+    Idle = 1,
+    Power = 2,
+}
+
+/// The engine ECU's own view of the engine.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u32)]
+pub enum EngineState {
+    #[default]
+    Stopped = 0,
+    /// Being spun up by MG1, not yet fuelled.
+    Cranking = 1,
+    /// Fuelled and firing.
+    Running = 2,
+    /// Fuel cut while still turning.
+    FuelCut = 3,
+}
+
+/// How an MG controller closes its loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u32)]
+pub enum MgControlMode {
+    #[default]
+    Torque = 0,
+    Speed = 1,
+}
+
+/// The leaf states of the HVC statechart (Fig. 4.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u32)]
+pub enum HvcState {
+    /// EV, engine off, clutch engaged: MG1 and MG2 drive 1:1.
+    #[default]
+    EvEngineOff = 0,
+    /// EV, clutch released, MG1 cranks the engine; MG2 drives.
+    EngineStarting = 1,
+    /// EV, engine idling (ICE mode 1); MG2 drives or regenerates alone.
+    EngineIdle = 2,
+    /// Hybrid, engine in power mode (ICE mode 2).
+    Hybrid = 3,
+    /// EV, fuel cut, MG1 pulls the engine to rest before the clutch engages.
+    EngineStopping = 4,
+}
+
+impl HvcState {
+    pub fn from_u32(v: u32) -> Option<HvcState> {
+        [
+            HvcState::EvEngineOff,
+            HvcState::EngineStarting,
+            HvcState::EngineIdle,
+            HvcState::Hybrid,
+            HvcState::EngineStopping,
+        ]
+        .into_iter()
+        .find(|s| *s as u32 == v)
+    }
+
+    pub const fn name(self) -> &'static str {
+        match self {
+            HvcState::EvEngineOff => "ev_engine_off",
+            HvcState::EngineStarting => "engine_starting",
+            HvcState::EngineIdle => "engine_idle",
+            HvcState::Hybrid => "hybrid",
+            HvcState::EngineStopping => "engine_stopping",
+        }
+    }
+}
+
+/// Why the HVC started the engine.
+pub mod start_reason {
+    pub const NONE: u32 = 0;
+    /// Torque request > 0 and SOC below the low limit (Fig. 4.2).
+    pub const SOC_LOW: u32 = 1;
+    /// SOC below the emergency limit.
+    pub const SOC_EMERGENCY: u32 = 2;
+    /// Power demand beyond what EV mode may deliver (only where the vehicle
+    /// file enables it).
+    pub const POWER_DEMAND: u32 = 3;
+}
+
+/// Fault bits of [`Sensors::fault_bits`]. The plant flags, clamps and carries on.
+pub mod fault {
+    /// Battery current beyond its limit.
+    pub const BATTERY_CURRENT: u32 = 1 << 0;
+    /// SOC outside the battery's hard limits.
+    pub const BATTERY_SOC: u32 = 1 << 1;
+    /// The DC bus power asked for exceeds what the battery can deliver at all.
+    pub const BATTERY_POWER: u32 = 1 << 2;
+    /// An inverter hit its voltage limit (current not regulated).
+    pub const MG1_VOLTAGE: u32 = 1 << 3;
+    pub const MG2_VOLTAGE: u32 = 1 << 4;
+    /// A motor above its maximum speed.
+    pub const MG1_OVERSPEED: u32 = 1 << 5;
+    pub const MG2_OVERSPEED: u32 = 1 << 6;
+    /// Engine above its maximum speed.
+    pub const ENGINE_OVERSPEED: u32 = 1 << 7;
+    /// A command arrived that was not a finite number; it was replaced by 0.
+    pub const BAD_COMMAND: u32 = 1 << 8;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn check_layout<F: Frame>() {
+        let sum: usize = F::FIELDS.iter().map(|f| f.ty.size()).sum();
+        assert_eq!(sum, std::mem::size_of::<F>(), "{} has padding", F::NAME);
+        assert_eq!(F::FIELDS[0].name, "tick", "{} must start with its tick", F::NAME);
+        for f in F::FIELDS {
+            assert!(crate::unit_of(f.name).is_some(), "{}.{} has no unit suffix", F::NAME, f.name);
+        }
+        let mut v = vec![0.0; F::FIELDS.len()];
+        F::default().write_values(&mut v);
+        assert!(v.iter().all(|x| *x == 0.0));
+    }
+
+    #[test]
+    fn frames_have_no_padding_a_tick_and_units() {
+        check_layout::<Sensors>();
+        check_layout::<DriverCmd>();
+        check_layout::<HvcCmd>();
+        check_layout::<EngineCmd>();
+        check_layout::<Mg1Cmd>();
+        check_layout::<Mg2Cmd>();
+    }
+
+    #[test]
+    fn values_follow_field_order() {
+        let f = EngineCmd { tick: 7, throttle_frac: 0.5, torque_target_nm: 12.0, fuel_enable_flag: 1, engine_state_enum: 2 };
+        let mut v = vec![0.0; EngineCmd::FIELDS.len()];
+        f.write_values(&mut v);
+        assert_eq!(v, vec![7.0, 0.5, 12.0, 1.0, 2.0]);
+        for (i, want) in v.iter().enumerate() {
+            assert_eq!(f.value(i), *want);
+        }
+        assert!(f.value(99).is_nan());
+    }
+
+    #[test]
+    fn hvc_state_round_trips() {
+        for s in [HvcState::EvEngineOff, HvcState::EngineStarting, HvcState::EngineIdle, HvcState::Hybrid, HvcState::EngineStopping] {
+            assert_eq!(HvcState::from_u32(s as u32), Some(s));
+        }
+        assert_eq!(HvcState::from_u32(42), None);
+    }
+}

@@ -1,0 +1,139 @@
+//! The interface hash: a 64-bit FNV-1a over every frame's name, type name,
+//! size, alignment and, for each field, its name, type and offset. Two builds
+//! whose frames differ in any of these never agree on it. Computed at compile
+//! time.
+
+use crate::{DriverCmd, EngineCmd, FieldInfo, Frame, HvcCmd, Mg1Cmd, Mg2Cmd, Sensors};
+
+const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+const FNV_PRIME: u64 = 0x0000_0100_0000_01b3;
+
+const fn mix_bytes(mut h: u64, bytes: &[u8]) -> u64 {
+    let mut i = 0;
+    while i < bytes.len() {
+        h ^= bytes[i] as u64;
+        h = h.wrapping_mul(FNV_PRIME);
+        i += 1;
+    }
+    // a separator, so ("ab", "c") and ("a", "bc") differ
+    h ^= 0xff;
+    h.wrapping_mul(FNV_PRIME)
+}
+
+const fn mix_u64(h: u64, v: u64) -> u64 {
+    mix_bytes(h, &v.to_le_bytes())
+}
+
+const fn mix_frame(
+    mut h: u64,
+    name: &str,
+    type_name: &str,
+    size: usize,
+    align: usize,
+    fields: &[FieldInfo],
+) -> u64 {
+    h = mix_bytes(h, name.as_bytes());
+    h = mix_bytes(h, type_name.as_bytes());
+    h = mix_u64(h, size as u64);
+    h = mix_u64(h, align as u64);
+    h = mix_u64(h, fields.len() as u64);
+    let mut i = 0;
+    while i < fields.len() {
+        h = mix_bytes(h, fields[i].name.as_bytes());
+        h = mix_bytes(h, fields[i].ty.name().as_bytes());
+        h = mix_u64(h, fields[i].offset as u64);
+        i += 1;
+    }
+    h
+}
+
+macro_rules! mix {
+    ($h:expr, $t:ty) => {
+        mix_frame(
+            $h,
+            <$t as Frame>::NAME,
+            <$t as Frame>::TYPE_NAME,
+            ::core::mem::size_of::<$t>(),
+            ::core::mem::align_of::<$t>(),
+            <$t as Frame>::FIELDS,
+        )
+    };
+}
+
+const fn compute() -> u64 {
+    let mut h = FNV_OFFSET;
+    h = mix!(h, Sensors);
+    h = mix!(h, DriverCmd);
+    h = mix!(h, HvcCmd);
+    h = mix!(h, EngineCmd);
+    h = mix!(h, Mg1Cmd);
+    h = mix!(h, Mg2Cmd);
+    h
+}
+
+/// The interface hash of this build's frames.
+pub const INTERFACE_HASH: u64 = compute();
+
+/// A readable listing of the layout the hash covers, one line per field
+/// (`frame.field type @offset`), for telling which frame differs.
+pub fn interface_description() -> Vec<String> {
+    fn lines<F: Frame>(out: &mut Vec<String>) {
+        out.push(format!(
+            "{} {} size={} align={}",
+            F::NAME,
+            F::TYPE_NAME,
+            std::mem::size_of::<F>(),
+            std::mem::align_of::<F>()
+        ));
+        for f in F::FIELDS {
+            out.push(format!("{}.{} {} @{}", F::NAME, f.name, f.ty.name(), f.offset));
+        }
+    }
+    let mut out = Vec::new();
+    lines::<Sensors>(&mut out);
+    lines::<DriverCmd>(&mut out);
+    lines::<HvcCmd>(&mut out);
+    lines::<EngineCmd>(&mut out);
+    lines::<Mg1Cmd>(&mut out);
+    lines::<Mg2Cmd>(&mut out);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::FieldType;
+
+    const BASE: [FieldInfo; 2] = [
+        FieldInfo { name: "tick", ty: FieldType::U64, offset: 0 },
+        FieldInfo { name: "x_m", ty: FieldType::F64, offset: 8 },
+    ];
+
+    fn h(fields: &[FieldInfo], size: usize) -> u64 {
+        mix_frame(FNV_OFFSET, "f", "bus::F", size, 8, fields)
+    }
+
+    #[test]
+    fn any_layout_change_changes_the_hash() {
+        let base = h(&BASE, 16);
+        let mut renamed = BASE;
+        renamed[1].name = "x_s";
+        let mut retyped = BASE;
+        retyped[1].ty = FieldType::U64;
+        let mut moved = BASE;
+        moved[1].offset = 16;
+        assert_ne!(base, h(&renamed, 16));
+        assert_ne!(base, h(&retyped, 16));
+        assert_ne!(base, h(&moved, 16));
+        assert_ne!(base, h(&BASE, 24));
+        assert_ne!(base, h(&BASE[..1], 16));
+        assert_ne!(base, mix_frame(FNV_OFFSET, "g", "bus::F", 16, 8, &BASE));
+        assert_eq!(base, h(&BASE, 16));
+    }
+
+    #[test]
+    fn hash_is_stable_within_a_build() {
+        assert_eq!(INTERFACE_HASH, compute());
+        assert!(interface_description().len() > 6);
+    }
+}

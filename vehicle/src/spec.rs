@@ -1,0 +1,183 @@
+//! The vehicle file's schema. Every value carries its unit in its name; every
+//! section rejects unknown keys. Values are checked by [`crate::validate`].
+
+use serde::Deserialize;
+
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleSpec {
+    /// Short name, shown in summaries (`seed-2013`).
+    pub name: String,
+    pub description: String,
+    pub body: Body,
+    pub gears: Gears,
+    pub engine: Engine,
+    pub mg1: Motor,
+    pub mg2: Motor,
+    pub battery: Battery,
+    pub electrical: Electrical,
+    pub brakes: Brakes,
+    pub control: Control,
+}
+
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Body {
+    pub mass_kg: f64,
+    pub wheel_radius_m: f64,
+    /// All wheels together, about their axles.
+    pub wheel_inertia_kgm2: f64,
+    pub drag_coef: f64,
+    pub frontal_area_m2: f64,
+    pub rolling_resistance_coef: f64,
+    pub air_density_kg_per_m3: f64,
+    pub gravity_mps2: f64,
+    pub road_grade_rad: f64,
+}
+
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Gears {
+    /// Power-split planetary set: sun (MG1), pinions (on carrier 1, engine), ring.
+    pub ps_sun_teeth: u32,
+    pub ps_pinion_teeth: u32,
+    pub ps_ring_teeth: u32,
+    pub ps_planet_count: u32,
+    /// Motor speed reduction set: sun (MG2), pinions (carrier 2 grounded), ring.
+    pub msr_sun_teeth: u32,
+    pub msr_pinion_teeth: u32,
+    pub msr_ring_teeth: u32,
+    pub msr_planet_count: u32,
+    pub counter_drive_teeth: u32,
+    pub counter_driven_teeth: u32,
+    pub final_drive_teeth: u32,
+    pub final_driven_teeth: u32,
+    pub ring_inertia_kgm2: f64,
+    pub carrier_inertia_kgm2: f64,
+    pub ps_sun_inertia_kgm2: f64,
+    pub msr_sun_inertia_kgm2: f64,
+    /// Viscous drag of the transaxle, referred to the ring gear.
+    pub driveline_drag_nm_per_radps: f64,
+}
+
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Engine {
+    pub name: String,
+    pub displacement_l: f64,
+    pub inertia_kgm2: f64,
+    pub idle_speed_rpm: f64,
+    pub max_speed_rpm: f64,
+    /// Below this speed the engine does not fire.
+    pub firing_speed_rpm: f64,
+    /// First-order response of brake torque to the throttle command.
+    pub torque_time_constant_s: f64,
+    pub full_load_speed_rpm: Vec<f64>,
+    pub full_load_torque_nm: Vec<f64>,
+    /// Brake torque with the throttle closed or the fuel cut (negative), on
+    /// the full-load speed axis.
+    pub motoring_torque_nm: Vec<f64>,
+    pub bsfc_speed_rpm: Vec<f64>,
+    pub bsfc_torque_nm: Vec<f64>,
+    /// One row per `bsfc_torque_nm`, one value per `bsfc_speed_rpm`.
+    pub bsfc_g_per_kwh: Vec<Vec<f64>>,
+    /// Fuel flow at zero brake torque (idling), on the BSFC speed axis.
+    pub zero_torque_fuel_rate_gps: Vec<f64>,
+    pub fuel_lhv_j_per_kg: f64,
+    pub fuel_density_kg_per_l: f64,
+}
+
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Motor {
+    pub name: String,
+    pub pole_pairs_count: u32,
+    pub stator_resistance_ohm: f64,
+    pub d_inductance_h: f64,
+    pub q_inductance_h: f64,
+    pub pm_flux_linkage_wb: f64,
+    /// Peak phase current amplitude.
+    pub max_current_a: f64,
+    pub max_torque_nm: f64,
+    pub max_power_w: f64,
+    pub max_speed_rpm: f64,
+    pub rotor_inertia_kgm2: f64,
+    /// Iron loss `k * speed^2`.
+    pub iron_loss_w_per_radps2: f64,
+    /// Inverter conduction loss as a series resistance per phase.
+    pub inverter_resistance_ohm: f64,
+    /// Inverter switching loss per ampere of peak phase current.
+    pub inverter_switching_loss_w_per_a: f64,
+    /// Bandwidth of the inverter's dq current loop.
+    pub current_loop_bandwidth_hz: f64,
+}
+
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Battery {
+    pub chemistry: String,
+    pub cell_count: u32,
+    pub capacity_ah: f64,
+    pub ocv_soc_frac: Vec<f64>,
+    pub ocv_v: Vec<f64>,
+    pub internal_resistance_ohm: f64,
+    pub max_discharge_current_a: f64,
+    pub max_charge_current_a: f64,
+    /// Hard limits: no discharge below `soc_min_frac`, no charge above `soc_max_frac`.
+    pub soc_min_frac: f64,
+    pub soc_max_frac: f64,
+    pub temperature_degc: f64,
+}
+
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Electrical {
+    /// DC bus voltage held by a boost converter; absent: the battery is on the bus.
+    pub boost_voltage_v: Option<f64>,
+    /// Boost converter efficiency (ignored without a converter).
+    pub boost_efficiency_frac: f64,
+    /// 12 V and accessory load taken from the high-voltage bus.
+    pub aux_load_w: f64,
+}
+
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Brakes {
+    /// Friction brake torque at full pedal, all wheels together.
+    pub max_wheel_torque_nm: f64,
+    /// Response of the friction brakes.
+    pub time_constant_s: f64,
+}
+
+/// Calibration of the controllers that depends on the vehicle (Fig. 4.2).
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Control {
+    /// Below this SOC the engine starts on a positive torque request.
+    pub soc_low_frac: f64,
+    /// At this SOC the engine stops and the vehicle returns to EV.
+    pub soc_high_frac: f64,
+    /// Below this SOC the engine starts whatever the torque request.
+    pub soc_emergency_frac: f64,
+    /// Hybrid mode only above this speed.
+    pub hybrid_min_speed_mph: f64,
+    /// Hybrid mode ends below this speed (hysteresis).
+    pub hybrid_exit_speed_mph: f64,
+    /// Braking longer than this engages the clutch and stops the engine.
+    pub brake_clutch_time_s: f64,
+    /// Wheel torque at full accelerator pedal (pedal map).
+    pub max_drive_wheel_torque_nm: f64,
+    /// Wheel power at full accelerator pedal (pedal map).
+    pub max_drive_power_w: f64,
+    /// Battery charge power the engine adds in hybrid mode, by SOC.
+    pub charge_power_soc_frac: Vec<f64>,
+    pub charge_power_w: Vec<f64>,
+    /// The engine is not run below this power in hybrid mode.
+    pub engine_min_power_w: f64,
+    /// If set: the engine also starts when the power request exceeds this
+    /// (an extension of Fig. 4.2 for vehicles whose battery cannot carry EV
+    /// mode alone).
+    pub engine_start_power_w: Option<f64>,
+    /// Below this speed regeneration fades out and the friction brakes take over.
+    pub regen_fade_speed_mps: f64,
+}
