@@ -1,0 +1,319 @@
+//! The vehicle plant: the power-split gear train with the carrier-1 clutch,
+//! the engine, MG1 and MG2 with their inverters, the battery (and boost
+//! converter), the friction brakes and the vehicle's longitudinal dynamics.
+//!
+//! Physics is pure: [`Plant::step`] takes the actuator commands of tick `k`,
+//! integrates over `[k, k+1)` ms and returns `Sensors(k+1)`. No IO, no clocks,
+//! no panics on a bad number: a command that is not finite is replaced by
+//! zero and flagged in [`bus::Sensors::fault_bits`].
+
+pub mod audit;
+pub mod battery;
+pub mod engine;
+pub mod gear_train;
+pub mod motor;
+
+use blocks::FirstOrderLag;
+use bus::{EngineCmd, HvcCmd, Mg1Cmd, Mg2Cmd, Sensors, TICK_S, fault};
+use vehicle::{Ratios, Vehicle};
+
+pub use audit::EnergyAudit;
+use battery::BatteryParams;
+use engine::{EngineParams, EngineState};
+use gear_train::{GearTrainInputs, GearTrainParams, GearTrainState};
+use motor::{MotorParams, MotorState};
+
+/// The actuator frames the plant applies over one tick.
+#[derive(Debug, Clone, Copy)]
+pub struct PlantInputs<'a> {
+    pub hvc: &'a HvcCmd,
+    pub engine: &'a EngineCmd,
+    pub mg1: &'a Mg1Cmd,
+    pub mg2: &'a Mg2Cmd,
+}
+
+#[derive(Debug, Clone)]
+struct Params {
+    gear: GearTrainParams,
+    ratios: Ratios,
+    mg1: MotorParams,
+    mg2: MotorParams,
+    battery: BatteryParams,
+    engine: EngineParams,
+    max_brake_nm: f64,
+    boost_voltage_v: Option<f64>,
+    boost_efficiency: f64,
+    aux_w: f64,
+    wheel_radius_m: f64,
+}
+
+/// The plant: parameters, state, the last sensor frame and the energy audit.
+#[derive(Debug, Clone)]
+pub struct Plant {
+    p: Params,
+    gear: GearTrainState,
+    mg1: MotorState,
+    mg2: MotorState,
+    engine: EngineState,
+    brake: FirstOrderLag,
+    soc: f64,
+    dc_bus_v: f64,
+    distance_m: f64,
+    sensors: Sensors,
+    audit: EnergyAudit,
+}
+
+fn finite(v: f64, faults: &mut u32) -> f64 {
+    if v.is_finite() {
+        v
+    } else {
+        *faults |= fault::BAD_COMMAND;
+        0.0
+    }
+}
+
+impl Plant {
+    /// A plant at rest: vehicle stopped, engine off, clutch engaged.
+    pub fn new(v: &Vehicle, initial_soc_frac: f64) -> Plant {
+        let s = &v.spec;
+        let battery = BatteryParams::from_spec(&s.battery, v.battery_ocv.clone());
+        let soc = initial_soc_frac.clamp(0.0, 1.0);
+        let ocv = battery.ocv.eval(soc);
+        let p = Params {
+            gear: GearTrainParams::from_vehicle(v),
+            ratios: v.ratios,
+            mg1: MotorParams::from_spec(&s.mg1),
+            mg2: MotorParams::from_spec(&s.mg2),
+            engine: EngineParams::from_vehicle(v),
+            battery,
+            max_brake_nm: s.brakes.max_wheel_torque_nm,
+            boost_voltage_v: s.electrical.boost_voltage_v,
+            boost_efficiency: s.electrical.boost_efficiency_frac,
+            aux_w: s.electrical.aux_load_w,
+            wheel_radius_m: s.body.wheel_radius_m,
+        };
+        let gear = GearTrainState { engine_speed_radps: 0.0, mg2_speed_radps: 0.0, clutch_engaged: true };
+        let dc_bus_v = p.boost_voltage_v.unwrap_or(ocv);
+        let mut plant = Plant {
+            engine: p.engine.initial_state(),
+            brake: FirstOrderLag::new(s.brakes.time_constant_s, 0.0),
+            p,
+            gear,
+            mg1: MotorState::default(),
+            mg2: MotorState::default(),
+            soc,
+            dc_bus_v,
+            distance_m: 0.0,
+            sensors: Sensors::default(),
+            audit: EnergyAudit::default(),
+        };
+        plant.sensors = plant.initial_sensors(ocv);
+        plant.audit.kinetic_energy_start_j = plant.kinetic_energy_j();
+        plant.audit.kinetic_energy_end_j = plant.audit.kinetic_energy_start_j;
+        plant
+    }
+
+    fn initial_sensors(&self, ocv: f64) -> Sensors {
+        let (dis, chg) = self.bus_limits_w(self.soc);
+        Sensors {
+            tick: 0,
+            battery_soc_frac: self.soc,
+            battery_voltage_v: ocv,
+            battery_ocv_v: ocv,
+            battery_discharge_limit_w: dis,
+            battery_charge_limit_w: chg,
+            battery_temperature_degc: self.p.battery.temperature_degc,
+            dc_bus_voltage_v: self.dc_bus_v,
+            clutch_engaged_flag: 1,
+            ..Sensors::default()
+        }
+    }
+
+    /// `Sensors(k)` for the current tick `k`.
+    pub fn sensors(&self) -> &Sensors {
+        &self.sensors
+    }
+
+    pub fn audit(&self) -> &EnergyAudit {
+        &self.audit
+    }
+
+    pub fn ratios(&self) -> &Ratios {
+        &self.p.ratios
+    }
+
+    /// Kinetic energy of the vehicle and every rotating part.
+    pub fn kinetic_energy_j(&self) -> f64 {
+        self.p.gear.kinetic_energy_j(self.gear.q())
+    }
+
+    fn magnetic_energy_j(&self) -> f64 {
+        self.p.mg1.magnetic_energy_j(self.mg1.id_a, self.mg1.iq_a) + self.p.mg2.magnetic_energy_j(self.mg2.id_a, self.mg2.iq_a)
+    }
+
+    /// What the inverters may take from (discharge) or give to (charge) the
+    /// DC bus, after the boost converter and the accessory load.
+    fn bus_limits_w(&self, soc: f64) -> (f64, f64) {
+        let (dis, chg) = self.p.battery.limits_w(soc);
+        let eta = if self.p.boost_voltage_v.is_some() { self.p.boost_efficiency } else { 1.0 };
+        ((dis * eta - self.p.aux_w).max(0.0), chg / eta + self.p.aux_w)
+    }
+
+    /// Applies the commands of tick `k` over `[k, k+1)` and returns `Sensors(k+1)`.
+    pub fn step(&mut self, u: &PlantInputs<'_>) -> &Sensors {
+        let dt = TICK_S;
+        let p = &self.p;
+        let mut faults = 0u32;
+        let throttle = finite(u.engine.throttle_frac, &mut faults);
+        let brake_req = finite(u.hvc.friction_brake_torque_req_nm, &mut faults).clamp(0.0, p.max_brake_nm);
+        let id1 = finite(u.mg1.d_current_ref_a, &mut faults);
+        let iq1 = finite(u.mg1.q_current_ref_a, &mut faults);
+        let id2 = finite(u.mg2.d_current_ref_a, &mut faults);
+        let iq2 = finite(u.mg2.q_current_ref_a, &mut faults);
+        self.gear.clutch_engaged = u.hvc.clutch_engage_flag != 0;
+
+        let w_e = self.gear.engine_speed_radps;
+        let w_m = self.gear.mg2_speed_radps;
+        let w_g = p.ratios.mg1_speed_radps(w_e, w_m);
+
+        let brake = self.brake.step(brake_req, dt);
+        let eng = p.engine.tick(&mut self.engine, throttle, u.engine.fuel_enable_flag != 0, w_e, dt);
+        let m1 = p.mg1.tick(&mut self.mg1, id1, iq1, w_g, self.dc_bus_v, dt);
+        let m2 = p.mg2.tick(&mut self.mg2, id2, iq2, w_m, self.dc_bus_v, dt);
+
+        let gt = p.gear.step(
+            &self.gear,
+            &GearTrainInputs {
+                engine_torque_nm: eng.brake_torque_nm,
+                mg1_torque_nm: m1.shaft_torque_nm,
+                mg2_torque_nm: m2.shaft_torque_nm,
+                brake_torque_nm: brake,
+            },
+            dt,
+        );
+        self.gear = gt.state;
+
+        // DC bus and battery (Eq. 22: the battery carries what the inverters draw)
+        let bus_w = m1.dc_power_w + m2.dc_power_w + p.aux_w;
+        let (terminal_w, boost_loss_w) = match p.boost_voltage_v {
+            Some(_) if bus_w >= 0.0 => (bus_w / p.boost_efficiency, bus_w * (1.0 / p.boost_efficiency - 1.0)),
+            Some(_) => (bus_w * p.boost_efficiency, -bus_w * (1.0 - p.boost_efficiency)),
+            None => (bus_w, 0.0),
+        };
+        let bat = p.battery.step(&mut self.soc, terminal_w, dt);
+        self.dc_bus_v = p.boost_voltage_v.unwrap_or(bat.voltage_v);
+
+        // faults
+        if bat.current_a > p.battery.max_discharge_a * 1.01 || -bat.current_a > p.battery.max_charge_a * 1.01 {
+            faults |= fault::BATTERY_CURRENT;
+        }
+        if self.soc < p.battery.soc_min || self.soc > p.battery.soc_max {
+            faults |= fault::BATTERY_SOC;
+        }
+        if bat.power_infeasible {
+            faults |= fault::BATTERY_POWER;
+        }
+        if m1.voltage_limited {
+            faults |= fault::MG1_VOLTAGE;
+        }
+        if m2.voltage_limited {
+            faults |= fault::MG2_VOLTAGE;
+        }
+
+        // audit
+        let a = &mut self.audit;
+        let e = &gt.energy;
+        let mid_g = p.ratios.mg1_speed_radps(gt.mid_engine_speed_radps, gt.mid_mg2_speed_radps);
+        a.fuel_chemical_j += eng.fuel_rate_gps * 1e-3 * p.engine.fuel_lhv_j_per_kg * dt;
+        a.battery_chemical_j += bat.chemical_j;
+        a.engine_work_j += e.engine_work_j;
+        a.mg1_shaft_work_j += e.mg1_work_j;
+        a.mg2_shaft_work_j += e.mg2_work_j;
+        a.mg1_dc_energy_j += m1.dc_power_w * dt;
+        a.mg2_dc_energy_j += m2.dc_power_w * dt;
+        a.mg1_copper_loss_j += m1.copper_loss_j;
+        a.mg2_copper_loss_j += m2.copper_loss_j;
+        a.mg1_inverter_loss_j += m1.inverter_loss_j;
+        a.mg2_inverter_loss_j += m2.inverter_loss_j;
+        a.mg1_iron_loss_j += p.mg1.iron_loss_w_per_radps2 * w_g * mid_g * dt;
+        a.mg2_iron_loss_j += p.mg2.iron_loss_w_per_radps2 * w_m * gt.mid_mg2_speed_radps * dt;
+        a.battery_loss_j += bat.loss_j;
+        a.boost_loss_j += boost_loss_w * dt;
+        a.aux_j += p.aux_w * dt;
+        a.aero_loss_j += e.aero_loss_j;
+        a.rolling_loss_j += e.rolling_loss_j;
+        a.friction_brake_j += e.brake_loss_j;
+        a.grade_work_j += e.grade_work_j;
+        a.driveline_loss_j += e.drag_loss_j;
+        a.clutch_loss_j += e.clutch_loss_j;
+        if e.wheel_work_j >= 0.0 {
+            a.wheel_work_positive_j += e.wheel_work_j;
+        } else {
+            a.wheel_work_negative_j += e.wheel_work_j;
+        }
+
+        // sensors
+        let (ph1, th1) = p.mg1.sample(&mut self.mg1, mid_g, dt);
+        let (ph2, th2) = p.mg2.sample(&mut self.mg2, gt.mid_mg2_speed_radps, dt);
+        let w_e1 = self.gear.engine_speed_radps;
+        let w_m1 = self.gear.mg2_speed_radps;
+        let w_g1 = p.ratios.mg1_speed_radps(w_e1, w_m1);
+        if w_g1.abs() > p.mg1.max_speed_radps {
+            faults |= fault::MG1_OVERSPEED;
+        }
+        if w_m1.abs() > p.mg2.max_speed_radps {
+            faults |= fault::MG2_OVERSPEED;
+        }
+        if w_e1 > p.engine.max_speed_radps * 1.02 {
+            faults |= fault::ENGINE_OVERSPEED;
+        }
+        let wheel = -p.gear.wheel_per_mg2 * w_m1;
+        let v_new = wheel * p.wheel_radius_m;
+        let v_old = self.sensors.vehicle_speed_mps;
+        self.distance_m += 0.5 * (v_old + v_new) * dt;
+        let bus_v = self.dc_bus_v.max(1e-9);
+        let (dis, chg) = self.bus_limits_w(self.soc);
+        self.sensors = Sensors {
+            tick: self.sensors.tick + 1,
+            vehicle_speed_mps: v_new,
+            vehicle_accel_mps2: (v_new - v_old) / dt,
+            distance_m: self.distance_m,
+            wheel_speed_radps: wheel,
+            ring_speed_radps: -p.ratios.rho2 * w_m1,
+            engine_speed_radps: w_e1,
+            engine_torque_nm: eng.brake_torque_nm,
+            engine_fuel_rate_gps: eng.fuel_rate_gps,
+            mg1_speed_radps: w_g1,
+            mg1_torque_nm: m1.shaft_torque_nm,
+            mg1_phase_a_current_a: ph1[0],
+            mg1_phase_b_current_a: ph1[1],
+            mg1_phase_c_current_a: ph1[2],
+            mg1_rotor_angle_rad: th1,
+            mg1_dc_current_a: m1.dc_power_w / bus_v,
+            mg2_speed_radps: w_m1,
+            mg2_torque_nm: m2.shaft_torque_nm,
+            mg2_phase_a_current_a: ph2[0],
+            mg2_phase_b_current_a: ph2[1],
+            mg2_phase_c_current_a: ph2[2],
+            mg2_rotor_angle_rad: th2,
+            mg2_dc_current_a: m2.dc_power_w / bus_v,
+            battery_soc_frac: self.soc,
+            battery_voltage_v: bat.voltage_v,
+            battery_current_a: bat.current_a,
+            battery_ocv_v: bat.ocv_v,
+            battery_discharge_limit_w: dis,
+            battery_charge_limit_w: chg,
+            battery_temperature_degc: p.battery.temperature_degc,
+            dc_bus_voltage_v: self.dc_bus_v,
+            friction_brake_torque_nm: gt.brake_torque_nm,
+            clutch_engaged_flag: self.gear.clutch_engaged as u32,
+            fault_bits: faults,
+        };
+        self.audit.kinetic_energy_end_j = self.kinetic_energy_j();
+        self.audit.magnetic_energy_end_j = self.magnetic_energy_j();
+        &self.sensors
+    }
+}
+
+#[cfg(test)]
+mod tests;
