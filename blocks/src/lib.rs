@@ -9,6 +9,7 @@
 //! - [`transforms`]: Clarke and Park transforms in the convention of the report's Eq. 26.
 
 pub mod filters;
+pub mod foc;
 pub mod pi;
 pub mod table;
 pub mod transforms;

@@ -322,9 +322,19 @@ mod tests {
     fn check_layout<F: Frame>() {
         let sum: usize = F::FIELDS.iter().map(|f| f.ty.size()).sum();
         assert_eq!(sum, std::mem::size_of::<F>(), "{} has padding", F::NAME);
-        assert_eq!(F::FIELDS[0].name, "tick", "{} must start with its tick", F::NAME);
+        assert_eq!(
+            F::FIELDS[0].name,
+            "tick",
+            "{} must start with its tick",
+            F::NAME
+        );
         for f in F::FIELDS {
-            assert!(crate::unit_of(f.name).is_some(), "{}.{} has no unit suffix", F::NAME, f.name);
+            assert!(
+                crate::unit_of(f.name).is_some(),
+                "{}.{} has no unit suffix",
+                F::NAME,
+                f.name
+            );
         }
         let mut v = vec![0.0; F::FIELDS.len()];
         F::default().write_values(&mut v);
@@ -343,7 +353,13 @@ mod tests {
 
     #[test]
     fn values_follow_field_order() {
-        let f = EngineCmd { tick: 7, throttle_frac: 0.5, torque_target_nm: 12.0, fuel_enable_flag: 1, engine_state_enum: 2 };
+        let f = EngineCmd {
+            tick: 7,
+            throttle_frac: 0.5,
+            torque_target_nm: 12.0,
+            fuel_enable_flag: 1,
+            engine_state_enum: 2,
+        };
         let mut v = vec![0.0; EngineCmd::FIELDS.len()];
         f.write_values(&mut v);
         assert_eq!(v, vec![7.0, 0.5, 12.0, 1.0, 2.0]);
@@ -355,7 +371,13 @@ mod tests {
 
     #[test]
     fn hvc_state_round_trips() {
-        for s in [HvcState::EvEngineOff, HvcState::EngineStarting, HvcState::EngineIdle, HvcState::Hybrid, HvcState::EngineStopping] {
+        for s in [
+            HvcState::EvEngineOff,
+            HvcState::EngineStarting,
+            HvcState::EngineIdle,
+            HvcState::Hybrid,
+            HvcState::EngineStopping,
+        ] {
             assert_eq!(HvcState::from_u32(s as u32), Some(s));
         }
         assert_eq!(HvcState::from_u32(42), None);

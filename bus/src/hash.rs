@@ -86,7 +86,13 @@ pub fn interface_description() -> Vec<String> {
             std::mem::align_of::<F>()
         ));
         for f in F::FIELDS {
-            out.push(format!("{}.{} {} @{}", F::NAME, f.name, f.ty.name(), f.offset));
+            out.push(format!(
+                "{}.{} {} @{}",
+                F::NAME,
+                f.name,
+                f.ty.name(),
+                f.offset
+            ));
         }
     }
     let mut out = Vec::new();
@@ -105,8 +111,16 @@ mod tests {
     use crate::FieldType;
 
     const BASE: [FieldInfo; 2] = [
-        FieldInfo { name: "tick", ty: FieldType::U64, offset: 0 },
-        FieldInfo { name: "x_m", ty: FieldType::F64, offset: 8 },
+        FieldInfo {
+            name: "tick",
+            ty: FieldType::U64,
+            offset: 0,
+        },
+        FieldInfo {
+            name: "x_m",
+            ty: FieldType::F64,
+            offset: 8,
+        },
     ];
 
     fn h(fields: &[FieldInfo], size: usize) -> u64 {

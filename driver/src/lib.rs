@@ -1,0 +1,109 @@
+//! The driver: follows a drive cycle with accelerator and brake pedals, by a
+//! PI controller on the speed error plus a feed-forward of the force the
+//! reference needs (inertia and road load), as the report's environment
+//! model does (section 4.5).
+
+pub mod cycle;
+
+use blocks::{Pi, PiGains};
+use bus::{Controller, DriverCmd, Inputs, TICK_S, UnitId};
+use vehicle::Vehicle;
+
+pub use cycle::{Cycle, CycleError};
+
+/// Calibration of the driver.
+#[derive(Debug, Clone)]
+pub struct DriverParams {
+    pub vehicle: Vehicle,
+    /// Speed PI, in N of tractive force per m/s of error.
+    pub gains: PiGains,
+    /// How far ahead the driver looks for the acceleration feed-forward.
+    pub preview_s: f64,
+    /// Brake pedal held at standstill when the trace is at zero.
+    pub hold_brake_frac: f64,
+}
+
+impl DriverParams {
+    pub fn for_vehicle(v: &Vehicle) -> DriverParams {
+        let m = v.equivalent_mass_kg();
+        DriverParams {
+            vehicle: v.clone(),
+            // closed-loop speed bandwidth of about 2 rad/s
+            gains: PiGains {
+                kp: 2.0 * m,
+                ki_per_s: 1.0 * m,
+            },
+            preview_s: 0.05,
+            hold_brake_frac: 0.15,
+        }
+    }
+}
+
+/// The driver controller.
+#[derive(Debug, Clone)]
+pub struct Driver {
+    p: DriverParams,
+    cycle: Cycle,
+    pi: Pi,
+    mass_kg: f64,
+}
+
+impl Driver {
+    pub fn new(p: DriverParams, cycle: Cycle) -> Driver {
+        let mass_kg = p.vehicle.equivalent_mass_kg();
+        Driver {
+            pi: Pi::new(p.gains),
+            p,
+            cycle,
+            mass_kg,
+        }
+    }
+
+    pub fn cycle(&self) -> &Cycle {
+        &self.cycle
+    }
+}
+
+impl Controller for Driver {
+    type Output = DriverCmd;
+    const UNIT: UnitId = UnitId::Driver;
+
+    fn step(&mut self, inputs: &Inputs<'_>) -> DriverCmd {
+        let s = inputs.sensors;
+        let t = s.tick as f64 * TICK_S;
+        let v = s.vehicle_speed_mps;
+        let v_ref = self.cycle.speed_mps(t);
+        let a_ref = self.cycle.accel_mps2(t + self.p.preview_s);
+        let veh = &self.p.vehicle;
+        let r = veh.spec.body.wheel_radius_m;
+        let max_drive_n = veh.max_drive_wheel_torque_nm(v) / r;
+        let max_brake_n = veh.spec.brakes.max_wheel_torque_nm / r;
+        let ff = self.mass_kg * a_ref + veh.road_load_n(v_ref);
+        let err = v_ref - v;
+        let stopped = v_ref <= 0.0 && v < 0.05;
+        let force = if stopped {
+            self.pi.reset_to(0.0);
+            0.0
+        } else {
+            ff + self
+                .pi
+                .step(err, TICK_S, -max_brake_n - ff, max_drive_n - ff)
+        };
+        let (accel, mut brake) = if force >= 0.0 {
+            ((force / max_drive_n).clamp(0.0, 1.0), 0.0)
+        } else {
+            (0.0, (-force / max_brake_n).clamp(0.0, 1.0))
+        };
+        if stopped {
+            brake = brake.max(self.p.hold_brake_frac);
+        }
+        DriverCmd {
+            tick: s.tick,
+            accel_pedal_frac: accel,
+            brake_pedal_frac: brake,
+            ref_speed_mps: v_ref,
+            ref_accel_mps2: a_ref,
+            speed_error_mps: err,
+        }
+    }
+}

@@ -1,0 +1,142 @@
+//! The engine soft-ECU: the HVC's engine mode and torque request become a
+//! throttle command and a fuel enable, with
+//!
+//! - start: fuel stays cut while MG1 cranks, and is enabled once the engine
+//!   turns faster than the ECU's firing speed;
+//! - idle speed control: a PI on the throttle holds the idle speed (800 rpm)
+//!   while MG1 is not holding the engine speed itself;
+//! - torque control: throttle from the torque request through the
+//!   full-load and motoring curves;
+//! - stop and fuel cut: the fuel is cut when the HVC turns the engine off, or
+//!   above the engine's maximum speed.
+
+use blocks::{Pi, PiGains, Table1d};
+use bus::{Controller, EngineCmd, EngineMode, EngineState, Inputs, TICK_S, UnitId};
+use vehicle::{RPM_TO_RADPS, Vehicle};
+
+/// Idle speed-loop bandwidth (rad/s).
+const IDLE_BANDWIDTH_RADPS: f64 = 6.0;
+
+/// The engine ECU.
+#[derive(Debug, Clone)]
+pub struct EngineEcu {
+    full_load: Table1d,
+    motoring: Table1d,
+    idle_radps: f64,
+    fire_radps: f64,
+    stall_radps: f64,
+    stopped_radps: f64,
+    max_radps: f64,
+    idle_pi: Pi,
+    state: EngineState,
+    idle_control: bool,
+    last_throttle: f64,
+}
+
+impl EngineEcu {
+    pub fn new(v: &Vehicle) -> EngineEcu {
+        let e = &v.spec.engine;
+        let idle = e.idle_speed_rpm * RPM_TO_RADPS;
+        // inertia the idle loop accelerates: engine and carrier, MG1 free on the sun
+        let [[m00, _], _] = v.mass_matrix_kgm2();
+        let torque_span =
+            v.engine_maps.full_load_nm.eval(idle) - v.engine_maps.motoring_nm.eval(idle);
+        let kp = m00 * IDLE_BANDWIDTH_RADPS / torque_span.max(1.0);
+        EngineEcu {
+            full_load: v.engine_maps.full_load_nm.clone(),
+            motoring: v.engine_maps.motoring_nm.clone(),
+            idle_radps: idle,
+            // the ECU fires a little above the plant's minimum firing speed
+            fire_radps: (e.firing_speed_rpm * 1.25).min(0.9 * e.idle_speed_rpm) * RPM_TO_RADPS,
+            stall_radps: 0.5 * e.firing_speed_rpm * RPM_TO_RADPS,
+            stopped_radps: 30.0 * RPM_TO_RADPS,
+            max_radps: e.max_speed_rpm * RPM_TO_RADPS,
+            idle_pi: Pi::new(PiGains {
+                kp,
+                ki_per_s: kp * IDLE_BANDWIDTH_RADPS / 2.0,
+            }),
+            state: EngineState::Stopped,
+            idle_control: false,
+            last_throttle: 0.0,
+        }
+    }
+
+    /// Throttle for a brake torque at a speed.
+    fn throttle_for(&self, torque_nm: f64, w: f64) -> f64 {
+        let full = self.full_load.eval(w);
+        let mot = self.motoring.eval(w);
+        ((torque_nm - mot) / (full - mot).max(1e-6)).clamp(0.0, 1.0)
+    }
+
+    pub fn state(&self) -> EngineState {
+        self.state
+    }
+}
+
+impl Controller for EngineEcu {
+    type Output = EngineCmd;
+    const UNIT: UnitId = UnitId::EngineEcu;
+
+    fn step(&mut self, inputs: &Inputs<'_>) -> EngineCmd {
+        let s = inputs.sensors;
+        let hvc = inputs.hvc;
+        let w = s.engine_speed_radps;
+        let on = hvc.engine_mode_enum != EngineMode::Off as u32;
+        self.state = match self.state {
+            EngineState::Stopped if on => EngineState::Cranking,
+            EngineState::Stopped => EngineState::Stopped,
+            EngineState::Cranking if !on => {
+                if w > self.stopped_radps {
+                    EngineState::FuelCut
+                } else {
+                    EngineState::Stopped
+                }
+            }
+            EngineState::Cranking if w >= self.fire_radps => EngineState::Running,
+            EngineState::Cranking => EngineState::Cranking,
+            EngineState::Running if !on || w > self.max_radps => EngineState::FuelCut,
+            EngineState::Running if w < self.stall_radps => EngineState::Cranking,
+            EngineState::Running => EngineState::Running,
+            EngineState::FuelCut if on && w >= self.fire_radps && w <= self.max_radps => {
+                EngineState::Running
+            }
+            EngineState::FuelCut if on && w < self.fire_radps => EngineState::Cranking,
+            EngineState::FuelCut if w <= self.stopped_radps => EngineState::Stopped,
+            EngineState::FuelCut => EngineState::FuelCut,
+        };
+        let running = self.state == EngineState::Running;
+        // idle speed control only while MG1 is not holding the engine speed
+        let idle_control = running
+            && hvc.engine_mode_enum == EngineMode::Idle as u32
+            && hvc.mg1_speed_mode_flag == 0;
+        let (throttle, target) = if !running {
+            (0.0, 0.0)
+        } else if idle_control {
+            let ff = self.throttle_for(0.0, w);
+            if !self.idle_control {
+                self.idle_pi.reset_to(self.last_throttle - ff);
+            }
+            let t = ff
+                + self
+                    .idle_pi
+                    .step(self.idle_radps - w, TICK_S, -ff, 1.0 - ff);
+            (t, 0.0)
+        } else {
+            let req = if hvc.engine_mode_enum == EngineMode::Power as u32 {
+                hvc.engine_torque_req_nm.max(0.0)
+            } else {
+                0.0
+            };
+            (self.throttle_for(req, w), req)
+        };
+        self.idle_control = idle_control;
+        self.last_throttle = throttle;
+        EngineCmd {
+            tick: s.tick,
+            throttle_frac: throttle,
+            torque_target_nm: target,
+            fuel_enable_flag: running as u32,
+            engine_state_enum: self.state as u32,
+        }
+    }
+}

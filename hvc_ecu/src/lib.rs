@@ -1,0 +1,362 @@
+//! The hybrid vehicle controller (HVC), the report's top-level ECU (section
+//! 4.2): mode selection by the statechart of Figure 4.2 ([`modes`]), torque
+//! request from the pedals, torque coordination between engine, MG1 and MG2,
+//! brake blending, engine start/stop and the clutch on carrier 1.
+//!
+//! Torque coordination, by state:
+//!
+//! - **EV, engine off, clutch engaged**: the wheel torque request is split
+//!   MG2 : MG1 = 1 : 1 (equal machines, near-equal ratios); regenerative
+//!   braking uses both.
+//! - **Clutch released (engine starting, idling, stopping)**: MG2 alone makes
+//!   the wheel torque and cancels MG1's reaction on the ring (`k2 T_mg1`);
+//!   MG1 cranks, idles free, or pulls the engine to rest.
+//! - **Hybrid**: the engine power is the driver's wheel power plus a charge
+//!   power looked up by SOC; its speed comes from the optimal power-speed
+//!   line; MG1 holds that speed (Eq. 15). MG2 makes up exactly the wheel
+//!   torque the driver asked for, so surplus engine power goes to MG1
+//!   generation and the battery, never to the wheels (unlike the report's
+//!   run at t = 480 s).
+//! - **Braking**: regeneration up to the machines' limits and the battery's
+//!   charge limit, faded out near standstill; the rest goes to the friction
+//!   brakes.
+
+pub mod modes;
+
+use blocks::foc::TorqueLimits;
+use blocks::{FirstOrderLag, RateLimiter};
+use bus::{
+    Controller, EngineMode, EngineState, HvcCmd, HvcState, Inputs, TICK_S, UnitId, VehicleMode,
+};
+use statig::blocking::StateMachine;
+use statig::prelude::IntoStateMachineExt;
+use vehicle::{MPH_TO_MPS, RPM_TO_RADPS, Vehicle};
+
+use modes::{Conditions, ModeLogic, ModeParams};
+
+/// Rate of the engine speed target (rad/s²): cranking, speed changes, stopping.
+const ENGINE_SPEED_RATE_RADPS2: f64 = 300.0;
+/// The rate-limited target is smoothed by a lag of this time constant, so the
+/// acceleration it asks of MG1 fades in and out instead of stepping.
+const ENGINE_SPEED_SMOOTHING_S: f64 = 0.05;
+/// Share of the battery's limits the HVC plans to use (the rest absorbs the
+/// error of its loss estimate and one tick of delay).
+const BATTERY_LIMIT_MARGIN_FRAC: f64 = 0.95;
+
+/// The HVC's estimate of a machine's electric power: mechanical power plus
+/// copper, inverter and iron losses, with the current from the torque
+/// constant (`i = T / (1.5 p ψ)`).
+#[derive(Debug, Clone, Copy)]
+struct PowerModel {
+    torque_per_a: f64,
+    r_ohm: f64,
+    switching_w_per_a: f64,
+    iron_w_per_radps2: f64,
+}
+
+impl PowerModel {
+    fn new(m: &vehicle::Motor) -> PowerModel {
+        PowerModel {
+            torque_per_a: 1.5 * m.pole_pairs_count as f64 * m.pm_flux_linkage_wb,
+            r_ohm: m.stator_resistance_ohm + m.inverter_resistance_ohm,
+            switching_w_per_a: m.inverter_switching_loss_w_per_a,
+            iron_w_per_radps2: m.iron_loss_w_per_radps2,
+        }
+    }
+
+    /// Battery-side power of a torque at a speed (negative: generating).
+    fn electric_w(&self, torque_nm: f64, speed_radps: f64) -> f64 {
+        let i = (torque_nm / self.torque_per_a).abs();
+        torque_nm * speed_radps
+            + 1.5 * self.r_ohm * i * i
+            + self.switching_w_per_a * i
+            + self.iron_w_per_radps2 * speed_radps * speed_radps
+    }
+}
+
+/// The hybrid vehicle controller.
+pub struct HvcEcu {
+    v: Vehicle,
+    modes: StateMachine<ModeLogic>,
+    mg1_limits: TorqueLimits,
+    mg2_limits: TorqueLimits,
+    mg1_power: PowerModel,
+    mg2_power: PowerModel,
+    engine_speed_target: RateLimiter,
+    engine_speed_smooth: FirstOrderLag,
+    braking_time_s: f64,
+    last_state: HvcState,
+    idle_radps: f64,
+    max_engine_radps: f64,
+    mg1_max_radps: f64,
+}
+
+impl std::fmt::Debug for HvcEcu {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("HvcEcu")
+            .field("state", &self.state())
+            .field("braking_time_s", &self.braking_time_s)
+            .field("logic", self.modes.inner())
+            .finish_non_exhaustive()
+    }
+}
+
+impl HvcEcu {
+    pub fn new(v: &Vehicle) -> HvcEcu {
+        let c = &v.spec.control;
+        let e = &v.spec.engine;
+        let idle = e.idle_speed_rpm * RPM_TO_RADPS;
+        let p = ModeParams {
+            soc_low_frac: c.soc_low_frac,
+            soc_high_frac: c.soc_high_frac,
+            soc_emergency_frac: c.soc_emergency_frac,
+            hybrid_min_speed_mps: c.hybrid_min_speed_mph * MPH_TO_MPS,
+            hybrid_exit_speed_mps: c.hybrid_exit_speed_mph * MPH_TO_MPS,
+            brake_clutch_time_s: c.brake_clutch_time_s,
+            engine_start_power_w: c.engine_start_power_w,
+            engine_started_radps: 0.9 * idle,
+            engine_stopped_radps: 60.0 * RPM_TO_RADPS,
+        };
+        let (_, mg1_limits) = v.spec.mg1.controller_params();
+        let (_, mg2_limits) = v.spec.mg2.controller_params();
+        HvcEcu {
+            v: v.clone(),
+            modes: ModeLogic::new(p).state_machine(),
+            mg1_limits,
+            mg2_limits,
+            mg1_power: PowerModel::new(&v.spec.mg1),
+            mg2_power: PowerModel::new(&v.spec.mg2),
+            engine_speed_target: RateLimiter::new(
+                ENGINE_SPEED_RATE_RADPS2,
+                ENGINE_SPEED_RATE_RADPS2,
+                0.0,
+            ),
+            engine_speed_smooth: FirstOrderLag::new(ENGINE_SPEED_SMOOTHING_S, 0.0),
+            braking_time_s: 0.0,
+            last_state: HvcState::EvEngineOff,
+            idle_radps: idle,
+            max_engine_radps: e.max_speed_rpm * RPM_TO_RADPS,
+            mg1_max_radps: mg1_limits.max_speed_radps,
+        }
+    }
+
+    /// The statechart's current leaf state.
+    pub fn state(&self) -> HvcState {
+        self.modes.state().id()
+    }
+}
+
+/// Splits a generalised force `q` on the MG2 coordinate between MG2 (`t_m`)
+/// and MG1 (`k2 t_g`) 1:1, each within its limit, the other taking what one
+/// cannot.
+fn split_ev(q: f64, k2: f64, lim_m: f64, lim_g: f64) -> (f64, f64) {
+    let half = 0.5 * q;
+    let mut t_m = half.clamp(-lim_m, lim_m);
+    let mut t_g = (half / k2).clamp(-lim_g, lim_g);
+    let rest = q - t_m - k2 * t_g;
+    if rest != 0.0 {
+        t_m = (t_m + rest).clamp(-lim_m, lim_m);
+        let rest = q - t_m - k2 * t_g;
+        t_g = (t_g + rest / k2).clamp(-lim_g, lim_g);
+    }
+    (t_m, t_g)
+}
+
+impl Controller for HvcEcu {
+    type Output = HvcCmd;
+    const UNIT: UnitId = UnitId::HvcEcu;
+
+    fn step(&mut self, inputs: &Inputs<'_>) -> HvcCmd {
+        let s = inputs.sensors;
+        let d = inputs.driver;
+        let v = &self.v;
+        let r = v.ratios;
+        let speed = s.vehicle_speed_mps;
+        let wheel_w = s.wheel_speed_radps;
+
+        // torque request from the pedals
+        let drive_max = v.max_drive_wheel_torque_nm(speed);
+        let brake_max = v.spec.brakes.max_wheel_torque_nm;
+        let accel = d.accel_pedal_frac.clamp(0.0, 1.0);
+        let brake = d.brake_pedal_frac.clamp(0.0, 1.0);
+        let torque_req = if brake > 0.0 {
+            -brake * brake_max
+        } else {
+            accel * drive_max
+        };
+        self.braking_time_s = if torque_req < 0.0 {
+            self.braking_time_s + TICK_S
+        } else {
+            0.0
+        };
+        let power_req = (torque_req * wheel_w).max(0.0);
+
+        self.modes.handle(&Conditions {
+            dt_s: TICK_S,
+            soc_frac: s.battery_soc_frac,
+            torque_req_nm: torque_req,
+            power_req_w: power_req,
+            speed_mps: speed,
+            braking_time_s: self.braking_time_s,
+            engine_running: inputs.engine.engine_state_enum == EngineState::Running as u32,
+            engine_speed_radps: s.engine_speed_radps,
+        });
+        let state = self.state();
+        let entered = state != self.last_state;
+        self.last_state = state;
+
+        // machine limits now
+        let w_m = s.mg2_speed_radps;
+        let w_g = s.mg1_speed_radps;
+        let wpm2 = r.wheel_per_mg2_torque(); // wheel torque per MG2 torque (< 0)
+        let lim_m = self.mg2_limits.limit_nm(w_m, -1.0).0;
+        let lim_g = self.mg1_limits.limit_nm(w_g, -1.0).0;
+        let fade = if v.spec.control.regen_fade_speed_mps > 0.0 {
+            (speed / v.spec.control.regen_fade_speed_mps).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        let dis_lim = BATTERY_LIMIT_MARGIN_FRAC * s.battery_discharge_limit_w;
+        let chg_lim = BATTERY_LIMIT_MARGIN_FRAC * s.battery_charge_limit_w;
+        let clutch = state == HvcState::EvEngineOff;
+        // with the clutch released MG1's torque is set by its own loop; the
+        // HVC budgets the battery around what it does now
+        let t_g_actual = s.mg1_torque_nm;
+        let p_g_actual = if clutch {
+            0.0
+        } else {
+            self.mg1_power.electric_w(t_g_actual, w_g)
+        };
+
+        // brake blending: regeneration first, friction for the rest
+        let (wheel_torque, friction, regen) = if torque_req < 0.0 {
+            let want = -torque_req;
+            let machine_cap = if clutch {
+                lim_m * wpm2.abs() + lim_g * r.wheel_per_mg1_torque_ev().abs()
+            } else {
+                lim_m * wpm2.abs()
+            };
+            // what the battery can absorb, at the wheels (losses help: the
+            // machines' losses are paid from the braking power)
+            let battery_cap = if wheel_w > 1e-3 {
+                (chg_lim + p_g_actual).max(0.0) / wheel_w
+            } else {
+                f64::INFINITY
+            };
+            let regen = want.min(machine_cap).min(battery_cap).max(0.0) * fade;
+            (-regen, want - regen, regen)
+        } else {
+            (torque_req, 0.0, 0.0)
+        };
+        // wheel torque as a generalised force on the MG2 coordinate
+        let q_req = wheel_torque / wpm2;
+
+        let mut out = HvcCmd {
+            tick: s.tick,
+            wheel_torque_req_nm: torque_req,
+            braking_time_s: self.braking_time_s,
+            ..HvcCmd::default()
+        };
+        out.hvc_state_enum = state as u32;
+        out.start_reason_enum = self.modes.inner().start_reason;
+        out.friction_brake_torque_req_nm = friction;
+        out.regen_wheel_torque_nm = regen;
+        out.clutch_engage_flag = clutch as u32;
+
+        // the engine speed target and its rate limit
+        let target = match state {
+            HvcState::EvEngineOff => 0.0,
+            HvcState::EngineStarting | HvcState::EngineIdle => self.idle_radps,
+            HvcState::EngineStopping => 0.0,
+            HvcState::Hybrid => {
+                let p_charge = v.charge_power.eval(s.battery_soc_frac).min(0.8 * chg_lim);
+                let p_engine = (power_req + p_charge)
+                    .max(v.spec.control.engine_min_power_w)
+                    .min(v.optimal_line.max_power_w);
+                out.engine_power_req_w = p_engine;
+                // Eq. 15 bounds the engine speed by MG1's speed limit
+                let g_max = 0.95 * self.mg1_max_radps;
+                let lo = ((-g_max - r.k2 * w_m) / r.k1).max(self.idle_radps);
+                let hi = ((g_max - r.k2 * w_m) / r.k1).min(self.max_engine_radps);
+                v.optimal_line
+                    .speed_for_power_radps(p_engine)
+                    .clamp(lo, hi.max(lo))
+            }
+        };
+        if entered
+            && matches!(
+                state,
+                HvcState::EngineStarting | HvcState::EngineStopping | HvcState::Hybrid
+            )
+        {
+            self.engine_speed_target.reset_to(s.engine_speed_radps);
+            self.engine_speed_smooth.reset_to(s.engine_speed_radps);
+        }
+        let w_target = self
+            .engine_speed_smooth
+            .step(self.engine_speed_target.step(target, TICK_S), TICK_S);
+        out.engine_speed_target_radps = w_target;
+
+        match state {
+            HvcState::EvEngineOff => {
+                out.vehicle_mode_enum = VehicleMode::Ev as u32;
+                out.engine_mode_enum = EngineMode::Off as u32;
+                let (mut t_m, mut t_g) = split_ev(q_req, r.k2, lim_m, lim_g);
+                // battery discharge limit
+                let p_el =
+                    self.mg2_power.electric_w(t_m, w_m) + self.mg1_power.electric_w(t_g, w_g);
+                if p_el > dis_lim && p_el > 0.0 {
+                    let k = (dis_lim / p_el).clamp(0.0, 1.0);
+                    t_m *= k;
+                    t_g *= k;
+                }
+                out.mg2_torque_req_nm = t_m;
+                out.mg1_torque_req_nm = t_g;
+            }
+            _ => {
+                // clutch released: MG2 makes the wheel torque and cancels MG1's reaction
+                out.vehicle_mode_enum = if state == HvcState::Hybrid {
+                    VehicleMode::Hybrid
+                } else {
+                    VehicleMode::Ev
+                } as u32;
+                out.engine_mode_enum = match state {
+                    HvcState::Hybrid => EngineMode::Power,
+                    HvcState::EngineStopping => EngineMode::Off,
+                    _ => EngineMode::Idle,
+                } as u32;
+                out.mg1_speed_mode_flag = (state != HvcState::EngineIdle) as u32;
+                let mut t_m = (q_req - r.k2 * t_g_actual).clamp(-lim_m, lim_m);
+                // battery limits: MG1's power is what it is; MG2 gives way
+                let p_g = p_g_actual;
+                let p_m = self.mg2_power.electric_w(t_m, w_m);
+                if p_m + p_g > dis_lim && p_m > 0.0 {
+                    let k = ((dis_lim - p_g).max(0.0) / p_m).clamp(0.0, 1.0);
+                    t_m *= k;
+                }
+                let charge_excess = -(p_m + p_g) - chg_lim;
+                if charge_excess > 0.0 && w_m.abs() > 1.0 {
+                    // the engine delivers more than wheels and battery take
+                    // (its torque lags a falling request): MG2 generates less
+                    // for a moment, and the engine power request drops below
+                    t_m = (t_m + charge_excess / w_m).clamp(-lim_m, lim_m);
+                    if state == HvcState::Hybrid {
+                        out.engine_power_req_w = (out.engine_power_req_w - charge_excess).max(0.0);
+                    }
+                }
+                out.mg2_torque_req_nm = t_m;
+                out.mg1_torque_req_nm = 0.0;
+                if state == HvcState::Hybrid {
+                    // torque for the power at the engine's current speed, within its full load
+                    let w_e = s.engine_speed_radps.max(self.idle_radps);
+                    let full = v.engine_maps.full_load_nm.eval(w_e);
+                    out.engine_torque_req_nm = (out.engine_power_req_w / w_e).min(full);
+                }
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,118 @@
+//! The MG1 controller. In hybrid mode MG1 holds the engine at the HVC's speed
+//! target: its own speed target follows from Eq. 15,
+//! `ω_mg1* = k1 ω_engine* + k2 ω_mg2`, closed by a speed PI with the engine
+//! torque's reaction (`-T_engine / k1`) as feed-forward. The same loop cranks
+//! the engine to start it and pulls it to rest to stop it. In EV mode (clutch
+//! engaged) MG1 is torque-controlled and drives alongside MG2.
+
+use blocks::foc::{MachineSample, TorqueController};
+use blocks::{Pi, PiGains};
+use bus::{Controller, Inputs, Mg1Cmd, MgControlMode, TICK_S, UnitId, fault};
+use vehicle::{Ratios, Vehicle};
+
+/// Speed-loop bandwidth (rad/s).
+const SPEED_BANDWIDTH_RADPS: f64 = 40.0;
+
+/// The MG1 controller.
+#[derive(Debug, Clone)]
+pub struct Mg1Ecu {
+    ctl: TorqueController,
+    speed_pi: Pi,
+    ratios: Ratios,
+    max_speed_radps: f64,
+    was_speed_mode: bool,
+    last_torque_nm: f64,
+}
+
+/// Inertia MG1 sees when it accelerates its own shaft with the clutch
+/// released: `1 / (k M⁻¹ kᵀ)` with `k = (k1, k2)` (MG1's torque acts on both
+/// coordinates of the gear train, and its speed is `k1 ω_e + k2 ω_m`).
+pub fn mg1_effective_inertia_kgm2(v: &Vehicle) -> f64 {
+    let r = &v.ratios;
+    let [[m00, m01], [_, m11]] = v.mass_matrix_kgm2();
+    let det = m00 * m11 - m01 * m01;
+    // k M⁻¹ kᵀ with M⁻¹ = [m11 -m01; -m01 m00] / det
+    let kmk = (r.k1 * r.k1 * m11 - 2.0 * r.k1 * r.k2 * m01 + r.k2 * r.k2 * m00) / det;
+    1.0 / kmk
+}
+
+impl Mg1Ecu {
+    pub fn new(v: &Vehicle) -> Mg1Ecu {
+        let (foc, limits) = v.spec.mg1.controller_params();
+        let j = mg1_effective_inertia_kgm2(v);
+        let kp = j * SPEED_BANDWIDTH_RADPS;
+        Mg1Ecu {
+            ctl: TorqueController::new(foc, limits),
+            speed_pi: Pi::new(PiGains {
+                kp,
+                ki_per_s: kp * SPEED_BANDWIDTH_RADPS / 4.0,
+            }),
+            ratios: v.ratios,
+            max_speed_radps: limits.max_speed_radps,
+            was_speed_mode: false,
+            last_torque_nm: 0.0,
+        }
+    }
+}
+
+impl Controller for Mg1Ecu {
+    type Output = Mg1Cmd;
+    const UNIT: UnitId = UnitId::Mg1Ecu;
+
+    fn step(&mut self, inputs: &Inputs<'_>) -> Mg1Cmd {
+        let s = inputs.sensors;
+        let hvc = inputs.hvc;
+        let speed_mode = hvc.mg1_speed_mode_flag != 0;
+        let (lim, _) = self.ctl.limits.limit_nm(s.mg1_speed_radps, 1.0);
+        let (torque_req, target) = if speed_mode {
+            // Eq. 15: the MG1 speed that puts the engine at its target
+            let w_target = self
+                .ratios
+                .mg1_speed_radps(hvc.engine_speed_target_radps, s.mg2_speed_radps)
+                .clamp(-0.98 * self.max_speed_radps, 0.98 * self.max_speed_radps);
+            let ff = -s.engine_torque_nm / self.ratios.k1;
+            if !self.was_speed_mode {
+                // bumpless transfer from torque control
+                self.speed_pi.reset_to(self.last_torque_nm - ff);
+            }
+            let t = ff
+                + self
+                    .speed_pi
+                    .step(w_target - s.mg1_speed_radps, TICK_S, -lim - ff, lim - ff);
+            (t, w_target)
+        } else {
+            (hvc.mg1_torque_req_nm, 0.0)
+        };
+        self.was_speed_mode = speed_mode;
+        let sample = MachineSample {
+            speed_radps: s.mg1_speed_radps,
+            phase_currents_a: [
+                s.mg1_phase_a_current_a,
+                s.mg1_phase_b_current_a,
+                s.mg1_phase_c_current_a,
+            ],
+            electrical_angle_rad: s.mg1_rotor_angle_rad,
+            dc_bus_v: s.dc_bus_voltage_v,
+            voltage_limited: s.fault_bits & fault::MG1_VOLTAGE != 0,
+        };
+        let o = self.ctl.step(torque_req, &sample, TICK_S);
+        self.last_torque_nm = o.torque_cmd_nm;
+        Mg1Cmd {
+            tick: s.tick,
+            d_current_ref_a: o.id_ref_a,
+            q_current_ref_a: o.iq_ref_a,
+            torque_cmd_nm: o.torque_cmd_nm,
+            d_current_meas_a: o.id_meas_a,
+            q_current_meas_a: o.iq_meas_a,
+            torque_est_nm: o.torque_est_nm,
+            speed_target_radps: target,
+            torque_limit_nm: o.torque_limit_nm,
+            control_mode_enum: if speed_mode {
+                MgControlMode::Speed
+            } else {
+                MgControlMode::Torque
+            } as u32,
+            derate_flag: o.derated as u32,
+        }
+    }
+}

@@ -68,8 +68,11 @@ impl BatteryParams {
         let ocv = self.ocv.eval(*soc);
         // P = (OCV - I R) I  =>  I = (OCV - sqrt(OCV² - 4 R P)) / 2R
         let disc = ocv * ocv - 4.0 * self.r_ohm * power_w;
-        let (current, infeasible) =
-            if disc >= 0.0 { ((ocv - disc.sqrt()) / (2.0 * self.r_ohm), false) } else { (ocv / (2.0 * self.r_ohm), true) };
+        let (current, infeasible) = if disc >= 0.0 {
+            ((ocv - disc.sqrt()) / (2.0 * self.r_ohm), false)
+        } else {
+            (ocv / (2.0 * self.r_ohm), true)
+        };
         *soc -= current * dt_s / self.capacity_as;
         BatteryTick {
             current_a: current,
@@ -105,7 +108,10 @@ mod tests {
         let mut soc = 0.5;
         for p in [20_000.0, -15_000.0, 0.0, 80_000.0] {
             let t = b.step(&mut soc, p, 0.001);
-            assert!((t.voltage_v * t.current_a - p).abs() < 1e-6, "P = V I at {p}");
+            assert!(
+                (t.voltage_v * t.current_a - p).abs() < 1e-6,
+                "P = V I at {p}"
+            );
             assert!((t.chemical_j - (p * 0.001 + t.loss_j)).abs() < 1e-9);
         }
     }

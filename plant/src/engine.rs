@@ -44,10 +44,19 @@ impl EngineParams {
     }
 
     pub fn initial_state(&self) -> EngineState {
-        EngineState { combustion: FirstOrderLag::new(self.time_constant_s, 0.0) }
+        EngineState {
+            combustion: FirstOrderLag::new(self.time_constant_s, 0.0),
+        }
     }
 
-    pub fn tick(&self, s: &mut EngineState, throttle_frac: f64, fuel_enable: bool, speed_radps: f64, dt_s: f64) -> EngineTick {
+    pub fn tick(
+        &self,
+        s: &mut EngineState,
+        throttle_frac: f64,
+        fuel_enable: bool,
+        speed_radps: f64,
+        dt_s: f64,
+    ) -> EngineTick {
         let w = speed_radps.max(0.0);
         let motoring = self.maps.motoring_nm.eval(w);
         let firing = fuel_enable && w >= self.firing_speed_radps;
@@ -61,8 +70,16 @@ impl EngineParams {
         };
         let combustion = s.combustion.step(target, dt_s);
         let brake = motoring + combustion;
-        let fuel = if firing { self.maps.fuel_rate_gps(w, brake) } else { 0.0 };
-        EngineTick { brake_torque_nm: brake, fuel_rate_gps: fuel, firing }
+        let fuel = if firing {
+            self.maps.fuel_rate_gps(w, brake)
+        } else {
+            0.0
+        };
+        EngineTick {
+            brake_torque_nm: brake,
+            fuel_rate_gps: fuel,
+            firing,
+        }
     }
 }
 
@@ -72,7 +89,10 @@ mod tests {
     use std::path::Path;
 
     fn engine() -> EngineParams {
-        let v = vehicle::Vehicle::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../vehicles/prius-2010.toml")).unwrap();
+        let v = vehicle::Vehicle::load(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("../vehicles/prius-2010.toml"),
+        )
+        .unwrap();
         EngineParams::from_vehicle(&v)
     }
 
@@ -86,7 +106,10 @@ mod tests {
         for _ in 0..3000 {
             last = e.tick(&mut s, 1.0, true, w, 0.001).brake_torque_nm;
         }
-        assert!(first < 0.0, "one tick in the torque has barely risen: {first}");
+        assert!(
+            first < 0.0,
+            "one tick in the torque has barely risen: {first}"
+        );
         assert!((last - 142.0).abs() < 0.5, "{last}");
     }
 
@@ -113,6 +136,10 @@ mod tests {
             // throttle that holds zero brake torque at idle
             t = e.tick(&mut s, 0.12, true, w, 0.001);
         }
-        assert!(t.fuel_rate_gps > 0.05 && t.fuel_rate_gps < 0.2, "{}", t.fuel_rate_gps);
+        assert!(
+            t.fuel_rate_gps > 0.05 && t.fuel_rate_gps < 0.2,
+            "{}",
+            t.fuel_rate_gps
+        );
     }
 }

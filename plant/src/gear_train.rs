@@ -87,37 +87,36 @@ pub struct GearTrainParams {
     pub aero_n_per_mps2: f64,
     pub grade_force_n: f64,
     pub rolling_force_n: f64,
+    /// Vehicle body and wheels, about the wheel axis: m r² + I_wheels.
+    pub vehicle_inertia_kgm2: f64,
 }
 
 impl GearTrainParams {
     pub fn from_vehicle(v: &Vehicle) -> GearTrainParams {
         let s = &v.spec;
         let r = &v.ratios;
-        let g = &s.gears;
         let b = &s.body;
-        let j_e = s.engine.inertia_kgm2 + g.carrier_inertia_kgm2;
-        let j_g = s.mg1.rotor_inertia_kgm2 + g.ps_sun_inertia_kgm2;
-        let j_m = s.mg2.rotor_inertia_kgm2 + g.msr_sun_inertia_kgm2;
-        let j_v = b.mass_kg * b.wheel_radius_m * b.wheel_radius_m + b.wheel_inertia_kgm2;
-        let gd = r.final_drive;
-        let m00 = j_e + j_g * r.k1 * r.k1;
-        let m01 = j_g * r.k1 * r.k2;
-        let m11 = j_g * r.k2 * r.k2 + j_m + (g.ring_inertia_kgm2 + j_v / (gd * gd)) * r.rho2 * r.rho2;
-        let mass = Matrix2::new(m00, m01, m01, m11);
+        let [[m00, m01], [m10, m11]] = v.mass_matrix_kgm2();
+        let mass = Matrix2::new(m00, m01, m10, m11);
         // a validated vehicle has positive inertias, so M is positive definite
         let mass_inv = mass.try_inverse().unwrap_or_else(Matrix2::identity);
         GearTrainParams {
             k1: r.k1,
             k2: r.k2,
             rho2: r.rho2,
-            wheel_per_mg2: r.rho2 / gd,
+            wheel_per_mg2: r.rho2 / r.final_drive,
             mass,
             mass_inv,
             wheel_radius_m: b.wheel_radius_m,
-            drag_nm_per_radps: g.driveline_drag_nm_per_radps,
+            drag_nm_per_radps: s.gears.driveline_drag_nm_per_radps,
             aero_n_per_mps2: 0.5 * b.air_density_kg_per_m3 * b.drag_coef * b.frontal_area_m2,
             grade_force_n: b.mass_kg * b.gravity_mps2 * b.road_grade_rad.sin(),
-            rolling_force_n: b.mass_kg * b.gravity_mps2 * b.road_grade_rad.cos() * b.rolling_resistance_coef,
+            rolling_force_n: b.mass_kg
+                * b.gravity_mps2
+                * b.road_grade_rad.cos()
+                * b.rolling_resistance_coef,
+            vehicle_inertia_kgm2: b.mass_kg * b.wheel_radius_m * b.wheel_radius_m
+                + b.wheel_inertia_kgm2,
         }
     }
 
@@ -167,7 +166,9 @@ pub struct StepEnergy {
     pub drag_loss_j: f64,
     /// Energy the clutch or the engine's one-way resistance absorbed.
     pub clutch_loss_j: f64,
-    /// Work the powertrain did at the wheels (positive driving, negative braking).
+    /// Work the driveline did at the wheel hubs: the vehicle's kinetic energy
+    /// change plus the road and brake losses (positive driving, negative
+    /// when the driveline takes energy back).
     pub wheel_work_j: f64,
 }
 
@@ -204,7 +205,8 @@ impl GearTrainParams {
         let fric_cap = roll_cap + u.brake_torque_nm.max(0.0);
 
         let engine_locked = s.clutch_engaged;
-        let (mut q_new, mut fric) = self.solve(q, forces, wheel_speed, fric_cap, engine_locked, dt_s);
+        let (mut q_new, mut fric) =
+            self.solve(q, forces, wheel_speed, fric_cap, engine_locked, dt_s);
         if !engine_locked && q_new[0] < 0.0 {
             // the engine does not turn backwards: hold it at rest
             (q_new, fric) = self.solve(q, forces, wheel_speed, fric_cap, true, dt_s);
@@ -218,8 +220,16 @@ impl GearTrainParams {
         let mid_g = self.k1 * mid_e + self.k2 * mid_m;
         let mid_wheel = -self.wheel_per_mg2 * mid_m;
         let mid_ring = -self.rho2 * mid_m;
+        let wheel_new = -self.wheel_per_mg2 * q_new[1];
         // split the friction between rolling resistance and brakes by capacity
-        let (roll_t, brake_t) = if fric_cap > 0.0 { (fric * roll_cap / fric_cap, fric * (1.0 - roll_cap / fric_cap)) } else { (0.0, 0.0) };
+        let (roll_t, brake_t) = if fric_cap > 0.0 {
+            (
+                fric * roll_cap / fric_cap,
+                fric * (1.0 - roll_cap / fric_cap),
+            )
+        } else {
+            (0.0, 0.0)
+        };
         let energy = StepEnergy {
             engine_work_j: u.engine_torque_nm * mid_e * dt_s,
             mg1_work_j: u.mg1_torque_nm * mid_g * dt_s,
@@ -230,7 +240,10 @@ impl GearTrainParams {
             grade_work_j: grade_t * mid_wheel * dt_s,
             drag_loss_j: drag_t * mid_ring * dt_s,
             clutch_loss_j: -lambda * mid_e * dt_s,
-            wheel_work_j: (aero_t + grade_t + fric) * mid_wheel * dt_s,
+            wheel_work_j: 0.5
+                * self.vehicle_inertia_kgm2
+                * (wheel_new * wheel_new - wheel_speed * wheel_speed)
+                + (aero_t + grade_t + fric) * mid_wheel * dt_s,
         };
         GearTrainStep {
             state: GearTrainState {
@@ -269,7 +282,10 @@ impl GearTrainParams {
                 Vector2::new(0.0, dt_s * wpm / m_mm),
             )
         } else {
-            (q + dt_s * (self.mass_inv * forces), dt_s * (self.mass_inv * Vector2::new(0.0, wpm)))
+            (
+                q + dt_s * (self.mass_inv * forces),
+                dt_s * (self.mass_inv * Vector2::new(0.0, wpm)),
+            )
         };
         // wheel speed is -wpm * ω_m
         let wheel_free = -wpm * free[1];
@@ -310,7 +326,10 @@ mod tests {
     use std::path::Path;
 
     fn params() -> (GearTrainParams, Vehicle) {
-        let v = Vehicle::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../vehicles/seed-2013.toml")).unwrap();
+        let v = Vehicle::load(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("../vehicles/seed-2013.toml"),
+        )
+        .unwrap();
         (GearTrainParams::from_vehicle(&v), v)
     }
 
@@ -351,7 +370,8 @@ mod tests {
             let e = out.energy;
             let ke0 = p.kinetic_energy_j(s.q());
             let ke1 = p.kinetic_energy_j(out.state.q());
-            let power_in = e.engine_work_j + e.mg1_work_j + e.mg2_work_j - e.clutch_loss_j - e.wheel_work_j;
+            let power_in = e.engine_work_j + e.mg1_work_j + e.mg2_work_j - e.clutch_loss_j
+                - (e.aero_loss_j + e.rolling_loss_j + e.brake_loss_j + e.grade_work_j + e.drag_loss_j);
             prop_assert!((ke1 - ke0 - power_in).abs() < 1e-9 * (1.0 + ke0.abs()), "dKE {} vs work {}", ke1 - ke0, power_in);
             prop_assert!(e.clutch_loss_j >= -1e-9);
         }
@@ -377,7 +397,11 @@ mod tests {
     #[test]
     fn engaging_conserves_momentum_of_the_rest_of_the_train() {
         let p = lossless(params().0);
-        let s = GearTrainState { engine_speed_radps: 100.0, mg2_speed_radps: -300.0, clutch_engaged: true };
+        let s = GearTrainState {
+            engine_speed_radps: 100.0,
+            mg2_speed_radps: -300.0,
+            clutch_engaged: true,
+        };
         let out = p.step(&s, &GearTrainInputs::default(), 0.001);
         assert_eq!(out.state.engine_speed_radps, 0.0);
         let p_before = p.mass[(1, 0)] * 100.0 + p.mass[(1, 1)] * -300.0;
@@ -392,27 +416,52 @@ mod tests {
     #[test]
     fn brakes_stop_the_vehicle_and_hold_it() {
         let (p, _) = params();
-        let mut s = GearTrainState { engine_speed_radps: 0.0, mg2_speed_radps: -50.0, clutch_engaged: true };
-        let u = GearTrainInputs { brake_torque_nm: 3000.0, ..Default::default() };
+        let mut s = GearTrainState {
+            engine_speed_radps: 0.0,
+            mg2_speed_radps: -50.0,
+            clutch_engaged: true,
+        };
+        let u = GearTrainInputs {
+            brake_torque_nm: 3000.0,
+            ..Default::default()
+        };
         for _ in 0..2000 {
             s = p.step(&s, &u, 0.001).state;
-            assert!(s.mg2_speed_radps <= 0.0, "no reversing: {}", s.mg2_speed_radps);
+            assert!(
+                s.mg2_speed_radps <= 0.0,
+                "no reversing: {}",
+                s.mg2_speed_radps
+            );
         }
         assert_eq!(s.mg2_speed_radps, 0.0);
         // a small drive torque does not move a braked vehicle
-        let u = GearTrainInputs { brake_torque_nm: 3000.0, mg2_torque_nm: -50.0, ..Default::default() };
+        let u = GearTrainInputs {
+            brake_torque_nm: 3000.0,
+            mg2_torque_nm: -50.0,
+            ..Default::default()
+        };
         assert_eq!(p.step(&s, &u, 0.001).state.mg2_speed_radps, 0.0);
     }
 
     #[test]
     fn engine_does_not_turn_backwards() {
         let (p, _) = params();
-        let s = GearTrainState { engine_speed_radps: 0.0, mg2_speed_radps: -200.0, clutch_engaged: false };
+        let s = GearTrainState {
+            engine_speed_radps: 0.0,
+            mg2_speed_radps: -200.0,
+            clutch_engaged: false,
+        };
         // MG1 pulls the carrier backwards
-        let u = GearTrainInputs { mg1_torque_nm: -50.0, ..Default::default() };
+        let u = GearTrainInputs {
+            mg1_torque_nm: -50.0,
+            ..Default::default()
+        };
         let out = p.step(&s, &u, 0.001);
         assert_eq!(out.state.engine_speed_radps, 0.0);
-        assert!(out.energy.clutch_loss_j.abs() < 1e-9, "holding at rest does no work");
+        assert!(
+            out.energy.clutch_loss_j.abs() < 1e-9,
+            "holding at rest does no work"
+        );
     }
 
     #[test]
@@ -422,15 +471,29 @@ mod tests {
         let p = lossless(p);
         let r = v.ratios;
         let te = 100.0;
-        let s = GearTrainState { engine_speed_radps: 200.0, mg2_speed_radps: -300.0, clutch_engaged: false };
-        let u = GearTrainInputs { engine_torque_nm: te, mg1_torque_nm: -te / r.k1, ..Default::default() };
+        let s = GearTrainState {
+            engine_speed_radps: 200.0,
+            mg2_speed_radps: -300.0,
+            clutch_engaged: false,
+        };
+        let u = GearTrainInputs {
+            engine_torque_nm: te,
+            mg1_torque_nm: -te / r.k1,
+            ..Default::default()
+        };
         let out = p.step(&s, &u, 0.001);
-        let wheel_accel = -(p.wheel_per_mg2) * (out.state.mg2_speed_radps - s.mg2_speed_radps) / 0.001;
+        let wheel_accel =
+            -(p.wheel_per_mg2) * (out.state.mg2_speed_radps - s.mg2_speed_radps) / 0.001;
         // vehicle + reflected inertias: compare force on the road with the lever
         let wheel_torque = te * r.wheel_per_engine_torque();
         assert!(wheel_accel > 0.0);
         let j_wheel = p.mass[(1, 1)] / (p.wheel_per_mg2 * p.wheel_per_mg2);
         // engine speed held (ω̇_e small) so nearly all goes to the wheels
-        assert!((j_wheel * wheel_accel - wheel_torque).abs() / wheel_torque < 0.02, "{} vs {}", j_wheel * wheel_accel, wheel_torque);
+        assert!(
+            (j_wheel * wheel_accel - wheel_torque).abs() / wheel_torque < 0.02,
+            "{} vs {}",
+            j_wheel * wheel_accel,
+            wheel_torque
+        );
     }
 }

@@ -198,7 +198,14 @@ impl MotorParams {
         let tau = std::f64::consts::TAU;
         s.rotor_angle_rad = (s.rotor_angle_rad + mid_speed_radps * dt_s).rem_euclid(tau);
         let theta_e = (s.rotor_angle_rad * self.pole_pairs).rem_euclid(tau);
-        let (a, b, c) = dq0_to_abc(Dq0 { d: s.id_a, q: s.iq_a, zero: 0.0 }, theta_e);
+        let (a, b, c) = dq0_to_abc(
+            Dq0 {
+                d: s.id_a,
+                q: s.iq_a,
+                zero: 0.0,
+            },
+            theta_e,
+        );
         ([a, b, c], theta_e)
     }
 }
@@ -210,7 +217,10 @@ mod tests {
     use vehicle::Vehicle;
 
     fn mg2() -> MotorParams {
-        let v = Vehicle::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../vehicles/prius-2010.toml")).unwrap();
+        let v = Vehicle::load(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("../vehicles/prius-2010.toml"),
+        )
+        .unwrap();
         MotorParams::from_spec(&v.spec.mg2)
     }
 
@@ -223,8 +233,16 @@ mod tests {
             for _ in 0..5 {
                 m.tick(&mut s, -50.0, 200.0, speed, 650.0, 0.001);
             }
-            assert!((s.iq_a - 200.0).abs() < 2.0, "iq {} at {speed} rad/s", s.iq_a);
-            assert!((s.id_a + 50.0).abs() < 2.0, "id {} at {speed} rad/s", s.id_a);
+            assert!(
+                (s.iq_a - 200.0).abs() < 2.0,
+                "iq {} at {speed} rad/s",
+                s.iq_a
+            );
+            assert!(
+                (s.id_a + 50.0).abs() < 2.0,
+                "id {} at {speed} rad/s",
+                s.id_a
+            );
         }
         let _ = s;
     }
@@ -251,7 +269,11 @@ mod tests {
         let mut airgap = 0.0;
         for k in 0..200 {
             // references ramp, as a 1 kHz controller's do
-            let iq = if k < 100 { 1.5 * k as f64 } else { 150.0 - 2.3 * (k - 100) as f64 };
+            let iq = if k < 100 {
+                1.5 * k as f64
+            } else {
+                150.0 - 2.3 * (k - 100) as f64
+            };
             let t = m.tick(&mut s, -20.0, iq, 600.0, 650.0, 0.001);
             dc += t.dc_power_w * 0.001;
             loss += t.copper_loss_j + t.inverter_loss_j;
@@ -259,7 +281,10 @@ mod tests {
         }
         let e1 = m.magnetic_energy_j(s.id_a, s.iq_a);
         let err = dc - loss - airgap - (e1 - e0);
-        assert!(err.abs() < 1e-3 * dc.abs().max(1.0), "imbalance {err} J of {dc} J");
+        assert!(
+            err.abs() < 1e-3 * dc.abs().max(1.0),
+            "imbalance {err} J of {dc} J"
+        );
     }
 
     #[test]
@@ -277,7 +302,11 @@ mod tests {
     #[test]
     fn sampled_phase_currents_give_back_dq() {
         let m = mg2();
-        let mut s = MotorState { id_a: -30.0, iq_a: 120.0, ..Default::default() };
+        let mut s = MotorState {
+            id_a: -30.0,
+            iq_a: 120.0,
+            ..Default::default()
+        };
         let (abc, th) = m.sample(&mut s, 500.0, 0.001);
         let dq = blocks::transforms::abc_to_dq0(abc[0], abc[1], abc[2], th);
         assert!((dq.d + 30.0).abs() < 1e-9 && (dq.q - 120.0).abs() < 1e-9);

@@ -5,7 +5,8 @@ use bus::{EngineCmd, HvcCmd, Mg1Cmd, Mg2Cmd};
 use std::path::Path;
 
 fn vehicle(name: &str) -> Vehicle {
-    Vehicle::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../vehicles/{name}.toml"))).unwrap()
+    Vehicle::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../vehicles/{name}.toml")))
+        .unwrap()
 }
 
 #[derive(Default, Clone, Copy)]
@@ -18,7 +19,12 @@ struct Cmds {
 
 impl Cmds {
     fn step(&self, plant: &mut Plant) -> Sensors {
-        *plant.step(&PlantInputs { hvc: &self.hvc, engine: &self.engine, mg1: &self.mg1, mg2: &self.mg2 })
+        *plant.step(&PlantInputs {
+            hvc: &self.hvc,
+            engine: &self.engine,
+            mg1: &self.mg1,
+            mg2: &self.mg2,
+        })
     }
 }
 
@@ -79,7 +85,11 @@ fn eq15_holds_every_tick_with_the_clutch_released() {
         manoeuvre(&mut plant, |_, c, s| {
             // Eq. 15 holds in every mode; with the clutch released it is the only constraint
             let eq15 = r.mg1_speed_radps(s.engine_speed_radps, s.mg2_speed_radps);
-            assert!((s.mg1_speed_radps - eq15).abs() <= 1e-9 * (1.0 + eq15.abs()), "{name} tick {}", s.tick);
+            assert!(
+                (s.mg1_speed_radps - eq15).abs() <= 1e-9 * (1.0 + eq15.abs()),
+                "{name} tick {}",
+                s.tick
+            );
             if c.hvc.clutch_engage_flag == 0 {
                 released_ticks += 1;
             }
@@ -100,9 +110,18 @@ fn clutch_engaged_engine_at_rest_and_ratios_hold() {
             assert_eq!(s.engine_speed_radps, 0.0, "tick {}", s.tick);
             assert_eq!(s.clutch_engaged_flag, 1);
             // ring = -rho1 * mg1 = -rho2 * mg2, wheel = ring / G_d
-            assert!((s.ring_speed_radps + r.rho1 * s.mg1_speed_radps).abs() < 1e-9 * (1.0 + s.ring_speed_radps.abs()));
-            assert!((s.ring_speed_radps + r.rho2 * s.mg2_speed_radps).abs() < 1e-9 * (1.0 + s.ring_speed_radps.abs()));
-            assert!((s.wheel_speed_radps - s.ring_speed_radps / r.final_drive).abs() < 1e-9 * (1.0 + s.wheel_speed_radps.abs()));
+            assert!(
+                (s.ring_speed_radps + r.rho1 * s.mg1_speed_radps).abs()
+                    < 1e-9 * (1.0 + s.ring_speed_radps.abs())
+            );
+            assert!(
+                (s.ring_speed_radps + r.rho2 * s.mg2_speed_radps).abs()
+                    < 1e-9 * (1.0 + s.ring_speed_radps.abs())
+            );
+            assert!(
+                (s.wheel_speed_radps - s.ring_speed_radps / r.final_drive).abs()
+                    < 1e-9 * (1.0 + s.wheel_speed_radps.abs())
+            );
         }
     });
     assert!(engaged > 20_000);
@@ -114,7 +133,13 @@ fn battery_current_is_the_sum_of_the_inverter_currents_eq22() {
     let mut plant = Plant::new(&v, 0.6);
     manoeuvre(&mut plant, |_, _, s| {
         let sum = s.mg1_dc_current_a + s.mg2_dc_current_a;
-        assert!((s.battery_current_a - sum).abs() < 1e-9 * (1.0 + sum.abs()), "tick {}: {} vs {}", s.tick, s.battery_current_a, sum);
+        assert!(
+            (s.battery_current_a - sum).abs() < 1e-9 * (1.0 + sum.abs()),
+            "tick {}: {} vs {}",
+            s.tick,
+            s.battery_current_a,
+            sum
+        );
     });
 }
 
@@ -126,15 +151,35 @@ fn energy_audit_closes_over_a_manoeuvre() {
         let mut fuel = 0.0;
         manoeuvre(&mut plant, |_, _, s| {
             fuel += s.engine_fuel_rate_gps;
-            assert_eq!(s.fault_bits & bus::fault::BATTERY_POWER, 0, "{name}: tick {} asks more than the battery can give", s.tick);
+            assert_eq!(
+                s.fault_bits & bus::fault::BATTERY_POWER,
+                0,
+                "{name}: tick {} asks more than the battery can give",
+                s.tick
+            );
         });
         let a = plant.audit();
-        assert!(fuel > 0.0 && a.fuel_chemical_j > 0.0, "{name}: the engine ran");
-        assert!(a.clutch_loss_j > 0.0, "{name}: engaging at speed costs energy");
+        assert!(
+            fuel > 0.0 && a.fuel_chemical_j > 0.0,
+            "{name}: the engine ran"
+        );
+        assert!(
+            a.clutch_loss_j > 0.0,
+            "{name}: engaging at speed costs energy"
+        );
         assert!(a.friction_brake_j > 0.0);
-        assert!(a.engine_loss_j() > 0.0 && a.mg1_loss_j() > 0.0 && a.mg2_loss_j() > 0.0 && a.battery_loss_j > 0.0);
+        assert!(
+            a.engine_loss_j() > 0.0
+                && a.mg1_loss_j() > 0.0
+                && a.mg2_loss_j() > 0.0
+                && a.battery_loss_j > 0.0
+        );
         let scale = a.fuel_chemical_j + a.mg1_dc_energy_j.abs() + a.mg2_dc_energy_j.abs();
-        assert!(a.closure_error_j().abs() < 2e-3 * scale, "{name}: closure {} J of {scale} J: {a:#?}", a.closure_error_j());
+        assert!(
+            a.closure_error_j().abs() < 2e-3 * scale,
+            "{name}: closure {} J of {scale} J: {a:#?}",
+            a.closure_error_j()
+        );
         // the vehicle ends at rest
         assert_eq!(plant.sensors().vehicle_speed_mps, 0.0);
     }

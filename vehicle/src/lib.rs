@@ -46,7 +46,13 @@ impl Ratios {
         let rho2 = g.msr_sun_teeth as f64 / g.msr_ring_teeth as f64;
         let final_drive = (g.counter_driven_teeth as f64 / g.counter_drive_teeth as f64)
             * (g.final_driven_teeth as f64 / g.final_drive_teeth as f64);
-        Ratios { rho1, rho2, k1: (1.0 + rho1) / rho1, k2: rho2 / rho1, final_drive }
+        Ratios {
+            rho1,
+            rho2,
+            k1: (1.0 + rho1) / rho1,
+            k2: rho2 / rho1,
+            final_drive,
+        }
     }
 
     /// Eq. 15: MG1 speed from engine and MG2 speed (clutch released).
@@ -111,9 +117,14 @@ impl Vehicle {
     /// Parses and validates vehicle TOML; `path` is used in messages.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<Vehicle, VehicleError> {
         if text.trim().is_empty() {
-            return Err(VehicleError::new(path, None, "the file is empty; a vehicle file needs [body], [gears], [engine], [mg1], [mg2], [battery], [electrical], [brakes] and [control]"));
+            return Err(VehicleError::new(
+                path,
+                None,
+                "the file is empty; a vehicle file needs [body], [gears], [engine], [mg1], [mg2], [battery], [electrical], [brakes] and [control]",
+            ));
         }
-        let spec: VehicleSpec = toml::from_str(text).map_err(|e| VehicleError::toml(path, text, &e))?;
+        let spec: VehicleSpec =
+            toml::from_str(text).map_err(|e| VehicleError::toml(path, text, &e))?;
         Vehicle::from_spec(spec, path)
     }
 
@@ -123,16 +134,28 @@ impl Vehicle {
         let t = |key: &str, r: Result<blocks::Table1d, blocks::TableError>| {
             r.map_err(|e| VehicleError::new(path, Some(key), &e.to_string()))
         };
-        let engine_maps = EngineMaps::build(&spec.engine).map_err(|(key, e)| VehicleError::new(path, Some(&key), &e))?;
-        let optimal_line = OptimalLine::compute(&engine_maps, &spec.engine)
-            .map_err(|e| VehicleError::new(path, Some("engine.bsfc_g_per_kwh"), &format!("no optimal operating line: {e}")))?;
+        let engine_maps = EngineMaps::build(&spec.engine)
+            .map_err(|(key, e)| VehicleError::new(path, Some(&key), &e))?;
+        let optimal_line = OptimalLine::compute(&engine_maps, &spec.engine).map_err(|e| {
+            VehicleError::new(
+                path,
+                Some("engine.bsfc_g_per_kwh"),
+                &format!("no optimal operating line: {e}"),
+            )
+        })?;
         let battery_ocv = t(
             "battery.ocv_soc_frac",
-            blocks::Table1d::new(spec.battery.ocv_soc_frac.clone(), spec.battery.ocv_v.clone()),
+            blocks::Table1d::new(
+                spec.battery.ocv_soc_frac.clone(),
+                spec.battery.ocv_v.clone(),
+            ),
         )?;
         let charge_power = t(
             "control.charge_power_soc_frac",
-            blocks::Table1d::new(spec.control.charge_power_soc_frac.clone(), spec.control.charge_power_w.clone()),
+            blocks::Table1d::new(
+                spec.control.charge_power_soc_frac.clone(),
+                spec.control.charge_power_w.clone(),
+            ),
         )?;
         Ok(Vehicle {
             ratios: Ratios::from_gears(&spec.gears),
@@ -164,24 +187,51 @@ impl Vehicle {
     pub fn road_load_n(&self, vehicle_speed_mps: f64) -> f64 {
         let b = &self.spec.body;
         let v = vehicle_speed_mps;
-        let roll = if v.abs() > 1e-3 { b.mass_kg * b.gravity_mps2 * b.road_grade_rad.cos() * b.rolling_resistance_coef * v.signum() } else { 0.0 };
+        let roll = if v.abs() > 1e-3 {
+            b.mass_kg
+                * b.gravity_mps2
+                * b.road_grade_rad.cos()
+                * b.rolling_resistance_coef
+                * v.signum()
+        } else {
+            0.0
+        };
         0.5 * b.air_density_kg_per_m3 * b.drag_coef * b.frontal_area_m2 * v * v.abs()
             + roll
             + b.mass_kg * b.gravity_mps2 * b.road_grade_rad.sin()
     }
 
     /// Mass of the vehicle plus the rotating inertias it drags along in EV
-    /// mode, referred to the road.
+    /// mode (engine at rest), referred to the road.
     pub fn equivalent_mass_kg(&self) -> f64 {
-        let b = &self.spec.body;
-        let g = &self.spec.gears;
+        let m_mm = self.mass_matrix_kgm2()[1][1];
+        let mg2_per_wheel = self.ratios.final_drive / self.ratios.rho2;
+        let r = self.spec.body.wheel_radius_m;
+        m_mm * mg2_per_wheel * mg2_per_wheel / (r * r)
+    }
+
+    /// The gear train's mass matrix over the generalised speeds
+    /// `(ω_engine, ω_mg2)` (derivation in the plant's `gear_train` module):
+    ///
+    /// ```text
+    /// | J_e + J_g k1²     J_g k1 k2                              |
+    /// | J_g k1 k2         J_g k2² + J_m + (J_r + J_v / G_d²) ρ2² |
+    /// ```
+    pub fn mass_matrix_kgm2(&self) -> [[f64; 2]; 2] {
+        let s = &self.spec;
         let r = &self.ratios;
-        let w = b.wheel_radius_m;
-        // inertia at the ring, then at the wheel
-        let j_ring = g.ring_inertia_kgm2
-            + (self.spec.mg2.rotor_inertia_kgm2 + g.msr_sun_inertia_kgm2) / (r.rho2 * r.rho2)
-            + (self.spec.mg1.rotor_inertia_kgm2 + g.ps_sun_inertia_kgm2) / (r.rho1 * r.rho1);
-        b.mass_kg + (b.wheel_inertia_kgm2 + j_ring * r.final_drive * r.final_drive) / (w * w)
+        let g = &s.gears;
+        let b = &s.body;
+        let j_e = s.engine.inertia_kgm2 + g.carrier_inertia_kgm2;
+        let j_g = s.mg1.rotor_inertia_kgm2 + g.ps_sun_inertia_kgm2;
+        let j_m = s.mg2.rotor_inertia_kgm2 + g.msr_sun_inertia_kgm2;
+        let j_v = b.mass_kg * b.wheel_radius_m * b.wheel_radius_m + b.wheel_inertia_kgm2;
+        let gd = r.final_drive;
+        let m00 = j_e + j_g * r.k1 * r.k1;
+        let m01 = j_g * r.k1 * r.k2;
+        let m11 =
+            j_g * r.k2 * r.k2 + j_m + (g.ring_inertia_kgm2 + j_v / (gd * gd)) * r.rho2 * r.rho2;
+        [[m00, m01], [m01, m11]]
     }
 
     /// Short display name.

@@ -181,3 +181,29 @@ pub struct Control {
     /// Below this speed regeneration fades out and the friction brakes take over.
     pub regen_fade_speed_mps: f64,
 }
+
+impl Motor {
+    /// The machine as its controller sees it: field-oriented control
+    /// parameters and torque limits.
+    pub fn controller_params(&self) -> (blocks::foc::FocParams, blocks::foc::TorqueLimits) {
+        (
+            blocks::foc::FocParams {
+                pole_pairs: self.pole_pairs_count as f64,
+                psi_wb: self.pm_flux_linkage_wb,
+                ld_h: self.d_inductance_h,
+                lq_h: self.q_inductance_h,
+                r_ohm: self.stator_resistance_ohm,
+                max_current_a: self.max_current_a,
+                voltage_margin_frac: 0.92,
+            },
+            blocks::foc::TorqueLimits {
+                max_torque_nm: self.max_torque_nm,
+                max_power_w: self.max_power_w,
+                max_speed_radps: self.max_speed_rpm * crate::RPM_TO_RADPS,
+                speed_derate_start_frac: 0.97,
+                // full torque in 0.1 s
+                slew_nm_per_s: 10.0 * self.max_torque_nm,
+            },
+        )
+    }
+}

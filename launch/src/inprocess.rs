@@ -1,0 +1,63 @@
+//! The whole network in one process: the plant and the five controllers
+//! stepped by the tick contract of `bus` (each controller sees `Sensors(k)`
+//! and the other controllers' frames of `k - 1`).
+
+use bus::{BusFrames, Controller};
+use driver::{Cycle, Driver, DriverParams};
+use engine_ecu::EngineEcu;
+use hvc_ecu::HvcEcu;
+use mg1_ecu::Mg1Ecu;
+use mg2_ecu::Mg2Ecu;
+use plant::{Plant, PlantInputs};
+use vehicle::Vehicle;
+
+/// The six units of a network, in one process.
+#[derive(Debug)]
+pub struct InProcessNetwork {
+    pub plant: Plant,
+    pub driver: Driver,
+    pub hvc: HvcEcu,
+    pub engine: EngineEcu,
+    pub mg1: Mg1Ecu,
+    pub mg2: Mg2Ecu,
+    /// The controller frames of the last tick (all zero before tick 0).
+    prev: BusFrames,
+}
+
+impl InProcessNetwork {
+    pub fn new(v: &Vehicle, cycle: Cycle, initial_soc_frac: f64) -> InProcessNetwork {
+        InProcessNetwork {
+            plant: Plant::new(v, initial_soc_frac),
+            driver: Driver::new(DriverParams::for_vehicle(v), cycle),
+            hvc: HvcEcu::new(v),
+            engine: EngineEcu::new(v),
+            mg1: Mg1Ecu::new(v),
+            mg2: Mg2Ecu::new(v),
+            prev: BusFrames::default(),
+        }
+    }
+
+    /// One tick: every controller's frame for tick `k`, then the plant's
+    /// step to `k + 1`. Returns the frames of tick `k` (with `Sensors(k)`).
+    #[inline]
+    pub fn tick(&mut self) -> BusFrames {
+        let sensors = *self.plant.sensors();
+        let inputs = self.prev.inputs(&sensors);
+        let row = BusFrames {
+            sensors,
+            driver: self.driver.step(&inputs),
+            hvc: self.hvc.step(&inputs),
+            engine: self.engine.step(&inputs),
+            mg1: self.mg1.step(&inputs),
+            mg2: self.mg2.step(&inputs),
+        };
+        self.plant.step(&PlantInputs {
+            hvc: &row.hvc,
+            engine: &row.engine,
+            mg1: &row.mg1,
+            mg2: &row.mg2,
+        });
+        self.prev = row;
+        row
+    }
+}

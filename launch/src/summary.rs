@@ -1,0 +1,514 @@
+//! The run's summary: computed from every tick, whatever the record raster.
+
+use std::collections::BTreeMap;
+
+use bus::{BusFrames, EngineMode, HvcState, Sensors, TICK_S, VehicleMode, fault, start_reason};
+use driver::Cycle;
+use plant::EnergyAudit;
+use serde::Serialize;
+use vehicle::{MPH_TO_MPS, Vehicle};
+
+const M_PER_MILE: f64 = 1609.344;
+const L_PER_US_GALLON: f64 = 3.785_411_784;
+/// Efficiency of turning fuel into stored battery energy assumed by the SOC
+/// correction, on top of the run's mean engine efficiency: MG1, its inverter
+/// and the battery's charge path.
+pub const CHARGE_PATH_EFFICIENCY: f64 = 0.85;
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct TimeShare {
+    pub ev: f64,
+    pub hybrid: f64,
+    pub engine_off: f64,
+    pub engine_idle: f64,
+    pub engine_power: f64,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct StartEvent {
+    pub tick: u64,
+    pub time_s: f64,
+    pub reason: &'static str,
+    pub soc_frac: f64,
+    pub wheel_torque_req_nm: f64,
+    pub vehicle_speed_mph: f64,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Losses {
+    pub engine_j: f64,
+    pub mg1_j: f64,
+    pub mg1_copper_j: f64,
+    pub mg1_iron_j: f64,
+    pub mg1_inverter_j: f64,
+    pub mg2_j: f64,
+    pub mg2_copper_j: f64,
+    pub mg2_iron_j: f64,
+    pub mg2_inverter_j: f64,
+    pub battery_j: f64,
+    pub boost_converter_j: f64,
+    pub accessories_j: f64,
+    pub aerodynamic_j: f64,
+    pub rolling_j: f64,
+    pub friction_brakes_j: f64,
+    pub driveline_j: f64,
+    pub clutch_j: f64,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct EnergyAuditSummary {
+    pub fuel_chemical_j: f64,
+    pub battery_chemical_j: f64,
+    pub engine_work_j: f64,
+    pub wheel_work_j: f64,
+    pub wheel_work_positive_j: f64,
+    pub wheel_work_negative_j: f64,
+    pub friction_brake_j: f64,
+    pub losses: Losses,
+    pub grade_work_j: f64,
+    pub kinetic_energy_change_j: f64,
+    pub magnetic_energy_change_j: f64,
+    pub sources_j: f64,
+    pub sinks_j: f64,
+    pub closure_error_j: f64,
+    pub closure_error_frac: f64,
+}
+
+impl EnergyAuditSummary {
+    pub fn from_audit(a: &EnergyAudit) -> EnergyAuditSummary {
+        EnergyAuditSummary {
+            fuel_chemical_j: a.fuel_chemical_j,
+            battery_chemical_j: a.battery_chemical_j,
+            engine_work_j: a.engine_work_j,
+            wheel_work_j: a.wheel_work_positive_j + a.wheel_work_negative_j,
+            wheel_work_positive_j: a.wheel_work_positive_j,
+            wheel_work_negative_j: a.wheel_work_negative_j,
+            friction_brake_j: a.friction_brake_j,
+            losses: Losses {
+                engine_j: a.engine_loss_j(),
+                mg1_j: a.mg1_loss_j(),
+                mg1_copper_j: a.mg1_copper_loss_j,
+                mg1_iron_j: a.mg1_iron_loss_j,
+                mg1_inverter_j: a.mg1_inverter_loss_j,
+                mg2_j: a.mg2_loss_j(),
+                mg2_copper_j: a.mg2_copper_loss_j,
+                mg2_iron_j: a.mg2_iron_loss_j,
+                mg2_inverter_j: a.mg2_inverter_loss_j,
+                battery_j: a.battery_loss_j,
+                boost_converter_j: a.boost_loss_j,
+                accessories_j: a.aux_j,
+                aerodynamic_j: a.aero_loss_j,
+                rolling_j: a.rolling_loss_j,
+                friction_brakes_j: a.friction_brake_j,
+                driveline_j: a.driveline_loss_j,
+                clutch_j: a.clutch_loss_j,
+            },
+            grade_work_j: a.grade_work_j,
+            kinetic_energy_change_j: a.kinetic_energy_change_j(),
+            magnetic_energy_change_j: a.magnetic_energy_change_j(),
+            sources_j: a.sources_j(),
+            sinks_j: a.sinks_j(),
+            closure_error_j: a.closure_error_j(),
+            closure_error_frac: a.closure_error_frac(),
+        }
+    }
+}
+
+/// What `summary.json` holds.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Summary {
+    pub mode: String,
+    pub network: String,
+    pub vehicle: String,
+    pub cycle: String,
+    pub ticks: u64,
+    pub sim_time_s: f64,
+    pub wall_time_s: f64,
+    pub realtime_factor: f64,
+    pub distance_km: f64,
+    pub distance_mi: f64,
+    pub fuel_g: f64,
+    pub fuel_l: f64,
+    pub fuel_l_per_100km: Option<f64>,
+    pub mpg: Option<f64>,
+    /// Fuel plus the fuel the net battery energy used would have cost
+    /// (`battery chemical energy / (LHV * mean engine efficiency * 0.85)`).
+    pub soc_corrected_fuel_g: f64,
+    pub mpg_soc_corrected: Option<f64>,
+    pub soc_start: f64,
+    pub soc_end: f64,
+    pub soc_min: f64,
+    pub soc_max: f64,
+    pub speed_error_max_mph: f64,
+    pub speed_error_rms_mph: f64,
+    pub speed_error_ev_max_mph: f64,
+    pub speed_error_ev_rms_mph: f64,
+    pub speed_error_hybrid_max_mph: f64,
+    pub speed_error_hybrid_rms_mph: f64,
+    /// Ticks (1 ms samples) outside the EPA driver tolerance.
+    pub trace_violations: u64,
+    pub trace_violation_s: f64,
+    pub time_share: TimeShare,
+    pub engine_starts: u64,
+    pub engine_start_events: Vec<StartEvent>,
+    pub clutch_events: u64,
+    pub hvc_transitions: u64,
+    /// Ticks with each plant fault bit set (only bits that occurred).
+    pub fault_ticks: BTreeMap<String, u64>,
+    pub energy_audit: EnergyAuditSummary,
+}
+
+/// Accumulates the summary tick by tick.
+#[derive(Debug, Clone)]
+pub struct SummaryBuilder {
+    cycle: Cycle,
+    ticks: u64,
+    fuel_g: f64,
+    soc_start: f64,
+    soc_min: f64,
+    soc_max: f64,
+    soc_last: f64,
+    distance_m: f64,
+    err_max: [f64; 3], // all, ev, hybrid (m/s)
+    err_sq: [f64; 3],
+    err_n: [u64; 3],
+    violations: u64,
+    vehicle_mode: [u64; 2],
+    engine_mode: [u64; 3],
+    starts: Vec<StartEvent>,
+    clutch_events: u64,
+    hvc_transitions: u64,
+    last_state: Option<u32>,
+    last_clutch: Option<u32>,
+    faults: [u64; 16],
+}
+
+fn reason_name(r: u32) -> &'static str {
+    match r {
+        start_reason::SOC_LOW => "soc_low_and_torque_request",
+        start_reason::SOC_EMERGENCY => "soc_emergency",
+        start_reason::POWER_DEMAND => "power_demand",
+        _ => "none",
+    }
+}
+
+pub fn fault_name(bit: u32) -> &'static str {
+    match bit {
+        fault::BATTERY_CURRENT => "battery_current",
+        fault::BATTERY_SOC => "battery_soc",
+        fault::BATTERY_POWER => "battery_power",
+        fault::MG1_VOLTAGE => "mg1_voltage_limit",
+        fault::MG2_VOLTAGE => "mg2_voltage_limit",
+        fault::MG1_OVERSPEED => "mg1_overspeed",
+        fault::MG2_OVERSPEED => "mg2_overspeed",
+        fault::ENGINE_OVERSPEED => "engine_overspeed",
+        fault::BAD_COMMAND => "bad_command",
+        _ => "other",
+    }
+}
+
+impl SummaryBuilder {
+    pub fn new(cycle: Cycle, initial: &Sensors) -> SummaryBuilder {
+        SummaryBuilder {
+            cycle,
+            ticks: 0,
+            fuel_g: 0.0,
+            soc_start: initial.battery_soc_frac,
+            soc_min: initial.battery_soc_frac,
+            soc_max: initial.battery_soc_frac,
+            soc_last: initial.battery_soc_frac,
+            distance_m: 0.0,
+            err_max: [0.0; 3],
+            err_sq: [0.0; 3],
+            err_n: [0; 3],
+            violations: 0,
+            vehicle_mode: [0; 2],
+            engine_mode: [0; 3],
+            starts: Vec::new(),
+            clutch_events: 0,
+            hvc_transitions: 0,
+            last_state: None,
+            last_clutch: None,
+            faults: [0; 16],
+        }
+    }
+
+    /// Observes tick `k`: `Sensors(k)` and the controllers' frames of tick `k`.
+    pub fn observe(&mut self, f: &BusFrames) {
+        let s = &f.sensors;
+        let h = &f.hvc;
+        self.ticks += 1;
+        self.observe_sensors(s);
+        let t = s.tick as f64 * TICK_S;
+        let v = s.vehicle_speed_mps;
+        let err = (v - self.cycle.speed_mps(t)).abs();
+        let hybrid = h.vehicle_mode_enum == VehicleMode::Hybrid as u32;
+        for i in [0, if hybrid { 2 } else { 1 }] {
+            self.err_max[i] = self.err_max[i].max(err);
+            self.err_sq[i] += err * err;
+            self.err_n[i] += 1;
+        }
+        let (lo, hi) = self.cycle.tolerance_band_mps(t);
+        if v < lo || v > hi {
+            self.violations += 1;
+        }
+        self.vehicle_mode[(h.vehicle_mode_enum as usize).min(1)] += 1;
+        self.engine_mode[(h.engine_mode_enum as usize).min(2)] += 1;
+        if self.last_state != Some(h.hvc_state_enum) {
+            if self.last_state.is_some() {
+                self.hvc_transitions += 1;
+            }
+            if h.hvc_state_enum == HvcState::EngineStarting as u32 {
+                self.starts.push(StartEvent {
+                    tick: s.tick,
+                    time_s: t,
+                    reason: reason_name(h.start_reason_enum),
+                    soc_frac: s.battery_soc_frac,
+                    wheel_torque_req_nm: h.wheel_torque_req_nm,
+                    vehicle_speed_mph: v / MPH_TO_MPS,
+                });
+            }
+            self.last_state = Some(h.hvc_state_enum);
+        }
+    }
+
+    /// Fuel, SOC, distance, clutch and faults from a sensor frame (each frame
+    /// `Sensors(k)`, k >= 1, carries what happened over `[k-1, k)`).
+    fn observe_sensors(&mut self, s: &Sensors) {
+        self.fuel_g += s.engine_fuel_rate_gps * TICK_S;
+        self.soc_min = self.soc_min.min(s.battery_soc_frac);
+        self.soc_max = self.soc_max.max(s.battery_soc_frac);
+        self.soc_last = s.battery_soc_frac;
+        self.distance_m = s.distance_m;
+        if let Some(c) = self.last_clutch {
+            if c != s.clutch_engaged_flag {
+                self.clutch_events += 1;
+            }
+        }
+        self.last_clutch = Some(s.clutch_engaged_flag);
+        let mut bits = s.fault_bits;
+        while bits != 0 {
+            let b = bits.trailing_zeros();
+            self.faults[b as usize] += 1;
+            bits &= bits - 1;
+        }
+    }
+
+    /// The summary, given the final sensor frame (after the last step), the
+    /// plant's audit and the wall time.
+    pub fn finish(
+        mut self,
+        last: &Sensors,
+        audit: &EnergyAudit,
+        v: &Vehicle,
+        mode: &str,
+        network: &str,
+        wall_time_s: f64,
+    ) -> Summary {
+        self.observe_sensors(last);
+        let e = &v.spec.engine;
+        let sim_time_s = self.ticks as f64 * TICK_S;
+        let km = self.distance_m / 1000.0;
+        let mi = self.distance_m / M_PER_MILE;
+        let fuel_l = self.fuel_g / 1000.0 / e.fuel_density_kg_per_l;
+        let per_100km = |l: f64| {
+            if km > 0.01 {
+                Some(l / km * 100.0)
+            } else {
+                None
+            }
+        };
+        let mpg = |l: f64| {
+            if l > 0.0 && mi > 0.0 {
+                Some(mi / (l / L_PER_US_GALLON))
+            } else {
+                None
+            }
+        };
+        // SOC correction: net battery energy as fuel at the run's engine efficiency
+        let lhv_j_per_g = e.fuel_lhv_j_per_kg / 1000.0;
+        let engine_eff = if audit.fuel_chemical_j > 0.0 {
+            (audit.engine_work_j / audit.fuel_chemical_j).clamp(0.05, 0.5)
+        } else {
+            best_engine_efficiency(v)
+        };
+        let corrected_g = self.fuel_g
+            + audit.battery_chemical_j / (lhv_j_per_g * engine_eff * CHARGE_PATH_EFFICIENCY);
+        let corrected_l = corrected_g / 1000.0 / e.fuel_density_kg_per_l;
+        let rms = |i: usize| {
+            if self.err_n[i] > 0 {
+                (self.err_sq[i] / self.err_n[i] as f64).sqrt() / MPH_TO_MPS
+            } else {
+                0.0
+            }
+        };
+        let n = self.ticks.max(1) as f64;
+        let mut fault_ticks = BTreeMap::new();
+        for (b, &count) in self.faults.iter().enumerate() {
+            if count > 0 {
+                fault_ticks.insert(fault_name(1 << b).to_string(), count);
+            }
+        }
+        Summary {
+            mode: mode.to_string(),
+            network: network.to_string(),
+            vehicle: v.name().to_string(),
+            cycle: self.cycle.name.clone(),
+            ticks: self.ticks,
+            sim_time_s,
+            wall_time_s,
+            realtime_factor: if wall_time_s > 0.0 {
+                sim_time_s / wall_time_s
+            } else {
+                0.0
+            },
+            distance_km: km,
+            distance_mi: mi,
+            fuel_g: self.fuel_g,
+            fuel_l,
+            fuel_l_per_100km: per_100km(fuel_l),
+            mpg: mpg(fuel_l),
+            soc_corrected_fuel_g: corrected_g,
+            mpg_soc_corrected: mpg(corrected_l),
+            soc_start: self.soc_start,
+            soc_end: self.soc_last,
+            soc_min: self.soc_min,
+            soc_max: self.soc_max,
+            speed_error_max_mph: self.err_max[0] / MPH_TO_MPS,
+            speed_error_rms_mph: rms(0),
+            speed_error_ev_max_mph: self.err_max[1] / MPH_TO_MPS,
+            speed_error_ev_rms_mph: rms(1),
+            speed_error_hybrid_max_mph: self.err_max[2] / MPH_TO_MPS,
+            speed_error_hybrid_rms_mph: rms(2),
+            trace_violations: self.violations,
+            trace_violation_s: self.violations as f64 * TICK_S,
+            time_share: TimeShare {
+                ev: self.vehicle_mode[VehicleMode::Ev as usize] as f64 / n,
+                hybrid: self.vehicle_mode[VehicleMode::Hybrid as usize] as f64 / n,
+                engine_off: self.engine_mode[EngineMode::Off as usize] as f64 / n,
+                engine_idle: self.engine_mode[EngineMode::Idle as usize] as f64 / n,
+                engine_power: self.engine_mode[EngineMode::Power as usize] as f64 / n,
+            },
+            engine_starts: self.starts.len() as u64,
+            engine_start_events: self.starts,
+            clutch_events: self.clutch_events,
+            hvc_transitions: self.hvc_transitions,
+            fault_ticks,
+            energy_audit: EnergyAuditSummary::from_audit(audit),
+        }
+    }
+}
+
+/// The best brake efficiency on the engine's map.
+fn best_engine_efficiency(v: &Vehicle) -> f64 {
+    let e = &v.spec.engine;
+    let best = e
+        .bsfc_g_per_kwh
+        .iter()
+        .flatten()
+        .cloned()
+        .fold(f64::INFINITY, f64::min);
+    (3.6e6 / (best * e.fuel_lhv_j_per_kg / 1000.0)).clamp(0.05, 0.5)
+}
+
+impl Summary {
+    /// The human-readable table printed at the end of a run.
+    pub fn table(&self) -> String {
+        let opt = |v: Option<f64>, digits: usize| {
+            v.map(|x| format!("{x:.digits$}"))
+                .unwrap_or_else(|| "-".into())
+        };
+        let pct = |x: f64| format!("{:.1} %", 100.0 * x);
+        let t = &self.time_share;
+        let a = &self.energy_audit;
+        let mut s = String::new();
+        let mut row = |k: &str, v: String| {
+            s.push_str(&format!("  {k:<12} {v}\n"));
+        };
+        row("network", format!("{}  ({})", self.network, self.mode));
+        row("vehicle", self.vehicle.clone());
+        row(
+            "cycle",
+            format!(
+                "{}  {:.1} s, {:.2} km ({:.2} mi)",
+                self.cycle, self.sim_time_s, self.distance_km, self.distance_mi
+            ),
+        );
+        row(
+            "fuel",
+            format!(
+                "{:.1} g  {} L/100km  {} mpg  (SOC-corrected {} mpg)",
+                self.fuel_g,
+                opt(self.fuel_l_per_100km, 2),
+                opt(self.mpg, 1),
+                opt(self.mpg_soc_corrected, 1)
+            ),
+        );
+        row(
+            "SOC",
+            format!(
+                "start {}  end {}  min {}  max {}",
+                pct(self.soc_start),
+                pct(self.soc_end),
+                pct(self.soc_min),
+                pct(self.soc_max)
+            ),
+        );
+        row(
+            "tracking",
+            format!(
+                "max {:.2} mph  rms {:.3} mph  (EV max {:.2}, hybrid max {:.2})  violations {}",
+                self.speed_error_max_mph,
+                self.speed_error_rms_mph,
+                self.speed_error_ev_max_mph,
+                self.speed_error_hybrid_max_mph,
+                self.trace_violations
+            ),
+        );
+        row(
+            "modes",
+            format!(
+                "EV {}  hybrid {}  |  engine off {}  idle {}  power {}",
+                pct(t.ev),
+                pct(t.hybrid),
+                pct(t.engine_off),
+                pct(t.engine_idle),
+                pct(t.engine_power)
+            ),
+        );
+        row(
+            "engine",
+            format!(
+                "{} starts, {} clutch events",
+                self.engine_starts, self.clutch_events
+            ),
+        );
+        row(
+            "energy",
+            format!(
+                "fuel {:.2} MJ, battery {:+.3} MJ, wheels {:.2} MJ, friction brakes {:.3} MJ; closure {:.3} % of fuel",
+                a.fuel_chemical_j / 1e6,
+                a.battery_chemical_j / 1e6,
+                a.wheel_work_positive_j / 1e6,
+                a.friction_brake_j / 1e6,
+                100.0 * a.closure_error_frac
+            ),
+        );
+        if !self.fault_ticks.is_empty() {
+            let f: Vec<String> = self
+                .fault_ticks
+                .iter()
+                .map(|(k, v)| format!("{k} {v}"))
+                .collect();
+            row("faults", format!("ticks with: {}", f.join(", ")));
+        }
+        row(
+            "run",
+            format!(
+                "{} ticks in {:.2} s ({:.0}x real time)",
+                self.ticks, self.wall_time_s, self.realtime_factor
+            ),
+        );
+        s
+    }
+}
