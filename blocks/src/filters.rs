@@ -11,11 +11,7 @@ pub struct RateLimiter {
 
 impl RateLimiter {
     pub fn new(rise_per_s: f64, fall_per_s: f64, initial: f64) -> Self {
-        Self {
-            rise_per_s: rise_per_s.abs(),
-            fall_per_s: fall_per_s.abs(),
-            value: initial,
-        }
+        Self { rise_per_s: rise_per_s.abs(), fall_per_s: fall_per_s.abs(), value: initial }
     }
 
     pub fn value(&self) -> f64 {
@@ -30,8 +26,7 @@ impl RateLimiter {
 
     pub fn step(&mut self, target: f64, dt_s: f64) -> f64 {
         if target.is_finite() {
-            let delta =
-                (target - self.value).clamp(-self.fall_per_s * dt_s, self.rise_per_s * dt_s);
+            let delta = (target - self.value).clamp(-self.fall_per_s * dt_s, self.rise_per_s * dt_s);
             self.value += delta;
         }
         self.value
@@ -52,12 +47,7 @@ pub struct FirstOrderLag {
 
 impl FirstOrderLag {
     pub fn new(tau_s: f64, initial: f64) -> Self {
-        Self {
-            tau_s,
-            value: initial,
-            cached_dt_s: f64::NAN,
-            cached_alpha: 1.0,
-        }
+        Self { tau_s, value: initial, cached_dt_s: f64::NAN, cached_alpha: 1.0 }
     }
 
     pub fn value(&self) -> f64 {
@@ -76,11 +66,7 @@ impl FirstOrderLag {
         }
         if dt_s != self.cached_dt_s {
             self.cached_dt_s = dt_s;
-            self.cached_alpha = if self.tau_s > 0.0 {
-                1.0 - (-dt_s / self.tau_s).exp()
-            } else {
-                1.0
-            };
+            self.cached_alpha = if self.tau_s > 0.0 { 1.0 - (-dt_s / self.tau_s).exp() } else { 1.0 };
         }
         self.value += (input - self.value) * self.cached_alpha;
         self.value

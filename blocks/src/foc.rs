@@ -40,14 +40,19 @@ impl FocParams {
     /// `dc_bus_v`. Below base speed `id = 0`; above it, the d current weakens
     /// the field just enough to keep the voltage inside the limit.
     pub fn current_refs(&self, torque_nm: f64, speed_radps: f64, dc_bus_v: f64) -> CurrentRefs {
-        let t = if torque_nm.is_finite() {
-            torque_nm
-        } else {
-            0.0
-        };
+        let t = if torque_nm.is_finite() { torque_nm } else { 0.0 };
         let we = (self.pole_pairs * speed_radps).abs();
         let imax = self.max_current_a;
         let v_max = self.voltage_margin_frac * dc_bus_v.max(0.0) / 3f64.sqrt();
+        // fast path: q current alone, inside the current limit and the voltage ellipse
+        let k0 = 1.5 * self.pole_pairs * self.psi_wb;
+        let iq0 = t / k0;
+        if iq0.abs() <= imax {
+            let lq_iq = self.lq_h * iq0;
+            if we * we * (lq_iq * lq_iq + self.psi_wb * self.psi_wb) <= v_max * v_max {
+                return CurrentRefs { id_a: 0.0, iq_a: iq0, torque_nm: t, limited: false };
+            }
+        }
         let mut limited = false;
         let mut id: f64 = 0.0;
         let mut iq = 0.0;
@@ -82,12 +87,7 @@ impl FocParams {
         if (torque - t).abs() > 1e-6 * (1.0 + t.abs()) {
             limited = true;
         }
-        CurrentRefs {
-            id_a: id,
-            iq_a: iq,
-            torque_nm: torque,
-            limited,
-        }
+        CurrentRefs { id_a: id, iq_a: iq, torque_nm: torque, limited }
     }
 }
 
@@ -128,13 +128,8 @@ mod tests {
                 let vd = we * p.lq_h * r.iq_a;
                 let vq = we * (p.psi_wb + p.ld_h * r.id_a);
                 let v_max = 0.92 * 650.0 / 3f64.sqrt();
-                assert!(
-                    (vd * vd + vq * vq).sqrt() <= v_max * (1.0 + 1e-6),
-                    "voltage at {speed} rad/s, {t} Nm"
-                );
-                assert!(
-                    (r.id_a * r.id_a + r.iq_a * r.iq_a).sqrt() <= p.max_current_a * (1.0 + 1e-9)
-                );
+                assert!((vd * vd + vq * vq).sqrt() <= v_max * (1.0 + 1e-6), "voltage at {speed} rad/s, {t} Nm");
+                assert!((r.id_a * r.id_a + r.iq_a * r.iq_a).sqrt() <= p.max_current_a * (1.0 + 1e-9));
             }
         }
     }
@@ -239,10 +234,7 @@ impl TorqueController {
         TorqueController {
             foc,
             limits,
-            trim: crate::Pi::new(crate::PiGains {
-                kp: 0.0,
-                ki_per_s: 30.0,
-            }),
+            trim: crate::Pi::new(crate::PiGains { kp: 0.0, ki_per_s: 30.0 }),
             trim_limit_nm: 0.03 * limits.max_torque_nm,
             last_cmd_nm: 0.0,
             last_limited: true,
@@ -251,11 +243,7 @@ impl TorqueController {
     }
 
     pub fn step(&mut self, torque_req_nm: f64, m: &MachineSample, dt_s: f64) -> TorqueOutput {
-        let req = if torque_req_nm.is_finite() {
-            torque_req_nm
-        } else {
-            0.0
-        };
+        let req = if torque_req_nm.is_finite() { torque_req_nm } else { 0.0 };
         let (lim, speed_derated) = self.limits.limit_nm(m.speed_radps, req.signum());
         let cmd = self.slew.step(req.clamp(-lim, lim), dt_s).clamp(-lim, lim);
         let [a, b, c] = m.phase_currents_a;
@@ -266,18 +254,9 @@ impl TorqueController {
         let trim = if self.last_limited || m.voltage_limited || self.last_cmd_nm == 0.0 {
             self.trim.integrator()
         } else {
-            self.trim.step(
-                self.last_cmd_nm - est,
-                dt_s,
-                -self.trim_limit_nm,
-                self.trim_limit_nm,
-            )
+            self.trim.step(self.last_cmd_nm - est, dt_s, -self.trim_limit_nm, self.trim_limit_nm)
         };
-        let refs = self.foc.current_refs(
-            if cmd == 0.0 { 0.0 } else { cmd + trim },
-            m.speed_radps,
-            m.dc_bus_v,
-        );
+        let refs = self.foc.current_refs(if cmd == 0.0 { 0.0 } else { cmd + trim }, m.speed_radps, m.dc_bus_v);
         self.last_cmd_nm = cmd;
         self.last_limited = limited_now || refs.limited;
         TorqueOutput {

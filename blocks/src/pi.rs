@@ -23,10 +23,7 @@ pub struct Pi {
 
 impl Pi {
     pub fn new(gains: PiGains) -> Self {
-        Self {
-            gains,
-            integrator: 0.0,
-        }
+        Self { gains, integrator: 0.0 }
     }
 
     pub fn gains(&self) -> PiGains {
@@ -41,11 +38,7 @@ impl Pi {
     /// Sets the integrator (bumpless transfer: preset it to the output the
     /// previous controller produced).
     pub fn reset_to(&mut self, integrator: f64) {
-        self.integrator = if integrator.is_finite() {
-            integrator
-        } else {
-            0.0
-        };
+        self.integrator = if integrator.is_finite() { integrator } else { 0.0 };
     }
 
     /// One step: returns the output clamped to `[lo, hi]`. A non-finite error

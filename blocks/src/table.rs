@@ -8,44 +8,23 @@ pub enum TableError {
     #[error("{axis} axis needs at least 2 points, has {len}")]
     TooShort { axis: &'static str, len: usize },
     #[error("{axis} value {index} is not a finite number ({value})")]
-    NotFinite {
-        axis: &'static str,
-        index: usize,
-        value: f64,
-    },
+    NotFinite { axis: &'static str, index: usize, value: f64 },
     #[error(
         "{axis} axis must be strictly increasing: point {index} ({value}) is not above the one before ({previous})"
     )]
-    NotIncreasing {
-        axis: &'static str,
-        index: usize,
-        value: f64,
-        previous: f64,
-    },
+    NotIncreasing { axis: &'static str, index: usize, value: f64, previous: f64 },
     #[error("expected {expected} {what}, found {found}")]
-    Shape {
-        what: &'static str,
-        expected: usize,
-        found: usize,
-    },
+    Shape { what: &'static str, expected: usize, found: usize },
 }
 
 fn check_axis(axis: &'static str, xs: &[f64]) -> Result<(), TableError> {
     if xs.len() < 2 {
-        return Err(TableError::TooShort {
-            axis,
-            len: xs.len(),
-        });
+        return Err(TableError::TooShort { axis, len: xs.len() });
     }
     check_finite(axis, xs)?;
     for i in 1..xs.len() {
         if xs[i] <= xs[i - 1] {
-            return Err(TableError::NotIncreasing {
-                axis,
-                index: i,
-                value: xs[i],
-                previous: xs[i - 1],
-            });
+            return Err(TableError::NotIncreasing { axis, index: i, value: xs[i], previous: xs[i - 1] });
         }
     }
     Ok(())
@@ -53,11 +32,7 @@ fn check_axis(axis: &'static str, xs: &[f64]) -> Result<(), TableError> {
 
 fn check_finite(axis: &'static str, vs: &[f64]) -> Result<(), TableError> {
     match vs.iter().position(|v| !v.is_finite()) {
-        Some(index) => Err(TableError::NotFinite {
-            axis,
-            index,
-            value: vs[index],
-        }),
+        Some(index) => Err(TableError::NotFinite { axis, index, value: vs[index] }),
         None => Ok(()),
     }
 }
@@ -67,8 +42,8 @@ fn check_finite(axis: &'static str, vs: &[f64]) -> Result<(), TableError> {
 #[inline]
 fn locate(xs: &[f64], x: f64) -> (usize, f64) {
     let n = xs.len();
-    if !(x > xs[0]) {
-        // also catches NaN: clamp to the first point
+    if x.partial_cmp(&xs[0]) != Some(std::cmp::Ordering::Greater) {
+        // at or below the first point, or NaN: clamp to the first point
         return (0, 0.0);
     }
     if x >= xs[n - 1] {
@@ -92,11 +67,7 @@ impl Table1d {
     pub fn new(xs: Vec<f64>, ys: Vec<f64>) -> Result<Self, TableError> {
         check_axis("x", &xs)?;
         if ys.len() != xs.len() {
-            return Err(TableError::Shape {
-                what: "y values (one per x)",
-                expected: xs.len(),
-                found: ys.len(),
-            });
+            return Err(TableError::Shape { what: "y values (one per x)", expected: xs.len(), found: ys.len() });
         }
         check_finite("y", &ys)?;
         Ok(Self { xs, ys })
@@ -131,11 +102,7 @@ impl Table2d {
         check_axis("x", &xs)?;
         check_axis("y", &ys)?;
         if rows.len() != xs.len() {
-            return Err(TableError::Shape {
-                what: "rows (one per x)",
-                expected: xs.len(),
-                found: rows.len(),
-            });
+            return Err(TableError::Shape { what: "rows (one per x)", expected: xs.len(), found: rows.len() });
         }
         let mut z = Vec::with_capacity(xs.len() * ys.len());
         for row in rows {
@@ -200,22 +167,13 @@ mod tests {
 
     #[test]
     fn table1d_rejects_bad_axes() {
-        assert!(matches!(
-            Table1d::new(vec![0.0], vec![1.0]),
-            Err(TableError::TooShort { .. })
-        ));
+        assert!(matches!(Table1d::new(vec![0.0], vec![1.0]), Err(TableError::TooShort { .. })));
         assert!(matches!(
             Table1d::new(vec![0.0, 0.0], vec![1.0, 2.0]),
             Err(TableError::NotIncreasing { index: 1, .. })
         ));
-        assert!(matches!(
-            Table1d::new(vec![0.0, f64::NAN], vec![1.0, 2.0]),
-            Err(TableError::NotFinite { .. })
-        ));
-        assert!(matches!(
-            Table1d::new(vec![0.0, 1.0], vec![1.0]),
-            Err(TableError::Shape { .. })
-        ));
+        assert!(matches!(Table1d::new(vec![0.0, f64::NAN], vec![1.0, 2.0]), Err(TableError::NotFinite { .. })));
+        assert!(matches!(Table1d::new(vec![0.0, 1.0], vec![1.0]), Err(TableError::Shape { .. })));
         assert!(matches!(
             Table1d::new(vec![0.0, 1.0], vec![1.0, f64::INFINITY]),
             Err(TableError::NotFinite { axis: "y", .. })
@@ -224,12 +182,7 @@ mod tests {
 
     #[test]
     fn table2d_bilinear_and_clamped() {
-        let t = Table2d::new(
-            vec![0.0, 2.0],
-            vec![0.0, 1.0],
-            &[vec![0.0, 1.0], vec![2.0, 3.0]],
-        )
-        .unwrap();
+        let t = Table2d::new(vec![0.0, 2.0], vec![0.0, 1.0], &[vec![0.0, 1.0], vec![2.0, 3.0]]).unwrap();
         assert_eq!(t.eval(0.0, 0.0), 0.0);
         assert_eq!(t.eval(2.0, 1.0), 3.0);
         assert_eq!(t.eval(1.0, 0.5), 1.5);

@@ -62,10 +62,7 @@ pub fn park(ab: AlphaBeta, sin_theta: f64, cos_theta: f64) -> (f64, f64) {
 /// so it is its own inverse.
 #[inline]
 pub fn inverse_park(d: f64, q: f64, sin_theta: f64, cos_theta: f64) -> AlphaBeta {
-    AlphaBeta {
-        alpha: d * cos_theta + q * sin_theta,
-        beta: d * sin_theta - q * cos_theta,
-    }
+    AlphaBeta { alpha: d * cos_theta + q * sin_theta, beta: d * sin_theta - q * cos_theta }
 }
 
 /// Eq. 26: phase currents to d, q and zero sequence at electrical angle `theta_rad`.

@@ -322,19 +322,9 @@ mod tests {
     fn check_layout<F: Frame>() {
         let sum: usize = F::FIELDS.iter().map(|f| f.ty.size()).sum();
         assert_eq!(sum, std::mem::size_of::<F>(), "{} has padding", F::NAME);
-        assert_eq!(
-            F::FIELDS[0].name,
-            "tick",
-            "{} must start with its tick",
-            F::NAME
-        );
+        assert_eq!(F::FIELDS[0].name, "tick", "{} must start with its tick", F::NAME);
         for f in F::FIELDS {
-            assert!(
-                crate::unit_of(f.name).is_some(),
-                "{}.{} has no unit suffix",
-                F::NAME,
-                f.name
-            );
+            assert!(crate::unit_of(f.name).is_some(), "{}.{} has no unit suffix", F::NAME, f.name);
         }
         let mut v = vec![0.0; F::FIELDS.len()];
         F::default().write_values(&mut v);

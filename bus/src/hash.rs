@@ -24,14 +24,7 @@ const fn mix_u64(h: u64, v: u64) -> u64 {
     mix_bytes(h, &v.to_le_bytes())
 }
 
-const fn mix_frame(
-    mut h: u64,
-    name: &str,
-    type_name: &str,
-    size: usize,
-    align: usize,
-    fields: &[FieldInfo],
-) -> u64 {
+const fn mix_frame(mut h: u64, name: &str, type_name: &str, size: usize, align: usize, fields: &[FieldInfo]) -> u64 {
     h = mix_bytes(h, name.as_bytes());
     h = mix_bytes(h, type_name.as_bytes());
     h = mix_u64(h, size as u64);
@@ -86,13 +79,7 @@ pub fn interface_description() -> Vec<String> {
             std::mem::align_of::<F>()
         ));
         for f in F::FIELDS {
-            out.push(format!(
-                "{}.{} {} @{}",
-                F::NAME,
-                f.name,
-                f.ty.name(),
-                f.offset
-            ));
+            out.push(format!("{}.{} {} @{}", F::NAME, f.name, f.ty.name(), f.offset));
         }
     }
     let mut out = Vec::new();
@@ -111,16 +98,8 @@ mod tests {
     use crate::FieldType;
 
     const BASE: [FieldInfo; 2] = [
-        FieldInfo {
-            name: "tick",
-            ty: FieldType::U64,
-            offset: 0,
-        },
-        FieldInfo {
-            name: "x_m",
-            ty: FieldType::F64,
-            offset: 8,
-        },
+        FieldInfo { name: "tick", ty: FieldType::U64, offset: 0 },
+        FieldInfo { name: "x_m", ty: FieldType::F64, offset: 8 },
     ];
 
     fn h(fields: &[FieldInfo], size: usize) -> u64 {

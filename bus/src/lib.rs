@@ -115,14 +115,8 @@ pub enum UnitId {
 }
 
 impl UnitId {
-    pub const ALL: [UnitId; 6] = [
-        UnitId::Plant,
-        UnitId::Driver,
-        UnitId::HvcEcu,
-        UnitId::EngineEcu,
-        UnitId::Mg1Ecu,
-        UnitId::Mg2Ecu,
-    ];
+    pub const ALL: [UnitId; 6] =
+        [UnitId::Plant, UnitId::Driver, UnitId::HvcEcu, UnitId::EngineEcu, UnitId::Mg1Ecu, UnitId::Mg2Ecu];
 
     /// The unit's name, as in network files and binary names.
     pub const fn name(self) -> &'static str {
@@ -168,14 +162,7 @@ impl BusFrames {
     /// The inputs of tick `k` when `self` holds the controller frames of
     /// tick `k - 1` and `sensors` is `Sensors(k)`.
     pub fn inputs<'a>(&'a self, sensors: &'a Sensors) -> Inputs<'a> {
-        Inputs {
-            sensors,
-            driver: &self.driver,
-            hvc: &self.hvc,
-            engine: &self.engine,
-            mg1: &self.mg1,
-            mg2: &self.mg2,
-        }
+        Inputs { sensors, driver: &self.driver, hvc: &self.hvc, engine: &self.engine, mg1: &self.mg1, mg2: &self.mg2 }
     }
 }
 

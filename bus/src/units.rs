@@ -33,10 +33,7 @@ pub fn unit_of(name: &str) -> Option<&'static str> {
     if name == "tick" {
         return Some("1");
     }
-    SUFFIXES
-        .iter()
-        .find(|(suffix, _)| name.ends_with(suffix))
-        .map(|(_, unit)| *unit)
+    SUFFIXES.iter().find(|(suffix, _)| name.ends_with(suffix)).map(|(_, unit)| *unit)
 }
 
 #[cfg(test)]

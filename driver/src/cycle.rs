@@ -45,6 +45,14 @@ pub struct Cycle {
     pub speeds_mps: Vec<f64>,
 }
 
+/// A position in a cycle for lookups that walk forward in time: the next
+/// lookup is almost always in the same segment or the one after, so it costs
+/// a comparison instead of a binary search. Any time order still works.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Cursor {
+    segment: usize,
+}
+
 impl Cycle {
     /// The built-in UDDS (its text is part of the build; a test parses it).
     pub fn udds() -> Result<Cycle, CycleError> {
@@ -60,37 +68,27 @@ impl Cycle {
     }
 
     pub fn load(path: &Path) -> Result<Cycle, CycleError> {
-        let err = |m: String| CycleError {
-            file: path.to_path_buf(),
-            line: None,
-            message: m,
-        };
+        let err = |m: String| CycleError { file: path.to_path_buf(), line: None, message: m };
         let text = std::fs::read_to_string(path).map_err(|e| match e.kind() {
             std::io::ErrorKind::NotFound => {
                 err("no such file (give `udds` for the built-in cycle, or the path of a CSV with `time_s` and `speed_mph`, `speed_kmh` or `speed_mps`)".into())
             }
             _ => err(format!("cannot read it: {e}")),
         })?;
-        let name = path
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "cycle".into());
+        let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "cycle".into());
         Cycle::parse(&text, path, &name)
     }
 
     /// Parses cycle CSV text; `path` is used in messages.
     pub fn parse(text: &str, path: &Path, name: &str) -> Result<Cycle, CycleError> {
-        let fail = |line: Option<usize>, m: String| CycleError {
-            file: path.to_path_buf(),
-            line,
-            message: m,
-        };
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+        let fail = |line: Option<usize>, m: String| CycleError { file: path.to_path_buf(), line, message: m };
+        let mut lines =
+            text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
         let Some((hline, header)) = lines.next() else {
-            return Err(fail(None, "the file is empty; expected a header `time_s,speed_mph` (or speed_kmh, speed_mps) and rows".into()));
+            return Err(fail(
+                None,
+                "the file is empty; expected a header `time_s,speed_mph` (or speed_kmh, speed_mps) and rows".into(),
+            ));
         };
         let cols: Vec<&str> = header.split(',').map(str::trim).collect();
         let mut time_col = None;
@@ -99,10 +97,7 @@ impl Cycle {
             let scale = match *c {
                 "time_s" => {
                     if time_col.replace(i).is_some() {
-                        return Err(fail(
-                            Some(hline + 1),
-                            "column `time_s` appears twice".into(),
-                        ));
+                        return Err(fail(Some(hline + 1), "column `time_s` appears twice".into()));
                     }
                     continue;
                 }
@@ -119,20 +114,19 @@ impl Cycle {
                 }
             };
             if speed_col.replace((i, scale)).is_some() {
-                return Err(fail(Some(hline + 1), "more than one speed column; give exactly one of `speed_mph`, `speed_kmh`, `speed_mps`".into()));
+                return Err(fail(
+                    Some(hline + 1),
+                    "more than one speed column; give exactly one of `speed_mph`, `speed_kmh`, `speed_mps`".into(),
+                ));
             }
         }
         let Some(time_col) = time_col else {
-            return Err(fail(
-                Some(hline + 1),
-                "no `time_s` column in the header".into(),
-            ));
+            return Err(fail(Some(hline + 1), "no `time_s` column in the header".into()));
         };
         let Some((speed_col, scale)) = speed_col else {
             return Err(fail(
                 Some(hline + 1),
-                "no speed column in the header; give one of `speed_mph`, `speed_kmh`, `speed_mps`"
-                    .into(),
+                "no speed column in the header; give one of `speed_mph`, `speed_kmh`, `speed_mps`".into(),
             ));
         };
         let mut times_s = Vec::new();
@@ -141,21 +135,13 @@ impl Cycle {
             let n = i + 1;
             let fields: Vec<&str> = line.split(',').map(str::trim).collect();
             if fields.len() != cols.len() {
-                return Err(fail(
-                    Some(n),
-                    format!("{} fields, the header has {}", fields.len(), cols.len()),
-                ));
+                return Err(fail(Some(n), format!("{} fields, the header has {}", fields.len(), cols.len())));
             }
             let num = |col: usize, what: &str| -> Result<f64, CycleError> {
                 let s = fields[col];
-                let v: f64 = s
-                    .parse()
-                    .map_err(|_| fail(Some(n), format!("{what} `{s}` is not a number")))?;
+                let v: f64 = s.parse().map_err(|_| fail(Some(n), format!("{what} `{s}` is not a number")))?;
                 if !v.is_finite() {
-                    return Err(fail(
-                        Some(n),
-                        format!("{what} `{s}` is not a finite number"),
-                    ));
+                    return Err(fail(Some(n), format!("{what} `{s}` is not a finite number")));
                 }
                 Ok(v)
             };
@@ -164,37 +150,24 @@ impl Cycle {
             if t < 0.0 {
                 return Err(fail(Some(n), format!("time_s = {t} is negative")));
             }
-            if let Some(&last) = times_s.last() {
-                if t <= last {
-                    return Err(fail(
-                        Some(n),
-                        format!("time_s = {t} does not increase (the row before has {last})"),
-                    ));
-                }
+            if let Some(&last) = times_s.last()
+                && t <= last
+            {
+                return Err(fail(Some(n), format!("time_s = {t} does not increase (the row before has {last})")));
             }
             if v < 0.0 {
                 return Err(fail(
                     Some(n),
-                    format!(
-                        "{} = {v} is negative (no reversing in a drive cycle)",
-                        cols[speed_col]
-                    ),
+                    format!("{} = {v} is negative (no reversing in a drive cycle)", cols[speed_col]),
                 ));
             }
             times_s.push(t);
             speeds_mps.push(v * scale);
         }
         if times_s.len() < 2 {
-            return Err(fail(
-                None,
-                format!("{} data rows; a cycle needs at least 2", times_s.len()),
-            ));
+            return Err(fail(None, format!("{} data rows; a cycle needs at least 2", times_s.len())));
         }
-        Ok(Cycle {
-            name: name.to_string(),
-            times_s,
-            speeds_mps,
-        })
+        Ok(Cycle { name: name.to_string(), times_s, speeds_mps })
     }
 
     /// Length of the cycle.
@@ -202,17 +175,34 @@ impl Cycle {
         self.times_s.last().copied().unwrap_or(0.0)
     }
 
-    /// Index `i` with `times[i] <= t < times[i+1]`, clamped to a valid segment.
+    /// Index `i` with `times[i] <= t < times[i+1]`, clamped to a valid
+    /// segment, starting the search at the cursor.
     #[inline]
-    fn segment(&self, t: f64) -> usize {
+    fn segment(&self, cur: &mut Cursor, t: f64) -> usize {
         let n = self.times_s.len();
-        let upper = self.times_s.partition_point(|&x| x <= t);
-        upper.clamp(1, n - 1) - 1
+        let ts = &self.times_s;
+        let h = cur.segment;
+        for i in [h, h + 1] {
+            if i + 1 < n && ts[i] <= t && t < ts[i + 1] {
+                cur.segment = i;
+                return i;
+            }
+        }
+        let upper = ts.partition_point(|&x| x <= t);
+        let i = upper.clamp(1, n - 1) - 1;
+        cur.segment = i;
+        i
     }
 
     /// Reference speed at `t` (linear between points, held beyond the ends).
     #[inline]
     pub fn speed_mps(&self, t: f64) -> f64 {
+        self.speed_at(&mut Cursor::default(), t)
+    }
+
+    /// [`Cycle::speed_mps`] with a cursor.
+    #[inline]
+    pub fn speed_at(&self, cur: &mut Cursor, t: f64) -> f64 {
         let n = self.times_s.len();
         if t <= self.times_s[0] {
             return self.speeds_mps[0];
@@ -220,7 +210,7 @@ impl Cycle {
         if t >= self.times_s[n - 1] {
             return self.speeds_mps[n - 1];
         }
-        let i = self.segment(t);
+        let i = self.segment(cur, t);
         let (t0, t1) = (self.times_s[i], self.times_s[i + 1]);
         let (v0, v1) = (self.speeds_mps[i], self.speeds_mps[i + 1]);
         v0 + (v1 - v0) * (t - t0) / (t1 - t0)
@@ -229,21 +219,33 @@ impl Cycle {
     /// Slope of the trace at `t` (the segment's acceleration; 0 beyond the ends).
     #[inline]
     pub fn accel_mps2(&self, t: f64) -> f64 {
+        self.accel_at(&mut Cursor::default(), t)
+    }
+
+    /// [`Cycle::accel_mps2`] with a cursor.
+    #[inline]
+    pub fn accel_at(&self, cur: &mut Cursor, t: f64) -> f64 {
         let n = self.times_s.len();
         if t < self.times_s[0] || t >= self.times_s[n - 1] {
             return 0.0;
         }
-        let i = self.segment(t);
+        let i = self.segment(cur, t);
         (self.speeds_mps[i + 1] - self.speeds_mps[i]) / (self.times_s[i + 1] - self.times_s[i])
     }
 
     /// The EPA tolerance band at `t`: from 2 mph below the lowest to 2 mph
     /// above the highest point of the trace within 1 s of `t`.
     pub fn tolerance_band_mps(&self, t: f64) -> (f64, f64) {
+        self.tolerance_band_at(&mut [Cursor::default(); 2], t)
+    }
+
+    /// [`Cycle::tolerance_band_mps`] with cursors for the window's two ends.
+    pub fn tolerance_band_at(&self, cur: &mut [Cursor; 2], t: f64) -> (f64, f64) {
         let (a, b) = (t - TOLERANCE_WINDOW_S, t + TOLERANCE_WINDOW_S);
-        let mut lo = self.speed_mps(a).min(self.speed_mps(b));
-        let mut hi = self.speed_mps(a).max(self.speed_mps(b));
-        let start = self.times_s.partition_point(|&x| x <= a);
+        let (va, vb) = (self.speed_at(&mut cur[0], a), self.speed_at(&mut cur[1], b));
+        let mut lo = va.min(vb);
+        let mut hi = va.max(vb);
+        let start = if a < self.times_s[0] { 0 } else { self.segment(&mut cur[0], a) + 1 };
         for i in start..self.times_s.len() {
             if self.times_s[i] >= b {
                 break;
@@ -272,12 +274,8 @@ mod tests {
         let max = c.speeds_mps.iter().cloned().fold(0.0, f64::max) / MPH_TO_MPS;
         assert!((max - 56.7).abs() < 0.05, "UDDS top speed {max} mph");
         // distance 7.45 miles
-        let d: f64 = c
-            .times_s
-            .windows(2)
-            .zip(c.speeds_mps.windows(2))
-            .map(|(t, v)| (t[1] - t[0]) * (v[0] + v[1]) / 2.0)
-            .sum();
+        let d: f64 =
+            c.times_s.windows(2).zip(c.speeds_mps.windows(2)).map(|(t, v)| (t[1] - t[0]) * (v[0] + v[1]) / 2.0).sum();
         assert!((d / 1609.344 - 7.45).abs() < 0.02, "{} miles", d / 1609.344);
     }
 
@@ -290,6 +288,19 @@ mod tests {
         assert_eq!(c.accel_mps2(2.0), 0.0);
         assert_eq!(c.speed_mps(10.0), 2.0);
         assert_eq!(c.accel_mps2(10.0), 0.0);
+    }
+
+    #[test]
+    fn cursor_lookups_equal_plain_ones_in_any_order() {
+        let c = Cycle::udds().unwrap();
+        let mut cur = Cursor::default();
+        let mut band = [Cursor::default(); 2];
+        for k in (0..1_400_000u64).step_by(997).chain([5, 1_000_000, 3, 1_368_999]) {
+            let t = k as f64 * 1e-3;
+            assert_eq!(c.speed_at(&mut cur, t), c.speed_mps(t));
+            assert_eq!(c.accel_at(&mut cur, t), c.accel_mps2(t));
+            assert_eq!(c.tolerance_band_at(&mut band, t), c.tolerance_band_mps(t));
+        }
     }
 
     #[test]
@@ -316,33 +327,13 @@ mod tests {
             ("time_s,speed_mph\n", None, "0 data rows"),
             ("time_s\n0\n1\n", Some(1), "no speed column"),
             ("speed_mph\n0\n1\n", Some(1), "no `time_s`"),
-            (
-                "time_s,speed_mph,grade\n0,0,0\n",
-                Some(1),
-                "unknown column `grade`",
-            ),
-            (
-                "time_s,speed_mph,speed_kmh\n0,0,0\n",
-                Some(1),
-                "more than one speed column",
-            ),
-            (
-                "time_s,speed_mph\n0,0\n1,NaN\n",
-                Some(3),
-                "not a finite number",
-            ),
+            ("time_s,speed_mph,grade\n0,0,0\n", Some(1), "unknown column `grade`"),
+            ("time_s,speed_mph,speed_kmh\n0,0,0\n", Some(1), "more than one speed column"),
+            ("time_s,speed_mph\n0,0\n1,NaN\n", Some(3), "not a finite number"),
             ("time_s,speed_mph\n0,0\n1,abc\n", Some(3), "not a number"),
             ("time_s,speed_mph\n-1,0\n1,1\n", Some(2), "negative"),
-            (
-                "time_s,speed_mph\n0,0\n2,1\n2,3\n",
-                Some(4),
-                "does not increase",
-            ),
-            (
-                "time_s,speed_mph\n0,0\n3,1\n2,3\n",
-                Some(4),
-                "does not increase",
-            ),
+            ("time_s,speed_mph\n0,0\n2,1\n2,3\n", Some(4), "does not increase"),
+            ("time_s,speed_mph\n0,0\n3,1\n2,3\n", Some(4), "does not increase"),
             ("time_s,speed_mph\n0,0\n1,-3\n", Some(3), "negative"),
             ("time_s,speed_mph\n0,0\n1\n", Some(3), "1 fields"),
         ];
@@ -358,9 +349,6 @@ mod tests {
     #[test]
     fn missing_file() {
         let e = Cycle::by_name_or_path("no/such/cycle.csv").unwrap_err();
-        assert!(
-            e.to_string().starts_with("no/such/cycle.csv: no such file"),
-            "{e}"
-        );
+        assert!(e.to_string().starts_with("no/such/cycle.csv: no such file"), "{e}");
     }
 }

@@ -9,7 +9,7 @@ use blocks::{Pi, PiGains};
 use bus::{Controller, DriverCmd, Inputs, TICK_S, UnitId};
 use vehicle::Vehicle;
 
-pub use cycle::{Cycle, CycleError};
+pub use cycle::{Cursor, Cycle, CycleError};
 
 /// Calibration of the driver.
 #[derive(Debug, Clone)]
@@ -29,10 +29,7 @@ impl DriverParams {
         DriverParams {
             vehicle: v.clone(),
             // closed-loop speed bandwidth of about 2 rad/s
-            gains: PiGains {
-                kp: 2.0 * m,
-                ki_per_s: 1.0 * m,
-            },
+            gains: PiGains { kp: 2.0 * m, ki_per_s: 1.0 * m },
             preview_s: 0.05,
             hold_brake_frac: 0.15,
         }
@@ -46,17 +43,14 @@ pub struct Driver {
     cycle: Cycle,
     pi: Pi,
     mass_kg: f64,
+    now: Cursor,
+    ahead: Cursor,
 }
 
 impl Driver {
     pub fn new(p: DriverParams, cycle: Cycle) -> Driver {
         let mass_kg = p.vehicle.equivalent_mass_kg();
-        Driver {
-            pi: Pi::new(p.gains),
-            p,
-            cycle,
-            mass_kg,
-        }
+        Driver { pi: Pi::new(p.gains), p, cycle, mass_kg, now: Cursor::default(), ahead: Cursor::default() }
     }
 
     pub fn cycle(&self) -> &Cycle {
@@ -72,8 +66,8 @@ impl Controller for Driver {
         let s = inputs.sensors;
         let t = s.tick as f64 * TICK_S;
         let v = s.vehicle_speed_mps;
-        let v_ref = self.cycle.speed_mps(t);
-        let a_ref = self.cycle.accel_mps2(t + self.p.preview_s);
+        let v_ref = self.cycle.speed_at(&mut self.now, t);
+        let a_ref = self.cycle.accel_at(&mut self.ahead, t + self.p.preview_s);
         let veh = &self.p.vehicle;
         let r = veh.spec.body.wheel_radius_m;
         let max_drive_n = veh.max_drive_wheel_torque_nm(v) / r;
@@ -85,9 +79,7 @@ impl Controller for Driver {
             self.pi.reset_to(0.0);
             0.0
         } else {
-            ff + self
-                .pi
-                .step(err, TICK_S, -max_brake_n - ff, max_drive_n - ff)
+            ff + self.pi.step(err, TICK_S, -max_brake_n - ff, max_drive_n - ff)
         };
         let (accel, mut brake) = if force >= 0.0 {
             ((force / max_drive_n).clamp(0.0, 1.0), 0.0)

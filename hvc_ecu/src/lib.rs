@@ -25,9 +25,7 @@ pub mod modes;
 
 use blocks::foc::TorqueLimits;
 use blocks::{FirstOrderLag, RateLimiter};
-use bus::{
-    Controller, EngineMode, EngineState, HvcCmd, HvcState, Inputs, TICK_S, UnitId, VehicleMode,
-};
+use bus::{Controller, EngineMode, EngineState, HvcCmd, HvcState, Inputs, TICK_S, UnitId, VehicleMode};
 use statig::blocking::StateMachine;
 use statig::prelude::IntoStateMachineExt;
 use vehicle::{MPH_TO_MPS, RPM_TO_RADPS, Vehicle};
@@ -36,6 +34,11 @@ use modes::{Conditions, ModeLogic, ModeParams};
 
 /// Rate of the engine speed target (rad/s²): cranking, speed changes, stopping.
 const ENGINE_SPEED_RATE_RADPS2: f64 = 300.0;
+/// In idle, MG1 holds the idle speed while the engine still makes more than
+/// this torque (after leaving hybrid mode its torque decays with its lag);
+/// below it MG1 lets go and the engine ECU's idle speed control holds the
+/// engine on its own.
+const IDLE_HANDOVER_TORQUE_NM: f64 = 8.0;
 /// The rate-limited target is smoothed by a lag of this time constant, so the
 /// acceleration it asks of MG1 fades in and out instead of stepping.
 const ENGINE_SPEED_SMOOTHING_S: f64 = 0.05;
@@ -86,6 +89,8 @@ pub struct HvcEcu {
     engine_speed_smooth: FirstOrderLag,
     braking_time_s: f64,
     last_state: HvcState,
+    /// MG1 holds the engine speed in idle (see [`IDLE_HANDOVER_TORQUE_NM`]).
+    mg1_holds_idle: bool,
     idle_radps: f64,
     max_engine_radps: f64,
     mg1_max_radps: f64,
@@ -115,7 +120,7 @@ impl HvcEcu {
             brake_clutch_time_s: c.brake_clutch_time_s,
             engine_start_power_w: c.engine_start_power_w,
             engine_started_radps: 0.9 * idle,
-            engine_stopped_radps: 60.0 * RPM_TO_RADPS,
+            engine_stopped_radps: 30.0 * RPM_TO_RADPS,
         };
         let (_, mg1_limits) = v.spec.mg1.controller_params();
         let (_, mg2_limits) = v.spec.mg2.controller_params();
@@ -126,14 +131,11 @@ impl HvcEcu {
             mg2_limits,
             mg1_power: PowerModel::new(&v.spec.mg1),
             mg2_power: PowerModel::new(&v.spec.mg2),
-            engine_speed_target: RateLimiter::new(
-                ENGINE_SPEED_RATE_RADPS2,
-                ENGINE_SPEED_RATE_RADPS2,
-                0.0,
-            ),
+            engine_speed_target: RateLimiter::new(ENGINE_SPEED_RATE_RADPS2, ENGINE_SPEED_RATE_RADPS2, 0.0),
             engine_speed_smooth: FirstOrderLag::new(ENGINE_SPEED_SMOOTHING_S, 0.0),
             braking_time_s: 0.0,
             last_state: HvcState::EvEngineOff,
+            mg1_holds_idle: false,
             idle_radps: idle,
             max_engine_radps: e.max_speed_rpm * RPM_TO_RADPS,
             mg1_max_radps: mg1_limits.max_speed_radps,
@@ -179,16 +181,8 @@ impl Controller for HvcEcu {
         let brake_max = v.spec.brakes.max_wheel_torque_nm;
         let accel = d.accel_pedal_frac.clamp(0.0, 1.0);
         let brake = d.brake_pedal_frac.clamp(0.0, 1.0);
-        let torque_req = if brake > 0.0 {
-            -brake * brake_max
-        } else {
-            accel * drive_max
-        };
-        self.braking_time_s = if torque_req < 0.0 {
-            self.braking_time_s + TICK_S
-        } else {
-            0.0
-        };
+        let torque_req = if brake > 0.0 { -brake * brake_max } else { accel * drive_max };
+        self.braking_time_s = if torque_req < 0.0 { self.braking_time_s + TICK_S } else { 0.0 };
         let power_req = (torque_req * wheel_w).max(0.0);
 
         self.modes.handle(&Conditions {
@@ -222,11 +216,7 @@ impl Controller for HvcEcu {
         // with the clutch released MG1's torque is set by its own loop; the
         // HVC budgets the battery around what it does now
         let t_g_actual = s.mg1_torque_nm;
-        let p_g_actual = if clutch {
-            0.0
-        } else {
-            self.mg1_power.electric_w(t_g_actual, w_g)
-        };
+        let p_g_actual = if clutch { 0.0 } else { self.mg1_power.electric_w(t_g_actual, w_g) };
 
         // brake blending: regeneration first, friction for the rest
         let (wheel_torque, friction, regen) = if torque_req < 0.0 {
@@ -238,11 +228,7 @@ impl Controller for HvcEcu {
             };
             // what the battery can absorb, at the wheels (losses help: the
             // machines' losses are paid from the braking power)
-            let battery_cap = if wheel_w > 1e-3 {
-                (chg_lim + p_g_actual).max(0.0) / wheel_w
-            } else {
-                f64::INFINITY
-            };
+            let battery_cap = if wheel_w > 1e-3 { (chg_lim + p_g_actual).max(0.0) / wheel_w } else { f64::INFINITY };
             let regen = want.min(machine_cap).min(battery_cap).max(0.0) * fade;
             (-regen, want - regen, regen)
         } else {
@@ -270,31 +256,21 @@ impl Controller for HvcEcu {
             HvcState::EngineStopping => 0.0,
             HvcState::Hybrid => {
                 let p_charge = v.charge_power.eval(s.battery_soc_frac).min(0.8 * chg_lim);
-                let p_engine = (power_req + p_charge)
-                    .max(v.spec.control.engine_min_power_w)
-                    .min(v.optimal_line.max_power_w);
+                let p_engine =
+                    (power_req + p_charge).max(v.spec.control.engine_min_power_w).min(v.optimal_line.max_power_w);
                 out.engine_power_req_w = p_engine;
                 // Eq. 15 bounds the engine speed by MG1's speed limit
                 let g_max = 0.95 * self.mg1_max_radps;
                 let lo = ((-g_max - r.k2 * w_m) / r.k1).max(self.idle_radps);
                 let hi = ((g_max - r.k2 * w_m) / r.k1).min(self.max_engine_radps);
-                v.optimal_line
-                    .speed_for_power_radps(p_engine)
-                    .clamp(lo, hi.max(lo))
+                v.optimal_line.speed_for_power_radps(p_engine).clamp(lo, hi.max(lo))
             }
         };
-        if entered
-            && matches!(
-                state,
-                HvcState::EngineStarting | HvcState::EngineStopping | HvcState::Hybrid
-            )
-        {
+        if entered && matches!(state, HvcState::EngineStarting | HvcState::EngineStopping | HvcState::Hybrid) {
             self.engine_speed_target.reset_to(s.engine_speed_radps);
             self.engine_speed_smooth.reset_to(s.engine_speed_radps);
         }
-        let w_target = self
-            .engine_speed_smooth
-            .step(self.engine_speed_target.step(target, TICK_S), TICK_S);
+        let w_target = self.engine_speed_smooth.step(self.engine_speed_target.step(target, TICK_S), TICK_S);
         out.engine_speed_target_radps = w_target;
 
         match state {
@@ -303,8 +279,7 @@ impl Controller for HvcEcu {
                 out.engine_mode_enum = EngineMode::Off as u32;
                 let (mut t_m, mut t_g) = split_ev(q_req, r.k2, lim_m, lim_g);
                 // battery discharge limit
-                let p_el =
-                    self.mg2_power.electric_w(t_m, w_m) + self.mg1_power.electric_w(t_g, w_g);
+                let p_el = self.mg2_power.electric_w(t_m, w_m) + self.mg1_power.electric_w(t_g, w_g);
                 if p_el > dis_lim && p_el > 0.0 {
                     let k = (dis_lim / p_el).clamp(0.0, 1.0);
                     t_m *= k;
@@ -315,17 +290,22 @@ impl Controller for HvcEcu {
             }
             _ => {
                 // clutch released: MG2 makes the wheel torque and cancels MG1's reaction
-                out.vehicle_mode_enum = if state == HvcState::Hybrid {
-                    VehicleMode::Hybrid
-                } else {
-                    VehicleMode::Ev
-                } as u32;
+                out.vehicle_mode_enum =
+                    if state == HvcState::Hybrid { VehicleMode::Hybrid } else { VehicleMode::Ev } as u32;
                 out.engine_mode_enum = match state {
                     HvcState::Hybrid => EngineMode::Power,
                     HvcState::EngineStopping => EngineMode::Off,
                     _ => EngineMode::Idle,
                 } as u32;
-                out.mg1_speed_mode_flag = (state != HvcState::EngineIdle) as u32;
+                if state == HvcState::EngineIdle {
+                    if entered {
+                        self.mg1_holds_idle = true;
+                    }
+                    if s.engine_torque_nm.abs() < IDLE_HANDOVER_TORQUE_NM {
+                        self.mg1_holds_idle = false;
+                    }
+                }
+                out.mg1_speed_mode_flag = (state != HvcState::EngineIdle || self.mg1_holds_idle) as u32;
                 let mut t_m = (q_req - r.k2 * t_g_actual).clamp(-lim_m, lim_m);
                 // battery limits: MG1's power is what it is; MG2 gives way
                 let p_g = p_g_actual;

@@ -77,12 +77,7 @@ pub struct ModeLogic {
 
 impl ModeLogic {
     pub fn new(p: ModeParams) -> ModeLogic {
-        ModeLogic {
-            p,
-            start_reason: start_reason::NONE,
-            time_in_state_s: 0.0,
-            transitions: 0,
-        }
+        ModeLogic { p, start_reason: start_reason::NONE, time_in_state_s: 0.0, transitions: 0 }
     }
 
     /// Which rule of Fig. 4.2 (if any) starts the engine now.
@@ -91,11 +86,7 @@ impl ModeLogic {
             Some(start_reason::SOC_EMERGENCY)
         } else if c.torque_req_nm > 0.0 && c.soc_frac < self.p.soc_low_frac {
             Some(start_reason::SOC_LOW)
-        } else if self
-            .p
-            .engine_start_power_w
-            .is_some_and(|p| c.torque_req_nm > 0.0 && c.power_req_w > p)
-        {
+        } else if self.p.engine_start_power_w.is_some_and(|p| c.torque_req_nm > 0.0 && c.power_req_w > p) {
             Some(start_reason::POWER_DEMAND)
         } else {
             None
@@ -131,9 +122,7 @@ impl ModeLogic {
     #[state]
     fn engine_starting(&mut self, event: &Conditions) -> Outcome<State> {
         self.time_in_state_s += event.dt_s;
-        if event.braking_time_s > self.p.brake_clutch_time_s
-            || self.time_in_state_s > START_TIMEOUT_S
-        {
+        if event.braking_time_s > self.p.brake_clutch_time_s || self.time_in_state_s > START_TIMEOUT_S {
             Transition(State::engine_stopping())
         } else if event.engine_running && event.engine_speed_radps >= self.p.engine_started_radps {
             Transition(State::engine_idle())
@@ -183,9 +172,7 @@ impl ModeLogic {
     #[state]
     fn engine_stopping(&mut self, event: &Conditions) -> Outcome<State> {
         self.time_in_state_s += event.dt_s;
-        if event.engine_speed_radps <= self.p.engine_stopped_radps
-            || self.time_in_state_s > STOP_TIMEOUT_S
-        {
+        if event.engine_speed_radps <= self.p.engine_stopped_radps || self.time_in_state_s > STOP_TIMEOUT_S {
             Transition(State::ev_engine_off())
         } else {
             Handled

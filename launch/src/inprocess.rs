@@ -40,24 +40,17 @@ impl InProcessNetwork {
     /// One tick: every controller's frame for tick `k`, then the plant's
     /// step to `k + 1`. Returns the frames of tick `k` (with `Sensors(k)`).
     #[inline]
-    pub fn tick(&mut self) -> BusFrames {
+    pub fn tick(&mut self) -> &BusFrames {
         let sensors = *self.plant.sensors();
         let inputs = self.prev.inputs(&sensors);
-        let row = BusFrames {
-            sensors,
-            driver: self.driver.step(&inputs),
-            hvc: self.hvc.step(&inputs),
-            engine: self.engine.step(&inputs),
-            mg1: self.mg1.step(&inputs),
-            mg2: self.mg2.step(&inputs),
-        };
-        self.plant.step(&PlantInputs {
-            hvc: &row.hvc,
-            engine: &row.engine,
-            mg1: &row.mg1,
-            mg2: &row.mg2,
-        });
-        self.prev = row;
-        row
+        let driver = self.driver.step(&inputs);
+        let hvc = self.hvc.step(&inputs);
+        let engine = self.engine.step(&inputs);
+        let mg1 = self.mg1.step(&inputs);
+        let mg2 = self.mg2.step(&inputs);
+        self.prev = BusFrames { sensors, driver, hvc, engine, mg1, mg2 };
+        let p = &self.prev;
+        self.plant.step(&PlantInputs { hvc: &p.hvc, engine: &p.engine, mg1: &p.mg1, mg2: &p.mg2 });
+        &self.prev
     }
 }

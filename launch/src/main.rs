@@ -9,11 +9,7 @@ use launch::Failure;
 use launch::run::{Output, Overrides, RunSpec, run_in_process};
 
 #[derive(Parser)]
-#[command(
-    name = "launch",
-    version,
-    about = "Run a soft-ECU network of a power-split hybrid vehicle"
-)]
+#[command(name = "launch", version, about = "Run a soft-ECU network of a power-split hybrid vehicle")]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -48,10 +44,10 @@ struct RunArgs {
     #[arg(long, value_name = "PATH")]
     vehicle: Option<PathBuf>,
     /// Simulate this long instead of the whole cycle.
-    #[arg(long, value_name = "SECONDS", value_parser = parse_duration)]
+    #[arg(long, value_name = "SECONDS", value_parser = parse_duration, allow_negative_numbers = true)]
     duration: Option<f64>,
     /// Initial battery SOC (0..1), instead of the network's.
-    #[arg(long, value_name = "FRAC")]
+    #[arg(long, value_name = "FRAC", allow_negative_numbers = true)]
     initial_soc: Option<f64>,
     /// Do not write signals.csv.
     #[arg(long)]
@@ -62,14 +58,8 @@ struct RunArgs {
 }
 
 fn parse_duration(s: &str) -> Result<f64, String> {
-    let v: f64 = s
-        .parse()
-        .map_err(|_| format!("`{s}` is not a number of seconds"))?;
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(format!("`{s}`: must be a positive number of seconds"))
-    }
+    let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number of seconds"))?;
+    if v.is_finite() && v > 0.0 { Ok(v) } else { Err(format!("`{s}`: must be a positive number of seconds")) }
 }
 
 fn run(a: RunArgs) -> Result<(), Failure> {
@@ -87,18 +77,10 @@ fn run(a: RunArgs) -> Result<(), Failure> {
     };
     let spec = RunSpec::resolve(&a.network, &o)?;
     let dir = a.out.unwrap_or_else(|| {
-        let stem = a
-            .network
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "run".into());
+        let stem = a.network.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into());
         PathBuf::from("out").join(format!("{stem}-{}", spec.vehicle.name()))
     });
-    let out = Output {
-        dir: dir.clone(),
-        csv: !a.no_csv,
-        progress: !a.quiet && std::io::stderr().is_terminal(),
-    };
+    let out = Output { dir: dir.clone(), csv: !a.no_csv, progress: !a.quiet && std::io::stderr().is_terminal() };
     let summary = run_in_process(&spec, &out)?;
     print!("{}", summary.table());
     println!("  {:<12} {}", "written", dir.display());

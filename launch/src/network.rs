@@ -59,11 +59,7 @@ pub struct Network {
 
 impl Network {
     pub fn load(path: &Path) -> Result<Network, NetworkError> {
-        let fail = |line, message: String| NetworkError {
-            file: path.to_path_buf(),
-            line,
-            message,
-        };
+        let fail = |line, message: String| NetworkError { file: path.to_path_buf(), line, message };
         let text = std::fs::read_to_string(path).map_err(|e| match e.kind() {
             std::io::ErrorKind::NotFound => fail(None, "no such file".into()),
             _ => fail(None, format!("cannot read it: {e}")),
@@ -71,43 +67,28 @@ impl Network {
         if text.trim().is_empty() {
             return Err(fail(
                 None,
-                "the file is empty; a network needs `vehicle`, `cycle` and `initial_soc_frac`"
-                    .into(),
+                "the file is empty; a network needs `vehicle`, `cycle` and `initial_soc_frac`".into(),
             ));
         }
         let file: NetworkFile = toml::from_str(&text).map_err(|e| {
-            let line = e
-                .span()
-                .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
-            fail(
-                line,
-                e.message().split_whitespace().collect::<Vec<_>>().join(" "),
-            )
+            let line = e.span().map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+            fail(line, e.message().split_whitespace().collect::<Vec<_>>().join(" "))
         })?;
         if !(file.initial_soc_frac.is_finite() && (0.0..=1.0).contains(&file.initial_soc_frac)) {
             return Err(fail(
                 None,
-                format!(
-                    "key `initial_soc_frac` = {}: must be between 0 and 1",
-                    file.initial_soc_frac
-                ),
+                format!("key `initial_soc_frac` = {}: must be between 0 and 1", file.initial_soc_frac),
             ));
         }
-        if let Some(d) = file.duration_s {
-            if !(d.is_finite() && d > 0.0) {
-                return Err(fail(
-                    None,
-                    format!("key `duration_s` = {d}: must be a positive number of seconds"),
-                ));
-            }
+        if let Some(d) = file.duration_s
+            && !(d.is_finite() && d > 0.0)
+        {
+            return Err(fail(None, format!("key `duration_s` = {d}: must be a positive number of seconds")));
         }
-        if let Some(r) = file.raster_ms {
-            if r == 0 {
-                return Err(fail(
-                    None,
-                    "key `raster_ms` = 0: must be at least 1 (1 records every tick)".into(),
-                ));
-            }
+        if let Some(r) = file.raster_ms
+            && r == 0
+        {
+            return Err(fail(None, "key `raster_ms` = 0: must be at least 1 (1 records every tick)".into()));
         }
         let base = path.parent().unwrap_or(Path::new("."));
         let vehicle_path = base.join(&file.vehicle);
@@ -116,11 +97,6 @@ impl Network {
         } else {
             base.join(&file.cycle).to_string_lossy().into_owned()
         };
-        Ok(Network {
-            path: path.to_path_buf(),
-            file,
-            vehicle_path,
-            cycle,
-        })
+        Ok(Network { path: path.to_path_buf(), file, vehicle_path, cycle })
     }
 }

@@ -66,8 +66,7 @@ impl CsvRecorder {
             .spawn(move || -> Result<u64> {
                 let mut w = BufWriter::with_capacity(1 << 20, file);
                 let cols = columns();
-                let header: Vec<String> =
-                    cols.iter().map(|(n, u, _)| format!("{n} [{u}]")).collect();
+                let header: Vec<String> = cols.iter().map(|(n, u, _)| format!("{n} [{u}]")).collect();
                 writeln!(w, "{}", header.join(","))?;
                 let kinds: Vec<FieldType> = cols.iter().map(|c| c.2).collect();
                 let mut values = Vec::with_capacity(cols.len());
@@ -95,9 +94,7 @@ impl CsvRecorder {
                     }
                 }
                 w.flush()?;
-                w.into_inner()
-                    .map_err(|e| anyhow!("{}", e.error()))?
-                    .sync_all()?;
+                w.into_inner().map_err(|e| anyhow!("{}", e.error()))?.sync_all()?;
                 Ok(rows)
             })
             .with_context(|| format!("starting the recorder for {}", shown.display()))?;
@@ -120,11 +117,11 @@ impl CsvRecorder {
 
     fn send(&mut self) -> Result<()> {
         let batch = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH));
-        if let Some(tx) = &self.tx {
-            if tx.send(batch).is_err() {
-                // the writer stopped: its error says why
-                return self.join().map(|_| ());
-            }
+        if let Some(tx) = &self.tx
+            && tx.send(batch).is_err()
+        {
+            // the writer stopped: its error says why
+            return self.join().map(|_| ());
         }
         Ok(())
     }
@@ -136,10 +133,7 @@ impl CsvRecorder {
                 Ok(r) => r.with_context(|| format!("writing {}", self.path.display())),
                 Err(_) => Err(anyhow!("the recorder for {} panicked", self.path.display())),
             },
-            None => Err(anyhow!(
-                "the recorder for {} already stopped",
-                self.path.display()
-            )),
+            None => Err(anyhow!("the recorder for {} already stopped", self.path.display())),
         }
     }
 

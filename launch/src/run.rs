@@ -42,38 +42,21 @@ pub struct Overrides {
 impl RunSpec {
     pub fn resolve(network: &Path, o: &Overrides) -> Result<RunSpec, Failure> {
         let net = Network::load(network).map_err(|e| Failure::Input(e.to_string()))?;
-        let vehicle_path = o
-            .vehicle
-            .clone()
-            .unwrap_or_else(|| net.vehicle_path.clone());
+        let vehicle_path = o.vehicle.clone().unwrap_or_else(|| net.vehicle_path.clone());
         let vehicle = Vehicle::load(&vehicle_path).map_err(|e| Failure::Input(e.to_string()))?;
         let cycle_name = o.cycle.clone().unwrap_or_else(|| net.cycle.clone());
-        let cycle =
-            Cycle::by_name_or_path(&cycle_name).map_err(|e| Failure::Input(e.to_string()))?;
-        let duration_s = o
-            .duration_s
-            .or(net.file.duration_s)
-            .unwrap_or_else(|| cycle.duration_s());
+        let cycle = Cycle::by_name_or_path(&cycle_name).map_err(|e| Failure::Input(e.to_string()))?;
+        let duration_s = o.duration_s.or(net.file.duration_s).unwrap_or_else(|| cycle.duration_s());
         if !(duration_s.is_finite() && duration_s > 0.0) {
-            return Err(Failure::Input(format!(
-                "--duration {duration_s}: must be a positive number of seconds"
-            )));
+            return Err(Failure::Input(format!("--duration {duration_s}: must be a positive number of seconds")));
         }
-        let raster_ms = o
-            .raster_ms
-            .or(net.file.raster_ms)
-            .unwrap_or(DEFAULT_RASTER_MS);
+        let raster_ms = o.raster_ms.or(net.file.raster_ms).unwrap_or(DEFAULT_RASTER_MS);
         if raster_ms == 0 {
-            return Err(Failure::Input(
-                "--raster-ms 0: must be at least 1 (1 records every tick)".into(),
-            ));
+            return Err(Failure::Input("--raster-ms 0: must be at least 1 (1 records every tick)".into()));
         }
         let initial_soc_frac = o.initial_soc_frac.unwrap_or(net.file.initial_soc_frac);
         let b = &vehicle.spec.battery;
-        if !(initial_soc_frac.is_finite()
-            && initial_soc_frac > b.soc_min_frac
-            && initial_soc_frac < b.soc_max_frac)
-        {
+        if !(initial_soc_frac.is_finite() && initial_soc_frac > b.soc_min_frac && initial_soc_frac < b.soc_max_frac) {
             return Err(Failure::Input(format!(
                 "initial SOC {initial_soc_frac}: must be inside the battery's window of {} ({} to {})",
                 vehicle.source.display(),
@@ -104,11 +87,7 @@ pub struct Output {
 /// `signals.csv`) to the output directory.
 pub fn run_in_process(spec: &RunSpec, out: &Output) -> Result<Summary, Failure> {
     std::fs::create_dir_all(&out.dir).with_context(|| format!("creating {}", out.dir.display()))?;
-    let mut recorder = if out.csv {
-        Some(CsvRecorder::create(&out.dir.join("signals.csv"))?)
-    } else {
-        None
-    };
+    let mut recorder = if out.csv { Some(CsvRecorder::create(&out.dir.join("signals.csv"))?) } else { None };
     let mut net = InProcessNetwork::new(&spec.vehicle, spec.cycle.clone(), spec.initial_soc_frac);
     let mut summary = SummaryBuilder::new(spec.cycle.clone(), net.plant.sensors());
     let bar = progress_bar(spec.ticks, out.progress);
@@ -117,10 +96,10 @@ pub fn run_in_process(spec: &RunSpec, out: &Output) -> Result<Summary, Failure> 
     for k in 0..spec.ticks {
         let row = net.tick();
         summary.observe(&row);
-        if k % spec.raster_ms == 0 {
-            if let Some(r) = recorder.as_mut() {
-                r.push(&row)?;
-            }
+        if k % spec.raster_ms == 0
+            && let Some(r) = recorder.as_mut()
+        {
+            r.push(&row)?;
         }
         if k % REPORT_EVERY == 0 {
             update_bar(&bar, k, started);
@@ -148,11 +127,7 @@ pub fn run_in_process(spec: &RunSpec, out: &Output) -> Result<Summary, Failure> 
 fn progress_bar(ticks: u64, show: bool) -> ProgressBar {
     let bar = ProgressBar::with_draw_target(
         Some(ticks),
-        if show {
-            ProgressDrawTarget::stderr()
-        } else {
-            ProgressDrawTarget::hidden()
-        },
+        if show { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() },
     );
     if let Ok(style) = ProgressStyle::with_template("{bar:40} {msg}") {
         bar.set_style(style);
@@ -167,7 +142,5 @@ fn update_bar(bar: &ProgressBar, k: u64, started: Instant) {
     let rtf = if wall > 0.0 { sim / wall } else { 0.0 };
     let eta = if rtf > 0.0 { (total - sim) / rtf } else { 0.0 };
     bar.set_position(k);
-    bar.set_message(format!(
-        "{sim:.0}/{total:.0} s simulated, {rtf:.0}x real time, ETA {eta:.1} s"
-    ));
+    bar.set_message(format!("{sim:.0}/{total:.0} s simulated, {rtf:.0}x real time, ETA {eta:.1} s"));
 }

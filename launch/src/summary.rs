@@ -162,6 +162,8 @@ pub struct Summary {
 #[derive(Debug, Clone)]
 pub struct SummaryBuilder {
     cycle: Cycle,
+    now: driver::Cursor,
+    band: [driver::Cursor; 2],
     ticks: u64,
     fuel_g: f64,
     soc_start: f64,
@@ -211,6 +213,8 @@ impl SummaryBuilder {
     pub fn new(cycle: Cycle, initial: &Sensors) -> SummaryBuilder {
         SummaryBuilder {
             cycle,
+            now: driver::Cursor::default(),
+            band: [driver::Cursor::default(); 2],
             ticks: 0,
             fuel_g: 0.0,
             soc_start: initial.battery_soc_frac,
@@ -241,14 +245,14 @@ impl SummaryBuilder {
         self.observe_sensors(s);
         let t = s.tick as f64 * TICK_S;
         let v = s.vehicle_speed_mps;
-        let err = (v - self.cycle.speed_mps(t)).abs();
+        let err = (v - self.cycle.speed_at(&mut self.now, t)).abs();
         let hybrid = h.vehicle_mode_enum == VehicleMode::Hybrid as u32;
         for i in [0, if hybrid { 2 } else { 1 }] {
             self.err_max[i] = self.err_max[i].max(err);
             self.err_sq[i] += err * err;
             self.err_n[i] += 1;
         }
-        let (lo, hi) = self.cycle.tolerance_band_mps(t);
+        let (lo, hi) = self.cycle.tolerance_band_at(&mut self.band, t);
         if v < lo || v > hi {
             self.violations += 1;
         }
@@ -280,10 +284,10 @@ impl SummaryBuilder {
         self.soc_max = self.soc_max.max(s.battery_soc_frac);
         self.soc_last = s.battery_soc_frac;
         self.distance_m = s.distance_m;
-        if let Some(c) = self.last_clutch {
-            if c != s.clutch_engaged_flag {
-                self.clutch_events += 1;
-            }
+        if let Some(c) = self.last_clutch
+            && c != s.clutch_engaged_flag
+        {
+            self.clutch_events += 1;
         }
         self.last_clutch = Some(s.clutch_engaged_flag);
         let mut bits = s.fault_bits;
@@ -312,18 +316,10 @@ impl SummaryBuilder {
         let mi = self.distance_m / M_PER_MILE;
         let fuel_l = self.fuel_g / 1000.0 / e.fuel_density_kg_per_l;
         let per_100km = |l: f64| {
-            if km > 0.01 {
-                Some(l / km * 100.0)
-            } else {
-                None
-            }
+            if km > 0.01 { Some(l / km * 100.0) } else { None }
         };
         let mpg = |l: f64| {
-            if l > 0.0 && mi > 0.0 {
-                Some(mi / (l / L_PER_US_GALLON))
-            } else {
-                None
-            }
+            if l > 0.0 && mi > 0.0 { Some(mi / (l / L_PER_US_GALLON)) } else { None }
         };
         // SOC correction: net battery energy as fuel at the run's engine efficiency
         let lhv_j_per_g = e.fuel_lhv_j_per_kg / 1000.0;
@@ -332,15 +328,10 @@ impl SummaryBuilder {
         } else {
             best_engine_efficiency(v)
         };
-        let corrected_g = self.fuel_g
-            + audit.battery_chemical_j / (lhv_j_per_g * engine_eff * CHARGE_PATH_EFFICIENCY);
+        let corrected_g = self.fuel_g + audit.battery_chemical_j / (lhv_j_per_g * engine_eff * CHARGE_PATH_EFFICIENCY);
         let corrected_l = corrected_g / 1000.0 / e.fuel_density_kg_per_l;
         let rms = |i: usize| {
-            if self.err_n[i] > 0 {
-                (self.err_sq[i] / self.err_n[i] as f64).sqrt() / MPH_TO_MPS
-            } else {
-                0.0
-            }
+            if self.err_n[i] > 0 { (self.err_sq[i] / self.err_n[i] as f64).sqrt() / MPH_TO_MPS } else { 0.0 }
         };
         let n = self.ticks.max(1) as f64;
         let mut fault_ticks = BTreeMap::new();
@@ -357,11 +348,7 @@ impl SummaryBuilder {
             ticks: self.ticks,
             sim_time_s,
             wall_time_s,
-            realtime_factor: if wall_time_s > 0.0 {
-                sim_time_s / wall_time_s
-            } else {
-                0.0
-            },
+            realtime_factor: if wall_time_s > 0.0 { sim_time_s / wall_time_s } else { 0.0 },
             distance_km: km,
             distance_mi: mi,
             fuel_g: self.fuel_g,
@@ -402,22 +389,14 @@ impl SummaryBuilder {
 /// The best brake efficiency on the engine's map.
 fn best_engine_efficiency(v: &Vehicle) -> f64 {
     let e = &v.spec.engine;
-    let best = e
-        .bsfc_g_per_kwh
-        .iter()
-        .flatten()
-        .cloned()
-        .fold(f64::INFINITY, f64::min);
+    let best = e.bsfc_g_per_kwh.iter().flatten().cloned().fold(f64::INFINITY, f64::min);
     (3.6e6 / (best * e.fuel_lhv_j_per_kg / 1000.0)).clamp(0.05, 0.5)
 }
 
 impl Summary {
     /// The human-readable table printed at the end of a run.
     pub fn table(&self) -> String {
-        let opt = |v: Option<f64>, digits: usize| {
-            v.map(|x| format!("{x:.digits$}"))
-                .unwrap_or_else(|| "-".into())
-        };
+        let opt = |v: Option<f64>, digits: usize| v.map(|x| format!("{x:.digits$}")).unwrap_or_else(|| "-".into());
         let pct = |x: f64| format!("{:.1} %", 100.0 * x);
         let t = &self.time_share;
         let a = &self.energy_audit;
@@ -476,13 +455,7 @@ impl Summary {
                 pct(t.engine_power)
             ),
         );
-        row(
-            "engine",
-            format!(
-                "{} starts, {} clutch events",
-                self.engine_starts, self.clutch_events
-            ),
-        );
+        row("engine", format!("{} starts, {} clutch events", self.engine_starts, self.clutch_events));
         row(
             "energy",
             format!(
@@ -495,19 +468,12 @@ impl Summary {
             ),
         );
         if !self.fault_ticks.is_empty() {
-            let f: Vec<String> = self
-                .fault_ticks
-                .iter()
-                .map(|(k, v)| format!("{k} {v}"))
-                .collect();
+            let f: Vec<String> = self.fault_ticks.iter().map(|(k, v)| format!("{k} {v}")).collect();
             row("faults", format!("ticks with: {}", f.join(", ")));
         }
         row(
             "run",
-            format!(
-                "{} ticks in {:.2} s ({:.0}x real time)",
-                self.ticks, self.wall_time_s, self.realtime_factor
-            ),
+            format!("{} ticks in {:.2} s ({:.0}x real time)", self.ticks, self.wall_time_s, self.realtime_factor),
         );
         s
     }

@@ -43,10 +43,7 @@ impl Mg1Ecu {
         let kp = j * SPEED_BANDWIDTH_RADPS;
         Mg1Ecu {
             ctl: TorqueController::new(foc, limits),
-            speed_pi: Pi::new(PiGains {
-                kp,
-                ki_per_s: kp * SPEED_BANDWIDTH_RADPS / 4.0,
-            }),
+            speed_pi: Pi::new(PiGains { kp, ki_per_s: kp * SPEED_BANDWIDTH_RADPS / 4.0 }),
             ratios: v.ratios,
             max_speed_radps: limits.max_speed_radps,
             was_speed_mode: false,
@@ -75,10 +72,7 @@ impl Controller for Mg1Ecu {
                 // bumpless transfer from torque control
                 self.speed_pi.reset_to(self.last_torque_nm - ff);
             }
-            let t = ff
-                + self
-                    .speed_pi
-                    .step(w_target - s.mg1_speed_radps, TICK_S, -lim - ff, lim - ff);
+            let t = ff + self.speed_pi.step(w_target - s.mg1_speed_radps, TICK_S, -lim - ff, lim - ff);
             (t, w_target)
         } else {
             (hvc.mg1_torque_req_nm, 0.0)
@@ -86,11 +80,7 @@ impl Controller for Mg1Ecu {
         self.was_speed_mode = speed_mode;
         let sample = MachineSample {
             speed_radps: s.mg1_speed_radps,
-            phase_currents_a: [
-                s.mg1_phase_a_current_a,
-                s.mg1_phase_b_current_a,
-                s.mg1_phase_c_current_a,
-            ],
+            phase_currents_a: [s.mg1_phase_a_current_a, s.mg1_phase_b_current_a, s.mg1_phase_c_current_a],
             electrical_angle_rad: s.mg1_rotor_angle_rad,
             dc_bus_v: s.dc_bus_voltage_v,
             voltage_limited: s.fault_bits & fault::MG1_VOLTAGE != 0,
@@ -107,12 +97,99 @@ impl Controller for Mg1Ecu {
             torque_est_nm: o.torque_est_nm,
             speed_target_radps: target,
             torque_limit_nm: o.torque_limit_nm,
-            control_mode_enum: if speed_mode {
-                MgControlMode::Speed
-            } else {
-                MgControlMode::Torque
-            } as u32,
+            control_mode_enum: if speed_mode { MgControlMode::Speed } else { MgControlMode::Torque } as u32,
             derate_flag: o.derated as u32,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bus::{DriverCmd, EngineCmd, HvcCmd, Mg2Cmd, Sensors};
+    use std::path::Path;
+
+    fn run(ecu: &mut Mg1Ecu, hvc: &HvcCmd, s: &Sensors) -> Mg1Cmd {
+        ecu.step(&Inputs {
+            sensors: s,
+            driver: &DriverCmd::default(),
+            hvc,
+            engine: &EngineCmd::default(),
+            mg1: &Mg1Cmd::default(),
+            mg2: &Mg2Cmd::default(),
+        })
+    }
+
+    fn seed() -> Vehicle {
+        Vehicle::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../vehicles/seed-2013.toml")).unwrap()
+    }
+
+    #[test]
+    fn speed_target_is_eq15_of_the_engine_target() {
+        let v = seed();
+        let r = v.ratios;
+        let mut ecu = Mg1Ecu::new(&v);
+        let hvc = HvcCmd { mg1_speed_mode_flag: 1, engine_speed_target_radps: 150.0, ..HvcCmd::default() };
+        let s = Sensors { mg2_speed_radps: -400.0, dc_bus_voltage_v: 360.0, ..Sensors::default() };
+        let out = run(&mut ecu, &hvc, &s);
+        assert_eq!(out.control_mode_enum, MgControlMode::Speed as u32);
+        assert!((out.speed_target_radps - (r.k1 * 150.0 + r.k2 * -400.0)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn speed_loop_is_bumpless_feeds_forward_the_engine_torque_and_corrects_errors() {
+        let v = seed();
+        let r = v.ratios;
+        let mut ecu = Mg1Ecu::new(&v);
+        let hvc = HvcCmd { mg1_speed_mode_flag: 1, engine_speed_target_radps: 150.0, ..HvcCmd::default() };
+        let w_m = -400.0;
+        let on_target = Sensors {
+            engine_speed_radps: 150.0,
+            engine_torque_nm: 100.0,
+            mg2_speed_radps: w_m,
+            mg1_speed_radps: r.mg1_speed_radps(150.0, w_m),
+            dc_bus_voltage_v: 360.0,
+            ..Sensors::default()
+        };
+        // switching from torque control (at 0 N*m) does not bump the torque
+        let out = run(&mut ecu, &hvc, &on_target);
+        assert!(out.torque_cmd_nm.abs() < 1e-9, "{}", out.torque_cmd_nm);
+        // more engine torque is reacted at once by -dT / k1 (after the torque ramp)
+        let more = Sensors { engine_torque_nm: 150.0, ..on_target };
+        let mut after = Mg1Cmd::default();
+        for _ in 0..50 {
+            after = run(&mut ecu, &hvc, &more);
+        }
+        assert!((after.torque_cmd_nm - out.torque_cmd_nm + 50.0 / r.k1).abs() < 0.2, "{}", after.torque_cmd_nm);
+        // too fast: more braking torque
+        let fast = Sensors { mg1_speed_radps: more.mg1_speed_radps + 20.0, ..more };
+        let mut out = Mg1Cmd::default();
+        for _ in 0..20 {
+            out = run(&mut ecu, &hvc, &fast);
+        }
+        assert!(out.torque_cmd_nm < after.torque_cmd_nm - 1.0);
+    }
+
+    #[test]
+    fn torque_mode_passes_the_request() {
+        let v = seed();
+        let mut ecu = Mg1Ecu::new(&v);
+        let hvc = HvcCmd { mg1_torque_req_nm: -20.0, ..HvcCmd::default() };
+        let s = Sensors { mg1_speed_radps: -300.0, dc_bus_voltage_v: 360.0, ..Sensors::default() };
+        let mut out = Mg1Cmd::default();
+        for _ in 0..50 {
+            out = run(&mut ecu, &hvc, &s);
+        }
+        assert_eq!(out.control_mode_enum, MgControlMode::Torque as u32);
+        assert_eq!(out.torque_cmd_nm, -20.0);
+    }
+
+    #[test]
+    fn effective_inertia_is_between_mg1_alone_and_mg1_plus_engine() {
+        let v = seed();
+        let j = mg1_effective_inertia_kgm2(&v);
+        let jg = v.spec.mg1.rotor_inertia_kgm2 + v.spec.gears.ps_sun_inertia_kgm2;
+        let je = v.spec.engine.inertia_kgm2 + v.spec.gears.carrier_inertia_kgm2;
+        assert!(j > jg && j < jg + je / (v.ratios.k1 * v.ratios.k1) * 1.01, "{j}");
     }
 }

@@ -17,9 +17,7 @@ pub struct Mg2Ecu {
 impl Mg2Ecu {
     pub fn new(v: &Vehicle) -> Mg2Ecu {
         let (foc, limits) = v.spec.mg2.controller_params();
-        Mg2Ecu {
-            ctl: TorqueController::new(foc, limits),
-        }
+        Mg2Ecu { ctl: TorqueController::new(foc, limits) }
     }
 }
 
@@ -31,11 +29,7 @@ impl Controller for Mg2Ecu {
         let s = inputs.sensors;
         let sample = MachineSample {
             speed_radps: s.mg2_speed_radps,
-            phase_currents_a: [
-                s.mg2_phase_a_current_a,
-                s.mg2_phase_b_current_a,
-                s.mg2_phase_c_current_a,
-            ],
+            phase_currents_a: [s.mg2_phase_a_current_a, s.mg2_phase_b_current_a, s.mg2_phase_c_current_a],
             electrical_angle_rad: s.mg2_rotor_angle_rad,
             dc_bus_v: s.dc_bus_voltage_v,
             voltage_limited: s.fault_bits & fault::MG2_VOLTAGE != 0,
@@ -54,5 +48,71 @@ impl Controller for Mg2Ecu {
             control_mode_enum: MgControlMode::Torque as u32,
             derate_flag: o.derated as u32,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bus::{DriverCmd, EngineCmd, HvcCmd, Mg1Cmd, Sensors};
+    use std::path::Path;
+
+    fn run(ecu: &mut Mg2Ecu, req: f64, s: &Sensors) -> Mg2Cmd {
+        let hvc = HvcCmd { mg2_torque_req_nm: req, ..HvcCmd::default() };
+        ecu.step(&Inputs {
+            sensors: s,
+            driver: &DriverCmd::default(),
+            hvc: &hvc,
+            engine: &EngineCmd::default(),
+            mg1: &Mg1Cmd::default(),
+            mg2: &Mg2Cmd::default(),
+        })
+    }
+
+    #[test]
+    fn torque_request_becomes_currents_within_the_limits() {
+        let v = Vehicle::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../vehicles/prius-2010.toml")).unwrap();
+        let (foc, _) = v.spec.mg2.controller_params();
+        let mut ecu = Mg2Ecu::new(&v);
+        let s = Sensors { mg2_speed_radps: -250.0, dc_bus_voltage_v: 650.0, ..Sensors::default() };
+        let mut c = Mg2Cmd::default();
+        for _ in 0..200 {
+            c = run(&mut ecu, -100.0, &s);
+        }
+        assert_eq!(c.torque_cmd_nm, -100.0, "ramped up to the request");
+        let t = foc.torque_nm(c.d_current_ref_a, c.q_current_ref_a);
+        // no plant here, so the sampled currents stay zero and the trim runs to its bound
+        assert!((t - -100.0).abs() <= 0.03 * 207.0 + 1e-9, "within the trim's band: {t}");
+        assert_eq!(c.derate_flag, 0);
+        // beyond the torque and power curve: cut, flagged
+        for _ in 0..200 {
+            c = run(&mut ecu, -400.0, &s);
+        }
+        assert_eq!(c.torque_cmd_nm, -207.0);
+        assert_eq!(c.derate_flag, 1);
+        let fast = Sensors { mg2_speed_radps: -1200.0, dc_bus_voltage_v: 650.0, ..Sensors::default() };
+        c = run(&mut ecu, -400.0, &fast);
+        assert!((c.torque_limit_nm - 60_000.0 / 1200.0).abs() < 1e-9, "power limit at speed");
+    }
+
+    #[test]
+    fn measured_currents_come_from_the_phase_samples() {
+        let v = Vehicle::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../vehicles/prius-2010.toml")).unwrap();
+        let mut ecu = Mg2Ecu::new(&v);
+        let theta = 1.234;
+        let (a, b, c) =
+            blocks::transforms::dq0_to_abc(blocks::transforms::Dq0 { d: -20.0, q: 150.0, zero: 0.0 }, theta);
+        let s = Sensors {
+            mg2_phase_a_current_a: a,
+            mg2_phase_b_current_a: b,
+            mg2_phase_c_current_a: c,
+            mg2_rotor_angle_rad: theta,
+            dc_bus_voltage_v: 650.0,
+            ..Sensors::default()
+        };
+        let out = run(&mut ecu, 0.0, &s);
+        assert!((out.d_current_meas_a + 20.0).abs() < 1e-9 && (out.q_current_meas_a - 150.0).abs() < 1e-9);
+        let (foc, _) = v.spec.mg2.controller_params();
+        assert!((out.torque_est_nm - foc.torque_nm(-20.0, 150.0)).abs() < 1e-9);
     }
 }

@@ -108,10 +108,7 @@ mod tests {
         let mut soc = 0.5;
         for p in [20_000.0, -15_000.0, 0.0, 80_000.0] {
             let t = b.step(&mut soc, p, 0.001);
-            assert!(
-                (t.voltage_v * t.current_a - p).abs() < 1e-6,
-                "P = V I at {p}"
-            );
+            assert!((t.voltage_v * t.current_a - p).abs() < 1e-6, "P = V I at {p}");
             assert!((t.chemical_j - (p * 0.001 + t.loss_j)).abs() < 1e-9);
         }
     }

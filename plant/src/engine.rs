@@ -44,9 +44,7 @@ impl EngineParams {
     }
 
     pub fn initial_state(&self) -> EngineState {
-        EngineState {
-            combustion: FirstOrderLag::new(self.time_constant_s, 0.0),
-        }
+        EngineState { combustion: FirstOrderLag::new(self.time_constant_s, 0.0) }
     }
 
     pub fn tick(
@@ -70,16 +68,8 @@ impl EngineParams {
         };
         let combustion = s.combustion.step(target, dt_s);
         let brake = motoring + combustion;
-        let fuel = if firing {
-            self.maps.fuel_rate_gps(w, brake)
-        } else {
-            0.0
-        };
-        EngineTick {
-            brake_torque_nm: brake,
-            fuel_rate_gps: fuel,
-            firing,
-        }
+        let fuel = if firing { self.maps.fuel_rate_gps(w, brake) } else { 0.0 };
+        EngineTick { brake_torque_nm: brake, fuel_rate_gps: fuel, firing }
     }
 }
 
@@ -89,10 +79,8 @@ mod tests {
     use std::path::Path;
 
     fn engine() -> EngineParams {
-        let v = vehicle::Vehicle::load(
-            &Path::new(env!("CARGO_MANIFEST_DIR")).join("../vehicles/prius-2010.toml"),
-        )
-        .unwrap();
+        let v =
+            vehicle::Vehicle::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../vehicles/prius-2010.toml")).unwrap();
         EngineParams::from_vehicle(&v)
     }
 
@@ -106,10 +94,7 @@ mod tests {
         for _ in 0..3000 {
             last = e.tick(&mut s, 1.0, true, w, 0.001).brake_torque_nm;
         }
-        assert!(
-            first < 0.0,
-            "one tick in the torque has barely risen: {first}"
-        );
+        assert!(first < 0.0, "one tick in the torque has barely risen: {first}");
         assert!((last - 142.0).abs() < 0.5, "{last}");
     }
 
@@ -136,10 +121,6 @@ mod tests {
             // throttle that holds zero brake torque at idle
             t = e.tick(&mut s, 0.12, true, w, 0.001);
         }
-        assert!(
-            t.fuel_rate_gps > 0.05 && t.fuel_rate_gps < 0.2,
-            "{}",
-            t.fuel_rate_gps
-        );
+        assert!(t.fuel_rate_gps > 0.05 && t.fuel_rate_gps < 0.2, "{}", t.fuel_rate_gps);
     }
 }

@@ -92,11 +92,7 @@ impl Plant {
             aux_w: s.electrical.aux_load_w,
             wheel_radius_m: s.body.wheel_radius_m,
         };
-        let gear = GearTrainState {
-            engine_speed_radps: 0.0,
-            mg2_speed_radps: 0.0,
-            clutch_engaged: true,
-        };
+        let gear = GearTrainState { engine_speed_radps: 0.0, mg2_speed_radps: 0.0, clutch_engaged: true };
         let dc_bus_v = p.boost_voltage_v.unwrap_or(ocv);
         let mut plant = Plant {
             engine: p.engine.initial_state(),
@@ -160,15 +156,8 @@ impl Plant {
     /// DC bus, after the boost converter and the accessory load.
     fn bus_limits_w(&self, soc: f64) -> (f64, f64) {
         let (dis, chg) = self.p.battery.limits_w(soc);
-        let eta = if self.p.boost_voltage_v.is_some() {
-            self.p.boost_efficiency
-        } else {
-            1.0
-        };
-        (
-            (dis * eta - self.p.aux_w).max(0.0),
-            chg / eta + self.p.aux_w,
-        )
+        let eta = if self.p.boost_voltage_v.is_some() { self.p.boost_efficiency } else { 1.0 };
+        ((dis * eta - self.p.aux_w).max(0.0), chg / eta + self.p.aux_w)
     }
 
     /// Applies the commands of tick `k` over `[k, k+1)` and returns `Sensors(k+1)`.
@@ -177,8 +166,7 @@ impl Plant {
         let p = &self.p;
         let mut faults = 0u32;
         let throttle = finite(u.engine.throttle_frac, &mut faults);
-        let brake_req =
-            finite(u.hvc.friction_brake_torque_req_nm, &mut faults).clamp(0.0, p.max_brake_nm);
+        let brake_req = finite(u.hvc.friction_brake_torque_req_nm, &mut faults).clamp(0.0, p.max_brake_nm);
         let id1 = finite(u.mg1.d_current_ref_a, &mut faults);
         let iq1 = finite(u.mg1.q_current_ref_a, &mut faults);
         let id2 = finite(u.mg2.d_current_ref_a, &mut faults);
@@ -190,15 +178,19 @@ impl Plant {
         let w_g = p.ratios.mg1_speed_radps(w_e, w_m);
 
         let brake = self.brake.step(brake_req, dt);
-        let eng = p.engine.tick(
-            &mut self.engine,
-            throttle,
-            u.engine.fuel_enable_flag != 0,
-            w_e,
+        let eng = p.engine.tick(&mut self.engine, throttle, u.engine.fuel_enable_flag != 0, w_e, dt);
+        let (m1, m2) = motor::tick_pair(
+            &p.mg1,
+            &mut self.mg1,
+            (id1, iq1),
+            w_g,
+            &p.mg2,
+            &mut self.mg2,
+            (id2, iq2),
+            w_m,
+            self.dc_bus_v,
             dt,
         );
-        let m1 = p.mg1.tick(&mut self.mg1, id1, iq1, w_g, self.dc_bus_v, dt);
-        let m2 = p.mg2.tick(&mut self.mg2, id2, iq2, w_m, self.dc_bus_v, dt);
 
         let gt = p.gear.step(
             &self.gear,
@@ -215,23 +207,15 @@ impl Plant {
         // DC bus and battery (Eq. 22: the battery carries what the inverters draw)
         let bus_w = m1.dc_power_w + m2.dc_power_w + p.aux_w;
         let (terminal_w, boost_loss_w) = match p.boost_voltage_v {
-            Some(_) if bus_w >= 0.0 => (
-                bus_w / p.boost_efficiency,
-                bus_w * (1.0 / p.boost_efficiency - 1.0),
-            ),
-            Some(_) => (
-                bus_w * p.boost_efficiency,
-                -bus_w * (1.0 - p.boost_efficiency),
-            ),
+            Some(_) if bus_w >= 0.0 => (bus_w / p.boost_efficiency, bus_w * (1.0 / p.boost_efficiency - 1.0)),
+            Some(_) => (bus_w * p.boost_efficiency, -bus_w * (1.0 - p.boost_efficiency)),
             None => (bus_w, 0.0),
         };
         let bat = p.battery.step(&mut self.soc, terminal_w, dt);
         self.dc_bus_v = p.boost_voltage_v.unwrap_or(bat.voltage_v);
 
         // faults
-        if bat.current_a > p.battery.max_discharge_a * 1.01
-            || -bat.current_a > p.battery.max_charge_a * 1.01
-        {
+        if bat.current_a > p.battery.max_discharge_a * 1.01 || -bat.current_a > p.battery.max_charge_a * 1.01 {
             faults |= fault::BATTERY_CURRENT;
         }
         if self.soc < p.battery.soc_min || self.soc > p.battery.soc_max {
@@ -250,9 +234,7 @@ impl Plant {
         // audit
         let a = &mut self.audit;
         let e = &gt.energy;
-        let mid_g = p
-            .ratios
-            .mg1_speed_radps(gt.mid_engine_speed_radps, gt.mid_mg2_speed_radps);
+        let mid_g = p.ratios.mg1_speed_radps(gt.mid_engine_speed_radps, gt.mid_mg2_speed_radps);
         a.fuel_chemical_j += eng.fuel_rate_gps * 1e-3 * p.engine.fuel_lhv_j_per_kg * dt;
         a.battery_chemical_j += bat.chemical_j;
         a.engine_work_j += e.engine_work_j;

@@ -14,7 +14,9 @@
 //! what a 1 kHz loop can regulate, and forward Euler on these equations is
 //! unstable at 1 ms. So, as in a real traction inverter, the fast current
 //! loop lives here: a PI per axis (pole-zero cancelling gains `K_p = L ω_c`,
-//! `K_i = R ω_c`) with decoupling feed-forward and a voltage limit of
+//! `K_i = R ω_c`, so each axis closes as a first-order lag of bandwidth
+//! `ω_c`) with feed-forward of the cross-coupling and back-EMF terms and a
+//! voltage limit of
 //! `V_dc / √3` (space-vector modulation), run at [`SUBSTEPS`] × 1 kHz. The
 //! electrical equations are integrated by backward Euler in each sub-step
 //! (a 2×2 linear solve), which is stable at any speed.
@@ -119,95 +121,246 @@ impl MotorParams {
         dc_bus_v: f64,
         dt_s: f64,
     ) -> MotorTick {
+        let map = self.prepare(id_ref_a, iq_ref_a, speed_radps, dc_bus_v, dt_s);
+        let mut sub = Substeps::new(s);
+        for _ in 0..SUBSTEPS {
+            map.substep(&mut sub);
+        }
+        sub.finish(self, &map, s, speed_radps, dt_s)
+    }
+
+    /// The constants of one tick: the sub-step as a linear map of the state
+    /// `(i_d, i_q, x_d, x_q)` while the modulator is linear.
+    fn prepare(&self, id_ref_a: f64, iq_ref_a: f64, speed_radps: f64, dc_bus_v: f64, dt_s: f64) -> TickMap {
         let h = dt_s / SUBSTEPS as f64;
         let we = self.pole_pairs * speed_radps;
-        let v_max = (dc_bus_v.max(0.0)) / 3f64.sqrt();
+        let v_max = dc_bus_v.max(0.0) / 3f64.sqrt();
         // the inverter protects itself: references beyond its current limit are scaled back
         let (mut id_ref, mut iq_ref) = (id_ref_a, iq_ref_a);
-        let mag = (id_ref * id_ref + iq_ref * iq_ref).sqrt();
-        if mag > self.max_current_a {
-            let k = self.max_current_a / mag;
+        let mag2 = id_ref * id_ref + iq_ref * iq_ref;
+        if mag2 > self.max_current_a * self.max_current_a {
+            let k = self.max_current_a / mag2.sqrt();
             id_ref *= k;
             iq_ref *= k;
         }
-        // backward Euler matrix, constant over the tick: [a b; c d] [id'; iq'] = rhs
-        let a = self.ld_h / h + self.r_ohm;
-        let b = -we * self.lq_h;
-        let c = we * self.ld_h;
-        let d = self.lq_h / h + self.r_ohm;
+        let ld_h = self.ld_h / h;
+        let lq_h = self.lq_h / h;
+        let we_ld = we * self.ld_h;
+        let we_lq = we * self.lq_h;
+        let we_psi = we * self.psi_wb;
+        let ki_h = self.ki * h;
+        // backward Euler: [a b; c d] [id'; iq'] = [rd; rq],
+        // rd = Ld/h id + vd, rq = Lq/h iq + vq - ω ψ
+        let a = ld_h + self.r_ohm;
+        let b = -we_lq;
+        let c = we_ld;
+        let d = lq_h + self.r_ohm;
         let inv_det = 1.0 / (a * d - b * c);
-        let mut torque_sum = 0.0;
-        let mut p_dc_sum = 0.0;
-        let mut copper = 0.0;
-        let mut inverter = 0.0;
-        let mut airgap = 0.0;
-        let mut limited = false;
-        for _ in 0..SUBSTEPS {
-            let (id, iq) = (s.id_a, s.iq_a);
-            let ed = id_ref - id;
-            let eq = iq_ref - iq;
-            let ff_d = self.r_ohm * id - we * self.lq_h * iq;
-            let ff_q = self.r_ohm * iq + we * (self.ld_h * id + self.psi_wb);
-            let xd = s.vd_int_v + self.ki * ed * h;
-            let xq = s.vq_int_v + self.ki * eq * h;
-            let mut vd = self.kp_d * ed + xd + ff_d;
-            let mut vq = self.kp_q * eq + xq + ff_q;
-            let vmag = (vd * vd + vq * vq).sqrt();
-            if vmag > v_max {
-                let k = if vmag > 0.0 { v_max / vmag } else { 0.0 };
-                vd *= k;
-                vq *= k;
-                limited = true;
-            } else {
-                // integrate only while the modulator is linear (anti-windup)
-                s.vd_int_v = xd;
-                s.vq_int_v = xq;
-                limited = false;
-            }
-            let rhs_d = self.ld_h / h * id + vd;
-            let rhs_q = self.lq_h / h * iq + vq - we * self.psi_wb;
-            let id_new = (d * rhs_d - b * rhs_q) * inv_det;
-            let iq_new = (a * rhs_q - c * rhs_d) * inv_det;
-            s.id_a = id_new;
-            s.iq_a = iq_new;
-            let t = self.torque_nm(id_new, iq_new);
-            let i2 = id_new * id_new + iq_new * iq_new;
-            let p_el = 1.5 * (vd * id_new + vq * iq_new);
-            let p_inv = 1.5 * self.inverter_r_ohm * i2 + self.inverter_sw_w_per_a * i2.sqrt();
-            torque_sum += t;
-            p_dc_sum += p_el + p_inv;
-            copper += 1.5 * self.r_ohm * i2 * h;
-            inverter += p_inv * h;
-            airgap += t * speed_radps * h;
+        // PI (with the integrator's update folded in) plus decoupling:
+        // vd = -kd id - ω Lq iq + xd + kd id*,  vq = ω Ld id - kq iq + xq + kq iq* + ω ψ
+        let kd = self.kp_d + ki_h;
+        let kq = self.kp_q + ki_h;
+        let vd = [-kd, -we_lq, 1.0, 0.0, kd * id_ref];
+        let vq = [we_ld, -kq, 0.0, 1.0, kq * iq_ref + we_psi];
+        let vd3 = [vd[0], vd[1], vd[4]];
+        let vq3 = [vq[0], vq[1], vq[4]];
+        // rd, rq as maps of the state, then the solve
+        let rd = [ld_h + vd[0], vd[1], 1.0, 0.0, vd[4]];
+        let rq = [vq[0], lq_h + vq[1], 0.0, 1.0, vq[4] - we_psi];
+        let mut id = [0.0; 5];
+        let mut iq = [0.0; 5];
+        for k in 0..5 {
+            id[k] = (d * rd[k] - b * rq[k]) * inv_det;
+            iq[k] = (a * rq[k] - c * rd[k]) * inv_det;
         }
-        let em = torque_sum / SUBSTEPS as f64;
-        MotorTick {
-            em_torque_nm: em,
-            shaft_torque_nm: em - self.iron_loss_w_per_radps2 * speed_radps,
-            dc_power_w: p_dc_sum / SUBSTEPS as f64,
-            copper_loss_j: copper,
-            inverter_loss_j: inverter,
-            airgap_work_j: airgap,
-            voltage_limited: limited,
+        TickMap {
+            vd: vd3,
+            vq: vq3,
+            id,
+            iq,
+            id_ref,
+            iq_ref,
+            ki_h,
+            v_max,
+            v_max2: v_max * v_max,
+            ld_h,
+            lq_h,
+            we_psi,
+            a,
+            b,
+            c,
+            d,
+            inv_det,
+            reluctance_h: self.ld_h - self.lq_h,
+            psi_wb: self.psi_wb,
         }
     }
 
     /// Advances the rotor angle by `mid_speed_radps * dt_s` and returns the
     /// sampled phase currents and the electrical angle.
     pub fn sample(&self, s: &mut MotorState, mid_speed_radps: f64, dt_s: f64) -> ([f64; 3], f64) {
-        let tau = std::f64::consts::TAU;
-        s.rotor_angle_rad = (s.rotor_angle_rad + mid_speed_radps * dt_s).rem_euclid(tau);
-        let theta_e = (s.rotor_angle_rad * self.pole_pairs).rem_euclid(tau);
-        let (a, b, c) = dq0_to_abc(
-            Dq0 {
-                d: s.id_a,
-                q: s.iq_a,
-                zero: 0.0,
-            },
-            theta_e,
-        );
+        s.rotor_angle_rad = wrap_angle(s.rotor_angle_rad + mid_speed_radps * dt_s);
+        let theta_e = wrap_angle(s.rotor_angle_rad * self.pole_pairs);
+        let (a, b, c) = dq0_to_abc(Dq0 { d: s.id_a, q: s.iq_a, zero: 0.0 }, theta_e);
         ([a, b, c], theta_e)
     }
+}
+
+/// Wraps an angle to [0, 2π). Angles here move by a fraction of a turn per
+/// tick, so a subtraction is the common case; `rem_euclid` handles the rest.
+#[inline]
+fn wrap_angle(x: f64) -> f64 {
+    let tau = std::f64::consts::TAU;
+    if (0.0..tau).contains(&x) {
+        x
+    } else if (tau..2.0 * tau).contains(&x) {
+        x - tau
+    } else if (-tau..0.0).contains(&x) {
+        x + tau
+    } else {
+        x.rem_euclid(tau)
+    }
+}
+
+/// One tick's sub-step, precomputed by [`MotorParams::prepare`].
+#[derive(Debug, Clone, Copy)]
+struct TickMap {
+    /// `v_d = c_id i_d + c_iq i_q + x_d + const` as `[c_id, c_iq, const]`
+    /// (and `v_q` with `x_q`).
+    vd: [f64; 3],
+    vq: [f64; 3],
+    /// Rows `[c_id, c_iq, c_xd, c_xq, const]` of the next currents.
+    id: [f64; 5],
+    iq: [f64; 5],
+    id_ref: f64,
+    iq_ref: f64,
+    ki_h: f64,
+    v_max: f64,
+    v_max2: f64,
+    ld_h: f64,
+    lq_h: f64,
+    we_psi: f64,
+    a: f64,
+    b: f64,
+    c: f64,
+    d: f64,
+    inv_det: f64,
+    reluctance_h: f64,
+    psi_wb: f64,
+}
+
+#[inline(always)]
+fn row(r: &[f64; 5], id: f64, iq: f64, xd: f64, xq: f64) -> f64 {
+    (r[0] * id + r[1] * iq) + (r[2] * xd + r[3] * xq + r[4])
+}
+
+/// State and sums carried through the sub-steps of a tick.
+#[derive(Debug, Clone, Copy)]
+struct Substeps {
+    id: f64,
+    iq: f64,
+    xd: f64,
+    xq: f64,
+    p_el: f64,
+    i2: f64,
+    t_sum: f64,
+    limited: bool,
+}
+
+impl Substeps {
+    fn new(s: &MotorState) -> Substeps {
+        Substeps {
+            id: s.id_a,
+            iq: s.iq_a,
+            xd: s.vd_int_v,
+            xq: s.vq_int_v,
+            p_el: 0.0,
+            i2: 0.0,
+            t_sum: 0.0,
+            limited: false,
+        }
+    }
+
+    fn finish(self, p: &MotorParams, _m: &TickMap, s: &mut MotorState, speed_radps: f64, dt_s: f64) -> MotorTick {
+        s.id_a = self.id;
+        s.iq_a = self.iq;
+        s.vd_int_v = self.xd;
+        s.vq_int_v = self.xq;
+        let n = SUBSTEPS as f64;
+        let h = dt_s / n;
+        let em = 1.5 * p.pole_pairs * self.t_sum / n;
+        let copper = 1.5 * p.r_ohm * self.i2 * h;
+        // switching loss grows with the current's magnitude, taken as its
+        // RMS over the tick (the current barely changes within one)
+        let i_mag = (self.i2 / n).sqrt();
+        let inverter = 1.5 * p.inverter_r_ohm * self.i2 * h + p.inverter_sw_w_per_a * i_mag * dt_s;
+        MotorTick {
+            em_torque_nm: em,
+            shaft_torque_nm: em - p.iron_loss_w_per_radps2 * speed_radps,
+            dc_power_w: 1.5 * self.p_el / n + inverter / dt_s,
+            copper_loss_j: copper,
+            inverter_loss_j: inverter,
+            airgap_work_j: em * speed_radps * dt_s,
+            voltage_limited: self.limited,
+        }
+    }
+}
+
+impl TickMap {
+    /// One sub-step: the PI with anti-windup, the voltage limit, backward
+    /// Euler on Eq. 23-24, and the sums for power and losses.
+    #[inline(always)]
+    fn substep(&self, s: &mut Substeps) {
+        let (id, iq, xd, xq) = (s.id, s.iq, s.xd, s.xq);
+        let mut vd = (self.vd[0] * id + self.vd[1] * iq) + (xd + self.vd[2]);
+        let mut vq = (self.vq[0] * id + self.vq[1] * iq) + (xq + self.vq[2]);
+        let m2 = vd * vd + vq * vq;
+        s.limited = m2 > self.v_max2;
+        let (id1, iq1) = if s.limited {
+            // the modulator saturates: scale the voltage, hold the integrators
+            let k = self.v_max / m2.sqrt();
+            vd *= k;
+            vq *= k;
+            let rd = self.ld_h * id + vd;
+            let rq = self.lq_h * iq + vq - self.we_psi;
+            ((self.d * rd - self.b * rq) * self.inv_det, (self.a * rq - self.c * rd) * self.inv_det)
+        } else {
+            s.xd = xd + self.ki_h * (self.id_ref - id);
+            s.xq = xq + self.ki_h * (self.iq_ref - iq);
+            (row(&self.id, id, iq, xd, xq), row(&self.iq, id, iq, xd, xq))
+        };
+        s.id = id1;
+        s.iq = iq1;
+        s.p_el += vd * id1 + vq * iq1;
+        s.i2 += id1 * id1 + iq1 * iq1;
+        s.t_sum += iq1 * (self.psi_wb + self.reluctance_h * id1);
+    }
+}
+
+/// Both machines of a tick, sub-stepped in one loop: the two are independent,
+/// so their dependency chains overlap on the CPU.
+#[allow(clippy::too_many_arguments)]
+pub fn tick_pair(
+    p1: &MotorParams,
+    s1: &mut MotorState,
+    refs1: (f64, f64),
+    speed1_radps: f64,
+    p2: &MotorParams,
+    s2: &mut MotorState,
+    refs2: (f64, f64),
+    speed2_radps: f64,
+    dc_bus_v: f64,
+    dt_s: f64,
+) -> (MotorTick, MotorTick) {
+    let m1 = p1.prepare(refs1.0, refs1.1, speed1_radps, dc_bus_v, dt_s);
+    let m2 = p2.prepare(refs2.0, refs2.1, speed2_radps, dc_bus_v, dt_s);
+    let mut a = Substeps::new(s1);
+    let mut b = Substeps::new(s2);
+    for _ in 0..SUBSTEPS {
+        m1.substep(&mut a);
+        m2.substep(&mut b);
+    }
+    (a.finish(p1, &m1, s1, speed1_radps, dt_s), b.finish(p2, &m2, s2, speed2_radps, dt_s))
 }
 
 #[cfg(test)]
@@ -217,10 +370,7 @@ mod tests {
     use vehicle::Vehicle;
 
     fn mg2() -> MotorParams {
-        let v = Vehicle::load(
-            &Path::new(env!("CARGO_MANIFEST_DIR")).join("../vehicles/prius-2010.toml"),
-        )
-        .unwrap();
+        let v = Vehicle::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../vehicles/prius-2010.toml")).unwrap();
         MotorParams::from_spec(&v.spec.mg2)
     }
 
@@ -233,16 +383,8 @@ mod tests {
             for _ in 0..5 {
                 m.tick(&mut s, -50.0, 200.0, speed, 650.0, 0.001);
             }
-            assert!(
-                (s.iq_a - 200.0).abs() < 2.0,
-                "iq {} at {speed} rad/s",
-                s.iq_a
-            );
-            assert!(
-                (s.id_a + 50.0).abs() < 2.0,
-                "id {} at {speed} rad/s",
-                s.id_a
-            );
+            assert!((s.iq_a - 200.0).abs() < 2.0, "iq {} at {speed} rad/s", s.iq_a);
+            assert!((s.id_a + 50.0).abs() < 2.0, "id {} at {speed} rad/s", s.id_a);
         }
         let _ = s;
     }
@@ -269,11 +411,7 @@ mod tests {
         let mut airgap = 0.0;
         for k in 0..200 {
             // references ramp, as a 1 kHz controller's do
-            let iq = if k < 100 {
-                1.5 * k as f64
-            } else {
-                150.0 - 2.3 * (k - 100) as f64
-            };
+            let iq = if k < 100 { 1.5 * k as f64 } else { 150.0 - 2.3 * (k - 100) as f64 };
             let t = m.tick(&mut s, -20.0, iq, 600.0, 650.0, 0.001);
             dc += t.dc_power_w * 0.001;
             loss += t.copper_loss_j + t.inverter_loss_j;
@@ -281,10 +419,7 @@ mod tests {
         }
         let e1 = m.magnetic_energy_j(s.id_a, s.iq_a);
         let err = dc - loss - airgap - (e1 - e0);
-        assert!(
-            err.abs() < 1e-3 * dc.abs().max(1.0),
-            "imbalance {err} J of {dc} J"
-        );
+        assert!(err.abs() < 1e-3 * dc.abs().max(1.0), "imbalance {err} J of {dc} J");
     }
 
     #[test]
@@ -300,13 +435,24 @@ mod tests {
     }
 
     #[test]
+    fn pair_equals_two_singles() {
+        let m = mg2();
+        let (mut a, mut b) = (MotorState::default(), MotorState::default());
+        let (mut c, mut d) = (MotorState::default(), MotorState::default());
+        for k in 0..50 {
+            let w = 10.0 * k as f64;
+            let (t1, t2) = tick_pair(&m, &mut a, (-10.0, 100.0), w, &m, &mut b, (0.0, -50.0), -w, 650.0, 0.001);
+            assert_eq!(t1, m.tick(&mut c, -10.0, 100.0, w, 650.0, 0.001));
+            assert_eq!(t2, m.tick(&mut d, 0.0, -50.0, -w, 650.0, 0.001));
+        }
+        assert_eq!(a, c);
+        assert_eq!(b, d);
+    }
+
+    #[test]
     fn sampled_phase_currents_give_back_dq() {
         let m = mg2();
-        let mut s = MotorState {
-            id_a: -30.0,
-            iq_a: 120.0,
-            ..Default::default()
-        };
+        let mut s = MotorState { id_a: -30.0, iq_a: 120.0, ..Default::default() };
         let (abc, th) = m.sample(&mut s, 500.0, 0.001);
         let dq = blocks::transforms::abc_to_dq0(abc[0], abc[1], abc[2], th);
         assert!((dq.d + 30.0).abs() < 1e-9 && (dq.q - 120.0).abs() < 1e-9);

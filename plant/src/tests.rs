@@ -5,8 +5,7 @@ use bus::{EngineCmd, HvcCmd, Mg1Cmd, Mg2Cmd};
 use std::path::Path;
 
 fn vehicle(name: &str) -> Vehicle {
-    Vehicle::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../vehicles/{name}.toml")))
-        .unwrap()
+    Vehicle::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../vehicles/{name}.toml"))).unwrap()
 }
 
 #[derive(Default, Clone, Copy)]
@@ -19,12 +18,7 @@ struct Cmds {
 
 impl Cmds {
     fn step(&self, plant: &mut Plant) -> Sensors {
-        *plant.step(&PlantInputs {
-            hvc: &self.hvc,
-            engine: &self.engine,
-            mg1: &self.mg1,
-            mg2: &self.mg2,
-        })
+        *plant.step(&PlantInputs { hvc: &self.hvc, engine: &self.engine, mg1: &self.mg1, mg2: &self.mg2 })
     }
 }
 
@@ -85,11 +79,7 @@ fn eq15_holds_every_tick_with_the_clutch_released() {
         manoeuvre(&mut plant, |_, c, s| {
             // Eq. 15 holds in every mode; with the clutch released it is the only constraint
             let eq15 = r.mg1_speed_radps(s.engine_speed_radps, s.mg2_speed_radps);
-            assert!(
-                (s.mg1_speed_radps - eq15).abs() <= 1e-9 * (1.0 + eq15.abs()),
-                "{name} tick {}",
-                s.tick
-            );
+            assert!((s.mg1_speed_radps - eq15).abs() <= 1e-9 * (1.0 + eq15.abs()), "{name} tick {}", s.tick);
             if c.hvc.clutch_engage_flag == 0 {
                 released_ticks += 1;
             }
@@ -110,14 +100,8 @@ fn clutch_engaged_engine_at_rest_and_ratios_hold() {
             assert_eq!(s.engine_speed_radps, 0.0, "tick {}", s.tick);
             assert_eq!(s.clutch_engaged_flag, 1);
             // ring = -rho1 * mg1 = -rho2 * mg2, wheel = ring / G_d
-            assert!(
-                (s.ring_speed_radps + r.rho1 * s.mg1_speed_radps).abs()
-                    < 1e-9 * (1.0 + s.ring_speed_radps.abs())
-            );
-            assert!(
-                (s.ring_speed_radps + r.rho2 * s.mg2_speed_radps).abs()
-                    < 1e-9 * (1.0 + s.ring_speed_radps.abs())
-            );
+            assert!((s.ring_speed_radps + r.rho1 * s.mg1_speed_radps).abs() < 1e-9 * (1.0 + s.ring_speed_radps.abs()));
+            assert!((s.ring_speed_radps + r.rho2 * s.mg2_speed_radps).abs() < 1e-9 * (1.0 + s.ring_speed_radps.abs()));
             assert!(
                 (s.wheel_speed_radps - s.ring_speed_radps / r.final_drive).abs()
                     < 1e-9 * (1.0 + s.wheel_speed_radps.abs())
@@ -159,21 +143,10 @@ fn energy_audit_closes_over_a_manoeuvre() {
             );
         });
         let a = plant.audit();
-        assert!(
-            fuel > 0.0 && a.fuel_chemical_j > 0.0,
-            "{name}: the engine ran"
-        );
-        assert!(
-            a.clutch_loss_j > 0.0,
-            "{name}: engaging at speed costs energy"
-        );
+        assert!(fuel > 0.0 && a.fuel_chemical_j > 0.0, "{name}: the engine ran");
+        assert!(a.clutch_loss_j > 0.0, "{name}: engaging at speed costs energy");
         assert!(a.friction_brake_j > 0.0);
-        assert!(
-            a.engine_loss_j() > 0.0
-                && a.mg1_loss_j() > 0.0
-                && a.mg2_loss_j() > 0.0
-                && a.battery_loss_j > 0.0
-        );
+        assert!(a.engine_loss_j() > 0.0 && a.mg1_loss_j() > 0.0 && a.mg2_loss_j() > 0.0 && a.battery_loss_j > 0.0);
         let scale = a.fuel_chemical_j + a.mg1_dc_energy_j.abs() + a.mg2_dc_energy_j.abs();
         assert!(
             a.closure_error_j().abs() < 2e-3 * scale,

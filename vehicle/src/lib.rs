@@ -46,13 +46,7 @@ impl Ratios {
         let rho2 = g.msr_sun_teeth as f64 / g.msr_ring_teeth as f64;
         let final_drive = (g.counter_driven_teeth as f64 / g.counter_drive_teeth as f64)
             * (g.final_driven_teeth as f64 / g.final_drive_teeth as f64);
-        Ratios {
-            rho1,
-            rho2,
-            k1: (1.0 + rho1) / rho1,
-            k2: rho2 / rho1,
-            final_drive,
-        }
+        Ratios { rho1, rho2, k1: (1.0 + rho1) / rho1, k2: rho2 / rho1, final_drive }
     }
 
     /// Eq. 15: MG1 speed from engine and MG2 speed (clutch released).
@@ -123,8 +117,7 @@ impl Vehicle {
                 "the file is empty; a vehicle file needs [body], [gears], [engine], [mg1], [mg2], [battery], [electrical], [brakes] and [control]",
             ));
         }
-        let spec: VehicleSpec =
-            toml::from_str(text).map_err(|e| VehicleError::toml(path, text, &e))?;
+        let spec: VehicleSpec = toml::from_str(text).map_err(|e| VehicleError::toml(path, text, &e))?;
         Vehicle::from_spec(spec, path)
     }
 
@@ -134,28 +127,18 @@ impl Vehicle {
         let t = |key: &str, r: Result<blocks::Table1d, blocks::TableError>| {
             r.map_err(|e| VehicleError::new(path, Some(key), &e.to_string()))
         };
-        let engine_maps = EngineMaps::build(&spec.engine)
-            .map_err(|(key, e)| VehicleError::new(path, Some(&key), &e))?;
+        let engine_maps =
+            EngineMaps::build(&spec.engine).map_err(|(key, e)| VehicleError::new(path, Some(&key), &e))?;
         let optimal_line = OptimalLine::compute(&engine_maps, &spec.engine).map_err(|e| {
-            VehicleError::new(
-                path,
-                Some("engine.bsfc_g_per_kwh"),
-                &format!("no optimal operating line: {e}"),
-            )
+            VehicleError::new(path, Some("engine.bsfc_g_per_kwh"), &format!("no optimal operating line: {e}"))
         })?;
         let battery_ocv = t(
             "battery.ocv_soc_frac",
-            blocks::Table1d::new(
-                spec.battery.ocv_soc_frac.clone(),
-                spec.battery.ocv_v.clone(),
-            ),
+            blocks::Table1d::new(spec.battery.ocv_soc_frac.clone(), spec.battery.ocv_v.clone()),
         )?;
         let charge_power = t(
             "control.charge_power_soc_frac",
-            blocks::Table1d::new(
-                spec.control.charge_power_soc_frac.clone(),
-                spec.control.charge_power_w.clone(),
-            ),
+            blocks::Table1d::new(spec.control.charge_power_soc_frac.clone(), spec.control.charge_power_w.clone()),
         )?;
         Ok(Vehicle {
             ratios: Ratios::from_gears(&spec.gears),
@@ -188,11 +171,7 @@ impl Vehicle {
         let b = &self.spec.body;
         let v = vehicle_speed_mps;
         let roll = if v.abs() > 1e-3 {
-            b.mass_kg
-                * b.gravity_mps2
-                * b.road_grade_rad.cos()
-                * b.rolling_resistance_coef
-                * v.signum()
+            b.mass_kg * b.gravity_mps2 * b.road_grade_rad.cos() * b.rolling_resistance_coef * v.signum()
         } else {
             0.0
         };
@@ -229,8 +208,7 @@ impl Vehicle {
         let gd = r.final_drive;
         let m00 = j_e + j_g * r.k1 * r.k1;
         let m01 = j_g * r.k1 * r.k2;
-        let m11 =
-            j_g * r.k2 * r.k2 + j_m + (g.ring_inertia_kgm2 + j_v / (gd * gd)) * r.rho2 * r.rho2;
+        let m11 = j_g * r.k2 * r.k2 + j_m + (g.ring_inertia_kgm2 + j_v / (gd * gd)) * r.rho2 * r.rho2;
         [[m00, m01], [m01, m11]]
     }
 

@@ -29,42 +29,23 @@ impl EngineMaps {
         fn err(key: &'static str) -> impl Fn(blocks::TableError) -> (String, String) {
             move |x| (key.to_string(), x.to_string())
         }
-        let full_load_nm =
-            Table1d::new(rads(&e.full_load_speed_rpm), e.full_load_torque_nm.clone())
-                .map_err(err("engine.full_load_torque_nm"))?;
+        let full_load_nm = Table1d::new(rads(&e.full_load_speed_rpm), e.full_load_torque_nm.clone())
+            .map_err(err("engine.full_load_torque_nm"))?;
         let motoring_nm = Table1d::new(rads(&e.full_load_speed_rpm), e.motoring_torque_nm.clone())
             .map_err(err("engine.motoring_torque_nm"))?;
-        let bsfc = Table2d::new(
-            e.bsfc_torque_nm.clone(),
-            rads(&e.bsfc_speed_rpm),
-            &e.bsfc_g_per_kwh,
-        )
-        .map_err(err("engine.bsfc_g_per_kwh"))?;
-        let zero_torque_fuel_gps =
-            Table1d::new(rads(&e.bsfc_speed_rpm), e.zero_torque_fuel_rate_gps.clone())
-                .map_err(err("engine.zero_torque_fuel_rate_gps"))?;
+        let bsfc = Table2d::new(e.bsfc_torque_nm.clone(), rads(&e.bsfc_speed_rpm), &e.bsfc_g_per_kwh)
+            .map_err(err("engine.bsfc_g_per_kwh"))?;
+        let zero_torque_fuel_gps = Table1d::new(rads(&e.bsfc_speed_rpm), e.zero_torque_fuel_rate_gps.clone())
+            .map_err(err("engine.zero_torque_fuel_rate_gps"))?;
         let speeds = rads(&e.bsfc_speed_rpm);
         let mut torques = vec![0.0];
         torques.extend_from_slice(&e.bsfc_torque_nm);
         let mut rows = vec![e.zero_torque_fuel_rate_gps.clone()];
         for (t, bsfc_row) in e.bsfc_torque_nm.iter().zip(&e.bsfc_g_per_kwh) {
-            rows.push(
-                bsfc_row
-                    .iter()
-                    .zip(&speeds)
-                    .map(|(b, w)| b * t * w / 3.6e6)
-                    .collect(),
-            );
+            rows.push(bsfc_row.iter().zip(&speeds).map(|(b, w)| b * t * w / 3.6e6).collect());
         }
-        let fuel_gps =
-            Table2d::new(torques, speeds, &rows).map_err(err("engine.bsfc_torque_nm"))?;
-        Ok(EngineMaps {
-            full_load_nm,
-            motoring_nm,
-            bsfc,
-            zero_torque_fuel_gps,
-            fuel_gps,
-        })
+        let fuel_gps = Table2d::new(torques, speeds, &rows).map_err(err("engine.bsfc_torque_nm"))?;
+        Ok(EngineMaps { full_load_nm, motoring_nm, bsfc, zero_torque_fuel_gps, fuel_gps })
     }
 
     /// Fuel flow of a fuelled engine at a speed and brake torque. At zero or
@@ -91,13 +72,8 @@ impl OptimalLine {
         let lo = e.idle_speed_rpm * RPM_TO_RADPS;
         let hi = e.max_speed_rpm * RPM_TO_RADPS;
         const N_SPEED: usize = 240;
-        let speeds: Vec<f64> = (0..N_SPEED)
-            .map(|i| lo + (hi - lo) * i as f64 / (N_SPEED - 1) as f64)
-            .collect();
-        let max_power_w = speeds
-            .iter()
-            .map(|&w| maps.full_load_nm.eval(w) * w)
-            .fold(0.0, f64::max);
+        let speeds: Vec<f64> = (0..N_SPEED).map(|i| lo + (hi - lo) * i as f64 / (N_SPEED - 1) as f64).collect();
+        let max_power_w = speeds.iter().map(|&w| maps.full_load_nm.eval(w) * w).fold(0.0, f64::max);
         const N_POWER: usize = 48;
         let mut powers = Vec::with_capacity(N_POWER);
         let mut best_speeds = Vec::with_capacity(N_POWER);
@@ -122,11 +98,7 @@ impl OptimalLine {
         powers.insert(0, 0.0);
         best_speeds.insert(0, lo);
         let speed_radps = Table1d::new(powers, best_speeds)?;
-        Ok(OptimalLine {
-            speed_radps,
-            max_power_w,
-            min_speed_radps: lo,
-        })
+        Ok(OptimalLine { speed_radps, max_power_w, min_speed_radps: lo })
     }
 
     #[inline]

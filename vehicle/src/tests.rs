@@ -18,23 +18,13 @@ fn with(text: &str, section: &str, key: &str, value: &str) -> String {
     let mut done = false;
     for line in text.lines() {
         let t = line.trim_start();
-        if let Some(name) = t
-            .strip_prefix('[')
-            .and_then(|r| r.split_once(']'))
-            .map(|(n, _)| n)
+        if let Some(name) = t.strip_prefix('[').and_then(|r| r.split_once(']')).map(|(n, _)| n)
+            && !name.is_empty()
+            && name.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
         {
-            if !name.is_empty()
-                && name
-                    .chars()
-                    .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
-            {
-                in_section = name == section;
-            }
+            in_section = name == section;
         }
-        if in_section
-            && !done
-            && (t.starts_with(&format!("{key} =")) || t.starts_with(&format!("{key}=")))
-        {
+        if in_section && !done && (t.starts_with(&format!("{key} =")) || t.starts_with(&format!("{key}="))) {
             out.push(format!("{key} = {value}"));
             done = true;
         } else {
@@ -54,11 +44,7 @@ fn both_vehicle_files_load() {
     for f in ["seed-2013.toml", "prius-2010.toml"] {
         let v = Vehicle::load(&vehicles_dir().join(f)).unwrap_or_else(|e| panic!("{e}"));
         assert!(v.ratios.k1 > 3.0 && v.ratios.k1 < 4.0);
-        assert!(
-            (v.ratios.final_drive - 3.267).abs() < 0.001,
-            "{}",
-            v.ratios.final_drive
-        );
+        assert!((v.ratios.final_drive - 3.267).abs() < 0.001, "{}", v.ratios.final_drive);
         assert!((1.0 / v.ratios.rho2 - 2.636).abs() < 0.001);
     }
 }
@@ -81,10 +67,7 @@ fn optimal_line_is_monotone_and_near_the_best_point() {
         let v = Vehicle::load(&vehicles_dir().join(f)).unwrap();
         let ol = &v.optimal_line;
         let ys = ol.speed_radps.ys();
-        assert!(
-            ys.windows(2).all(|w| w[1] >= w[0]),
-            "{f}: speed must not fall as power rises"
-        );
+        assert!(ys.windows(2).all(|w| w[1] >= w[0]), "{f}: speed must not fall as power rises");
         // at every power the line's point burns no more than 2 % above any other feasible speed
         for &p in &ol.speed_radps.xs()[1..] {
             let w = ol.speed_for_power_radps(p);
@@ -95,10 +78,7 @@ fn optimal_line_is_monotone_and_near_the_best_point() {
                 let w2 = lo + (hi - lo) * i as f64 / 99.0;
                 if p / w2 <= v.engine_maps.full_load_nm.eval(w2) {
                     let f2 = v.engine_maps.fuel_rate_gps(w2, p / w2);
-                    assert!(
-                        f_line <= f2 * 1.02 + 1e-9,
-                        "{f}: at {p} W, {w} rad/s burns {f_line} g/s, {w2} rad/s {f2}"
-                    );
+                    assert!(f_line <= f2 * 1.02 + 1e-9, "{f}: at {p} W, {w} rad/s burns {f_line} g/s, {w2} rad/s {f2}");
                 }
             }
         }
@@ -126,10 +106,7 @@ fn empty_and_missing_files() {
     let e = err("");
     assert!(e.message.contains("empty"), "{e}");
     let e = Vehicle::load(Path::new("no/such/vehicle.toml")).unwrap_err();
-    assert!(
-        e.to_string().contains("no/such/vehicle.toml") && e.to_string().contains("no such file"),
-        "{e}"
-    );
+    assert!(e.to_string().contains("no/such/vehicle.toml") && e.to_string().contains("no such file"), "{e}");
 }
 
 #[test]
@@ -142,11 +119,7 @@ fn syntax_errors_and_unknown_keys_name_the_line() {
     let e = err(&seed_text().replacen("mass_kg = 1250.0", "mass_kg = = 1", 1));
     assert!(e.line.is_some(), "{e}");
     let seed = seed_text();
-    let without = seed
-        .lines()
-        .filter(|l| !l.starts_with("mass_kg"))
-        .collect::<Vec<_>>()
-        .join("\n");
+    let without = seed.lines().filter(|l| !l.starts_with("mass_kg")).collect::<Vec<_>>().join("\n");
     let e = err(&without);
     assert!(e.message.contains("mass_kg"), "{e}");
     assert!(!e.to_string().contains('\n'), "one line: {e}");
@@ -159,26 +132,11 @@ fn every_rejected_value_names_key_and_value() {
         ("body", "mass_kg", "-5.0", "body.mass_kg"),
         ("body", "mass_kg", "nan", "body.mass_kg"),
         ("body", "wheel_radius_m", "0.0", "body.wheel_radius_m"),
-        (
-            "body",
-            "wheel_inertia_kgm2",
-            "-1.0",
-            "body.wheel_inertia_kgm2",
-        ),
+        ("body", "wheel_inertia_kgm2", "-1.0", "body.wheel_inertia_kgm2"),
         ("body", "drag_coef", "-0.1", "body.drag_coef"),
         ("body", "frontal_area_m2", "0.0", "body.frontal_area_m2"),
-        (
-            "body",
-            "rolling_resistance_coef",
-            "0.5",
-            "body.rolling_resistance_coef",
-        ),
-        (
-            "body",
-            "air_density_kg_per_m3",
-            "12.0",
-            "body.air_density_kg_per_m3",
-        ),
+        ("body", "rolling_resistance_coef", "0.5", "body.rolling_resistance_coef"),
+        ("body", "air_density_kg_per_m3", "12.0", "body.air_density_kg_per_m3"),
         ("body", "gravity_mps2", "1.0", "body.gravity_mps2"),
         ("body", "road_grade_rad", "1.0", "body.road_grade_rad"),
         ("gears", "ps_ring_teeth", "58", "gears.ps_ring_teeth"),
@@ -188,50 +146,15 @@ fn every_rejected_value_names_key_and_value() {
         ("gears", "msr_ring_teeth", "78", "gears.msr_ring_teeth"),
         ("gears", "msr_planet_count", "1", "gears.msr_planet_count"),
         ("gears", "final_drive_teeth", "0", "gears.final_drive_teeth"),
-        (
-            "gears",
-            "counter_drive_teeth",
-            "2",
-            "gears.counter_drive_teeth",
-        ),
-        (
-            "gears",
-            "ring_inertia_kgm2",
-            "-0.1",
-            "gears.ring_inertia_kgm2",
-        ),
-        (
-            "gears",
-            "driveline_drag_nm_per_radps",
-            "-1.0",
-            "gears.driveline_drag_nm_per_radps",
-        ),
+        ("gears", "counter_drive_teeth", "2", "gears.counter_drive_teeth"),
+        ("gears", "ring_inertia_kgm2", "-0.1", "gears.ring_inertia_kgm2"),
+        ("gears", "driveline_drag_nm_per_radps", "-1.0", "gears.driveline_drag_nm_per_radps"),
         ("engine", "displacement_l", "0.0", "engine.displacement_l"),
         ("engine", "inertia_kgm2", "0.0", "engine.inertia_kgm2"),
-        (
-            "engine",
-            "idle_speed_rpm",
-            "7000.0",
-            "engine.idle_speed_rpm",
-        ),
-        (
-            "engine",
-            "firing_speed_rpm",
-            "900.0",
-            "engine.firing_speed_rpm",
-        ),
-        (
-            "engine",
-            "torque_time_constant_s",
-            "-1.0",
-            "engine.torque_time_constant_s",
-        ),
-        (
-            "engine",
-            "full_load_torque_nm",
-            "[1.0, 2.0]",
-            "engine.full_load_torque_nm",
-        ),
+        ("engine", "idle_speed_rpm", "7000.0", "engine.idle_speed_rpm"),
+        ("engine", "firing_speed_rpm", "900.0", "engine.firing_speed_rpm"),
+        ("engine", "torque_time_constant_s", "-1.0", "engine.torque_time_constant_s"),
+        ("engine", "full_load_torque_nm", "[1.0, 2.0]", "engine.full_load_torque_nm"),
         (
             "engine",
             "full_load_speed_rpm",
@@ -245,49 +168,19 @@ fn every_rejected_value_names_key_and_value() {
             "engine.motoring_torque_nm",
         ),
         ("engine", "bsfc_torque_nm", "[5.0]", "engine.bsfc_g_per_kwh"),
-        (
-            "engine",
-            "zero_torque_fuel_rate_gps",
-            "[0.1]",
-            "engine.zero_torque_fuel_rate_gps",
-        ),
-        (
-            "engine",
-            "fuel_lhv_j_per_kg",
-            "0.0",
-            "engine.fuel_lhv_j_per_kg",
-        ),
-        (
-            "engine",
-            "fuel_density_kg_per_l",
-            "7.45",
-            "engine.fuel_density_kg_per_l",
-        ),
+        ("engine", "zero_torque_fuel_rate_gps", "[0.1]", "engine.zero_torque_fuel_rate_gps"),
+        ("engine", "fuel_lhv_j_per_kg", "0.0", "engine.fuel_lhv_j_per_kg"),
+        ("engine", "fuel_density_kg_per_l", "7.45", "engine.fuel_density_kg_per_l"),
         ("mg1", "pole_pairs_count", "0", "mg1.pole_pairs_count"),
-        (
-            "mg1",
-            "stator_resistance_ohm",
-            "0.0",
-            "mg1.stator_resistance_ohm",
-        ),
+        ("mg1", "stator_resistance_ohm", "0.0", "mg1.stator_resistance_ohm"),
         ("mg1", "d_inductance_h", "-0.001", "mg1.d_inductance_h"),
         ("mg1", "pm_flux_linkage_wb", "0.0", "mg1.pm_flux_linkage_wb"),
         ("mg1", "max_torque_nm", "900.0", "mg1.max_torque_nm"),
-        (
-            "mg1",
-            "current_loop_bandwidth_hz",
-            "5000.0",
-            "mg1.current_loop_bandwidth_hz",
-        ),
+        ("mg1", "current_loop_bandwidth_hz", "5000.0", "mg1.current_loop_bandwidth_hz"),
         ("mg2", "max_speed_rpm", "-1.0", "mg2.max_speed_rpm"),
         ("mg2", "max_power_w", "0.0", "mg2.max_power_w"),
         ("mg2", "rotor_inertia_kgm2", "0.0", "mg2.rotor_inertia_kgm2"),
-        (
-            "mg2",
-            "iron_loss_w_per_radps2",
-            "-1.0",
-            "mg2.iron_loss_w_per_radps2",
-        ),
+        ("mg2", "iron_loss_w_per_radps2", "-1.0", "mg2.iron_loss_w_per_radps2"),
         ("battery", "capacity_ah", "0.0", "battery.capacity_ah"),
         ("battery", "cell_count", "0", "battery.cell_count"),
         (
@@ -296,117 +189,37 @@ fn every_rejected_value_names_key_and_value() {
             "[320.0, 300.0, 346.0, 352.0, 356.0, 360.0, 366.0, 375.0, 385.0, 397.0, 412.0]",
             "battery.ocv_v",
         ),
-        (
-            "battery",
-            "ocv_soc_frac",
-            "[0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.5]",
-            "battery.ocv_soc_frac",
-        ),
-        (
-            "battery",
-            "internal_resistance_ohm",
-            "0.0",
-            "battery.internal_resistance_ohm",
-        ),
-        (
-            "battery",
-            "max_discharge_current_a",
-            "-250.0",
-            "battery.max_discharge_current_a",
-        ),
+        ("battery", "ocv_soc_frac", "[0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.5]", "battery.ocv_soc_frac"),
+        ("battery", "internal_resistance_ohm", "0.0", "battery.internal_resistance_ohm"),
+        ("battery", "max_discharge_current_a", "-250.0", "battery.max_discharge_current_a"),
         ("battery", "soc_min_frac", "0.95", "battery.soc_min_frac"),
         ("battery", "soc_max_frac", "1.5", "battery.soc_max_frac"),
-        (
-            "battery",
-            "temperature_degc",
-            "200.0",
-            "battery.temperature_degc",
-        ),
-        (
-            "electrical",
-            "boost_efficiency_frac",
-            "1.2",
-            "electrical.boost_efficiency_frac",
-        ),
+        ("battery", "temperature_degc", "200.0", "battery.temperature_degc"),
+        ("electrical", "boost_efficiency_frac", "1.2", "electrical.boost_efficiency_frac"),
         ("electrical", "aux_load_w", "-1.0", "electrical.aux_load_w"),
-        (
-            "brakes",
-            "max_wheel_torque_nm",
-            "0.0",
-            "brakes.max_wheel_torque_nm",
-        ),
+        ("brakes", "max_wheel_torque_nm", "0.0", "brakes.max_wheel_torque_nm"),
         ("control", "soc_low_frac", "0.75", "control.soc_low_frac"),
         ("control", "soc_high_frac", "0.95", "control.soc_high_frac"),
-        (
-            "control",
-            "soc_emergency_frac",
-            "0.20",
-            "battery.soc_min_frac",
-        ),
-        (
-            "control",
-            "hybrid_exit_speed_mph",
-            "25.0",
-            "control.hybrid_exit_speed_mph",
-        ),
-        (
-            "control",
-            "brake_clutch_time_s",
-            "-1.0",
-            "control.brake_clutch_time_s",
-        ),
-        (
-            "control",
-            "max_drive_power_w",
-            "0.0",
-            "control.max_drive_power_w",
-        ),
-        (
-            "control",
-            "charge_power_w",
-            "[1.0]",
-            "control.charge_power_w",
-        ),
-        (
-            "control",
-            "engine_min_power_w",
-            "-1.0",
-            "control.engine_min_power_w",
-        ),
-        (
-            "control",
-            "regen_fade_speed_mps",
-            "-1.0",
-            "control.regen_fade_speed_mps",
-        ),
+        ("control", "soc_emergency_frac", "0.20", "battery.soc_min_frac"),
+        ("control", "hybrid_exit_speed_mph", "25.0", "control.hybrid_exit_speed_mph"),
+        ("control", "brake_clutch_time_s", "-1.0", "control.brake_clutch_time_s"),
+        ("control", "max_drive_power_w", "0.0", "control.max_drive_power_w"),
+        ("control", "charge_power_w", "[1.0]", "control.charge_power_w"),
+        ("control", "engine_min_power_w", "-1.0", "control.engine_min_power_w"),
+        ("control", "regen_fade_speed_mps", "-1.0", "control.regen_fade_speed_mps"),
     ];
     for (section, key, value, want_key) in cases {
         let e = err(&with(&seed_text(), section, key, value));
         let text = e.to_string();
-        assert_eq!(
-            e.key.as_deref(),
-            Some(*want_key),
-            "{section}.{key} = {value}: {text}"
-        );
-        assert!(
-            text.starts_with("vehicles/test.toml"),
-            "names the file: {text}"
-        );
+        assert_eq!(e.key.as_deref(), Some(*want_key), "{section}.{key} = {value}: {text}");
+        assert!(text.starts_with("vehicles/test.toml"), "names the file: {text}");
         assert!(!text.contains('\n'), "one line: {text}");
         // the value (or, for tables, the point) appears in the message
-        let shown = value
-            .trim_start_matches('[')
-            .split(',')
-            .next()
-            .unwrap()
-            .trim();
+        let shown = value.trim_start_matches('[').split(',').next().unwrap().trim();
         let numeric_scalar = !value.starts_with('[');
         if numeric_scalar && *want_key == format!("{section}.{key}") {
             let v: f64 = shown.parse().unwrap();
-            assert!(
-                text.contains(&format!("{v}")),
-                "{section}.{key}: value {v} not in: {text}"
-            );
+            assert!(text.contains(&format!("{v}")), "{section}.{key}: value {v} not in: {text}");
         }
     }
 }

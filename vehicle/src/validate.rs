@@ -51,17 +51,10 @@ impl VehicleError {
     }
 
     pub(crate) fn toml(file: &Path, text: &str, e: &toml::de::Error) -> VehicleError {
-        let line = e
-            .span()
-            .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+        let line = e.span().map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
         // toml's message can span lines; keep it to one
         let message = e.message().split_whitespace().collect::<Vec<_>>().join(" ");
-        VehicleError {
-            file: file.to_path_buf(),
-            line,
-            key: None,
-            message,
-        }
+        VehicleError { file: file.to_path_buf(), line, key: None, message }
     }
 }
 
@@ -87,10 +80,7 @@ impl Check<'_> {
     /// `0 < v <= hi`, finite.
     fn positive(&self, key: &str, v: f64, hi: f64) -> R {
         if !v.is_finite() || v <= 0.0 || v > hi {
-            return Err(self.fail(
-                key,
-                format!("{v} is out of range: must be above 0 and at most {hi}"),
-            ));
+            return Err(self.fail(key, format!("{v} is out of range: must be above 0 and at most {hi}")));
         }
         Ok(())
     }
@@ -103,7 +93,7 @@ impl Check<'_> {
     }
 
     fn below(&self, key: &str, v: f64, other_key: &str, other: f64) -> R {
-        if !(v < other) {
+        if v.partial_cmp(&other) != Some(std::cmp::Ordering::Less) {
             return Err(self.fail(key, format!("{v} must be below `{other_key}` ({other})")));
         }
         Ok(())
@@ -113,22 +103,14 @@ impl Check<'_> {
         if v.len() != axis.len() {
             return Err(self.fail(
                 key,
-                format!(
-                    "has {} values but `{axis_key}` has {} points; give one value per point",
-                    v.len(),
-                    axis.len()
-                ),
+                format!("has {} values but `{axis_key}` has {} points; give one value per point", v.len(), axis.len()),
             ));
         }
         Ok(())
     }
 
     fn each(&self, key: &str, v: &[f64], ok: impl Fn(f64) -> bool, what: &str) -> R {
-        if let Some((i, x)) = v
-            .iter()
-            .enumerate()
-            .find(|(_, x)| !x.is_finite() || !ok(**x))
-        {
+        if let Some((i, x)) = v.iter().enumerate().find(|(_, x)| !x.is_finite() || !ok(**x)) {
             return Err(self.fail(key, format!("value {i} ({x}) must be {what}")));
         }
         Ok(())
@@ -155,7 +137,7 @@ fn check_planetary(c: &Check, prefix: &str, sun: u32, pinion: u32, ring: u32, pl
             ),
         ));
     }
-    if (sun + ring) % planets != 0 {
+    if !(sun + ring).is_multiple_of(planets) {
         return Err(c.fail(
             &format!("gears.{prefix}_planet_count"),
             format!(
@@ -179,31 +161,11 @@ fn check_motor(c: &Check, name: &str, m: &Motor) -> R {
     c.positive(&k("max_power_w"), m.max_power_w, 1e6)?;
     c.positive(&k("max_speed_rpm"), m.max_speed_rpm, 50_000.0)?;
     c.positive(&k("rotor_inertia_kgm2"), m.rotor_inertia_kgm2, 10.0)?;
-    c.range(
-        &k("iron_loss_w_per_radps2"),
-        m.iron_loss_w_per_radps2,
-        0.0,
-        1.0,
-    )?;
-    c.range(
-        &k("inverter_resistance_ohm"),
-        m.inverter_resistance_ohm,
-        0.0,
-        1.0,
-    )?;
-    c.range(
-        &k("inverter_switching_loss_w_per_a"),
-        m.inverter_switching_loss_w_per_a,
-        0.0,
-        100.0,
-    )?;
+    c.range(&k("iron_loss_w_per_radps2"), m.iron_loss_w_per_radps2, 0.0, 1.0)?;
+    c.range(&k("inverter_resistance_ohm"), m.inverter_resistance_ohm, 0.0, 1.0)?;
+    c.range(&k("inverter_switching_loss_w_per_a"), m.inverter_switching_loss_w_per_a, 0.0, 100.0)?;
     // the plant's inverter runs at 10 kHz; a loop faster than ~1.5 kHz would not be stable there
-    c.range(
-        &k("current_loop_bandwidth_hz"),
-        m.current_loop_bandwidth_hz,
-        10.0,
-        1500.0,
-    )?;
+    c.range(&k("current_loop_bandwidth_hz"), m.current_loop_bandwidth_hz, 10.0, 1500.0)?;
     // the torque must be reachable within the current limit (q current only)
     let iq = m.max_torque_nm / (1.5 * m.pole_pairs_count as f64 * m.pm_flux_linkage_wb);
     if iq > m.max_current_a {
@@ -230,91 +192,33 @@ pub(crate) fn validate(s: &VehicleSpec, path: &Path) -> R {
     c.range("body.wheel_inertia_kgm2", b.wheel_inertia_kgm2, 0.0, 100.0)?;
     c.range("body.drag_coef", b.drag_coef, 0.0, 2.0)?;
     c.range("body.frontal_area_m2", b.frontal_area_m2, 0.1, 20.0)?;
-    c.range(
-        "body.rolling_resistance_coef",
-        b.rolling_resistance_coef,
-        0.0,
-        0.1,
-    )?;
-    c.range(
-        "body.air_density_kg_per_m3",
-        b.air_density_kg_per_m3,
-        0.5,
-        2.0,
-    )?;
+    c.range("body.rolling_resistance_coef", b.rolling_resistance_coef, 0.0, 0.1)?;
+    c.range("body.air_density_kg_per_m3", b.air_density_kg_per_m3, 0.5, 2.0)?;
     c.range("body.gravity_mps2", b.gravity_mps2, 9.7, 9.9)?;
     c.range("body.road_grade_rad", b.road_grade_rad, -0.3, 0.3)?;
 
     let g = &s.gears;
-    check_planetary(
-        &c,
-        "ps",
-        g.ps_sun_teeth,
-        g.ps_pinion_teeth,
-        g.ps_ring_teeth,
-        g.ps_planet_count,
-    )?;
-    check_planetary(
-        &c,
-        "msr",
-        g.msr_sun_teeth,
-        g.msr_pinion_teeth,
-        g.msr_ring_teeth,
-        g.msr_planet_count,
-    )?;
+    check_planetary(&c, "ps", g.ps_sun_teeth, g.ps_pinion_teeth, g.ps_ring_teeth, g.ps_planet_count)?;
+    check_planetary(&c, "msr", g.msr_sun_teeth, g.msr_pinion_teeth, g.msr_ring_teeth, g.msr_planet_count)?;
     c.count("gears.counter_drive_teeth", g.counter_drive_teeth, 8, 200)?;
     c.count("gears.counter_driven_teeth", g.counter_driven_teeth, 8, 200)?;
     c.count("gears.final_drive_teeth", g.final_drive_teeth, 8, 200)?;
     c.count("gears.final_driven_teeth", g.final_driven_teeth, 8, 300)?;
     c.range("gears.ring_inertia_kgm2", g.ring_inertia_kgm2, 0.0, 10.0)?;
-    c.range(
-        "gears.carrier_inertia_kgm2",
-        g.carrier_inertia_kgm2,
-        0.0,
-        10.0,
-    )?;
-    c.range(
-        "gears.ps_sun_inertia_kgm2",
-        g.ps_sun_inertia_kgm2,
-        0.0,
-        10.0,
-    )?;
-    c.range(
-        "gears.msr_sun_inertia_kgm2",
-        g.msr_sun_inertia_kgm2,
-        0.0,
-        10.0,
-    )?;
-    c.range(
-        "gears.driveline_drag_nm_per_radps",
-        g.driveline_drag_nm_per_radps,
-        0.0,
-        1.0,
-    )?;
+    c.range("gears.carrier_inertia_kgm2", g.carrier_inertia_kgm2, 0.0, 10.0)?;
+    c.range("gears.ps_sun_inertia_kgm2", g.ps_sun_inertia_kgm2, 0.0, 10.0)?;
+    c.range("gears.msr_sun_inertia_kgm2", g.msr_sun_inertia_kgm2, 0.0, 10.0)?;
+    c.range("gears.driveline_drag_nm_per_radps", g.driveline_drag_nm_per_radps, 0.0, 1.0)?;
 
     let e = &s.engine;
     c.range("engine.displacement_l", e.displacement_l, 0.1, 10.0)?;
     c.positive("engine.inertia_kgm2", e.inertia_kgm2, 10.0)?;
     c.range("engine.idle_speed_rpm", e.idle_speed_rpm, 300.0, 2000.0)?;
     c.range("engine.max_speed_rpm", e.max_speed_rpm, 1000.0, 12_000.0)?;
-    c.below(
-        "engine.idle_speed_rpm",
-        e.idle_speed_rpm,
-        "engine.max_speed_rpm",
-        e.max_speed_rpm,
-    )?;
+    c.below("engine.idle_speed_rpm", e.idle_speed_rpm, "engine.max_speed_rpm", e.max_speed_rpm)?;
     c.range("engine.firing_speed_rpm", e.firing_speed_rpm, 50.0, 2000.0)?;
-    c.below(
-        "engine.firing_speed_rpm",
-        e.firing_speed_rpm,
-        "engine.idle_speed_rpm",
-        e.idle_speed_rpm,
-    )?;
-    c.positive(
-        "engine.torque_time_constant_s",
-        e.torque_time_constant_s,
-        5.0,
-    )?;
+    c.below("engine.firing_speed_rpm", e.firing_speed_rpm, "engine.idle_speed_rpm", e.idle_speed_rpm)?;
+    c.positive("engine.torque_time_constant_s", e.torque_time_constant_s, 5.0)?;
     c.same_len(
         "engine.full_load_torque_nm",
         &e.full_load_torque_nm,
@@ -339,12 +243,7 @@ pub(crate) fn validate(s: &VehicleSpec, path: &Path) -> R {
         |x| (-500.0..=0.0).contains(&x),
         "between -500 and 0 (a motored engine absorbs torque)",
     )?;
-    c.each(
-        "engine.bsfc_torque_nm",
-        &e.bsfc_torque_nm,
-        |x| x > 0.0,
-        "above 0",
-    )?;
+    c.each("engine.bsfc_torque_nm", &e.bsfc_torque_nm, |x| x > 0.0, "above 0")?;
     c.same_len(
         "engine.zero_torque_fuel_rate_gps",
         &e.zero_torque_fuel_rate_gps,
@@ -388,13 +287,10 @@ pub(crate) fn validate(s: &VehicleSpec, path: &Path) -> R {
     // fuel flow must rise with torque at every speed of the map
     for (j, rpm) in e.bsfc_speed_rpm.iter().enumerate() {
         let w = rpm * crate::RPM_TO_RADPS;
-        let mut last = (
-            0.0,
-            e.zero_torque_fuel_rate_gps.get(j).copied().unwrap_or(0.0),
-        );
+        let mut last = (0.0, e.zero_torque_fuel_rate_gps.get(j).copied().unwrap_or(0.0));
         for (i, t) in e.bsfc_torque_nm.iter().enumerate() {
             let flow = e.bsfc_g_per_kwh[i][j] * t * w / 3.6e6;
-            if !(flow > last.1) {
+            if flow.partial_cmp(&last.1) != Some(std::cmp::Ordering::Greater) {
                 return Err(c.fail(
                     "engine.bsfc_g_per_kwh",
                     format!(
@@ -407,12 +303,7 @@ pub(crate) fn validate(s: &VehicleSpec, path: &Path) -> R {
         }
     }
     c.range("engine.fuel_lhv_j_per_kg", e.fuel_lhv_j_per_kg, 1e7, 1.5e8)?;
-    c.range(
-        "engine.fuel_density_kg_per_l",
-        e.fuel_density_kg_per_l,
-        0.5,
-        1.1,
-    )?;
+    c.range("engine.fuel_density_kg_per_l", e.fuel_density_kg_per_l, 0.5, 1.1)?;
 
     check_motor(&c, "mg1", &s.mg1)?;
     check_motor(&c, "mg2", &s.mg2)?;
@@ -420,56 +311,25 @@ pub(crate) fn validate(s: &VehicleSpec, path: &Path) -> R {
     let bat = &s.battery;
     c.count("battery.cell_count", bat.cell_count, 1, 10_000)?;
     c.positive("battery.capacity_ah", bat.capacity_ah, 1000.0)?;
-    c.same_len(
-        "battery.ocv_v",
-        &bat.ocv_v,
-        "battery.ocv_soc_frac",
-        &bat.ocv_soc_frac,
-    )?;
-    c.each(
-        "battery.ocv_soc_frac",
-        &bat.ocv_soc_frac,
-        |x| (0.0..=1.0).contains(&x),
-        "between 0 and 1",
-    )?;
-    c.each(
-        "battery.ocv_v",
-        &bat.ocv_v,
-        |x| x > 0.0 && x <= 2000.0,
-        "above 0 and at most 2000",
-    )?;
+    c.same_len("battery.ocv_v", &bat.ocv_v, "battery.ocv_soc_frac", &bat.ocv_soc_frac)?;
+    c.each("battery.ocv_soc_frac", &bat.ocv_soc_frac, |x| (0.0..=1.0).contains(&x), "between 0 and 1")?;
+    c.each("battery.ocv_v", &bat.ocv_v, |x| x > 0.0 && x <= 2000.0, "above 0 and at most 2000")?;
     if let Some(i) = (1..bat.ocv_v.len()).find(|&i| bat.ocv_v[i] < bat.ocv_v[i - 1]) {
-        return Err(c.fail("battery.ocv_v", format!("value {i} ({}) is below the one before: open-circuit voltage cannot fall as SOC rises", bat.ocv_v[i])));
+        return Err(c.fail(
+            "battery.ocv_v",
+            format!(
+                "value {i} ({}) is below the one before: open-circuit voltage cannot fall as SOC rises",
+                bat.ocv_v[i]
+            ),
+        ));
     }
-    c.positive(
-        "battery.internal_resistance_ohm",
-        bat.internal_resistance_ohm,
-        10.0,
-    )?;
-    c.positive(
-        "battery.max_discharge_current_a",
-        bat.max_discharge_current_a,
-        5000.0,
-    )?;
-    c.positive(
-        "battery.max_charge_current_a",
-        bat.max_charge_current_a,
-        5000.0,
-    )?;
+    c.positive("battery.internal_resistance_ohm", bat.internal_resistance_ohm, 10.0)?;
+    c.positive("battery.max_discharge_current_a", bat.max_discharge_current_a, 5000.0)?;
+    c.positive("battery.max_charge_current_a", bat.max_charge_current_a, 5000.0)?;
     c.range("battery.soc_min_frac", bat.soc_min_frac, 0.0, 1.0)?;
     c.range("battery.soc_max_frac", bat.soc_max_frac, 0.0, 1.0)?;
-    c.below(
-        "battery.soc_min_frac",
-        bat.soc_min_frac,
-        "battery.soc_max_frac",
-        bat.soc_max_frac,
-    )?;
-    c.range(
-        "battery.temperature_degc",
-        bat.temperature_degc,
-        -40.0,
-        80.0,
-    )?;
+    c.below("battery.soc_min_frac", bat.soc_min_frac, "battery.soc_max_frac", bat.soc_max_frac)?;
+    c.range("battery.temperature_degc", bat.temperature_degc, -40.0, 80.0)?;
 
     let el = &s.electrical;
     if let Some(v) = el.boost_voltage_v {
@@ -479,19 +339,10 @@ pub(crate) fn validate(s: &VehicleSpec, path: &Path) -> R {
             return Err(c.fail("electrical.boost_voltage_v", format!("{v} must be above the battery's highest open-circuit voltage ({max_ocv}): a boost converter only steps up")));
         }
     }
-    c.range(
-        "electrical.boost_efficiency_frac",
-        el.boost_efficiency_frac,
-        0.5,
-        1.0,
-    )?;
+    c.range("electrical.boost_efficiency_frac", el.boost_efficiency_frac, 0.5, 1.0)?;
     c.range("electrical.aux_load_w", el.aux_load_w, 0.0, 20_000.0)?;
 
-    c.positive(
-        "brakes.max_wheel_torque_nm",
-        s.brakes.max_wheel_torque_nm,
-        100_000.0,
-    )?;
+    c.positive("brakes.max_wheel_torque_nm", s.brakes.max_wheel_torque_nm, 100_000.0)?;
     c.range("brakes.time_constant_s", s.brakes.time_constant_s, 0.0, 2.0)?;
 
     let ct = &s.control;
@@ -503,42 +354,12 @@ pub(crate) fn validate(s: &VehicleSpec, path: &Path) -> R {
         c.range(key, v, 0.0, 1.0)?;
     }
     // the SOC limits in order: min < emergency < low < high < max
-    c.below(
-        "battery.soc_min_frac",
-        bat.soc_min_frac,
-        "control.soc_emergency_frac",
-        ct.soc_emergency_frac,
-    )?;
-    c.below(
-        "control.soc_emergency_frac",
-        ct.soc_emergency_frac,
-        "control.soc_low_frac",
-        ct.soc_low_frac,
-    )?;
-    c.below(
-        "control.soc_low_frac",
-        ct.soc_low_frac,
-        "control.soc_high_frac",
-        ct.soc_high_frac,
-    )?;
-    c.below(
-        "control.soc_high_frac",
-        ct.soc_high_frac,
-        "battery.soc_max_frac",
-        bat.soc_max_frac,
-    )?;
-    c.range(
-        "control.hybrid_min_speed_mph",
-        ct.hybrid_min_speed_mph,
-        0.0,
-        100.0,
-    )?;
-    c.range(
-        "control.hybrid_exit_speed_mph",
-        ct.hybrid_exit_speed_mph,
-        0.0,
-        100.0,
-    )?;
+    c.below("battery.soc_min_frac", bat.soc_min_frac, "control.soc_emergency_frac", ct.soc_emergency_frac)?;
+    c.below("control.soc_emergency_frac", ct.soc_emergency_frac, "control.soc_low_frac", ct.soc_low_frac)?;
+    c.below("control.soc_low_frac", ct.soc_low_frac, "control.soc_high_frac", ct.soc_high_frac)?;
+    c.below("control.soc_high_frac", ct.soc_high_frac, "battery.soc_max_frac", bat.soc_max_frac)?;
+    c.range("control.hybrid_min_speed_mph", ct.hybrid_min_speed_mph, 0.0, 100.0)?;
+    c.range("control.hybrid_exit_speed_mph", ct.hybrid_exit_speed_mph, 0.0, 100.0)?;
     if ct.hybrid_exit_speed_mph > ct.hybrid_min_speed_mph {
         return Err(c.fail(
             "control.hybrid_exit_speed_mph",
@@ -548,17 +369,8 @@ pub(crate) fn validate(s: &VehicleSpec, path: &Path) -> R {
             ),
         ));
     }
-    c.range(
-        "control.brake_clutch_time_s",
-        ct.brake_clutch_time_s,
-        0.0,
-        60.0,
-    )?;
-    c.positive(
-        "control.max_drive_wheel_torque_nm",
-        ct.max_drive_wheel_torque_nm,
-        100_000.0,
-    )?;
+    c.range("control.brake_clutch_time_s", ct.brake_clutch_time_s, 0.0, 60.0)?;
+    c.positive("control.max_drive_wheel_torque_nm", ct.max_drive_wheel_torque_nm, 100_000.0)?;
     c.positive("control.max_drive_power_w", ct.max_drive_power_w, 2e6)?;
     c.same_len(
         "control.charge_power_w",
@@ -572,26 +384,11 @@ pub(crate) fn validate(s: &VehicleSpec, path: &Path) -> R {
         |x| (0.0..=1.0).contains(&x),
         "between 0 and 1",
     )?;
-    c.each(
-        "control.charge_power_w",
-        &ct.charge_power_w,
-        |x| (0.0..=1e6).contains(&x),
-        "between 0 and 1e6",
-    )?;
-    c.range(
-        "control.engine_min_power_w",
-        ct.engine_min_power_w,
-        0.0,
-        1e6,
-    )?;
+    c.each("control.charge_power_w", &ct.charge_power_w, |x| (0.0..=1e6).contains(&x), "between 0 and 1e6")?;
+    c.range("control.engine_min_power_w", ct.engine_min_power_w, 0.0, 1e6)?;
     if let Some(p) = ct.engine_start_power_w {
         c.positive("control.engine_start_power_w", p, 2e6)?;
     }
-    c.range(
-        "control.regen_fade_speed_mps",
-        ct.regen_fade_speed_mps,
-        0.0,
-        20.0,
-    )?;
+    c.range("control.regen_fade_speed_mps", ct.regen_fade_speed_mps, 0.0, 20.0)?;
     Ok(())
 }

@@ -1,0 +1,253 @@
+//! The `launch` binary: bad input gets exit status 2 and one line naming the
+//! file, the line or key, and what is wrong; good input records and
+//! summarises.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn launch(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_launch"))
+        .args(args)
+        .current_dir(root())
+        .env("RUST_BACKTRACE", "1")
+        .output()
+        .expect("runs the launch binary")
+}
+
+/// A scratch directory of this test's own, emptied first.
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("launch-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn network() -> String {
+    root().join("networks/udds.toml").to_string_lossy().into_owned()
+}
+
+/// Exit 2, one line on stderr naming `file` and containing every `want`.
+fn assert_rejected(out: &Output, file: &str, want: &[&str]) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "exit status for {file}: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "one line: {err:?}");
+    assert!(!err.contains("panicked") && !err.contains("backtrace"), "no panic: {err}");
+    assert!(err.contains(file), "names {file}: {err}");
+    for w in want {
+        assert!(err.contains(w), "says {w:?}: {err}");
+    }
+}
+
+#[test]
+fn bad_cycle_files() {
+    let d = scratch("cycles");
+    let cases: &[(&str, &str, &[&str])] = &[
+        ("empty.csv", "", &["empty"]),
+        ("nan.csv", "time_s,speed_mph\n0,0\n1,NaN\n", &[":3:", "not a finite number"]),
+        ("negative.csv", "time_s,speed_mph\n-1,0\n1,2\n", &[":2:", "negative"]),
+        ("backwards.csv", "time_s,speed_mph\n0,0\n2,1\n1,1\n", &[":4:", "does not increase"]),
+        ("unknown.csv", "time_s,speed_mph,slope_pct\n0,0,0\n1,1,0\n", &[":1:", "unknown column `slope_pct`"]),
+        ("nospeed.csv", "time_s\n0\n1\n", &[":1:", "speed column"]),
+    ];
+    for (name, text, want) in cases {
+        let p = d.join(name);
+        std::fs::write(&p, text).unwrap();
+        let out = launch(&[
+            "run",
+            &network(),
+            "--in-process",
+            "--cycle",
+            p.to_str().unwrap(),
+            "--out",
+            d.join("o").to_str().unwrap(),
+        ]);
+        assert_rejected(&out, name, want);
+    }
+    let out = launch(&["run", &network(), "--in-process", "--cycle", "no/such/cycle.csv"]);
+    assert_rejected(&out, "no/such/cycle.csv", &["no such file"]);
+}
+
+#[test]
+fn bad_vehicle_files() {
+    let d = scratch("vehicles");
+    let seed = std::fs::read_to_string(root().join("vehicles/seed-2013.toml")).unwrap();
+    let cases: Vec<(&str, String, Vec<&str>)> = vec![
+        ("empty.toml", String::new(), vec!["empty"]),
+        ("nan.toml", seed.replacen("mass_kg = 1250.0", "mass_kg = nan", 1), vec!["body.mass_kg", "NaN"]),
+        ("negative.toml", seed.replacen("mass_kg = 1250.0", "mass_kg = -1250.0", 1), vec!["body.mass_kg", "-1250"]),
+        (
+            "unknown.toml",
+            seed.replacen("mass_kg = 1250.0", "mass_kg = 1250.0\ncolour = \"red\"", 1),
+            vec!["unknown field `colour`", ":"],
+        ),
+        (
+            "mesh.toml",
+            seed.replacen("ps_ring_teeth = 78", "ps_ring_teeth = 58", 1),
+            vec!["gears.ps_ring_teeth", "cannot mesh"],
+        ),
+        (
+            "soc.toml",
+            seed.replacen("soc_high_frac = 0.70", "soc_high_frac = 0.55", 1),
+            vec!["control.soc_low_frac", "must be below"],
+        ),
+    ];
+    for (name, text, want) in &cases {
+        let p = d.join(name);
+        std::fs::write(&p, text).unwrap();
+        let out = launch(&[
+            "run",
+            &network(),
+            "--in-process",
+            "--vehicle",
+            p.to_str().unwrap(),
+            "--out",
+            d.join("o").to_str().unwrap(),
+        ]);
+        assert_rejected(&out, name, want);
+    }
+    let out = launch(&["run", &network(), "--in-process", "--vehicle", "no/such/vehicle.toml"]);
+    assert_rejected(&out, "no/such/vehicle.toml", &["no such file"]);
+}
+
+#[test]
+fn bad_network_files_and_values() {
+    let d = scratch("networks");
+    let p = d.join("extra.toml");
+    std::fs::write(&p, "vehicle = \"v.toml\"\ncycle = \"udds\"\ninitial_soc_frac = 0.6\nspeed = 3\n").unwrap();
+    assert_rejected(
+        &launch(&["run", p.to_str().unwrap(), "--in-process"]),
+        "extra.toml",
+        &[":4:", "unknown field `speed`"],
+    );
+    let p = d.join("soc.toml");
+    std::fs::write(&p, "vehicle = \"v.toml\"\ncycle = \"udds\"\ninitial_soc_frac = 1.5\n").unwrap();
+    assert_rejected(&launch(&["run", p.to_str().unwrap(), "--in-process"]), "soc.toml", &["initial_soc_frac"]);
+    assert_rejected(
+        &launch(&["run", "no/such/network.toml", "--in-process"]),
+        "no/such/network.toml",
+        &["no such file"],
+    );
+    // command-line values
+    for (args, want) in [
+        (vec!["--duration", "-5"], "--duration"),
+        (vec!["--duration", "abc"], "--duration"),
+        (vec!["--raster-ms", "0"], "--raster-ms"),
+        (vec!["--initial-soc", "0.95"], "initial SOC"),
+    ] {
+        let mut a = vec!["run", "networks/udds.toml", "--in-process"];
+        a.extend(args.iter().copied());
+        let out = launch(&a);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(want) && !err.contains("panicked"), "{args:?}: {err}");
+    }
+    let out = launch(&["run", "networks/udds.toml"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--in-process"));
+}
+
+fn read_summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn records_on_the_raster_and_summarises_every_tick() {
+    let d = scratch("raster");
+    let (a, b) = (d.join("r1"), d.join("r10"));
+    for (dir, raster) in [(&a, "1"), (&b, "10")] {
+        let out = launch(&[
+            "run",
+            "networks/udds.toml",
+            "--in-process",
+            "--duration",
+            "30",
+            "--raster-ms",
+            raster,
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let table = String::from_utf8_lossy(&out.stdout);
+        assert!(table.contains("violations") && table.contains("mpg"), "{table}");
+    }
+    let rows = |dir: &Path| std::fs::read_to_string(dir.join("signals.csv")).unwrap().lines().count() - 1;
+    assert_eq!(rows(&a), 30_000);
+    assert_eq!(rows(&b), 3_000);
+    // the summary does not depend on the raster
+    let (mut sa, mut sb) = (read_summary(&a), read_summary(&b));
+    for s in [&mut sa, &mut sb] {
+        let o = s.as_object_mut().unwrap();
+        o.remove("wall_time_s");
+        o.remove("realtime_factor");
+    }
+    assert_eq!(sa, sb);
+    assert_eq!(sa["ticks"], 30_000);
+    for key in [
+        "ticks",
+        "sim_time_s",
+        "wall_time_s",
+        "realtime_factor",
+        "vehicle",
+        "cycle",
+        "fuel_g",
+        "fuel_l_per_100km",
+        "mpg",
+        "mpg_soc_corrected",
+        "soc_start",
+        "soc_end",
+        "soc_min",
+        "soc_max",
+        "speed_error_max_mph",
+        "speed_error_rms_mph",
+        "trace_violations",
+        "time_share",
+        "engine_starts",
+        "clutch_events",
+        "energy_audit",
+    ] {
+        assert!(read_summary(&b).get(key).is_some(), "summary.json has {key}");
+    }
+    for key in ["ev", "hybrid", "engine_off", "engine_idle", "engine_power"] {
+        assert!(sa["time_share"].get(key).is_some(), "time_share has {key}");
+    }
+    // every column's header carries the unit its name ends in
+    let text = std::fs::read_to_string(b.join("signals.csv")).unwrap();
+    let header = text.lines().next().unwrap();
+    for col in header.split(',') {
+        let (name, unit) = col.split_once(" [").unwrap();
+        let field = name.rsplit('.').next().unwrap();
+        assert_eq!(Some(unit.trim_end_matches(']')), bus::unit_of(field), "{col}");
+    }
+    let n_cols = header.split(',').count();
+    assert!(text.lines().skip(1).all(|l| l.split(',').count() == n_cols));
+}
+
+#[test]
+fn two_runs_give_identical_records() {
+    let d = scratch("replay");
+    let (a, b) = (d.join("a"), d.join("b"));
+    for dir in [&a, &b] {
+        let out = launch(&[
+            "run",
+            "networks/udds.toml",
+            "--in-process",
+            "--duration",
+            "60",
+            "--raster-ms",
+            "1",
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        assert!(out.status.success());
+    }
+    let ra = std::fs::read(a.join("signals.csv")).unwrap();
+    let rb = std::fs::read(b.join("signals.csv")).unwrap();
+    assert!(ra.len() > 1_000_000);
+    assert!(ra == rb, "the in-process run is deterministic to the bit");
+}

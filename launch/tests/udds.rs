@@ -1,0 +1,136 @@
+//! The whole vehicle over the whole UDDS, in one process: the acceptance
+//! figures of the report and the physics invariants, checked on every tick.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+
+use bus::{BusFrames, HvcState, VehicleMode};
+use driver::Cycle;
+use launch::inprocess::InProcessNetwork;
+use launch::summary::{Summary, SummaryBuilder};
+use vehicle::{RPM_TO_RADPS, Vehicle};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn vehicle(name: &str) -> Vehicle {
+    Vehicle::load(&root().join(format!("vehicles/{name}.toml"))).unwrap()
+}
+
+/// Gear ratios straight from the tooth counts, independent of the
+/// `vehicle::Ratios` the plant and controllers use.
+fn eq15_from_teeth(v: &Vehicle) -> (f64, f64, f64, f64) {
+    let g = &v.spec.gears;
+    let rho1 = g.ps_sun_teeth as f64 / g.ps_ring_teeth as f64;
+    let rho2 = g.msr_sun_teeth as f64 / g.msr_ring_teeth as f64;
+    ((1.0 + rho1) / rho1, rho2 / rho1, rho1, rho2)
+}
+
+struct Checked {
+    summary: Summary,
+    hybrid_ticks: u64,
+    released_ticks: u64,
+    engine_speed_err_rms_rpm: f64,
+}
+
+/// Runs UDDS, checking the invariants on every tick.
+fn run_udds(name: &str) -> Checked {
+    let v = vehicle(name);
+    let (k1, k2, rho1, rho2) = eq15_from_teeth(&v);
+    let cycle = Cycle::udds().unwrap();
+    let ticks = (cycle.duration_s() * 1000.0) as u64;
+    let mut net = InProcessNetwork::new(&v, cycle.clone(), 0.65);
+    let mut sb = SummaryBuilder::new(cycle, net.plant.sensors());
+    let mut prev: Option<BusFrames> = None;
+    let (mut hybrid_ticks, mut released_ticks) = (0u64, 0u64);
+    let (mut err_sq, mut err_n) = (0.0, 0u64);
+    for _ in 0..ticks {
+        let row = *net.tick();
+        let s = &row.sensors;
+        let tol = |x: f64| 1e-9 * (1.0 + x.abs());
+        if s.clutch_engaged_flag == 0 {
+            released_ticks += 1;
+            // Eq. 15 with ratios from the tooth counts
+            let eq15 = k1 * s.engine_speed_radps + k2 * s.mg2_speed_radps;
+            assert!((s.mg1_speed_radps - eq15).abs() < tol(eq15), "{name} tick {}: Eq. 15", s.tick);
+            assert!(s.engine_speed_radps >= 0.0, "{name} tick {}: engine turning backwards", s.tick);
+        } else {
+            // carrier grounded: engine at rest, MG1, MG2 and the ring in their ratios (Eq. 6)
+            assert_eq!(s.engine_speed_radps, 0.0, "{name} tick {}", s.tick);
+            assert!((s.ring_speed_radps + rho1 * s.mg1_speed_radps).abs() < tol(s.ring_speed_radps));
+            assert!((s.ring_speed_radps + rho2 * s.mg2_speed_radps).abs() < tol(s.ring_speed_radps));
+        }
+        if row.hvc.vehicle_mode_enum == VehicleMode::Hybrid as u32 {
+            hybrid_ticks += 1;
+            assert_eq!(s.clutch_engaged_flag, 0, "{name} tick {}: hybrid needs the carrier free", s.tick);
+            // MG1's speed loop, through Eq. 15, puts the engine where the HVC asked a tick before
+            if let Some(p) = &prev
+                && p.hvc.vehicle_mode_enum == VehicleMode::Hybrid as u32
+            {
+                let e = (s.engine_speed_radps - p.hvc.engine_speed_target_radps) / RPM_TO_RADPS;
+                err_sq += e * e;
+                err_n += 1;
+            }
+        }
+        sb.observe(&row);
+        prev = Some(row);
+    }
+    let summary = sb.finish(net.plant.sensors(), net.plant.audit(), &v, "in_process", "test", 1.0);
+    // the summary's fuel (from the frames) is the audit's (from the engine model)
+    let fuel_from_audit_g = net.plant.audit().fuel_chemical_j / (v.spec.engine.fuel_lhv_j_per_kg / 1000.0);
+    assert!((summary.fuel_g - fuel_from_audit_g).abs() < 1e-6 * fuel_from_audit_g, "{name}: fuel books differ");
+    Checked {
+        summary,
+        hybrid_ticks,
+        released_ticks,
+        engine_speed_err_rms_rpm: if err_n > 0 { (err_sq / err_n as f64).sqrt() } else { f64::NAN },
+    }
+}
+
+#[test]
+fn seed_2013_meets_the_report_over_udds() {
+    let c = run_udds("seed-2013");
+    let s = &c.summary;
+    eprintln!("{}", s.table());
+    assert_eq!(s.ticks, 1_369_000);
+    assert_eq!(s.trace_violations, 0, "EPA driver tolerance");
+    assert!(s.speed_error_rms_mph <= 0.3, "rms {}", s.speed_error_rms_mph);
+    assert!(s.soc_min >= 0.55 && s.soc_max <= 0.72, "SOC {}..{}", s.soc_min, s.soc_max);
+    assert!((s.soc_end - 0.60).abs() <= 0.03, "SOC ends at {}", s.soc_end);
+    assert!(s.time_share.ev > 0.0 && s.time_share.hybrid > 0.0, "both modes occur");
+    assert!(c.hybrid_ticks > 10_000 && c.released_ticks > c.hybrid_ticks);
+    assert!(c.engine_speed_err_rms_rpm < 25.0, "engine speed tracking {} rpm rms", c.engine_speed_err_rms_rpm);
+    assert!(s.engine_starts > 0);
+    // every start follows a rule of Fig. 4.2
+    let ctl = &vehicle("seed-2013").spec.control;
+    for e in &s.engine_start_events {
+        match e.reason {
+            "soc_low_and_torque_request" => {
+                assert!(e.soc_frac < ctl.soc_low_frac && e.wheel_torque_req_nm > 0.0, "{e:?}")
+            }
+            "soc_emergency" => assert!(e.soc_frac < ctl.soc_emergency_frac, "{e:?}"),
+            other => panic!("start not by Fig. 4.2: {other} {e:?}"),
+        }
+    }
+    assert!(s.fault_ticks.is_empty(), "the HVC keeps the plant inside its limits: {:?}", s.fault_ticks);
+    assert!(s.energy_audit.closure_error_frac < 0.005, "closure {}", s.energy_audit.closure_error_frac);
+    assert!(s.energy_audit.losses.engine_j > 0.0 && s.energy_audit.wheel_work_negative_j < 0.0);
+}
+
+#[test]
+fn prius_2010_closes_its_energy_books_and_reports_fuel_economy() {
+    let c = run_udds("prius-2010");
+    let s = &c.summary;
+    eprintln!("{}", s.table());
+    assert!(s.mpg.is_some_and(|m| m > 20.0 && m < 200.0), "{:?}", s.mpg);
+    assert!(s.mpg_soc_corrected.is_some());
+    assert!(s.energy_audit.closure_error_frac < 0.005, "closure {}", s.energy_audit.closure_error_frac);
+    assert!(s.energy_audit.losses.boost_converter_j > 0.0 && s.energy_audit.losses.accessories_j > 0.0);
+    assert_eq!(s.trace_violations, 0);
+    assert!(s.fault_ticks.is_empty(), "{:?}", s.fault_ticks);
+    // the start rules of the Prius file include its power-demand extension
+    assert!(s.engine_start_events.iter().all(|e| e.reason != "none"));
+    let _ = HvcState::EvEngineOff;
+}
