@@ -95,11 +95,11 @@ pub fn run_in_process(spec: &RunSpec, out: &Output) -> Result<Summary, Failure> 
     const REPORT_EVERY: u64 = 1 << 14;
     for k in 0..spec.ticks {
         let row = net.tick();
-        summary.observe(&row);
+        summary.observe(row);
         if k % spec.raster_ms == 0
             && let Some(r) = recorder.as_mut()
         {
-            r.push(&row)?;
+            r.push(row)?;
         }
         if k % REPORT_EVERY == 0 {
             update_bar(&bar, k, started);
