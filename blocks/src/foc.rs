@@ -229,12 +229,19 @@ pub struct TorqueController {
     last_limited: bool,
 }
 
+/// Integral gain of the torque trim unless a controller sets its own.
+pub const DEFAULT_TRIM_GAIN_PER_S: f64 = 30.0;
+
 impl TorqueController {
     pub fn new(foc: FocParams, limits: TorqueLimits) -> TorqueController {
+        TorqueController::with_trim_gain(foc, limits, DEFAULT_TRIM_GAIN_PER_S)
+    }
+
+    pub fn with_trim_gain(foc: FocParams, limits: TorqueLimits, trim_gain_per_s: f64) -> TorqueController {
         TorqueController {
             foc,
             limits,
-            trim: crate::Pi::new(crate::PiGains { kp: 0.0, ki_per_s: 30.0 }),
+            trim: crate::Pi::new(crate::PiGains { kp: 0.0, ki_per_s: trim_gain_per_s }),
             trim_limit_nm: 0.03 * limits.max_torque_nm,
             last_cmd_nm: 0.0,
             last_limited: true,

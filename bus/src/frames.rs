@@ -1,7 +1,12 @@
 //! The frames. Field order is chosen so `#[repr(C)]` adds no padding (a test
 //! checks it): `tick`, then the `f64` signals, then `u32` fields in pairs.
 
+// iceoryx2's `ZeroCopySend` derive emits an `unsafe impl`: the frames are
+// `#[repr(C)]` plain data, which is what the trait requires.
+#![allow(unsafe_code)]
+
 use crate::{FieldInfo, FieldKind, Frame};
+use iceoryx2::prelude::ZeroCopySend;
 
 macro_rules! frame {
     (
@@ -12,7 +17,8 @@ macro_rules! frame {
     ) => {
         $(#[$meta])*
         #[repr(C)]
-        #[derive(Debug, Clone, Copy, PartialEq, Default)]
+        #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+        #[type_name($type_name)]
         pub struct $name {
             $( $(#[$fmeta])* pub $field: $ty, )*
         }
@@ -51,6 +57,20 @@ macro_rules! frame {
                     _i += 1;
                 )*
                 f64::NAN
+            }
+
+            #[inline]
+            fn write_le_bytes(&self, out: &mut Vec<u8>) {
+                $( FieldKind::put_le(self.$field, out); )*
+            }
+
+            fn read_le_bytes(bytes: &[u8]) -> Option<Self> {
+                if bytes.len() < <Self as Frame>::SIZE {
+                    return None;
+                }
+                Some($name {
+                    $( $field: <$ty as FieldKind>::get_le(&bytes[::core::mem::offset_of!($name, $field)..]), )*
+                })
             }
         }
     };
@@ -198,6 +218,106 @@ frame! {
         control_mode_enum: u32,
         derate_flag: u32,
     }
+}
+
+/// One frame of each kind. As a record row: every frame of tick `k`. As
+/// the plant's per-tick sample on the `bus` service: `Sensors(k)` and the
+/// controllers' frames of `k - 1`, exactly a controller's [`Inputs`].
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("bus::BusFrames")]
+pub struct BusFrames {
+    pub sensors: Sensors,
+    pub driver: DriverCmd,
+    pub hvc: HvcCmd,
+    pub engine: EngineCmd,
+    pub mg1: Mg1Cmd,
+    pub mg2: Mg2Cmd,
+}
+
+/// A unit's announcement before tick 0: who it is, which build, and the
+/// layout of the frames it was built with. Not a per-tick frame and not part
+/// of the interface hash, so that a unit of another build can still say so;
+/// its own layout is versioned in its type name.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("bus::Announce.v2")]
+pub struct Announce {
+    /// The unit's [`crate::INTERFACE_HASH`].
+    pub interface_hash: u64,
+    /// [`crate::FRAME_HASHES`]: one per frame, to tell which one differs.
+    pub frame_hashes: [u64; 6],
+    pub pid: u32,
+    /// [`crate::UnitId`] as its index in [`crate::UnitId::ALL`].
+    pub unit: u32,
+    pub binary_len: u32,
+    pub build_len: u32,
+    /// [`Announce::HELLO`] on start; [`Announce::READY`] once every port of
+    /// the unit exists (the plant starts tick 0 only when all are ready).
+    pub state: u32,
+    pub reserved: u32,
+    /// The executable's path, UTF-8, truncated to 256 bytes.
+    pub binary: [u8; 256],
+    /// A free-form build label (crate name and version).
+    pub build: [u8; 64],
+}
+
+impl Announce {
+    pub const HELLO: u32 = 0;
+    pub const READY: u32 = 1;
+
+    pub fn new(unit: crate::UnitId, pid: u32, binary: &str, build: &str) -> Announce {
+        let mut a = Announce {
+            interface_hash: crate::INTERFACE_HASH,
+            frame_hashes: crate::FRAME_HASHES,
+            pid,
+            unit: unit.index() as u32,
+            binary_len: 0,
+            build_len: 0,
+            state: Announce::HELLO,
+            reserved: 0,
+            binary: [0; 256],
+            build: [0; 64],
+        };
+        let b = truncate_utf8(binary, 256);
+        a.binary[..b.len()].copy_from_slice(b.as_bytes());
+        a.binary_len = b.len() as u32;
+        let b = truncate_utf8(build, 64);
+        a.build[..b.len()].copy_from_slice(b.as_bytes());
+        a.build_len = b.len() as u32;
+        a
+    }
+
+    pub fn binary(&self) -> String {
+        String::from_utf8_lossy(&self.binary[..(self.binary_len as usize).min(256)]).into_owned()
+    }
+
+    pub fn build(&self) -> String {
+        String::from_utf8_lossy(&self.build[..(self.build_len as usize).min(64)]).into_owned()
+    }
+
+    pub fn unit_id(&self) -> Option<crate::UnitId> {
+        crate::UnitId::ALL.get(self.unit as usize).copied()
+    }
+}
+
+fn truncate_utf8(s: &str, max: usize) -> &str {
+    let mut end = s.len().min(max);
+    while !s.is_char_boundary(end) {
+        end -= 1;
+    }
+    &s[..end]
+}
+
+/// The plant's progress, published now and then for whoever watches (the
+/// launcher's progress bar). Not part of the lockstep.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("bus::Progress.v1")]
+pub struct Progress {
+    /// Ticks simulated so far.
+    pub tick: u64,
+    pub ticks_total: u64,
 }
 
 /// Vehicle mode, as in the report (Fig. 5.9): EV = 0, hybrid = 1.
@@ -357,6 +477,31 @@ mod tests {
             assert_eq!(f.value(i), *want);
         }
         assert!(f.value(99).is_nan());
+    }
+
+    #[test]
+    fn frames_round_trip_through_their_bytes() {
+        let mut s =
+            Sensors { tick: 42, vehicle_speed_mps: 1.5, clutch_engaged_flag: 1, fault_bits: 7, ..Sensors::default() };
+        s.mg2_torque_nm = -12.25;
+        let mut b = Vec::new();
+        s.write_le_bytes(&mut b);
+        assert_eq!(b.len(), Sensors::SIZE);
+        assert_eq!(Sensors::read_le_bytes(&b), Some(s));
+        assert_eq!(Sensors::read_le_bytes(&b[1..]), None);
+        // the byte offsets are the struct's
+        let f = Sensors::FIELDS.iter().find(|f| f.name == "mg2_torque_nm").unwrap();
+        assert_eq!(&b[f.offset..f.offset + 8], &(-12.25f64).to_le_bytes());
+    }
+
+    #[test]
+    fn announce_carries_its_strings() {
+        let a = Announce::new(crate::UnitId::Mg2Ecu, 77, "/x/mg2_ecu", "mg2_ecu 0.1.0");
+        assert_eq!(a.binary(), "/x/mg2_ecu");
+        assert_eq!(a.build(), "mg2_ecu 0.1.0");
+        assert_eq!(a.unit_id(), Some(crate::UnitId::Mg2Ecu));
+        let long = "é".repeat(200);
+        assert!(Announce::new(crate::UnitId::Plant, 1, &long, "").binary().len() <= 256);
     }
 
     #[test]

@@ -67,6 +67,24 @@ const fn compute() -> u64 {
 /// The interface hash of this build's frames.
 pub const INTERFACE_HASH: u64 = compute();
 
+/// The hash of one frame's layout alone.
+pub const fn frame_hash<F: Frame>() -> u64 {
+    mix!(FNV_OFFSET, F)
+}
+
+/// Per-frame hashes, in the order sensors, driver, hvc, engine, mg1, mg2.
+pub const FRAME_HASHES: [u64; 6] = [
+    frame_hash::<Sensors>(),
+    frame_hash::<DriverCmd>(),
+    frame_hash::<HvcCmd>(),
+    frame_hash::<EngineCmd>(),
+    frame_hash::<Mg1Cmd>(),
+    frame_hash::<Mg2Cmd>(),
+];
+
+/// The frame names in [`FRAME_HASHES`] order.
+pub const FRAME_NAMES: [&str; 6] = ["sensors", "driver", "hvc", "engine", "mg1", "mg2"];
+
 /// A readable listing of the layout the hash covers, one line per field
 /// (`frame.field type @offset`), for telling which frame differs.
 pub fn interface_description() -> Vec<String> {

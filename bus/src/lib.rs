@@ -18,12 +18,17 @@
 //! Before tick 0 the "previous" frames are the all-zero defaults (tick 0,
 //! every command zero).
 
+mod audit;
 mod frames;
 mod hash;
+pub mod net;
+pub mod run;
+pub mod unit;
 mod units;
 
+pub use audit::EnergyAudit;
 pub use frames::*;
-pub use hash::{INTERFACE_HASH, interface_description};
+pub use hash::{FRAME_HASHES, FRAME_NAMES, INTERFACE_HASH, frame_hash, interface_description};
 pub use units::unit_of;
 
 /// The fixed step of the network: 1 ms.
@@ -37,6 +42,55 @@ pub enum FieldType {
     F64,
     U64,
     U32,
+}
+
+/// Little-endian encoding of a field's value, for records.
+pub trait FieldKind: Copy {
+    const KIND: FieldType;
+    fn put_le(self, out: &mut Vec<u8>);
+    fn get_le(bytes: &[u8]) -> Self;
+}
+
+impl FieldKind for f64 {
+    const KIND: FieldType = FieldType::F64;
+    #[inline]
+    fn put_le(self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.to_le_bytes());
+    }
+    #[inline]
+    fn get_le(b: &[u8]) -> Self {
+        let mut a = [0u8; 8];
+        a.copy_from_slice(&b[..8]);
+        f64::from_le_bytes(a)
+    }
+}
+
+impl FieldKind for u64 {
+    const KIND: FieldType = FieldType::U64;
+    #[inline]
+    fn put_le(self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.to_le_bytes());
+    }
+    #[inline]
+    fn get_le(b: &[u8]) -> Self {
+        let mut a = [0u8; 8];
+        a.copy_from_slice(&b[..8]);
+        u64::from_le_bytes(a)
+    }
+}
+
+impl FieldKind for u32 {
+    const KIND: FieldType = FieldType::U32;
+    #[inline]
+    fn put_le(self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.to_le_bytes());
+    }
+    #[inline]
+    fn get_le(b: &[u8]) -> Self {
+        let mut a = [0u8; 4];
+        a.copy_from_slice(&b[..4]);
+        u32::from_le_bytes(a)
+    }
 }
 
 impl FieldType {
@@ -56,20 +110,6 @@ impl FieldType {
     }
 }
 
-/// Maps a Rust field type to its [`FieldType`].
-pub trait FieldKind {
-    const KIND: FieldType;
-}
-impl FieldKind for f64 {
-    const KIND: FieldType = FieldType::F64;
-}
-impl FieldKind for u64 {
-    const KIND: FieldType = FieldType::U64;
-}
-impl FieldKind for u32 {
-    const KIND: FieldType = FieldType::U32;
-}
-
 /// Layout of one field of a frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct FieldInfo {
@@ -87,7 +127,7 @@ impl FieldInfo {
 }
 
 /// A frame: a fixed-layout record that crosses a process boundary.
-pub trait Frame: Copy + Default + std::fmt::Debug + 'static {
+pub trait Frame: Copy + Default + std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static {
     /// Short name, used as the signal prefix in records (`sensors`, `hvc`, ...).
     const NAME: &'static str;
     /// The type name shared memory services see (`bus::Sensors`).
@@ -101,6 +141,14 @@ pub trait Frame: Copy + Default + std::fmt::Debug + 'static {
     fn write_values(&self, out: &mut [f64]);
     /// The value of field `index` as `f64`.
     fn value(&self, index: usize) -> f64;
+    /// Appends every field, little-endian, in declaration order (the frame's
+    /// bytes in a record: `#[repr(C)]` without padding, so offsets match).
+    fn write_le_bytes(&self, out: &mut Vec<u8>);
+    /// Reads a frame back from [`Frame::write_le_bytes`]'s bytes; `None` if
+    /// there are too few.
+    fn read_le_bytes(bytes: &[u8]) -> Option<Self>;
+    /// Size in bytes.
+    const SIZE: usize = std::mem::size_of::<Self>();
 }
 
 /// The six units of the network.
@@ -133,6 +181,11 @@ impl UnitId {
     pub fn from_name(name: &str) -> Option<UnitId> {
         UnitId::ALL.into_iter().find(|u| u.name() == name)
     }
+
+    /// Position in [`UnitId::ALL`].
+    pub fn index(self) -> usize {
+        self as usize
+    }
 }
 
 /// What a controller sees for tick `k`: `Sensors(k)` and every controller
@@ -145,17 +198,6 @@ pub struct Inputs<'a> {
     pub engine: &'a EngineCmd,
     pub mg1: &'a Mg1Cmd,
     pub mg2: &'a Mg2Cmd,
-}
-
-/// One frame of each kind: the state of the whole bus at one tick.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct BusFrames {
-    pub sensors: Sensors,
-    pub driver: DriverCmd,
-    pub hvc: HvcCmd,
-    pub engine: EngineCmd,
-    pub mg1: Mg1Cmd,
-    pub mg2: Mg2Cmd,
 }
 
 impl BusFrames {

@@ -11,6 +11,27 @@ use vehicle::Vehicle;
 
 pub use cycle::{Cursor, Cycle, CycleError};
 
+/// The driver's tunable parameters (`[units.driver.params]`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DriverTuning {
+    /// How far ahead the acceleration feed-forward looks.
+    pub preview_s: f64,
+    /// Speed PI, per kg of equivalent mass: N per (m/s) per kg.
+    pub speed_kp_per_s: f64,
+    /// N per m per kg.
+    pub speed_ki_per_s2: f64,
+    /// Brake pedal held at standstill when the trace is at zero.
+    pub hold_brake_frac: f64,
+}
+
+impl Default for DriverTuning {
+    fn default() -> Self {
+        // closed-loop speed bandwidth of about 2 rad/s
+        DriverTuning { preview_s: 0.05, speed_kp_per_s: 2.0, speed_ki_per_s2: 1.0, hold_brake_frac: 0.15 }
+    }
+}
+
 /// Calibration of the driver.
 #[derive(Debug, Clone)]
 pub struct DriverParams {
@@ -25,14 +46,35 @@ pub struct DriverParams {
 
 impl DriverParams {
     pub fn for_vehicle(v: &Vehicle) -> DriverParams {
+        DriverParams::tuned(v, &DriverTuning::default())
+    }
+
+    pub fn tuned(v: &Vehicle, t: &DriverTuning) -> DriverParams {
         let m = v.equivalent_mass_kg();
         DriverParams {
             vehicle: v.clone(),
-            // closed-loop speed bandwidth of about 2 rad/s
-            gains: PiGains { kp: 2.0 * m, ki_per_s: 1.0 * m },
-            preview_s: 0.05,
-            hold_brake_frac: 0.15,
+            gains: PiGains { kp: t.speed_kp_per_s * m, ki_per_s: t.speed_ki_per_s2 * m },
+            preview_s: t.preview_s,
+            hold_brake_frac: t.hold_brake_frac,
         }
+    }
+}
+
+impl Driver {
+    /// The driver of a run: vehicle, cycle and `[units.driver.params]`.
+    pub fn from_params(v: &Vehicle, cycle: Cycle, params: &toml::Table) -> Result<Driver, String> {
+        let t: DriverTuning = bus::run::parse_params(UnitId::Driver, params)?;
+        for (k, x, lo, hi) in [
+            ("preview_s", t.preview_s, 0.0, 5.0),
+            ("speed_kp_per_s", t.speed_kp_per_s, 0.0, 100.0),
+            ("speed_ki_per_s2", t.speed_ki_per_s2, 0.0, 100.0),
+            ("hold_brake_frac", t.hold_brake_frac, 0.0, 1.0),
+        ] {
+            if !(x.is_finite() && (lo..=hi).contains(&x)) {
+                return Err(format!("[units.driver.params] {k} = {x}: allowed {lo} to {hi}"));
+            }
+        }
+        Ok(Driver::new(DriverParams::tuned(v, &t), cycle))
     }
 }
 

@@ -14,8 +14,19 @@ use blocks::{Pi, PiGains, Table1d};
 use bus::{Controller, EngineCmd, EngineMode, EngineState, Inputs, TICK_S, UnitId};
 use vehicle::{RPM_TO_RADPS, Vehicle};
 
-/// Idle speed-loop bandwidth (rad/s).
-const IDLE_BANDWIDTH_RADPS: f64 = 6.0;
+/// The engine ECU's tunable parameters (`[units.engine_ecu.params]`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EngineTuning {
+    /// Bandwidth of the idle speed loop.
+    pub idle_bandwidth_radps: f64,
+}
+
+impl Default for EngineTuning {
+    fn default() -> Self {
+        EngineTuning { idle_bandwidth_radps: 6.0 }
+    }
+}
 
 /// The engine ECU.
 #[derive(Debug, Clone)]
@@ -35,12 +46,29 @@ pub struct EngineEcu {
 
 impl EngineEcu {
     pub fn new(v: &Vehicle) -> EngineEcu {
+        EngineEcu::tuned(v, &EngineTuning::default())
+    }
+
+    /// The engine ECU of a run, with `[units.engine_ecu.params]`.
+    pub fn from_params(v: &Vehicle, params: &toml::Table) -> Result<EngineEcu, String> {
+        let t: EngineTuning = bus::run::parse_params(UnitId::EngineEcu, params)?;
+        if !(t.idle_bandwidth_radps.is_finite() && t.idle_bandwidth_radps > 0.0 && t.idle_bandwidth_radps <= 100.0) {
+            return Err(format!(
+                "[units.engine_ecu.params] idle_bandwidth_radps = {}: allowed above 0 to 100",
+                t.idle_bandwidth_radps
+            ));
+        }
+        Ok(EngineEcu::tuned(v, &t))
+    }
+
+    pub fn tuned(v: &Vehicle, t: &EngineTuning) -> EngineEcu {
         let e = &v.spec.engine;
         let idle = e.idle_speed_rpm * RPM_TO_RADPS;
         // inertia the idle loop accelerates: engine and carrier, MG1 free on the sun
         let [[m00, _], _] = v.mass_matrix_kgm2();
         let torque_span = v.engine_maps.full_load_nm.eval(idle) - v.engine_maps.motoring_nm.eval(idle);
-        let kp = m00 * IDLE_BANDWIDTH_RADPS / torque_span.max(1.0);
+        let bw = t.idle_bandwidth_radps;
+        let kp = m00 * bw / torque_span.max(1.0);
         EngineEcu {
             full_load: v.engine_maps.full_load_nm.clone(),
             motoring: v.engine_maps.motoring_nm.clone(),
@@ -50,7 +78,7 @@ impl EngineEcu {
             stall_radps: 0.5 * e.firing_speed_rpm * RPM_TO_RADPS,
             stopped_radps: 30.0 * RPM_TO_RADPS,
             max_radps: e.max_speed_rpm * RPM_TO_RADPS,
-            idle_pi: Pi::new(PiGains { kp, ki_per_s: kp * IDLE_BANDWIDTH_RADPS / 2.0 }),
+            idle_pi: Pi::new(PiGains { kp, ki_per_s: kp * bw / 2.0 }),
             state: EngineState::Stopped,
             idle_control: false,
             last_throttle: 0.0,

@@ -42,9 +42,20 @@ const IDLE_HANDOVER_TORQUE_NM: f64 = 8.0;
 /// The rate-limited target is smoothed by a lag of this time constant, so the
 /// acceleration it asks of MG1 fades in and out instead of stepping.
 const ENGINE_SPEED_SMOOTHING_S: f64 = 0.05;
-/// Share of the battery's limits the HVC plans to use (the rest absorbs the
-/// error of its loss estimate and one tick of delay).
-const BATTERY_LIMIT_MARGIN_FRAC: f64 = 0.95;
+/// The HVC's tunable parameters (`[units.hvc_ecu.params]`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HvcTuning {
+    /// Share of the battery's limits the HVC plans to use (the rest absorbs
+    /// the error of its loss estimate and one tick of delay).
+    pub battery_limit_margin_frac: f64,
+}
+
+impl Default for HvcTuning {
+    fn default() -> Self {
+        HvcTuning { battery_limit_margin_frac: 0.95 }
+    }
+}
 
 /// The HVC's estimate of a machine's electric power: mechanical power plus
 /// copper, inverter and iron losses, with the current from the torque
@@ -85,6 +96,7 @@ pub struct HvcEcu {
     mg2_limits: TorqueLimits,
     mg1_power: PowerModel,
     mg2_power: PowerModel,
+    battery_margin: f64,
     engine_speed_target: RateLimiter,
     engine_speed_smooth: FirstOrderLag,
     braking_time_s: f64,
@@ -108,6 +120,25 @@ impl std::fmt::Debug for HvcEcu {
 
 impl HvcEcu {
     pub fn new(v: &Vehicle) -> HvcEcu {
+        HvcEcu::tuned(v, &HvcTuning::default())
+    }
+
+    /// The HVC of a run, with `[units.hvc_ecu.params]`.
+    pub fn from_params(v: &Vehicle, params: &toml::Table) -> Result<HvcEcu, String> {
+        let t: HvcTuning = bus::run::parse_params(UnitId::HvcEcu, params)?;
+        if !(t.battery_limit_margin_frac.is_finite()
+            && t.battery_limit_margin_frac > 0.0
+            && t.battery_limit_margin_frac <= 1.0)
+        {
+            return Err(format!(
+                "[units.hvc_ecu.params] battery_limit_margin_frac = {}: allowed above 0 to 1",
+                t.battery_limit_margin_frac
+            ));
+        }
+        Ok(HvcEcu::tuned(v, &t))
+    }
+
+    pub fn tuned(v: &Vehicle, t: &HvcTuning) -> HvcEcu {
         let c = &v.spec.control;
         let e = &v.spec.engine;
         let idle = e.idle_speed_rpm * RPM_TO_RADPS;
@@ -131,6 +162,7 @@ impl HvcEcu {
             mg2_limits,
             mg1_power: PowerModel::new(&v.spec.mg1),
             mg2_power: PowerModel::new(&v.spec.mg2),
+            battery_margin: t.battery_limit_margin_frac,
             engine_speed_target: RateLimiter::new(ENGINE_SPEED_RATE_RADPS2, ENGINE_SPEED_RATE_RADPS2, 0.0),
             engine_speed_smooth: FirstOrderLag::new(ENGINE_SPEED_SMOOTHING_S, 0.0),
             braking_time_s: 0.0,
@@ -210,8 +242,8 @@ impl Controller for HvcEcu {
         } else {
             1.0
         };
-        let dis_lim = BATTERY_LIMIT_MARGIN_FRAC * s.battery_discharge_limit_w;
-        let chg_lim = BATTERY_LIMIT_MARGIN_FRAC * s.battery_charge_limit_w;
+        let dis_lim = self.battery_margin * s.battery_discharge_limit_w;
+        let chg_lim = self.battery_margin * s.battery_charge_limit_w;
         let clutch = state == HvcState::EvEngineOff;
         // with the clutch released MG1's torque is set by its own loop; the
         // HVC budgets the battery around what it does now

@@ -6,8 +6,9 @@
 //! ```
 //!
 //! Two figures per vehicle: the bare loop (plant and five controllers, the
-//! summary observed every tick, nothing recorded), and `launch run`'s path
-//! with the default 10 ms CSV record written by its thread. Timings on a
+//! summary observed every tick, nothing recorded), and `launch run
+//! --in-process`'s path with the default 10 ms MDF record written by its
+//! thread. Timings on a
 //! shared machine are noisy: the minimum over runs is the figure to quote,
 //! the spread says how noisy the machine was.
 
@@ -18,7 +19,7 @@ use std::time::Instant;
 
 use launch::inprocess::InProcessNetwork;
 use launch::run::{Output, Overrides, RunSpec, run_in_process};
-use launch::summary::SummaryBuilder;
+use record::SummaryBuilder;
 
 fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {
     v.sort_by(|a, b| a.total_cmp(b));
@@ -46,7 +47,7 @@ fn main() {
             std::hint::black_box(sb);
         }
         let dir = std::env::temp_dir().join(format!("bench-in-process-{}", std::process::id()));
-        let out = Output { dir: dir.clone(), csv: true, progress: false };
+        let out = Output { dir: dir.clone(), progress: false };
         let mut full = Vec::new();
         for _ in 0..runs {
             let t0 = Instant::now();
@@ -55,7 +56,7 @@ fn main() {
         }
         let _ = std::fs::remove_dir_all(&dir);
         let ticks = spec.ticks as f64;
-        for (what, v) in [("loop only", bare), ("with 10 ms CSV record", full)] {
+        for (what, v) in [("loop only", bare), ("with 10 ms MDF record", full)] {
             let (min, med, max) = stats(v);
             println!(
                 "  {vehicle:<11} {what:<22} {min:6.3} / {med:6.3} / {max:6.3} s   {:>9.0} ticks/s   {:>5.0}x real time",

@@ -2,8 +2,10 @@
 //! stepped by the tick contract of `bus` (each controller sees `Sensors(k)`
 //! and the other controllers' frames of `k - 1`).
 
-use bus::{BusFrames, Controller};
-use driver::{Cycle, Driver, DriverParams};
+use std::collections::BTreeMap;
+
+use bus::{BusFrames, Controller, UnitId};
+use driver::{Cycle, Driver};
 use engine_ecu::EngineEcu;
 use hvc_ecu::HvcEcu;
 use mg1_ecu::Mg1Ecu;
@@ -25,16 +27,39 @@ pub struct InProcessNetwork {
 }
 
 impl InProcessNetwork {
+    /// Every unit with its default parameters.
     pub fn new(v: &Vehicle, cycle: Cycle, initial_soc_frac: f64) -> InProcessNetwork {
         InProcessNetwork {
             plant: Plant::new(v, initial_soc_frac),
-            driver: Driver::new(DriverParams::for_vehicle(v), cycle),
+            driver: Driver::new(driver::DriverParams::for_vehicle(v), cycle),
             hvc: HvcEcu::new(v),
             engine: EngineEcu::new(v),
             mg1: Mg1Ecu::new(v),
             mg2: Mg2Ecu::new(v),
             prev: BusFrames::default(),
         }
+    }
+
+    /// Every unit with the network's `[units.X.params]`; an `Err` names the
+    /// unit and the parameter that is wrong.
+    pub fn with_params(
+        v: &Vehicle,
+        cycle: Cycle,
+        initial_soc_frac: f64,
+        params: &BTreeMap<UnitId, toml::Table>,
+    ) -> Result<InProcessNetwork, String> {
+        let empty = toml::Table::new();
+        let p = |u: UnitId| params.get(&u).unwrap_or(&empty);
+        let _: plant::PlantTuning = bus::run::parse_params(UnitId::Plant, p(UnitId::Plant))?;
+        Ok(InProcessNetwork {
+            plant: Plant::new(v, initial_soc_frac),
+            driver: Driver::from_params(v, cycle, p(UnitId::Driver))?,
+            hvc: HvcEcu::from_params(v, p(UnitId::HvcEcu))?,
+            engine: EngineEcu::from_params(v, p(UnitId::EngineEcu))?,
+            mg1: Mg1Ecu::from_params(v, p(UnitId::Mg1Ecu))?,
+            mg2: Mg2Ecu::from_params(v, p(UnitId::Mg2Ecu))?,
+            prev: BusFrames::default(),
+        })
     }
 
     /// One tick: every controller's frame for tick `k`, then the plant's

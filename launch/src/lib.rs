@@ -1,11 +1,12 @@
 //! The `launch` tool: runs a network of the plant and its ECUs from a network
 //! file, records every signal and writes the run's summary.
 
+pub mod bare;
+pub mod cleanup;
 pub mod inprocess;
 pub mod network;
-pub mod record;
+pub mod process;
 pub mod run;
-pub mod summary;
 
 /// A failure of the tool: bad input (exit 2) or a failure while running (exit 1).
 #[derive(Debug, thiserror::Error)]
@@ -15,6 +16,9 @@ pub enum Failure {
     Input(String),
     #[error("{0:#}")]
     Runtime(#[from] anyhow::Error),
+    /// Ctrl-C or SIGTERM.
+    #[error("interrupted; every unit was stopped")]
+    Interrupted,
 }
 
 impl Failure {
@@ -22,6 +26,7 @@ impl Failure {
         match self {
             Failure::Input(_) => 2,
             Failure::Runtime(_) => 1,
+            Failure::Interrupted => 130,
         }
     }
 }

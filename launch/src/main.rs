@@ -3,6 +3,8 @@
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 use clap::{Args, Parser, Subcommand};
 use launch::Failure;
@@ -17,25 +19,40 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run a network file: simulate, record every signal, print the summary.
+    /// Run a network file: one process per unit in lockstep over iceoryx2
+    /// (or all in this process with --in-process), record every signal to
+    /// record.mf4, print the summary.
     Run(RunArgs),
+    /// Benchmarks.
+    #[command(subcommand)]
+    Bench(Bench),
+    /// (internal) a unit of the bare tick loop the network benchmark runs.
+    #[command(hide = true)]
+    BareUnit {
+        unit: String,
+        #[arg(long)]
+        run: PathBuf,
+    },
 }
 
-#[derive(Args)]
-struct RunArgs {
-    /// The network file (e.g. networks/udds.toml).
-    network: PathBuf,
-    /// Step every unit in this one process (the networked mode arrives with
-    /// the iceoryx2 transport).
-    #[arg(long)]
-    in_process: bool,
-    /// Output directory [default: out/<network>-<vehicle>].
-    #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
-    /// Record every Nth tick (1 ms each) to signals.csv [default: the
-    /// network's, else 10].
-    #[arg(long, value_name = "MS", value_parser = clap::value_parser!(u64).range(1..))]
-    raster_ms: Option<u64>,
+#[derive(Subcommand)]
+enum Bench {
+    /// Wall time and ticks/s of a network: in one process, as six
+    /// processes, and as the bare six-process tick loop with the same wait
+    /// strategy and no physics.
+    Network {
+        /// Network file [default: networks/udds.toml].
+        network: Option<PathBuf>,
+        #[command(flatten)]
+        o: CommonArgs,
+        /// Runs of each (the minimum is reported).
+        #[arg(long, default_value_t = 1)]
+        runs: u32,
+    },
+}
+
+#[derive(Args, Clone)]
+struct CommonArgs {
     /// Drive cycle: `udds` (built in) or a CSV with `time_s` and
     /// `speed_mph`, `speed_kmh` or `speed_mps`.
     #[arg(long, value_name = "NAME|PATH")]
@@ -49,9 +66,30 @@ struct RunArgs {
     /// Initial battery SOC (0..1), instead of the network's.
     #[arg(long, value_name = "FRAC", allow_negative_numbers = true)]
     initial_soc: Option<f64>,
-    /// Do not write signals.csv.
+    /// Poll (yielding the CPU) this long before blocking on an event,
+    /// instead of the network's `wait.spin_us`; 0 blocks at once.
+    #[arg(long, value_name = "US")]
+    spin_us: Option<u32>,
+}
+
+#[derive(Args)]
+struct RunArgs {
+    /// The network file (e.g. networks/udds.toml).
+    network: PathBuf,
+    /// Step every unit in this one process instead of one process per unit.
     #[arg(long)]
-    no_csv: bool,
+    in_process: bool,
+    /// Output directory [default: out/<network>-<vehicle>].
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Record every Nth tick (1 ms each) [default: the network's, else 10].
+    #[arg(long, value_name = "MS", value_parser = clap::value_parser!(u64).range(1..))]
+    raster_ms: Option<u64>,
+    #[command(flatten)]
+    o: CommonArgs,
+    /// Also write signals.csv.
+    #[arg(long)]
+    csv: bool,
     /// No progress bar.
     #[arg(long, short)]
     quiet: bool,
@@ -62,28 +100,80 @@ fn parse_duration(s: &str) -> Result<f64, String> {
     if v.is_finite() && v > 0.0 { Ok(v) } else { Err(format!("`{s}`: must be a positive number of seconds")) }
 }
 
-fn run(a: RunArgs) -> Result<(), Failure> {
-    if !a.in_process {
-        return Err(Failure::Input(
-            "this build runs the network in one process only: add --in-process (one process per unit over iceoryx2 is not built yet)".into(),
-        ));
+fn overrides(o: &CommonArgs, raster_ms: Option<u64>, csv: bool) -> Overrides {
+    Overrides {
+        vehicle: o.vehicle.clone(),
+        cycle: o.cycle.clone(),
+        duration_s: o.duration,
+        raster_ms,
+        initial_soc_frac: o.initial_soc,
+        spin_us: o.spin_us,
+        csv,
     }
-    let o = Overrides {
-        vehicle: a.vehicle,
-        cycle: a.cycle,
-        duration_s: a.duration,
-        raster_ms: a.raster_ms,
-        initial_soc_frac: a.initial_soc,
-    };
-    let spec = RunSpec::resolve(&a.network, &o)?;
+}
+
+fn stop_flag() -> Arc<AtomicBool> {
+    let flag = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        let _ = signal_hook::flag::register(sig, Arc::clone(&flag));
+    }
+    flag
+}
+
+fn run(a: RunArgs) -> Result<(), Failure> {
+    let spec = RunSpec::resolve(&a.network, &overrides(&a.o, a.raster_ms, a.csv))?;
     let dir = a.out.unwrap_or_else(|| {
         let stem = a.network.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into());
         PathBuf::from("out").join(format!("{stem}-{}", spec.vehicle.name()))
     });
-    let out = Output { dir: dir.clone(), csv: !a.no_csv, progress: !a.quiet && std::io::stderr().is_terminal() };
-    let summary = run_in_process(&spec, &out)?;
+    std::fs::create_dir_all(&dir).map_err(|e| Failure::Input(format!("cannot create {}: {e}", dir.display())))?;
+    let out = Output { dir: dir.clone(), progress: !a.quiet && std::io::stderr().is_terminal() };
+    let stop = stop_flag();
+    let summary =
+        if a.in_process { run_in_process(&spec, &out)? } else { launch::process::run_network(&spec, &out, &stop)? };
     print!("{}", summary.table());
     println!("  {:<12} {}", "written", dir.display());
+    Ok(())
+}
+
+fn bench_network(network: Option<PathBuf>, o: CommonArgs, runs: u32) -> Result<(), Failure> {
+    let network = network.unwrap_or_else(|| PathBuf::from("networks/udds.toml"));
+    let spec = RunSpec::resolve(&network, &overrides(&o, None, false))?;
+    let base = std::env::temp_dir().join(format!("launch-bench-{}", std::process::id()));
+    let stop = stop_flag();
+    let runs = runs.max(1);
+    let mut inproc = Vec::new();
+    let mut net = Vec::new();
+    let mut bare = Vec::new();
+    for r in 0..runs {
+        let out = |name: &str| Output { dir: base.join(format!("{name}-{r}")), progress: false };
+        let o = out("in-process");
+        std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
+        inproc.push(run_in_process(&spec, &o)?.wall_time_s);
+        let o = out("network");
+        std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
+        net.push(launch::process::run_network(&spec, &o, &stop)?.wall_time_s);
+        let o = out("bare");
+        std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
+        bare.push(launch::process::run_bare(&spec, &o, &stop)?);
+    }
+    let _ = std::fs::remove_dir_all(&base);
+    let min = |v: &[f64]| v.iter().cloned().fold(f64::INFINITY, f64::min);
+    let ticks = spec.ticks as f64;
+    println!(
+        "network {} ({}, {} ticks), wait: {}, {} run(s), minimum wall time from tick 0",
+        network.display(),
+        spec.vehicle.name(),
+        spec.ticks,
+        spec.wait.describe(),
+        runs
+    );
+    for (what, v) in [("in one process", &inproc), ("6 processes, lockstep", &net), ("bare 6-process tick loop", &bare)]
+    {
+        let t = min(v);
+        println!("  {what:<26} {t:8.3} s  {:>9.0} ticks/s  {:>7.0}x real time", ticks / t, ticks / 1000.0 / t);
+    }
+    println!("  network / bare loop        {:8.2}", min(&net) / min(&bare));
     Ok(())
 }
 
@@ -91,6 +181,8 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(a) => run(a),
+        Command::Bench(Bench::Network { network, o, runs }) => bench_network(network, o, runs),
+        Command::BareUnit { unit, run } => return launch::bare::main(&unit, &run),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,4 +1,5 @@
-//! Network files: which vehicle, cycle and run settings a network uses.
+//! Network files: which units run which binary with which parameters, and
+//! the vehicle, cycle and run settings.
 //!
 //! ```toml
 //! vehicle = "../vehicles/seed-2013.toml"   # relative to this file
@@ -6,18 +7,52 @@
 //! initial_soc_frac = 0.65
 //! duration_s = 1369.0                      # optional: default the cycle's length
 //! raster_ms = 10                           # optional: record every 10th tick
+//! record_csv = false                       # optional: also write signals.csv
+//!
+//! [wait]
+//! spin_us = 20                             # optional: poll (yielding) before blocking; 0 blocks at once
+//!
+//! [timeouts]
+//! stall_s = 10.0                           # optional: give up when no frame comes for this long
+//! announce_s = 10.0                        # optional: give up when a unit has not announced itself
+//!
+//! [units.hvc_ecu]
+//! binary = "../target/release/hvc_ecu"     # optional: default the workspace's build next to `launch`
+//! args = []                                # optional: extra command-line arguments
+//! params = { battery_limit_margin_frac = 0.95 }
 //! ```
 //!
-//! Unknown keys are errors.
+//! Unknown keys are errors, at every level.
 
+use std::collections::BTreeMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+use bus::UnitId;
+use bus::run::WaitStrategy;
 use serde::Deserialize;
+
+#[derive(Debug, Clone, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Timeouts {
+    pub stall_s: Option<f64>,
+    pub announce_s: Option<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct UnitEntry {
+    pub binary: Option<String>,
+    #[serde(default)]
+    pub args: Vec<String>,
+    #[serde(default)]
+    pub params: toml::Table,
+}
 
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct NetworkFile {
+    pub description: Option<String>,
     /// Vehicle file, relative to the network file.
     pub vehicle: String,
     /// `udds`, or a cycle CSV relative to the network file.
@@ -25,7 +60,14 @@ pub struct NetworkFile {
     pub initial_soc_frac: f64,
     pub duration_s: Option<f64>,
     pub raster_ms: Option<u64>,
-    pub description: Option<String>,
+    #[serde(default)]
+    pub record_csv: bool,
+    #[serde(default)]
+    pub wait: WaitStrategy,
+    #[serde(default)]
+    pub timeouts: Timeouts,
+    #[serde(default)]
+    pub units: BTreeMap<String, UnitEntry>,
 }
 
 /// A network file that cannot be used. Displays as one line.
@@ -47,6 +89,15 @@ impl fmt::Display for NetworkError {
     }
 }
 
+/// A unit as the network file configures it, with paths resolved.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UnitConfig {
+    /// `None`: the workspace's own build.
+    pub binary: Option<PathBuf>,
+    pub args: Vec<String>,
+    pub params: toml::Table,
+}
+
 /// A loaded network: the file's values, with paths resolved.
 #[derive(Debug, Clone)]
 pub struct Network {
@@ -55,6 +106,8 @@ pub struct Network {
     pub vehicle_path: PathBuf,
     /// `udds` or a resolved path.
     pub cycle: String,
+    /// Every unit, configured or not.
+    pub units: BTreeMap<UnitId, UnitConfig>,
 }
 
 impl Network {
@@ -85,18 +138,44 @@ impl Network {
         {
             return Err(fail(None, format!("key `duration_s` = {d}: must be a positive number of seconds")));
         }
-        if let Some(r) = file.raster_ms
-            && r == 0
-        {
+        if file.raster_ms == Some(0) {
             return Err(fail(None, "key `raster_ms` = 0: must be at least 1 (1 records every tick)".into()));
         }
+        if file.wait.spin_us > 1_000_000 {
+            return Err(fail(None, format!("key `wait.spin_us` = {}: at most 1000000 (1 s)", file.wait.spin_us)));
+        }
+        for (k, v) in [("timeouts.stall_s", file.timeouts.stall_s), ("timeouts.announce_s", file.timeouts.announce_s)] {
+            if let Some(v) = v
+                && !(v.is_finite() && v > 0.0 && v <= 3600.0)
+            {
+                return Err(fail(None, format!("key `{k}` = {v}: allowed above 0 to 3600 seconds")));
+            }
+        }
         let base = path.parent().unwrap_or(Path::new("."));
+        let mut units = BTreeMap::new();
+        for u in UnitId::ALL {
+            units.insert(u, UnitConfig { binary: None, args: Vec::new(), params: toml::Table::new() });
+        }
+        for (name, entry) in &file.units {
+            let Some(u) = UnitId::from_name(name) else {
+                let known: Vec<&str> = UnitId::ALL.iter().map(|u| u.name()).collect();
+                return Err(fail(None, format!("unknown unit `[units.{name}]`; the units are {}", known.join(", "))));
+            };
+            units.insert(
+                u,
+                UnitConfig {
+                    binary: entry.binary.as_ref().map(|b| base.join(b)),
+                    args: entry.args.clone(),
+                    params: entry.params.clone(),
+                },
+            );
+        }
         let vehicle_path = base.join(&file.vehicle);
         let cycle = if file.cycle.eq_ignore_ascii_case("udds") {
             "udds".to_string()
         } else {
             base.join(&file.cycle).to_string_lossy().into_owned()
         };
-        Ok(Network { path: path.to_path_buf(), file, vehicle_path, cycle })
+        Ok(Network { path: path.to_path_buf(), file, vehicle_path, cycle, units })
     }
 }

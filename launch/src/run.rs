@@ -1,32 +1,46 @@
-//! `launch run`: resolve the network and its overrides, run, record, summarise.
+//! `launch run`: resolve the network and its overrides into a [`RunSpec`],
+//! and run it in one process ([`run_in_process`]) or as one process per
+//! unit ([`crate::process::run_network`]).
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::Context;
-use bus::{TICK_S, TICKS_PER_S};
+use bus::run::WaitStrategy;
+use bus::{INTERFACE_HASH, TICK_S, TICKS_PER_S, UnitId};
 use driver::Cycle;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use record::mdf::FileInfo;
+use record::summary::{ProcessInfo, RunInfo, write_json};
+use record::{RecordOptions, Recorder, Summary, SummaryBuilder};
 use vehicle::Vehicle;
 
 use crate::Failure;
 use crate::inprocess::InProcessNetwork;
-use crate::network::Network;
-use crate::record::CsvRecorder;
-use crate::summary::{Summary, SummaryBuilder};
+use crate::network::{Network, UnitConfig};
 
 /// Default record raster.
 pub const DEFAULT_RASTER_MS: u64 = 10;
+pub const DEFAULT_STALL_TIMEOUT_S: f64 = 10.0;
+pub const DEFAULT_ANNOUNCE_TIMEOUT_S: f64 = 10.0;
 
 /// What to run, after the network file and the command line are combined.
 #[derive(Debug, Clone)]
 pub struct RunSpec {
     pub network_path: PathBuf,
     pub vehicle: Vehicle,
+    pub vehicle_path: PathBuf,
     pub cycle: Cycle,
+    /// `udds` or the cycle file's path, as the units load it.
+    pub cycle_source: String,
     pub initial_soc_frac: f64,
     pub ticks: u64,
     pub raster_ms: u64,
+    pub record_csv: bool,
+    pub wait: WaitStrategy,
+    pub stall_timeout_s: f64,
+    pub announce_timeout_s: f64,
+    pub units: BTreeMap<UnitId, UnitConfig>,
 }
 
 /// Overrides from the command line.
@@ -37,6 +51,8 @@ pub struct Overrides {
     pub duration_s: Option<f64>,
     pub raster_ms: Option<u64>,
     pub initial_soc_frac: Option<f64>,
+    pub spin_us: Option<u32>,
+    pub csv: bool,
 }
 
 impl RunSpec {
@@ -64,14 +80,38 @@ impl RunSpec {
                 b.soc_max_frac
             )));
         }
-        Ok(RunSpec {
+        let mut wait = net.file.wait;
+        if let Some(s) = o.spin_us {
+            wait.spin_us = s;
+        }
+        let spec = RunSpec {
             network_path: network.to_path_buf(),
-            vehicle,
-            cycle,
-            initial_soc_frac,
             ticks: (duration_s * TICKS_PER_S as f64).round() as u64,
             raster_ms,
-        })
+            record_csv: o.csv || net.file.record_csv,
+            wait,
+            stall_timeout_s: net.file.timeouts.stall_s.unwrap_or(DEFAULT_STALL_TIMEOUT_S),
+            announce_timeout_s: net.file.timeouts.announce_s.unwrap_or(DEFAULT_ANNOUNCE_TIMEOUT_S),
+            units: net.units.clone(),
+            vehicle,
+            vehicle_path,
+            cycle,
+            cycle_source: cycle_name,
+            initial_soc_frac,
+        };
+        // the parameters are checked here, before anything starts
+        spec.network().map_err(|e| Failure::Input(format!("{}: {e}", network.display())))?;
+        Ok(spec)
+    }
+
+    /// Every unit's parameters.
+    pub fn params(&self) -> BTreeMap<UnitId, toml::Table> {
+        self.units.iter().map(|(u, c)| (*u, c.params.clone())).collect()
+    }
+
+    /// The network built in this process, with the network file's parameters.
+    pub fn network(&self) -> Result<InProcessNetwork, String> {
+        InProcessNetwork::with_params(&self.vehicle, self.cycle.clone(), self.initial_soc_frac, &self.params())
     }
 }
 
@@ -79,16 +119,33 @@ impl RunSpec {
 #[derive(Debug, Clone)]
 pub struct Output {
     pub dir: PathBuf,
-    pub csv: bool,
     pub progress: bool,
 }
 
-/// Runs the network in one process and writes `summary.json` (and
-/// `signals.csv`) to the output directory.
+/// The record options of a run.
+pub fn record_options(spec: &RunSpec, dir: &Path, mode: &str) -> RecordOptions {
+    RecordOptions {
+        dir: dir.to_path_buf(),
+        raster_ms: spec.raster_ms,
+        mdf: true,
+        csv: spec.record_csv,
+        info: FileInfo {
+            comment: format!(
+                "vehicle {}, cycle {}, network {}, {mode}",
+                spec.vehicle.name(),
+                spec.cycle.name,
+                spec.network_path.display()
+            ),
+            tool_version: env!("CARGO_PKG_VERSION").to_string(),
+        },
+    }
+}
+
+/// Runs the network in one process and writes `summary.json` and
+/// `record.mf4` (and `signals.csv`) to the output directory.
 pub fn run_in_process(spec: &RunSpec, out: &Output) -> Result<Summary, Failure> {
-    std::fs::create_dir_all(&out.dir).with_context(|| format!("creating {}", out.dir.display()))?;
-    let mut recorder = if out.csv { Some(CsvRecorder::create(&out.dir.join("signals.csv"))?) } else { None };
-    let mut net = InProcessNetwork::new(&spec.vehicle, spec.cycle.clone(), spec.initial_soc_frac);
+    let mut recorder = Recorder::create(&record_options(spec, &out.dir, "in one process"))?;
+    let mut net = spec.network().map_err(Failure::Input)?;
     let mut summary = SummaryBuilder::new(spec.cycle.clone(), net.plant.sensors());
     let bar = progress_bar(spec.ticks, out.progress);
     let started = Instant::now();
@@ -96,35 +153,30 @@ pub fn run_in_process(spec: &RunSpec, out: &Output) -> Result<Summary, Failure> 
     for k in 0..spec.ticks {
         let row = net.tick();
         summary.observe(row);
-        if k % spec.raster_ms == 0
-            && let Some(r) = recorder.as_mut()
-        {
-            r.push(row)?;
-        }
+        recorder.observe(row)?;
         if k % REPORT_EVERY == 0 {
             update_bar(&bar, k, started);
         }
     }
     let wall = started.elapsed().as_secs_f64();
     bar.finish_and_clear();
-    if let Some(r) = recorder {
-        r.finish()?;
-    }
-    let summary = summary.finish(
-        net.plant.sensors(),
-        net.plant.audit(),
-        &spec.vehicle,
-        "in_process",
-        &spec.network_path.display().to_string(),
-        wall,
-    );
-    let json = serde_json::to_string_pretty(&summary).context("serialising the summary")?;
-    let path = out.dir.join("summary.json");
-    std::fs::write(&path, json + "\n").with_context(|| format!("writing {}", path.display()))?;
+    recorder.finish()?;
+    let exe = std::env::current_exe().map(|p| p.display().to_string()).unwrap_or_else(|_| "launch".into());
+    let build = concat!(env!("CARGO_PKG_NAME"), " ", env!("CARGO_PKG_VERSION"));
+    let processes =
+        UnitId::ALL.iter().map(|u| ProcessInfo::of(*u, std::process::id(), &exe, build, INTERFACE_HASH)).collect();
+    let info = RunInfo {
+        mode: "in_process".into(),
+        wait: "none (one process)".into(),
+        network: spec.network_path.display().to_string(),
+        processes,
+    };
+    let summary = summary.finish(net.plant.sensors(), net.plant.audit(), &spec.vehicle, &info, wall);
+    write_json(&out.dir, &summary)?;
     Ok(summary)
 }
 
-fn progress_bar(ticks: u64, show: bool) -> ProgressBar {
+pub fn progress_bar(ticks: u64, show: bool) -> ProgressBar {
     let bar = ProgressBar::with_draw_target(
         Some(ticks),
         if show { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() },
@@ -135,7 +187,7 @@ fn progress_bar(ticks: u64, show: bool) -> ProgressBar {
     bar
 }
 
-fn update_bar(bar: &ProgressBar, k: u64, started: Instant) {
+pub fn update_bar(bar: &ProgressBar, k: u64, started: Instant) {
     let wall = started.elapsed().as_secs_f64();
     let sim = k as f64 * TICK_S;
     let total = bar.length().unwrap_or(k.max(1)) as f64 * TICK_S;

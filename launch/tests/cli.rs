@@ -147,9 +147,6 @@ fn bad_network_files_and_values() {
         assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains(want) && !err.contains("panicked"), "{args:?}: {err}");
     }
-    let out = launch(&["run", "networks/udds.toml"]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--in-process"));
 }
 
 fn read_summary(dir: &Path) -> serde_json::Value {
@@ -165,6 +162,7 @@ fn records_on_the_raster_and_summarises_every_tick() {
             "run",
             "networks/udds.toml",
             "--in-process",
+            "--csv",
             "--duration",
             "30",
             "--raster-ms",
@@ -185,6 +183,7 @@ fn records_on_the_raster_and_summarises_every_tick() {
         let o = s.as_object_mut().unwrap();
         o.remove("wall_time_s");
         o.remove("realtime_factor");
+        o.remove("processes");
     }
     assert_eq!(sa, sb);
     assert_eq!(sa["ticks"], 30_000);
@@ -237,6 +236,7 @@ fn two_runs_give_identical_records() {
             "run",
             "networks/udds.toml",
             "--in-process",
+            "--csv",
             "--duration",
             "60",
             "--raster-ms",

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use bus::{BusFrames, HvcState, VehicleMode};
 use driver::Cycle;
 use launch::inprocess::InProcessNetwork;
-use launch::summary::{Summary, SummaryBuilder};
+use record::summary::{RunInfo, Summary, SummaryBuilder};
 use vehicle::{RPM_TO_RADPS, Vehicle};
 
 fn root() -> PathBuf {
@@ -77,7 +77,8 @@ fn run_udds(name: &str) -> Checked {
         sb.observe(&row);
         prev = Some(row);
     }
-    let summary = sb.finish(net.plant.sensors(), net.plant.audit(), &v, "in_process", "test", 1.0);
+    let info = RunInfo { mode: "in_process".into(), ..RunInfo::default() };
+    let summary = sb.finish(net.plant.sensors(), net.plant.audit(), &v, &info, 1.0);
     // the summary's fuel (from the frames) is the audit's (from the engine model)
     let fuel_from_audit_g = net.plant.audit().fuel_chemical_j / (v.spec.engine.fuel_lhv_j_per_kg / 1000.0);
     assert!((summary.fuel_g - fuel_from_audit_g).abs() < 1e-6 * fuel_from_audit_g, "{name}: fuel books differ");
@@ -106,7 +107,7 @@ fn seed_2013_meets_the_report_over_udds() {
     // every start follows a rule of Fig. 4.2
     let ctl = &vehicle("seed-2013").spec.control;
     for e in &s.engine_start_events {
-        match e.reason {
+        match e.reason.as_str() {
             "soc_low_and_torque_request" => {
                 assert!(e.soc_frac < ctl.soc_low_frac && e.wheel_torque_req_nm > 0.0, "{e:?}")
             }

@@ -10,8 +10,19 @@ use blocks::{Pi, PiGains};
 use bus::{Controller, Inputs, Mg1Cmd, MgControlMode, TICK_S, UnitId, fault};
 use vehicle::{Ratios, Vehicle};
 
-/// Speed-loop bandwidth (rad/s).
-const SPEED_BANDWIDTH_RADPS: f64 = 40.0;
+/// MG1's tunable parameters (`[units.mg1_ecu.params]`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Mg1Tuning {
+    /// Bandwidth of the speed loop.
+    pub speed_bandwidth_radps: f64,
+}
+
+impl Default for Mg1Tuning {
+    fn default() -> Self {
+        Mg1Tuning { speed_bandwidth_radps: 40.0 }
+    }
+}
 
 /// The MG1 controller.
 #[derive(Debug, Clone)]
@@ -38,12 +49,29 @@ pub fn mg1_effective_inertia_kgm2(v: &Vehicle) -> f64 {
 
 impl Mg1Ecu {
     pub fn new(v: &Vehicle) -> Mg1Ecu {
+        Mg1Ecu::tuned(v, &Mg1Tuning::default())
+    }
+
+    /// MG1's controller of a run, with `[units.mg1_ecu.params]`.
+    pub fn from_params(v: &Vehicle, params: &toml::Table) -> Result<Mg1Ecu, String> {
+        let t: Mg1Tuning = bus::run::parse_params(UnitId::Mg1Ecu, params)?;
+        if !(t.speed_bandwidth_radps.is_finite() && t.speed_bandwidth_radps > 0.0 && t.speed_bandwidth_radps <= 300.0) {
+            return Err(format!(
+                "[units.mg1_ecu.params] speed_bandwidth_radps = {}: allowed above 0 to 300",
+                t.speed_bandwidth_radps
+            ));
+        }
+        Ok(Mg1Ecu::tuned(v, &t))
+    }
+
+    pub fn tuned(v: &Vehicle, t: &Mg1Tuning) -> Mg1Ecu {
         let (foc, limits) = v.spec.mg1.controller_params();
         let j = mg1_effective_inertia_kgm2(v);
-        let kp = j * SPEED_BANDWIDTH_RADPS;
+        let bw = t.speed_bandwidth_radps;
+        let kp = j * bw;
         Mg1Ecu {
             ctl: TorqueController::new(foc, limits),
-            speed_pi: Pi::new(PiGains { kp, ki_per_s: kp * SPEED_BANDWIDTH_RADPS / 4.0 }),
+            speed_pi: Pi::new(PiGains { kp, ki_per_s: kp * bw / 4.0 }),
             ratios: v.ratios,
             max_speed_radps: limits.max_speed_radps,
             was_speed_mode: false,

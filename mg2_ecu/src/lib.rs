@@ -8,6 +8,20 @@ use blocks::foc::{MachineSample, TorqueController};
 use bus::{Controller, Inputs, Mg2Cmd, MgControlMode, TICK_S, UnitId, fault};
 use vehicle::Vehicle;
 
+/// MG2's tunable parameters (`[units.mg2_ecu.params]`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Mg2Tuning {
+    /// Integral gain of the torque trim on the measured currents.
+    pub torque_trim_gain_per_s: f64,
+}
+
+impl Default for Mg2Tuning {
+    fn default() -> Self {
+        Mg2Tuning { torque_trim_gain_per_s: blocks::foc::DEFAULT_TRIM_GAIN_PER_S }
+    }
+}
+
 /// The MG2 controller.
 #[derive(Debug, Clone)]
 pub struct Mg2Ecu {
@@ -16,8 +30,24 @@ pub struct Mg2Ecu {
 
 impl Mg2Ecu {
     pub fn new(v: &Vehicle) -> Mg2Ecu {
+        Mg2Ecu::tuned(v, &Mg2Tuning::default())
+    }
+
+    /// MG2's controller of a run, with `[units.mg2_ecu.params]`.
+    pub fn from_params(v: &Vehicle, params: &toml::Table) -> Result<Mg2Ecu, String> {
+        let t: Mg2Tuning = bus::run::parse_params(UnitId::Mg2Ecu, params)?;
+        if !(t.torque_trim_gain_per_s.is_finite() && (0.0..=1000.0).contains(&t.torque_trim_gain_per_s)) {
+            return Err(format!(
+                "[units.mg2_ecu.params] torque_trim_gain_per_s = {}: allowed 0 to 1000",
+                t.torque_trim_gain_per_s
+            ));
+        }
+        Ok(Mg2Ecu::tuned(v, &t))
+    }
+
+    pub fn tuned(v: &Vehicle, t: &Mg2Tuning) -> Mg2Ecu {
         let (foc, limits) = v.spec.mg2.controller_params();
-        Mg2Ecu { ctl: TorqueController::new(foc, limits) }
+        Mg2Ecu { ctl: TorqueController::with_trim_gain(foc, limits, t.torque_trim_gain_per_s) }
     }
 }
 

@@ -7,7 +7,6 @@
 //! no panics on a bad number: a command that is not finite is replaced by
 //! zero and flagged in [`bus::Sensors::fault_bits`].
 
-pub mod audit;
 pub mod battery;
 pub mod engine;
 pub mod gear_train;
@@ -17,11 +16,17 @@ use blocks::FirstOrderLag;
 use bus::{EngineCmd, HvcCmd, Mg1Cmd, Mg2Cmd, Sensors, TICK_S, fault};
 use vehicle::{Ratios, Vehicle};
 
-pub use audit::EnergyAudit;
 use battery::BatteryParams;
+pub use bus::EnergyAudit;
 use engine::{EngineParams, EngineState};
 use gear_train::{GearTrainInputs, GearTrainParams, GearTrainState};
 use motor::{MotorParams, MotorState};
+
+/// The plant's tunable parameters (`[units.plant.params]`): none yet; the
+/// vehicle file holds its physics. Unknown keys are refused like everywhere.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantTuning {}
 
 /// The actuator frames the plant applies over one tick.
 #[derive(Debug, Clone, Copy)]
@@ -323,6 +328,16 @@ impl Plant {
         self.audit.kinetic_energy_end_j = self.kinetic_energy_j();
         self.audit.magnetic_energy_end_j = self.magnetic_energy_j();
         &self.sensors
+    }
+}
+
+impl bus::net::PlantSide for Plant {
+    fn sensors(&self) -> Sensors {
+        self.sensors
+    }
+
+    fn step(&mut self, f: &bus::BusFrames) {
+        Plant::step(self, &PlantInputs { hvc: &f.hvc, engine: &f.engine, mg1: &f.mg1, mg2: &f.mg2 });
     }
 }
 

@@ -1,11 +1,12 @@
-//! The energy audit: every source, sink and store of the plant, each booked
-//! where the physics happens, over every tick.
+//! The plant's energy audit: every source, sink and store, each booked where
+//! the physics happens, over every tick. It lives here because it leaves the
+//! plant's process (into the run's summary).
 //!
 //! Sources: fuel (chemical, at the fuel's lower heating value) and the
 //! battery's chemistry (`OCV * I`). Sinks: each component's losses, the work
 //! against the road, and the change of the stored kinetic and magnetic
 //! energy. The mechanical side closes to rounding by construction of the
-//! integrator (see `gear_train`); what remains in `closure_error_j` is the
+//! integrator (see the plant's `gear_train`); what remains in `closure_error_j` is the
 //! electrical-to-mechanical coupling error of the motor model (air-gap power
 //! at the tick's start speed against the gear train's mid-step speed, and the
 //! numerical dissipation of backward Euler) plus any booking mistake, which is

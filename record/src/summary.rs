@@ -2,10 +2,10 @@
 
 use std::collections::BTreeMap;
 
+use bus::EnergyAudit;
 use bus::{BusFrames, EngineMode, HvcState, Sensors, TICK_S, VehicleMode, fault, start_reason};
 use driver::Cycle;
-use plant::EnergyAudit;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use vehicle::{MPH_TO_MPS, Vehicle};
 
 const M_PER_MILE: f64 = 1609.344;
@@ -15,7 +15,7 @@ const L_PER_US_GALLON: f64 = 3.785_411_784;
 /// and the battery's charge path.
 pub const CHARGE_PATH_EFFICIENCY: f64 = 0.85;
 
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct TimeShare {
     pub ev: f64,
     pub hybrid: f64,
@@ -24,17 +24,17 @@ pub struct TimeShare {
     pub engine_power: f64,
 }
 
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct StartEvent {
     pub tick: u64,
     pub time_s: f64,
-    pub reason: &'static str,
+    pub reason: String,
     pub soc_frac: f64,
     pub wheel_torque_req_nm: f64,
     pub vehicle_speed_mph: f64,
 }
 
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Losses {
     pub engine_j: f64,
     pub mg1_j: f64,
@@ -55,7 +55,7 @@ pub struct Losses {
     pub clutch_j: f64,
 }
 
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct EnergyAuditSummary {
     pub fuel_chemical_j: f64,
     pub battery_chemical_j: f64,
@@ -114,10 +114,48 @@ impl EnergyAuditSummary {
     }
 }
 
+/// A process of the run.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct ProcessInfo {
+    pub unit: String,
+    pub pid: u32,
+    pub binary: String,
+    pub build: String,
+    /// Hex, as units print it.
+    pub interface_hash: String,
+}
+
+impl ProcessInfo {
+    pub fn of(unit: bus::UnitId, pid: u32, binary: &str, build: &str, hash: u64) -> ProcessInfo {
+        ProcessInfo {
+            unit: unit.name().to_string(),
+            pid,
+            binary: binary.to_string(),
+            build: build.to_string(),
+            interface_hash: format!("{hash:016x}"),
+        }
+    }
+
+    pub fn from_announce(a: &bus::Announce) -> ProcessInfo {
+        let unit = a.unit_id().map(|u| u.name()).unwrap_or("?").to_string();
+        ProcessInfo {
+            unit,
+            pid: a.pid,
+            binary: a.binary(),
+            build: a.build(),
+            interface_hash: format!("{:016x}", a.interface_hash),
+        }
+    }
+}
+
 /// What `summary.json` holds.
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Summary {
+    /// `lockstep` (one process per unit) or `in_process`.
     pub mode: String,
+    /// How the units waited for frames.
+    pub wait: String,
+    pub processes: Vec<ProcessInfo>,
     pub network: String,
     pub vehicle: String,
     pub cycle: String,
@@ -266,7 +304,7 @@ impl SummaryBuilder {
                 self.starts.push(StartEvent {
                     tick: s.tick,
                     time_s: t,
-                    reason: reason_name(h.start_reason_enum),
+                    reason: reason_name(h.start_reason_enum).to_string(),
                     soc_frac: s.battery_soc_frac,
                     wheel_torque_req_nm: h.wheel_torque_req_nm,
                     vehicle_speed_mph: v / MPH_TO_MPS,
@@ -305,8 +343,7 @@ impl SummaryBuilder {
         last: &Sensors,
         audit: &EnergyAudit,
         v: &Vehicle,
-        mode: &str,
-        network: &str,
+        run: &RunInfo,
         wall_time_s: f64,
     ) -> Summary {
         self.observe_sensors(last);
@@ -341,8 +378,10 @@ impl SummaryBuilder {
             }
         }
         Summary {
-            mode: mode.to_string(),
-            network: network.to_string(),
+            mode: run.mode.clone(),
+            wait: run.wait.clone(),
+            processes: run.processes.clone(),
+            network: run.network.clone(),
             vehicle: v.name().to_string(),
             cycle: self.cycle.name.clone(),
             ticks: self.ticks,
@@ -386,6 +425,23 @@ impl SummaryBuilder {
     }
 }
 
+/// How the run was run, for its summary.
+#[derive(Debug, Clone, Default)]
+pub struct RunInfo {
+    pub mode: String,
+    pub wait: String,
+    pub network: String,
+    pub processes: Vec<ProcessInfo>,
+}
+
+/// Writes `dir/summary.json`.
+pub fn write_json(dir: &std::path::Path, s: &Summary) -> anyhow::Result<()> {
+    use anyhow::Context;
+    let json = serde_json::to_string_pretty(s).context("serialising the summary")?;
+    let path = dir.join("summary.json");
+    std::fs::write(&path, json + "\n").with_context(|| format!("writing {}", path.display()))
+}
+
 /// The best brake efficiency on the engine's map.
 fn best_engine_efficiency(v: &Vehicle) -> f64 {
     let e = &v.spec.engine;
@@ -404,7 +460,7 @@ impl Summary {
         let mut row = |k: &str, v: String| {
             s.push_str(&format!("  {k:<12} {v}\n"));
         };
-        row("network", format!("{}  ({})", self.network, self.mode));
+        row("network", format!("{}  ({}, {})", self.network, self.mode, self.wait));
         row("vehicle", self.vehicle.clone());
         row(
             "cycle",

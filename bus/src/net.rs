@@ -1,0 +1,667 @@
+//! The network over iceoryx2: the runner that binds a controller to its
+//! services, and the plant's side of the lockstep barrier. Generic over the
+//! iceoryx2 service type: `ipc::Service` between processes, `local::Service`
+//! between threads (the tests).
+//!
+//! Topology: a star around the plant, as a gateway on a vehicle bus. Services,
+//! under the run's prefix: `bus` (the plant's [`BusFrames`] of each tick:
+//! `Sensors(k)` and the five controller frames of `k - 1`, exactly a
+//! controller's [`crate::Inputs`]), one publish-subscribe service per
+//! controller frame (`driver`, `hvc`, `engine`, `mg1`, `mg2`; the plant
+//! subscribes), `announce` (each unit's [`Announce`] before tick 0),
+//! `progress` (the plant's, for the launcher), and two events: `tick` (the
+//! plant tells the controllers the bus frame of `k` is out, or that the run
+//! has ended) and `done` (a controller tells the plant its frame of `k` is
+//! out). Ten deliveries a tick, where a mesh of subscriptions would need 30.
+//!
+//! A tick: the plant publishes `BusFrames(k)` and notifies `tick`; each
+//! controller steps on it, publishes its frame tagged `k` and notifies
+//! `done`; the plant waits for all five frames of `k`, records, steps, and
+//! publishes the next. Every frame carries its tick and every receiver checks
+//! it, so a lost or stale frame is an error, never a silently wrong number.
+//!
+//! Waiting: publish first, then notify; after a wake-up, drain every queue.
+//! With [`WaitStrategy::spin_us`] > 0 a waiter first polls, yielding the CPU
+//! between polls, before it blocks on the event.
+
+use std::fmt::Debug;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use iceoryx2::node::Node;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError};
+
+use crate::run::WaitStrategy;
+use crate::{
+    Announce, BusFrames, Controller, DriverCmd, EngineCmd, FRAME_HASHES, FRAME_NAMES, Frame, HvcCmd, INTERFACE_HASH,
+    Mg1Cmd, Mg2Cmd, Progress, Sensors, UnitId,
+};
+
+/// Event id: `Sensors(k)` is out.
+pub const TICK_EVENT: usize = 1;
+/// Event id: the run is over.
+pub const END_EVENT: usize = 2;
+/// How long one blocking wait lasts before the waiter checks for a
+/// termination request and its stall timeout.
+const WAIT_SLICE: Duration = Duration::from_millis(50);
+/// How often a unit repeats its announcement until tick 0.
+const ANNOUNCE_EVERY: Duration = Duration::from_millis(100);
+/// The plant publishes its progress every this many ticks.
+const PROGRESS_EVERY: u64 = 4096;
+/// How often a running loop checks for a termination request.
+const TERMINATION_CHECK_EVERY: u64 = 1024;
+
+/// Why a run could not go on.
+#[derive(Debug, thiserror::Error)]
+pub enum NetError {
+    #[error("setting up {what}: {detail}")]
+    Setup { what: String, detail: String },
+    /// A service's payload layout differs from this build's.
+    #[error(
+        "service `{service}` carries a different payload layout than this build's `{type_name}` \
+         (iceoryx2: IncompatibleTypes): this unit was built with interface hash {hash:016x}, \
+         the network with another"
+    )]
+    IncompatibleTypes { service: String, type_name: &'static str, hash: u64 },
+    /// The plant refused a unit before tick 0.
+    #[error("{0}")]
+    Refused(String),
+    #[error("protocol error: {0}")]
+    Protocol(String),
+    #[error("stalled: {0}")]
+    Stalled(String),
+    #[error("termination requested")]
+    Terminated,
+}
+
+fn setup(what: impl Into<String>, e: impl Debug) -> NetError {
+    NetError::Setup { what: what.into(), detail: format!("{e:?}") }
+}
+
+/// The iceoryx2 configuration of a run: its prefix and root directory.
+pub fn config(prefix: &str, root: &Path) -> Result<Config, NetError> {
+    let mut cfg = Config::default();
+    cfg.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| setup(format!("the run prefix `{prefix}`"), e))?;
+    let mut root_s = root.to_string_lossy().into_owned();
+    if !root_s.ends_with('/') {
+        root_s.push('/');
+    }
+    let root_path =
+        iceoryx2::prelude::Path::new(root_s.as_bytes()).map_err(|e| setup(format!("the root path `{root_s}`"), e))?;
+    cfg.global.set_root_path(&root_path);
+    Ok(cfg)
+}
+
+/// Creates this process's node of the run. SIGINT and SIGTERM become
+/// termination requests the loops here check.
+pub fn node<S: Service>(cfg: &Config, name: &str) -> Result<Node<S>, NetError> {
+    node_with(cfg, name, SignalHandlingMode::HandleTerminationRequests)
+}
+
+fn node_with<S: Service>(cfg: &Config, name: &str, mode: SignalHandlingMode) -> Result<Node<S>, NetError> {
+    let n = NodeName::new(name).map_err(|e| setup(format!("node name `{name}`"), e))?;
+    NodeBuilder::new()
+        .name(&n)
+        .config(cfg)
+        .signal_handling_mode(mode)
+        .create::<S>()
+        .map_err(|e| setup(format!("the iceoryx2 node `{name}`"), e))
+}
+
+/// Watches a run's progress from outside the lockstep (the launcher). Its
+/// node leaves signal handling to its process.
+pub struct ProgressWatch<S: Service> {
+    _node: Node<S>,
+    sub: Subscriber<S, Progress, ()>,
+}
+
+impl<S: Service> Debug for ProgressWatch<S> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("ProgressWatch")
+    }
+}
+
+impl<S: Service> ProgressWatch<S> {
+    pub fn open(prefix: &str, root: &Path, name: &str) -> Result<ProgressWatch<S>, NetError> {
+        let cfg = config(prefix, root)?;
+        let node = node_with::<S>(&cfg, name, SignalHandlingMode::Disabled)?;
+        let sub = pubsub::<S, Progress>(&node, "progress", 1, "bus::Progress.v1")?
+            .subscriber_builder()
+            .buffer_size(8)
+            .create()
+            .map_err(|e| setup("progress subscriber", e))?;
+        Ok(ProgressWatch { _node: node, sub })
+    }
+
+    /// The newest progress report, if one came since the last call.
+    pub fn latest(&self) -> Option<Progress> {
+        let mut last = None;
+        while let Ok(Some(s)) = self.sub.receive() {
+            last = Some(*s);
+        }
+        last
+    }
+}
+
+/// Removes the stale resources of every dead node of a run (its processes
+/// were killed). Returns how many nodes were cleaned.
+pub fn cleanup_dead_nodes(prefix: &str, root: &Path) -> Result<usize, NetError> {
+    let cfg = config(prefix, root)?;
+    let mut cleaned = 0;
+    Node::<iceoryx2::prelude::ipc::Service>::list(&cfg, |state| {
+        if let NodeState::Dead(dead) = state
+            && dead.try_remove_stale_resources().is_ok()
+        {
+            cleaned += 1;
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| setup(format!("listing the nodes of run `{prefix}`"), e))?;
+    Ok(cleaned)
+}
+
+fn service_name(name: &str) -> Result<ServiceName, NetError> {
+    ServiceName::new(name).map_err(|e| setup(format!("service name `{name}`"), e))
+}
+
+/// Opens (or creates) a frame's publish-subscribe service, with the same
+/// settings everywhere (iceoryx2 refuses a mismatch).
+fn frame_service<S: Service, T: Frame>(
+    node: &Node<S>,
+    name: &str,
+) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>, NetError> {
+    pubsub::<S, T>(node, name, 0, T::TYPE_NAME)
+}
+
+fn pubsub<S: Service, T: Debug + ZeroCopySend + Copy + 'static>(
+    node: &Node<S>,
+    name: &str,
+    history: usize,
+    type_name: &'static str,
+) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>, NetError> {
+    node.service_builder(&service_name(name)?)
+        .publish_subscribe::<T>()
+        .max_publishers(8)
+        .max_subscribers(8)
+        .max_nodes(16)
+        .history_size(history)
+        .subscriber_max_buffer_size(8)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| match e {
+            PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                PublishSubscribeOpenError::IncompatibleTypes,
+            ) => NetError::IncompatibleTypes { service: name.to_string(), type_name, hash: INTERFACE_HASH },
+            other => setup(format!("service `{name}`"), other),
+        })
+}
+
+fn event<S: Service>(
+    node: &Node<S>,
+    name: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<S>, NetError> {
+    node.service_builder(&service_name(name)?)
+        .event()
+        .max_notifiers(8)
+        .max_listeners(8)
+        .max_nodes(16)
+        .event_id_max_value(4)
+        .open_or_create()
+        .map_err(|e| setup(format!("event `{name}`"), e))
+}
+
+fn publisher<S: Service, T: Frame>(node: &Node<S>) -> Result<Publisher<S, T, ()>, NetError> {
+    frame_service::<S, T>(node, T::NAME)?
+        .publisher_builder()
+        .create()
+        .map_err(|e| setup(format!("publisher `{}`", T::NAME), e))
+}
+
+fn subscriber<S: Service, T: Frame>(node: &Node<S>) -> Result<Subscriber<S, T, ()>, NetError> {
+    frame_service::<S, T>(node, T::NAME)?
+        .subscriber_builder()
+        .buffer_size(8)
+        .create()
+        .map_err(|e| setup(format!("subscriber `{}`", T::NAME), e))
+}
+
+/// Receives every queued sample; returns the last one (and how many came).
+fn drain<S: Service, T: Debug + ZeroCopySend + Copy>(
+    sub: &Subscriber<S, T, ()>,
+) -> Result<(Option<T>, usize), NetError> {
+    let mut last = None;
+    let mut n = 0;
+    loop {
+        match sub.receive() {
+            Ok(Some(s)) => {
+                last = Some(*s);
+                n += 1;
+            }
+            Ok(None) => return Ok((last, n)),
+            Err(e) => return Err(NetError::Protocol(format!("receiving: {e:?}"))),
+        }
+    }
+}
+
+fn notify<S: Service>(n: &Notifier<S>, id: usize, what: &str) -> Result<(), NetError> {
+    n.notify_with_custom_event_id(EventId::new(id))
+        .map(|_| ())
+        .map_err(|e| NetError::Protocol(format!("notifying `{what}`: {e:?}")))
+}
+
+/// What a wait ended with.
+enum Woke {
+    Ready,
+    End,
+}
+
+fn terminating<S: Service>(node: &Node<S>) -> bool {
+    node.wait(Duration::ZERO).is_err()
+}
+
+/// Waits until `ready` holds: polls (yielding) for the spin time, then
+/// blocks on the listener in slices, checking for a termination request and
+/// the stall timeout between slices.
+fn wait_until<S: Service>(
+    node: &Node<S>,
+    listener: &Listener<S>,
+    wait: &WaitStrategy,
+    stall: Duration,
+    mut ready: impl FnMut() -> Result<bool, NetError>,
+    what: impl Fn() -> String,
+) -> Result<Woke, NetError> {
+    if ready()? {
+        return Ok(Woke::Ready);
+    }
+    let start = Instant::now();
+    let spin = wait.spin();
+    if !spin.is_zero() {
+        while start.elapsed() < spin {
+            std::thread::yield_now();
+            if ready()? {
+                return Ok(Woke::Ready);
+            }
+        }
+    }
+    loop {
+        let mut end = false;
+        listener
+            .timed_wait(
+                |a| {
+                    if a.id.as_value() == END_EVENT {
+                        end = true;
+                    }
+                },
+                WAIT_SLICE,
+            )
+            .map_err(|e| NetError::Protocol(format!("waiting for {}: {e:?}", what())))?;
+        if ready()? {
+            return Ok(Woke::Ready);
+        }
+        if end {
+            return Ok(Woke::End);
+        }
+        if terminating(node) {
+            return Err(NetError::Terminated);
+        }
+        if start.elapsed() > stall {
+            return Err(NetError::Stalled(format!("no {} for {:.1} s", what(), start.elapsed().as_secs_f64())));
+        }
+    }
+}
+
+/// Settings of one unit's connection to a run.
+#[derive(Debug, Clone)]
+pub struct NetSettings {
+    pub prefix: String,
+    pub root: std::path::PathBuf,
+    pub wait: WaitStrategy,
+    pub stall_timeout: Duration,
+    pub announce_timeout: Duration,
+}
+
+impl NetSettings {
+    pub fn from_run(r: &crate::run::RunFile) -> NetSettings {
+        NetSettings {
+            prefix: r.iceoryx_prefix.clone(),
+            root: r.iceoryx_root.clone(),
+            wait: r.wait,
+            stall_timeout: r.stall_timeout(),
+            announce_timeout: r.announce_timeout(),
+        }
+    }
+}
+
+/// How a controller's run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ControllerEnd {
+    /// Ticks stepped.
+    pub ticks: u64,
+}
+
+type ControllerPorts<S, O> = (Subscriber<S, BusFrames, ()>, Publisher<S, O, ()>, Listener<S>, Notifier<S>);
+
+fn bus_service<S: Service>(
+    node: &Node<S>,
+) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, BusFrames, ()>, NetError> {
+    pubsub::<S, BusFrames>(node, "bus", 0, "bus::BusFrames")
+}
+
+fn controller_ports<S: Service, O: Frame>(node: &Node<S>) -> Result<ControllerPorts<S, O>, NetError> {
+    Ok((
+        bus_service::<S>(node)?
+            .subscriber_builder()
+            .buffer_size(8)
+            .create()
+            .map_err(|e| setup("subscriber `bus`", e))?,
+        publisher::<S, O>(node)?,
+        event::<S>(node, "tick")?.listener_builder().create().map_err(|e| setup("tick listener", e))?,
+        event::<S>(node, "done")?.notifier_builder().create().map_err(|e| setup("done notifier", e))?,
+    ))
+}
+
+/// Checks that a bus frame is the plant's of tick `k`.
+fn check_bus(f: &BusFrames, k: u64, n: usize) -> Result<(), NetError> {
+    let prev = k.saturating_sub(1);
+    let ticks = [f.driver.tick, f.hvc.tick, f.engine.tick, f.mg1.tick, f.mg2.tick];
+    if n != 1 || f.sensors.tick != k || ticks.iter().any(|&t| t != prev) {
+        return Err(NetError::Protocol(format!(
+            "expected the bus frame of tick {k} (controller frames of {prev}), got {n} frame(s), the last with Sensors({}) and controller ticks {ticks:?}",
+            f.sensors.tick
+        )));
+    }
+    Ok(())
+}
+
+/// Runs a controller in a network: announces it, then steps it once per
+/// tick until the plant ends the run. Returns when the run is over.
+pub fn run_controller<S: Service, C: Controller>(
+    ctl: &mut C,
+    net: &NetSettings,
+    identity: &Announce,
+) -> Result<ControllerEnd, NetError> {
+    let cfg = config(&net.prefix, &net.root)?;
+    let node = node::<S>(&cfg, C::UNIT.name())?;
+    // the announcement goes out first, so that a unit of another build can
+    // still say who it is before its frame services refuse it
+    let announce = pubsub::<S, Announce>(&node, "announce", 0, "bus::Announce.v2")?
+        .publisher_builder()
+        .create()
+        .map_err(|e| setup("announce publisher", e))?;
+    announce.send_copy(*identity).map_err(|e| setup("announcing", e))?;
+    // keep announcing for a moment when refused, so the plant hears it
+    let (bus, out, tick_listener, done) = match controller_ports::<S, C::Output>(&node) {
+        Ok(v) => v,
+        Err(e) => {
+            let t0 = Instant::now();
+            while t0.elapsed() < Duration::from_secs(1) {
+                let _ = announce.send_copy(*identity);
+                std::thread::sleep(ANNOUNCE_EVERY);
+            }
+            return Err(e);
+        }
+    };
+
+    let mut identity = *identity;
+    identity.state = Announce::READY;
+    let identity = &identity;
+    announce.send_copy(*identity).map_err(|e| setup("announcing", e))?;
+
+    let mut k: u64 = 0;
+    let mut last_announce = Instant::now();
+    let start = Instant::now();
+    loop {
+        // the bus frame of k; before tick 0, keep announcing until the plant starts
+        let mut frame: Option<BusFrames> = None;
+        let stall = if k == 0 { net.announce_timeout + net.stall_timeout } else { net.stall_timeout };
+        let woke = wait_until(
+            &node,
+            &tick_listener,
+            &net.wait,
+            stall,
+            || {
+                if k == 0 && last_announce.elapsed() >= ANNOUNCE_EVERY {
+                    let _ = announce.send_copy(*identity);
+                    last_announce = Instant::now();
+                }
+                let (f, n) = drain(&bus)?;
+                if let Some(f) = f {
+                    check_bus(&f, k, n)?;
+                    frame = Some(f);
+                }
+                Ok(frame.is_some())
+            },
+            || format!("bus frame of tick {k} (after {:.1} s)", start.elapsed().as_secs_f64()),
+        )?;
+        let Some(f) = frame else {
+            match woke {
+                Woke::End => return Ok(ControllerEnd { ticks: k }),
+                Woke::Ready => return Err(NetError::Protocol("woke without a frame".into())),
+            }
+        };
+        let mine = ctl.step(&f.inputs(&f.sensors));
+        out.send_copy(mine).map_err(|e| NetError::Protocol(format!("publishing `{}`: {e:?}", C::Output::NAME)))?;
+        notify(&done, TICK_EVENT, "done")?;
+        k += 1;
+        if k.is_multiple_of(TERMINATION_CHECK_EVERY) && terminating(&node) {
+            return Err(NetError::Terminated);
+        }
+    }
+}
+
+/// The plant's side of a run.
+pub trait PlantSide {
+    /// `Sensors(k)` for the current tick.
+    fn sensors(&self) -> Sensors;
+    /// Applies the controllers' frames of tick `k` and advances to `k + 1`.
+    fn step(&mut self, frames: &BusFrames);
+}
+
+/// Which frames differ between an announcement and this build.
+pub fn differing_frames(a: &Announce) -> Vec<&'static str> {
+    FRAME_NAMES
+        .iter()
+        .zip(a.frame_hashes.iter().zip(FRAME_HASHES.iter()))
+        .filter(|(_, (x, y))| x != y)
+        .map(|(n, _)| *n)
+        .collect()
+}
+
+/// Checks an announcement against this build: `Err` with the message that
+/// refuses the unit.
+pub fn check_announcement(a: &Announce) -> Result<UnitId, NetError> {
+    let Some(unit) = a.unit_id() else {
+        return Err(NetError::Refused(format!(
+            "a process (pid {}, binary {}) announced unit number {}, which this network does not have",
+            a.pid,
+            a.binary(),
+            a.unit
+        )));
+    };
+    if a.interface_hash != INTERFACE_HASH {
+        let diff = differing_frames(a);
+        let frames = if diff.is_empty() {
+            "the frame layouts differ".to_string()
+        } else {
+            format!("frames that differ: {}", diff.join(", "))
+        };
+        return Err(NetError::Refused(format!(
+            "refusing {} (pid {}, binary {}, build {}): its interface hash is {:016x}, this network's is {:016x}; {frames}",
+            unit.name(),
+            a.pid,
+            a.binary(),
+            a.build(),
+            a.interface_hash,
+            INTERFACE_HASH
+        )));
+    }
+    Ok(unit)
+}
+
+/// Runs the plant's side: waits for every controller's announcement and
+/// checks its interface hash, then holds the lockstep barrier for `ticks`
+/// ticks, calling `observe` with every tick's frames (before stepping), and
+/// ends the run. `ready` is called once the plant's ports exist (before it
+/// waits for the announcements). Returns the announcements.
+pub fn run_plant<S: Service, P: PlantSide>(
+    plant: &mut P,
+    net: &NetSettings,
+    ticks: u64,
+    ready: impl FnOnce(),
+    mut observe: impl FnMut(&BusFrames) -> Result<(), NetError>,
+) -> Result<Vec<Announce>, NetError> {
+    let cfg = config(&net.prefix, &net.root)?;
+    let node = node::<S>(&cfg, UnitId::Plant.name())?;
+    let announce = pubsub::<S, Announce>(&node, "announce", 0, "bus::Announce.v2")?
+        .subscriber_builder()
+        .buffer_size(8)
+        .create()
+        .map_err(|e| setup("announce subscriber", e))?;
+    let progress = pubsub::<S, Progress>(&node, "progress", 1, "bus::Progress.v1")?
+        .publisher_builder()
+        .create()
+        .map_err(|e| setup("progress publisher", e))?;
+    let bus_pub = bus_service::<S>(&node)?.publisher_builder().create().map_err(|e| setup("publisher `bus`", e))?;
+    let driver = subscriber::<S, DriverCmd>(&node)?;
+    let hvc = subscriber::<S, HvcCmd>(&node)?;
+    let engine = subscriber::<S, EngineCmd>(&node)?;
+    let mg1 = subscriber::<S, Mg1Cmd>(&node)?;
+    let mg2 = subscriber::<S, Mg2Cmd>(&node)?;
+    let tick = event::<S>(&node, "tick")?.notifier_builder().create().map_err(|e| setup("tick notifier", e))?;
+    let done = event::<S>(&node, "done")?.listener_builder().create().map_err(|e| setup("done listener", e))?;
+    ready();
+
+    // announcements
+    let mut heard: Vec<Option<Announce>> = vec![None; UnitId::ALL.len()];
+    let t0 = Instant::now();
+    loop {
+        loop {
+            match announce.receive() {
+                Ok(Some(sample)) => {
+                    let a: Announce = *sample;
+                    let unit = check_announcement(&a)?;
+                    if unit == UnitId::Plant {
+                        return Err(NetError::Refused(format!(
+                            "a second plant announced itself (pid {}, binary {})",
+                            a.pid,
+                            a.binary()
+                        )));
+                    }
+                    if let Some(prev) = &heard[unit.index()]
+                        && prev.pid != a.pid
+                    {
+                        return Err(NetError::Refused(format!(
+                            "two processes claim {}: pid {} ({}) and pid {} ({})",
+                            unit.name(),
+                            prev.pid,
+                            prev.binary(),
+                            a.pid,
+                            a.binary()
+                        )));
+                    }
+                    heard[unit.index()] = Some(a);
+                }
+                Ok(None) => break,
+                Err(e) => return Err(NetError::Protocol(format!("receiving announcements: {e:?}"))),
+            }
+        }
+        let missing: Vec<&str> = UnitId::ALL
+            .iter()
+            .skip(1)
+            .filter(|u| heard[u.index()].is_none_or(|a| a.state != Announce::READY))
+            .map(|u| u.name())
+            .collect();
+        if missing.is_empty() {
+            break;
+        }
+        if terminating(&node) {
+            return Err(NetError::Terminated);
+        }
+        if t0.elapsed() > net.announce_timeout {
+            return Err(NetError::Stalled(format!(
+                "{} did not announce itself ready within {:.1} s",
+                missing.join(", "),
+                net.announce_timeout.as_secs_f64()
+            )));
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    // row: the frames of tick k; before tick 0 the controller frames are the zero defaults
+    let mut row = BusFrames::default();
+    for k in 0..ticks {
+        // the bus frame: Sensors(k) and the controller frames of k - 1 (still in `row`)
+        row.sensors = plant.sensors();
+        bus_pub
+            .send_copy(row)
+            .map_err(|e| NetError::Protocol(format!("publishing the bus frame of tick {k}: {e:?}")))?;
+        notify(&tick, TICK_EVENT, "tick")?;
+        let got = std::cell::Cell::new([false; 5]);
+        wait_until(
+            &node,
+            &done,
+            &net.wait,
+            net.stall_timeout,
+            || {
+                let mut g = got.get();
+                collect(&driver, k, &mut row.driver, &mut g[0])?;
+                collect(&hvc, k, &mut row.hvc, &mut g[1])?;
+                collect(&engine, k, &mut row.engine, &mut g[2])?;
+                collect(&mg1, k, &mut row.mg1, &mut g[3])?;
+                collect(&mg2, k, &mut row.mg2, &mut g[4])?;
+                got.set(g);
+                Ok(g.iter().all(|x| *x))
+            },
+            || {
+                let names = ["driver", "hvc_ecu", "engine_ecu", "mg1_ecu", "mg2_ecu"];
+                let g = got.get();
+                let missing: Vec<&str> = names.iter().zip(g.iter()).filter(|(_, x)| !**x).map(|(n, _)| *n).collect();
+                format!("frame of tick {k} from {}", missing.join(", "))
+            },
+        )?;
+        observe(&row)?;
+        plant.step(&row);
+        if (k + 1) % PROGRESS_EVERY == 0 {
+            let _ = progress.send_copy(Progress { tick: k + 1, ticks_total: ticks });
+            if terminating(&node) {
+                return Err(NetError::Terminated);
+            }
+        }
+    }
+    let _ = progress.send_copy(Progress { tick: ticks, ticks_total: ticks });
+    notify(&tick, END_EVENT, "tick")?;
+    Ok(heard.into_iter().flatten().collect())
+}
+
+fn collect<S: Service, T: Frame>(
+    sub: &Subscriber<S, T, ()>,
+    tick: u64,
+    slot: &mut T,
+    got: &mut bool,
+) -> Result<(), NetError> {
+    loop {
+        match sub.receive() {
+            Ok(Some(f)) => {
+                let f = *f;
+                if f.tick() != tick || *got {
+                    return Err(NetError::Protocol(format!(
+                        "unexpected `{}` frame of tick {} while collecting tick {tick}",
+                        T::NAME,
+                        f.tick()
+                    )));
+                }
+                *slot = f;
+                *got = true;
+            }
+            Ok(None) => return Ok(()),
+            Err(e) => return Err(NetError::Protocol(format!("receiving `{}`: {e:?}", T::NAME))),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,111 @@
+//! The run file: everything a unit needs to take part in a run, written by
+//! the launcher into the run's output directory (`run.toml`) and read by
+//! every unit (`<unit> --run DIR/run.toml`). One file, so a unit started by
+//! hand sees exactly what the launcher's would.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use serde::{Deserialize, Serialize};
+
+/// How a unit waits for the next frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct WaitStrategy {
+    /// Poll, yielding the CPU (`sched_yield`) between polls, for up to this
+    /// long before blocking on an event. 0 (the default) blocks at once.
+    #[serde(default)]
+    pub spin_us: u32,
+}
+
+impl WaitStrategy {
+    pub fn spin(&self) -> Duration {
+        Duration::from_micros(self.spin_us as u64)
+    }
+
+    pub fn describe(&self) -> String {
+        if self.spin_us == 0 { "block".into() } else { format!("spin {} us then block", self.spin_us) }
+    }
+}
+
+/// One unit's part of the run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UnitRun {
+    pub binary: PathBuf,
+    /// Unit-specific parameters (each unit validates its own).
+    #[serde(default)]
+    pub params: toml::Table,
+}
+
+/// The run file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunFile {
+    /// Prefix of every shared-memory resource of the run (isolates runs).
+    pub iceoryx_prefix: String,
+    /// Directory iceoryx2 keeps its node files and event sockets in.
+    pub iceoryx_root: PathBuf,
+    /// The launcher: units end themselves when it is gone.
+    pub launcher_pid: Option<u32>,
+    /// The network file, for display.
+    pub network: String,
+    pub vehicle: PathBuf,
+    /// `udds` or a cycle CSV path.
+    pub cycle: String,
+    pub initial_soc_frac: f64,
+    pub ticks: u64,
+    pub out_dir: PathBuf,
+    pub raster_ms: u64,
+    pub record_mdf: bool,
+    pub record_csv: bool,
+    pub wait: WaitStrategy,
+    /// Give up when no frame arrives for this long.
+    pub stall_timeout_s: f64,
+    /// The plant gives up when a unit has not announced itself by then.
+    pub announce_timeout_s: f64,
+    pub units: BTreeMap<String, UnitRun>,
+}
+
+/// A run file that cannot be used.
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: {message}")]
+pub struct RunFileError {
+    pub path: PathBuf,
+    pub message: String,
+}
+
+impl RunFile {
+    pub fn load(path: &Path) -> Result<RunFile, RunFileError> {
+        let fail = |m: String| RunFileError { path: path.to_path_buf(), message: m };
+        let text = std::fs::read_to_string(path).map_err(|e| fail(format!("cannot read it: {e}")))?;
+        toml::from_str(&text).map_err(|e| fail(e.message().split_whitespace().collect::<Vec<_>>().join(" ")))
+    }
+
+    pub fn save(&self, path: &Path) -> std::io::Result<()> {
+        let text = toml::to_string_pretty(self).map_err(std::io::Error::other)?;
+        std::fs::write(path, text)
+    }
+
+    /// A unit's parameters (empty when the network gives none).
+    pub fn params(&self, unit: crate::UnitId) -> toml::Table {
+        self.units.get(unit.name()).map(|u| u.params.clone()).unwrap_or_default()
+    }
+
+    pub fn stall_timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.stall_timeout_s.max(0.001))
+    }
+
+    pub fn announce_timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.announce_timeout_s.max(0.001))
+    }
+}
+
+/// Parses a unit's parameter table into its typed parameters (unknown keys
+/// are errors, as everywhere).
+pub fn parse_params<T: serde::de::DeserializeOwned>(unit: crate::UnitId, table: &toml::Table) -> Result<T, String> {
+    T::deserialize(toml::Value::Table(table.clone())).map_err(|e| {
+        format!("[units.{}.params]: {}", unit.name(), e.message().split_whitespace().collect::<Vec<_>>().join(" "))
+    })
+}

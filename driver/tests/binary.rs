@@ -1,0 +1,11 @@
+//! The `driver` binary's command line: help, bad arguments, bad run files and
+//! bad parameters each get their exit status and a reason (and building
+//! this test builds the binary, which the network tests run).
+
+#[test]
+fn command_line_and_bad_input() {
+    if let Err(e) = bus::unit::check_binary_cli(std::path::Path::new(env!("CARGO_BIN_EXE_driver")), bus::UnitId::Driver)
+    {
+        panic!("{e}");
+    }
+}

@@ -1,0 +1,118 @@
+//! Leftovers of runs: iceoryx2 resources under a run's prefix in `/dev/shm`
+//! and in the tool's iceoryx2 root directory. A run's prefix carries the PID
+//! of the launcher that started it, so leftovers of a dead launcher's runs
+//! are known to be stale; live runs (another terminal, another test) are
+//! never touched.
+
+use std::collections::BTreeSet;
+use std::path::Path;
+
+/// Every run prefix starts with this.
+pub const PREFIX_TAG: &str = "hev_";
+const SHM: &str = "/dev/shm";
+
+/// The run prefix a file name starts with, and the launcher PID in it:
+/// `hev_<pid>_<n>_...`.
+pub fn parse_prefix(name: &str) -> Option<(String, u32)> {
+    let rest = name.strip_prefix(PREFIX_TAG)?;
+    let mut parts = rest.splitn(3, '_');
+    let pid: u32 = parts.next()?.parse().ok()?;
+    let n = parts.next()?;
+    if n.is_empty() || !n.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    Some((format!("{PREFIX_TAG}{pid}_{n}_"), pid))
+}
+
+fn alive(pid: u32) -> bool {
+    use nix::errno::Errno;
+    match nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid as i32), None) {
+        Ok(()) => true,
+        Err(Errno::ESRCH) => false,
+        Err(_) => true, // exists, not ours to signal
+    }
+}
+
+fn names_in(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .map(|rd| rd.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().into_owned()).collect())
+        .unwrap_or_default()
+}
+
+/// Prefixes of runs whose launcher is gone.
+pub fn stale_prefixes(root: &Path) -> BTreeSet<String> {
+    let mut out = BTreeSet::new();
+    let mut dirs = vec![Path::new(SHM).to_path_buf(), root.to_path_buf()];
+    // iceoryx2 keeps some files in sub-directories of its root
+    for d in names_in(root) {
+        let p = root.join(&d);
+        if p.is_dir() {
+            dirs.push(p);
+        }
+    }
+    for d in &dirs {
+        for n in names_in(d) {
+            if let Some((prefix, pid)) = parse_prefix(&n)
+                && pid != std::process::id()
+                && !alive(pid)
+            {
+                out.insert(prefix);
+            }
+        }
+    }
+    out
+}
+
+/// Removes every file (and directory) named with `prefix` in `/dev/shm` and
+/// under `root`. Returns how many went.
+fn remove_named(prefix: &str, root: &Path) -> usize {
+    let mut removed = 0;
+    let mut dirs = vec![Path::new(SHM).to_path_buf(), root.to_path_buf()];
+    for d in names_in(root) {
+        let p = root.join(&d);
+        if p.is_dir() && !d.starts_with(prefix) {
+            dirs.push(p);
+        }
+    }
+    for d in &dirs {
+        for n in names_in(d) {
+            if n.starts_with(prefix) {
+                let p = d.join(&n);
+                let ok =
+                    if p.is_dir() { std::fs::remove_dir_all(&p).is_ok() } else { std::fs::remove_file(&p).is_ok() };
+                removed += ok as usize;
+            }
+        }
+    }
+    removed
+}
+
+/// Cleans one run: iceoryx2's own dead-node cleanup first, then whatever
+/// files still carry the prefix.
+pub fn run(prefix: &str, root: &Path) {
+    let _ = bus::net::cleanup_dead_nodes(prefix, root);
+    remove_named(prefix, root);
+}
+
+/// Cleans the leftovers of every run whose launcher is dead.
+pub fn stale_runs(root: &Path) -> usize {
+    let stale = stale_prefixes(root);
+    for p in &stale {
+        run(p, root);
+    }
+    stale.len()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn prefixes_parse() {
+        assert_eq!(parse_prefix("hev_123_45678_iox2_abc.data"), Some(("hev_123_45678_".into(), 123)));
+        assert_eq!(parse_prefix("hev_123_7_"), Some(("hev_123_7_".into(), 123)));
+        assert_eq!(parse_prefix("iox2_123_1_x"), None);
+        assert_eq!(parse_prefix("hev_abc_1_x"), None);
+        assert_eq!(parse_prefix("hev_12_x_y"), None);
+    }
+}

@@ -1,0 +1,481 @@
+//! A minimal, spec-complete ASAM MDF 4.1 writer for one channel group of
+//! fixed-size records, and a reader for the files it writes.
+//!
+//! Layout: ID, HD (+ MD comment), FH (+ MD comment with the tool), DG, CG,
+//! then a TX name (and a TX unit) and a CN per channel, the first channel
+//! being the time master (channel type 2, sync type 1), then one DT block of
+//! records. Values are stored in their native types (IEEE 754 double, 64- and
+//! 32-bit unsigned integers, little-endian); no conversions.
+//!
+//! Crash safety: the file is created as an unfinished MDF (`UnFinMF `, with
+//! the flags saying the cycle count and the DT length still need updating),
+//! records are appended and flushed to the OS at least every
+//! [`FLUSH_INTERVAL`], and [`MdfWriter::finish`] patches the DT length, the
+//! cycle count and the identification. A reader that honours the unfinished
+//! flags (asammdf does) reads a killed run's file up to its last written
+//! record; so does [`MdfReader`].
+
+use std::fs::File;
+use std::io::{self, BufWriter, Read, Seek, SeekFrom, Write};
+use std::path::Path;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use bus::FieldType;
+
+/// Records are written to the OS at least this often.
+pub const FLUSH_INTERVAL: Duration = Duration::from_millis(200);
+
+const ID_FINISHED: &[u8; 8] = b"MDF     ";
+const ID_UNFINISHED: &[u8; 8] = b"UnFinMF ";
+/// Unfinalised flags: bit 0, the CG cycle counters need updating; bit 2, the
+/// length of the last DT block needs updating.
+const UNFIN_FLAGS: u16 = 0x0001 | 0x0004;
+
+/// One channel of the record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Channel {
+    pub name: String,
+    pub unit: String,
+    pub kind: FieldType,
+    /// Byte offset in the record.
+    pub byte_offset: u32,
+    /// The time master channel (exactly one, first).
+    pub master: bool,
+}
+
+impl Channel {
+    fn data_type(&self) -> u8 {
+        match self.kind {
+            FieldType::F64 => 4,                  // IEEE 754 floating point, little-endian
+            FieldType::U64 | FieldType::U32 => 0, // unsigned integer, little-endian
+        }
+    }
+
+    fn bits(&self) -> u32 {
+        8 * self.kind.size() as u32
+    }
+}
+
+/// What the file says about itself.
+#[derive(Debug, Clone, Default)]
+pub struct FileInfo {
+    /// Free text for the HD comment (vehicle, cycle, network...).
+    pub comment: String,
+    pub tool_version: String,
+}
+
+fn xml_escape(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}
+
+fn header(out: &mut Vec<u8>, id: &[u8; 4], length: u64, links: u64) {
+    out.extend_from_slice(id);
+    out.extend_from_slice(&[0u8; 4]);
+    out.extend_from_slice(&length.to_le_bytes());
+    out.extend_from_slice(&links.to_le_bytes());
+}
+
+fn text_block_len(text: &str) -> u64 {
+    24 + ((text.len() as u64 + 1 + 7) & !7)
+}
+
+fn text_block(out: &mut Vec<u8>, id: &[u8; 4], text: &str) {
+    let len = text_block_len(text);
+    header(out, id, len, 0);
+    out.extend_from_slice(text.as_bytes());
+    let pad = len as usize - 24 - text.len();
+    out.extend(std::iter::repeat_n(0u8, pad));
+}
+
+fn u64s(out: &mut Vec<u8>, v: &[u64]) {
+    for x in v {
+        out.extend_from_slice(&x.to_le_bytes());
+    }
+}
+
+/// Writes one channel group of fixed-size records.
+#[derive(Debug)]
+pub struct MdfWriter {
+    file: BufWriter<File>,
+    record_size: usize,
+    records: u64,
+    dt_offset: u64,
+    cycle_count_offset: u64,
+    last_flush: Instant,
+}
+
+impl MdfWriter {
+    /// Creates the file and writes everything but the records.
+    pub fn create(path: &Path, channels: &[Channel], info: &FileInfo) -> io::Result<MdfWriter> {
+        if channels.first().is_none_or(|c| !c.master) || channels.iter().skip(1).any(|c| c.master) {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidInput,
+                "the first channel, and only it, must be the time master",
+            ));
+        }
+        let record_size = channels.iter().map(|c| c.byte_offset as usize + c.kind.size()).max().unwrap_or(0);
+        let now_ns = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0);
+        let hd_comment = format!("<HDcomment><TX>{}</TX></HDcomment>", xml_escape(&info.comment));
+        let fh_comment = format!(
+            "<FHcomment><TX>created</TX><tool_id>hev-soft-ecu</tool_id><tool_vendor>hev-soft-ecu project</tool_vendor><tool_version>{}</tool_version></FHcomment>",
+            xml_escape(&info.tool_version)
+        );
+        // layout
+        let hd = 64u64;
+        let fh = hd + 104;
+        let fh_md = fh + 56;
+        let hd_md = fh_md + text_block_len(&fh_comment);
+        let dg = hd_md + text_block_len(&hd_comment);
+        let cg = dg + 64;
+        let mut pos = cg + 104;
+        let mut places = Vec::with_capacity(channels.len());
+        for c in channels {
+            let name = pos;
+            pos += text_block_len(&c.name);
+            let unit = pos;
+            pos += text_block_len(&c.unit);
+            let cn = pos;
+            pos += 160;
+            places.push((name, unit, cn));
+        }
+        let dt = pos;
+
+        let mut b = Vec::with_capacity(dt as usize + 24);
+        // ID
+        b.extend_from_slice(ID_UNFINISHED);
+        b.extend_from_slice(b"4.10    ");
+        b.extend_from_slice(b"hev-ecu ");
+        b.extend_from_slice(&[0u8; 4]);
+        b.extend_from_slice(&410u16.to_le_bytes());
+        b.extend_from_slice(&[0u8; 30]);
+        b.extend_from_slice(&UNFIN_FLAGS.to_le_bytes());
+        b.extend_from_slice(&0u16.to_le_bytes());
+        // HD: dg_first, fh_first, ch_first, at_first, ev_first, md_comment
+        header(&mut b, b"##HD", 104, 6);
+        u64s(&mut b, &[dg, fh, 0, 0, 0, hd_md]);
+        b.extend_from_slice(&now_ns.to_le_bytes());
+        b.extend_from_slice(&0i16.to_le_bytes()); // tz offset
+        b.extend_from_slice(&0i16.to_le_bytes()); // dst offset
+        b.extend_from_slice(&[0u8, 0, 0, 0]); // time flags, time class, flags, reserved
+        b.extend_from_slice(&0f64.to_le_bytes()); // start angle
+        b.extend_from_slice(&0f64.to_le_bytes()); // start distance
+        // FH: fh_next, md_comment
+        header(&mut b, b"##FH", 56, 2);
+        u64s(&mut b, &[0, fh_md]);
+        b.extend_from_slice(&now_ns.to_le_bytes());
+        b.extend_from_slice(&0i16.to_le_bytes());
+        b.extend_from_slice(&0i16.to_le_bytes());
+        b.extend_from_slice(&[0u8; 4]); // time flags, reserved
+        text_block(&mut b, b"##MD", &fh_comment);
+        text_block(&mut b, b"##MD", &hd_comment);
+        // DG: dg_next, cg_first, data, md_comment; rec_id_size 0
+        header(&mut b, b"##DG", 64, 4);
+        u64s(&mut b, &[0, cg, dt, 0]);
+        b.extend_from_slice(&[0u8; 8]);
+        // CG: cg_next, cn_first, tx_acq_name, si_acq_source, sr_first, md_comment
+        header(&mut b, b"##CG", 104, 6);
+        u64s(&mut b, &[0, places[0].2, 0, 0, 0, 0]);
+        b.extend_from_slice(&0u64.to_le_bytes()); // record id
+        let cycle_count_offset = b.len() as u64;
+        b.extend_from_slice(&0u64.to_le_bytes()); // cycle count, patched
+        b.extend_from_slice(&0u16.to_le_bytes()); // flags
+        b.extend_from_slice(&0u16.to_le_bytes()); // path separator
+        b.extend_from_slice(&[0u8; 4]);
+        b.extend_from_slice(&(record_size as u32).to_le_bytes()); // data bytes
+        b.extend_from_slice(&0u32.to_le_bytes()); // invalidation bytes
+        for (i, c) in channels.iter().enumerate() {
+            let (name, unit, cn) = places[i];
+            debug_assert_eq!(b.len() as u64, name);
+            text_block(&mut b, b"##TX", &c.name);
+            text_block(&mut b, b"##TX", &c.unit);
+            debug_assert_eq!(b.len() as u64, cn);
+            let next = places.get(i + 1).map(|p| p.2).unwrap_or(0);
+            // CN: cn_next, composition, tx_name, si_source, cc_conversion, data, md_unit, md_comment
+            header(&mut b, b"##CN", 160, 8);
+            u64s(&mut b, &[next, 0, name, 0, 0, 0, unit, 0]);
+            b.push(if c.master { 2 } else { 0 }); // channel type
+            b.push(if c.master { 1 } else { 0 }); // sync type: time
+            b.push(c.data_type());
+            b.push(0); // bit offset
+            b.extend_from_slice(&c.byte_offset.to_le_bytes());
+            b.extend_from_slice(&c.bits().to_le_bytes());
+            b.extend_from_slice(&0u32.to_le_bytes()); // flags
+            b.extend_from_slice(&0u32.to_le_bytes()); // invalidation bit position
+            b.push(0xff); // precision: unrestricted
+            b.push(0);
+            b.extend_from_slice(&0u16.to_le_bytes()); // attachments
+            for _ in 0..6 {
+                b.extend_from_slice(&0f64.to_le_bytes()); // ranges and limits (not set)
+            }
+        }
+        debug_assert_eq!(b.len() as u64, dt);
+        header(&mut b, b"##DT", 24, 0);
+        let mut file = BufWriter::with_capacity(1 << 20, File::create(path)?);
+        file.write_all(&b)?;
+        file.flush()?;
+        Ok(MdfWriter { file, record_size, records: 0, dt_offset: dt, cycle_count_offset, last_flush: Instant::now() })
+    }
+
+    pub fn record_size(&self) -> usize {
+        self.record_size
+    }
+
+    pub fn records(&self) -> u64 {
+        self.records
+    }
+
+    /// Appends one record (exactly [`MdfWriter::record_size`] bytes).
+    pub fn append(&mut self, record: &[u8]) -> io::Result<()> {
+        if record.len() != self.record_size {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidInput,
+                format!("record of {} bytes, the channel group has {}", record.len(), self.record_size),
+            ));
+        }
+        self.file.write_all(record)?;
+        self.records += 1;
+        if self.records.is_multiple_of(64) && self.last_flush.elapsed() >= FLUSH_INTERVAL {
+            self.file.flush()?;
+            self.last_flush = Instant::now();
+        }
+        Ok(())
+    }
+
+    /// Hands everything appended so far to the OS.
+    pub fn flush(&mut self) -> io::Result<()> {
+        self.file.flush()
+    }
+
+    /// Patches the DT length, the cycle count and the identification; the
+    /// file is then a finished MDF 4.1. Returns the number of records.
+    pub fn finish(mut self) -> io::Result<u64> {
+        self.file.flush()?;
+        let mut f = self.file.into_inner().map_err(|e| e.into_error())?;
+        let dt_len = 24 + self.records * self.record_size as u64;
+        f.seek(SeekFrom::Start(self.dt_offset + 8))?;
+        f.write_all(&dt_len.to_le_bytes())?;
+        f.seek(SeekFrom::Start(self.cycle_count_offset))?;
+        f.write_all(&self.records.to_le_bytes())?;
+        f.seek(SeekFrom::Start(60))?;
+        f.write_all(&0u16.to_le_bytes())?;
+        f.seek(SeekFrom::Start(0))?;
+        f.write_all(ID_FINISHED)?;
+        f.sync_all()?;
+        Ok(self.records)
+    }
+}
+
+/// A file [`MdfWriter`] wrote (finished or not).
+#[derive(Debug, Clone)]
+pub struct MdfFile {
+    pub finished: bool,
+    pub channels: Vec<Channel>,
+    pub record_size: usize,
+    /// The records, back to back.
+    pub data: Vec<u8>,
+}
+
+/// Why a file could not be read.
+#[derive(Debug)]
+pub struct MdfError(pub String);
+
+impl std::fmt::Display for MdfError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for MdfError {}
+
+/// Reads the files this module writes: one data group, one channel group,
+/// one DT block. Other MDF files are refused with a message saying why.
+#[derive(Debug)]
+pub struct MdfReader;
+
+fn u64_at(b: &[u8], at: usize) -> Result<u64, MdfError> {
+    b.get(at..at + 8)
+        .map(|s| u64::from_le_bytes(s.try_into().unwrap_or([0; 8])))
+        .ok_or_else(|| MdfError(format!("truncated at byte {at}")))
+}
+
+fn u32_at(b: &[u8], at: usize) -> Result<u32, MdfError> {
+    b.get(at..at + 4)
+        .map(|s| u32::from_le_bytes(s.try_into().unwrap_or([0; 4])))
+        .ok_or_else(|| MdfError(format!("truncated at byte {at}")))
+}
+
+fn block<'a>(b: &'a [u8], at: u64, id: &[u8; 4]) -> Result<&'a [u8], MdfError> {
+    let at = at as usize;
+    let head = b.get(at..at + 24).ok_or_else(|| MdfError(format!("no block at byte {at}")))?;
+    if &head[..4] != id {
+        return Err(MdfError(format!(
+            "expected a {} block at byte {at}, found {:?}",
+            String::from_utf8_lossy(id),
+            String::from_utf8_lossy(&head[..4])
+        )));
+    }
+    let len = u64_at(b, at + 8)? as usize;
+    Ok(&b[at..(at + len.max(24)).min(b.len())])
+}
+
+fn text(b: &[u8], at: u64) -> Result<String, MdfError> {
+    if at == 0 {
+        return Ok(String::new());
+    }
+    let blk = block(b, at, b"##TX").or_else(|_| block(b, at, b"##MD"))?;
+    let body = &blk[24..];
+    let end = body.iter().position(|&c| c == 0).unwrap_or(body.len());
+    Ok(String::from_utf8_lossy(&body[..end]).into_owned())
+}
+
+impl MdfReader {
+    pub fn read(path: &Path) -> Result<MdfFile, MdfError> {
+        let mut bytes = Vec::new();
+        File::open(path)
+            .and_then(|mut f| f.read_to_end(&mut bytes))
+            .map_err(|e| MdfError(format!("{}: {e}", path.display())))?;
+        let b = &bytes;
+        if b.len() < 64 || !(&b[..8] == ID_FINISHED || &b[..8] == ID_UNFINISHED) {
+            return Err(MdfError(format!("{}: not an MDF 4 file", path.display())));
+        }
+        let finished = &b[..8] == ID_FINISHED;
+        let hd = block(b, 64, b"##HD")?;
+        let dg_at = u64_at(hd, 24)?;
+        let dg = block(b, dg_at, b"##DG")?;
+        if u64_at(dg, 24)? != 0 {
+            return Err(MdfError("more than one data group".into()));
+        }
+        let cg = block(b, u64_at(dg, 32)?, b"##CG")?;
+        let dt_at = u64_at(dg, 40)?;
+        if u64_at(cg, 24)? != 0 {
+            return Err(MdfError("more than one channel group".into()));
+        }
+        let cycles = u64_at(cg, 24 + 6 * 8 + 8)?;
+        let record_size = u32_at(cg, 24 + 6 * 8 + 8 + 8 + 8)? as usize;
+        let mut channels = Vec::new();
+        let mut cn_at = u64_at(cg, 32)?;
+        while cn_at != 0 {
+            let cn = block(b, cn_at, b"##CN")?;
+            let links = |i: usize| u64_at(cn, 24 + 8 * i);
+            let d = 24 + 64;
+            let ty = cn.get(d).copied().unwrap_or(0);
+            let data_type = cn.get(d + 2).copied().unwrap_or(0);
+            let bits = u32_at(cn, d + 8)?;
+            let kind = match (data_type, bits) {
+                (4, 64) => FieldType::F64,
+                (0, 64) => FieldType::U64,
+                (0, 32) => FieldType::U32,
+                other => return Err(MdfError(format!("unsupported channel data type/bits {other:?}"))),
+            };
+            channels.push(Channel {
+                name: text(b, links(2)?)?,
+                unit: text(b, links(6)?)?,
+                kind,
+                byte_offset: u32_at(cn, d + 4)?,
+                master: ty == 2,
+            });
+            cn_at = links(0)?;
+        }
+        let dt = block(b, dt_at, b"##DT")?;
+        let start = dt_at as usize + 24;
+        let available = b.len().saturating_sub(start);
+        let mut n = if finished { (dt.len() - 24) / record_size.max(1) } else { available / record_size.max(1) };
+        if finished && cycles as usize != n {
+            return Err(MdfError(format!("cycle count {cycles} does not match the DT block's {n} records")));
+        }
+        n = n.min(available / record_size.max(1));
+        Ok(MdfFile { finished, channels, record_size, data: b[start..start + n * record_size].to_vec() })
+    }
+}
+
+impl MdfFile {
+    pub fn records(&self) -> usize {
+        self.data.len() / self.record_size.max(1)
+    }
+
+    /// Record `i`'s bytes.
+    pub fn record(&self, i: usize) -> &[u8] {
+        &self.data[i * self.record_size..(i + 1) * self.record_size]
+    }
+
+    pub fn channel(&self, name: &str) -> Option<&Channel> {
+        self.channels.iter().find(|c| c.name == name)
+    }
+
+    /// Channel `c`'s value in record `i`, as `f64`.
+    pub fn value(&self, c: &Channel, i: usize) -> f64 {
+        let r = self.record(i);
+        let at = c.byte_offset as usize;
+        match c.kind {
+            FieldType::F64 => f64::from_le_bytes(r[at..at + 8].try_into().unwrap_or([0; 8])),
+            FieldType::U64 => u64::from_le_bytes(r[at..at + 8].try_into().unwrap_or([0; 8])) as f64,
+            FieldType::U32 => u32::from_le_bytes(r[at..at + 4].try_into().unwrap_or([0; 4])) as f64,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn channels() -> Vec<Channel> {
+        vec![
+            Channel { name: "time".into(), unit: "s".into(), kind: FieldType::F64, byte_offset: 0, master: true },
+            Channel { name: "a.tick".into(), unit: "1".into(), kind: FieldType::U64, byte_offset: 8, master: false },
+            Channel { name: "a.x_m".into(), unit: "m".into(), kind: FieldType::F64, byte_offset: 16, master: false },
+            Channel { name: "a.f_flag".into(), unit: "1".into(), kind: FieldType::U32, byte_offset: 24, master: false },
+        ]
+    }
+
+    fn rec(k: u64) -> Vec<u8> {
+        let mut r = Vec::new();
+        r.extend_from_slice(&(k as f64 * 0.001).to_le_bytes());
+        r.extend_from_slice(&k.to_le_bytes());
+        r.extend_from_slice(&(k as f64 * 1.5).to_le_bytes());
+        r.extend_from_slice(&((k % 2) as u32).to_le_bytes());
+        r
+    }
+
+    #[test]
+    fn writes_and_reads_back() {
+        let p = std::env::temp_dir().join(format!("mdf-test-{}.mf4", std::process::id()));
+        let mut w = MdfWriter::create(
+            &p,
+            &channels(),
+            &FileInfo { comment: "a <test> & more".into(), tool_version: "0".into() },
+        )
+        .unwrap();
+        assert_eq!(w.record_size(), 28);
+        for k in 0..1000 {
+            w.append(&rec(k)).unwrap();
+        }
+        assert!(w.append(&[0u8; 3]).is_err());
+        assert_eq!(w.finish().unwrap(), 1000);
+        let f = MdfReader::read(&p).unwrap();
+        assert!(f.finished);
+        assert_eq!(f.channels, channels());
+        assert_eq!(f.records(), 1000);
+        let x = f.channel("a.x_m").unwrap().clone();
+        assert_eq!(f.value(&x, 10), 15.0);
+        assert_eq!(f.record(999), rec(999).as_slice());
+        let _ = std::fs::remove_file(&p);
+    }
+
+    #[test]
+    fn an_unfinished_file_reads_up_to_its_last_record() {
+        let p = std::env::temp_dir().join(format!("mdf-test-unfin-{}.mf4", std::process::id()));
+        let mut w = MdfWriter::create(&p, &channels(), &FileInfo::default()).unwrap();
+        for k in 0..500 {
+            w.append(&rec(k)).unwrap();
+        }
+        w.flush().unwrap();
+        // as if killed now: never finished, and a torn last record
+        std::fs::OpenOptions::new().append(true).open(&p).unwrap().write_all(&[1, 2, 3]).unwrap();
+        std::mem::forget(w);
+        let f = MdfReader::read(&p).unwrap();
+        assert!(!f.finished);
+        assert_eq!(f.records(), 500);
+        assert_eq!(f.record(499), rec(499).as_slice());
+        let _ = std::fs::remove_file(&p);
+    }
+}
