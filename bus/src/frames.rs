@@ -203,6 +203,7 @@ frame! {
     }
 }
 
+#[cfg(not(feature = "alt-interface"))]
 frame! {
     /// The MG2 controller's current references to the inverter.
     Mg2Cmd, "mg2", "bus::Mg2Cmd" {
@@ -217,6 +218,28 @@ frame! {
         torque_limit_nm: f64,
         control_mode_enum: u32,
         derate_flag: u32,
+    }
+}
+
+// the same frame with two more fields: another interface (tests only)
+#[cfg(feature = "alt-interface")]
+frame! {
+    /// The MG2 controller's current references to the inverter.
+    Mg2Cmd, "mg2", "bus::Mg2Cmd" {
+        tick: u64,
+        d_current_ref_a: f64,
+        q_current_ref_a: f64,
+        torque_cmd_nm: f64,
+        d_current_meas_a: f64,
+        q_current_meas_a: f64,
+        torque_est_nm: f64,
+        speed_target_radps: f64,
+        torque_limit_nm: f64,
+        control_mode_enum: u32,
+        derate_flag: u32,
+        /// Only in the `alt-interface` test build.
+        alt_test_flag: u32,
+        alt_reserved_flag: u32,
     }
 }
 

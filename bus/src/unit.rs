@@ -96,6 +96,8 @@ pub fn load_run(unit: UnitId, build: &str) -> Result<RunFile, ExitCode> {
 /// Reads a run file (status 2 on bad input) and ties this process's life to
 /// the launcher's.
 pub fn load_run_from(unit: UnitId, path: &std::path::Path) -> Result<RunFile, ExitCode> {
+    // iceoryx2 logs to stderr at Info; the unit reports what matters itself
+    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
     let run = RunFile::load(path).map_err(|e| {
         eprintln!("{}: {e}", unit.name());
         ExitCode::from(EXIT_INPUT)

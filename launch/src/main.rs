@@ -178,6 +178,8 @@ fn bench_network(network: Option<PathBuf>, o: CommonArgs, runs: u32) -> Result<(
 }
 
 fn main() -> ExitCode {
+    // iceoryx2 logs to stderr; this tool reports what matters itself
+    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(a) => run(a),

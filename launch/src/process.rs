@@ -361,7 +361,11 @@ fn supervise(
                 }
                 break Ok(());
             }
-            let when = format!("at about {:.1} s simulated", last_tick as f64 * bus::TICK_S);
+            let when = if last_tick == 0 {
+                "before tick 0".to_string()
+            } else {
+                format!("at about {:.1} s simulated", last_tick as f64 * bus::TICK_S)
+            };
             let msg = failure_message(&units[0], &st, &when);
             break Err(match st.code() {
                 Some(c) if c == EXIT_REFUSED as i32 || c == EXIT_INPUT as i32 => Failure::Input(msg),

@@ -65,6 +65,7 @@ impl Controller for Mg2Ecu {
             voltage_limited: s.fault_bits & fault::MG2_VOLTAGE != 0,
         };
         let o = self.ctl.step(inputs.hvc.mg2_torque_req_nm, &sample, TICK_S);
+        #[allow(clippy::needless_update)]
         Mg2Cmd {
             tick: s.tick,
             d_current_ref_a: o.id_ref_a,
@@ -77,6 +78,8 @@ impl Controller for Mg2Ecu {
             torque_limit_nm: o.torque_limit_nm,
             control_mode_enum: MgControlMode::Torque as u32,
             derate_flag: o.derated as u32,
+            // (the test-only alt-interface build has more fields)
+            ..Mg2Cmd::default()
         }
     }
 }

@@ -1,0 +1,357 @@
+//! The network as six real processes: the same records as one process, bit
+//! for bit; isolation between runs; what happens when a unit dies, is of
+//! another build, or the launcher is stopped or killed; and the record read
+//! by asammdf, the reference MDF reader.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use record::mdf::{MdfFile, MdfReader};
+
+/// Network tests run one at a time: a run cleans the leftovers of dead
+/// runs, which would race a test that looks at them.
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn launch() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_launch"));
+    c.current_dir(root());
+    c
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("launch-net-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run(args: &[&str]) -> Output {
+    launch().args(args).output().unwrap()
+}
+
+fn ok(o: &Output) {
+    assert!(o.status.success(), "launch failed: {}\n{}", String::from_utf8_lossy(&o.stderr), String::from_utf8_lossy(&o.stdout));
+}
+
+fn mdf(dir: &Path) -> MdfFile {
+    MdfReader::read(&dir.join("record.mf4")).unwrap()
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+fn prefix_of(dir: &Path) -> String {
+    let run: bus::run::RunFile = bus::run::RunFile::load(&dir.join("run.toml")).unwrap();
+    run.iceoryx_prefix
+}
+
+fn shm_files(prefix: &str) -> Vec<String> {
+    std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with(prefix))
+        .collect()
+}
+
+/// PIDs of the processes whose command line names `needle`.
+fn pids_with(needle: &str) -> Vec<(u32, String)> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().filter_map(|e| e.ok()) {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else { continue };
+        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else { continue };
+        let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+        if cmd.contains(needle) {
+            out.push((pid, cmd));
+        }
+    }
+    out
+}
+
+fn wait_for(what: &str, timeout: Duration, mut f: impl FnMut() -> bool) {
+    let t0 = Instant::now();
+    while !f() {
+        assert!(t0.elapsed() < timeout, "timed out waiting for {what}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Waits until the run in `dir` has all six units up and ticking.
+fn wait_running(dir: &Path) {
+    let run = dir.join("run.toml").display().to_string();
+    wait_for("six units running", Duration::from_secs(20), || {
+        pids_with(&run).len() >= 6 && dir.join("record.mf4").metadata().map(|m| m.len() > 200_000).unwrap_or(false)
+    });
+}
+
+fn kill(pid: u32, sig: nix::sys::signal::Signal) {
+    let _ = nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid as i32), sig);
+}
+
+#[test]
+fn network_and_in_process_records_are_bit_identical() {
+    let _g = serial();
+    for vehicle in ["seed-2013", "prius-2010"] {
+        let d = scratch(&format!("identical-{vehicle}"));
+        let (net, one) = (d.join("net"), d.join("one"));
+        let v = format!("vehicles/{vehicle}.toml");
+        let common = ["--duration", "60", "--raster-ms", "1", "--vehicle", &v, "-q"];
+        let mut a = vec!["run", "networks/udds.toml", "--out", net.to_str().unwrap()];
+        a.extend(common);
+        ok(&run(&a));
+        let mut b = vec!["run", "networks/udds.toml", "--in-process", "--out", one.to_str().unwrap()];
+        b.extend(common);
+        ok(&run(&b));
+        let (x, y) = (mdf(&net), mdf(&one));
+        assert!(x.finished && y.finished);
+        assert_eq!(x.channels, y.channels);
+        assert_eq!(x.records(), 60_000);
+        assert_eq!(y.records(), 60_000);
+        if x.data != y.data {
+            // say where
+            let i = (0..x.records()).find(|&i| x.record(i) != y.record(i)).unwrap();
+            let ch: Vec<&str> = x
+                .channels
+                .iter()
+                .filter(|c| x.value(c, i).to_bits() != y.value(c, i).to_bits())
+                .map(|c| c.name.as_str())
+                .collect();
+            panic!("{vehicle}: records differ first at record {i}, in {ch:?}");
+        }
+        let (sx, sy) = (summary(&net), summary(&one));
+        assert_eq!(sx["mode"], "lockstep");
+        assert_eq!(sy["mode"], "in_process");
+        assert_eq!(sx["processes"].as_array().unwrap().len(), 6);
+        for key in ["fuel_g", "soc_end", "speed_error_rms_mph", "trace_violations", "energy_audit", "ticks"] {
+            assert_eq!(sx[key], sy[key], "{vehicle}: {key}");
+        }
+        // every process of the network is named with its pid, binary and hash
+        for p in sx["processes"].as_array().unwrap() {
+            assert_eq!(p["interface_hash"], format!("{:016x}", bus::INTERFACE_HASH));
+            assert!(p["pid"].as_u64().unwrap() > 0 && p["binary"].as_str().unwrap().ends_with(p["unit"].as_str().unwrap()));
+        }
+    }
+}
+
+#[test]
+fn a_killed_unit_ends_the_run_naming_it() {
+    let _g = serial();
+    let d = scratch("killed");
+    let mut child = launch().args(["run", "networks/udds.toml", "--out", d.to_str().unwrap(), "-q"]).stderr(Stdio::piped()).spawn().unwrap();
+    wait_running(&d);
+    let run_file = d.join("run.toml").display().to_string();
+    let (mg2, _) = pids_with(&run_file).into_iter().find(|(_, c)| c.contains("mg2_ecu")).expect("mg2_ecu runs");
+    let t0 = Instant::now();
+    kill(mg2, nix::sys::signal::Signal::SIGKILL);
+    let status = wait_child(&mut child, Duration::from_secs(10));
+    let took = t0.elapsed();
+    let mut err = String::new();
+    use std::io::Read;
+    child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    assert!(!status.success());
+    assert!(took < Duration::from_secs(5), "took {took:?}");
+    assert!(err.contains("mg2_ecu") && err.contains("SIGKILL") && err.contains(&mg2.to_string()), "{err}");
+    // nothing left running, nothing left in shared memory, and the record so far is readable
+    assert!(pids_with(&run_file).is_empty(), "{:?}", pids_with(&run_file));
+    assert!(shm_files(&prefix_of(&d)).is_empty());
+    let r = mdf(&d);
+    assert!(r.records() > 100, "{} records", r.records());
+}
+
+fn wait_child(child: &mut Child, timeout: Duration) -> std::process::ExitStatus {
+    let t0 = Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s;
+        }
+        assert!(t0.elapsed() < timeout, "the launcher did not end within {timeout:?}");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// mg2_ecu built with a frame that has two more fields.
+fn alt_interface_mg2() -> PathBuf {
+    let target = root().join("target/alt-interface");
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out = Command::new(cargo)
+        .current_dir(root())
+        .args(["build", "-q", "-p", "mg2_ecu", "--features", "bus/alt-interface", "--target-dir"])
+        .arg(&target)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "building the alt-interface mg2_ecu: {}", String::from_utf8_lossy(&out.stderr));
+    target.join("debug/mg2_ecu").canonicalize().unwrap()
+}
+
+#[test]
+fn a_unit_of_another_interface_is_refused_before_tick_0() {
+    let alt = alt_interface_mg2();
+    let _g = serial();
+    let d = scratch("refused");
+    let net = d.join("alt.toml");
+    std::fs::write(
+        &net,
+        format!(
+            "vehicle = \"{}\"\ncycle = \"udds\"\ninitial_soc_frac = 0.65\n[units.mg2_ecu]\nbinary = \"{}\"\n",
+            root().join("vehicles/seed-2013.toml").display(),
+            alt.display()
+        ),
+    )
+    .unwrap();
+    let t0 = Instant::now();
+    let o = run(&["run", net.to_str().unwrap(), "--out", d.join("o").to_str().unwrap(), "-q"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(t0.elapsed() < Duration::from_secs(15));
+    for want in ["refusing mg2_ecu", &alt.display().to_string(), &format!("{:016x}", bus::INTERFACE_HASH), "frames that differ: mg2", "before tick 0"] {
+        assert!(err.contains(want), "{want:?} not in: {err}");
+    }
+    assert!(!err.contains("[W]"), "no iceoryx2 chatter: {err}");
+    // refused before tick 0: no record row, no summary
+    assert!(!d.join("o/summary.json").exists());
+    assert_eq!(mdf(&d.join("o")).records(), 0);
+    assert!(shm_files(&prefix_of(&d.join("o"))).is_empty());
+}
+
+#[test]
+fn two_networks_at_once_give_what_each_gives_alone() {
+    let _g = serial();
+    let d = scratch("two");
+    let alone = d.join("alone");
+    ok(&run(&["run", "networks/udds.toml", "--in-process", "--duration", "40", "--out", alone.to_str().unwrap(), "-q"]));
+    let spawn = |name: &str, vehicle: &str| {
+        launch()
+            .args(["run", "networks/udds.toml", "--duration", "40", "--vehicle", vehicle, "-q", "--out"])
+            .arg(d.join(name))
+            .output()
+    };
+    let (a, b) = std::thread::scope(|s| {
+        let a = s.spawn(|| spawn("a", "vehicles/seed-2013.toml").unwrap());
+        let b = s.spawn(|| spawn("b", "vehicles/prius-2010.toml").unwrap());
+        (a.join().unwrap(), b.join().unwrap())
+    });
+    ok(&a);
+    ok(&b);
+    assert_ne!(prefix_of(&d.join("a")), prefix_of(&d.join("b")));
+    assert_eq!(mdf(&d.join("a")).data, mdf(&alone).data, "the seed-2013 network, run beside another, gives what it gives alone");
+    let prius_alone = d.join("prius-alone");
+    ok(&run(&["run", "networks/udds.toml", "--in-process", "--duration", "40", "--vehicle", "vehicles/prius-2010.toml", "--out", prius_alone.to_str().unwrap(), "-q"]));
+    assert_eq!(mdf(&d.join("b")).data, mdf(&prius_alone).data);
+}
+
+#[test]
+fn after_a_run_killed_with_sigkill_the_next_starts_cleanly() {
+    let _g = serial();
+    let d = scratch("sigkill");
+    let first = d.join("first");
+    use std::os::unix::process::CommandExt;
+    let mut child = launch()
+        .args(["run", "networks/udds.toml", "--out", first.to_str().unwrap(), "-q"])
+        .process_group(0)
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    wait_running(&first);
+    // the launcher and every unit, all at once
+    let _ = nix::sys::signal::killpg(nix::unistd::Pid::from_raw(child.id() as i32), nix::sys::signal::Signal::SIGKILL);
+    let _ = child.wait();
+    let run_file = first.join("run.toml").display().to_string();
+    wait_for("the killed units to be gone", Duration::from_secs(5), || pids_with(&run_file).is_empty());
+    let stale = prefix_of(&first);
+    assert!(!shm_files(&stale).is_empty(), "a SIGKILL leaves shared memory behind");
+    let second = d.join("second");
+    ok(&run(&["run", "networks/udds.toml", "--duration", "10", "--out", second.to_str().unwrap(), "-q"]));
+    assert!(shm_files(&stale).is_empty(), "the next run cleaned the dead run's leftovers: {:?}", shm_files(&stale));
+    assert!(shm_files(&prefix_of(&second)).is_empty());
+}
+
+#[test]
+fn sigterm_stops_every_unit_within_2_s_and_leaves_nothing() {
+    let _g = serial();
+    let d = scratch("sigterm");
+    let mut child = launch().args(["run", "networks/udds.toml", "--out", d.to_str().unwrap(), "-q"]).stderr(Stdio::piped()).spawn().unwrap();
+    wait_running(&d);
+    let run_file = d.join("run.toml").display().to_string();
+    let t0 = Instant::now();
+    kill(child.id(), nix::sys::signal::Signal::SIGTERM);
+    let status = wait_child(&mut child, Duration::from_secs(10));
+    assert!(t0.elapsed() < Duration::from_secs(3), "took {:?}", t0.elapsed());
+    assert_eq!(status.code(), Some(130));
+    assert!(pids_with(&run_file).is_empty());
+    assert!(shm_files(&prefix_of(&d)).is_empty());
+    // what was recorded up to the stop is in the file
+    assert!(mdf(&d).records() > 100);
+}
+
+/// A Python with asammdf: `HEV_PYTHON`, else `.venv/bin/python` (created if
+/// missing, which needs PyPI; `.ci/run` creates it first).
+fn python_with_asammdf() -> PathBuf {
+    if let Ok(p) = std::env::var("HEV_PYTHON") {
+        return PathBuf::from(p);
+    }
+    let venv = root().join(".venv");
+    let py = venv.join("bin/python");
+    let has = |py: &Path| Command::new(py).args(["-c", "import asammdf"]).output().map(|o| o.status.success()).unwrap_or(false);
+    if !has(&py) {
+        let st = Command::new("python3").arg("-m").arg("venv").arg(&venv).status().unwrap();
+        assert!(st.success(), "creating {}", venv.display());
+        let st = Command::new(venv.join("bin/pip")).args(["install", "-q", "asammdf>=8,<9"]).status().unwrap();
+        assert!(st.success(), "installing asammdf into {}", venv.display());
+    }
+    py
+}
+
+#[test]
+fn asammdf_reads_the_networks_record() {
+    let py = python_with_asammdf();
+    let _g = serial();
+    let d = scratch("asammdf");
+    ok(&run(&["run", "networks/udds.toml", "--duration", "60", "--raster-ms", "10", "--out", d.to_str().unwrap(), "-q"]));
+    let ours = mdf(&d);
+    let script = r#"
+import sys, json
+from asammdf import MDF
+m = MDF(sys.argv[1])
+names = [c.name for g in m.groups for c in g.channels]
+out = {"version": m.version, "channels": len(names), "names": names, "units": {}}
+for n in ["sensors.vehicle_speed_mps", "hvc.engine_torque_req_nm", "mg2.q_current_ref_a", "sensors.battery_soc_frac", "sensors.tick"]:
+    s = m.get(n)
+    out["units"][n] = s.unit
+    out[n + "_samples"] = len(s.samples)
+    out[n + "_last"] = float(s.samples[-1])
+    out[n + "_t_last"] = float(s.timestamps[-1])
+print(json.dumps(out))
+"#;
+    let o = Command::new(&py).arg("-c").arg(script).arg(d.join("record.mf4")).output().unwrap();
+    assert!(o.status.success(), "asammdf: {}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(v["version"].as_str().unwrap().starts_with("4.1"), "{}", v["version"]);
+    // asammdf lists the time master too
+    assert_eq!(v["channels"].as_u64().unwrap() as usize, ours.channels.len());
+    for (name, unit) in [
+        ("sensors.vehicle_speed_mps", "m/s"),
+        ("hvc.engine_torque_req_nm", "N*m"),
+        ("mg2.q_current_ref_a", "A"),
+        ("sensors.battery_soc_frac", "1"),
+        ("sensors.tick", "1"),
+    ] {
+        assert_eq!(v["units"][name], unit, "{name}");
+        assert_eq!(v[format!("{name}_samples")].as_u64().unwrap(), 6000, "{name}");
+        let c = ours.channel(name).unwrap();
+        assert_eq!(v[format!("{name}_last")].as_f64().unwrap(), ours.value(c, 5999), "{name}: asammdf reads our value");
+    }
+    assert!((v["sensors.tick_t_last"].as_f64().unwrap() - 59.99).abs() < 1e-9);
+}
