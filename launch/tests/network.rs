@@ -42,7 +42,12 @@ fn run(args: &[&str]) -> Output {
 }
 
 fn ok(o: &Output) {
-    assert!(o.status.success(), "launch failed: {}\n{}", String::from_utf8_lossy(&o.stderr), String::from_utf8_lossy(&o.stdout));
+    assert!(
+        o.status.success(),
+        "launch failed: {}\n{}",
+        String::from_utf8_lossy(&o.stderr),
+        String::from_utf8_lossy(&o.stdout)
+    );
 }
 
 fn mdf(dir: &Path) -> MdfFile {
@@ -141,7 +146,9 @@ fn network_and_in_process_records_are_bit_identical() {
         // every process of the network is named with its pid, binary and hash
         for p in sx["processes"].as_array().unwrap() {
             assert_eq!(p["interface_hash"], format!("{:016x}", bus::INTERFACE_HASH));
-            assert!(p["pid"].as_u64().unwrap() > 0 && p["binary"].as_str().unwrap().ends_with(p["unit"].as_str().unwrap()));
+            assert!(
+                p["pid"].as_u64().unwrap() > 0 && p["binary"].as_str().unwrap().ends_with(p["unit"].as_str().unwrap())
+            );
         }
     }
 }
@@ -150,7 +157,11 @@ fn network_and_in_process_records_are_bit_identical() {
 fn a_killed_unit_ends_the_run_naming_it() {
     let _g = serial();
     let d = scratch("killed");
-    let mut child = launch().args(["run", "networks/udds.toml", "--out", d.to_str().unwrap(), "-q"]).stderr(Stdio::piped()).spawn().unwrap();
+    let mut child = launch()
+        .args(["run", "networks/udds.toml", "--out", d.to_str().unwrap(), "-q"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
     wait_running(&d);
     let run_file = d.join("run.toml").display().to_string();
     let (mg2, _) = pids_with(&run_file).into_iter().find(|(_, c)| c.contains("mg2_ecu")).expect("mg2_ecu runs");
@@ -216,7 +227,13 @@ fn a_unit_of_another_interface_is_refused_before_tick_0() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(t0.elapsed() < Duration::from_secs(15));
-    for want in ["refusing mg2_ecu", &alt.display().to_string(), &format!("{:016x}", bus::INTERFACE_HASH), "frames that differ: mg2", "before tick 0"] {
+    for want in [
+        "refusing mg2_ecu",
+        &alt.display().to_string(),
+        &format!("{:016x}", bus::INTERFACE_HASH),
+        "frames that differ: mg2",
+        "before tick 0",
+    ] {
         assert!(err.contains(want), "{want:?} not in: {err}");
     }
     assert!(!err.contains("[W]"), "no iceoryx2 chatter: {err}");
@@ -231,7 +248,16 @@ fn two_networks_at_once_give_what_each_gives_alone() {
     let _g = serial();
     let d = scratch("two");
     let alone = d.join("alone");
-    ok(&run(&["run", "networks/udds.toml", "--in-process", "--duration", "40", "--out", alone.to_str().unwrap(), "-q"]));
+    ok(&run(&[
+        "run",
+        "networks/udds.toml",
+        "--in-process",
+        "--duration",
+        "40",
+        "--out",
+        alone.to_str().unwrap(),
+        "-q",
+    ]));
     let spawn = |name: &str, vehicle: &str| {
         launch()
             .args(["run", "networks/udds.toml", "--duration", "40", "--vehicle", vehicle, "-q", "--out"])
@@ -246,9 +272,24 @@ fn two_networks_at_once_give_what_each_gives_alone() {
     ok(&a);
     ok(&b);
     assert_ne!(prefix_of(&d.join("a")), prefix_of(&d.join("b")));
-    assert_eq!(mdf(&d.join("a")).data, mdf(&alone).data, "the seed-2013 network, run beside another, gives what it gives alone");
+    assert_eq!(
+        mdf(&d.join("a")).data,
+        mdf(&alone).data,
+        "the seed-2013 network, run beside another, gives what it gives alone"
+    );
     let prius_alone = d.join("prius-alone");
-    ok(&run(&["run", "networks/udds.toml", "--in-process", "--duration", "40", "--vehicle", "vehicles/prius-2010.toml", "--out", prius_alone.to_str().unwrap(), "-q"]));
+    ok(&run(&[
+        "run",
+        "networks/udds.toml",
+        "--in-process",
+        "--duration",
+        "40",
+        "--vehicle",
+        "vehicles/prius-2010.toml",
+        "--out",
+        prius_alone.to_str().unwrap(),
+        "-q",
+    ]));
     assert_eq!(mdf(&d.join("b")).data, mdf(&prius_alone).data);
 }
 
@@ -282,7 +323,11 @@ fn after_a_run_killed_with_sigkill_the_next_starts_cleanly() {
 fn sigterm_stops_every_unit_within_2_s_and_leaves_nothing() {
     let _g = serial();
     let d = scratch("sigterm");
-    let mut child = launch().args(["run", "networks/udds.toml", "--out", d.to_str().unwrap(), "-q"]).stderr(Stdio::piped()).spawn().unwrap();
+    let mut child = launch()
+        .args(["run", "networks/udds.toml", "--out", d.to_str().unwrap(), "-q"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
     wait_running(&d);
     let run_file = d.join("run.toml").display().to_string();
     let t0 = Instant::now();
@@ -304,7 +349,9 @@ fn python_with_asammdf() -> PathBuf {
     }
     let venv = root().join(".venv");
     let py = venv.join("bin/python");
-    let has = |py: &Path| Command::new(py).args(["-c", "import asammdf"]).output().map(|o| o.status.success()).unwrap_or(false);
+    let has = |py: &Path| {
+        Command::new(py).args(["-c", "import asammdf"]).output().map(|o| o.status.success()).unwrap_or(false)
+    };
     if !has(&py) {
         let st = Command::new("python3").arg("-m").arg("venv").arg(&venv).status().unwrap();
         assert!(st.success(), "creating {}", venv.display());
@@ -319,7 +366,17 @@ fn asammdf_reads_the_networks_record() {
     let py = python_with_asammdf();
     let _g = serial();
     let d = scratch("asammdf");
-    ok(&run(&["run", "networks/udds.toml", "--duration", "60", "--raster-ms", "10", "--out", d.to_str().unwrap(), "-q"]));
+    ok(&run(&[
+        "run",
+        "networks/udds.toml",
+        "--duration",
+        "60",
+        "--raster-ms",
+        "10",
+        "--out",
+        d.to_str().unwrap(),
+        "-q",
+    ]));
     let ours = mdf(&d);
     let script = r#"
 import sys, json
