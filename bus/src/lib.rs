@@ -51,47 +51,27 @@ pub trait FieldKind: Copy {
     fn get_le(bytes: &[u8]) -> Self;
 }
 
-impl FieldKind for f64 {
-    const KIND: FieldType = FieldType::F64;
-    #[inline]
-    fn put_le(self, out: &mut Vec<u8>) {
-        out.extend_from_slice(&self.to_le_bytes());
-    }
-    #[inline]
-    fn get_le(b: &[u8]) -> Self {
-        let mut a = [0u8; 8];
-        a.copy_from_slice(&b[..8]);
-        f64::from_le_bytes(a)
-    }
+macro_rules! field_kind {
+    ($t:ty, $kind:expr, $n:literal) => {
+        impl FieldKind for $t {
+            const KIND: FieldType = $kind;
+            #[inline]
+            fn put_le(self, out: &mut Vec<u8>) {
+                out.extend_from_slice(&self.to_le_bytes());
+            }
+            #[inline]
+            fn get_le(b: &[u8]) -> Self {
+                let mut a = [0u8; $n];
+                a.copy_from_slice(&b[..$n]);
+                <$t>::from_le_bytes(a)
+            }
+        }
+    };
 }
 
-impl FieldKind for u64 {
-    const KIND: FieldType = FieldType::U64;
-    #[inline]
-    fn put_le(self, out: &mut Vec<u8>) {
-        out.extend_from_slice(&self.to_le_bytes());
-    }
-    #[inline]
-    fn get_le(b: &[u8]) -> Self {
-        let mut a = [0u8; 8];
-        a.copy_from_slice(&b[..8]);
-        u64::from_le_bytes(a)
-    }
-}
-
-impl FieldKind for u32 {
-    const KIND: FieldType = FieldType::U32;
-    #[inline]
-    fn put_le(self, out: &mut Vec<u8>) {
-        out.extend_from_slice(&self.to_le_bytes());
-    }
-    #[inline]
-    fn get_le(b: &[u8]) -> Self {
-        let mut a = [0u8; 4];
-        a.copy_from_slice(&b[..4]);
-        u32::from_le_bytes(a)
-    }
-}
+field_kind!(f64, FieldType::F64, 8);
+field_kind!(u64, FieldType::U64, 8);
+field_kind!(u32, FieldType::U32, 4);
 
 impl FieldType {
     pub const fn name(self) -> &'static str {
