@@ -19,6 +19,7 @@
 //! every command zero).
 
 mod audit;
+pub mod clock;
 mod frames;
 mod hash;
 pub mod net;

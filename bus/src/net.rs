@@ -178,7 +178,9 @@ fn frame_service<S: Service, T: Frame>(
     pubsub::<S, T>(node, name, 0, T::TYPE_NAME)
 }
 
-fn pubsub<S: Service, T: Debug + ZeroCopySend + Copy + 'static>(
+/// Opens (or creates) a publish-subscribe service with the network's
+/// settings (the latency baselines use it too).
+pub fn pubsub<S: Service, T: Debug + ZeroCopySend + Copy + 'static>(
     node: &Node<S>,
     name: &str,
     history: usize,
@@ -201,7 +203,8 @@ fn pubsub<S: Service, T: Debug + ZeroCopySend + Copy + 'static>(
         })
 }
 
-fn event<S: Service>(
+/// Opens (or creates) an event service with the network's settings.
+pub fn event<S: Service>(
     node: &Node<S>,
     name: &str,
 ) -> Result<iceoryx2::service::port_factory::event::PortFactory<S>, NetError> {
@@ -248,14 +251,16 @@ fn drain<S: Service, T: Debug + ZeroCopySend + Copy>(
     }
 }
 
-fn notify<S: Service>(n: &Notifier<S>, id: usize, what: &str) -> Result<(), NetError> {
+/// Notifies with an event id.
+pub fn notify<S: Service>(n: &Notifier<S>, id: usize, what: &str) -> Result<(), NetError> {
     n.notify_with_custom_event_id(EventId::new(id))
         .map(|_| ())
         .map_err(|e| NetError::Protocol(format!("notifying `{what}`: {e:?}")))
 }
 
 /// What a wait ended with.
-enum Woke {
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Woke {
     Ready,
     End,
 }
@@ -266,8 +271,9 @@ fn terminating<S: Service>(node: &Node<S>) -> bool {
 
 /// Waits until `ready` holds: polls (yielding) for the spin time, then
 /// blocks on the listener in slices, checking for a termination request and
-/// the stall timeout between slices.
-fn wait_until<S: Service>(
+/// the stall timeout between slices. With `busy_poll` it polls without
+/// yielding or blocking (and still checks both, every few thousand polls).
+pub fn wait_until<S: Service>(
     node: &Node<S>,
     listener: &Listener<S>,
     wait: &WaitStrategy,
@@ -279,6 +285,33 @@ fn wait_until<S: Service>(
         return Ok(Woke::Ready);
     }
     let start = Instant::now();
+    if wait.busy_poll {
+        let mut n: u32 = 0;
+        loop {
+            std::hint::spin_loop();
+            if ready()? {
+                return Ok(Woke::Ready);
+            }
+            n = n.wrapping_add(1);
+            if n.is_multiple_of(4096) {
+                let mut end = false;
+                let _ = listener.try_wait(|a| {
+                    if a.id.as_value() == END_EVENT {
+                        end = true;
+                    }
+                });
+                if end {
+                    return if ready()? { Ok(Woke::Ready) } else { Ok(Woke::End) };
+                }
+                if terminating(node) {
+                    return Err(NetError::Terminated);
+                }
+                if start.elapsed() > stall {
+                    return Err(NetError::Stalled(format!("no {} for {:.1} s", what(), start.elapsed().as_secs_f64())));
+                }
+            }
+        }
+    }
     let spin = wait.spin();
     if !spin.is_zero() {
         while start.elapsed() < spin {
@@ -323,6 +356,10 @@ pub struct NetSettings {
     pub wait: WaitStrategy,
     pub stall_timeout: Duration,
     pub announce_timeout: Duration,
+    /// Record timestamps of the first this many ticks (0: none).
+    pub probe_ticks: u64,
+    /// The plant ends the run early after this much wall time.
+    pub max_wall: Option<Duration>,
 }
 
 impl NetSettings {
@@ -333,15 +370,43 @@ impl NetSettings {
             wait: r.wait,
             stall_timeout: r.stall_timeout(),
             announce_timeout: r.announce_timeout(),
+            probe_ticks: r.latency_probe_ticks,
+            max_wall: r.max_wall_s.map(|s| Duration::from_secs_f64(s.max(0.0))),
         }
     }
 }
 
+/// A controller's timestamps (CLOCK_MONOTONIC, ns), one per tick: when its
+/// bus frame of `k` arrived, and when it sent its own frame of `k`.
+#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct ControllerProbe {
+    pub bus_in_ns: Vec<u64>,
+    pub out_ns: Vec<u64>,
+}
+
+/// The plant's timestamps, one per tick: when it sent the bus frame of `k`,
+/// when each controller's frame of `k` arrived (driver, hvc_ecu, engine_ecu,
+/// mg1_ecu, mg2_ecu), and when the last of them did.
+#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct PlantProbe {
+    pub bus_out_ns: Vec<u64>,
+    pub in_ns: [Vec<u64>; 5],
+    pub all_in_ns: Vec<u64>,
+}
+
 /// How a controller's run ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ControllerEnd {
     /// Ticks stepped.
     pub ticks: u64,
+    pub probe: Option<ControllerProbe>,
+}
+
+/// How the plant's run ended.
+#[derive(Debug, Clone)]
+pub struct PlantEnd {
+    pub announcements: Vec<Announce>,
+    pub probe: Option<PlantProbe>,
 }
 
 type ControllerPorts<S, O> = (Subscriber<S, BusFrames, ()>, Publisher<S, O, ()>, Listener<S>, Notifier<S>);
@@ -415,6 +480,9 @@ pub fn run_controller<S: Service, C: Controller>(
     let mut k: u64 = 0;
     let mut last_announce = Instant::now();
     let start = Instant::now();
+    let probe_n = net.probe_ticks as usize;
+    let mut probe = (probe_n > 0)
+        .then(|| ControllerProbe { bus_in_ns: Vec::with_capacity(probe_n), out_ns: Vec::with_capacity(probe_n) });
     loop {
         // the bus frame of k; before tick 0, keep announcing until the plant starts
         let mut frame: Option<BusFrames> = None;
@@ -431,6 +499,11 @@ pub fn run_controller<S: Service, C: Controller>(
                 }
                 let (f, n) = drain(&bus)?;
                 if let Some(f) = f {
+                    if let Some(p) = probe.as_mut()
+                        && p.bus_in_ns.len() < probe_n
+                    {
+                        p.bus_in_ns.push(crate::clock::monotonic_ns());
+                    }
                     check_bus(&f, k, n)?;
                     frame = Some(f);
                 }
@@ -440,11 +513,16 @@ pub fn run_controller<S: Service, C: Controller>(
         )?;
         let Some(f) = frame else {
             match woke {
-                Woke::End => return Ok(ControllerEnd { ticks: k }),
+                Woke::End => return Ok(ControllerEnd { ticks: k, probe }),
                 Woke::Ready => return Err(NetError::Protocol("woke without a frame".into())),
             }
         };
         let mine = ctl.step(&f.inputs(&f.sensors));
+        if let Some(p) = probe.as_mut()
+            && p.out_ns.len() < probe_n
+        {
+            p.out_ns.push(crate::clock::monotonic_ns());
+        }
         out.send_copy(mine).map_err(|e| NetError::Protocol(format!("publishing `{}`: {e:?}", C::Output::NAME)))?;
         notify(&done, TICK_EVENT, "done")?;
         k += 1;
@@ -514,7 +592,7 @@ pub fn run_plant<S: Service, P: PlantSide>(
     ticks: u64,
     ready: impl FnOnce(),
     mut observe: impl FnMut(&BusFrames) -> Result<(), NetError>,
-) -> Result<Vec<Announce>, NetError> {
+) -> Result<PlantEnd, NetError> {
     let cfg = config(&net.prefix, &net.root)?;
     let node = node::<S>(&cfg, UnitId::Plant.name())?;
     let announce = pubsub::<S, Announce>(&node, "announce", 0, "bus::Announce.v2")?
@@ -593,9 +671,26 @@ pub fn run_plant<S: Service, P: PlantSide>(
     }
     // row: the frames of tick k; before tick 0 the controller frames are the zero defaults
     let mut row = BusFrames::default();
+    let probe_n = net.probe_ticks.min(ticks) as usize;
+    let mut probe = (probe_n > 0).then(|| PlantProbe {
+        bus_out_ns: Vec::with_capacity(probe_n),
+        in_ns: std::array::from_fn(|_| Vec::with_capacity(probe_n)),
+        all_in_ns: Vec::with_capacity(probe_n),
+    });
+    let t_start = Instant::now();
     for k in 0..ticks {
+        if k % 64 == 0
+            && let Some(limit) = net.max_wall
+            && t_start.elapsed() > limit
+        {
+            break;
+        }
+        let probing = (k as usize) < probe_n;
         // the bus frame: Sensors(k) and the controller frames of k - 1 (still in `row`)
         row.sensors = plant.sensors();
+        if probing && let Some(p) = probe.as_mut() {
+            p.bus_out_ns.push(crate::clock::monotonic_ns());
+        }
         bus_pub
             .send_copy(row)
             .map_err(|e| NetError::Protocol(format!("publishing the bus frame of tick {k}: {e:?}")))?;
@@ -607,13 +702,28 @@ pub fn run_plant<S: Service, P: PlantSide>(
             &net.wait,
             net.stall_timeout,
             || {
-                let mut g = got.get();
+                let before = got.get();
+                let mut g = before;
                 collect(&driver, k, &mut row.driver, &mut g[0])?;
                 collect(&hvc, k, &mut row.hvc, &mut g[1])?;
                 collect(&engine, k, &mut row.engine, &mut g[2])?;
                 collect(&mg1, k, &mut row.mg1, &mut g[3])?;
                 collect(&mg2, k, &mut row.mg2, &mut g[4])?;
                 got.set(g);
+                if probing
+                    && g != before
+                    && let Some(p) = probe.as_mut()
+                {
+                    let now = crate::clock::monotonic_ns();
+                    for i in 0..5 {
+                        if g[i] && !before[i] {
+                            p.in_ns[i].push(now);
+                        }
+                    }
+                    if g.iter().all(|x| *x) {
+                        p.all_in_ns.push(now);
+                    }
+                }
                 Ok(g.iter().all(|x| *x))
             },
             || {
@@ -634,7 +744,7 @@ pub fn run_plant<S: Service, P: PlantSide>(
     }
     let _ = progress.send_copy(Progress { tick: ticks, ticks_total: ticks });
     notify(&tick, END_EVENT, "tick")?;
-    Ok(heard.into_iter().flatten().collect())
+    Ok(PlantEnd { announcements: heard.into_iter().flatten().collect(), probe })
 }
 
 fn collect<S: Service, T: Frame>(

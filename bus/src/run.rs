@@ -17,15 +17,32 @@ pub struct WaitStrategy {
     /// long before blocking on an event. 0 (the default) blocks at once.
     #[serde(default)]
     pub spin_us: u32,
+    /// Poll without ever yielding or blocking (for measurements: with more
+    /// processes than cores it starves the ones that must run).
+    #[serde(default)]
+    pub busy_poll: bool,
 }
 
 impl WaitStrategy {
+    pub const BLOCK: WaitStrategy = WaitStrategy { spin_us: 0, busy_poll: false };
+    pub const BUSY_POLL: WaitStrategy = WaitStrategy { spin_us: 0, busy_poll: true };
+
+    pub fn spin_then_block(spin_us: u32) -> WaitStrategy {
+        WaitStrategy { spin_us, busy_poll: false }
+    }
+
     pub fn spin(&self) -> Duration {
         Duration::from_micros(self.spin_us as u64)
     }
 
     pub fn describe(&self) -> String {
-        if self.spin_us == 0 { "block".into() } else { format!("spin {} us then block", self.spin_us) }
+        if self.busy_poll {
+            "busy-poll".into()
+        } else if self.spin_us == 0 {
+            "block".into()
+        } else {
+            format!("spin {} us then block", self.spin_us)
+        }
     }
 }
 
@@ -34,6 +51,9 @@ impl WaitStrategy {
 #[serde(deny_unknown_fields)]
 pub struct UnitRun {
     pub binary: PathBuf,
+    /// CPUs the unit pins itself to (empty: unpinned).
+    #[serde(default)]
+    pub cpus: Vec<usize>,
     /// Unit-specific parameters (each unit validates its own).
     #[serde(default)]
     pub params: toml::Table,
@@ -65,6 +85,15 @@ pub struct RunFile {
     pub stall_timeout_s: f64,
     /// The plant gives up when a unit has not announced itself by then.
     pub announce_timeout_s: f64,
+    /// If above 0: each unit records monotonic timestamps of its sends and
+    /// receipts for this many ticks and writes them to `latency/<unit>.json`.
+    #[serde(default)]
+    pub latency_probe_ticks: u64,
+    /// If set, the plant ends the run early (normally, as after the last
+    /// tick) once this much wall time has passed since tick 0: bounds
+    /// measurements of slow layouts.
+    #[serde(default)]
+    pub max_wall_s: Option<f64>,
     pub units: BTreeMap<String, UnitRun>,
 }
 
@@ -86,6 +115,11 @@ impl RunFile {
     pub fn save(&self, path: &Path) -> std::io::Result<()> {
         let text = toml::to_string_pretty(self).map_err(std::io::Error::other)?;
         std::fs::write(path, text)
+    }
+
+    /// A unit's CPUs (empty: unpinned).
+    pub fn cpus(&self, unit: crate::UnitId) -> Vec<usize> {
+        self.units.get(unit.name()).map(|u| u.cpus.clone()).unwrap_or_default()
     }
 
     /// A unit's parameters (empty when the network gives none).

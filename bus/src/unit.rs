@@ -103,7 +103,20 @@ pub fn load_run_from(unit: UnitId, path: &std::path::Path) -> Result<RunFile, Ex
         ExitCode::from(EXIT_INPUT)
     })?;
     die_with_parent(run.launcher_pid);
+    if let Err(e) = crate::clock::pin(&run.cpus(unit)) {
+        eprintln!("{}: {e}", unit.name());
+        return Err(ExitCode::from(EXIT_INPUT));
+    }
     Ok(run)
+}
+
+/// Writes a unit's latency probe to `<out_dir>/latency/<unit>.json`.
+pub fn write_probe<T: serde::Serialize>(run: &RunFile, unit: UnitId, probe: &T) -> Result<(), String> {
+    let dir = run.out_dir.join("latency");
+    std::fs::create_dir_all(&dir).map_err(|e| format!("creating {}: {e}", dir.display()))?;
+    let path = dir.join(format!("{}.json", unit.name()));
+    let json = serde_json::to_string(probe).map_err(|e| e.to_string())?;
+    std::fs::write(&path, json).map_err(|e| format!("writing {}: {e}", path.display()))
 }
 
 /// This process's announcement.
@@ -128,7 +141,13 @@ pub fn controller_main<C: Controller>(build: &str, make: impl FnOnce(&RunFile) -
         }
     };
     match run_controller::<ipc::Service, C>(&mut ctl, &NetSettings::from_run(&run), &identity(unit, build)) {
-        Ok(_) => ExitCode::SUCCESS,
+        Ok(end) => match end.probe.map(|p| write_probe(&run, unit, &p)) {
+            Some(Err(e)) => {
+                eprintln!("{}: {e}", unit.name());
+                ExitCode::from(EXIT_RUNTIME)
+            }
+            _ => ExitCode::SUCCESS,
+        },
         Err(e) => {
             eprintln!("{}: {e}", unit.name());
             ExitCode::from(exit_code(&e))
@@ -167,7 +186,10 @@ pub fn check_binary_cli(binary: &std::path::Path, unit: UnitId) -> Result<(), St
     let mut units = std::collections::BTreeMap::new();
     let mut params = toml::Table::new();
     params.insert("no_such_param".into(), toml::Value::Integer(1));
-    units.insert(unit.name().to_string(), crate::run::UnitRun { binary: binary.to_path_buf(), params });
+    units.insert(
+        unit.name().to_string(),
+        crate::run::UnitRun { binary: binary.to_path_buf(), cpus: Vec::new(), params },
+    );
     let rf = RunFile {
         iceoryx_prefix: format!("hevcli_{}_", std::process::id()),
         iceoryx_root: dir.clone(),
@@ -184,6 +206,8 @@ pub fn check_binary_cli(binary: &std::path::Path, unit: UnitId) -> Result<(), St
         wait: crate::run::WaitStrategy::default(),
         stall_timeout_s: 1.0,
         announce_timeout_s: 1.0,
+        latency_probe_ticks: 0,
+        max_wall_s: None,
         units,
     };
     let path = dir.join("run.toml");

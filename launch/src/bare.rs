@@ -55,7 +55,15 @@ fn controller<C: Controller + Default>(path: &Path) -> ExitCode {
     };
     let mut c = C::default();
     match run_controller::<ipc::Service, C>(&mut c, &bus::net::NetSettings::from_run(&run), &identity(C::UNIT, BUILD)) {
-        Ok(_) => ExitCode::SUCCESS,
+        Ok(end) => {
+            if let Some(p) = end.probe
+                && let Err(e) = bus::unit::write_probe(&run, C::UNIT, &p)
+            {
+                eprintln!("bare {}: {e}", C::UNIT.name());
+                return ExitCode::from(1);
+            }
+            ExitCode::SUCCESS
+        }
         Err(e) => {
             eprintln!("bare {}: {e}", C::UNIT.name());
             ExitCode::from(exit_code(&e))
@@ -88,7 +96,13 @@ fn plant(path: &Path) -> ExitCode {
     );
     let wall = started.map(|t| t.elapsed().as_secs_f64()).unwrap_or(0.0);
     match r {
-        Ok(_) => {
+        Ok(end) => {
+            if let Some(p) = end.probe
+                && let Err(e) = bus::unit::write_probe(&run, UnitId::Plant, &p)
+            {
+                eprintln!("bare plant: {e}");
+                return ExitCode::from(1);
+            }
             let json = format!("{{\"ticks\": {}, \"wall_time_s\": {wall}}}\n", run.ticks);
             match std::fs::write(run.out_dir.join("bare.json"), json) {
                 Ok(()) => ExitCode::SUCCESS,

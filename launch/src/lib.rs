@@ -4,6 +4,7 @@
 pub mod bare;
 pub mod cleanup;
 pub mod inprocess;
+pub mod latency;
 pub mod network;
 pub mod process;
 pub mod run;

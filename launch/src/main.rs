@@ -33,6 +33,23 @@ enum Command {
         #[arg(long)]
         run: PathBuf,
     },
+    /// (internal) the far end of a latency ping-pong.
+    #[command(hide = true)]
+    BenchPeer {
+        /// `iox` or `uds`
+        kind: String,
+        #[arg(long)]
+        prefix: Option<String>,
+        #[arg(long, default_value_t = 0)]
+        spin_us: u32,
+        #[arg(long)]
+        busy_poll: bool,
+        #[arg(long)]
+        dir: Option<PathBuf>,
+        /// CPUs to pin to, comma-separated (empty: unpinned)
+        #[arg(long, default_value = "")]
+        cpus: String,
+    },
 }
 
 #[derive(Subcommand)]
@@ -48,6 +65,29 @@ enum Bench {
         /// Runs of each (the minimum is reported).
         #[arg(long, default_value_t = 1)]
         runs: u32,
+    },
+    /// Inter-process latency on the network's own frames and services, with
+    /// the baselines that bound it (atomics, bare iceoryx2, Unix socket
+    /// ping-pongs), as p50/p90/p99/p99.9/max.
+    Latency {
+        /// Network file [default: networks/udds.toml].
+        network: Option<PathBuf>,
+        /// Write the measurements as JSON here.
+        #[arg(long, value_name = "FILE.json")]
+        out: Option<PathBuf>,
+        /// Samples per measurement (ticks, or ping-pongs).
+        #[arg(long, default_value_t = 20_000, value_parser = clap::value_parser!(u64).range(100..=10_000_000))]
+        samples: u64,
+        /// Every layout (one core, two cores, unpinned, restricted to 2
+        /// cores) times every wait (block, spin then block, busy-poll).
+        #[arg(long)]
+        matrix: bool,
+        /// Time bound of each measurement, seconds [default: 10, or 4 with --matrix].
+        #[arg(long, value_parser = parse_duration)]
+        budget_s: Option<f64>,
+        /// The spin of "spin then block" [default: the network's, or 100].
+        #[arg(long, value_name = "US")]
+        spin_us: Option<u32>,
     },
 }
 
@@ -177,6 +217,76 @@ fn bench_network(network: Option<PathBuf>, o: CommonArgs, runs: u32) -> Result<(
     Ok(())
 }
 
+fn bench_latency(
+    network: Option<PathBuf>,
+    out: Option<PathBuf>,
+    samples: u64,
+    matrix: bool,
+    budget_s: Option<f64>,
+    spin_us: Option<u32>,
+) -> Result<(), Failure> {
+    let network = network.unwrap_or_else(|| PathBuf::from("networks/udds.toml"));
+    let o = Overrides { spin_us, ..Overrides::default() };
+    let spec = RunSpec::resolve(&network, &o)?;
+    let opts = launch::latency::LatencyOptions {
+        samples: samples as usize,
+        matrix,
+        budget: std::time::Duration::from_secs_f64(budget_s.unwrap_or(if matrix { 4.0 } else { 10.0 })),
+    };
+    let t0 = std::time::Instant::now();
+    let show = std::io::stderr().is_terminal();
+    let ms = launch::latency::measure(&spec, &opts, &mut |what| {
+        if show {
+            eprintln!("  measuring {what} ({:.0} s)", t0.elapsed().as_secs_f64());
+        }
+    })?;
+    println!(
+        "latency on {} ({} CPUs here), {} samples per measurement, {:.0} s",
+        network.display(),
+        bus::clock::available_cpus().len(),
+        samples,
+        t0.elapsed().as_secs_f64()
+    );
+    print!("{}", launch::latency::table(&ms));
+    print!("{}", launch::latency::explain(&ms));
+    if let Some(path) = out {
+        let json = serde_json::to_string_pretty(&ms).map_err(|e| Failure::Runtime(e.into()))?;
+        std::fs::write(&path, json + "\n")
+            .map_err(|e| Failure::Input(format!("cannot write {}: {e}", path.display())))?;
+        println!("written {}", path.display());
+    }
+    Ok(())
+}
+
+fn bench_peer(
+    kind: &str,
+    prefix: Option<String>,
+    spin_us: u32,
+    busy_poll: bool,
+    dir: Option<PathBuf>,
+    cpus: &str,
+) -> ExitCode {
+    let cpus: Vec<usize> = cpus.split(',').filter(|s| !s.is_empty()).filter_map(|s| s.parse().ok()).collect();
+    if let Err(e) = bus::clock::pin(&cpus) {
+        eprintln!("bench-peer: {e}");
+        return ExitCode::from(2);
+    }
+    let r = match (kind, prefix, dir) {
+        ("iox", Some(p), _) => {
+            launch::latency::iox_peer(&p, bus::run::WaitStrategy { spin_us, busy_poll }).map_err(|e| e.to_string())
+        }
+        ("uds", _, Some(d)) => launch::latency::uds_peer(&d).map_err(|e| format!("{e:#}")),
+        _ => Err("usage: bench-peer iox --prefix P | bench-peer uds --dir D".to_string()),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("bench-peer: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
 fn main() -> ExitCode {
     // iceoryx2 logs to stderr; this tool reports what matters itself
     iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
@@ -184,7 +294,13 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(a) => run(a),
         Command::Bench(Bench::Network { network, o, runs }) => bench_network(network, o, runs),
+        Command::Bench(Bench::Latency { network, out, samples, matrix, budget_s, spin_us }) => {
+            bench_latency(network, out, samples, matrix, budget_s, spin_us)
+        }
         Command::BareUnit { unit, run } => return launch::bare::main(&unit, &run),
+        Command::BenchPeer { kind, prefix, spin_us, busy_poll, dir, cpus } => {
+            return bench_peer(&kind, prefix, spin_us, busy_poll, dir, &cpus);
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -252,14 +252,23 @@ fn start(spec: &RunSpec, out: &Output, stop: &Arc<AtomicBool>, kind: Kind) -> Re
         ticks: spec.ticks,
         out_dir: abs(&out.dir),
         raster_ms: spec.raster_ms,
-        record_mdf: true,
+        record_mdf: spec.record,
         record_csv: spec.record_csv,
         wait: spec.wait,
         stall_timeout_s: spec.stall_timeout_s,
         announce_timeout_s: spec.announce_timeout_s,
+        latency_probe_ticks: spec.latency_probe_ticks,
+        max_wall_s: spec.max_wall_s,
         units: binaries
             .iter()
-            .map(|(u, p, _)| (u.name().to_string(), UnitRun { binary: abs(p), params: spec.units[u].params.clone() }))
+            .map(|(u, p, _)| {
+                let unit = UnitRun {
+                    binary: abs(p),
+                    cpus: spec.cpus.get(u).cloned().unwrap_or_default(),
+                    params: spec.units[u].params.clone(),
+                };
+                (u.name().to_string(), unit)
+            })
             .collect(),
     };
     let run_file = abs(&out.dir.join("run.toml"));

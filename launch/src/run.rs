@@ -41,6 +41,14 @@ pub struct RunSpec {
     pub stall_timeout_s: f64,
     pub announce_timeout_s: f64,
     pub units: BTreeMap<UnitId, UnitConfig>,
+    /// Write record.mf4 (a latency measurement turns it off).
+    pub record: bool,
+    /// Units record timestamps of this many ticks (0: off).
+    pub latency_probe_ticks: u64,
+    /// CPUs each unit pins itself to (none: unpinned).
+    pub cpus: BTreeMap<UnitId, Vec<usize>>,
+    /// The plant ends the run early after this much wall time.
+    pub max_wall_s: Option<f64>,
 }
 
 /// Overrides from the command line.
@@ -93,6 +101,10 @@ impl RunSpec {
             stall_timeout_s: net.file.timeouts.stall_s.unwrap_or(DEFAULT_STALL_TIMEOUT_S),
             announce_timeout_s: net.file.timeouts.announce_s.unwrap_or(DEFAULT_ANNOUNCE_TIMEOUT_S),
             units: net.units.clone(),
+            record: true,
+            latency_probe_ticks: 0,
+            cpus: BTreeMap::new(),
+            max_wall_s: None,
             vehicle,
             vehicle_path,
             cycle,
@@ -127,7 +139,7 @@ pub fn record_options(spec: &RunSpec, dir: &Path, mode: &str) -> RecordOptions {
     RecordOptions {
         dir: dir.to_path_buf(),
         raster_ms: spec.raster_ms,
-        mdf: true,
+        mdf: spec.record,
         csv: spec.record_csv,
         info: FileInfo {
             comment: format!(

@@ -412,3 +412,47 @@ print(json.dumps(out))
     }
     assert!((v["sensors.tick_t_last"].as_f64().unwrap() - 59.99).abs() < 1e-9);
 }
+
+#[test]
+fn bench_latency_writes_every_measurement_with_its_schema() {
+    let _g = serial();
+    let d = scratch("latency");
+    let json = d.join("x.json");
+    let o = run(&["bench", "latency", "--samples", "300", "--out", json.to_str().unwrap()]);
+    ok(&o);
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert!(table.contains("p99.9 us") && table.contains("Lowest tick time here"), "{table}");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let list = v.as_array().unwrap();
+    let whats: Vec<&str> = list.iter().map(|m| m["what"].as_str().unwrap()).collect();
+    for want in [
+        "network round trip plant -> ECU -> plant",
+        "network full tick",
+        "network plant -> mg2_ecu",
+        "network mg2_ecu -> plant",
+        "bare iceoryx2 ping-pong (round trip)",
+        "atomics busy-spin ping-pong (round trip)",
+        "unix socket ping-pong (round trip)",
+    ] {
+        assert!(whats.contains(&want), "{want} missing from {whats:?}");
+    }
+    for m in list {
+        for key in ["what", "layout", "wait", "samples", "p50_ns", "p90_ns", "p99_ns", "p999_ns", "max_ns"] {
+            assert!(m.get(key).is_some(), "{key} missing in {m}");
+        }
+        // percentiles are ordered (a bookkeeping check, not a timing one)
+        let p = |k: &str| m[k].as_u64().unwrap();
+        if p("samples") > 0 {
+            assert!(
+                p("p50_ns") <= p("p90_ns")
+                    && p("p90_ns") <= p("p99_ns")
+                    && p("p99_ns") <= p("p999_ns")
+                    && p("p999_ns") <= p("max_ns"),
+                "{m}"
+            );
+        }
+    }
+    let rt = list.iter().find(|m| m["what"] == "network round trip plant -> ECU -> plant").unwrap();
+    assert!(rt["ratio_p50_to_bare_iceoryx2"].as_f64().is_some(), "{rt}");
+    assert_eq!(rt["samples"].as_u64().unwrap(), 5 * 300, "five ECUs, every sample after the warm-up");
+}

@@ -82,8 +82,12 @@ fn go(run: &RunFile) -> Result<(), (u8, String)> {
     let wall = started.map(|t| t.elapsed().as_secs_f64()).unwrap_or(0.0);
     // whatever happened, what was recorded is written out
     let finished = recorder.finish();
-    let heard = heard.map_err(|e| (exit_code(&e), e.to_string()))?;
+    let end = heard.map_err(|e| (exit_code(&e), e.to_string()))?;
     finished.map_err(runtime)?;
+    if let Some(p) = &end.probe {
+        bus::unit::write_probe(run, UnitId::Plant, p).map_err(|e| (EXIT_RUNTIME, e))?;
+    }
+    let heard = end.announcements;
     let me = identity(UnitId::Plant, BUILD);
     let mut processes = vec![ProcessInfo::of(UnitId::Plant, me.pid, &me.binary(), BUILD, INTERFACE_HASH)];
     processes.extend(heard.iter().map(ProcessInfo::from_announce));

@@ -114,7 +114,9 @@ fn settings(tag: &str, spin_us: u32) -> NetSettings {
     NetSettings {
         prefix: format!("hevtest_{}_{tag}_", std::process::id()),
         root: std::env::temp_dir().join("hev-bus-tests"),
-        wait: WaitStrategy { spin_us },
+        wait: WaitStrategy { spin_us, busy_poll: false },
+        probe_ticks: 0,
+        max_wall: None,
         stall_timeout: Duration::from_secs(10),
         announce_timeout: Duration::from_secs(10),
     }
@@ -151,7 +153,7 @@ fn networked(net: &NetSettings) -> Vec<BusFrames> {
         },
     );
     let heard = match result {
-        Ok(h) => h,
+        Ok(h) => h.announcements,
         Err(e) => {
             let units: Vec<String> = handles.into_iter().map(|h| format!("{:?}", h.join())).collect();
             panic!("plant: {e}; controllers: {units:#?}");
@@ -159,7 +161,7 @@ fn networked(net: &NetSettings) -> Vec<BusFrames> {
     };
     assert_eq!(heard.len(), 5);
     for h in handles {
-        assert_eq!(h.join().unwrap().unwrap(), ControllerEnd { ticks: TICKS });
+        assert_eq!(h.join().unwrap().unwrap(), ControllerEnd { ticks: TICKS, probe: None });
     }
     rows
 }

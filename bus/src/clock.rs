@@ -1,0 +1,60 @@
+//! The monotonic clock shared by every process on the machine (so
+//! timestamps taken in different processes compare), and CPU pinning.
+//! Neither ever reaches a controller or the physics.
+
+/// CLOCK_MONOTONIC in nanoseconds (0 if the clock cannot be read).
+#[inline]
+pub fn monotonic_ns() -> u64 {
+    match nix::time::clock_gettime(nix::time::ClockId::CLOCK_MONOTONIC) {
+        Ok(t) => t.tv_sec() as u64 * 1_000_000_000 + t.tv_nsec() as u64,
+        Err(_) => 0,
+    }
+}
+
+/// Restricts the calling thread (and the threads it starts afterwards) to
+/// these CPUs. Empty: no change.
+pub fn pin(cpus: &[usize]) -> Result<(), String> {
+    if cpus.is_empty() {
+        return Ok(());
+    }
+    let mut set = nix::sched::CpuSet::new();
+    for &c in cpus {
+        set.set(c).map_err(|e| format!("CPU {c}: {e}"))?;
+    }
+    nix::sched::sched_setaffinity(nix::unistd::Pid::from_raw(0), &set)
+        .map_err(|e| format!("pinning to CPUs {cpus:?}: {e} (is there such a CPU?)"))
+}
+
+/// The CPUs this process may run on.
+pub fn available_cpus() -> Vec<usize> {
+    match nix::sched::sched_getaffinity(nix::unistd::Pid::from_raw(0)) {
+        Ok(set) => (0..nix::sched::CpuSet::count()).filter(|&c| set.is_set(c).unwrap_or(false)).collect(),
+        Err(_) => Vec::new(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn monotonic_moves_forward() {
+        let a = monotonic_ns();
+        std::thread::sleep(std::time::Duration::from_millis(2));
+        let b = monotonic_ns();
+        assert!(a > 0 && b >= a + 1_000_000, "{a} {b}");
+    }
+
+    #[test]
+    fn pinning_to_what_we_have_works_and_to_nothing_is_a_no_op() {
+        let cpus = available_cpus();
+        assert!(!cpus.is_empty());
+        let t = std::thread::spawn(move || {
+            pin(&cpus[..1]).unwrap();
+            available_cpus()
+        });
+        assert_eq!(t.join().unwrap().len(), 1);
+        assert!(pin(&[]).is_ok());
+        assert!(pin(&[100_000]).is_err());
+    }
+}

@@ -1,0 +1,734 @@
+//! `launch bench latency`: what a frame costs from one process to another,
+//! on the network's own frames and services, beside the baselines that bound
+//! it, measured in one invocation.
+//!
+//! - The network: the real units, with the latency probe on (each process
+//!   takes CLOCK_MONOTONIC timestamps of its own sends and receipts; the
+//!   clock is the same in every process) and no recording. From them:
+//!   plant -> ECU (bus frame sent to received), ECU -> plant (frame sent to
+//!   received), the round trip plant -> ECU -> plant, and the full tick (bus
+//!   frame out to the last ECU frame of that tick in).
+//! - Baselines: a ping-pong on two atomics with busy-spin between two threads
+//!   (the floor: a cache-line round trip; a process boundary adds nothing to
+//!   it), a bare iceoryx2 ping-pong between two processes with the same wait
+//!   strategy, and a Unix datagram socket ping-pong between two processes.
+//!
+//! Ping-pongs report the round trip. Every measurement gives p50, p90, p99,
+//! p99.9, max and its sample count, from an HDR histogram.
+
+use std::collections::BTreeMap;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, anyhow};
+use bus::UnitId;
+use bus::net::{ControllerProbe, NetError, PlantProbe, Woke, config, event, node, notify, pubsub, wait_until};
+use bus::run::WaitStrategy;
+use hdrhistogram::Histogram;
+use iceoryx2::prelude::ipc;
+use serde::{Deserialize, Serialize};
+
+use crate::Failure;
+use crate::run::{Output, RunSpec};
+
+/// One measurement: the JSON schema of `--out`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Measurement {
+    pub what: String,
+    pub layout: String,
+    pub wait: String,
+    pub samples: u64,
+    pub p50_ns: u64,
+    pub p90_ns: u64,
+    pub p99_ns: u64,
+    pub p999_ns: u64,
+    pub max_ns: u64,
+    /// For the network's round trip: its p50 and p99 over the bare iceoryx2
+    /// ping-pong's of the same layout and wait.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ratio_p50_to_bare_iceoryx2: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ratio_p99_to_bare_iceoryx2: Option<f64>,
+}
+
+/// Percentiles of a set of nanosecond durations.
+pub fn summarize(what: &str, layout: &str, wait: &str, values: impl IntoIterator<Item = u64>) -> Measurement {
+    // 1 ns to 1 h at 3 significant digits
+    let mut h = Histogram::<u64>::new_with_bounds(1, 3_600_000_000_000, 3)
+        .unwrap_or_else(|_| Histogram::new(3).unwrap_or_else(|_| unreachable_hist()));
+    for v in values {
+        h.saturating_record(v.max(1));
+    }
+    let q = |p: f64| if h.is_empty() { 0 } else { h.value_at_quantile(p) };
+    Measurement {
+        what: what.to_string(),
+        layout: layout.to_string(),
+        wait: wait.to_string(),
+        samples: h.len(),
+        p50_ns: q(0.50),
+        p90_ns: q(0.90),
+        p99_ns: q(0.99),
+        p999_ns: q(0.999),
+        max_ns: if h.is_empty() { 0 } else { h.max() },
+        ratio_p50_to_bare_iceoryx2: None,
+        ratio_p99_to_bare_iceoryx2: None,
+    }
+}
+
+fn empty(what: &str, layout: &str, wait: &str) -> Measurement {
+    Measurement {
+        what: what.to_string(),
+        layout: layout.to_string(),
+        wait: wait.to_string(),
+        samples: 0,
+        p50_ns: 0,
+        p90_ns: 0,
+        p99_ns: 0,
+        p999_ns: 0,
+        max_ns: 0,
+        ratio_p50_to_bare_iceoryx2: None,
+        ratio_p99_to_bare_iceoryx2: None,
+    }
+}
+
+/// Where the processes of a measurement run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Layout {
+    /// Every process on the first CPU.
+    OneCore,
+    /// The two ends (the plant and the ECUs) on different CPUs.
+    TwoCores,
+    /// No pinning.
+    Unpinned,
+    /// Every process restricted to the first two CPUs.
+    Restricted,
+}
+
+impl Layout {
+    pub const ALL: [Layout; 4] = [Layout::OneCore, Layout::TwoCores, Layout::Unpinned, Layout::Restricted];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Layout::OneCore => "one core",
+            Layout::TwoCores => "two cores",
+            Layout::Unpinned => "unpinned",
+            Layout::Restricted => "restricted to 2 cores",
+        }
+    }
+
+    /// CPUs of the two ends (ping and pong, or plant and ECUs).
+    fn ends(self, cpus: &[usize]) -> Result<(Vec<usize>, Vec<usize>), String> {
+        let need = |n: usize| {
+            if cpus.len() < n {
+                Err(format!("layout `{}` needs {n} CPUs, this process may use {:?}", self.name(), cpus))
+            } else {
+                Ok(())
+            }
+        };
+        Ok(match self {
+            Layout::OneCore => {
+                need(1)?;
+                (vec![cpus[0]], vec![cpus[0]])
+            }
+            Layout::TwoCores => {
+                need(2)?;
+                (vec![cpus[0]], vec![cpus[1]])
+            }
+            Layout::Unpinned => (Vec::new(), Vec::new()),
+            Layout::Restricted => {
+                need(2)?;
+                (cpus[..2].to_vec(), cpus[..2].to_vec())
+            }
+        })
+    }
+}
+
+fn wait_name(w: &WaitStrategy) -> String {
+    w.describe()
+}
+
+/// Samples taken and dropped at the start (caches, connections, page
+/// faults) before the `samples` that count.
+const WARMUP: usize = 500;
+
+/// How many of `n` samples to drop: the warm-up of a complete measurement
+/// (leaving exactly `samples`), or a fifth of one the time bound cut short.
+fn warmup(n: usize, samples: usize) -> usize {
+    if n >= samples + WARMUP { n - samples } else { n / 5 }
+}
+
+// ---------- baselines ----------
+
+/// Ping-pong on two atomics with busy-spin, between two threads.
+pub fn atomics(layout: Layout, samples: usize, budget: Duration) -> Result<Vec<u64>, String> {
+    let (a, b) = layout.ends(&bus::clock::available_cpus())?;
+    let ping = Arc::new(AtomicU64::new(0));
+    let pong = Arc::new(AtomicU64::new(0));
+    let stop = Arc::new(AtomicBool::new(false));
+    let (p2, q2, s2) = (Arc::clone(&ping), Arc::clone(&pong), Arc::clone(&stop));
+    let peer = std::thread::spawn(move || -> Result<(), String> {
+        bus::clock::pin(&b)?;
+        let mut last = 0;
+        while !s2.load(Ordering::Relaxed) {
+            let v = p2.load(Ordering::Acquire);
+            if v != last {
+                last = v;
+                q2.store(v, Ordering::Release);
+            } else {
+                std::hint::spin_loop();
+            }
+        }
+        Ok(())
+    });
+    let me = std::thread::spawn(move || -> Result<Vec<u64>, String> {
+        bus::clock::pin(&a)?;
+        let t0 = Instant::now();
+        let mut out = Vec::with_capacity(samples);
+        'outer: for seq in 1..=(samples + WARMUP) as u64 {
+            let start = Instant::now();
+            ping.store(seq, Ordering::Release);
+            let mut n = 0u32;
+            while pong.load(Ordering::Acquire) != seq {
+                std::hint::spin_loop();
+                n = n.wrapping_add(1);
+                if n.is_multiple_of(1024) && t0.elapsed() > budget {
+                    break 'outer;
+                }
+            }
+            // the first samples warm up (dropped below)
+            out.push(start.elapsed().as_nanos() as u64);
+            if t0.elapsed() > budget {
+                break;
+            }
+        }
+        stop.store(true, Ordering::Relaxed);
+        let w = warmup(out.len(), samples);
+        out.drain(..w);
+        Ok(out)
+    });
+    let r = me.join().map_err(|_| "the ping thread panicked".to_string())?;
+    peer.join().map_err(|_| "the pong thread panicked".to_string())??;
+    r
+}
+
+fn spawn_peer(args: &[String], cpus: &[usize]) -> Result<(Child, std::sync::mpsc::Receiver<String>), Failure> {
+    let me = std::env::current_exe().context("finding the launcher's own executable")?;
+    let cpus = cpus.iter().map(|c| c.to_string()).collect::<Vec<_>>().join(",");
+    let mut child = Command::new(me)
+        .arg("bench-peer")
+        .args(args)
+        .arg("--cpus")
+        .arg(cpus)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .context("starting the ping-pong peer")?;
+    let (tx, rx) = std::sync::mpsc::channel();
+    if let Some(out) = child.stdout.take() {
+        std::thread::spawn(move || {
+            for l in BufReader::new(out).lines().map_while(Result::ok) {
+                if tx.send(l).is_err() {
+                    break;
+                }
+            }
+        });
+    }
+    match rx.recv_timeout(Duration::from_secs(10)) {
+        Ok(l) if l.trim() == "ready" => Ok((child, rx)),
+        other => {
+            let _ = child.kill();
+            let _ = child.wait();
+            Err(Failure::Runtime(anyhow!("the ping-pong peer did not start: {other:?}")))
+        }
+    }
+}
+
+fn end_peer(mut child: Child) {
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(2) {
+        if child.try_wait().ok().flatten().is_some() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+}
+
+const IOX_END: u64 = u64::MAX;
+
+/// A bare iceoryx2 ping-pong between this process and a peer process, with
+/// a wait strategy.
+pub fn iceoryx2(layout: Layout, wait: WaitStrategy, samples: usize, budget: Duration) -> Result<Vec<u64>, Failure> {
+    let (a, b) = layout.ends(&bus::clock::available_cpus()).map_err(Failure::Input)?;
+    let prefix = crate::process::run_prefix();
+    let root = PathBuf::from(crate::process::IOX_ROOT);
+    std::fs::create_dir_all(&root).context("creating the iceoryx2 root")?;
+    let mut args =
+        vec!["iox".to_string(), "--prefix".into(), prefix.clone(), "--spin-us".into(), wait.spin_us.to_string()];
+    if wait.busy_poll {
+        args.push("--busy-poll".into());
+    }
+    let (child, _rx) = spawn_peer(&args, &b)?;
+    let r = std::thread::scope(|s| {
+        s.spawn(|| -> Result<Vec<u64>, Failure> {
+            bus::clock::pin(&a).map_err(Failure::Input)?;
+            iox_ping(&prefix, &root, wait, samples, budget)
+                .map_err(|e| Failure::Runtime(anyhow!("iceoryx2 ping-pong: {e}")))
+        })
+        .join()
+        .unwrap_or_else(|_| Err(Failure::Runtime(anyhow!("the ping thread panicked"))))
+    });
+    end_peer(child);
+    crate::cleanup::run(&prefix, &root);
+    r
+}
+
+fn iox_ping(
+    prefix: &str,
+    root: &Path,
+    wait: WaitStrategy,
+    samples: usize,
+    budget: Duration,
+) -> Result<Vec<u64>, NetError> {
+    let cfg = config(prefix, root)?;
+    let n = node::<ipc::Service>(&cfg, "ping")?;
+    let ping = pubsub::<ipc::Service, u64>(&n, "ping", 0, "u64")?
+        .publisher_builder()
+        .create()
+        .map_err(|e| NetError::Protocol(format!("{e:?}")))?;
+    let pong = pubsub::<ipc::Service, u64>(&n, "pong", 0, "u64")?
+        .subscriber_builder()
+        .create()
+        .map_err(|e| NetError::Protocol(format!("{e:?}")))?;
+    let ping_ev = event::<ipc::Service>(&n, "ping_ev")?
+        .notifier_builder()
+        .create()
+        .map_err(|e| NetError::Protocol(format!("{e:?}")))?;
+    let pong_ev = event::<ipc::Service>(&n, "pong_ev")?
+        .listener_builder()
+        .create()
+        .map_err(|e| NetError::Protocol(format!("{e:?}")))?;
+    let t0 = Instant::now();
+    let mut out = Vec::with_capacity(samples);
+    for seq in 1..=(samples + WARMUP) as u64 {
+        let start = Instant::now();
+        ping.send_copy(seq).map_err(|e| NetError::Protocol(format!("{e:?}")))?;
+        notify(&ping_ev, 1, "ping")?;
+        let woke = wait_until(
+            &n,
+            &pong_ev,
+            &wait,
+            Duration::from_secs(10),
+            || {
+                let mut got = false;
+                while let Ok(Some(s)) = pong.receive() {
+                    got |= *s == seq;
+                }
+                Ok(got)
+            },
+            || format!("pong {seq}"),
+        )?;
+        if woke != Woke::Ready {
+            break;
+        }
+        out.push(start.elapsed().as_nanos() as u64);
+        if t0.elapsed() > budget {
+            break;
+        }
+    }
+    let w = warmup(out.len(), samples);
+    out.drain(..w);
+    let _ = ping.send_copy(IOX_END);
+    let _ = notify(&ping_ev, 1, "ping");
+    Ok(out)
+}
+
+/// The peer's side of the iceoryx2 ping-pong.
+pub fn iox_peer(prefix: &str, wait: WaitStrategy) -> Result<(), NetError> {
+    let root = PathBuf::from(crate::process::IOX_ROOT);
+    let cfg = config(prefix, &root)?;
+    let n = node::<ipc::Service>(&cfg, "pong")?;
+    let ping = pubsub::<ipc::Service, u64>(&n, "ping", 0, "u64")?
+        .subscriber_builder()
+        .create()
+        .map_err(|e| NetError::Protocol(format!("{e:?}")))?;
+    let pong = pubsub::<ipc::Service, u64>(&n, "pong", 0, "u64")?
+        .publisher_builder()
+        .create()
+        .map_err(|e| NetError::Protocol(format!("{e:?}")))?;
+    let ping_ev = event::<ipc::Service>(&n, "ping_ev")?
+        .listener_builder()
+        .create()
+        .map_err(|e| NetError::Protocol(format!("{e:?}")))?;
+    let pong_ev = event::<ipc::Service>(&n, "pong_ev")?
+        .notifier_builder()
+        .create()
+        .map_err(|e| NetError::Protocol(format!("{e:?}")))?;
+    println!("ready");
+    use std::io::Write;
+    let _ = std::io::stdout().flush();
+    loop {
+        let mut last = None;
+        wait_until(
+            &n,
+            &ping_ev,
+            &wait,
+            Duration::from_secs(30),
+            || {
+                while let Ok(Some(s)) = ping.receive() {
+                    last = Some(*s);
+                }
+                Ok(last.is_some())
+            },
+            || "ping".to_string(),
+        )?;
+        match last {
+            Some(IOX_END) | None => return Ok(()),
+            Some(v) => {
+                pong.send_copy(v).map_err(|e| NetError::Protocol(format!("{e:?}")))?;
+                notify(&pong_ev, 1, "pong")?;
+            }
+        }
+    }
+}
+
+/// A Unix datagram socket ping-pong between this process and a peer
+/// process (blocking receives).
+pub fn uds(layout: Layout, samples: usize, budget: Duration) -> Result<Vec<u64>, Failure> {
+    use std::os::unix::net::UnixDatagram;
+    let (a, b) = layout.ends(&bus::clock::available_cpus()).map_err(Failure::Input)?;
+    let dir = std::env::temp_dir().join(format!("launch-uds-{}-{}", std::process::id(), crate::process::run_prefix()));
+    std::fs::create_dir_all(&dir).context("creating the socket directory")?;
+    let (child, _rx) = spawn_peer(&["uds".into(), "--dir".into(), dir.display().to_string()], &b)?;
+    let r = std::thread::scope(|s| {
+        s.spawn(|| -> Result<Vec<u64>, Failure> {
+            bus::clock::pin(&a).map_err(Failure::Input)?;
+            let sock = UnixDatagram::bind(dir.join("ping.sock")).context("binding the ping socket")?;
+            sock.connect(dir.join("pong.sock")).context("connecting to the peer")?;
+            sock.set_read_timeout(Some(Duration::from_secs(10))).context("socket timeout")?;
+            let t0 = Instant::now();
+            let mut out = Vec::with_capacity(samples);
+            let mut buf = [0u8; 8];
+            for seq in 1..=(samples + WARMUP) as u64 {
+                let start = Instant::now();
+                sock.send(&seq.to_le_bytes()).context("sending a ping")?;
+                loop {
+                    let n = sock.recv(&mut buf).context("receiving a pong")?;
+                    if n == 8 && u64::from_le_bytes(buf) == seq {
+                        break;
+                    }
+                }
+                out.push(start.elapsed().as_nanos() as u64);
+                if t0.elapsed() > budget {
+                    break;
+                }
+            }
+            let _ = sock.send(&u64::MAX.to_le_bytes());
+            let w = warmup(out.len(), samples);
+            out.drain(..w);
+            Ok(out)
+        })
+        .join()
+        .unwrap_or_else(|_| Err(Failure::Runtime(anyhow!("the ping thread panicked"))))
+    });
+    end_peer(child);
+    let _ = std::fs::remove_dir_all(&dir);
+    r
+}
+
+/// The peer's side of the socket ping-pong.
+pub fn uds_peer(dir: &Path) -> anyhow::Result<()> {
+    use std::os::unix::net::UnixDatagram;
+    let sock = UnixDatagram::bind(dir.join("pong.sock")).context("binding the pong socket")?;
+    sock.set_read_timeout(Some(Duration::from_secs(30))).context("socket timeout")?;
+    println!("ready");
+    use std::io::Write;
+    let _ = std::io::stdout().flush();
+    let mut buf = [0u8; 8];
+    loop {
+        let (n, from) = sock.recv_from(&mut buf).context("receiving a ping")?;
+        if n == 8 && u64::from_le_bytes(buf) == u64::MAX {
+            return Ok(());
+        }
+        if let Some(p) = from.as_pathname() {
+            sock.send_to(&buf[..n], p).context("sending a pong")?;
+        }
+    }
+}
+
+// ---------- the network ----------
+
+const ECUS: [UnitId; 5] = [UnitId::Driver, UnitId::HvcEcu, UnitId::EngineEcu, UnitId::Mg1Ecu, UnitId::Mg2Ecu];
+
+/// The network's one-way, round-trip and full-tick latencies, from its own
+/// probes. Returns the measurements (the pooled round trip first).
+pub fn network(
+    spec: &RunSpec,
+    layout: Layout,
+    wait: WaitStrategy,
+    samples: usize,
+    budget: Duration,
+    dir: &Path,
+) -> Result<Vec<Measurement>, Failure> {
+    let (plant_cpus, ecu_cpus) = layout.ends(&bus::clock::available_cpus()).map_err(Failure::Input)?;
+    let mut s = spec.clone();
+    s.wait = wait;
+    s.record = false;
+    s.record_csv = false;
+    s.ticks = (samples + WARMUP) as u64;
+    s.latency_probe_ticks = s.ticks;
+    s.max_wall_s = Some(budget.as_secs_f64());
+    s.cpus = BTreeMap::new();
+    s.cpus.insert(UnitId::Plant, plant_cpus);
+    for u in ECUS {
+        s.cpus.insert(u, ecu_cpus.clone());
+    }
+    let out = Output { dir: dir.to_path_buf(), progress: false };
+    std::fs::create_dir_all(dir).context("creating the measurement directory")?;
+    let stop = Arc::new(AtomicBool::new(false));
+    crate::process::run_network(&s, &out, &stop)?;
+    let read = |u: UnitId| -> Result<String, Failure> {
+        let p = dir.join("latency").join(format!("{}.json", u.name()));
+        Ok(std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?)
+    };
+    let plant: PlantProbe = serde_json::from_str(&read(UnitId::Plant)?).context("parsing the plant's probe")?;
+    let (l, w) = (layout.name(), wait_name(&wait));
+    let n = plant.all_in_ns.len().min(plant.bus_out_ns.len());
+    let range = warmup(n, samples)..n;
+    let mut out = Vec::new();
+    let mut pooled = Vec::new();
+    let mut first = vec![u64::MAX; n];
+    let mut one_way = Vec::new();
+    for (i, u) in ECUS.iter().enumerate() {
+        let e: ControllerProbe =
+            serde_json::from_str(&read(*u)?).with_context(|| format!("parsing {}'s probe", u.name()))?;
+        let m = range.end.min(e.bus_in_ns.len()).min(e.out_ns.len()).min(plant.in_ns[i].len());
+        let r = range.start.min(m)..m;
+        let down: Vec<u64> = r.clone().map(|k| e.bus_in_ns[k].saturating_sub(plant.bus_out_ns[k])).collect();
+        let up: Vec<u64> = r.clone().map(|k| plant.in_ns[i][k].saturating_sub(e.out_ns[k])).collect();
+        let rt: Vec<u64> = r.clone().map(|k| plant.in_ns[i][k].saturating_sub(plant.bus_out_ns[k])).collect();
+        for (k, v) in r.zip(&rt) {
+            first[k] = first[k].min(*v);
+        }
+        one_way.push(summarize(&format!("network plant -> {}", u.name()), l, &w, down));
+        one_way.push(summarize(&format!("network {} -> plant", u.name()), l, &w, up));
+        pooled.extend(rt);
+    }
+    out.push(summarize(ROUND_TRIP, l, &w, pooled));
+    out.push(summarize(FIRST_ANSWER, l, &w, first[range.clone()].iter().copied().filter(|v| *v != u64::MAX)));
+    let full: Vec<u64> = range.map(|k| plant.all_in_ns[k].saturating_sub(plant.bus_out_ns[k])).collect();
+    out.push(summarize("network full tick", l, &w, full));
+    out.extend(one_way);
+    Ok(out)
+}
+
+/// The ratios of the network's round trip to the bare ping-pong's.
+pub fn add_ratios(ms: &mut [Measurement]) {
+    let bare: Vec<Measurement> = ms.iter().filter(|m| m.what == BARE_IOX).cloned().collect();
+    for m in ms.iter_mut().filter(|m| m.what == ROUND_TRIP || m.what == FIRST_ANSWER) {
+        if let Some(b) = bare.iter().find(|b| b.layout == m.layout && b.wait == m.wait && b.samples > 0) {
+            m.ratio_p50_to_bare_iceoryx2 = Some(m.p50_ns as f64 / b.p50_ns.max(1) as f64);
+            m.ratio_p99_to_bare_iceoryx2 = Some(m.p99_ns as f64 / b.p99_ns.max(1) as f64);
+        }
+    }
+}
+
+pub const ROUND_TRIP: &str = "network round trip plant -> ECU -> plant";
+pub const FIRST_ANSWER: &str = "network round trip, first ECU to answer";
+pub const BARE_IOX: &str = "bare iceoryx2 ping-pong (round trip)";
+pub const ATOMICS: &str = "atomics busy-spin ping-pong (round trip)";
+pub const UDS: &str = "unix socket ping-pong (round trip)";
+
+/// The table of a set of measurements.
+pub fn table(ms: &[Measurement]) -> String {
+    let us = |ns: u64| format!("{:.1}", ns as f64 / 1000.0);
+    let mut s = format!(
+        "{:<44} {:<22} {:<22} {:>8} {:>9} {:>9} {:>9} {:>9} {:>10}  {}\n",
+        "what", "layout", "wait", "samples", "p50 us", "p90 us", "p99 us", "p99.9 us", "max us", "x bare"
+    );
+    for m in ms {
+        if m.samples == 0 {
+            s.push_str(&format!(
+                "{:<44} {:<22} {:<22} {:>8}   none within the time bound: pathological here\n",
+                m.what, m.layout, m.wait, 0
+            ));
+            continue;
+        }
+        let ratio = match (m.ratio_p50_to_bare_iceoryx2, m.ratio_p99_to_bare_iceoryx2) {
+            (Some(a), Some(b)) => format!("p50 {a:.2}, p99 {b:.2}"),
+            _ => String::new(),
+        };
+        s.push_str(&format!(
+            "{:<44} {:<22} {:<22} {:>8} {:>9} {:>9} {:>9} {:>9} {:>10}  {}\n",
+            m.what,
+            m.layout,
+            m.wait,
+            m.samples,
+            us(m.p50_ns),
+            us(m.p90_ns),
+            us(m.p99_ns),
+            us(m.p999_ns),
+            us(m.max_ns),
+            ratio
+        ));
+    }
+    s
+}
+
+/// Two lines: which layout and wait gave the lowest full tick here, and why.
+pub fn explain(ms: &[Measurement]) -> String {
+    let best = ms.iter().filter(|m| m.what == "network full tick" && m.samples > 0).min_by_key(|m| m.p50_ns);
+    let find = |what: &str, layout: Layout, busy: bool, block: bool| {
+        ms.iter().find(|m| {
+            m.what == what
+                && m.layout == layout.name()
+                && (!busy || m.wait == "busy-poll")
+                && (!block || m.wait == "block")
+        })
+    };
+    let mut s = String::new();
+    if let Some(b) = best {
+        s.push_str(&format!(
+            "Lowest tick time here: {}, {} (full tick p50 {:.1} us, p99 {:.1} us).\n",
+            b.layout,
+            b.wait,
+            b.p50_ns as f64 / 1e3,
+            b.p99_ns as f64 / 1e3
+        ));
+    }
+    match (find(BARE_IOX, Layout::TwoCores, false, true), find(BARE_IOX, Layout::OneCore, false, true)) {
+        (Some(x), Some(o)) => s.push_str(&format!(
+            "Why: a blocking wake-up across the two vCPUs costs {:.0} us round trip here against {:.0} us on one core (the VM halts idle vCPUs); \
+             a short yielding spin catches the frame before blocking, while busy-polling six processes on two cores starves the one that must run.\n",
+            x.p50_ns as f64 / 1e3,
+            o.p50_ns as f64 / 1e3
+        )),
+        _ => s.push_str(
+            "Why: run with --matrix to compare layouts; a cross-core wake-up in a VM costs tens of microseconds, a same-core hand-off a few.\n",
+        ),
+    }
+    s
+}
+
+/// Options of a latency run.
+#[derive(Debug, Clone)]
+pub struct LatencyOptions {
+    pub samples: usize,
+    pub matrix: bool,
+    /// Time bound of each measurement.
+    pub budget: Duration,
+}
+
+/// Every measurement of a run: the default (unpinned, the network's wait)
+/// or the matrix of layouts and waits.
+pub fn measure(
+    spec: &RunSpec,
+    o: &LatencyOptions,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Vec<Measurement>, Failure> {
+    let base = std::env::temp_dir().join(format!("launch-latency-{}", std::process::id()));
+    let spin = if spec.wait.spin_us > 0 { spec.wait.spin_us } else { 100 };
+    let (layouts, waits): (Vec<Layout>, Vec<WaitStrategy>) = if o.matrix {
+        (Layout::ALL.to_vec(), vec![WaitStrategy::BLOCK, WaitStrategy::spin_then_block(spin), WaitStrategy::BUSY_POLL])
+    } else {
+        (vec![Layout::Unpinned], vec![spec.wait])
+    };
+    let mut ms = Vec::new();
+    for (li, layout) in layouts.iter().enumerate() {
+        for (wi, wait) in waits.iter().enumerate() {
+            let tag = format!("{} / {}", layout.name(), wait.describe());
+            progress(&format!("network, {tag}"));
+            let dir = base.join(format!("net-{li}-{wi}"));
+            ms.extend(network(spec, *layout, *wait, o.samples, o.budget, &dir)?);
+            progress(&format!("iceoryx2 ping-pong, {tag}"));
+            let v = iceoryx2(*layout, *wait, o.samples, o.budget)?;
+            ms.push(summarize(BARE_IOX, layout.name(), &wait.describe(), v));
+        }
+        progress(&format!("atomics and socket ping-pongs, {}", layout.name()));
+        let v = atomics(*layout, o.samples, o.budget).map_err(Failure::Input)?;
+        ms.push(summarize(ATOMICS, layout.name(), "busy-spin", v));
+        let v = uds(*layout, o.samples, o.budget)?;
+        ms.push(summarize(UDS, layout.name(), "block", v));
+    }
+    let _ = std::fs::remove_dir_all(&base);
+    add_ratios(&mut ms);
+    Ok(ms)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_of_known_data() {
+        let m = summarize("x", "l", "w", 1..=1000u64);
+        assert_eq!(m.samples, 1000);
+        assert!((499..=501).contains(&m.p50_ns), "{}", m.p50_ns);
+        assert!((899..=901).contains(&m.p90_ns), "{}", m.p90_ns);
+        assert!((989..=991).contains(&m.p99_ns), "{}", m.p99_ns);
+        assert!((998..=1000).contains(&m.p999_ns), "{}", m.p999_ns);
+        assert_eq!(m.max_ns, 1000);
+        // 3 significant digits at large values too
+        let m = summarize("x", "l", "w", [1_000_000u64, 2_000_000, 30_000_000]);
+        assert_eq!(m.samples, 3);
+        assert!((m.max_ns as f64 - 30_000_000.0).abs() / 30_000_000.0 < 0.001);
+        let e = summarize("x", "l", "w", std::iter::empty());
+        assert_eq!((e.samples, e.p50_ns, e.max_ns), (0, 0, 0));
+        // zero durations count (as the smallest bucket)
+        assert_eq!(summarize("x", "l", "w", [0u64, 0]).samples, 2);
+    }
+
+    #[test]
+    fn warm_up_leaves_the_samples_asked_for() {
+        assert_eq!(warmup(10_500, 10_000), 500);
+        assert_eq!(warmup(800, 300), 500);
+        // cut short by the time bound: a fifth goes
+        assert_eq!(warmup(100, 10_000), 20);
+        assert_eq!(warmup(0, 10), 0);
+    }
+
+    #[test]
+    fn ratios_pair_the_same_layout_and_wait() {
+        let mut ms = vec![
+            Measurement {
+                p50_ns: 2000,
+                p99_ns: 9000,
+                ..summarize("network round trip plant -> ECU -> plant", "one core", "block", [1u64])
+            },
+            Measurement { p50_ns: 1000, p99_ns: 3000, ..summarize(BARE_IOX, "one core", "block", [1u64]) },
+            Measurement { p50_ns: 5, p99_ns: 5, ..summarize(BARE_IOX, "two cores", "block", [1u64]) },
+        ];
+        add_ratios(&mut ms);
+        assert_eq!(ms[0].ratio_p50_to_bare_iceoryx2, Some(2.0));
+        assert_eq!(ms[0].ratio_p99_to_bare_iceoryx2, Some(3.0));
+        assert_eq!(ms[1].ratio_p50_to_bare_iceoryx2, None);
+    }
+
+    #[test]
+    fn json_schema() {
+        let ms = vec![summarize("a", "unpinned", "block", [5u64, 6, 7])];
+        let v: serde_json::Value = serde_json::to_value(&ms).unwrap();
+        let o = v.as_array().unwrap()[0].as_object().unwrap();
+        for key in ["what", "layout", "wait", "samples", "p50_ns", "p90_ns", "p99_ns", "p999_ns", "max_ns"] {
+            assert!(o.contains_key(key), "{key}");
+        }
+        assert!(!o.contains_key("ratio_p50_to_bare_iceoryx2"), "absent unless computed");
+        let back: Vec<Measurement> = serde_json::from_value(v).unwrap();
+        assert_eq!(back, ms);
+    }
+
+    #[test]
+    fn layouts_need_cpus() {
+        assert!(Layout::TwoCores.ends(&[0]).is_err());
+        assert_eq!(Layout::TwoCores.ends(&[2, 3]).unwrap(), (vec![2], vec![3]));
+        assert_eq!(Layout::OneCore.ends(&[4, 5]).unwrap(), (vec![4], vec![4]));
+        assert_eq!(Layout::Unpinned.ends(&[]).unwrap(), (vec![], vec![]));
+        assert_eq!(Layout::Restricted.ends(&[0, 1, 2]).unwrap(), (vec![0, 1], vec![0, 1]));
+    }
+}
