@@ -57,11 +57,15 @@ pub struct Measurement {
 
 /// Percentiles of a set of nanosecond durations.
 pub fn summarize(what: &str, layout: &str, wait: &str, values: impl IntoIterator<Item = u64>) -> Measurement {
-    // 1 ns to 1 h at 3 significant digits
-    let mut h = Histogram::<u64>::new_with_bounds(1, 3_600_000_000_000, 3)
-        .unwrap_or_else(|_| Histogram::new(3).unwrap_or_else(|_| unreachable_hist()));
+    // 3 significant digits, growing as needed (only an invalid precision fails)
+    let mut h = match Histogram::<u64>::new(3) {
+        Ok(h) => h,
+        Err(_) => return empty(what, layout, wait),
+    };
+    let mut max = 0;
     for v in values {
         h.saturating_record(v.max(1));
+        max = max.max(v);
     }
     let q = |p: f64| if h.is_empty() { 0 } else { h.value_at_quantile(p) };
     Measurement {
@@ -73,7 +77,8 @@ pub fn summarize(what: &str, layout: &str, wait: &str, values: impl IntoIterator
         p90_ns: q(0.90),
         p99_ns: q(0.99),
         p999_ns: q(0.999),
-        max_ns: if h.is_empty() { 0 } else { h.max() },
+        // exact, not the histogram's bucket
+        max_ns: max,
         ratio_p50_to_bare_iceoryx2: None,
         ratio_p99_to_bare_iceoryx2: None,
     }
@@ -677,7 +682,8 @@ mod tests {
         // 3 significant digits at large values too
         let m = summarize("x", "l", "w", [1_000_000u64, 2_000_000, 30_000_000]);
         assert_eq!(m.samples, 3);
-        assert!((m.max_ns as f64 - 30_000_000.0).abs() / 30_000_000.0 < 0.001);
+        assert_eq!(m.max_ns, 30_000_000);
+        assert!((m.p50_ns as f64 - 2_000_000.0).abs() / 2_000_000.0 < 0.001);
         let e = summarize("x", "l", "w", std::iter::empty());
         assert_eq!((e.samples, e.p50_ns, e.max_ns), (0, 0, 0));
         // zero durations count (as the smallest bucket)
