@@ -64,7 +64,10 @@ pub fn summarize(what: &str, layout: &str, wait: &str, values: impl IntoIterator
     };
     let mut max = 0;
     for v in values {
-        h.saturating_record(v.max(1));
+        // record() grows the histogram; saturating_record() would clamp
+        if h.record(v.max(1)).is_err() {
+            h.saturating_record(v.max(1));
+        }
         max = max.max(v);
     }
     let q = |p: f64| if h.is_empty() { 0 } else { h.value_at_quantile(p) };
@@ -683,7 +686,7 @@ mod tests {
         let m = summarize("x", "l", "w", [1_000_000u64, 2_000_000, 30_000_000]);
         assert_eq!(m.samples, 3);
         assert_eq!(m.max_ns, 30_000_000);
-        assert!((m.p50_ns as f64 - 2_000_000.0).abs() / 2_000_000.0 < 0.001);
+        assert!((m.p50_ns as f64 - 2_000_000.0).abs() / 2_000_000.0 < 0.001, "{}", m.p50_ns);
         let e = summarize("x", "l", "w", std::iter::empty());
         assert_eq!((e.samples, e.p50_ns, e.max_ns), (0, 0, 0));
         // zero durations count (as the smallest bucket)
