@@ -70,7 +70,8 @@ pub fn summarize(what: &str, layout: &str, wait: &str, values: impl IntoIterator
         }
         max = max.max(v);
     }
-    let q = |p: f64| if h.is_empty() { 0 } else { h.value_at_quantile(p) };
+    // a quantile is its bucket's upper edge: never above the exact maximum
+    let q = |p: f64| if h.is_empty() { 0 } else { h.value_at_quantile(p).min(max) };
     Measurement {
         what: what.to_string(),
         layout: layout.to_string(),
@@ -686,6 +687,10 @@ mod tests {
         let m = summarize("x", "l", "w", [1_000_000u64, 2_000_000, 30_000_000]);
         assert_eq!(m.samples, 3);
         assert_eq!(m.max_ns, 30_000_000);
+        assert!(m.p999_ns <= m.max_ns && m.p99_ns <= m.max_ns);
+        // one value: every percentile is it
+        let one = summarize("x", "l", "w", [10_460_059u64]);
+        assert_eq!((one.p50_ns, one.p999_ns, one.max_ns), (10_460_059, 10_460_059, 10_460_059));
         assert!((m.p50_ns as f64 - 2_000_000.0).abs() / 2_000_000.0 < 0.001, "{}", m.p50_ns);
         let e = summarize("x", "l", "w", std::iter::empty());
         assert_eq!((e.samples, e.p50_ns, e.max_ns), (0, 0, 0));
