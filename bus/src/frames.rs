@@ -436,6 +436,8 @@ pub mod start_reason {
     /// Power demand beyond what EV mode may deliver (only where the vehicle
     /// file enables it).
     pub const POWER_DEMAND: u32 = 3;
+    /// An energy management strategy (ECMS) found running the engine cheaper.
+    pub const ECMS: u32 = 4;
 }
 
 /// Fault bits of [`Sensors::fault_bits`]. The plant flags, clamps and carries on.

@@ -176,7 +176,8 @@ pub fn check_binary_cli(binary: &std::path::Path, unit: UnitId) -> Result<(), St
     expect(&["--bogus"], EXIT_INPUT as i32, "unknown argument `--bogus`")?;
     expect(&["--run"], EXIT_INPUT as i32, "--run needs a file")?;
     expect(&["--run", "/no/such/run.toml"], EXIT_INPUT as i32, "/no/such/run.toml")?;
-    let dir = std::env::temp_dir().join(format!("unit-cli-{}-{}", unit.name(), std::process::id()));
+    let stem = binary.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| unit.name().into());
+    let dir = std::env::temp_dir().join(format!("unit-cli-{stem}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
     let bad = dir.join("bad.toml");
     std::fs::write(&bad, "this is = not [a run file").map_err(|e| e.to_string())?;

@@ -21,6 +21,7 @@
 //!   charge limit, faded out near standstill; the rest goes to the friction
 //!   brakes.
 
+pub mod ecms;
 pub mod modes;
 
 use blocks::foc::TorqueLimits;
@@ -30,6 +31,7 @@ use statig::blocking::StateMachine;
 use statig::prelude::IntoStateMachineExt;
 use vehicle::{MPH_TO_MPS, RPM_TO_RADPS, Vehicle};
 
+use ecms::{Ecms, EcmsInputs, EcmsTuning};
 use modes::{Conditions, ModeLogic, ModeParams};
 
 /// Rate of the engine speed target (rad/s²): cranking, speed changes, stopping.
@@ -106,6 +108,9 @@ pub struct HvcEcu {
     idle_radps: f64,
     max_engine_radps: f64,
     mg1_max_radps: f64,
+    /// `Some`: the ECMS build (start/stop and the hybrid power from
+    /// [`ecms`]); `None`: the rule-based HVC of Fig. 4.2.
+    ecms: Option<Ecms>,
 }
 
 impl std::fmt::Debug for HvcEcu {
@@ -136,6 +141,26 @@ impl HvcEcu {
             ));
         }
         Ok(HvcEcu::tuned(v, &t))
+    }
+
+    /// The ECMS build's HVC (`hvc_ecu_ecms`), with `[units.hvc_ecu.params]`
+    /// read as [`EcmsTuning`].
+    pub fn ecms_from_params(v: &Vehicle, params: &toml::Table) -> Result<HvcEcu, String> {
+        let t: EcmsTuning = bus::run::parse_params(UnitId::HvcEcu, params)?;
+        t.validate()?;
+        Ok(HvcEcu::with_ecms(v, &t))
+    }
+
+    /// The HVC with ECMS energy management.
+    pub fn with_ecms(v: &Vehicle, t: &EcmsTuning) -> HvcEcu {
+        let mut h = HvcEcu::tuned(v, &HvcTuning { battery_limit_margin_frac: t.battery_limit_margin_frac });
+        h.ecms = Some(Ecms::new(v, t));
+        h
+    }
+
+    /// The ECMS state, in the ECMS build.
+    pub fn ecms(&self) -> Option<&Ecms> {
+        self.ecms.as_ref()
     }
 
     pub fn tuned(v: &Vehicle, t: &HvcTuning) -> HvcEcu {
@@ -171,6 +196,7 @@ impl HvcEcu {
             idle_radps: idle,
             max_engine_radps: e.max_speed_rpm * RPM_TO_RADPS,
             mg1_max_radps: mg1_limits.max_speed_radps,
+            ecms: None,
         }
     }
 
@@ -217,6 +243,35 @@ impl Controller for HvcEcu {
         self.braking_time_s = if torque_req < 0.0 { self.braking_time_s + TICK_S } else { 0.0 };
         let power_req = (torque_req * wheel_w).max(0.0);
 
+        // the engine speed range MG1's speed limit allows (Eq. 15)
+        let g_max = 0.95 * self.mg1_max_radps;
+        let w_lo = ((-g_max - r.k2 * s.mg2_speed_radps) / r.k1).max(self.idle_radps);
+        let w_hi = ((g_max - r.k2 * s.mg2_speed_radps) / r.k1).min(self.max_engine_radps).max(w_lo);
+        let dis_lim = self.battery_margin * s.battery_discharge_limit_w;
+        let chg_lim = self.battery_margin * s.battery_charge_limit_w;
+        let engine_wanted = match self.ecms.as_mut() {
+            Some(ecms) => {
+                let c = &v.spec.control;
+                let in_hybrid = self.last_state == HvcState::Hybrid;
+                let hybrid_speed =
+                    if in_hybrid { c.hybrid_exit_speed_mph } else { c.hybrid_min_speed_mph } * MPH_TO_MPS;
+                let x = EcmsInputs {
+                    soc_frac: s.battery_soc_frac,
+                    wheel_torque_req_nm: torque_req,
+                    q_req_nm: if torque_req > 0.0 { torque_req / r.wheel_per_mg2_torque() } else { 0.0 },
+                    mg2_speed_radps: s.mg2_speed_radps,
+                    mg1_limit_nm: self.mg1_limits.limit_nm(s.mg1_speed_radps, -1.0).0,
+                    mg2_limit_nm: self.mg2_limits.limit_nm(s.mg2_speed_radps, -1.0).0,
+                    hybrid_possible: speed > hybrid_speed,
+                    engine_speed_lo_radps: w_lo,
+                    engine_speed_hi_radps: w_hi,
+                    discharge_limit_w: dis_lim,
+                    charge_limit_w: chg_lim,
+                };
+                Some(ecms.step(&x, TICK_S).engine_wanted)
+            }
+            None => None,
+        };
         self.modes.handle(&Conditions {
             dt_s: TICK_S,
             soc_frac: s.battery_soc_frac,
@@ -226,6 +281,7 @@ impl Controller for HvcEcu {
             braking_time_s: self.braking_time_s,
             engine_running: inputs.engine.engine_state_enum == EngineState::Running as u32,
             engine_speed_radps: s.engine_speed_radps,
+            engine_wanted,
         });
         let state = self.state();
         let entered = state != self.last_state;
@@ -242,8 +298,6 @@ impl Controller for HvcEcu {
         } else {
             1.0
         };
-        let dis_lim = self.battery_margin * s.battery_discharge_limit_w;
-        let chg_lim = self.battery_margin * s.battery_charge_limit_w;
         let clutch = state == HvcState::EvEngineOff;
         // with the clutch released MG1's torque is set by its own loop; the
         // HVC budgets the battery around what it does now
@@ -287,15 +341,19 @@ impl Controller for HvcEcu {
             HvcState::EngineStarting | HvcState::EngineIdle => self.idle_radps,
             HvcState::EngineStopping => 0.0,
             HvcState::Hybrid => {
-                let p_charge = v.charge_power.eval(s.battery_soc_frac).min(0.8 * chg_lim);
-                let p_engine =
-                    (power_req + p_charge).max(v.spec.control.engine_min_power_w).min(v.optimal_line.max_power_w);
+                let p_engine = match self.ecms.as_mut() {
+                    Some(ecms) => {
+                        if entered {
+                            ecms.reset_power(s.engine_torque_nm.max(0.0) * s.engine_speed_radps);
+                        }
+                        ecms.decision().engine_power_w
+                    }
+                    None => power_req + v.charge_power.eval(s.battery_soc_frac).min(0.8 * chg_lim),
+                };
+                let p_engine = p_engine.max(v.spec.control.engine_min_power_w).min(v.optimal_line.max_power_w);
                 out.engine_power_req_w = p_engine;
                 // Eq. 15 bounds the engine speed by MG1's speed limit
-                let g_max = 0.95 * self.mg1_max_radps;
-                let lo = ((-g_max - r.k2 * w_m) / r.k1).max(self.idle_radps);
-                let hi = ((g_max - r.k2 * w_m) / r.k1).min(self.max_engine_radps);
-                v.optimal_line.speed_for_power_radps(p_engine).clamp(lo, hi.max(lo))
+                v.optimal_line.speed_for_power_radps(p_engine).clamp(w_lo, w_hi)
             }
         };
         if entered && matches!(state, HvcState::EngineStarting | HvcState::EngineStopping | HvcState::Hybrid) {

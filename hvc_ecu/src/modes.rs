@@ -62,6 +62,10 @@ pub struct Conditions {
     /// The engine ECU reports the engine fuelled and firing.
     pub engine_running: bool,
     pub engine_speed_radps: f64,
+    /// `Some`: an energy management strategy (ECMS) decides when the engine
+    /// runs, in place of the SOC rules; the emergency SOC, the high SOC,
+    /// the braking rule and the hybrid speeds still hold.
+    pub engine_wanted: Option<bool>,
 }
 
 /// Shared storage of the statechart.
@@ -84,6 +88,8 @@ impl ModeLogic {
     fn start_rule(&self, c: &Conditions) -> Option<u32> {
         if c.soc_frac < self.p.soc_emergency_frac {
             Some(start_reason::SOC_EMERGENCY)
+        } else if let Some(wanted) = c.engine_wanted {
+            (wanted && c.torque_req_nm > 0.0 && c.soc_frac < self.p.soc_high_frac).then_some(start_reason::ECMS)
         } else if c.torque_req_nm > 0.0 && c.soc_frac < self.p.soc_low_frac {
             Some(start_reason::SOC_LOW)
         } else if self.p.engine_start_power_w.is_some_and(|p| c.torque_req_nm > 0.0 && c.power_req_w > p) {
@@ -136,14 +142,17 @@ impl ModeLogic {
     fn engine_idle(&mut self, event: &Conditions) -> Outcome<State> {
         self.time_in_state_s += event.dt_s;
         let p = &self.p;
+        let emergency = event.soc_frac < p.soc_emergency_frac;
         if event.braking_time_s > p.brake_clutch_time_s
-            || (event.soc_frac >= p.soc_high_frac && event.soc_frac >= p.soc_emergency_frac)
+            || (event.soc_frac >= p.soc_high_frac && !emergency)
+            || (event.engine_wanted == Some(false) && !emergency)
         {
             Transition(State::engine_stopping())
         } else if (event.torque_req_nm > 0.0
             && event.speed_mps > p.hybrid_min_speed_mps
-            && event.soc_frac < p.soc_high_frac)
-            || event.soc_frac < p.soc_emergency_frac
+            && event.soc_frac < p.soc_high_frac
+            && event.engine_wanted != Some(false))
+            || emergency
         {
             Transition(State::hybrid())
         } else {
@@ -157,11 +166,10 @@ impl ModeLogic {
     fn hybrid(&mut self, event: &Conditions) -> Outcome<State> {
         self.time_in_state_s += event.dt_s;
         let p = &self.p;
-        if event.soc_frac >= p.soc_high_frac {
+        let emergency = event.soc_frac < p.soc_emergency_frac;
+        if event.soc_frac >= p.soc_high_frac || (event.engine_wanted == Some(false) && !emergency) {
             Transition(State::engine_stopping())
-        } else if event.torque_req_nm < 0.0
-            || (event.speed_mps < p.hybrid_exit_speed_mps && event.soc_frac >= p.soc_emergency_frac)
-        {
+        } else if event.torque_req_nm < 0.0 || (event.speed_mps < p.hybrid_exit_speed_mps && !emergency) {
             Transition(State::engine_idle())
         } else {
             Handled

@@ -32,6 +32,7 @@ fn calm() -> Conditions {
         braking_time_s: 0.0,
         engine_running: false,
         engine_speed_radps: 0.0,
+        engine_wanted: None,
     }
 }
 

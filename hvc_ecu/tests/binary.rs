@@ -10,3 +10,12 @@ fn command_line_and_bad_input() {
         panic!("{e}");
     }
 }
+
+#[test]
+fn ecms_build_command_line_and_bad_input() {
+    if let Err(e) =
+        bus::unit::check_binary_cli(std::path::Path::new(env!("CARGO_BIN_EXE_hvc_ecu_ecms")), bus::UnitId::HvcEcu)
+    {
+        panic!("{e}");
+    }
+}

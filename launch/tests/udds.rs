@@ -35,13 +35,22 @@ struct Checked {
     engine_speed_err_rms_rpm: f64,
 }
 
-/// Runs UDDS, checking the invariants on every tick.
+/// Runs UDDS with the rule-based HVC, checking the invariants on every tick.
 fn run_udds(name: &str) -> Checked {
+    run_udds_with(name, false)
+}
+
+/// Runs UDDS (with the ECMS build's HVC if `ecms`), checking the invariants
+/// on every tick.
+fn run_udds_with(name: &str, ecms: bool) -> Checked {
     let v = vehicle(name);
     let (k1, k2, rho1, rho2) = eq15_from_teeth(&v);
     let cycle = Cycle::udds().unwrap();
     let ticks = (cycle.duration_s() * 1000.0) as u64;
     let mut net = InProcessNetwork::new(&v, cycle.clone(), 0.65);
+    if ecms {
+        net.hvc = hvc_ecu::HvcEcu::with_ecms(&v, &hvc_ecu::ecms::EcmsTuning::default());
+    }
     let mut sb = SummaryBuilder::new(cycle, net.plant.sensors());
     let mut prev: Option<BusFrames> = None;
     let (mut hybrid_ticks, mut released_ticks) = (0u64, 0u64);
@@ -134,4 +143,38 @@ fn prius_2010_closes_its_energy_books_and_reports_fuel_economy() {
     // the start rules of the Prius file include its power-demand extension
     assert!(s.engine_start_events.iter().all(|e| e.reason != "none"));
     let _ = HvcState::EvEngineOff;
+}
+
+/// Charge-sustaining: the SOC ends within this of where it started.
+const SUSTAINED_SOC_FRAC: f64 = 0.01;
+
+#[test]
+fn ecms_hvc_is_charge_sustaining_and_beats_the_rules_on_the_seed_vehicle() {
+    let rules = run_udds("seed-2013").summary;
+    let c = run_udds_with("seed-2013", true);
+    let s = &c.summary;
+    eprintln!("{}", s.table());
+    assert!((s.soc_end - s.soc_start).abs() <= SUSTAINED_SOC_FRAC, "SOC {} -> {}", s.soc_start, s.soc_end);
+    assert!(s.soc_min >= 0.55 && s.soc_max <= 0.72, "SOC {}..{}", s.soc_min, s.soc_max);
+    assert!(s.trace_violations <= rules.trace_violations);
+    assert!(s.speed_error_rms_mph <= 0.3, "rms {}", s.speed_error_rms_mph);
+    let (e, r) = (s.mpg_soc_corrected.unwrap(), rules.mpg_soc_corrected.unwrap());
+    assert!(e >= 1.05 * r, "ECMS {e:.1} mpg vs rules {r:.1} mpg (SOC-corrected)");
+    // every start is the strategy's (or the emergency rule's), and the statechart shell still holds
+    assert!(s.engine_start_events.iter().all(|e| e.reason == "ecms_cost" || e.reason == "soc_emergency"));
+    assert!(c.hybrid_ticks > 10_000 && c.released_ticks > c.hybrid_ticks);
+    assert!(c.engine_speed_err_rms_rpm < 25.0, "engine speed tracking {} rpm rms", c.engine_speed_err_rms_rpm);
+    assert!(s.fault_ticks.is_empty(), "{:?}", s.fault_ticks);
+    assert!(s.energy_audit.closure_error_frac < 0.005, "closure {}", s.energy_audit.closure_error_frac);
+}
+
+#[test]
+fn ecms_hvc_is_charge_sustaining_on_the_prius() {
+    let c = run_udds_with("prius-2010", true);
+    let s = &c.summary;
+    eprintln!("{}", s.table());
+    assert!((s.soc_end - s.soc_start).abs() <= SUSTAINED_SOC_FRAC, "SOC {} -> {}", s.soc_start, s.soc_end);
+    assert_eq!(s.trace_violations, 0);
+    assert!(s.fault_ticks.is_empty(), "{:?}", s.fault_ticks);
+    assert!(s.energy_audit.closure_error_frac < 0.005, "closure {}", s.energy_audit.closure_error_frac);
 }

@@ -228,6 +228,7 @@ fn reason_name(r: u32) -> &'static str {
         start_reason::SOC_LOW => "soc_low_and_torque_request",
         start_reason::SOC_EMERGENCY => "soc_emergency",
         start_reason::POWER_DEMAND => "power_demand",
+        start_reason::ECMS => "ecms_cost",
         _ => "none",
     }
 }
