@@ -148,6 +148,42 @@ impl<S: Service> ProgressWatch<S> {
     }
 }
 
+/// The launcher's view of the units' announcements before tick 0 (the plant
+/// checks them too; the launcher knows which process it started as which
+/// unit, so it can say which binary is wrong).
+pub struct AnnounceWatch<S: Service> {
+    _node: Node<S>,
+    sub: Subscriber<S, Announce, ()>,
+}
+
+impl<S: Service> Debug for AnnounceWatch<S> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("AnnounceWatch")
+    }
+}
+
+impl<S: Service> AnnounceWatch<S> {
+    pub fn open(prefix: &str, root: &Path, name: &str) -> Result<AnnounceWatch<S>, NetError> {
+        let cfg = config(prefix, root)?;
+        let node = node_with::<S>(&cfg, name, SignalHandlingMode::Disabled)?;
+        let sub = pubsub::<S, Announce>(&node, "announce", 0, "bus::Announce.v2")?
+            .subscriber_builder()
+            .buffer_size(8)
+            .create()
+            .map_err(|e| setup("announce subscriber", e))?;
+        Ok(AnnounceWatch { _node: node, sub })
+    }
+
+    /// Every announcement since the last call.
+    pub fn drain(&self) -> Vec<Announce> {
+        let mut out = Vec::new();
+        while let Ok(Some(s)) = self.sub.receive() {
+            out.push(*s);
+        }
+        out
+    }
+}
+
 /// Removes the stale resources of every dead node of a run (its processes
 /// were killed). Returns how many nodes were cleaned.
 pub fn cleanup_dead_nodes(prefix: &str, root: &Path) -> Result<usize, NetError> {
@@ -669,6 +705,8 @@ pub fn run_plant<S: Service, P: PlantSide>(
         }
         std::thread::sleep(Duration::from_millis(5));
     }
+    // tick 0 is next: the launcher stops judging announcements
+    let _ = progress.send_copy(Progress { tick: 0, ticks_total: ticks });
     // row: the frames of tick k; before tick 0 the controller frames are the zero defaults
     let mut row = BusFrames::default();
     let probe_n = net.probe_ticks.min(ticks) as usize;

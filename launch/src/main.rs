@@ -127,6 +127,11 @@ struct RunArgs {
     raster_ms: Option<u64>,
     #[command(flatten)]
     o: CommonArgs,
+    /// Run this unit's binary instead of the workspace's (repeatable), e.g.
+    /// `--swap hvc_ecu=target/release/hvc_ecu_ecms`; also settable in the
+    /// network file as `[units.UNIT] binary`.
+    #[arg(long, value_name = "UNIT=BINARY", value_parser = launch::run::parse_swap)]
+    swap: Vec<(bus::UnitId, PathBuf)>,
     /// Also write signals.csv.
     #[arg(long)]
     csv: bool,
@@ -142,6 +147,7 @@ fn parse_duration(s: &str) -> Result<f64, String> {
 
 fn overrides(o: &CommonArgs, raster_ms: Option<u64>, csv: bool) -> Overrides {
     Overrides {
+        swaps: Vec::new(),
         vehicle: o.vehicle.clone(),
         cycle: o.cycle.clone(),
         duration_s: o.duration,
@@ -161,7 +167,8 @@ fn stop_flag() -> Arc<AtomicBool> {
 }
 
 fn run(a: RunArgs) -> Result<(), Failure> {
-    let spec = RunSpec::resolve(&a.network, &overrides(&a.o, a.raster_ms, a.csv))?;
+    let o = Overrides { swaps: a.swap.clone(), ..overrides(&a.o, a.raster_ms, a.csv) };
+    let spec = RunSpec::resolve(&a.network, &o)?;
     let dir = a.out.unwrap_or_else(|| {
         let stem = a.network.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into());
         PathBuf::from("out").join(format!("{stem}-{}", spec.vehicle.name()))
@@ -172,8 +179,22 @@ fn run(a: RunArgs) -> Result<(), Failure> {
     let summary =
         if a.in_process { run_in_process(&spec, &out)? } else { launch::process::run_network(&spec, &out, &stop)? };
     print!("{}", summary.table());
+    for line in swapped_lines(&spec, &summary) {
+        println!("  {:<12} {line}", "swapped");
+    }
     println!("  {:<12} {}", "written", dir.display());
     Ok(())
+}
+
+/// "hvc_ecu = target/release/hvc_ecu_ecms (hvc_ecu_ecms 0.1.0)" for each swapped unit.
+fn swapped_lines(spec: &RunSpec, summary: &record::Summary) -> Vec<String> {
+    spec.swapped()
+        .iter()
+        .map(|(u, b)| {
+            let build = summary.processes.iter().find(|p| p.unit == u.name()).map(|p| p.build.clone());
+            format!("{} = {} ({})", u.name(), b.display(), build.unwrap_or_else(|| "build unknown".into()))
+        })
+        .collect()
 }
 
 fn bench_network(network: Option<PathBuf>, o: CommonArgs, runs: u32) -> Result<(), Failure> {

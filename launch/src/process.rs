@@ -14,6 +14,7 @@
 
 use std::fs::File;
 use std::io::{BufRead, BufReader};
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::Arc;
@@ -22,10 +23,10 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use bus::UnitId;
-use bus::net::ProgressWatch;
+use bus::net::{AnnounceWatch, ProgressWatch, differing_frames};
 use bus::run::{RunFile, UnitRun};
 use bus::unit::{EXIT_INPUT, EXIT_REFUSED, EXIT_TERMINATED};
+use bus::{Announce, INTERFACE_HASH, UnitId};
 use iceoryx2::prelude::ipc;
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
@@ -42,6 +43,8 @@ pub const IOX_ROOT: &str = "/tmp/hev/";
 const READY_TIMEOUT: Duration = Duration::from_secs(10);
 /// How long children get between SIGTERM and SIGKILL.
 const STOP_GRACE: Duration = Duration::from_secs(2);
+/// The plant waits this much longer for announcements than the launcher.
+const PLANT_ANNOUNCE_MARGIN_S: f64 = 3.0;
 /// Lines of a failed unit's stderr to show.
 const TAIL_LINES: usize = 12;
 
@@ -91,6 +94,9 @@ struct Unit {
     log: PathBuf,
     child: Child,
     status: Option<ExitStatus>,
+    started: Instant,
+    /// Its announcement, once the launcher has seen one that checks out.
+    announced: bool,
 }
 
 impl Unit {
@@ -136,7 +142,10 @@ fn spawn(
 ) -> Result<Unit, Failure> {
     let log = logs.join(format!("{}.log", id.name()));
     let err = File::create(&log).with_context(|| format!("creating {}", log.display()))?;
+    // its own process group: stopping the unit stops whatever it started
+    // (a wrapper script's children too)
     let child = Command::new(binary)
+        .process_group(0)
         .args(args)
         .arg("--run")
         .arg(run_file)
@@ -145,27 +154,82 @@ fn spawn(
         .stderr(err)
         .spawn()
         .map_err(|e| Failure::Input(format!("{}: cannot start {}: {e}", id.name(), binary.display())))?;
-    Ok(Unit { id, binary: binary.to_path_buf(), log, child, status: None })
+    Ok(Unit { id, binary: binary.to_path_buf(), log, child, status: None, started: Instant::now(), announced: false })
 }
 
-/// Sends SIGTERM to every child still running, waits up to [`STOP_GRACE`],
-/// then SIGKILLs the rest. Only these PIDs, which this launcher started.
+/// Sends SIGTERM to every child's process group, waits up to
+/// [`STOP_GRACE`] for the children, then SIGKILLs the groups. Only these
+/// groups, which this launcher started (each child leads its own).
 fn stop_all(units: &mut [Unit]) {
+    let group = |u: &Unit| Pid::from_raw(-(u.pid() as i32));
     for u in units.iter_mut() {
-        if u.poll().is_none() {
-            let _ = kill(Pid::from_raw(u.pid() as i32), Signal::SIGTERM);
-        }
+        // also when the child itself is gone: what it started may not be
+        let _ = kill(group(u), Signal::SIGTERM);
     }
     let t0 = Instant::now();
     while t0.elapsed() < STOP_GRACE && units.iter_mut().any(|u| u.poll().is_none()) {
         std::thread::sleep(Duration::from_millis(10));
     }
     for u in units.iter_mut() {
+        let _ = kill(group(u), Signal::SIGKILL);
         if u.poll().is_none() {
-            let _ = u.child.kill();
             u.status = u.child.wait().ok();
         }
     }
+}
+
+/// Matches announcements to the processes the launcher started: each must
+/// name the unit it was started as and carry this build's interface hash.
+fn check_announcements(units: &mut [Unit], heard: &[Announce]) -> Result<(), Failure> {
+    for a in heard {
+        let claimed = a.unit_id();
+        // the process itself, or (a wrapper that did not exec) the unit it claims
+        let Some(u) = units.iter_mut().skip(1).find(|u| u.pid() == a.pid) else {
+            if let Some(c) = claimed
+                && let Some(u) = units.iter_mut().skip(1).find(|u| u.id == c)
+            {
+                check_interface(u, a)?;
+                u.announced = true;
+            }
+            continue;
+        };
+        if claimed != Some(u.id) {
+            let as_what = claimed.map(|c| c.name().to_string()).unwrap_or_else(|| format!("unit number {}", a.unit));
+            return Err(Failure::Input(format!(
+                "{} (pid {}, {}) announced itself as {as_what} (build {}); the binary given for {} must be a build of {}",
+                u.id.name(),
+                u.pid(),
+                u.binary.display(),
+                a.build(),
+                u.id.name(),
+                u.id.name()
+            )));
+        }
+        check_interface(u, a)?;
+        u.announced = true;
+    }
+    Ok(())
+}
+
+fn check_interface(u: &Unit, a: &Announce) -> Result<(), Failure> {
+    if a.interface_hash == INTERFACE_HASH {
+        return Ok(());
+    }
+    let diff = differing_frames(a);
+    let frames = if diff.is_empty() {
+        "the frame layouts differ".to_string()
+    } else {
+        format!("frames that differ: {}", diff.join(", "))
+    };
+    Err(Failure::Input(format!(
+        "refusing {} (pid {}, {}, build {}) before tick 0: its interface hash is {:016x}, this network's is {:016x}; {frames}; rebuild it against this workspace's `bus`",
+        u.id.name(),
+        a.pid,
+        u.binary.display(),
+        a.build(),
+        a.interface_hash,
+        INTERFACE_HASH
+    )))
 }
 
 fn failure_message(u: &Unit, status: &ExitStatus, when: &str) -> String {
@@ -256,7 +320,9 @@ fn start(spec: &RunSpec, out: &Output, stop: &Arc<AtomicBool>, kind: Kind) -> Re
         record_csv: spec.record_csv,
         wait: spec.wait,
         stall_timeout_s: spec.stall_timeout_s,
-        announce_timeout_s: spec.announce_timeout_s,
+        // the launcher judges the announcements first (it knows which
+        // process it started as which unit); the plant's own limit is later
+        announce_timeout_s: spec.announce_timeout_s + PLANT_ANNOUNCE_MARGIN_S,
         latency_probe_ticks: spec.latency_probe_ticks,
         max_wall_s: spec.max_wall_s,
         units: binaries
@@ -335,6 +401,9 @@ fn supervise(
         std::thread::sleep(Duration::from_millis(2));
     }
     units.push(plant);
+    // the launcher listens to the announcements too: it knows which process
+    // it started as which unit
+    let announcements = AnnounceWatch::<ipc::Service>::open(prefix, root, "launch_announce").ok();
     for (u, bin, args) in &binaries[1..] {
         match spawn(*u, bin, args, run_file, logs, Stdio::null()) {
             Ok(x) => units.push(x),
@@ -347,14 +416,40 @@ fn supervise(
     let watch = ProgressWatch::<ipc::Service>::open(prefix, root, "launch").ok();
     let bar = progress_bar(spec.ticks, out.progress);
     let started = Instant::now();
+    let announce_limit = Duration::from_secs_f64(spec.announce_timeout_s);
     let mut last_tick = 0u64;
+    // the plant reports progress from tick 0 on (after every unit is ready)
+    let mut ticking = false;
     let outcome: Result<(), Failure> = loop {
         if stop.load(Ordering::Relaxed) {
             break Err(Failure::Interrupted);
         }
         if let Some(p) = watch.as_ref().and_then(|w| w.latest()) {
             last_tick = p.tick;
+            ticking = true;
             crate::run::update_bar(&bar, p.tick, started);
+        }
+        // before tick 0: is every controller the unit it was started as, of
+        // this interface, and has it said so in time?
+        if !ticking && let Some(w) = &announcements {
+            if let Err(e) = check_announcements(&mut units, &w.drain()) {
+                break Err(e);
+            }
+            for u in units.iter_mut() {
+                u.poll();
+            }
+            if let Some(u) =
+                units[1..].iter().find(|u| !u.announced && u.started.elapsed() > announce_limit && u.status.is_none())
+            {
+                break Err(Failure::Input(format!(
+                    "{} (pid {}, {}) did not announce itself within {:.1} s of starting; a unit binary of this network announces its unit and interface on the run's `announce` service before tick 0 (is it a build of this project's {}?)",
+                    u.id.name(),
+                    u.pid(),
+                    u.binary.display(),
+                    spec.announce_timeout_s,
+                    u.id.name()
+                )));
+            }
         }
         // the plant done: the controllers follow it out
         if let Some(st) = units[0].poll() {
@@ -370,7 +465,14 @@ fn supervise(
                 }
                 break Ok(());
             }
-            let when = if last_tick == 0 {
+            // a refusal: the launcher's account names the binary it started
+            if !ticking
+                && let Some(w) = &announcements
+                && let Err(e) = check_announcements(&mut units, &w.drain())
+            {
+                break Err(e);
+            }
+            let when = if !ticking {
                 "before tick 0".to_string()
             } else {
                 format!("at about {:.1} s simulated", last_tick as f64 * bus::TICK_S)
@@ -382,28 +484,48 @@ fn supervise(
                 _ => Failure::Runtime(anyhow::anyhow!(msg)),
             });
         }
-        // a controller gone while the plant runs ends the run; status 0 only
-        // comes after the plant has ended the run, so that one waits for it
-        if let Some(i) = (1..units.len()).find(|&i| units[i].poll().is_some_and(|st| !st.success())) {
-            // the plant may have a better account (a refusal): give it a moment
+        // a controller gone while the plant runs ends the run (status 0
+        // included: a unit ends only after the plant has ended the run)
+        if let Some(i) = (1..units.len()).find(|&i| units[i].poll().is_some()) {
+            if let Some(p) = watch.as_ref().and_then(|w| w.latest()) {
+                last_tick = p.tick;
+            }
+            if last_tick >= spec.ticks && units[i].status.is_some_and(|st| st.success()) {
+                // the plant has ended the run: the controllers leave first
+                if units[0].poll().is_none() {
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+                continue;
+            }
+            // the plant may be ending the run, or have a better account (a refusal): give it a moment
             let t = Instant::now();
             while t.elapsed() < Duration::from_millis(1500) && units[0].poll().is_none() {
                 std::thread::sleep(Duration::from_millis(5));
             }
             let plant_st = units[0].poll();
+            let st = units[i].status.unwrap_or_default();
+            if st.success() && plant_st.is_some_and(|p| p.success()) {
+                continue; // the run ended; the plant's branch above reports it
+            }
             if let Some(pst) = plant_st
                 && pst.code() == Some(EXIT_REFUSED as i32)
             {
                 break Err(Failure::Input(failure_message(&units[0], &pst, "before tick 0")));
             }
-            let st = units[i].status.unwrap_or_default();
-            let when = if last_tick == 0 {
-                "before the run got going".to_string()
+            let when = if !ticking && !units[i].announced {
+                "before it announced itself".to_string()
+            } else if !ticking {
+                "before tick 0".to_string()
+            } else if last_tick == 0 {
+                "at the start of the run".to_string()
             } else {
                 format!("at about {:.1} s simulated", last_tick as f64 * bus::TICK_S)
             };
-            let msg = failure_message(&units[i], &st, &when);
-            break Err(if st.code() == Some(EXIT_INPUT as i32) || st.code() == Some(EXIT_REFUSED as i32) {
+            let mut msg = failure_message(&units[i], &st, &when);
+            if st.success() {
+                msg.push_str("\n  (a unit ends only when the plant ends the run)");
+            }
+            break Err(if st.code() == Some(EXIT_INPUT as i32) || st.code() == Some(EXIT_REFUSED as i32) || !ticking {
                 Failure::Input(msg)
             } else {
                 Failure::Runtime(anyhow::anyhow!(msg))

@@ -22,7 +22,9 @@ use crate::network::{Network, UnitConfig};
 /// Default record raster.
 pub const DEFAULT_RASTER_MS: u64 = 10;
 pub const DEFAULT_STALL_TIMEOUT_S: f64 = 10.0;
-pub const DEFAULT_ANNOUNCE_TIMEOUT_S: f64 = 10.0;
+/// How long a unit may take to announce itself after it is started (a unit
+/// of this project takes milliseconds).
+pub const DEFAULT_ANNOUNCE_TIMEOUT_S: f64 = 5.0;
 
 /// What to run, after the network file and the command line are combined.
 #[derive(Debug, Clone)]
@@ -61,6 +63,29 @@ pub struct Overrides {
     pub initial_soc_frac: Option<f64>,
     pub spin_us: Option<u32>,
     pub csv: bool,
+    /// `--swap UNIT=BINARY`: these units run these binaries.
+    pub swaps: Vec<(UnitId, PathBuf)>,
+}
+
+/// Parses `UNIT=BINARY` (a controller's name and a path).
+pub fn parse_swap(s: &str) -> Result<(UnitId, PathBuf), String> {
+    let known = || UnitId::ALL[1..].iter().map(|u| u.name()).collect::<Vec<_>>().join(", ");
+    let Some((unit, binary)) = s.split_once('=') else {
+        return Err(format!("`{s}`: expected UNIT=BINARY, e.g. hvc_ecu=target/release/hvc_ecu_ecms"));
+    };
+    let Some(u) = UnitId::from_name(unit.trim()) else {
+        return Err(format!("`{unit}` is not a unit; the units that can be swapped are {}", known()));
+    };
+    if u == UnitId::Plant {
+        return Err(format!(
+            "the plant cannot be swapped: it is the simulator every ECU is checked against; swap one of {}",
+            known()
+        ));
+    }
+    if binary.trim().is_empty() {
+        return Err(format!("`{s}`: no binary after `=`"));
+    }
+    Ok((u, PathBuf::from(binary.trim())))
 }
 
 impl RunSpec {
@@ -88,6 +113,18 @@ impl RunSpec {
                 b.soc_max_frac
             )));
         }
+        let mut units = net.units.clone();
+        let mut swapped = Vec::new();
+        for (u, path) in &o.swaps {
+            if swapped.contains(u) {
+                return Err(Failure::Input(format!("--swap {}: given twice", u.name())));
+            }
+            swapped.push(*u);
+            crate::process::check_binary(*u, path, false)?;
+            if let Some(c) = units.get_mut(u) {
+                c.binary = Some(path.clone());
+            }
+        }
         let mut wait = net.file.wait;
         if let Some(s) = o.spin_us {
             wait.spin_us = s;
@@ -100,7 +137,7 @@ impl RunSpec {
             wait,
             stall_timeout_s: net.file.timeouts.stall_s.unwrap_or(DEFAULT_STALL_TIMEOUT_S),
             announce_timeout_s: net.file.timeouts.announce_s.unwrap_or(DEFAULT_ANNOUNCE_TIMEOUT_S),
-            units: net.units.clone(),
+            units,
             record: true,
             latency_probe_ticks: 0,
             cpus: BTreeMap::new(),
@@ -114,6 +151,11 @@ impl RunSpec {
         // the parameters are checked here, before anything starts
         spec.network().map_err(|e| Failure::Input(format!("{}: {e}", network.display())))?;
         Ok(spec)
+    }
+
+    /// The units that run another binary than the workspace's build.
+    pub fn swapped(&self) -> Vec<(UnitId, PathBuf)> {
+        self.units.iter().filter_map(|(u, c)| c.binary.clone().map(|b| (*u, b))).collect()
     }
 
     /// Every unit's parameters.
@@ -156,6 +198,13 @@ pub fn record_options(spec: &RunSpec, dir: &Path, mode: &str) -> RecordOptions {
 /// Runs the network in one process and writes `summary.json` and
 /// `record.mf4` (and `signals.csv`) to the output directory.
 pub fn run_in_process(spec: &RunSpec, out: &Output) -> Result<Summary, Failure> {
+    if let Some((u, b)) = spec.swapped().first() {
+        return Err(Failure::Input(format!(
+            "{} runs {}, another build: one process steps only this build's units; run it as a network (without --in-process)",
+            u.name(),
+            b.display()
+        )));
+    }
     let mut recorder = Recorder::create(&record_options(spec, &out.dir, "in one process"))?;
     let mut net = spec.network().map_err(Failure::Input)?;
     let mut summary = SummaryBuilder::new(spec.cycle.clone(), net.plant.sensors());
