@@ -574,7 +574,17 @@ pub trait PlantSide {
     fn sensors(&self) -> Sensors;
     /// Applies the controllers' frames of tick `k` and advances to `k + 1`.
     fn step(&mut self, frames: &BusFrames);
+    /// Makes the bus frame of the current tick `k` in `row`, which holds the
+    /// controller frames of `k - 1`: by default it sets `Sensors(k)`. A
+    /// replay puts the recorded frames there instead.
+    fn bus_frame(&mut self, row: &mut BusFrames) {
+        row.sensors = self.sensors();
+    }
 }
+
+/// Every controller, in frame order (driver, hvc_ecu, engine_ecu, mg1_ecu,
+/// mg2_ecu), is a live process.
+pub const ALL_LIVE: [bool; 5] = [true; 5];
 
 /// Which frames differ between an announcement and this build.
 pub fn differing_frames(a: &Announce) -> Vec<&'static str> {
@@ -627,8 +637,24 @@ pub fn run_plant<S: Service, P: PlantSide>(
     net: &NetSettings,
     ticks: u64,
     ready: impl FnOnce(),
+    observe: impl FnMut(&BusFrames) -> Result<(), NetError>,
+) -> Result<PlantEnd, NetError> {
+    run_plant_with::<S, P>(plant, net, ticks, ALL_LIVE, ready, observe)
+}
+
+/// [`run_plant`] with only the controllers marked in `live` (frame order)
+/// as processes; the others' frames are whatever
+/// [`PlantSide::bus_frame`] puts in the row (a replay: the recorded ones),
+/// and a process that announces one of them is refused.
+pub fn run_plant_with<S: Service, P: PlantSide>(
+    plant: &mut P,
+    net: &NetSettings,
+    ticks: u64,
+    live: [bool; 5],
+    ready: impl FnOnce(),
     mut observe: impl FnMut(&BusFrames) -> Result<(), NetError>,
 ) -> Result<PlantEnd, NetError> {
+    let is_live = |u: UnitId| u != UnitId::Plant && live[u.index() - 1];
     let cfg = config(&net.prefix, &net.root)?;
     let node = node::<S>(&cfg, UnitId::Plant.name())?;
     let announce = pubsub::<S, Announce>(&node, "announce", 0, "bus::Announce.v2")?
@@ -666,6 +692,18 @@ pub fn run_plant<S: Service, P: PlantSide>(
                             a.binary()
                         )));
                     }
+                    if !is_live(unit) {
+                        let expected: Vec<&str> =
+                            UnitId::ALL.iter().filter(|u| is_live(**u)).map(|u| u.name()).collect();
+                        return Err(NetError::Refused(format!(
+                            "{} announced itself (pid {}, binary {}, build {}), but this run expects only {}",
+                            unit.name(),
+                            a.pid,
+                            a.binary(),
+                            a.build(),
+                            expected.join(", ")
+                        )));
+                    }
                     if let Some(prev) = &heard[unit.index()]
                         && prev.pid != a.pid
                     {
@@ -687,7 +725,7 @@ pub fn run_plant<S: Service, P: PlantSide>(
         let missing: Vec<&str> = UnitId::ALL
             .iter()
             .skip(1)
-            .filter(|u| heard[u.index()].is_none_or(|a| a.state != Announce::READY))
+            .filter(|u| is_live(**u) && heard[u.index()].is_none_or(|a| a.state != Announce::READY))
             .map(|u| u.name())
             .collect();
         if missing.is_empty() {
@@ -725,7 +763,7 @@ pub fn run_plant<S: Service, P: PlantSide>(
         }
         let probing = (k as usize) < probe_n;
         // the bus frame: Sensors(k) and the controller frames of k - 1 (still in `row`)
-        row.sensors = plant.sensors();
+        plant.bus_frame(&mut row);
         if probing && let Some(p) = probe.as_mut() {
             p.bus_out_ns.push(crate::clock::monotonic_ns());
         }
@@ -733,7 +771,8 @@ pub fn run_plant<S: Service, P: PlantSide>(
             .send_copy(row)
             .map_err(|e| NetError::Protocol(format!("publishing the bus frame of tick {k}: {e:?}")))?;
         notify(&tick, TICK_EVENT, "tick")?;
-        let got = std::cell::Cell::new([false; 5]);
+        // the frames of controllers that are not live count as in
+        let got = std::cell::Cell::new(live.map(|l| !l));
         wait_until(
             &node,
             &done,
@@ -742,11 +781,21 @@ pub fn run_plant<S: Service, P: PlantSide>(
             || {
                 let before = got.get();
                 let mut g = before;
-                collect(&driver, k, &mut row.driver, &mut g[0])?;
-                collect(&hvc, k, &mut row.hvc, &mut g[1])?;
-                collect(&engine, k, &mut row.engine, &mut g[2])?;
-                collect(&mg1, k, &mut row.mg1, &mut g[3])?;
-                collect(&mg2, k, &mut row.mg2, &mut g[4])?;
+                if live[0] {
+                    collect(&driver, k, &mut row.driver, &mut g[0])?;
+                }
+                if live[1] {
+                    collect(&hvc, k, &mut row.hvc, &mut g[1])?;
+                }
+                if live[2] {
+                    collect(&engine, k, &mut row.engine, &mut g[2])?;
+                }
+                if live[3] {
+                    collect(&mg1, k, &mut row.mg1, &mut g[3])?;
+                }
+                if live[4] {
+                    collect(&mg2, k, &mut row.mg2, &mut g[4])?;
+                }
                 got.set(g);
                 if probing
                     && g != before

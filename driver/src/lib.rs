@@ -11,6 +11,19 @@ use vehicle::Vehicle;
 
 pub use cycle::{Cursor, Cycle, CycleError};
 
+/// The default speed-loop gain (N per (m/s) per kg).
+#[cfg(not(feature = "alt-gain"))]
+pub const SPEED_KP_PER_S: f64 = 2.0;
+/// The `alt-gain` test build's: 5 % higher.
+#[cfg(feature = "alt-gain")]
+pub const SPEED_KP_PER_S: f64 = 2.1;
+
+/// The build label a driver binary announces.
+#[cfg(not(feature = "alt-gain"))]
+pub const BUILD: &str = concat!(env!("CARGO_PKG_NAME"), " ", env!("CARGO_PKG_VERSION"));
+#[cfg(feature = "alt-gain")]
+pub const BUILD: &str = concat!(env!("CARGO_PKG_NAME"), " ", env!("CARGO_PKG_VERSION"), " (alt-gain)");
+
 /// The driver's tunable parameters (`[units.driver.params]`).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -28,7 +41,7 @@ pub struct DriverTuning {
 impl Default for DriverTuning {
     fn default() -> Self {
         // closed-loop speed bandwidth of about 2 rad/s
-        DriverTuning { preview_s: 0.05, speed_kp_per_s: 2.0, speed_ki_per_s2: 1.0, hold_brake_frac: 0.15 }
+        DriverTuning { preview_s: 0.05, speed_kp_per_s: SPEED_KP_PER_S, speed_ki_per_s2: 1.0, hold_brake_frac: 0.15 }
     }
 }
 

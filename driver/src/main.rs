@@ -4,7 +4,7 @@
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    bus::unit::controller_main(concat!(env!("CARGO_PKG_NAME"), " ", env!("CARGO_PKG_VERSION")), |run| {
+    bus::unit::controller_main(driver::BUILD, |run| {
         let v = vehicle::Vehicle::load(&run.vehicle).map_err(|e| e.to_string())?;
         let cycle = driver::Cycle::by_name_or_path(&run.cycle).map_err(|e| e.to_string())?;
         driver::Driver::from_params(&v, cycle, &run.params(bus::UnitId::Driver))

@@ -3,10 +3,12 @@
 
 pub mod bare;
 pub mod cleanup;
+pub mod compare;
 pub mod inprocess;
 pub mod latency;
 pub mod network;
 pub mod process;
+pub mod replay;
 pub mod run;
 
 /// A failure of the tool: bad input (exit 2) or a failure while running (exit 1).

@@ -23,6 +23,17 @@ enum Command {
     /// (or all in this process with --in-process), record every signal to
     /// record.mf4, print the summary.
     Run(RunArgs),
+    /// Run a network twice, as its file has it and with units swapped for
+    /// other builds, and print the two side by side (fuel, SOC, tracking,
+    /// starts, modes, wall time) with the differences; writes
+    /// DIR/compare.json and each run's record and summary under DIR.
+    Compare(CompareArgs),
+    /// Run one unit alone, in lockstep, fed tick by tick from a record's
+    /// inputs to it, and compare its outputs with the recorded ones: exit 0
+    /// if identical (or within --tolerance), 1 with the first divergent tick
+    /// and a count per signal if not. Needs a record of every tick
+    /// (`launch run ... --raster-ms 1`).
+    Replay(ReplayArgs),
     /// Benchmarks.
     #[command(subcommand)]
     Bench(Bench),
@@ -140,6 +151,57 @@ struct RunArgs {
     quiet: bool,
 }
 
+#[derive(Args)]
+struct CompareArgs {
+    /// The network file (e.g. networks/udds.toml).
+    network: PathBuf,
+    /// The swapped run runs this unit's binary instead (repeatable), e.g.
+    /// `--swap hvc_ecu=target/release/hvc_ecu_ecms`.
+    #[arg(long, value_name = "UNIT=BINARY", value_parser = launch::run::parse_swap, required = true)]
+    swap: Vec<(bus::UnitId, PathBuf)>,
+    /// Output directory [default: out/compare-<network>-<vehicle>].
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Record every Nth tick (1 ms each) [default: the network's, else 10].
+    #[arg(long, value_name = "MS", value_parser = clap::value_parser!(u64).range(1..))]
+    raster_ms: Option<u64>,
+    #[command(flatten)]
+    o: CommonArgs,
+    /// No progress bars.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+#[derive(Args)]
+struct ReplayArgs {
+    /// The record (a run's record.mf4, recorded with --raster-ms 1).
+    record: PathBuf,
+    /// The unit to replay: driver, hvc_ecu, engine_ecu, mg1_ecu or mg2_ecu.
+    #[arg(long, value_parser = parse_unit)]
+    unit: bus::UnitId,
+    /// The unit's binary [default: the workspace's build next to launch].
+    #[arg(long, value_name = "BINARY")]
+    bin: Option<PathBuf>,
+    /// Relative tolerance for float signals: a value may differ by
+    /// REL * max(|recorded|, |replayed|, 1); 0 compares bit for bit.
+    #[arg(long, value_name = "REL", default_value_t = 0.0)]
+    tolerance: f64,
+    /// Keep the unit's run file, inputs, log and replay.json here
+    /// [default: a temporary directory, removed afterwards].
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+fn parse_unit(s: &str) -> Result<bus::UnitId, String> {
+    bus::UnitId::from_name(s).ok_or_else(|| {
+        let names: Vec<&str> = bus::UnitId::ALL[1..].iter().map(|u| u.name()).collect();
+        format!("`{s}` is not a unit; replay one of {}", names.join(", "))
+    })
+}
+
 fn parse_duration(s: &str) -> Result<f64, String> {
     let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number of seconds"))?;
     if v.is_finite() && v > 0.0 { Ok(v) } else { Err(format!("`{s}`: must be a positive number of seconds")) }
@@ -184,6 +246,46 @@ fn run(a: RunArgs) -> Result<(), Failure> {
     }
     println!("  {:<12} {}", "written", dir.display());
     Ok(())
+}
+
+fn compare(a: CompareArgs) -> Result<(), Failure> {
+    let o = Overrides { swaps: a.swap.clone(), ..overrides(&a.o, a.raster_ms, false) };
+    let dir = match a.out {
+        Some(d) => d,
+        None => {
+            let spec = RunSpec::resolve(&a.network, &o)?;
+            let stem = a.network.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into());
+            PathBuf::from("out").join(format!("compare-{stem}-{}", spec.vehicle.name()))
+        }
+    };
+    std::fs::create_dir_all(&dir).map_err(|e| Failure::Input(format!("cannot create {}: {e}", dir.display())))?;
+    let progress = !a.quiet && std::io::stderr().is_terminal();
+    let c = launch::compare::compare(&a.network, &o, &dir, progress, &stop_flag())?;
+    print!("{}", c.table());
+    println!("  written      {}", dir.join("compare.json").display());
+    Ok(())
+}
+
+/// Exit 0 if identical, 1 if not.
+fn replay(a: ReplayArgs) -> Result<ExitCode, Failure> {
+    let o = launch::replay::ReplayOptions {
+        record: a.record,
+        unit: a.unit,
+        binary: a.bin,
+        tolerance: a.tolerance,
+        out: a.out.clone(),
+        progress: !a.quiet && std::io::stderr().is_terminal(),
+    };
+    let r = launch::replay::replay(&o)?;
+    print!("{}", r.text());
+    if let Some(dir) = &a.out {
+        let path = dir.join("replay.json");
+        let json = serde_json::to_string_pretty(&r).map_err(|e| Failure::Runtime(e.into()))?;
+        std::fs::write(&path, json + "\n")
+            .map_err(|e| Failure::Runtime(anyhow::anyhow!("writing {}: {e}", path.display())))?;
+        println!("  written      {}", path.display());
+    }
+    Ok(if r.identical() { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 
 /// "hvc_ecu = target/release/hvc_ecu_ecms (hvc_ecu_ecms 0.1.0)" for each swapped unit.
@@ -314,6 +416,11 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(a) => run(a),
+        Command::Compare(a) => compare(a),
+        Command::Replay(a) => match replay(a) {
+            Ok(code) => return code,
+            Err(e) => Err(e),
+        },
         Command::Bench(Bench::Network { network, o, runs }) => bench_network(network, o, runs),
         Command::Bench(Bench::Latency { network, out, samples, matrix, budget_s, spin_us }) => {
             bench_latency(network, out, samples, matrix, budget_s, spin_us)

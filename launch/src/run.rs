@@ -10,6 +10,7 @@ use bus::run::WaitStrategy;
 use bus::{INTERFACE_HASH, TICK_S, TICKS_PER_S, UnitId};
 use driver::Cycle;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use record::context::RunContext;
 use record::mdf::FileInfo;
 use record::summary::{ProcessInfo, RunInfo, write_json};
 use record::{RecordOptions, Recorder, Summary, SummaryBuilder};
@@ -177,8 +178,17 @@ pub struct Output {
 }
 
 /// The record options of a run.
-pub fn record_options(spec: &RunSpec, dir: &Path, mode: &str) -> RecordOptions {
-    RecordOptions {
+pub fn record_options(spec: &RunSpec, dir: &Path, mode: &str) -> Result<RecordOptions, Failure> {
+    let params = spec.units.iter().map(|(u, c)| (u.name().to_string(), c.params.clone())).collect();
+    let context = RunContext::gather(
+        &spec.vehicle_path,
+        &spec.cycle_source,
+        spec.initial_soc_frac,
+        spec.raster_ms,
+        spec.ticks,
+        params,
+    )?;
+    Ok(RecordOptions {
         dir: dir.to_path_buf(),
         raster_ms: spec.raster_ms,
         mdf: spec.record,
@@ -191,8 +201,9 @@ pub fn record_options(spec: &RunSpec, dir: &Path, mode: &str) -> RecordOptions {
                 spec.network_path.display()
             ),
             tool_version: env!("CARGO_PKG_VERSION").to_string(),
+            properties: vec![context.property()?],
         },
-    }
+    })
 }
 
 /// Runs the network in one process and writes `summary.json` and
@@ -205,7 +216,7 @@ pub fn run_in_process(spec: &RunSpec, out: &Output) -> Result<Summary, Failure> 
             b.display()
         )));
     }
-    let mut recorder = Recorder::create(&record_options(spec, &out.dir, "in one process"))?;
+    let mut recorder = Recorder::create(&record_options(spec, &out.dir, "in one process")?)?;
     let mut net = spec.network().map_err(Failure::Input)?;
     let mut summary = SummaryBuilder::new(spec.cycle.clone(), net.plant.sensors());
     let bar = progress_bar(spec.ticks, out.progress);

@@ -16,6 +16,7 @@ use bus::run::RunFile;
 use bus::unit::{EXIT_INPUT, EXIT_RUNTIME, exit_code, identity, load_run};
 use bus::{INTERFACE_HASH, UnitId};
 use iceoryx2::prelude::ipc;
+use record::context::RunContext;
 use record::mdf::FileInfo;
 use record::summary::{ProcessInfo, RunInfo, write_json};
 use record::{RecordOptions, Recorder, SummaryBuilder};
@@ -43,6 +44,9 @@ fn go(run: &RunFile) -> Result<(), (u8, String)> {
     let cycle = driver::Cycle::by_name_or_path(&run.cycle).map_err(|e| input(e.to_string()))?;
     let _: plant::PlantTuning = bus::run::parse_params(UnitId::Plant, &run.params(UnitId::Plant)).map_err(input)?;
     let mut p = plant::Plant::new(&v, run.initial_soc_frac);
+    let params = run.units.iter().map(|(u, r)| (u.clone(), r.params.clone())).collect();
+    let context = RunContext::gather(&run.vehicle, &run.cycle, run.initial_soc_frac, run.raster_ms, run.ticks, params)
+        .map_err(runtime)?;
     let mut recorder = Recorder::create(&RecordOptions {
         dir: run.out_dir.clone(),
         raster_ms: run.raster_ms,
@@ -57,6 +61,7 @@ fn go(run: &RunFile) -> Result<(), (u8, String)> {
                 run.wait.describe()
             ),
             tool_version: env!("CARGO_PKG_VERSION").to_string(),
+            properties: vec![context.property().map_err(runtime)?],
         },
     })
     .map_err(runtime)?;

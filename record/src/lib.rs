@@ -3,6 +3,7 @@
 //! every tick. Used alike by the in-process run and by the plant process,
 //! which holds the lockstep barrier and so sees every frame of every tick.
 
+pub mod context;
 pub mod csv;
 pub mod mdf;
 pub mod summary;

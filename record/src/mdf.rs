@@ -62,10 +62,16 @@ pub struct FileInfo {
     /// Free text for the HD comment (vehicle, cycle, network...).
     pub comment: String,
     pub tool_version: String,
+    /// Name/value pairs for the HD comment's `<common_properties>`.
+    pub properties: Vec<(String, String)>,
 }
 
 fn xml_escape(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
+fn xml_unescape(s: &str) -> String {
+    s.replace("&lt;", "<").replace("&gt;", ">").replace("&quot;", "\"").replace("&apos;", "'").replace("&amp;", "&")
 }
 
 fn header(out: &mut Vec<u8>, id: &[u8; 4], length: u64, links: u64) {
@@ -115,7 +121,15 @@ impl MdfWriter {
         }
         let record_size = channels.iter().map(|c| c.byte_offset as usize + c.kind.size()).max().unwrap_or(0);
         let now_ns = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0);
-        let hd_comment = format!("<HDcomment><TX>{}</TX></HDcomment>", xml_escape(&info.comment));
+        let mut props = String::new();
+        if !info.properties.is_empty() {
+            props.push_str("<common_properties>");
+            for (k, v) in &info.properties {
+                props.push_str(&format!("<e name=\"{}\" type=\"string\">{}</e>", xml_escape(k), xml_escape(v)));
+            }
+            props.push_str("</common_properties>");
+        }
+        let hd_comment = format!("<HDcomment><TX>{}</TX>{props}</HDcomment>", xml_escape(&info.comment));
         let fh_comment = format!(
             "<FHcomment><TX>created</TX><tool_id>hev-soft-ecu</tool_id><tool_vendor>hev-soft-ecu project</tool_vendor><tool_version>{}</tool_version></FHcomment>",
             xml_escape(&info.tool_version)
@@ -269,6 +283,8 @@ impl MdfWriter {
 #[derive(Debug, Clone)]
 pub struct MdfFile {
     pub finished: bool,
+    /// The header's comment (XML).
+    pub comment: String,
     pub channels: Vec<Channel>,
     pub record_size: usize,
     /// The records, back to back.
@@ -341,6 +357,7 @@ impl MdfReader {
         let finished = &b[..8] == ID_FINISHED;
         let hd = block(b, 64, b"##HD")?;
         let dg_at = u64_at(hd, 24)?;
+        let comment = text(b, u64_at(hd, 24 + 5 * 8)?)?;
         let dg = block(b, dg_at, b"##DG")?;
         if u64_at(dg, 24)? != 0 {
             return Err(MdfError("more than one data group".into()));
@@ -384,7 +401,7 @@ impl MdfReader {
             return Err(MdfError(format!("cycle count {cycles} does not match the DT block's {n} records")));
         }
         n = n.min(available / record_size.max(1));
-        Ok(MdfFile { finished, channels, record_size, data: b[start..start + n * record_size].to_vec() })
+        Ok(MdfFile { finished, comment, channels, record_size, data: b[start..start + n * record_size].to_vec() })
     }
 }
 
@@ -396,6 +413,15 @@ impl MdfFile {
     /// Record `i`'s bytes.
     pub fn record(&self, i: usize) -> &[u8] {
         &self.data[i * self.record_size..(i + 1) * self.record_size]
+    }
+
+    /// A `<common_properties>` entry of the header comment.
+    pub fn property(&self, name: &str) -> Option<String> {
+        let open = format!("<e name=\"{}\"", xml_escape(name));
+        let at = self.comment.find(&open)?;
+        let rest = &self.comment[at + open.len()..];
+        let body = &rest[rest.find('>')? + 1..];
+        Some(xml_unescape(&body[..body.find("</e>")?]))
     }
 
     pub fn channel(&self, name: &str) -> Option<&Channel> {
@@ -442,7 +468,11 @@ mod tests {
         let mut w = MdfWriter::create(
             &p,
             &channels(),
-            &FileInfo { comment: "a <test> & more".into(), tool_version: "0".into() },
+            &FileInfo {
+                comment: "a <test> & more".into(),
+                tool_version: "0".into(),
+                properties: vec![("run_context".into(), "a = \"<b> & 'c'\"\nd = 1\n".into())],
+            },
         )
         .unwrap();
         assert_eq!(w.record_size(), 28);
@@ -458,6 +488,9 @@ mod tests {
         let x = f.channel("a.x_m").unwrap().clone();
         assert_eq!(f.value(&x, 10), 15.0);
         assert_eq!(f.record(999), rec(999).as_slice());
+        assert!(f.comment.contains("<TX>a &lt;test&gt; &amp; more</TX>"), "{}", f.comment);
+        assert_eq!(f.property("run_context").as_deref(), Some("a = \"<b> & 'c'\"\nd = 1\n"));
+        assert_eq!(f.property("nothing"), None);
         let _ = std::fs::remove_file(&p);
     }
 
