@@ -184,7 +184,7 @@ struct ReplayArgs {
     bin: Option<PathBuf>,
     /// Relative tolerance for float signals: a value may differ by
     /// REL * max(|recorded|, |replayed|, 1); 0 compares bit for bit.
-    #[arg(long, value_name = "REL", default_value_t = 0.0)]
+    #[arg(long, value_name = "REL", default_value_t = 0.0, allow_negative_numbers = true)]
     tolerance: f64,
     /// Keep the unit's run file, inputs, log and replay.json here
     /// [default: a temporary directory, removed afterwards].

@@ -149,8 +149,14 @@ impl RunSpec {
             cycle_source: cycle_name,
             initial_soc_frac,
         };
-        // the parameters are checked here, before anything starts
-        spec.network().map_err(|e| Failure::Input(format!("{}: {e}", network.display())))?;
+        // the parameters are checked here, before anything starts; a unit of
+        // another build checks its own (it may take other ones)
+        let mut params = spec.params();
+        for (u, _) in spec.swapped() {
+            params.insert(u, toml::Table::new());
+        }
+        InProcessNetwork::with_params(&spec.vehicle, spec.cycle.clone(), spec.initial_soc_frac, &params)
+            .map_err(|e| Failure::Input(format!("{}: {e}", network.display())))?;
         Ok(spec)
     }
 

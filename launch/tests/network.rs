@@ -12,6 +12,8 @@ use std::time::{Duration, Instant};
 
 use record::mdf::{MdfFile, MdfReader};
 
+mod common;
+
 /// Network tests run one at a time: a run cleans the leftovers of dead
 /// runs, which would race a test that looks at them.
 static SERIAL: Mutex<()> = Mutex::new(());
@@ -195,16 +197,7 @@ fn wait_child(child: &mut Child, timeout: Duration) -> std::process::ExitStatus 
 
 /// mg2_ecu built with a frame that has two more fields.
 fn alt_interface_mg2() -> PathBuf {
-    let target = root().join("target/alt-interface");
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let out = Command::new(cargo)
-        .current_dir(root())
-        .args(["build", "-q", "-p", "mg2_ecu", "--features", "bus/alt-interface", "--target-dir"])
-        .arg(&target)
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "building the alt-interface mg2_ecu: {}", String::from_utf8_lossy(&out.stderr));
-    target.join("debug/mg2_ecu").canonicalize().unwrap()
+    common::alt_build("mg2_ecu", "bus/alt-interface")
 }
 
 #[test]

@@ -1,0 +1,42 @@
+//! Helpers the network test files share.
+
+#![allow(dead_code, clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::Mutex;
+
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// Builds `package` with `features` (test-only builds: another interface,
+/// another gain) into `target/alt-builds`, which keeps the third-party
+/// crates of the first such build; returns the binary.
+pub fn alt_build(package: &str, features: &str) -> PathBuf {
+    static BUILD: Mutex<()> = Mutex::new(());
+    let _g = BUILD.lock().unwrap_or_else(|e| e.into_inner());
+    let target = root().join("target/alt-builds");
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out = Command::new(cargo)
+        .current_dir(root())
+        .args(["build", "-q", "-p", package, "--features", features, "--target-dir"])
+        .arg(&target)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "building {package} with {features}: {}", String::from_utf8_lossy(&out.stderr));
+    // one binary path per package: copy it out, so the next feature set's build does not replace it
+    let built = target.join("debug").join(package);
+    let copy = target.join(format!("{package}-{}", features.replace(['/', ','], "-")));
+    std::fs::copy(&built, &copy).unwrap();
+    copy.canonicalize().unwrap()
+}
+
+/// The workspace's debug build of a unit binary (`cargo test --workspace`
+/// builds them next to `launch`).
+pub fn unit_binary(name: &str) -> PathBuf {
+    let launch = PathBuf::from(env!("CARGO_BIN_EXE_launch"));
+    let p = launch.parent().unwrap().join(name);
+    assert!(p.exists(), "{} is not built: run `cargo test --workspace` (it builds every unit)", p.display());
+    p
+}
