@@ -39,18 +39,30 @@ fn names_in(dir: &Path) -> Vec<String> {
         .unwrap_or_default()
 }
 
-/// Prefixes of runs whose launcher is gone.
-pub fn stale_prefixes(root: &Path) -> BTreeSet<String> {
-    let mut out = BTreeSet::new();
+/// The directories iceoryx2 keeps files of a run in: `/dev/shm`, its root,
+/// the root's sub-directories (`nodes`, `services`) and theirs (one per
+/// node: the node's tags, named with the run's prefix).
+fn resource_dirs(root: &Path) -> Vec<std::path::PathBuf> {
     let mut dirs = vec![Path::new(SHM).to_path_buf(), root.to_path_buf()];
-    // iceoryx2 keeps some files in sub-directories of its root
     for d in names_in(root) {
         let p = root.join(&d);
-        if p.is_dir() {
+        if p.is_dir() && parse_prefix(&d).is_none() {
+            for e in names_in(&p) {
+                let q = p.join(&e);
+                if q.is_dir() && parse_prefix(&e).is_none() {
+                    dirs.push(q);
+                }
+            }
             dirs.push(p);
         }
     }
-    for d in &dirs {
+    dirs
+}
+
+/// Prefixes of runs whose launcher is gone.
+pub fn stale_prefixes(root: &Path) -> BTreeSet<String> {
+    let mut out = BTreeSet::new();
+    for d in &resource_dirs(root) {
         for n in names_in(d) {
             if let Some((prefix, pid)) = parse_prefix(&n)
                 && pid != std::process::id()
@@ -64,24 +76,24 @@ pub fn stale_prefixes(root: &Path) -> BTreeSet<String> {
 }
 
 /// Removes every file (and directory) named with `prefix` in `/dev/shm` and
-/// under `root`. Returns how many went.
+/// under `root`, and a node's directory emptied so. Returns how many went.
 fn remove_named(prefix: &str, root: &Path) -> usize {
     let mut removed = 0;
-    let mut dirs = vec![Path::new(SHM).to_path_buf(), root.to_path_buf()];
-    for d in names_in(root) {
-        let p = root.join(&d);
-        if p.is_dir() && !d.starts_with(prefix) {
-            dirs.push(p);
-        }
-    }
-    for d in &dirs {
+    for d in &resource_dirs(root) {
+        let mut emptied = false;
         for n in names_in(d) {
             if n.starts_with(prefix) {
                 let p = d.join(&n);
                 let ok =
                     if p.is_dir() { std::fs::remove_dir_all(&p).is_ok() } else { std::fs::remove_file(&p).is_ok() };
                 removed += ok as usize;
+                emptied |= ok;
             }
+        }
+        // a node's directory (two levels under the root) that held only this run's files
+        let nested = d.parent().and_then(Path::parent) == Some(root);
+        if emptied && nested && names_in(d).is_empty() {
+            let _ = std::fs::remove_dir(d);
         }
     }
     removed
@@ -106,6 +118,27 @@ pub fn stale_runs(root: &Path) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_runs_files_go_with_the_node_directories_they_emptied() {
+        let root = std::env::temp_dir().join(format!("cleanup-test-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let node = |id: &str| root.join("nodes").join(id);
+        for (id, file) in [("1", "hev_7_1_a.service_tag"), ("2", "hev_7_1_b.port_tag"), ("3", "hev_8_2_c.service_tag")]
+        {
+            std::fs::create_dir_all(node(id)).unwrap();
+            std::fs::write(node(id).join(file), b"").unwrap();
+        }
+        std::fs::write(node("2").join("other"), b"").unwrap();
+        std::fs::create_dir_all(root.join("services")).unwrap();
+        std::fs::write(root.join("services").join("hev_7_1_x.service"), b"").unwrap();
+        assert_eq!(remove_named("hev_7_1_", &root), 3);
+        assert!(!node("1").exists(), "emptied: removed");
+        assert!(node("2").join("other").exists(), "not emptied: kept");
+        assert!(node("3").join("hev_8_2_c.service_tag").exists(), "another run's: kept");
+        assert!(root.join("services").exists() && names_in(&root.join("services")).is_empty());
+        let _ = std::fs::remove_dir_all(&root);
+    }
 
     #[test]
     fn prefixes_parse() {

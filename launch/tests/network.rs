@@ -65,13 +65,9 @@ fn prefix_of(dir: &Path) -> String {
     run.iceoryx_prefix
 }
 
+/// What a run left in /dev/shm or under the iceoryx2 root.
 fn shm_files(prefix: &str) -> Vec<String> {
-    std::fs::read_dir("/dev/shm")
-        .unwrap()
-        .filter_map(|e| e.ok())
-        .map(|e| e.file_name().to_string_lossy().into_owned())
-        .filter(|n| n.starts_with(prefix))
-        .collect()
+    common::leftovers(prefix).into_iter().map(|p| p.display().to_string()).collect()
 }
 
 /// PIDs of the processes whose command line names `needle`.

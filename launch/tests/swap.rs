@@ -12,7 +12,7 @@ use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 mod common;
-use common::{alt_build, root, unit_binary};
+use common::{alt_build, leftovers, root, unit_binary};
 
 /// One network at a time (a run cleans dead runs' leftovers; the counts of
 /// processes below look at every process).
@@ -55,15 +55,6 @@ fn processes_with(needle: &str) -> Vec<String> {
         }
     }
     out
-}
-
-fn shm_with(prefix: &str) -> Vec<String> {
-    std::fs::read_dir("/dev/shm")
-        .unwrap()
-        .filter_map(|e| e.ok())
-        .map(|e| e.file_name().to_string_lossy().into_owned())
-        .filter(|n| n.starts_with(prefix))
-        .collect()
 }
 
 fn script(dir: &Path, name: &str, body: &str) -> PathBuf {
@@ -113,6 +104,9 @@ fn the_ecms_hvc_swapped_in_runs_udds_charge_sustaining_and_beats_the_rules() {
     // each run kept its own record and summary
     for run in ["baseline", "swapped"] {
         assert!(d.join(run).join("record.mf4").exists() && d.join(run).join("summary.json").exists());
+        let prefix = bus::run::RunFile::load(&d.join(run).join("run.toml")).unwrap().iceoryx_prefix;
+        let left = leftovers(&prefix);
+        assert!(left.is_empty(), "{run}: left behind: {left:?}");
     }
 }
 
@@ -189,7 +183,8 @@ fn every_bad_swap_gets_its_own_clear_error_before_tick_0_and_none_hangs() {
         // refused before tick 0: no summary; nothing left running or in shared memory
         assert!(!out.join("summary.json").exists(), "{swap}");
         if let Ok(run) = bus::run::RunFile::load(&out.join("run.toml")) {
-            assert!(shm_with(&run.iceoryx_prefix).is_empty(), "{swap}: shared memory left");
+            let left = leftovers(&run.iceoryx_prefix);
+            assert!(left.is_empty(), "{swap}: left behind: {left:?}");
             let left = processes_with(&out.join("run.toml").display().to_string());
             assert!(left.is_empty(), "{swap}: still running: {left:?}");
         }
@@ -234,7 +229,8 @@ fn replaying_each_unit_with_its_own_build_is_identical() {
         assert_eq!(r["differing_ticks"], 0, "{unit}");
         assert_eq!(r["build"], format!("{unit} 0.1.0"));
         let run = bus::run::RunFile::load(&out.join("run.toml")).unwrap();
-        assert!(shm_with(&run.iceoryx_prefix).is_empty(), "{unit}: shared memory left");
+        let left = leftovers(&run.iceoryx_prefix);
+        assert!(left.is_empty(), "{unit}: left behind: {left:?}");
     }
     // a record made in one process replays the same
     let one = d.join("one");

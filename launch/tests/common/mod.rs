@@ -40,3 +40,23 @@ pub fn unit_binary(name: &str) -> PathBuf {
     assert!(p.exists(), "{} is not built: run `cargo test --workspace` (it builds every unit)", p.display());
     p
 }
+
+/// Files and directories named with a run's prefix in `/dev/shm` and (at
+/// any depth) under the launcher's iceoryx2 root.
+pub fn leftovers(prefix: &str) -> Vec<PathBuf> {
+    fn walk(d: &Path, prefix: &str, out: &mut Vec<PathBuf>) {
+        for e in std::fs::read_dir(d).into_iter().flatten().filter_map(|e| e.ok()) {
+            let p = e.path();
+            if e.file_name().to_string_lossy().starts_with(prefix) {
+                out.push(p.clone());
+            }
+            if p.is_dir() && d != Path::new("/dev/shm") {
+                walk(&p, prefix, out);
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(Path::new("/dev/shm"), prefix, &mut out);
+    walk(Path::new(launch::process::IOX_ROOT), prefix, &mut out);
+    out
+}
