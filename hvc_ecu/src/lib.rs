@@ -9,8 +9,11 @@
 //!   MG2 : MG1 = 1 : 1 (equal machines, near-equal ratios); regenerative
 //!   braking uses both.
 //! - **Clutch released (engine starting, idling, stopping)**: MG2 alone makes
-//!   the wheel torque and cancels MG1's reaction on the ring (`k2 T_mg1`);
-//!   MG1 cranks, idles free, or pulls the engine to rest.
+//!   the wheel torque and cancels MG1's reaction on the ring (`k2 T_mg1`,
+//!   with only the part of MG1's torque that reaches the sun gear: what
+//!   spins MG1's rotor up or down does not; at speed, pulling the engine to
+//!   rest swings MG1 by ~800 rad/s in under a second); MG1 cranks, idles
+//!   free, or pulls the engine to rest.
 //! - **Hybrid**: the engine power is the driver's wheel power plus a charge
 //!   power looked up by SOC; its speed comes from the optimal power-speed
 //!   line; MG1 holds that speed (Eq. 15). MG2 makes up exactly the wheel
@@ -34,6 +37,8 @@ use vehicle::{MPH_TO_MPS, RPM_TO_RADPS, Vehicle};
 use ecms::{Ecms, EcmsInputs, EcmsTuning};
 use modes::{Conditions, ModeLogic, ModeParams};
 
+/// Smoothing of MG1's acceleration estimate (s).
+const MG1_ACCEL_SMOOTHING_S: f64 = 0.005;
 /// Rate of the engine speed target (rad/s²): cranking, speed changes, stopping.
 const ENGINE_SPEED_RATE_RADPS2: f64 = 300.0;
 /// In idle, MG1 holds the idle speed while the engine still makes more than
@@ -111,6 +116,12 @@ pub struct HvcEcu {
     /// `Some`: the ECMS build (start/stop and the hybrid power from
     /// [`ecms`]); `None`: the rule-based HVC of Fig. 4.2.
     ecms: Option<Ecms>,
+    /// MG1's rotor and sun gear inertia (kg*m^2): of MG1's torque, what
+    /// accelerates them does not reach the ring.
+    mg1_inertia_kgm2: f64,
+    mg1_last_speed_radps: Option<f64>,
+    /// MG1's angular acceleration, from its speed, smoothed (rad/s^2).
+    mg1_accel: FirstOrderLag,
 }
 
 impl std::fmt::Debug for HvcEcu {
@@ -193,6 +204,9 @@ impl HvcEcu {
             braking_time_s: 0.0,
             last_state: HvcState::EvEngineOff,
             mg1_holds_idle: false,
+            mg1_inertia_kgm2: v.spec.mg1.rotor_inertia_kgm2 + v.spec.gears.ps_sun_inertia_kgm2,
+            mg1_last_speed_radps: None,
+            mg1_accel: FirstOrderLag::new(MG1_ACCEL_SMOOTHING_S, 0.0),
             idle_radps: idle,
             max_engine_radps: e.max_speed_rpm * RPM_TO_RADPS,
             mg1_max_radps: mg1_limits.max_speed_radps,
@@ -303,6 +317,14 @@ impl Controller for HvcEcu {
         // HVC budgets the battery around what it does now
         let t_g_actual = s.mg1_torque_nm;
         let p_g_actual = if clutch { 0.0 } else { self.mg1_power.electric_w(t_g_actual, w_g) };
+        // of it, this much reaches the sun gear (and, by it, the ring): the
+        // rest spins MG1 up or down, which is most of it while MG1 pulls the
+        // engine to rest at speed, or cranks it
+        let a_g = match self.mg1_last_speed_radps.replace(w_g) {
+            Some(last) => self.mg1_accel.step((w_g - last) / TICK_S, TICK_S),
+            None => 0.0,
+        };
+        let t_g_to_gear = t_g_actual - self.mg1_inertia_kgm2 * a_g;
 
         // brake blending: regeneration first, friction for the rest
         let (wheel_torque, friction, regen) = if torque_req < 0.0 {
@@ -396,7 +418,7 @@ impl Controller for HvcEcu {
                     }
                 }
                 out.mg1_speed_mode_flag = (state != HvcState::EngineIdle || self.mg1_holds_idle) as u32;
-                let mut t_m = (q_req - r.k2 * t_g_actual).clamp(-lim_m, lim_m);
+                let mut t_m = (q_req - r.k2 * t_g_to_gear).clamp(-lim_m, lim_m);
                 // battery limits: MG1's power is what it is; MG2 gives way
                 let p_g = p_g_actual;
                 let p_m = self.mg2_power.electric_w(t_m, w_m);

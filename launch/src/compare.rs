@@ -204,7 +204,8 @@ impl Comparison {
             let pct = d.pct.map(|p| format!("{p:+.1} %")).unwrap_or_else(|| "-".into());
             let mark = match f.better {
                 Better::Neither => "",
-                _ if d.diff == 0.0 => "",
+                // a change under 0.5 % is noise, not better or worse
+                _ if d.diff == 0.0 || d.pct.is_some_and(|p| p.abs() < 0.5) => "",
                 Better::Higher if d.diff > 0.0 => "  better",
                 Better::Lower if d.diff < 0.0 => "  better",
                 _ => "  worse",

@@ -107,6 +107,9 @@ fn seed_2013_meets_the_report_over_udds() {
     assert_eq!(s.ticks, 1_369_000);
     assert_eq!(s.trace_violations, 0, "EPA driver tolerance");
     assert!(s.speed_error_rms_mph <= 0.3, "rms {}", s.speed_error_rms_mph);
+    // engine stops and starts at speed included: the HVC counts only the MG1
+    // torque that reaches the gear (not what spins MG1's rotor) as wheel torque
+    assert!(s.speed_error_max_mph < 0.3, "max {}", s.speed_error_max_mph);
     assert!(s.soc_min >= 0.55 && s.soc_max <= 0.72, "SOC {}..{}", s.soc_min, s.soc_max);
     assert!((s.soc_end - 0.60).abs() <= 0.03, "SOC ends at {}", s.soc_end);
     assert!(s.time_share.ev > 0.0 && s.time_share.hybrid > 0.0, "both modes occur");
@@ -148,6 +151,24 @@ fn prius_2010_closes_its_energy_books_and_reports_fuel_economy() {
 /// Charge-sustaining: the SOC ends within this of where it started.
 const SUSTAINED_SOC_FRAC: f64 = 0.01;
 
+/// The ECMS HVC follows the trace as well as the rule-based one: no more
+/// violations, and RMS and maximum errors no more than a hair above.
+fn tracks_as_well(ecms: &Summary, rules: &Summary) {
+    assert!(ecms.trace_violations <= rules.trace_violations);
+    assert!(
+        ecms.speed_error_max_mph <= rules.speed_error_max_mph + 0.05,
+        "max error: ECMS {} mph, rules {} mph",
+        ecms.speed_error_max_mph,
+        rules.speed_error_max_mph
+    );
+    assert!(
+        ecms.speed_error_rms_mph <= 1.1 * rules.speed_error_rms_mph + 0.002,
+        "RMS error: ECMS {} mph, rules {} mph",
+        ecms.speed_error_rms_mph,
+        rules.speed_error_rms_mph
+    );
+}
+
 #[test]
 fn ecms_hvc_is_charge_sustaining_and_beats_the_rules_on_the_seed_vehicle() {
     let rules = run_udds("seed-2013").summary;
@@ -156,8 +177,7 @@ fn ecms_hvc_is_charge_sustaining_and_beats_the_rules_on_the_seed_vehicle() {
     eprintln!("{}", s.table());
     assert!((s.soc_end - s.soc_start).abs() <= SUSTAINED_SOC_FRAC, "SOC {} -> {}", s.soc_start, s.soc_end);
     assert!(s.soc_min >= 0.55 && s.soc_max <= 0.72, "SOC {}..{}", s.soc_min, s.soc_max);
-    assert!(s.trace_violations <= rules.trace_violations);
-    assert!(s.speed_error_rms_mph <= 0.3, "rms {}", s.speed_error_rms_mph);
+    tracks_as_well(s, &rules);
     let (e, r) = (s.mpg_soc_corrected.unwrap(), rules.mpg_soc_corrected.unwrap());
     assert!(e >= 1.05 * r, "ECMS {e:.1} mpg vs rules {r:.1} mpg (SOC-corrected)");
     // every start is the strategy's (or the emergency rule's), and the statechart shell still holds
@@ -170,11 +190,13 @@ fn ecms_hvc_is_charge_sustaining_and_beats_the_rules_on_the_seed_vehicle() {
 
 #[test]
 fn ecms_hvc_is_charge_sustaining_on_the_prius() {
+    let rules = run_udds("prius-2010").summary;
     let c = run_udds_with("prius-2010", true);
     let s = &c.summary;
     eprintln!("{}", s.table());
     assert!((s.soc_end - s.soc_start).abs() <= SUSTAINED_SOC_FRAC, "SOC {} -> {}", s.soc_start, s.soc_end);
     assert_eq!(s.trace_violations, 0);
+    tracks_as_well(s, &rules);
     assert!(s.fault_ticks.is_empty(), "{:?}", s.fault_ticks);
     assert!(s.energy_audit.closure_error_frac < 0.005, "closure {}", s.energy_audit.closure_error_frac);
 }
