@@ -34,7 +34,7 @@ use crate::process::{IOX_ROOT, check_binary, default_binary, describe, run_prefi
 
 /// How long the unit may take to announce itself, and to answer a tick.
 const ANNOUNCE_TIMEOUT_S: f64 = 5.0;
-const STALL_TIMEOUT_S: f64 = 5.0;
+const STALL_TIMEOUT_S: f64 = 2.0;
 
 /// What to replay.
 #[derive(Debug, Clone)]
