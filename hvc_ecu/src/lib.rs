@@ -68,7 +68,7 @@ impl Default for HvcTuning {
 /// copper, inverter and iron losses, with the current from the torque
 /// constant (`i = T / (1.5 p ψ)`).
 #[derive(Debug, Clone, Copy)]
-struct PowerModel {
+pub struct PowerModel {
     torque_per_a: f64,
     r_ohm: f64,
     switching_w_per_a: f64,
@@ -76,7 +76,7 @@ struct PowerModel {
 }
 
 impl PowerModel {
-    fn new(m: &vehicle::Motor) -> PowerModel {
+    pub fn new(m: &vehicle::Motor) -> PowerModel {
         PowerModel {
             torque_per_a: 1.5 * m.pole_pairs_count as f64 * m.pm_flux_linkage_wb,
             r_ohm: m.stator_resistance_ohm + m.inverter_resistance_ohm,
@@ -86,7 +86,7 @@ impl PowerModel {
     }
 
     /// Battery-side power of a torque at a speed (negative: generating).
-    fn electric_w(&self, torque_nm: f64, speed_radps: f64) -> f64 {
+    pub fn electric_w(&self, torque_nm: f64, speed_radps: f64) -> f64 {
         let i = (torque_nm / self.torque_per_a).abs();
         torque_nm * speed_radps
             + 1.5 * self.r_ohm * i * i

@@ -34,6 +34,10 @@ enum Command {
     /// and a count per signal if not. Needs a record of every tick
     /// (`launch run ... --raster-ms 1`).
     Replay(ReplayArgs),
+    /// The report's figures (Figs. 5.2 to 5.11 and the energy audit) from a
+    /// run directory's record.mf4 and summary.json, into DIR/figures/, and
+    /// DIR/report.html, a static page with the summary and every figure.
+    Report(ReportArgs),
     /// Benchmarks.
     #[command(subcommand)]
     Bench(Bench),
@@ -146,6 +150,9 @@ struct RunArgs {
     /// Also write signals.csv.
     #[arg(long)]
     csv: bool,
+    /// Also write the figures and report.html (as `launch report`).
+    #[arg(long)]
+    report: bool,
     /// No progress bar.
     #[arg(long, short)]
     quiet: bool,
@@ -193,6 +200,54 @@ struct ReplayArgs {
     /// No progress bar.
     #[arg(long, short)]
     quiet: bool,
+}
+
+#[derive(Args)]
+struct ReportArgs {
+    /// A run directory (what `launch run` wrote: record.mf4, summary.json).
+    dir: PathBuf,
+    /// Overlay a second run directory in another colour.
+    #[arg(long, value_name = "OTHER_DIR")]
+    vs: Option<PathBuf>,
+    /// Image format of the figures.
+    #[arg(long, value_enum, default_value_t = FormatArg::Png)]
+    format: FormatArg,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum FormatArg {
+    Png,
+    Svg,
+}
+
+impl From<FormatArg> for report::Format {
+    fn from(f: FormatArg) -> report::Format {
+        match f {
+            FormatArg::Png => report::Format::Png,
+            FormatArg::Svg => report::Format::Svg,
+        }
+    }
+}
+
+fn make_report(dir: &std::path::Path, vs: Option<&std::path::Path>, format: report::Format) -> Result<(), Failure> {
+    let t0 = std::time::Instant::now();
+    let w = report::render(dir, vs, format).map_err(|e| {
+        // a missing or unreadable run directory is the user's input
+        if !dir.join("record.mf4").exists() || vs.is_some_and(|v| !v.join("record.mf4").exists()) {
+            Failure::Input(format!("{e:#}"))
+        } else {
+            Failure::Runtime(e)
+        }
+    })?;
+    println!(
+        "  {:<12} {} figures in {} and {} ({:.1} s)",
+        "report",
+        w.figures.len(),
+        dir.join("figures").display(),
+        w.html.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
 }
 
 fn parse_unit(s: &str) -> Result<bus::UnitId, String> {
@@ -245,6 +300,9 @@ fn run(a: RunArgs) -> Result<(), Failure> {
         println!("  {:<12} {line}", "swapped");
     }
     println!("  {:<12} {}", "written", dir.display());
+    if a.report {
+        make_report(&dir, None, report::Format::Png)?;
+    }
     Ok(())
 }
 
@@ -263,6 +321,8 @@ fn compare(a: CompareArgs) -> Result<(), Failure> {
     let c = launch::compare::compare(&a.network, &o, &dir, progress, &stop_flag())?;
     print!("{}", c.table());
     println!("  written      {}", dir.join("compare.json").display());
+    // both runs' figures, each with the other overlaid
+    make_report(&dir.join("swapped"), Some(&dir.join("baseline")), report::Format::Png)?;
     Ok(())
 }
 
@@ -417,6 +477,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(a) => run(a),
         Command::Compare(a) => compare(a),
+        Command::Report(a) => make_report(&a.dir, a.vs.as_deref(), a.format.into()),
         Command::Replay(a) => match replay(a) {
             Ok(code) => return code,
             Err(e) => Err(e),

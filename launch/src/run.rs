@@ -240,9 +240,14 @@ pub fn run_in_process(spec: &RunSpec, out: &Output) -> Result<Summary, Failure> 
     bar.finish_and_clear();
     recorder.finish()?;
     let exe = std::env::current_exe().map(|p| p.display().to_string()).unwrap_or_else(|_| "launch".into());
-    let build = concat!(env!("CARGO_PKG_NAME"), " ", env!("CARGO_PKG_VERSION"));
-    let processes =
-        UnitId::ALL.iter().map(|u| ProcessInfo::of(*u, std::process::id(), &exe, build, INTERFACE_HASH)).collect();
+    // every unit is this workspace's build of it, stepped inside `launch`
+    let processes = UnitId::ALL
+        .iter()
+        .map(|u| {
+            let build = format!("{} {} (in launch)", u.name(), env!("CARGO_PKG_VERSION"));
+            ProcessInfo::of(*u, std::process::id(), &exe, &build, INTERFACE_HASH)
+        })
+        .collect();
     let info = RunInfo {
         mode: "in_process".into(),
         wait: "none (one process)".into(),

@@ -1,0 +1,634 @@
+//! The figures as data: what each plots, in which units, over which extents.
+//! Drawing ([`crate::draw`]) only renders these, so a test can check a
+//! figure's extents against the data without reading pixels.
+
+use vehicle::{MPH_TO_MPS, RPM_TO_RADPS};
+
+const MPS_TO_MPH: f64 = 1.0 / MPH_TO_MPS;
+const RADPS_TO_RPM: f64 = 1.0 / RPM_TO_RADPS;
+
+use crate::data::RunData;
+
+/// An RGB colour.
+pub type Rgb = (u8, u8, u8);
+
+/// Colours of the first run, then of the `--vs` run.
+pub const PALETTE: [[Rgb; 3]; 2] =
+    [[(31, 119, 180), (214, 39, 40), (44, 160, 44)], [(255, 127, 14), (148, 103, 189), (140, 86, 75)]];
+pub const REFERENCE: Rgb = (60, 60, 60);
+pub const LIMIT: Rgb = (120, 120, 120);
+
+/// How a series is drawn.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Kind {
+    Line,
+    /// A dashed reference (limits).
+    Dashed,
+    Points,
+}
+
+#[derive(Debug, Clone)]
+pub struct Series {
+    pub label: String,
+    pub color: Rgb,
+    pub kind: Kind,
+    pub points: Vec<(f64, f64)>,
+}
+
+/// A shaded band between two curves on a common x.
+#[derive(Debug, Clone)]
+pub struct Band {
+    pub label: String,
+    pub color: Rgb,
+    /// (x, low, high)
+    pub points: Vec<(f64, f64, f64)>,
+}
+
+/// A map drawn as coloured cells (BSFC, machine efficiency).
+#[derive(Debug, Clone)]
+pub struct Heat {
+    /// What the colour means, with its unit and range.
+    pub label: String,
+    pub xs: Vec<f64>,
+    pub ys: Vec<f64>,
+    /// `values[j][i]` at `(xs[i], ys[j])`; `NaN`: not a point of the map.
+    pub values: Vec<Vec<f64>>,
+    /// The colour scale: `range.0` dark, `range.1` light (values beyond
+    /// are clamped).
+    pub range: (f64, f64),
+}
+
+/// One bar of a bar chart.
+#[derive(Debug, Clone)]
+pub struct Bar {
+    pub label: String,
+    /// One value per run.
+    pub values: Vec<f64>,
+}
+
+#[derive(Debug, Clone)]
+pub struct Figure {
+    /// File name without extension (`01_speed`).
+    pub file: String,
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub x_range: (f64, f64),
+    pub y_range: (f64, f64),
+    pub series: Vec<Series>,
+    pub bands: Vec<Band>,
+    pub heat: Option<Heat>,
+    /// A bar chart instead of x-y series (x is the bar index).
+    pub bars: Vec<Bar>,
+    /// The legend names of the runs (bar charts).
+    pub runs: Vec<String>,
+}
+
+/// At most this many points of a series are drawn (a pixel column holds a
+/// few; every extreme is kept).
+const MAX_POINTS: usize = 8000;
+
+/// Every `n`-th point, plus the min and max of each stride, in order.
+pub fn thin(points: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
+    if points.len() <= MAX_POINTS {
+        return points;
+    }
+    let stride = points.len().div_ceil(MAX_POINTS / 2);
+    let mut out = Vec::with_capacity(MAX_POINTS + 2);
+    for chunk in points.chunks(stride) {
+        let lo = chunk.iter().enumerate().min_by(|a, b| a.1.1.total_cmp(&b.1.1)).map(|(i, _)| i).unwrap_or(0);
+        let hi = chunk.iter().enumerate().max_by(|a, b| a.1.1.total_cmp(&b.1.1)).map(|(i, _)| i).unwrap_or(0);
+        let (a, b) = (lo.min(hi), lo.max(hi));
+        out.push(chunk[a]);
+        if b != a {
+            out.push(chunk[b]);
+        }
+    }
+    out
+}
+
+/// The extent of the values, padded by 4 % (and a unit where all are equal).
+pub fn extent(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    if hi - lo < 1e-9 {
+        return (lo - 1.0, hi + 1.0);
+    }
+    let pad = 0.04 * (hi - lo);
+    (lo - pad, hi + pad)
+}
+
+impl Figure {
+    fn new(file: &str, title: &str, runs: &[&RunData], x_label: &str, y_label: &str) -> Figure {
+        let names: Vec<String> = runs.iter().map(|r| r.label.clone()).collect();
+        Figure {
+            file: file.to_string(),
+            title: format!("{title}: {}", names.join(" vs ")),
+            x_label: x_label.to_string(),
+            y_label: y_label.to_string(),
+            x_range: (0.0, 1.0),
+            y_range: (0.0, 1.0),
+            series: Vec::new(),
+            bands: Vec::new(),
+            heat: None,
+            bars: Vec::new(),
+            runs: names,
+        }
+    }
+
+    /// Sets the extents from everything plotted.
+    fn fit(mut self) -> Figure {
+        let xs = self.series.iter().flat_map(|s| s.points.iter().map(|p| p.0));
+        let xs = xs.chain(self.bands.iter().flat_map(|b| b.points.iter().map(|p| p.0)));
+        let xs: Vec<f64> = xs.chain(self.heat.iter().flat_map(|h| h.xs.iter().cloned())).collect();
+        let ys = self.series.iter().flat_map(|s| s.points.iter().map(|p| p.1));
+        let ys = ys.chain(self.bands.iter().flat_map(|b| b.points.iter().flat_map(|p| [p.1, p.2])));
+        let ys: Vec<f64> = ys.chain(self.heat.iter().flat_map(|h| h.ys.iter().cloned())).collect();
+        self.x_range = extent(xs.into_iter());
+        self.y_range = extent(ys.into_iter());
+        if let Some(h) = &self.heat {
+            // a map fills the plot exactly
+            let (x0, x1) = (h.xs.first().copied().unwrap_or(0.0), h.xs.last().copied().unwrap_or(1.0));
+            let (y0, y1) = (h.ys.first().copied().unwrap_or(0.0), h.ys.last().copied().unwrap_or(1.0));
+            self.x_range = (self.x_range.0.min(x0), self.x_range.1.max(x1));
+            self.y_range = (self.y_range.0.min(y0), self.y_range.1.max(y1));
+        }
+        self
+    }
+
+    fn line(&mut self, label: String, color: Rgb, kind: Kind, points: Vec<(f64, f64)>) {
+        let points = if kind == Kind::Points { points } else { thin(points) };
+        self.series.push(Series { label, color, kind, points });
+    }
+}
+
+/// `label` with the run's name when there are two runs.
+fn named(label: &str, run: &RunData, runs: usize) -> String {
+    if runs > 1 { format!("{label} ({})", run.label) } else { label.to_string() }
+}
+
+fn over_time(r: &RunData, signal: &str, scale: f64) -> Vec<(f64, f64)> {
+    r.time_s.iter().zip(r.get(signal)).map(|(t, v)| (*t, v * scale)).collect()
+}
+
+/// At most `n` evenly spaced points of a scatter.
+fn sample(points: Vec<(f64, f64)>, n: usize) -> Vec<(f64, f64)> {
+    if points.len() <= n {
+        return points;
+    }
+    let step = points.len() as f64 / n as f64;
+    (0..n).map(|i| points[(i as f64 * step) as usize]).collect()
+}
+
+/// Every figure of the report, for one run or two.
+pub fn all(runs: &[&RunData]) -> Vec<Figure> {
+    vec![
+        speed(runs),
+        engine_torque(runs),
+        soc(runs),
+        machine_speed(runs, "04_mg2_speed", "Fig. 5.5 MG2 speed", "sensors.mg2_speed_radps", "MG2"),
+        machine_speed(runs, "05_mg1_speed", "Fig. 5.6 MG1 speed", "sensors.mg1_speed_radps", "MG1"),
+        modes(runs),
+        engine_vs_mg1(runs),
+        bsfc(runs),
+        machine_map(runs, true),
+        machine_map(runs, false),
+        energy(runs),
+    ]
+}
+
+/// Fig. 5.2: speed against the trace, the EPA band, the violations.
+pub fn speed(runs: &[&RunData]) -> Figure {
+    let mut f = Figure::new("01_speed", "Fig. 5.2 Vehicle speed vs the cycle", runs, "time (s)", "speed (mph)");
+    let first = runs[0];
+    let mut cur = [driver::Cursor::default(); 2];
+    let band: Vec<(f64, f64, f64)> = first
+        .time_s
+        .iter()
+        .map(|&t| {
+            let (lo, hi) = first.cycle.tolerance_band_at(&mut cur, t);
+            (t, lo * MPS_TO_MPH, hi * MPS_TO_MPH)
+        })
+        .collect();
+    f.bands.push(Band { label: "EPA driver tolerance".into(), color: (200, 200, 200), points: thin_band(&band) });
+    f.line(
+        format!("{} reference", first.cycle.name),
+        REFERENCE,
+        Kind::Dashed,
+        over_time(first, "driver.ref_speed_mps", MPS_TO_MPH),
+    );
+    for (i, r) in runs.iter().enumerate() {
+        let v = over_time(r, "sensors.vehicle_speed_mps", MPS_TO_MPH);
+        let mut cur = [driver::Cursor::default(); 2];
+        let out: Vec<(f64, f64)> = v
+            .iter()
+            .filter(|(t, s)| {
+                let (lo, hi) = r.cycle.tolerance_band_at(&mut cur, *t);
+                *s < lo * MPS_TO_MPH - 1e-9 || *s > hi * MPS_TO_MPH + 1e-9
+            })
+            .cloned()
+            .collect();
+        f.line(named("vehicle speed", r, runs.len()), PALETTE[i][0], Kind::Line, v);
+        let n = out.len();
+        f.line(named(&format!("outside the band ({n} samples)"), r, runs.len()), PALETTE[i][1], Kind::Points, out);
+    }
+    f.fit()
+}
+
+fn thin_band(b: &[(f64, f64, f64)]) -> Vec<(f64, f64, f64)> {
+    let stride = b.len().div_ceil(MAX_POINTS).max(1);
+    b.iter().step_by(stride).cloned().collect()
+}
+
+/// Fig. 5.3: engine torque requested and delivered.
+pub fn engine_torque(runs: &[&RunData]) -> Figure {
+    let mut f = Figure::new("02_engine_torque", "Fig. 5.3 Engine torque", runs, "time (s)", "torque (N*m)");
+    for (i, r) in runs.iter().enumerate() {
+        f.line(
+            named("requested", r, runs.len()),
+            PALETTE[i][1],
+            Kind::Dashed,
+            over_time(r, "hvc.engine_torque_req_nm", 1.0),
+        );
+        f.line(
+            named("delivered", r, runs.len()),
+            PALETTE[i][0],
+            Kind::Line,
+            over_time(r, "sensors.engine_torque_nm", 1.0),
+        );
+    }
+    f.fit()
+}
+
+/// Fig. 5.4: SOC with the statechart's limits.
+pub fn soc(runs: &[&RunData]) -> Figure {
+    let mut f = Figure::new("03_soc", "Fig. 5.4 Battery state of charge", runs, "time (s)", "SOC (%)");
+    let c = &runs[0].vehicle.spec.control;
+    let t_end = runs.iter().filter_map(|r| r.time_s.last()).cloned().fold(0.0, f64::max);
+    for (name, v) in [("SOC low limit", c.soc_low_frac), ("SOC high limit", c.soc_high_frac)] {
+        f.line(format!("{name} {:.0} %", 100.0 * v), LIMIT, Kind::Dashed, vec![(0.0, 100.0 * v), (t_end, 100.0 * v)]);
+    }
+    for (i, r) in runs.iter().enumerate() {
+        f.line(named("SOC", r, runs.len()), PALETTE[i][0], Kind::Line, over_time(r, "sensors.battery_soc_frac", 100.0));
+    }
+    f.fit()
+}
+
+/// Figs. 5.5, 5.6: a machine's speed.
+pub fn machine_speed(runs: &[&RunData], file: &str, title: &str, signal: &str, name: &str) -> Figure {
+    let mut f = Figure::new(file, title, runs, "time (s)", &format!("{name} speed (rpm)"));
+    for (i, r) in runs.iter().enumerate() {
+        f.line(
+            named(&format!("{name} speed"), r, runs.len()),
+            PALETTE[i][0],
+            Kind::Line,
+            over_time(r, signal, RADPS_TO_RPM),
+        );
+    }
+    f.fit()
+}
+
+/// Figs. 5.7, 5.9: engine and vehicle mode with the vehicle speed.
+pub fn modes(runs: &[&RunData]) -> Figure {
+    let mut f = Figure::new(
+        "06_modes",
+        "Figs. 5.7/5.9 Engine and vehicle mode",
+        runs,
+        "time (s)",
+        "speed (mph); engine mode 0 off, 10 idle, 20 power; vehicle mode 30 EV, 40 hybrid",
+    );
+    for (i, r) in runs.iter().enumerate() {
+        f.line(
+            named("vehicle speed (mph)", r, runs.len()),
+            PALETTE[i][0],
+            Kind::Line,
+            over_time(r, "sensors.vehicle_speed_mps", MPS_TO_MPH),
+        );
+        f.line(
+            named("engine mode", r, runs.len()),
+            PALETTE[i][1],
+            Kind::Line,
+            over_time(r, "hvc.engine_mode_enum", 10.0),
+        );
+        let vm = r.time_s.iter().zip(r.get("hvc.vehicle_mode_enum")).map(|(t, m)| (*t, 30.0 + 10.0 * m)).collect();
+        f.line(named("vehicle mode", r, runs.len()), PALETTE[i][2], Kind::Line, vm);
+    }
+    f.fit()
+}
+
+/// Fig. 5.8: engine speed with MG1 speed.
+pub fn engine_vs_mg1(runs: &[&RunData]) -> Figure {
+    let mut f =
+        Figure::new("07_engine_mg1_speed", "Fig. 5.8 Engine speed and MG1 speed", runs, "time (s)", "speed (rpm)");
+    for (i, r) in runs.iter().enumerate() {
+        f.line(
+            named("engine speed", r, runs.len()),
+            PALETTE[i][0],
+            Kind::Line,
+            over_time(r, "sensors.engine_speed_radps", RADPS_TO_RPM),
+        );
+        f.line(
+            named("MG1 speed", r, runs.len()),
+            PALETTE[i][1],
+            Kind::Line,
+            over_time(r, "sensors.mg1_speed_radps", RADPS_TO_RPM),
+        );
+    }
+    f.fit()
+}
+
+/// Fig. 5.10: engine operating points on the BSFC map, with the optimal line.
+pub fn bsfc(runs: &[&RunData]) -> Figure {
+    let mut f = Figure::new(
+        "08_engine_bsfc",
+        "Fig. 5.10 Engine operating points on the BSFC map",
+        runs,
+        "engine speed (rpm)",
+        "engine torque (N*m)",
+    );
+    let v = &runs[0].vehicle;
+    let e = &v.spec.engine;
+    // the map, masked above full load
+    let full = |rpm: f64| interp(&e.full_load_speed_rpm, &e.full_load_torque_nm, rpm);
+    let values: Vec<Vec<f64>> = e
+        .bsfc_torque_nm
+        .iter()
+        .enumerate()
+        .map(|(j, t)| {
+            e.bsfc_speed_rpm
+                .iter()
+                .enumerate()
+                .map(|(i, s)| if *t <= full(*s) + 1e-9 { e.bsfc_g_per_kwh[j][i] } else { f64::NAN })
+                .collect()
+        })
+        .collect();
+    // the best BSFC dark, twice it and above light (the low-torque corner runs to thousands)
+    let best = values.iter().flatten().cloned().filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
+    let range = (best, 2.0 * best);
+    f.heat = Some(Heat {
+        label: format!("BSFC {:.0} (dark) to {:.0}+ g/kWh (light)", range.0, range.1),
+        xs: e.bsfc_speed_rpm.clone(),
+        ys: e.bsfc_torque_nm.clone(),
+        values,
+        range,
+    });
+    f.line(
+        "full load".into(),
+        LIMIT,
+        Kind::Dashed,
+        e.full_load_speed_rpm.iter().cloned().zip(e.full_load_torque_nm.iter().cloned()).collect(),
+    );
+    let line = &v.optimal_line;
+    let opt: Vec<(f64, f64)> = (1..=60)
+        .map(|i| line.max_power_w * i as f64 / 60.0)
+        .map(|p| {
+            let w = line.speed_for_power_radps(p);
+            (w * RADPS_TO_RPM, p / w.max(1e-6))
+        })
+        .collect();
+    f.line("optimal operating line".into(), (0, 0, 0), Kind::Line, opt);
+    for (i, r) in runs.iter().enumerate() {
+        let pts: Vec<(f64, f64)> = r
+            .get("sensors.engine_speed_radps")
+            .iter()
+            .zip(r.get("sensors.engine_torque_nm"))
+            .zip(r.get("sensors.engine_fuel_rate_gps"))
+            .filter(|((_, t), fuel)| **fuel > 0.0 && **t > 0.0)
+            .map(|((w, t), _)| (w * RADPS_TO_RPM, *t))
+            .collect();
+        f.line(named("operating points (fuelled)", r, runs.len()), PALETTE[i][1], Kind::Points, sample(pts, 6000));
+    }
+    f.fit()
+}
+
+fn interp(xs: &[f64], ys: &[f64], x: f64) -> f64 {
+    if xs.is_empty() {
+        return 0.0;
+    }
+    let i = xs.partition_point(|v| *v < x);
+    if i == 0 {
+        return ys[0];
+    }
+    if i >= xs.len() {
+        return ys[ys.len() - 1];
+    }
+    let (x0, x1, y0, y1) = (xs[i - 1], xs[i], ys[i - 1], ys[i]);
+    y0 + (y1 - y0) * (x - x0) / (x1 - x0).max(1e-12)
+}
+
+/// Fig. 5.11: a machine's operating points on its efficiency map (from the
+/// machine's loss model: copper, inverter and iron losses).
+pub fn machine_map(runs: &[&RunData], mg2: bool) -> Figure {
+    let (name, file, title) = if mg2 {
+        ("MG2", "09_mg2_efficiency", "Fig. 5.11 MG2 operating points on its efficiency map")
+    } else {
+        ("MG1", "10_mg1_efficiency", "Fig. 5.11 MG1 operating points on its efficiency map")
+    };
+    let mut f = Figure::new(file, title, runs, &format!("{name} speed (rpm)"), &format!("{name} torque (N*m)"));
+    let m = if mg2 { &runs[0].vehicle.spec.mg2 } else { &runs[0].vehicle.spec.mg1 };
+    let model = hvc_ecu::PowerModel::new(m);
+    const N: usize = 60;
+    let xs: Vec<f64> = (0..=N).map(|i| -m.max_speed_rpm + 2.0 * m.max_speed_rpm * i as f64 / N as f64).collect();
+    let ys: Vec<f64> = (0..=N).map(|j| -m.max_torque_nm + 2.0 * m.max_torque_nm * j as f64 / N as f64).collect();
+    let values = ys
+        .iter()
+        .map(|&t| {
+            xs.iter()
+                .map(|&rpm| {
+                    let w = rpm / RADPS_TO_RPM;
+                    let limit = m.max_torque_nm.min(m.max_power_w / w.abs().max(1e-6));
+                    let mech = t * w;
+                    if t.abs() > limit + 1e-9 || mech.abs() < 1.0 {
+                        return f64::NAN;
+                    }
+                    let el = model.electric_w(t, w);
+                    let eta = if mech > 0.0 { mech / el } else { el / mech };
+                    if eta.is_finite() && eta > 0.0 { 100.0 * eta.min(1.0) } else { f64::NAN }
+                })
+                .collect()
+        })
+        .collect();
+    f.heat =
+        Some(Heat { label: "efficiency 50 % (dark) to 100 % (light)".into(), xs, ys, values, range: (50.0, 100.0) });
+    let (speed, torque) = if mg2 {
+        ("sensors.mg2_speed_radps", "sensors.mg2_torque_nm")
+    } else {
+        ("sensors.mg1_speed_radps", "sensors.mg1_torque_nm")
+    };
+    for (i, r) in runs.iter().enumerate() {
+        let pts: Vec<(f64, f64)> = r
+            .get(speed)
+            .iter()
+            .zip(r.get(torque))
+            .filter(|(_, t)| t.abs() > 0.5)
+            .map(|(w, t)| (w * RADPS_TO_RPM, *t))
+            .collect();
+        f.line(named("operating points", r, runs.len()), PALETTE[i][1], Kind::Points, sample(pts, 6000));
+    }
+    f.fit()
+}
+
+/// The energy audit: where the fuel and battery energy went (MJ).
+pub fn energy(runs: &[&RunData]) -> Figure {
+    let mut f =
+        Figure::new("11_energy", "Energy audit: sources (fuel, battery), wheels, losses", runs, "", "energy (MJ)");
+    let get = |r: &RunData, path: &[&str]| {
+        let mut v = &r.summary["energy_audit"];
+        for p in path {
+            v = &v[*p];
+        }
+        v.as_f64().unwrap_or(0.0) / 1e6
+    };
+    let rows: Vec<(&str, Vec<&str>)> = vec![
+        ("fuel", vec!["fuel_chemical_j"]),
+        ("battery net", vec!["battery_chemical_j"]),
+        ("wheels", vec!["wheel_work_positive_j"]),
+        ("engine", vec!["losses", "engine_j"]),
+        ("MG1", vec!["losses", "mg1_j"]),
+        ("MG2", vec!["losses", "mg2_j"]),
+        ("battery", vec!["losses", "battery_j"]),
+        ("boost", vec!["losses", "boost_converter_j"]),
+        ("accessories", vec!["losses", "accessories_j"]),
+        ("aero drag", vec!["losses", "aerodynamic_j"]),
+        ("rolling", vec!["losses", "rolling_j"]),
+        ("brakes", vec!["losses", "friction_brakes_j"]),
+        ("driveline", vec!["losses", "driveline_j"]),
+        ("clutch", vec!["losses", "clutch_j"]),
+    ];
+    for (label, path) in rows {
+        f.bars.push(Bar { label: label.into(), values: runs.iter().map(|r| get(r, &path)).collect() });
+    }
+    f.x_range = (0.0, f.bars.len() as f64);
+    f.y_range = extent(f.bars.iter().flat_map(|b| b.values.iter().cloned()).chain([0.0]));
+    f
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use std::collections::BTreeMap;
+
+    /// A 10 s run with known values: speed ramps 0 -> 20 m/s, SOC 0.62 ->
+    /// 0.66, MG2 -3000..+1000 rpm, the engine at 2000 rpm and 100 N*m when
+    /// fuelled.
+    fn synthetic() -> RunData {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let vehicle = vehicle::Vehicle::load(&root.join("vehicles/seed-2013.toml")).unwrap();
+        let n = 1001;
+        let time_s: Vec<f64> = (0..n).map(|i| i as f64 * 0.01).collect();
+        let frac = |i: usize| i as f64 / (n - 1) as f64;
+        let mut signals = BTreeMap::new();
+        let mut put = |name: &str, f: &dyn Fn(usize) -> f64| {
+            signals.insert(name.to_string(), (0..n).map(f).collect::<Vec<f64>>());
+        };
+        put("sensors.vehicle_speed_mps", &|i| 20.0 * frac(i));
+        put("driver.ref_speed_mps", &|i| 20.0 * frac(i));
+        put("hvc.engine_torque_req_nm", &|i| if i > 500 { 110.0 } else { 0.0 });
+        put("sensors.engine_torque_nm", &|i| if i > 500 { 100.0 } else { 0.0 });
+        put("sensors.engine_speed_radps", &|i| if i > 500 { 2000.0 * RPM_TO_RADPS } else { 0.0 });
+        put("sensors.engine_fuel_rate_gps", &|i| if i > 500 { 1.0 } else { 0.0 });
+        put("sensors.battery_soc_frac", &|i| 0.62 + 0.04 * frac(i));
+        put("sensors.mg1_speed_radps", &|i| (500.0 - 1000.0 * frac(i)) * RPM_TO_RADPS);
+        put("sensors.mg1_torque_nm", &|_| -20.0);
+        put("sensors.mg2_speed_radps", &|i| (1000.0 - 4000.0 * frac(i)) * RPM_TO_RADPS);
+        put("sensors.mg2_torque_nm", &|i| 50.0 - 100.0 * frac(i));
+        put("hvc.engine_mode_enum", &|i| if i > 500 { 2.0 } else { 0.0 });
+        put("hvc.vehicle_mode_enum", &|i| if i > 500 { 1.0 } else { 0.0 });
+        let summary = serde_json::json!({
+            "processes": [{"unit": "hvc_ecu", "build": "hvc_ecu 9.9"}],
+            "energy_audit": {"fuel_chemical_j": 2.5e6, "battery_chemical_j": -1.0e5, "wheel_work_positive_j": 1.0e6,
+                "losses": {"engine_j": 1.4e6, "mg2_j": 5.0e4}}
+        });
+        let cycle = driver::Cycle::udds().unwrap();
+        let label = crate::data::label_of(&summary, &vehicle, &cycle);
+        RunData { label, vehicle, cycle, summary, time_s, signals }
+    }
+
+    /// `range` holds `[lo, hi]` with at most 10 % of the span to spare on each side.
+    fn fits(range: (f64, f64), lo: f64, hi: f64, what: &str) {
+        let span = hi - lo;
+        assert!(range.0 <= lo && range.1 >= hi, "{what}: {range:?} does not hold {lo}..{hi}");
+        assert!(
+            range.0 >= lo - 0.1 * span && range.1 <= hi + 0.1 * span,
+            "{what}: {range:?} is much wider than {lo}..{hi}"
+        );
+    }
+
+    #[test]
+    fn every_figure_spans_its_data_and_names_the_run() {
+        let r = synthetic();
+        let figs = all(&[&r]);
+        assert_eq!(figs.len(), 11);
+        for f in &figs {
+            assert!(f.title.contains("seed-2013, udds, hvc_ecu 9.9"), "{}", f.title);
+            // an x-y figure names its x axis; the bar chart names its bars
+            assert!(!f.x_label.is_empty() || f.bars.iter().all(|b| !b.label.is_empty()), "{}", f.file);
+            assert!(f.y_label.contains('('), "{}: y label with a unit: {}", f.file, f.y_label);
+        }
+        let by = |name: &str| figs.iter().find(|f| f.file == name).unwrap();
+        let mph = 20.0 * MPS_TO_MPH;
+        fits(by("01_speed").x_range, 0.0, 10.0, "speed x");
+        // UDDS stands still for its first 20 s: its EPA band is -2..2 mph,
+        // and the synthetic speed leaves it (every such sample is marked)
+        fits(by("01_speed").y_range, -2.0, mph, "speed y");
+        let out = by("01_speed").series.iter().find(|s| s.label.starts_with("outside the band")).unwrap();
+        let expected = r.get("sensors.vehicle_speed_mps").iter().filter(|v| **v * MPS_TO_MPH > 2.0 + 1e-9).count();
+        assert_eq!(out.points.len(), expected);
+        fits(by("02_engine_torque").y_range, 0.0, 110.0, "engine torque y");
+        // SOC: the data 62..66 % and the 60 / 70 % limits
+        fits(by("03_soc").y_range, 60.0, 70.0, "soc y");
+        fits(by("04_mg2_speed").y_range, -3000.0, 1000.0, "mg2 y");
+        fits(by("05_mg1_speed").y_range, -500.0, 500.0, "mg1 y");
+        fits(by("07_engine_mg1_speed").y_range, -500.0, 2000.0, "engine/mg1 y");
+        // the maps span their axes, the operating points lie inside
+        let e = &r.vehicle.spec.engine;
+        let b = by("08_engine_bsfc");
+        fits(b.x_range, 0.0_f64.min(e.bsfc_speed_rpm[0]), *e.bsfc_speed_rpm.last().unwrap(), "bsfc x");
+        let pts = &b.series.iter().find(|s| s.kind == Kind::Points).unwrap().points;
+        assert!(!pts.is_empty() && pts.iter().all(|p| (p.0 - 2000.0).abs() < 1e-6 && p.1 == 100.0));
+        let m = by("09_mg2_efficiency");
+        let mg2 = &r.vehicle.spec.mg2;
+        fits(m.x_range, -mg2.max_speed_rpm, mg2.max_speed_rpm, "mg2 map x");
+        fits(m.y_range, -mg2.max_torque_nm, mg2.max_torque_nm, "mg2 map y");
+        let h = m.heat.as_ref().unwrap();
+        let eff: Vec<f64> = h.values.iter().flatten().cloned().filter(|v| v.is_finite()).collect();
+        assert!(eff.iter().all(|v| *v > 0.0 && *v <= 100.0) && eff.iter().any(|v| *v > 85.0));
+        // the energy bars are the summary's, in MJ
+        let en = by("11_energy");
+        let bar = |l: &str| en.bars.iter().find(|b| b.label == l).unwrap().values[0];
+        assert_eq!(bar("fuel"), 2.5);
+        assert_eq!(bar("battery net"), -0.1);
+        assert_eq!(bar("engine"), 1.4);
+        fits(en.y_range, -0.1, 2.5, "energy y");
+    }
+
+    #[test]
+    fn a_second_run_is_overlaid_in_its_own_colour() {
+        let a = synthetic();
+        let mut b = synthetic();
+        b.label = "other run".into();
+        let f = speed(&[&a, &b]);
+        assert!(f.title.contains(" vs other run"));
+        let speeds: Vec<&Series> = f.series.iter().filter(|s| s.label.starts_with("vehicle speed")).collect();
+        assert_eq!(speeds.len(), 2);
+        assert_ne!(speeds[0].color, speeds[1].color);
+        assert!(speeds[1].label.contains("other run"));
+    }
+
+    #[test]
+    fn thinning_keeps_every_extreme() {
+        let pts: Vec<(f64, f64)> =
+            (0..100_000).map(|i| (i as f64, if i == 77_777 { 9.0 } else { (i % 7) as f64 })).collect();
+        let t = thin(pts);
+        assert!(t.len() <= MAX_POINTS + 2);
+        assert!(t.iter().any(|p| p.1 == 9.0) && t.iter().any(|p| p.1 == 0.0));
+        assert!(t.windows(2).all(|w| w[0].0 < w[1].0));
+    }
+}

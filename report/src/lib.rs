@@ -1,0 +1,109 @@
+//! The report's figures from any run (Figs. 5.2 to 5.11 of the seed report
+//! and an energy audit), for one run or two side by side, as PNG or SVG at
+//! 1600x900, and `report.html`: one static page with the summary table and
+//! every figure, openable from disk.
+//!
+//! [`figures`] builds each figure as data (series, bands, maps, extents);
+//! [`draw`] renders them with plotters and an embedded font, so no system
+//! font library is needed.
+
+pub mod data;
+pub mod draw;
+pub mod figures;
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, anyhow};
+use plotters::prelude::*;
+
+pub use data::RunData;
+pub use figures::Figure;
+
+/// Size of every figure (px).
+pub const WIDTH: u32 = 1600;
+pub const HEIGHT: u32 = 900;
+
+/// The image format of the figures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    Png,
+    Svg,
+}
+
+impl Format {
+    pub fn ext(self) -> &'static str {
+        match self {
+            Format::Png => "png",
+            Format::Svg => "svg",
+        }
+    }
+}
+
+/// What [`render`] wrote.
+#[derive(Debug, Clone)]
+pub struct Written {
+    pub figures: Vec<PathBuf>,
+    pub html: PathBuf,
+}
+
+/// Renders one figure to a file.
+pub fn render_figure(f: &Figure, path: &Path, format: Format) -> Result<()> {
+    draw::register_font()?;
+    match format {
+        Format::Png => {
+            let root = BitMapBackend::new(path, (WIDTH, HEIGHT)).into_drawing_area();
+            draw::draw(f, &root)?;
+        }
+        Format::Svg => {
+            let root = SVGBackend::new(path, (WIDTH, HEIGHT)).into_drawing_area();
+            draw::draw(f, &root)?;
+        }
+    }
+    Ok(())
+}
+
+/// Reads `dir` (and `vs`), writes `dir/figures/*` and `dir/report.html`.
+pub fn render(dir: &Path, vs: Option<&Path>, format: Format) -> Result<Written> {
+    let run = RunData::load(dir)?;
+    let other = vs.map(RunData::load).transpose()?;
+    let mut runs = vec![&run];
+    if let Some(o) = &other {
+        runs.push(o);
+    }
+    let out = dir.join("figures");
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let mut written = Vec::new();
+    for f in figures::all(&runs) {
+        let path = out.join(format!("{}.{}", f.file, format.ext()));
+        render_figure(&f, &path, format).with_context(|| format!("writing {}", path.display()))?;
+        written.push(path);
+    }
+    let html = dir.join("report.html");
+    std::fs::write(&html, page(&runs, &written, dir)?).with_context(|| format!("writing {}", html.display()))?;
+    Ok(Written { figures: written, html })
+}
+
+fn escape(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}
+
+/// The static page: the summary table of each run, then every figure.
+fn page(runs: &[&RunData], figures: &[PathBuf], dir: &Path) -> Result<String> {
+    let mut s = String::from("<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>");
+    let names: Vec<String> = runs.iter().map(|r| r.label.clone()).collect();
+    s.push_str(&escape(&names.join(" vs ")));
+    s.push_str("</title>\n<style>body{font-family:sans-serif;margin:2em;max-width:1700px}pre{background:#f4f4f4;padding:1em}img{width:100%;max-width:1600px;border:1px solid #ddd;margin:1em 0}</style></head><body>\n");
+    s.push_str(&format!("<h1>{}</h1>\n", escape(&names.join(" vs "))));
+    for r in runs {
+        let summary: record::Summary = serde_json::from_value(r.summary.clone())
+            .map_err(|e| anyhow!("the summary of {} cannot be read: {e}", r.label))?;
+        s.push_str(&format!("<h2>{}</h2>\n<pre>{}</pre>\n", escape(&r.label), escape(&summary.table())));
+    }
+    for f in figures {
+        let rel = f.strip_prefix(dir).unwrap_or(f);
+        let name = rel.display().to_string();
+        s.push_str(&format!("<img src=\"{}\" alt=\"{}\">\n", escape(&name), escape(&name)));
+    }
+    s.push_str("</body></html>\n");
+    Ok(s)
+}
