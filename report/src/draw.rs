@@ -4,7 +4,7 @@ use anyhow::{Result, anyhow};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::figures::{Figure, Kind, PALETTE, Rgb};
+use crate::figures::{Figure, Kind, Rgb};
 
 /// The embedded font (DejaVu Sans; its licence is next to it).
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
@@ -84,7 +84,9 @@ pub fn draw<DB: DrawingBackend>(f: &Figure, root: &DrawingArea<DB, Shift>) -> Re
     for s in &f.series {
         let c = rgb(s.color);
         let anno = match s.kind {
-            Kind::Line => chart.draw_series(LineSeries::new(s.points.iter().cloned(), c.stroke_width(2))),
+            // 1 px: plotters joins wider polylines with mitres, which spike
+            // where a step signal turns back within a pixel
+            Kind::Line => chart.draw_series(LineSeries::new(s.points.iter().cloned(), c.stroke_width(1))),
             Kind::Dashed => chart.draw_series(DashedLineSeries::new(s.points.iter().cloned(), 8, 5, c.stroke_width(2))),
             Kind::Points => chart.draw_series(s.points.iter().map(|p| Circle::new(*p, 2, c.filled()))),
         }
@@ -109,51 +111,65 @@ fn draw_bars<DB: DrawingBackend>(f: &Figure, root: &DrawingArea<DB, Shift>) -> R
     let mut chart = ChartBuilder::on(root)
         .caption(&f.title, ("sans-serif", 26))
         .margin(20)
-        .x_label_area_size(70)
+        .x_label_area_size(60)
         .y_label_area_size(90)
-        .build_cartesian_2d(0.0..n as f64, f.y_range.0..f.y_range.1)
+        .build_cartesian_2d(0.0..n as f64 + 1.6, f.y_range.0..f.y_range.1)
         .map_err(e(&f.file))?;
     chart
         .configure_mesh()
         .disable_x_mesh()
-        .x_labels(n * 2 + 1)
+        .x_labels(4 * n + 7)
         .x_label_formatter(&|x| {
             let i = x.floor() as usize;
-            if (x - i as f64 - 0.5).abs() < 0.26 { labels.get(i).cloned().unwrap_or_default() } else { String::new() }
+            if (x - i as f64 - 0.5).abs() < 0.1 { labels.get(i).cloned().unwrap_or_default() } else { String::new() }
         })
         .y_desc(&f.y_label)
         .label_style(("sans-serif", 16))
         .axis_desc_style(("sans-serif", 20))
         .draw()
         .map_err(e(&f.file))?;
-    let runs = f.runs.len().max(1);
-    let w = 0.8 / runs as f64;
-    for (r, name) in f.runs.iter().enumerate() {
-        let c = rgb(PALETTE[r.min(1)][0]);
-        let rects = f.bars.iter().enumerate().map(|(i, b)| {
-            let x0 = i as f64 + 0.1 + w * r as f64;
-            let v = b.values.get(r).cloned().unwrap_or(0.0);
-            Rectangle::new([(x0, 0.0), (x0 + w, v)], c.filled())
-        });
+    // one colour per segment name, in order of first appearance
+    let mut names: Vec<String> = Vec::new();
+    for b in &f.bars {
+        for (l, _) in &b.segments {
+            if !names.contains(l) {
+                names.push(l.clone());
+            }
+        }
+    }
+    for (k, name) in names.iter().enumerate() {
+        let c = Palette99::pick(k).to_rgba();
+        let mut rects = Vec::new();
+        let mut texts = Vec::new();
+        for (i, b) in f.bars.iter().enumerate() {
+            let below: f64 = b.segments.iter().take_while(|s| &s.0 != name).map(|s| s.1).sum();
+            let Some((_, v)) = b.segments.iter().find(|s| &s.0 == name) else { continue };
+            if v.abs() < 1e-9 {
+                continue;
+            }
+            let (x0, x1) = (i as f64 + 0.15, i as f64 + 0.85);
+            rects.push(Rectangle::new([(x0, below), (x1, below + v)], c.filled()));
+            if v.abs() > 0.04 * (f.y_range.1 - f.y_range.0) {
+                texts.push(Text::new(
+                    format!("{name} {v:.2}"),
+                    (x0 + 0.02, below + 0.5 * v),
+                    ("sans-serif", 15).into_font(),
+                ));
+            }
+        }
         chart
             .draw_series(rects)
             .map_err(e(&f.file))?
             .label(name)
             .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], c.filled()));
-        // the value on each bar
-        let texts = f.bars.iter().enumerate().map(|(i, b)| {
-            let v = b.values.get(r).cloned().unwrap_or(0.0);
-            let x = i as f64 + 0.1 + w * r as f64;
-            let above = 0.025 * (f.y_range.1 - f.y_range.0);
-            Text::new(format!("{v:.2}"), (x, v.max(0.0) + above), ("sans-serif", 15).into_font())
-        });
         chart.draw_series(texts).map_err(e(&f.file))?;
     }
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
-        .label_font(("sans-serif", 18))
+        .label_font(("sans-serif", 16))
+        .position(SeriesLabelPosition::UpperRight)
         .draw()
         .map_err(e(&f.file))?;
     root.present().map_err(e(&f.file))?;

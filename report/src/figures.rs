@@ -58,12 +58,11 @@ pub struct Heat {
     pub range: (f64, f64),
 }
 
-/// One bar of a bar chart.
+/// One stacked bar: its segments from the bottom up.
 #[derive(Debug, Clone)]
 pub struct Bar {
     pub label: String,
-    /// One value per run.
-    pub values: Vec<f64>,
+    pub segments: Vec<(String, f64)>,
 }
 
 #[derive(Debug, Clone)]
@@ -78,7 +77,7 @@ pub struct Figure {
     pub series: Vec<Series>,
     pub bands: Vec<Band>,
     pub heat: Option<Heat>,
-    /// A bar chart instead of x-y series (x is the bar index).
+    /// A stacked bar chart instead of x-y series (x is the bar index).
     pub bars: Vec<Bar>,
     /// The legend names of the runs (bar charts).
     pub runs: Vec<String>,
@@ -474,38 +473,43 @@ pub fn machine_map(runs: &[&RunData], mg2: bool) -> Figure {
     f.fit()
 }
 
-/// The energy audit: where the fuel and battery energy went (MJ).
+/// The energy audit as stacked bars (MJ): for each run, the sources (fuel,
+/// battery discharged) and where the energy went (every loss, the battery
+/// charged, and what is left: kinetic and grade energy, closure error).
 pub fn energy(runs: &[&RunData]) -> Figure {
-    let mut f =
-        Figure::new("11_energy", "Energy audit: sources (fuel, battery), wheels, losses", runs, "", "energy (MJ)");
-    let get = |r: &RunData, path: &[&str]| {
-        let mut v = &r.summary["energy_audit"];
-        for p in path {
-            v = &v[*p];
-        }
-        v.as_f64().unwrap_or(0.0) / 1e6
-    };
-    let rows: Vec<(&str, Vec<&str>)> = vec![
-        ("fuel", vec!["fuel_chemical_j"]),
-        ("battery net", vec!["battery_chemical_j"]),
-        ("wheels", vec!["wheel_work_positive_j"]),
-        ("engine", vec!["losses", "engine_j"]),
-        ("MG1", vec!["losses", "mg1_j"]),
-        ("MG2", vec!["losses", "mg2_j"]),
-        ("battery", vec!["losses", "battery_j"]),
-        ("boost", vec!["losses", "boost_converter_j"]),
-        ("accessories", vec!["losses", "accessories_j"]),
-        ("aero drag", vec!["losses", "aerodynamic_j"]),
-        ("rolling", vec!["losses", "rolling_j"]),
-        ("brakes", vec!["losses", "friction_brakes_j"]),
-        ("driveline", vec!["losses", "driveline_j"]),
-        ("clutch", vec!["losses", "clutch_j"]),
+    let mut f = Figure::new("11_energy", "Energy audit: sources and where they went", runs, "", "energy (MJ)");
+    const LOSSES: [(&str, &str); 11] = [
+        ("engine", "engine_j"),
+        ("MG1", "mg1_j"),
+        ("MG2", "mg2_j"),
+        ("battery loss", "battery_j"),
+        ("boost converter", "boost_converter_j"),
+        ("accessories", "accessories_j"),
+        ("aerodynamic drag", "aerodynamic_j"),
+        ("rolling resistance", "rolling_j"),
+        ("friction brakes", "friction_brakes_j"),
+        ("driveline", "driveline_j"),
+        ("clutch", "clutch_j"),
     ];
-    for (label, path) in rows {
-        f.bars.push(Bar { label: label.into(), values: runs.iter().map(|r| get(r, &path)).collect() });
+    for (i, r) in runs.iter().enumerate() {
+        let a = &r.summary["energy_audit"];
+        let mj = |v: &serde_json::Value| v.as_f64().unwrap_or(0.0) / 1e6;
+        let fuel = mj(&a["fuel_chemical_j"]);
+        let battery = mj(&a["battery_chemical_j"]);
+        // runs in the title's order
+        let suffix = if runs.len() > 1 { format!(", run {} of the title", i + 1) } else { String::new() };
+        let sources = vec![("fuel".to_string(), fuel), ("battery discharged".to_string(), battery.max(0.0))];
+        let mut sinks: Vec<(String, f64)> = LOSSES.iter().map(|(l, k)| (l.to_string(), mj(&a["losses"][*k]))).collect();
+        sinks.push(("battery charged".into(), (-battery).max(0.0)));
+        let listed: f64 = sinks.iter().map(|s| s.1).sum();
+        sinks.push(("kinetic, grade, closure".into(), fuel + battery.max(0.0) - listed));
+        f.bars.push(Bar { label: format!("sources{suffix}"), segments: sources });
+        f.bars.push(Bar { label: format!("where it went{suffix}"), segments: sinks });
     }
     f.x_range = (0.0, f.bars.len() as f64);
-    f.y_range = extent(f.bars.iter().flat_map(|b| b.values.iter().cloned()).chain([0.0]));
+    let tops = f.bars.iter().map(|b| b.segments.iter().map(|s| s.1.max(0.0)).sum::<f64>());
+    let bottoms = f.bars.iter().map(|b| b.segments.iter().map(|s| s.1.min(0.0)).sum::<f64>());
+    f.y_range = extent(tops.chain(bottoms).chain([0.0]));
     f
 }
 
@@ -602,11 +606,17 @@ mod tests {
         assert!(eff.iter().all(|v| *v > 0.0 && *v <= 100.0) && eff.iter().any(|v| *v > 85.0));
         // the energy bars are the summary's, in MJ
         let en = by("11_energy");
-        let bar = |l: &str| en.bars.iter().find(|b| b.label == l).unwrap().values[0];
-        assert_eq!(bar("fuel"), 2.5);
-        assert_eq!(bar("battery net"), -0.1);
-        assert_eq!(bar("engine"), 1.4);
-        fits(en.y_range, -0.1, 2.5, "energy y");
+        let seg = |bar: &str, l: &str| {
+            en.bars.iter().find(|b| b.label == bar).unwrap().segments.iter().find(|s| s.0 == l).unwrap().1
+        };
+        assert_eq!(seg("sources", "fuel"), 2.5);
+        assert_eq!(seg("sources", "battery discharged"), 0.0);
+        assert_eq!(seg("where it went", "battery charged"), 0.1);
+        assert_eq!(seg("where it went", "engine"), 1.4);
+        // both bars stand as high as the sources
+        let height = |b: &Bar| b.segments.iter().map(|s| s.1).sum::<f64>();
+        assert!((height(&en.bars[0]) - 2.5).abs() < 1e-12 && (height(&en.bars[1]) - 2.5).abs() < 1e-12);
+        fits(en.y_range, 0.0, 2.5, "energy y");
     }
 
     #[test]
