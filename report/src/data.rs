@@ -95,3 +95,62 @@ pub fn label_of(summary: &serde_json::Value, vehicle: &Vehicle, cycle: &driver::
         .unwrap_or("hvc_ecu");
     format!("{}, {}, {hvc}", vehicle.name(), cycle.name)
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use record::RowWriter;
+
+    /// A record written by the project's own writer with known values, and
+    /// its summary: what is plotted spans exactly what was recorded.
+    #[test]
+    fn a_synthetic_record_is_plotted_over_its_own_extents() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let dir = std::env::temp_dir().join(format!("report-synthetic-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let vehicle_path = root.join("vehicles/prius-2010.toml");
+        let ctx = RunContext::gather(&vehicle_path, "udds", 0.65, 10, 30_000, Default::default()).unwrap();
+        let info = record::mdf::FileInfo { properties: vec![ctx.property().unwrap()], ..Default::default() };
+        let mut w: Box<dyn RowWriter> = Box::new(record::MdfRows::create(&dir.join("record.mf4"), &info).unwrap());
+        // 30 s at 10 ms: speed 0 -> 12 m/s, SOC 0.61 -> 0.69, MG1 +-3000 rpm
+        for i in 0..3000u64 {
+            let x = i as f64 / 2999.0;
+            let mut f = bus::BusFrames::default();
+            f.sensors.tick = 10 * i;
+            f.sensors.vehicle_speed_mps = 12.0 * x;
+            f.sensors.battery_soc_frac = 0.61 + 0.08 * x;
+            f.sensors.mg1_speed_radps = 3000.0 * (2.0 * x - 1.0) * vehicle::RPM_TO_RADPS;
+            f.hvc.tick = f.sensors.tick;
+            f.hvc.engine_torque_req_nm = 40.0 * x;
+            w.write(&f).unwrap();
+        }
+        assert_eq!(w.finish().unwrap(), 3000);
+        let summary =
+            serde_json::json!({"processes": [{"unit": "hvc_ecu", "build": "hvc_ecu_test 1.0"}], "energy_audit": {}});
+        std::fs::write(dir.join("summary.json"), summary.to_string()).unwrap();
+
+        let r = RunData::load(&dir).unwrap();
+        assert_eq!(r.label, "prius-2010, udds, hvc_ecu_test 1.0");
+        assert_eq!(r.time_s.len(), 3000);
+        assert!((r.time_s.last().unwrap() - 29.99).abs() < 1e-9);
+        let figs = crate::figures::all(&[&r]);
+        let by = |name: &str| figs.iter().find(|f| f.file == name).unwrap();
+        let within = |range: (f64, f64), lo: f64, hi: f64| {
+            let pad = 0.1 * (hi - lo);
+            range.0 <= lo && range.1 >= hi && range.0 >= lo - pad && range.1 <= hi + pad
+        };
+        assert!(within(by("03_soc").x_range, 0.0, 29.99), "{:?}", by("03_soc").x_range);
+        // the data (61..69 %) and the Prius file's limits
+        let c = &r.vehicle.spec.control;
+        let (lo, hi) = ((100.0 * c.soc_low_frac).min(61.0), (100.0 * c.soc_high_frac).max(69.0));
+        assert!(within(by("03_soc").y_range, lo, hi), "{:?}", by("03_soc").y_range);
+        assert!(within(by("05_mg1_speed").y_range, -3000.0, 3000.0), "{:?}", by("05_mg1_speed").y_range);
+        assert!(within(by("02_engine_torque").y_range, 0.0, 40.0), "{:?}", by("02_engine_torque").y_range);
+        let mph = 12.0 / vehicle::MPH_TO_MPS;
+        let v = by("01_speed").series.iter().find(|s| s.label == "vehicle speed").unwrap();
+        let top = v.points.iter().map(|p| p.1).fold(f64::MIN, f64::max);
+        assert!((top - mph).abs() < 1e-9, "{top} vs {mph}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
