@@ -396,6 +396,9 @@ pub struct NetSettings {
     pub probe_ticks: u64,
     /// The plant ends the run early after this much wall time.
     pub max_wall: Option<Duration>,
+    /// Paced at 1 kHz of wall clock, frames late by the next deadline held
+    /// (see [`RealtimeStats`]).
+    pub realtime: bool,
 }
 
 impl NetSettings {
@@ -408,6 +411,7 @@ impl NetSettings {
             announce_timeout: r.announce_timeout(),
             probe_ticks: r.latency_probe_ticks,
             max_wall: r.max_wall_s.map(|s| Duration::from_secs_f64(s.max(0.0))),
+            realtime: r.realtime,
         }
     }
 }
@@ -443,6 +447,49 @@ pub struct ControllerEnd {
 pub struct PlantEnd {
     pub announcements: Vec<Announce>,
     pub probe: Option<PlantProbe>,
+    /// In a real-time run: its deadline misses and lateness.
+    pub realtime: Option<RealtimeStats>,
+}
+
+/// A real-time run's timing: per controller (frame order: driver, hvc_ecu,
+/// engine_ecu, mg1_ecu, mg2_ecu) the ticks whose frame was not in by the
+/// next tick's deadline (its last frame was held) and the longest run of
+/// such ticks; and each tick's lateness, how long after its deadline
+/// (`t0 + k ms`) the plant sent its bus frame.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RealtimeStats {
+    pub ticks: u64,
+    pub misses: [u64; 5],
+    pub longest_miss_run: [u64; 5],
+    /// Ticks on which at least one controller missed.
+    pub ticks_with_a_miss: u64,
+    pub lateness_ns: Vec<u64>,
+}
+
+impl RealtimeStats {
+    /// The `q` quantile (0..1) of the lateness, ns (nearest rank).
+    pub fn lateness_quantile_ns(&self, q: f64) -> u64 {
+        let mut v = self.lateness_ns.clone();
+        v.sort_unstable();
+        if v.is_empty() {
+            return 0;
+        }
+        let i = ((q.clamp(0.0, 1.0) * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1;
+        v[i]
+    }
+}
+
+/// Sleeps until `deadline` (a short yielding spin for the last stretch, so
+/// the wake-up is not a scheduler tick late).
+fn sleep_until(deadline: Instant) {
+    const SPIN: Duration = Duration::from_micros(150);
+    let now = Instant::now();
+    if deadline > now + SPIN {
+        std::thread::sleep(deadline - now - SPIN);
+    }
+    while Instant::now() < deadline {
+        std::thread::yield_now();
+    }
 }
 
 type ControllerPorts<S, O> = (Subscriber<S, BusFrames, ()>, Publisher<S, O, ()>, Listener<S>, Notifier<S>);
@@ -540,7 +587,17 @@ pub fn run_controller<S: Service, C: Controller>(
                     {
                         p.bus_in_ns.push(crate::clock::monotonic_ns());
                     }
-                    check_bus(&f, k, n)?;
+                    if net.realtime {
+                        // the newest bus frame: a late unit skips the ticks it missed
+                        if f.sensors.tick < k {
+                            return Err(NetError::Protocol(format!(
+                                "expected the bus frame of tick {k} or later, got Sensors({})",
+                                f.sensors.tick
+                            )));
+                        }
+                    } else {
+                        check_bus(&f, k, n)?;
+                    }
                     frame = Some(f);
                 }
                 Ok(frame.is_some())
@@ -553,6 +610,7 @@ pub fn run_controller<S: Service, C: Controller>(
                 Woke::Ready => return Err(NetError::Protocol("woke without a frame".into())),
             }
         };
+        k = f.sensors.tick;
         let mine = ctl.step(&f.inputs(&f.sensors));
         if let Some(p) = probe.as_mut()
             && p.out_ns.len() < probe_n
@@ -754,6 +812,11 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
         all_in_ns: Vec::with_capacity(probe_n),
     });
     let t_start = Instant::now();
+    // real time: tick k starts at t0 + k ms
+    let t0 = Instant::now() + Duration::from_millis(2);
+    let mut rt =
+        net.realtime.then(|| RealtimeStats { lateness_ns: Vec::with_capacity(ticks as usize), ..Default::default() });
+    let mut miss_run = [0u64; 5];
     for k in 0..ticks {
         if k % 64 == 0
             && let Some(limit) = net.max_wall
@@ -762,6 +825,11 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
             break;
         }
         let probing = (k as usize) < probe_n;
+        if let Some(rt) = rt.as_mut() {
+            let deadline = t0 + Duration::from_millis(k);
+            sleep_until(deadline);
+            rt.lateness_ns.push(Instant::now().saturating_duration_since(deadline).as_nanos() as u64);
+        }
         // the bus frame: Sensors(k) and the controller frames of k - 1 (still in `row`)
         plant.bus_frame(&mut row);
         if probing && let Some(p) = probe.as_mut() {
@@ -773,53 +841,79 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
         notify(&tick, TICK_EVENT, "tick")?;
         // the frames of controllers that are not live count as in
         let got = std::cell::Cell::new(live.map(|l| !l));
-        wait_until(
-            &node,
-            &done,
-            &net.wait,
-            net.stall_timeout,
-            || {
-                let before = got.get();
-                let mut g = before;
-                if live[0] {
-                    collect(&driver, k, &mut row.driver, &mut g[0])?;
-                }
-                if live[1] {
-                    collect(&hvc, k, &mut row.hvc, &mut g[1])?;
-                }
-                if live[2] {
-                    collect(&engine, k, &mut row.engine, &mut g[2])?;
-                }
-                if live[3] {
-                    collect(&mg1, k, &mut row.mg1, &mut g[3])?;
-                }
-                if live[4] {
-                    collect(&mg2, k, &mut row.mg2, &mut g[4])?;
-                }
-                got.set(g);
-                if probing
-                    && g != before
-                    && let Some(p) = probe.as_mut()
-                {
-                    let now = crate::clock::monotonic_ns();
-                    for i in 0..5 {
-                        if g[i] && !before[i] {
-                            p.in_ns[i].push(now);
-                        }
-                    }
-                    if g.iter().all(|x| *x) {
-                        p.all_in_ns.push(now);
+        let realtime = rt.is_some();
+        let collect_all = || {
+            let before = got.get();
+            let mut g = before;
+            if live[0] {
+                collect(&driver, k, &mut row.driver, &mut g[0], realtime)?;
+            }
+            if live[1] {
+                collect(&hvc, k, &mut row.hvc, &mut g[1], realtime)?;
+            }
+            if live[2] {
+                collect(&engine, k, &mut row.engine, &mut g[2], realtime)?;
+            }
+            if live[3] {
+                collect(&mg1, k, &mut row.mg1, &mut g[3], realtime)?;
+            }
+            if live[4] {
+                collect(&mg2, k, &mut row.mg2, &mut g[4], realtime)?;
+            }
+            got.set(g);
+            if probing
+                && g != before
+                && let Some(p) = probe.as_mut()
+            {
+                let now = crate::clock::monotonic_ns();
+                for i in 0..5 {
+                    if g[i] && !before[i] {
+                        p.in_ns[i].push(now);
                     }
                 }
-                Ok(g.iter().all(|x| *x))
-            },
-            || {
-                let names = ["driver", "hvc_ecu", "engine_ecu", "mg1_ecu", "mg2_ecu"];
+                if g.iter().all(|x| *x) {
+                    p.all_in_ns.push(now);
+                }
+            }
+            Ok(g.iter().all(|x| *x))
+        };
+        let missing = || {
+            let names = ["driver", "hvc_ecu", "engine_ecu", "mg1_ecu", "mg2_ecu"];
+            let g = got.get();
+            let missing: Vec<&str> = names.iter().zip(g.iter()).filter(|(_, x)| !**x).map(|(n, _)| *n).collect();
+            format!("frame of tick {k} from {}", missing.join(", "))
+        };
+        match rt.as_mut() {
+            None => {
+                wait_until(&node, &done, &net.wait, net.stall_timeout, collect_all, missing)?;
+            }
+            Some(rt) => {
+                // until the next tick's deadline; what is not in by then is held
+                let next = t0 + Duration::from_millis(k + 1);
+                wait_until_deadline(&node, &done, next, collect_all)?;
                 let g = got.get();
-                let missing: Vec<&str> = names.iter().zip(g.iter()).filter(|(_, x)| !**x).map(|(n, _)| *n).collect();
-                format!("frame of tick {k} from {}", missing.join(", "))
-            },
-        )?;
+                rt.ticks += 1;
+                if g.iter().any(|x| !*x) {
+                    rt.ticks_with_a_miss += 1;
+                }
+                for i in 0..5 {
+                    if g[i] {
+                        miss_run[i] = 0;
+                        continue;
+                    }
+                    rt.misses[i] += 1;
+                    miss_run[i] += 1;
+                    rt.longest_miss_run[i] = rt.longest_miss_run[i].max(miss_run[i]);
+                    if miss_run[i] as f64 * 1e-3 > net.stall_timeout.as_secs_f64() {
+                        return Err(NetError::Stalled(format!(
+                            "no {} for {:.1} s",
+                            missing(),
+                            net.stall_timeout.as_secs_f64()
+                        )));
+                    }
+                }
+            }
+        }
         observe(&row)?;
         plant.step(&row);
         if (k + 1) % PROGRESS_EVERY == 0 {
@@ -831,7 +925,38 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
     }
     let _ = progress.send_copy(Progress { tick: ticks, ticks_total: ticks });
     notify(&tick, END_EVENT, "tick")?;
-    Ok(PlantEnd { announcements: heard.into_iter().flatten().collect(), probe })
+    Ok(PlantEnd { announcements: heard.into_iter().flatten().collect(), probe, realtime: rt })
+}
+
+/// Waits (polling, yielding, or blocking in slices) until `ready` holds or
+/// `deadline` passes; `Ok(false)` when it passed.
+fn wait_until_deadline<S: Service>(
+    node: &Node<S>,
+    listener: &Listener<S>,
+    deadline: Instant,
+    mut ready: impl FnMut() -> Result<bool, NetError>,
+) -> Result<bool, NetError> {
+    const SPIN: Duration = Duration::from_micros(100);
+    loop {
+        if ready()? {
+            return Ok(true);
+        }
+        let now = Instant::now();
+        if now >= deadline {
+            return Ok(false);
+        }
+        let left = deadline - now;
+        if left > SPIN {
+            listener
+                .timed_wait(|_| {}, (left - SPIN).min(WAIT_SLICE))
+                .map_err(|e| NetError::Protocol(format!("waiting for frames: {e:?}")))?;
+            if terminating(node) {
+                return Err(NetError::Terminated);
+            }
+        } else {
+            std::thread::yield_now();
+        }
+    }
 }
 
 fn collect<S: Service, T: Frame>(
@@ -839,11 +964,16 @@ fn collect<S: Service, T: Frame>(
     tick: u64,
     slot: &mut T,
     got: &mut bool,
+    realtime: bool,
 ) -> Result<(), NetError> {
     loop {
         match sub.receive() {
             Ok(Some(f)) => {
                 let f = *f;
+                // real time: a frame of an earlier tick came after its deadline; it was held, this one goes
+                if realtime && f.tick() < tick {
+                    continue;
+                }
                 if f.tick() != tick || *got {
                     return Err(NetError::Protocol(format!(
                         "unexpected `{}` frame of tick {} while collecting tick {tick}",

@@ -94,6 +94,11 @@ pub struct RunFile {
     /// measurements of slow layouts.
     #[serde(default)]
     pub max_wall_s: Option<f64>,
+    /// Paced at 1 kHz of wall clock (tick k starts at t0 + k ms; a frame
+    /// not in by the next deadline is a miss, its last frame held) instead
+    /// of lockstep as fast as the units go.
+    #[serde(default)]
+    pub realtime: bool,
     pub units: BTreeMap<String, UnitRun>,
 }
 

@@ -209,6 +209,7 @@ pub fn check_binary_cli(binary: &std::path::Path, unit: UnitId) -> Result<(), St
         announce_timeout_s: 1.0,
         latency_probe_ticks: 0,
         max_wall_s: None,
+        realtime: false,
         units,
     };
     let path = dir.join("run.toml");

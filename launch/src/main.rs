@@ -153,6 +153,12 @@ struct RunArgs {
     /// Also write the figures and report.html (as `launch report`).
     #[arg(long)]
     report: bool,
+    /// Pace the ticks at 1 kHz of wall clock (as `mode = "realtime"` in the
+    /// network file): a frame late by the next tick's deadline is a miss and
+    /// its unit's last frame is held; the summary gives misses per unit and
+    /// the tick lateness.
+    #[arg(long)]
+    realtime: bool,
     /// No progress bar.
     #[arg(long, short)]
     quiet: bool,
@@ -265,6 +271,7 @@ fn parse_duration(s: &str) -> Result<f64, String> {
 fn overrides(o: &CommonArgs, raster_ms: Option<u64>, csv: bool) -> Overrides {
     Overrides {
         swaps: Vec::new(),
+        realtime: false,
         vehicle: o.vehicle.clone(),
         cycle: o.cycle.clone(),
         duration_s: o.duration,
@@ -284,7 +291,7 @@ fn stop_flag() -> Arc<AtomicBool> {
 }
 
 fn run(a: RunArgs) -> Result<(), Failure> {
-    let o = Overrides { swaps: a.swap.clone(), ..overrides(&a.o, a.raster_ms, a.csv) };
+    let o = Overrides { swaps: a.swap.clone(), realtime: a.realtime, ..overrides(&a.o, a.raster_ms, a.csv) };
     let spec = RunSpec::resolve(&a.network, &o)?;
     let dir = a.out.unwrap_or_else(|| {
         let stem = a.network.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into());

@@ -8,6 +8,7 @@
 //! duration_s = 1369.0                      # optional: default the cycle's length
 //! raster_ms = 10                           # optional: record every 10th tick
 //! record_csv = false                       # optional: also write signals.csv
+//! mode = "lockstep"                        # optional: or "realtime" (1 kHz of wall clock)
 //!
 //! [wait]
 //! spin_us = 20                             # optional: poll (yielding) before blocking; 0 blocks at once
@@ -62,12 +63,27 @@ pub struct NetworkFile {
     pub raster_ms: Option<u64>,
     #[serde(default)]
     pub record_csv: bool,
+    /// `lockstep` (the default: as fast as the units go) or `realtime`.
+    #[serde(default)]
+    pub mode: Mode,
     #[serde(default)]
     pub wait: WaitStrategy,
     #[serde(default)]
     pub timeouts: Timeouts,
     #[serde(default)]
     pub units: BTreeMap<String, UnitEntry>,
+}
+
+/// How a network keeps time.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    /// Every unit's frame of tick k before tick k + 1, as fast as they go.
+    #[default]
+    Lockstep,
+    /// Tick k starts at t0 + k ms of wall clock; a frame late by the next
+    /// deadline is a miss, its unit's last frame held.
+    Realtime,
 }
 
 /// A network file that cannot be used. Displays as one line.

@@ -325,6 +325,7 @@ fn start(spec: &RunSpec, out: &Output, stop: &Arc<AtomicBool>, kind: Kind) -> Re
         announce_timeout_s: spec.announce_timeout_s + PLANT_ANNOUNCE_MARGIN_S,
         latency_probe_ticks: spec.latency_probe_ticks,
         max_wall_s: spec.max_wall_s,
+        realtime: spec.realtime,
         units: binaries
             .iter()
             .map(|(u, p, _)| {

@@ -424,6 +424,7 @@ fn replay_in(
         announce_timeout_s: ANNOUNCE_TIMEOUT_S,
         latency_probe_ticks: 0,
         max_wall_s: None,
+        realtime: false,
         units,
     };
     let run_file = abs(&dir.join("run.toml"));

@@ -52,6 +52,8 @@ pub struct RunSpec {
     pub cpus: BTreeMap<UnitId, Vec<usize>>,
     /// The plant ends the run early after this much wall time.
     pub max_wall_s: Option<f64>,
+    /// Paced at 1 kHz of wall clock (`mode = "realtime"`, `--realtime`).
+    pub realtime: bool,
 }
 
 /// Overrides from the command line.
@@ -66,6 +68,8 @@ pub struct Overrides {
     pub csv: bool,
     /// `--swap UNIT=BINARY`: these units run these binaries.
     pub swaps: Vec<(UnitId, PathBuf)>,
+    /// `--realtime`.
+    pub realtime: bool,
 }
 
 /// Parses `UNIT=BINARY` (a controller's name and a path).
@@ -143,6 +147,7 @@ impl RunSpec {
             latency_probe_ticks: 0,
             cpus: BTreeMap::new(),
             max_wall_s: None,
+            realtime: o.realtime || net.file.mode == crate::network::Mode::Realtime,
             vehicle,
             vehicle_path,
             cycle,
@@ -215,6 +220,11 @@ pub fn record_options(spec: &RunSpec, dir: &Path, mode: &str) -> Result<RecordOp
 /// Runs the network in one process and writes `summary.json` and
 /// `record.mf4` (and `signals.csv`) to the output directory.
 pub fn run_in_process(spec: &RunSpec, out: &Output) -> Result<Summary, Failure> {
+    if spec.realtime {
+        return Err(Failure::Input(
+            "a real-time run paces the units' processes at 1 kHz; run it as a network (without --in-process)".into(),
+        ));
+    }
     if let Some((u, b)) = spec.swapped().first() {
         return Err(Failure::Input(format!(
             "{} runs {}, another build: one process steps only this build's units; run it as a network (without --in-process)",

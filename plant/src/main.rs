@@ -96,8 +96,10 @@ fn go(run: &RunFile) -> Result<(), (u8, String)> {
     let me = identity(UnitId::Plant, BUILD);
     let mut processes = vec![ProcessInfo::of(UnitId::Plant, me.pid, &me.binary(), BUILD, INTERFACE_HASH)];
     processes.extend(heard.iter().map(ProcessInfo::from_announce));
-    let info = RunInfo { mode: "lockstep".into(), wait: run.wait.describe(), network: run.network.clone(), processes };
-    let s = summary.finish(p.sensors(), p.audit(), &v, &info, wall);
+    let mode = if run.realtime { "realtime" } else { "lockstep" };
+    let info = RunInfo { mode: mode.into(), wait: run.wait.describe(), network: run.network.clone(), processes };
+    let mut s = summary.finish(p.sensors(), p.audit(), &v, &info, wall);
+    s.realtime = end.realtime.as_ref().map(record::summary::RealtimeSummary::from_stats);
     write_json(&run.out_dir, &s).map_err(runtime)?;
     Ok(())
 }

@@ -194,6 +194,52 @@ pub struct Summary {
     /// Ticks with each plant fault bit set (only bits that occurred).
     pub fault_ticks: BTreeMap<String, u64>,
     pub energy_audit: EnergyAuditSummary,
+    /// A real-time run's deadline misses and tick lateness.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub realtime: Option<RealtimeSummary>,
+}
+
+/// One unit's deadline misses in a real-time run.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct UnitMisses {
+    /// Ticks whose frame was not in by the next tick's deadline (the plant held its last frame).
+    pub misses: u64,
+    pub longest_miss_run: u64,
+}
+
+/// A real-time run: 1 kHz of wall clock, tick k due at t0 + k ms.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct RealtimeSummary {
+    pub ticks: u64,
+    /// Ticks on which at least one unit missed its deadline, over all ticks.
+    pub missed_tick_frac: f64,
+    pub units: BTreeMap<String, UnitMisses>,
+    /// How late the plant sent each tick's bus frame after its deadline (us).
+    pub lateness_p50_us: f64,
+    pub lateness_p99_us: f64,
+    pub lateness_p999_us: f64,
+    pub lateness_max_us: f64,
+}
+
+impl RealtimeSummary {
+    pub fn from_stats(s: &bus::net::RealtimeStats) -> RealtimeSummary {
+        let names = ["driver", "hvc_ecu", "engine_ecu", "mg1_ecu", "mg2_ecu"];
+        let units = names
+            .iter()
+            .enumerate()
+            .map(|(i, n)| (n.to_string(), UnitMisses { misses: s.misses[i], longest_miss_run: s.longest_miss_run[i] }))
+            .collect();
+        let us = |q: f64| s.lateness_quantile_ns(q) as f64 / 1000.0;
+        RealtimeSummary {
+            ticks: s.ticks,
+            missed_tick_frac: if s.ticks > 0 { s.ticks_with_a_miss as f64 / s.ticks as f64 } else { 0.0 },
+            units,
+            lateness_p50_us: us(0.5),
+            lateness_p99_us: us(0.99),
+            lateness_p999_us: us(0.999),
+            lateness_max_us: us(1.0),
+        }
+    }
 }
 
 /// Accumulates the summary tick by tick.
@@ -422,6 +468,7 @@ impl SummaryBuilder {
             hvc_transitions: self.hvc_transitions,
             fault_ticks,
             energy_audit: EnergyAuditSummary::from_audit(audit),
+            realtime: None,
         }
     }
 }
@@ -532,6 +579,26 @@ impl Summary {
             "run",
             format!("{} ticks in {:.2} s ({:.0}x real time)", self.ticks, self.wall_time_s, self.realtime_factor),
         );
+        if let Some(rt) = &self.realtime {
+            let missed: Vec<String> = rt
+                .units
+                .iter()
+                .filter(|(_, m)| m.misses > 0)
+                .map(|(u, m)| format!("{u} {} (longest run {})", m.misses, m.longest_miss_run))
+                .collect();
+            row(
+                "real time",
+                format!(
+                    "lateness p50 {:.0} us  p99 {:.0} us  p99.9 {:.0} us  max {:.0} us;  missed {:.3} % of ticks{}",
+                    rt.lateness_p50_us,
+                    rt.lateness_p99_us,
+                    rt.lateness_p999_us,
+                    rt.lateness_max_us,
+                    100.0 * rt.missed_tick_frac,
+                    if missed.is_empty() { String::new() } else { format!(": {}", missed.join(", ")) }
+                ),
+            );
+        }
         s
     }
 }

@@ -117,6 +117,7 @@ fn settings(tag: &str, spin_us: u32) -> NetSettings {
         wait: WaitStrategy { spin_us, busy_poll: false },
         probe_ticks: 0,
         max_wall: None,
+        realtime: false,
         stall_timeout: Duration::from_secs(10),
         announce_timeout: Duration::from_secs(10),
     }

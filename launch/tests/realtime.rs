@@ -1,0 +1,96 @@
+//! `mode = "realtime"`: the same network paced at 1 kHz of wall clock, with
+//! its deadline misses and tick lateness in the summary.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn launch(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_launch")).current_dir(root()).args(args).output().unwrap()
+}
+
+fn text(o: &Output) -> String {
+    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("launch-rt-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn a_realtime_run_is_paced_and_reports_misses_and_lateness() {
+    let d = scratch("paced");
+    // from the network file's `mode`
+    let net = d.join("rt.toml");
+    std::fs::write(
+        &net,
+        format!(
+            "vehicle = \"{}\"\ncycle = \"udds\"\ninitial_soc_frac = 0.65\nmode = \"realtime\"\n[wait]\nspin_us = 20\n",
+            root().join("vehicles/seed-2013.toml").display()
+        ),
+    )
+    .unwrap();
+    let out = d.join("o");
+    let o = launch(&["run", net.to_str().unwrap(), "--duration", "3", "--out", out.to_str().unwrap(), "-q"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("real time    lateness p50"), "{}", text(&o));
+    let s = summary(&out);
+    assert_eq!(s["mode"], "realtime");
+    assert_eq!(s["ticks"], 3000);
+    // 3000 ticks on 1 ms deadlines cannot take less than 2.999 s
+    assert!(s["wall_time_s"].as_f64().unwrap() >= 2.999, "{}", s["wall_time_s"]);
+    let rt = &s["realtime"];
+    assert_eq!(rt["ticks"], 3000);
+    for u in ["driver", "hvc_ecu", "engine_ecu", "mg1_ecu", "mg2_ecu"] {
+        let m = &rt["units"][u];
+        let (misses, run) = (m["misses"].as_u64().unwrap(), m["longest_miss_run"].as_u64().unwrap());
+        assert!(run <= misses && misses < 3000, "{u}: {m}");
+    }
+    let q: Vec<f64> = ["lateness_p50_us", "lateness_p99_us", "lateness_p999_us", "lateness_max_us"]
+        .iter()
+        .map(|k| rt[*k].as_f64().unwrap())
+        .collect();
+    assert!(q.windows(2).all(|w| w[0] <= w[1]) && q[0] >= 0.0, "{q:?}");
+    let frac = rt["missed_tick_frac"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&frac));
+
+    // `--realtime` on the command line does the same; a lockstep run has no such section
+    let lock = d.join("lock");
+    let o = launch(&["run", "networks/udds.toml", "--duration", "1", "--out", lock.to_str().unwrap(), "-q"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(summary(&lock)["mode"], "lockstep");
+    assert!(summary(&lock).get("realtime").is_none());
+    let o = launch(&["run", "networks/udds.toml", "--realtime", "--in-process", "--duration", "1", "-q"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("run it as a network"), "{}", text(&o));
+}
+
+#[test]
+fn a_bad_mode_is_refused_naming_the_choices() {
+    let d = scratch("mode");
+    let net = d.join("bad.toml");
+    std::fs::write(
+        &net,
+        format!(
+            "vehicle = \"{}\"\ncycle = \"udds\"\ninitial_soc_frac = 0.65\nmode = \"fast\"\n",
+            root().join("vehicles/seed-2013.toml").display()
+        ),
+    )
+    .unwrap();
+    let o = launch(&["run", net.to_str().unwrap(), "--duration", "1", "-q"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let t = text(&o);
+    assert!(t.contains("bad.toml:4") && t.contains("lockstep") && t.contains("realtime"), "{t}");
+}
