@@ -290,13 +290,16 @@ fn stop_flag() -> Arc<AtomicBool> {
     flag
 }
 
+/// `out/<prefix><network>-<vehicle>`.
+fn default_out(network: &std::path::Path, prefix: &str, spec: &RunSpec) -> PathBuf {
+    let stem = network.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into());
+    PathBuf::from("out").join(format!("{prefix}{stem}-{}", spec.vehicle.name()))
+}
+
 fn run(a: RunArgs) -> Result<(), Failure> {
     let o = Overrides { swaps: a.swap.clone(), realtime: a.realtime, ..overrides(&a.o, a.raster_ms, a.csv) };
     let spec = RunSpec::resolve(&a.network, &o)?;
-    let dir = a.out.unwrap_or_else(|| {
-        let stem = a.network.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into());
-        PathBuf::from("out").join(format!("{stem}-{}", spec.vehicle.name()))
-    });
+    let dir = a.out.unwrap_or_else(|| default_out(&a.network, "", &spec));
     std::fs::create_dir_all(&dir).map_err(|e| Failure::Input(format!("cannot create {}: {e}", dir.display())))?;
     let out = Output { dir: dir.clone(), progress: !a.quiet && std::io::stderr().is_terminal() };
     let stop = stop_flag();
@@ -319,8 +322,7 @@ fn compare(a: CompareArgs) -> Result<(), Failure> {
         Some(d) => d,
         None => {
             let spec = RunSpec::resolve(&a.network, &o)?;
-            let stem = a.network.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into());
-            PathBuf::from("out").join(format!("compare-{stem}-{}", spec.vehicle.name()))
+            default_out(&a.network, "compare-", &spec)
         }
     };
     std::fs::create_dir_all(&dir).map_err(|e| Failure::Input(format!("cannot create {}: {e}", dir.display())))?;

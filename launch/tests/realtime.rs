@@ -3,35 +3,20 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
+mod common;
+use common::{json, launch, root, scratch, text};
 
-fn launch(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_launch")).current_dir(root()).args(args).output().unwrap()
-}
-
-fn text(o: &Output) -> String {
-    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("launch-rt-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+const TAG: &str = "rt";
 
 fn summary(dir: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+    json(&dir.join("summary.json"))
 }
 
 #[test]
 fn a_realtime_run_is_paced_and_reports_misses_and_lateness() {
-    let d = scratch("paced");
+    let d = scratch(TAG, "paced");
     // from the network file's `mode`
     let net = d.join("rt.toml");
     std::fs::write(
@@ -79,7 +64,7 @@ fn a_realtime_run_is_paced_and_reports_misses_and_lateness() {
 
 #[test]
 fn a_bad_mode_is_refused_naming_the_choices() {
-    let d = scratch("mode");
+    let d = scratch(TAG, "mode");
     let net = d.join("bad.toml");
     std::fs::write(
         &net,

@@ -5,7 +5,11 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+
+mod common;
+use common::{launch, scratch, text};
+
+const TAG: &str = "report";
 
 const FIGURES: [&str; 11] = [
     "01_speed",
@@ -20,25 +24,6 @@ const FIGURES: [&str; 11] = [
     "10_mg1_efficiency",
     "11_energy",
 ];
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn launch(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_launch")).current_dir(root()).args(args).output().unwrap()
-}
-
-fn text(o: &Output) -> String {
-    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("launch-report-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 /// A 120 s run (the engine starts in it) with its report.
 fn run_with_report(d: &Path, vehicle: &str) -> PathBuf {
@@ -64,7 +49,7 @@ fn run_with_report(d: &Path, vehicle: &str) -> PathBuf {
 
 #[test]
 fn every_figure_is_a_1600x900_png_with_content_and_the_page_shows_them() {
-    let d = scratch("png");
+    let d = scratch(TAG, "png");
     let out = run_with_report(&d, "seed-2013");
     for name in FIGURES {
         let p = out.join("figures").join(format!("{name}.png"));
@@ -87,7 +72,7 @@ fn every_figure_is_a_1600x900_png_with_content_and_the_page_shows_them() {
 
 #[test]
 fn svg_figures_and_a_second_run_overlaid() {
-    let d = scratch("svg");
+    let d = scratch(TAG, "svg");
     let a = run_with_report(&d, "seed-2013");
     let b = run_with_report(&d, "prius-2010");
     let o = launch(&["report", a.to_str().unwrap(), "--vs", b.to_str().unwrap(), "--format", "svg"]);
@@ -102,7 +87,7 @@ fn svg_figures_and_a_second_run_overlaid() {
 
 #[test]
 fn a_directory_without_a_run_is_an_error() {
-    let d = scratch("bad");
+    let d = scratch(TAG, "bad");
     let o = launch(&["report", d.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("record.mf4"), "{}", text(&o));

@@ -7,12 +7,13 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 mod common;
-use common::{alt_build, leftovers, root, unit_binary};
+use common::{alt_build, json, launch, leftovers, scratch, text, unit_binary};
+
+const TAG: &str = "swap";
 
 /// One network at a time (a run cleans dead runs' leftovers; the counts of
 /// processes below look at every process).
@@ -20,25 +21,6 @@ static SERIAL: Mutex<()> = Mutex::new(());
 
 fn serial() -> std::sync::MutexGuard<'static, ()> {
     SERIAL.lock().unwrap_or_else(|e| e.into_inner())
-}
-
-fn launch(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_launch")).current_dir(root()).args(args).output().unwrap()
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("launch-swap-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn text(o: &Output) -> String {
-    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
 /// Processes whose command line contains `needle`.
@@ -69,7 +51,7 @@ fn script(dir: &Path, name: &str, body: &str) -> PathBuf {
 fn the_ecms_hvc_swapped_in_runs_udds_charge_sustaining_and_beats_the_rules() {
     let ecms = unit_binary("hvc_ecu_ecms");
     let _g = serial();
-    let d = scratch("compare");
+    let d = scratch(TAG, "compare");
     let swap = format!("hvc_ecu={}", ecms.display());
     let o = launch(&["compare", "networks/udds.toml", "--swap", &swap, "--out", d.to_str().unwrap(), "-q"]);
     assert!(o.status.success(), "{}", text(&o));
@@ -114,7 +96,7 @@ fn the_ecms_hvc_swapped_in_runs_udds_charge_sustaining_and_beats_the_rules() {
 fn every_bad_swap_gets_its_own_clear_error_before_tick_0_and_none_hangs() {
     let alt = alt_build("mg2_ecu", "bus/alt-interface");
     let _g = serial();
-    let d = scratch("bad");
+    let d = scratch(TAG, "bad");
     let not_exec = script(&d, "not_executable", "exit 0");
     {
         use std::os::unix::fs::PermissionsExt;
@@ -216,7 +198,7 @@ fn record_30s(d: &Path) -> PathBuf {
 #[test]
 fn replaying_each_unit_with_its_own_build_is_identical() {
     let _g = serial();
-    let d = scratch("replay-own");
+    let d = scratch(TAG, "replay-own");
     let rec = record_30s(&d);
     for unit in ["driver", "hvc_ecu", "engine_ecu", "mg1_ecu", "mg2_ecu"] {
         let out = d.join(format!("replay-{unit}"));
@@ -255,7 +237,7 @@ fn replaying_each_unit_with_its_own_build_is_identical() {
 fn replaying_with_a_build_of_another_gain_reports_the_first_divergent_tick() {
     let alt = alt_build("driver", "driver/alt-gain");
     let _g = serial();
-    let d = scratch("replay-gain");
+    let d = scratch(TAG, "replay-gain");
     let rec = record_30s(&d);
     let out = d.join("replay");
     let o = launch(&[
@@ -311,7 +293,7 @@ fn replaying_with_a_build_of_another_gain_reports_the_first_divergent_tick() {
 #[test]
 fn replay_refuses_what_it_cannot_replay() {
     let _g = serial();
-    let d = scratch("replay-bad");
+    let d = scratch(TAG, "replay-bad");
     // a record of every 10th tick
     let coarse = d.join("coarse");
     let o = launch(&[

@@ -3,7 +3,7 @@
 #![allow(dead_code, clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Output};
 use std::sync::Mutex;
 
 pub fn root() -> PathBuf {
@@ -59,4 +59,27 @@ pub fn leftovers(prefix: &str) -> Vec<PathBuf> {
     walk(Path::new("/dev/shm"), prefix, &mut out);
     walk(Path::new(launch::process::IOX_ROOT), prefix, &mut out);
     out
+}
+
+/// Runs this crate's `launch` in the workspace root.
+pub fn launch(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_launch")).current_dir(root()).args(args).output().unwrap()
+}
+
+/// What a run printed, stdout then stderr.
+pub fn text(o: &Output) -> String {
+    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+}
+
+/// A fresh directory for one test: `<tmp>/launch-<tag>-<pid>-<name>`.
+pub fn scratch(tag: &str, name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("launch-{tag}-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A JSON file.
+pub fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
