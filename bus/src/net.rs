@@ -464,6 +464,8 @@ pub struct RealtimeStats {
     /// Ticks on which at least one controller missed.
     pub ticks_with_a_miss: u64,
     pub lateness_ns: Vec<u64>,
+    /// Wall time from tick 0's deadline to the end of the last tick's period.
+    pub span_ns: u64,
 }
 
 impl RealtimeStats {
@@ -922,6 +924,12 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
                 return Err(NetError::Terminated);
             }
         }
+    }
+    if let Some(rt) = rt.as_mut() {
+        // the last tick lasts its full period too: n ticks take n ms
+        let end = t0 + Duration::from_millis(rt.ticks);
+        sleep_until(end);
+        rt.span_ns = Instant::now().saturating_duration_since(t0).as_nanos() as u64;
     }
     let _ = progress.send_copy(Progress { tick: ticks, ticks_total: ticks });
     notify(&tick, END_EVENT, "tick")?;

@@ -34,8 +34,8 @@ fn a_realtime_run_is_paced_and_reports_misses_and_lateness() {
     let s = summary(&out);
     assert_eq!(s["mode"], "realtime");
     assert_eq!(s["ticks"], 3000);
-    // 3000 ticks on 1 ms deadlines cannot take less than 2.999 s
-    assert!(s["wall_time_s"].as_f64().unwrap() >= 2.999, "{}", s["wall_time_s"]);
+    // 3000 ticks of 1 ms from tick 0's deadline cannot take less than 3 s
+    assert!(s["wall_time_s"].as_f64().unwrap() >= 3.0, "{}", s["wall_time_s"]);
     let rt = &s["realtime"];
     assert_eq!(rt["ticks"], 3000);
     for u in ["driver", "hvc_ecu", "engine_ecu", "mg1_ecu", "mg2_ecu"] {

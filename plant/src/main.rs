@@ -11,7 +11,7 @@ use std::io::Write;
 use std::process::ExitCode;
 use std::time::Instant;
 
-use bus::net::{NetError, NetSettings, run_plant};
+use bus::net::{NetError, NetSettings, PlantEnd, run_plant};
 use bus::run::RunFile;
 use bus::unit::{EXIT_INPUT, EXIT_RUNTIME, exit_code, identity, load_run};
 use bus::{INTERFACE_HASH, UnitId};
@@ -84,7 +84,11 @@ fn go(run: &RunFile) -> Result<(), (u8, String)> {
             recorder.observe(row).map_err(|e| NetError::Protocol(format!("recording: {e:#}")))
         },
     );
-    let wall = started.map(|t| t.elapsed().as_secs_f64()).unwrap_or(0.0);
+    let mut wall = started.map(|t| t.elapsed().as_secs_f64()).unwrap_or(0.0);
+    if let Ok(PlantEnd { realtime: Some(rt), .. }) = &heard {
+        // from tick 0's deadline, not from when its frames were in
+        wall = rt.span_ns as f64 * 1e-9;
+    }
     // whatever happened, what was recorded is written out
     let finished = recorder.finish();
     let end = heard.map_err(|e| (exit_code(&e), e.to_string()))?;
