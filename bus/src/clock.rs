@@ -25,6 +25,40 @@ pub fn pin(cpus: &[usize]) -> Result<(), String> {
         .map_err(|e| format!("pinning to CPUs {cpus:?}: {e} (is there such a CPU?)"))
 }
 
+/// Puts the calling thread (and the threads it starts afterwards) under
+/// SCHED_FIFO at `priority` (1..99). `Err` says plainly why not (this
+/// needs CAP_SYS_NICE or an RLIMIT_RTPRIO of at least `priority`).
+#[allow(unsafe_code)]
+pub fn set_fifo_priority(priority: u8) -> Result<(), String> {
+    if !(1..=99).contains(&priority) {
+        return Err(format!("SCHED_FIFO priority {priority}: must be 1 to 99"));
+    }
+    let param = libc::sched_param { sched_priority: priority as libc::c_int };
+    // SAFETY: plain system call on the calling thread with a valid parameter
+    let r = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+    if r == 0 {
+        return Ok(());
+    }
+    let e = std::io::Error::last_os_error();
+    let mut limit = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
+    // SAFETY: getrlimit writes into the struct it is given
+    let rtprio = if unsafe { libc::getrlimit(libc::RLIMIT_RTPRIO, &mut limit) } == 0 {
+        format!("{}", limit.rlim_cur)
+    } else {
+        "unknown".into()
+    };
+    Err(format!(
+        "SCHED_FIFO priority {priority} is not allowed here ({e}; it needs CAP_SYS_NICE, e.g. root, or `ulimit -r` of at least {priority}, which is {rtprio}): running at normal priority"
+    ))
+}
+
+/// The calling thread's scheduling policy is SCHED_FIFO.
+#[allow(unsafe_code)]
+pub fn is_fifo() -> bool {
+    // SAFETY: plain system call
+    unsafe { libc::sched_getscheduler(0) == libc::SCHED_FIFO }
+}
+
 /// The CPUs this process may run on.
 pub fn available_cpus() -> Vec<usize> {
     match nix::sched::sched_getaffinity(nix::unistd::Pid::from_raw(0)) {

@@ -122,6 +122,14 @@ frame! {
         clutch_engaged_flag: u32,
         /// See [`fault`].
         fault_bits: u32,
+        /// Real time: bit i (frame order: driver, hvc_ecu, engine_ecu,
+        /// mg1_ecu, mg2_ecu) when unit i's frame of the previous tick missed
+        /// its deadline, so the plant held its last frame (or, lost, its
+        /// safe state). Always 0 in lockstep.
+        net_held_units_bits: u32,
+        /// Real time: bit i when unit i is lost (the plant applied its safe
+        /// state to the previous tick). Always 0 in lockstep.
+        net_lost_units_bits: u32,
     }
 }
 
@@ -341,6 +349,22 @@ pub struct Progress {
     /// Ticks simulated so far.
     pub tick: u64,
     pub ticks_total: u64,
+}
+
+/// The launcher tells a real-time plant that a unit's process has ended
+/// (liveness from outside: the plant declares it lost at once, without
+/// waiting for its misses). Not part of the lockstep.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("bus::UnitDown.v1")]
+pub struct UnitDown {
+    /// The unit's number ([`crate::UnitId::index`]).
+    pub unit: u32,
+    pub pid: u32,
+    /// Its exit status, or -1 when a signal ended it.
+    pub exit_code: i32,
+    /// The signal that ended it, or 0.
+    pub signal: i32,
 }
 
 /// Vehicle mode, as in the report (Fig. 5.9): EV = 0, hybrid = 1.

@@ -39,7 +39,7 @@ use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeOpenError, P
 use crate::run::WaitStrategy;
 use crate::{
     Announce, BusFrames, Controller, DriverCmd, EngineCmd, FRAME_HASHES, FRAME_NAMES, Frame, HvcCmd, INTERFACE_HASH,
-    Mg1Cmd, Mg2Cmd, Progress, Sensors, UnitId,
+    Mg1Cmd, Mg2Cmd, Progress, Sensors, UnitDown, UnitId,
 };
 
 /// Event id: `Sensors(k)` is out.
@@ -182,6 +182,39 @@ impl<S: Service> AnnounceWatch<S> {
         }
         out
     }
+}
+
+/// The launcher's side of unit liveness: it tells the plant of a unit whose
+/// process has ended (see [`UnitDown`]).
+pub struct DownNotices<S: Service> {
+    _node: Node<S>,
+    publisher: Publisher<S, UnitDown, ()>,
+}
+
+impl<S: Service> Debug for DownNotices<S> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("DownNotices")
+    }
+}
+
+impl<S: Service> DownNotices<S> {
+    pub fn open(prefix: &str, root: &Path, name: &str) -> Result<DownNotices<S>, NetError> {
+        let cfg = config(prefix, root)?;
+        let node = node_with::<S>(&cfg, name, SignalHandlingMode::Disabled)?;
+        let publisher =
+            down_service::<S>(&node)?.publisher_builder().create().map_err(|e| setup("publisher `down`", e))?;
+        Ok(DownNotices { _node: node, publisher })
+    }
+
+    pub fn send(&self, d: UnitDown) -> Result<(), NetError> {
+        self.publisher.send_copy(d).map(|_| ()).map_err(|e| NetError::Protocol(format!("publishing `down`: {e:?}")))
+    }
+}
+
+fn down_service<S: Service>(
+    node: &Node<S>,
+) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, UnitDown, ()>, NetError> {
+    pubsub::<S, UnitDown>(node, "down", 0, "bus::UnitDown.v1")
 }
 
 /// Removes the stale resources of every dead node of a run (its processes
@@ -399,6 +432,10 @@ pub struct NetSettings {
     /// Paced at 1 kHz of wall clock, frames late by the next deadline held
     /// (see [`RealtimeStats`]).
     pub realtime: bool,
+    /// Real time: a unit is lost after this many consecutive misses of its own.
+    pub lost_after_misses: u64,
+    /// The faults this unit injects (a controller's; the plant's is none).
+    pub fault: crate::run::FaultSpec,
 }
 
 impl NetSettings {
@@ -412,7 +449,14 @@ impl NetSettings {
             probe_ticks: r.latency_probe_ticks,
             max_wall: r.max_wall_s.map(|s| Duration::from_secs_f64(s.max(0.0))),
             realtime: r.realtime,
+            lost_after_misses: r.lost_after_misses,
+            fault: crate::run::FaultSpec::default(),
         }
+    }
+
+    /// A controller's settings: the run's, with the faults it injects.
+    pub fn for_unit(r: &crate::run::RunFile, unit: UnitId) -> NetSettings {
+        NetSettings { fault: r.fault(unit), ..NetSettings::from_run(r) }
     }
 }
 
@@ -452,21 +496,67 @@ pub struct PlantEnd {
 }
 
 /// A real-time run's timing: per controller (frame order: driver, hvc_ecu,
-/// engine_ecu, mg1_ecu, mg2_ecu) the ticks whose frame was not in by the
-/// next tick's deadline (its last frame was held) and the longest run of
-/// such ticks; and each tick's lateness, how long after its deadline
-/// (`t0 + k ms`) the plant sent its bus frame.
+/// engine_ecu, mg1_ecu, mg2_ecu) the ticks whose frame was not in by its
+/// deadline (its last frame was held) and the longest run of such ticks,
+/// the ticks it spent lost, how long after the bus frame its frames came;
+/// each tick's lateness, how long after its deadline (`t0 + k ms`) the
+/// plant sent its bus frame; and what happened to the units.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RealtimeStats {
     pub ticks: u64,
     pub misses: [u64; 5],
     pub longest_miss_run: [u64; 5],
-    /// Ticks on which at least one controller missed.
+    /// Ticks on which at least one controller (not lost) missed.
     pub ticks_with_a_miss: u64,
+    /// Ticks each unit was lost (the plant applied its safe state).
+    pub lost_ticks: [u64; 5],
+    /// Per unit, per answered tick: its frame's arrival after the bus frame (ns).
+    pub response_ns: [Vec<u32>; 5],
     pub lateness_ns: Vec<u64>,
     /// Wall time from tick 0's deadline to the end of the last tick's period.
     pub span_ns: u64,
+    pub events: Vec<NetEvent>,
 }
+
+/// Something that happened to a unit during a real-time run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NetEvent {
+    /// The tick it happened on (a loss: the first tick of the safe state; a
+    /// rejoin: the first tick of the unit's own frames again).
+    pub tick: u64,
+    pub unit: UnitId,
+    pub kind: NetEventKind,
+    pub detail: String,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NetEventKind {
+    /// Declared lost: its safe state applies from this tick.
+    Lost,
+    /// Its frames are back: the safe state ends at this tick.
+    Rejoined,
+    /// A process announced itself as the unit during the run (a restart or
+    /// a swap), with this network's interface.
+    Announced,
+    /// A process announced itself as the unit during the run and was refused.
+    Refused,
+}
+
+impl NetEventKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            NetEventKind::Lost => "lost",
+            NetEventKind::Rejoined => "rejoined",
+            NetEventKind::Announced => "announced",
+            NetEventKind::Refused => "refused",
+        }
+    }
+}
+
+/// A real-time plant gives every unit at least this long after the bus frame
+/// (when the plant itself is late, the deadline may already have passed:
+/// that is the plant's lateness, not the units' miss).
+pub const MIN_ANSWER_WINDOW: Duration = Duration::from_micros(500);
 
 impl RealtimeStats {
     /// The `q` quantile (0..1) of the lateness, ns (nearest rank).
@@ -563,6 +653,7 @@ pub fn run_controller<S: Service, C: Controller>(
     announce.send_copy(*identity).map_err(|e| setup("announcing", e))?;
 
     let mut k: u64 = 0;
+    let mut frozen = false;
     let mut last_announce = Instant::now();
     let start = Instant::now();
     let probe_n = net.probe_ticks as usize;
@@ -613,14 +704,31 @@ pub fn run_controller<S: Service, C: Controller>(
             }
         };
         k = f.sensors.tick;
+        let fault = &net.fault;
+        if fault.kill_at_tick.is_some_and(|t| k >= t) {
+            eprintln!("{}: killing itself at tick {k} (fault injection: kill_at_tick)", C::UNIT.name());
+            let _ = nix::sys::signal::raise(nix::sys::signal::Signal::SIGKILL);
+        }
+        if !frozen && fault.freeze_at_tick.is_some_and(|t| k >= t) {
+            frozen = true;
+            eprintln!("{}: freezing for {} ms at tick {k} (fault injection)", C::UNIT.name(), fault.freeze_ms);
+            // then the frame of k goes out late (a real-time plant drops it),
+            // and the next wait takes the newest bus frame
+            std::thread::sleep(Duration::from_millis(fault.freeze_ms));
+        }
         let mine = ctl.step(&f.inputs(&f.sensors));
+        if fault.delay_us > 0 {
+            sleep_until(Instant::now() + Duration::from_micros(fault.delay_us));
+        }
         if let Some(p) = probe.as_mut()
             && p.out_ns.len() < probe_n
         {
             p.out_ns.push(crate::clock::monotonic_ns());
         }
-        out.send_copy(mine).map_err(|e| NetError::Protocol(format!("publishing `{}`: {e:?}", C::Output::NAME)))?;
-        notify(&done, TICK_EVENT, "done")?;
+        if !fault.drops(k) {
+            out.send_copy(mine).map_err(|e| NetError::Protocol(format!("publishing `{}`: {e:?}", C::Output::NAME)))?;
+            notify(&done, TICK_EVENT, "done")?;
+        }
         k += 1;
         if k.is_multiple_of(TERMINATION_CHECK_EVERY) && terminating(&node) {
             return Err(NetError::Terminated);
@@ -640,6 +748,10 @@ pub trait PlantSide {
     fn bus_frame(&mut self, row: &mut BusFrames) {
         row.sensors = self.sensors();
     }
+    /// Real time: puts the frames of the lost units (frame order) in their
+    /// safe state, in place, before they are recorded and applied. By
+    /// default nothing changes (their last frames are held).
+    fn safe_state(&self, _row: &mut BusFrames, _lost: [bool; 5]) {}
 }
 
 /// Every controller, in frame order (driver, hvc_ecu, engine_ecu, mg1_ecu,
@@ -734,6 +846,11 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
     let mg2 = subscriber::<S, Mg2Cmd>(&node)?;
     let tick = event::<S>(&node, "tick")?.notifier_builder().create().map_err(|e| setup("tick notifier", e))?;
     let done = event::<S>(&node, "done")?.listener_builder().create().map_err(|e| setup("done listener", e))?;
+    let down = down_service::<S>(&node)?
+        .subscriber_builder()
+        .buffer_size(8)
+        .create()
+        .map_err(|e| setup("subscriber `down`", e))?;
     ready();
 
     // announcements
@@ -816,9 +933,26 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
     let t_start = Instant::now();
     // real time: tick k starts at t0 + k ms
     let t0 = Instant::now() + Duration::from_millis(2);
-    let mut rt =
-        net.realtime.then(|| RealtimeStats { lateness_ns: Vec::with_capacity(ticks as usize), ..Default::default() });
+    let mut rt = net.realtime.then(|| RealtimeStats {
+        lateness_ns: Vec::with_capacity(ticks as usize),
+        response_ns: std::array::from_fn(|_| Vec::with_capacity(ticks as usize)),
+        ..Default::default()
+    });
+    let names = ["driver", "hvc_ecu", "engine_ecu", "mg1_ecu", "mg2_ecu"];
+    // real time: often enough that the launcher can say when a unit ended
+    let progress_every = if net.realtime { 100 } else { PROGRESS_EVERY };
+    let lost_after = net.lost_after_misses.max(1);
+    // per unit: consecutive misses (all of them, and those of its own: while another unit answered)
     let mut miss_run = [0u64; 5];
+    let mut own_miss_run = [0u64; 5];
+    // ticks in a row on which no unit that is not lost answered
+    let mut silent_run = 0u64;
+    // the tick each lost unit was lost at
+    let mut lost: [Option<u64>; 5] = [None; 5];
+    // what Sensors(k) says about tick k - 1
+    let mut net_bits = (0u32, 0u32);
+    // processes that announced themselves during the run (restarts, swaps)
+    let mut later: Vec<Announce> = Vec::new();
     for k in 0..ticks {
         if k % 64 == 0
             && let Some(limit) = net.max_wall
@@ -831,19 +965,58 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
             let deadline = t0 + Duration::from_millis(k);
             sleep_until(deadline);
             rt.lateness_ns.push(Instant::now().saturating_duration_since(deadline).as_nanos() as u64);
+            // a unit restarted or swapped in says who it is first
+            loop {
+                match announce.receive() {
+                    Ok(Some(sample)) => {
+                        let a: Announce = *sample;
+                        later_announcement(&a, k, &heard, &mut later, rt, &is_live);
+                    }
+                    Ok(None) => break,
+                    Err(e) => return Err(NetError::Protocol(format!("receiving announcements: {e:?}"))),
+                }
+            }
+            // the launcher saw a unit's process end: lost now, not after its misses
+            while let Ok(Some(sample)) = down.receive() {
+                let d: UnitDown = *sample;
+                let Some(u) = UnitId::ALL.get(d.unit as usize).copied().filter(|u| is_live(*u)) else {
+                    continue;
+                };
+                let i = u.index() - 1;
+                let current = later.iter().rev().chain(heard.iter().flatten()).find(|a| a.unit_id() == Some(u));
+                if lost[i].is_some() || current.is_some_and(|a| a.pid != d.pid) {
+                    continue;
+                }
+                let how = if d.signal != 0 {
+                    format!("was killed by signal {}", d.signal)
+                } else {
+                    format!("exited with status {}", d.exit_code)
+                };
+                let msg = format!("its process (pid {}) {how}", d.pid);
+                eprintln!("plant: {} lost at tick {k}: {msg}; its safe state applies", u.name());
+                rt.events.push(NetEvent { tick: k, unit: u, kind: NetEventKind::Lost, detail: msg });
+                lost[i] = Some(k);
+            }
         }
         // the bus frame: Sensors(k) and the controller frames of k - 1 (still in `row`)
         plant.bus_frame(&mut row);
+        if rt.is_some() {
+            (row.sensors.net_held_units_bits, row.sensors.net_lost_units_bits) = net_bits;
+        }
         if probing && let Some(p) = probe.as_mut() {
             p.bus_out_ns.push(crate::clock::monotonic_ns());
         }
         bus_pub
             .send_copy(row)
             .map_err(|e| NetError::Protocol(format!("publishing the bus frame of tick {k}: {e:?}")))?;
+        let sent = Instant::now();
         notify(&tick, TICK_EVENT, "tick")?;
-        // the frames of controllers that are not live count as in
-        let got = std::cell::Cell::new(live.map(|l| !l));
+        // which frames of k are in; not waited for: controllers that are not
+        // live, and (real time) lost ones, whose frames are still taken
+        let got = std::cell::Cell::new([false; 5]);
+        let waived: [bool; 5] = std::array::from_fn(|i| !live[i] || lost[i].is_some());
         let realtime = rt.is_some();
+        let arrived = std::cell::Cell::new([0u32; 5]);
         let collect_all = || {
             let before = got.get();
             let mut g = before;
@@ -863,26 +1036,35 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
                 collect(&mg2, k, &mut row.mg2, &mut g[4], realtime)?;
             }
             got.set(g);
-            if probing
-                && g != before
-                && let Some(p) = probe.as_mut()
-            {
-                let now = crate::clock::monotonic_ns();
-                for i in 0..5 {
-                    if g[i] && !before[i] {
-                        p.in_ns[i].push(now);
+            let all = (0..5).all(|i| g[i] || waived[i]);
+            if g != before {
+                if realtime {
+                    let dt = sent.elapsed().as_nanos().min(u32::MAX as u128) as u32;
+                    let mut a = arrived.get();
+                    for i in 0..5 {
+                        if g[i] && !before[i] {
+                            a[i] = dt;
+                        }
+                    }
+                    arrived.set(a);
+                }
+                if probing && let Some(p) = probe.as_mut() {
+                    let now = crate::clock::monotonic_ns();
+                    for i in 0..5 {
+                        if g[i] && !before[i] {
+                            p.in_ns[i].push(now);
+                        }
+                    }
+                    if all {
+                        p.all_in_ns.push(now);
                     }
                 }
-                if g.iter().all(|x| *x) {
-                    p.all_in_ns.push(now);
-                }
             }
-            Ok(g.iter().all(|x| *x))
+            Ok(all)
         };
         let missing = || {
-            let names = ["driver", "hvc_ecu", "engine_ecu", "mg1_ecu", "mg2_ecu"];
             let g = got.get();
-            let missing: Vec<&str> = names.iter().zip(g.iter()).filter(|(_, x)| !**x).map(|(n, _)| *n).collect();
+            let missing: Vec<&str> = (0..5).filter(|&i| !g[i] && !waived[i]).map(|i| names[i]).collect();
             format!("frame of tick {k} from {}", missing.join(", "))
         };
         match rt.as_mut() {
@@ -890,35 +1072,85 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
                 wait_until(&node, &done, &net.wait, net.stall_timeout, collect_all, missing)?;
             }
             Some(rt) => {
-                // until the next tick's deadline; what is not in by then is held
-                let next = t0 + Duration::from_millis(k + 1);
+                // until the next tick's deadline (and at least the answer
+                // window); what is not in by then is held
+                let next = (t0 + Duration::from_millis(k + 1)).max(sent + MIN_ANSWER_WINDOW);
                 wait_until_deadline(&node, &done, next, collect_all)?;
                 let g = got.get();
+                let arrived = arrived.get();
                 rt.ticks += 1;
-                if g.iter().any(|x| !*x) {
-                    rt.ticks_with_a_miss += 1;
-                }
+                // a miss is a unit's own when another unit (not lost) answered
+                let lost_before = lost;
+                let answered = |i: usize| (0..5).any(|j| j != i && live[j] && lost_before[j].is_none() && g[j]);
+                let mut any_miss = false;
+                let mut held = 0u32;
                 for i in 0..5 {
-                    if g[i] {
-                        miss_run[i] = 0;
+                    if !live[i] {
                         continue;
                     }
+                    if g[i] {
+                        if let Some(at) = lost[i].take() {
+                            let msg = format!("its frames are back after {} ticks lost", k - at);
+                            eprintln!("plant: {} rejoined at tick {k}: {msg}", names[i]);
+                            rt.events.push(NetEvent {
+                                tick: k,
+                                unit: UnitId::ALL[i + 1],
+                                kind: NetEventKind::Rejoined,
+                                detail: msg,
+                            });
+                        }
+                        miss_run[i] = 0;
+                        own_miss_run[i] = 0;
+                        rt.response_ns[i].push(arrived[i]);
+                        continue;
+                    }
+                    held |= 1 << i;
+                    if lost[i].is_some() {
+                        rt.lost_ticks[i] += 1;
+                        continue;
+                    }
+                    any_miss = true;
                     rt.misses[i] += 1;
                     miss_run[i] += 1;
                     rt.longest_miss_run[i] = rt.longest_miss_run[i].max(miss_run[i]);
-                    if miss_run[i] as f64 * 1e-3 > net.stall_timeout.as_secs_f64() {
-                        return Err(NetError::Stalled(format!(
-                            "no {} for {:.1} s",
-                            missing(),
-                            net.stall_timeout.as_secs_f64()
-                        )));
+                    if answered(i) {
+                        own_miss_run[i] += 1;
+                    }
+                    if own_miss_run[i] >= lost_after {
+                        let msg = format!("{} consecutive deadlines missed while the others answered", own_miss_run[i]);
+                        eprintln!("plant: {} lost at tick {k}: {msg}; its safe state applies", names[i]);
+                        rt.events.push(NetEvent {
+                            tick: k,
+                            unit: UnitId::ALL[i + 1],
+                            kind: NetEventKind::Lost,
+                            detail: msg,
+                        });
+                        lost[i] = Some(k);
+                        rt.lost_ticks[i] += 1;
                     }
                 }
+                if any_miss {
+                    rt.ticks_with_a_miss += 1;
+                }
+                let alive = (0..5).any(|i| live[i] && lost[i].is_none());
+                silent_run =
+                    if alive && (0..5).all(|i| !live[i] || lost[i].is_some() || !g[i]) { silent_run + 1 } else { 0 };
+                if silent_run as f64 * 1e-3 > net.stall_timeout.as_secs_f64() {
+                    return Err(NetError::Stalled(format!(
+                        "no {} for {:.1} s",
+                        missing(),
+                        net.stall_timeout.as_secs_f64()
+                    )));
+                }
+                let lost_now: [bool; 5] = std::array::from_fn(|i| lost[i].is_some());
+                plant.safe_state(&mut row, lost_now);
+                let lost_bits = (0..5).filter(|&i| lost_now[i]).fold(0u32, |b, i| b | 1 << i);
+                net_bits = (held, lost_bits);
             }
         }
         observe(&row)?;
         plant.step(&row);
-        if (k + 1) % PROGRESS_EVERY == 0 {
+        if (k + 1) % progress_every == 0 {
             let _ = progress.send_copy(Progress { tick: k + 1, ticks_total: ticks });
             if terminating(&node) {
                 return Err(NetError::Terminated);
@@ -933,7 +1165,45 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
     }
     let _ = progress.send_copy(Progress { tick: ticks, ticks_total: ticks });
     notify(&tick, END_EVENT, "tick")?;
-    Ok(PlantEnd { announcements: heard.into_iter().flatten().collect(), probe, realtime: rt })
+    let mut announcements: Vec<Announce> = heard.into_iter().flatten().collect();
+    announcements.extend(later);
+    Ok(PlantEnd { announcements, probe, realtime: rt })
+}
+
+/// An announcement heard during a real-time run: a restarted or swapped-in
+/// process of a live unit, checked like one before tick 0 (an event either
+/// way; a refused process's frames cannot reach the plant: its frame
+/// services refuse it, iceoryx2's `IncompatibleTypes`).
+fn later_announcement(
+    a: &Announce,
+    k: u64,
+    heard: &[Option<Announce>],
+    later: &mut Vec<Announce>,
+    rt: &mut RealtimeStats,
+    is_live: &impl Fn(UnitId) -> bool,
+) {
+    let known = |pid: u32| heard.iter().flatten().chain(later.iter()).any(|h| h.pid == pid);
+    if known(a.pid) || a.state != Announce::READY {
+        return;
+    }
+    let (unit, kind, detail) = match check_announcement(a) {
+        Ok(u) if u != UnitId::Plant && is_live(u) => (
+            u,
+            NetEventKind::Announced,
+            format!(
+                "pid {}, binary {}, build {}, interface {:016x} (this network's)",
+                a.pid,
+                a.binary(),
+                a.build(),
+                a.interface_hash
+            ),
+        ),
+        Ok(u) => (u, NetEventKind::Refused, format!("pid {} ({}): not a unit this run has live", a.pid, a.binary())),
+        Err(e) => (a.unit_id().unwrap_or(UnitId::Plant), NetEventKind::Refused, e.to_string()),
+    };
+    eprintln!("plant: {} {} at tick {k}: {detail}", unit.name(), kind.name());
+    rt.events.push(NetEvent { tick: k, unit, kind, detail });
+    later.push(*a);
 }
 
 /// Waits (polling, yielding, or blocking in slices) until `ready` holds or
@@ -944,7 +1214,13 @@ fn wait_until_deadline<S: Service>(
     deadline: Instant,
     mut ready: impl FnMut() -> Result<bool, NetError>,
 ) -> Result<bool, NetError> {
+    // Not the listener's timed wait: its timeout is the socket's
+    // SO_RCVTIMEO, which the kernel keeps in scheduler ticks (milliseconds
+    // late on this kind of machine). Short high-resolution sleeps instead,
+    // draining the listener's wake-ups between them.
     const SPIN: Duration = Duration::from_micros(100);
+    const NAP: Duration = Duration::from_micros(40);
+    let mut naps: u32 = 0;
     loop {
         if ready()? {
             return Ok(true);
@@ -954,11 +1230,11 @@ fn wait_until_deadline<S: Service>(
             return Ok(false);
         }
         let left = deadline - now;
+        let _ = listener.try_wait(|_| {});
         if left > SPIN {
-            listener
-                .timed_wait(|_| {}, (left - SPIN).min(WAIT_SLICE))
-                .map_err(|e| NetError::Protocol(format!("waiting for frames: {e:?}")))?;
-            if terminating(node) {
+            std::thread::sleep((left - SPIN).min(NAP));
+            naps = naps.wrapping_add(1);
+            if naps.is_multiple_of(256) && terminating(node) {
                 return Err(NetError::Terminated);
             }
         } else {

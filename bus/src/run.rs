@@ -46,6 +46,98 @@ impl WaitStrategy {
     }
 }
 
+/// Faults a controller injects into its own part of the network (for tests
+/// and for users trying what the network does when an ECU misbehaves).
+/// Every field is off by default.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct FaultSpec {
+    /// Hold each frame this long after stepping, before sending it.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub delay_us: u64,
+    /// Do not send a tick's frame with this probability (0..1); which ticks
+    /// is fixed by `seed` and the tick, so a run repeats.
+    #[serde(default, skip_serializing_if = "is_zero_f")]
+    pub drop_frac: f64,
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub seed: u64,
+    /// Stop answering for `freeze_ms` on reaching this tick.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub freeze_at_tick: Option<u64>,
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub freeze_ms: u64,
+    /// The unit kills itself (SIGKILL, as `kill -9`) on reaching this tick,
+    /// before it sends that tick's frame.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kill_at_tick: Option<u64>,
+}
+
+fn is_zero(v: &u64) -> bool {
+    *v == 0
+}
+
+fn is_zero_f(v: &f64) -> bool {
+    *v == 0.0
+}
+
+impl FaultSpec {
+    /// No fault set.
+    pub fn is_none(&self) -> bool {
+        *self == FaultSpec::default()
+    }
+
+    /// Checks the values; `Err` names the key (as `KEY = VALUE: why`).
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.drop_frac.is_finite() && (0.0..=1.0).contains(&self.drop_frac)) {
+            return Err(format!("drop_frac = {}: a probability, 0 to 1", self.drop_frac));
+        }
+        if self.delay_us > 10_000_000 {
+            return Err(format!("delay_us = {}: at most 10000000 (10 s)", self.delay_us));
+        }
+        if self.freeze_ms > 0 && self.freeze_at_tick.is_none() {
+            return Err(format!("freeze_ms = {} needs freeze_at_tick (the tick it starts)", self.freeze_ms));
+        }
+        if self.freeze_at_tick.is_some() && self.freeze_ms == 0 {
+            return Err("freeze_at_tick needs freeze_ms (how long, ms, above 0)".into());
+        }
+        if self.freeze_ms > 3_600_000 {
+            return Err(format!("freeze_ms = {}: at most 3600000 (1 h)", self.freeze_ms));
+        }
+        Ok(())
+    }
+
+    /// One line: "delay 300 us, drop 1 % (seed 7), freeze 50 ms at tick 2000, kill at tick 5000".
+    pub fn describe(&self) -> String {
+        let mut v = Vec::new();
+        if self.delay_us > 0 {
+            v.push(format!("delay {} us", self.delay_us));
+        }
+        if self.drop_frac > 0.0 {
+            v.push(format!("drop {} % (seed {})", 100.0 * self.drop_frac, self.seed));
+        }
+        if let Some(t) = self.freeze_at_tick {
+            v.push(format!("freeze {} ms at tick {t}", self.freeze_ms));
+        }
+        if let Some(t) = self.kill_at_tick {
+            v.push(format!("kill at tick {t}"));
+        }
+        if v.is_empty() { "none".into() } else { v.join(", ") }
+    }
+
+    /// Whether the frame of tick `k` is dropped: a hash of the seed and the
+    /// tick against `drop_frac` (splitmix64).
+    pub fn drops(&self, k: u64) -> bool {
+        if self.drop_frac <= 0.0 {
+            return false;
+        }
+        let mut z = self.seed ^ k.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        ((z >> 11) as f64 / (1u64 << 53) as f64) < self.drop_frac
+    }
+}
+
 /// One unit's part of the run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -57,6 +149,9 @@ pub struct UnitRun {
     /// Unit-specific parameters (each unit validates its own).
     #[serde(default)]
     pub params: toml::Table,
+    /// Faults the unit injects (none by default).
+    #[serde(default, skip_serializing_if = "FaultSpec::is_none")]
+    pub fault: FaultSpec,
 }
 
 /// The run file.
@@ -99,7 +194,21 @@ pub struct RunFile {
     /// of lockstep as fast as the units go.
     #[serde(default)]
     pub realtime: bool,
+    /// Real time: a unit that misses this many consecutive deadlines (while
+    /// the others answer) is lost, and the plant applies its safe state.
+    #[serde(default = "default_lost_after")]
+    pub lost_after_misses: u64,
+    /// Real time: every unit asks for this SCHED_FIFO priority (1..99).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rt_priority: Option<u8>,
     pub units: BTreeMap<String, UnitRun>,
+}
+
+/// The default of [`RunFile::lost_after_misses`].
+pub const DEFAULT_LOST_AFTER_MISSES: u64 = 20;
+
+fn default_lost_after() -> u64 {
+    DEFAULT_LOST_AFTER_MISSES
 }
 
 /// A run file that cannot be used.
@@ -127,6 +236,11 @@ impl RunFile {
         self.units.get(unit.name()).map(|u| u.cpus.clone()).unwrap_or_default()
     }
 
+    /// A unit's injected faults (none when the network sets none).
+    pub fn fault(&self, unit: crate::UnitId) -> FaultSpec {
+        self.units.get(unit.name()).map(|u| u.fault).unwrap_or_default()
+    }
+
     /// A unit's parameters (empty when the network gives none).
     pub fn params(&self, unit: crate::UnitId) -> toml::Table {
         self.units.get(unit.name()).map(|u| u.params.clone()).unwrap_or_default()
@@ -147,4 +261,36 @@ pub fn parse_params<T: serde::de::DeserializeOwned>(unit: crate::UnitId, table: 
     T::deserialize(toml::Value::Table(table.clone())).map_err(|e| {
         format!("[units.{}.params]: {}", unit.name(), e.message().split_whitespace().collect::<Vec<_>>().join(" "))
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn drops_are_a_fixed_fraction_of_ticks_and_repeat() {
+        let f = FaultSpec { drop_frac: 0.01, seed: 7, ..FaultSpec::default() };
+        let n = (0..100_000u64).filter(|k| f.drops(*k)).count();
+        assert!((800..1200).contains(&n), "{n}");
+        let again = (0..100_000u64).filter(|k| f.drops(*k)).count();
+        assert_eq!(n, again);
+        let other = FaultSpec { seed: 8, ..f };
+        assert!((0..1000u64).any(|k| f.drops(k) != other.drops(k)));
+        assert!(!(0..1000u64).any(|k| FaultSpec::default().drops(k)));
+        assert!((0..1000u64).all(|k| FaultSpec { drop_frac: 1.0, ..f }.drops(k)));
+    }
+
+    #[test]
+    fn bad_faults_name_their_key() {
+        let bad = |f: FaultSpec, key: &str| assert!(f.validate().unwrap_err().contains(key), "{f:?}");
+        bad(FaultSpec { drop_frac: 1.5, ..FaultSpec::default() }, "drop_frac");
+        bad(FaultSpec { drop_frac: f64::NAN, ..FaultSpec::default() }, "drop_frac");
+        bad(FaultSpec { freeze_ms: 50, ..FaultSpec::default() }, "freeze_at_tick");
+        bad(FaultSpec { freeze_at_tick: Some(3), ..FaultSpec::default() }, "freeze_ms");
+        assert!(FaultSpec { kill_at_tick: Some(3), delay_us: 300, ..FaultSpec::default() }.validate().is_ok());
+        assert_eq!(
+            FaultSpec { delay_us: 300, kill_at_tick: Some(5000), ..FaultSpec::default() }.describe(),
+            "delay 300 us, kill at tick 5000"
+        );
+    }
 }

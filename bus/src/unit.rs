@@ -24,6 +24,11 @@ pub const EXIT_INPUT: u8 = 2;
 pub const EXIT_REFUSED: u8 = 3;
 pub const EXIT_TERMINATED: u8 = 143;
 
+/// Set to `1` by the launcher when it starts a unit again after it was lost:
+/// the one-shot faults (`kill_at_tick`, `freeze_at_tick`) are the first
+/// process's, so a restarted unit does not inject them again.
+pub const RESTART_ENV: &str = "HEV_UNIT_RESTART";
+
 /// The exit status for a network error.
 pub fn exit_code(e: &NetError) -> u8 {
     match e {
@@ -107,6 +112,13 @@ pub fn load_run_from(unit: UnitId, path: &std::path::Path) -> Result<RunFile, Ex
         eprintln!("{}: {e}", unit.name());
         return Err(ExitCode::from(EXIT_INPUT));
     }
+    if run.realtime
+        && let Some(p) = run.rt_priority
+        && let Err(e) = crate::clock::set_fifo_priority(p)
+    {
+        // where the OS does not allow it, the run goes on and says so
+        eprintln!("{}: {e}", unit.name());
+    }
     Ok(run)
 }
 
@@ -140,7 +152,13 @@ pub fn controller_main<C: Controller>(build: &str, make: impl FnOnce(&RunFile) -
             return ExitCode::from(EXIT_INPUT);
         }
     };
-    match run_controller::<ipc::Service, C>(&mut ctl, &NetSettings::from_run(&run), &identity(unit, build)) {
+    let mut net = NetSettings::for_unit(&run, unit);
+    if std::env::var(RESTART_ENV).is_ok_and(|v| v == "1") {
+        // one-shot faults are the first process's
+        net.fault.kill_at_tick = None;
+        net.fault.freeze_at_tick = None;
+    }
+    match run_controller::<ipc::Service, C>(&mut ctl, &net, &identity(unit, build)) {
         Ok(end) => match end.probe.map(|p| write_probe(&run, unit, &p)) {
             Some(Err(e)) => {
                 eprintln!("{}: {e}", unit.name());
@@ -189,7 +207,7 @@ pub fn check_binary_cli(binary: &std::path::Path, unit: UnitId) -> Result<(), St
     params.insert("no_such_param".into(), toml::Value::Integer(1));
     units.insert(
         unit.name().to_string(),
-        crate::run::UnitRun { binary: binary.to_path_buf(), cpus: Vec::new(), params },
+        crate::run::UnitRun { binary: binary.to_path_buf(), cpus: Vec::new(), params, fault: Default::default() },
     );
     let rf = RunFile {
         iceoryx_prefix: format!("hevcli_{}_", std::process::id()),
@@ -210,6 +228,8 @@ pub fn check_binary_cli(binary: &std::path::Path, unit: UnitId) -> Result<(), St
         latency_probe_ticks: 0,
         max_wall_s: None,
         realtime: false,
+        lost_after_misses: crate::run::DEFAULT_LOST_AFTER_MISSES,
+        rt_priority: None,
         units,
     };
     let path = dir.join("run.toml");

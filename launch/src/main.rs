@@ -159,6 +159,21 @@ struct RunArgs {
     /// the tick lateness.
     #[arg(long)]
     realtime: bool,
+    /// Inject a fault into a unit (repeatable; as `[units.UNIT] fault` in
+    /// the network file): delay_us=N (hold each frame N us), drop_frac=P
+    /// (drop frames with probability P; seed=N picks which), freeze_at_tick=K
+    /// with freeze_ms=T (stop answering for T ms), kill_at_tick=K (SIGKILL
+    /// itself), e.g. `--fault mg2_ecu.kill_at_tick=5000`.
+    #[arg(long, value_name = "UNIT.KEY=VALUE", value_parser = launch::run::parse_fault)]
+    fault: Vec<(bus::UnitId, String, toml::Value)>,
+    /// Real time: a unit missing this many deadlines in a row (while the
+    /// others answer) is lost [default: the network's, else 20].
+    #[arg(long, value_name = "TICKS")]
+    lost_after: Option<u64>,
+    /// Real time: every unit asks for this SCHED_FIFO priority (1..99);
+    /// where the OS does not allow it the run says so and goes on.
+    #[arg(long, value_name = "PRIO", value_parser = clap::value_parser!(u8).range(1..=99))]
+    priority: Option<u8>,
     /// No progress bar.
     #[arg(long, short)]
     quiet: bool,
@@ -272,6 +287,9 @@ fn overrides(o: &CommonArgs, raster_ms: Option<u64>, csv: bool) -> Overrides {
     Overrides {
         swaps: Vec::new(),
         realtime: false,
+        faults: Vec::new(),
+        lost_after_misses: None,
+        rt_priority: None,
         vehicle: o.vehicle.clone(),
         cycle: o.cycle.clone(),
         duration_s: o.duration,
@@ -297,7 +315,14 @@ fn default_out(network: &std::path::Path, prefix: &str, spec: &RunSpec) -> PathB
 }
 
 fn run(a: RunArgs) -> Result<(), Failure> {
-    let o = Overrides { swaps: a.swap.clone(), realtime: a.realtime, ..overrides(&a.o, a.raster_ms, a.csv) };
+    let o = Overrides {
+        swaps: a.swap.clone(),
+        realtime: a.realtime,
+        faults: a.fault.clone(),
+        lost_after_misses: a.lost_after,
+        rt_priority: a.priority,
+        ..overrides(&a.o, a.raster_ms, a.csv)
+    };
     let spec = RunSpec::resolve(&a.network, &o)?;
     let dir = a.out.unwrap_or_else(|| default_out(&a.network, "", &spec));
     std::fs::create_dir_all(&dir).map_err(|e| Failure::Input(format!("cannot create {}: {e}", dir.display())))?;

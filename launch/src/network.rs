@@ -17,10 +17,17 @@
 //! stall_s = 10.0                           # optional: give up when no frame comes for this long
 //! announce_s = 10.0                        # optional: give up when a unit has not announced itself
 //!
+//! [realtime]                               # optional: only for mode = "realtime"
+//! lost_after_misses = 20                   # a unit missing this many deadlines in a row is lost
+//! priority = 50                            # SCHED_FIFO priority for every unit, where the OS allows
+//!
 //! [units.hvc_ecu]
 //! binary = "../target/release/hvc_ecu"     # optional: default the workspace's build next to `launch`
 //! args = []                                # optional: extra command-line arguments
 //! params = { battery_limit_margin_frac = 0.95 }
+//! restart = "on-failure"                   # optional (real time): or "never" (the default)
+//! restart_limit = 3                        # optional: restarts at most this often
+//! fault = { delay_us = 300 }               # optional: faults the unit injects, see `FaultSpec`
 //! ```
 //!
 //! Unknown keys are errors, at every level.
@@ -30,7 +37,7 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 use bus::UnitId;
-use bus::run::WaitStrategy;
+use bus::run::{FaultSpec, WaitStrategy};
 use serde::Deserialize;
 
 #[derive(Debug, Clone, Deserialize, PartialEq, Default)]
@@ -48,6 +55,34 @@ pub struct UnitEntry {
     pub args: Vec<String>,
     #[serde(default)]
     pub params: toml::Table,
+    #[serde(default)]
+    pub restart: Restart,
+    pub restart_limit: Option<u32>,
+    #[serde(default)]
+    pub fault: FaultSpec,
+}
+
+/// What the launcher does when a unit's process ends during a real-time run.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Restart {
+    /// The unit stays lost (the plant holds its safe state).
+    #[default]
+    Never,
+    /// Started again (at most `restart_limit` times); it rejoins at a tick boundary.
+    OnFailure,
+}
+
+/// The default of `restart_limit`.
+pub const DEFAULT_RESTART_LIMIT: u32 = 3;
+
+/// `[realtime]`: settings of a real-time run.
+#[derive(Debug, Clone, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct RealtimeSection {
+    pub lost_after_misses: Option<u64>,
+    /// SCHED_FIFO priority (1..99) every unit asks for.
+    pub priority: Option<u8>,
 }
 
 #[derive(Debug, Clone, Deserialize, PartialEq)]
@@ -70,6 +105,8 @@ pub struct NetworkFile {
     pub wait: WaitStrategy,
     #[serde(default)]
     pub timeouts: Timeouts,
+    #[serde(default)]
+    pub realtime: RealtimeSection,
     #[serde(default)]
     pub units: BTreeMap<String, UnitEntry>,
 }
@@ -112,6 +149,22 @@ pub struct UnitConfig {
     pub binary: Option<PathBuf>,
     pub args: Vec<String>,
     pub params: toml::Table,
+    pub restart: Restart,
+    pub restart_limit: u32,
+    pub fault: FaultSpec,
+}
+
+impl UnitConfig {
+    fn new() -> UnitConfig {
+        UnitConfig {
+            binary: None,
+            args: Vec::new(),
+            params: toml::Table::new(),
+            restart: Restart::Never,
+            restart_limit: DEFAULT_RESTART_LIMIT,
+            fault: FaultSpec::default(),
+        }
+    }
 }
 
 /// A loaded network: the file's values, with paths resolved.
@@ -160,6 +213,14 @@ impl Network {
         if file.wait.spin_us > 1_000_000 {
             return Err(fail(None, format!("key `wait.spin_us` = {}: at most 1000000 (1 s)", file.wait.spin_us)));
         }
+        if file.realtime.lost_after_misses == Some(0) {
+            return Err(fail(None, "key `realtime.lost_after_misses` = 0: at least 1".into()));
+        }
+        if let Some(p) = file.realtime.priority
+            && !(1..=99).contains(&p)
+        {
+            return Err(fail(None, format!("key `realtime.priority` = {p}: a SCHED_FIFO priority, 1 to 99")));
+        }
         for (k, v) in [("timeouts.stall_s", file.timeouts.stall_s), ("timeouts.announce_s", file.timeouts.announce_s)] {
             if let Some(v) = v
                 && !(v.is_finite() && v > 0.0 && v <= 3600.0)
@@ -170,19 +231,37 @@ impl Network {
         let base = path.parent().unwrap_or(Path::new("."));
         let mut units = BTreeMap::new();
         for u in UnitId::ALL {
-            units.insert(u, UnitConfig { binary: None, args: Vec::new(), params: toml::Table::new() });
+            units.insert(u, UnitConfig::new());
         }
         for (name, entry) in &file.units {
             let Some(u) = UnitId::from_name(name) else {
                 let known: Vec<&str> = UnitId::ALL.iter().map(|u| u.name()).collect();
                 return Err(fail(None, format!("unknown unit `[units.{name}]`; the units are {}", known.join(", "))));
             };
+            if u == UnitId::Plant && (entry.restart != Restart::Never || !entry.fault.is_none()) {
+                return Err(fail(
+                    None,
+                    "[units.plant]: the plant holds the run's clock; it takes no `restart` or `fault`".into(),
+                ));
+            }
+            if let Err(e) = entry.fault.validate() {
+                return Err(fail(None, format!("[units.{name}] fault: {e}")));
+            }
+            if entry.restart_limit == Some(0) {
+                return Err(fail(
+                    None,
+                    format!("[units.{name}] restart_limit = 0: at least 1 (or restart = \"never\")"),
+                ));
+            }
             units.insert(
                 u,
                 UnitConfig {
                     binary: entry.binary.as_ref().map(|b| base.join(b)),
                     args: entry.args.clone(),
                     params: entry.params.clone(),
+                    restart: entry.restart,
+                    restart_limit: entry.restart_limit.unwrap_or(DEFAULT_RESTART_LIMIT),
+                    fault: entry.fault,
                 },
             );
         }

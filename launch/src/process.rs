@@ -23,7 +23,7 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use bus::net::{AnnounceWatch, ProgressWatch, differing_frames};
+use bus::net::{AnnounceWatch, DownNotices, ProgressWatch, differing_frames};
 use bus::run::{RunFile, UnitRun};
 use bus::unit::{EXIT_INPUT, EXIT_REFUSED, EXIT_TERMINATED};
 use bus::{Announce, INTERFACE_HASH, UnitId};
@@ -97,6 +97,10 @@ struct Unit {
     started: Instant,
     /// Its announcement, once the launcher has seen one that checks out.
     announced: bool,
+    /// Real time: how often it has been started again.
+    restarts: u32,
+    /// Real time: ended and not started again (the plant holds its safe state).
+    gone: bool,
 }
 
 impl Unit {
@@ -140,11 +144,24 @@ fn spawn(
     logs: &Path,
     stdout: Stdio,
 ) -> Result<Unit, Failure> {
-    let log = logs.join(format!("{}.log", id.name()));
+    spawn_logged(id, binary, args, run_file, &logs.join(format!("{}.log", id.name())), stdout)
+}
+
+fn spawn_logged(
+    id: UnitId,
+    binary: &Path,
+    args: &[String],
+    run_file: &Path,
+    log: &Path,
+    stdout: Stdio,
+) -> Result<Unit, Failure> {
+    let log = log.to_path_buf();
     let err = File::create(&log).with_context(|| format!("creating {}", log.display()))?;
     // its own process group: stopping the unit stops whatever it started
     // (a wrapper script's children too)
+    let restart = log.file_name().is_some_and(|n| n.to_string_lossy().contains(".restart"));
     let child = Command::new(binary)
+        .env(bus::unit::RESTART_ENV, if restart { "1" } else { "0" })
         .process_group(0)
         .args(args)
         .arg("--run")
@@ -154,7 +171,17 @@ fn spawn(
         .stderr(err)
         .spawn()
         .map_err(|e| Failure::Input(format!("{}: cannot start {}: {e}", id.name(), binary.display())))?;
-    Ok(Unit { id, binary: binary.to_path_buf(), log, child, status: None, started: Instant::now(), announced: false })
+    Ok(Unit {
+        id,
+        binary: binary.to_path_buf(),
+        log,
+        child,
+        status: None,
+        started: Instant::now(),
+        announced: false,
+        restarts: 0,
+        gone: false,
+    })
 }
 
 /// Sends SIGTERM to every child's process group, waits up to
@@ -247,6 +274,73 @@ fn failure_message(u: &Unit, status: &ExitStatus, when: &str) -> String {
     msg
 }
 
+/// Real time: a controller's process ended while the plant runs. Starts it
+/// again under `restart = "on-failure"` (within its limit), else leaves it
+/// lost. Either way the plant carries on.
+#[allow(clippy::too_many_arguments)]
+fn restart_or_leave(
+    u: &mut Unit,
+    spec: &RunSpec,
+    last_tick: u64,
+    down: Option<&DownNotices<ipc::Service>>,
+    run_file: &Path,
+    logs: &Path,
+    prefix: &str,
+    root: &Path,
+) {
+    let st = u.status.unwrap_or_default();
+    let cfg = &spec.units[&u.id];
+    eprintln!(
+        "launch: {} (pid {}) {} at about {:.1} s simulated; the plant applies its safe state",
+        u.id.name(),
+        u.pid(),
+        describe(&st),
+        last_tick as f64 * bus::TICK_S
+    );
+    if let Some(d) = down {
+        use std::os::unix::process::ExitStatusExt;
+        let notice = bus::UnitDown {
+            unit: u.id.index() as u32,
+            pid: u.pid(),
+            exit_code: st.code().unwrap_or(-1),
+            signal: st.signal().unwrap_or(0),
+        };
+        if let Err(e) = d.send(notice) {
+            eprintln!("launch: telling the plant {} is gone: {e}", u.id.name());
+        }
+    }
+    if cfg.restart != crate::network::Restart::OnFailure {
+        u.gone = true;
+        return;
+    }
+    if u.restarts >= cfg.restart_limit {
+        eprintln!("launch: {} was restarted {} times (restart_limit); it stays lost", u.id.name(), u.restarts);
+        u.gone = true;
+        return;
+    }
+    // the dead process's ports go, so they do not count against the services' limits
+    let _ = bus::net::cleanup_dead_nodes(prefix, root);
+    let n = u.restarts + 1;
+    let log = logs.join(format!("{}.restart{n}.log", u.id.name()));
+    match spawn_logged(u.id, &u.binary, &cfg.args, run_file, &log, Stdio::null()) {
+        Ok(mut new) => {
+            new.restarts = n;
+            eprintln!(
+                "launch: restarted {} as pid {} (restart {n} of at most {}; log {})",
+                u.id.name(),
+                new.pid(),
+                cfg.restart_limit,
+                log.display()
+            );
+            *u = new;
+        }
+        Err(e) => {
+            eprintln!("launch: restarting {}: {e}", u.id.name());
+            u.gone = true;
+        }
+    }
+}
+
 /// What to start: the units of the network, or the bare tick loop (the
 /// launcher itself as every unit, no physics) for the benchmark.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -326,6 +420,8 @@ fn start(spec: &RunSpec, out: &Output, stop: &Arc<AtomicBool>, kind: Kind) -> Re
         latency_probe_ticks: spec.latency_probe_ticks,
         max_wall_s: spec.max_wall_s,
         realtime: spec.realtime,
+        lost_after_misses: spec.lost_after_misses,
+        rt_priority: spec.rt_priority,
         units: binaries
             .iter()
             .map(|(u, p, _)| {
@@ -333,6 +429,7 @@ fn start(spec: &RunSpec, out: &Output, stop: &Arc<AtomicBool>, kind: Kind) -> Re
                     binary: abs(p),
                     cpus: spec.cpus.get(u).cloned().unwrap_or_default(),
                     params: spec.units[u].params.clone(),
+                    fault: spec.units[u].fault,
                 };
                 (u.name().to_string(), unit)
             })
@@ -415,6 +512,7 @@ fn supervise(
         }
     }
     let watch = ProgressWatch::<ipc::Service>::open(prefix, root, "launch").ok();
+    let down = if spec.realtime { DownNotices::<ipc::Service>::open(prefix, root, "launch_down").ok() } else { None };
     let bar = progress_bar(spec.ticks, out.progress);
     let started = Instant::now();
     let announce_limit = Duration::from_secs_f64(spec.announce_timeout_s);
@@ -452,6 +550,32 @@ fn supervise(
                 )));
             }
         }
+        // real time: a restarted unit must announce the unit it was started as, of this interface
+        if ticking
+            && units.iter().any(|u| !u.announced && !u.gone)
+            && let Some(w) = &announcements
+        {
+            let heard = w.drain();
+            if let Err(e) = check_announcements(&mut units, &heard) {
+                eprintln!("launch: {e}");
+                for u in units[1..].iter_mut().filter(|u| !u.announced && !u.gone) {
+                    let _ = kill(Pid::from_raw(-(u.pid() as i32)), Signal::SIGKILL);
+                    u.gone = true;
+                }
+            }
+            for u in units[1..].iter_mut().filter(|u| !u.announced && !u.gone) {
+                if u.started.elapsed() > announce_limit {
+                    eprintln!(
+                        "launch: restarted {} (pid {}) did not announce itself within {:.1} s; stopping it, it stays lost",
+                        u.id.name(),
+                        u.pid(),
+                        spec.announce_timeout_s
+                    );
+                    let _ = kill(Pid::from_raw(-(u.pid() as i32)), Signal::SIGKILL);
+                    u.gone = true;
+                }
+            }
+        }
         // the plant done: the controllers follow it out
         if let Some(st) = units[0].poll() {
             if st.success() {
@@ -487,7 +611,7 @@ fn supervise(
         }
         // a controller gone while the plant runs ends the run (status 0
         // included: a unit ends only after the plant has ended the run)
-        if let Some(i) = (1..units.len()).find(|&i| units[i].poll().is_some()) {
+        if let Some(i) = (1..units.len()).find(|&i| !units[i].gone && units[i].poll().is_some()) {
             if let Some(p) = watch.as_ref().and_then(|w| w.latest()) {
                 last_tick = p.tick;
             }
@@ -496,6 +620,12 @@ fn supervise(
                 if units[0].poll().is_none() {
                     std::thread::sleep(Duration::from_millis(5));
                 }
+                continue;
+            }
+            // real time: the plant goes on with the unit's safe state; the
+            // launcher starts it again if the network says so
+            if spec.realtime && ticking && units[0].poll().is_none() {
+                restart_or_leave(&mut units[i], spec, last_tick, down.as_ref(), run_file, logs, prefix, root);
                 continue;
             }
             // the plant may be ending the run, or have a better account (a refusal): give it a moment

@@ -404,6 +404,7 @@ fn replay_in(
             binary: abs(binary),
             cpus: Vec::new(),
             params: ctx.params.get(o.unit.name()).cloned().unwrap_or_default(),
+            fault: Default::default(),
         },
     );
     let run = RunFile {
@@ -425,6 +426,8 @@ fn replay_in(
         latency_probe_ticks: 0,
         max_wall_s: None,
         realtime: false,
+        lost_after_misses: bus::run::DEFAULT_LOST_AFTER_MISSES,
+        rt_priority: None,
         units,
     };
     let run_file = abs(&dir.join("run.toml"));

@@ -6,6 +6,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use serde::Deserialize;
+
 use bus::run::WaitStrategy;
 use bus::{INTERFACE_HASH, TICK_S, TICKS_PER_S, UnitId};
 use driver::Cycle;
@@ -54,6 +56,10 @@ pub struct RunSpec {
     pub max_wall_s: Option<f64>,
     /// Paced at 1 kHz of wall clock (`mode = "realtime"`, `--realtime`).
     pub realtime: bool,
+    /// Real time: consecutive misses that make a unit lost.
+    pub lost_after_misses: u64,
+    /// Real time: the SCHED_FIFO priority every unit asks for.
+    pub rt_priority: Option<u8>,
 }
 
 /// Overrides from the command line.
@@ -70,6 +76,47 @@ pub struct Overrides {
     pub swaps: Vec<(UnitId, PathBuf)>,
     /// `--realtime`.
     pub realtime: bool,
+    /// `--fault UNIT.KEY=VALUE`.
+    pub faults: Vec<(UnitId, String, toml::Value)>,
+    /// `--lost-after N`.
+    pub lost_after_misses: Option<u64>,
+    /// `--priority N`.
+    pub rt_priority: Option<u8>,
+}
+
+/// Parses `UNIT.KEY=VALUE`, a fault a unit injects (see [`bus::run::FaultSpec`]).
+pub fn parse_fault(s: &str) -> Result<(UnitId, String, toml::Value), String> {
+    let example = "e.g. mg2_ecu.kill_at_tick=5000, hvc_ecu.delay_us=300, mg1_ecu.drop_frac=0.01";
+    let Some((lhs, value)) = s.split_once('=') else {
+        return Err(format!("`{s}`: expected UNIT.KEY=VALUE, {example}"));
+    };
+    let Some((unit, key)) = lhs.trim().split_once('.') else {
+        return Err(format!("`{s}`: expected UNIT.KEY=VALUE, {example}"));
+    };
+    let Some(u) = UnitId::from_name(unit) else {
+        let known = UnitId::ALL[1..].iter().map(|u| u.name()).collect::<Vec<_>>().join(", ");
+        return Err(format!("`{unit}` is not a unit; faults go into one of {known}"));
+    };
+    if u == UnitId::Plant {
+        return Err("the plant holds the run's clock; faults go into a controller".into());
+    }
+    let v = value.trim();
+    let value = if let Ok(i) = v.parse::<i64>() {
+        toml::Value::Integer(i)
+    } else if let Ok(f) = v.parse::<f64>() {
+        toml::Value::Float(f)
+    } else {
+        return Err(format!("`{s}`: the value `{v}` is not a number"));
+    };
+    Ok((u, key.trim().to_string(), value))
+}
+
+/// A unit's faults with `KEY = VALUE` set; `Err` names the key.
+fn with_fault(f: &bus::run::FaultSpec, key: &str, value: &toml::Value) -> Result<bus::run::FaultSpec, String> {
+    let mut t = toml::Table::try_from(f).map_err(|e| e.to_string())?;
+    t.insert(key.to_string(), value.clone());
+    bus::run::FaultSpec::deserialize(toml::Value::Table(t))
+        .map_err(|e| e.message().split_whitespace().collect::<Vec<_>>().join(" "))
 }
 
 /// Parses `UNIT=BINARY` (a controller's name and a path).
@@ -130,6 +177,35 @@ impl RunSpec {
                 c.binary = Some(path.clone());
             }
         }
+        let realtime = o.realtime || net.file.mode == crate::network::Mode::Realtime;
+        for (u, key, value) in &o.faults {
+            let c = units.get_mut(u).ok_or_else(|| Failure::Input(format!("no unit {}", u.name())))?;
+            c.fault = with_fault(&c.fault, key, value)
+                .map_err(|e| Failure::Input(format!("--fault {}.{key}: {e}", u.name())))?;
+        }
+        for (u, c) in &units {
+            c.fault.validate().map_err(|e| Failure::Input(format!("{}'s fault: {e}", u.name())))?;
+        }
+        for (u, c) in &units {
+            if realtime {
+                break;
+            }
+            if c.fault.drop_frac > 0.0 {
+                return Err(Failure::Input(format!(
+                    "{}: dropping frames needs a real-time run (mode = \"realtime\" or --realtime): in lockstep the plant waits for every frame",
+                    u.name()
+                )));
+            }
+            if c.restart != crate::network::Restart::Never {
+                return Err(Failure::Input(format!(
+                    "{}: restart = \"on-failure\" needs a real-time run (mode = \"realtime\" or --realtime): in lockstep a unit that ends ends the run",
+                    u.name()
+                )));
+            }
+        }
+        if o.lost_after_misses == Some(0) {
+            return Err(Failure::Input("--lost-after 0: at least 1".into()));
+        }
         let mut wait = net.file.wait;
         if let Some(s) = o.spin_us {
             wait.spin_us = s;
@@ -147,7 +223,12 @@ impl RunSpec {
             latency_probe_ticks: 0,
             cpus: BTreeMap::new(),
             max_wall_s: None,
-            realtime: o.realtime || net.file.mode == crate::network::Mode::Realtime,
+            realtime,
+            lost_after_misses: o
+                .lost_after_misses
+                .or(net.file.realtime.lost_after_misses)
+                .unwrap_or(bus::run::DEFAULT_LOST_AFTER_MISSES),
+            rt_priority: o.rt_priority.or(net.file.realtime.priority),
             vehicle,
             vehicle_path,
             cycle,

@@ -324,10 +324,66 @@ impl Plant {
             friction_brake_torque_nm: gt.brake_torque_nm,
             clutch_engaged_flag: self.gear.clutch_engaged as u32,
             fault_bits: faults,
+            net_held_units_bits: 0,
+            net_lost_units_bits: 0,
         };
         self.audit.kinetic_energy_end_j = self.kinetic_energy_j();
         self.audit.magnetic_energy_end_j = self.magnetic_energy_j();
         &self.sensors
+    }
+}
+
+/// The brake pedal of the controlled stop when the driver is lost.
+pub const CONTROLLED_STOP_BRAKE_FRAC: f64 = 0.3;
+
+impl Plant {
+    /// Puts the frames of lost units (frame order: driver, hvc_ecu,
+    /// engine_ecu, mg1_ecu, mg2_ecu) in their safe state, in place:
+    ///
+    /// - a lost MG ECU: d/q current references and torque command zero (the
+    ///   inverter brings the motor's current, and so its torque, to zero);
+    /// - a lost engine ECU: throttle zero and fuel cut;
+    /// - a lost driver: a controlled stop: accelerator released, brake pedal
+    ///   at [`CONTROLLED_STOP_BRAKE_FRAC`] (the HVC brakes as for a driver,
+    ///   regenerating where it can), held at standstill;
+    /// - a lost HVC: every actuator it commands safe (both MGs zero, fuel
+    ///   cut, torque requests zero), the friction brakes from the driver's
+    ///   pedal (pedal fraction times the vehicle's maximum brake torque),
+    ///   and the clutch held as it is: engaging or releasing it at speed
+    ///   with nobody coordinating the motors is what could hurt.
+    pub fn apply_safe_state(&self, row: &mut bus::BusFrames, lost: [bool; 5]) {
+        fn mg_zero(d: &mut f64, q: &mut f64, t: &mut f64) {
+            (*d, *q, *t) = (0.0, 0.0, 0.0);
+        }
+        let [driver, hvc, engine, mg1, mg2] = lost;
+        if driver {
+            row.driver.accel_pedal_frac = 0.0;
+            row.driver.brake_pedal_frac = CONTROLLED_STOP_BRAKE_FRAC;
+        }
+        if hvc {
+            let h = &mut row.hvc;
+            h.wheel_torque_req_nm = 0.0;
+            h.engine_power_req_w = 0.0;
+            h.engine_torque_req_nm = 0.0;
+            h.mg1_torque_req_nm = 0.0;
+            h.mg2_torque_req_nm = 0.0;
+            h.regen_wheel_torque_nm = 0.0;
+            h.friction_brake_torque_req_nm = row.driver.brake_pedal_frac.clamp(0.0, 1.0) * self.p.max_brake_nm;
+            h.clutch_engage_flag = self.gear.clutch_engaged as u32;
+        }
+        if engine || hvc {
+            row.engine.throttle_frac = 0.0;
+            row.engine.torque_target_nm = 0.0;
+            row.engine.fuel_enable_flag = 0;
+        }
+        if mg1 || hvc {
+            let m = &mut row.mg1;
+            mg_zero(&mut m.d_current_ref_a, &mut m.q_current_ref_a, &mut m.torque_cmd_nm);
+        }
+        if mg2 || hvc {
+            let m = &mut row.mg2;
+            mg_zero(&mut m.d_current_ref_a, &mut m.q_current_ref_a, &mut m.torque_cmd_nm);
+        }
     }
 }
 
@@ -338,6 +394,10 @@ impl bus::net::PlantSide for Plant {
 
     fn step(&mut self, f: &bus::BusFrames) {
         Plant::step(self, &PlantInputs { hvc: &f.hvc, engine: &f.engine, mg1: &f.mg1, mg2: &f.mg2 });
+    }
+
+    fn safe_state(&self, row: &mut bus::BusFrames, lost: [bool; 5]) {
+        self.apply_safe_state(row, lost);
     }
 }
 

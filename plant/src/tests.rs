@@ -187,3 +187,44 @@ fn a_non_finite_command_is_flagged_and_ignored() {
     assert_ne!(s.fault_bits & bus::fault::BAD_COMMAND, 0);
     assert!(s.mg2_torque_nm.is_finite() && s.vehicle_speed_mps.is_finite());
 }
+
+#[test]
+fn the_safe_state_zeroes_what_a_lost_unit_commands_and_brakes_from_the_pedal() {
+    let v = vehicle("seed-2013");
+    let plant = Plant::new(&v, 0.65);
+    let mut live = bus::BusFrames::default();
+    live.driver.accel_pedal_frac = 0.4;
+    live.driver.brake_pedal_frac = 0.5;
+    live.hvc.mg2_torque_req_nm = 80.0;
+    live.hvc.friction_brake_torque_req_nm = 10.0;
+    live.hvc.clutch_engage_flag = 0;
+    live.engine.throttle_frac = 0.3;
+    live.engine.fuel_enable_flag = 1;
+    live.mg1.q_current_ref_a = 20.0;
+    live.mg2.q_current_ref_a = 50.0;
+    live.mg2.torque_cmd_nm = 80.0;
+    let safe = |lost: [bool; 5]| {
+        let mut r = live;
+        plant.apply_safe_state(&mut r, lost);
+        r
+    };
+    assert_eq!(safe([false; 5]), live);
+    // a lost MG2 ECU: only its own frame
+    let r = safe([false, false, false, false, true]);
+    assert_eq!((r.mg2.q_current_ref_a, r.mg2.d_current_ref_a, r.mg2.torque_cmd_nm), (0.0, 0.0, 0.0));
+    assert_eq!((r.mg1, r.engine, r.hvc, r.driver), (live.mg1, live.engine, live.hvc, live.driver));
+    // a lost engine ECU: fuel cut, throttle closed
+    let r = safe([false, false, true, false, false]);
+    assert_eq!((r.engine.fuel_enable_flag, r.engine.throttle_frac), (0, 0.0));
+    assert_eq!(r.mg2, live.mg2);
+    // a lost HVC: every actuator safe, friction brakes from the pedal, the clutch as it is
+    let r = safe([false, true, false, false, false]);
+    assert_eq!((r.mg1.q_current_ref_a, r.mg2.q_current_ref_a, r.engine.fuel_enable_flag), (0.0, 0.0, 0));
+    assert_eq!(r.hvc.friction_brake_torque_req_nm, 0.5 * v.spec.brakes.max_wheel_torque_nm);
+    assert_eq!(r.hvc.clutch_engage_flag, 1, "a plant at rest has its clutch engaged");
+    assert_eq!(r.driver, live.driver);
+    // a lost driver: a controlled stop
+    let r = safe([true, false, false, false, false]);
+    assert_eq!((r.driver.accel_pedal_frac, r.driver.brake_pedal_frac), (0.0, CONTROLLED_STOP_BRAKE_FRAC));
+    assert_eq!(r.hvc, live.hvc);
+}

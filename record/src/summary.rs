@@ -202,9 +202,31 @@ pub struct Summary {
 /// One unit's deadline misses in a real-time run.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct UnitMisses {
-    /// Ticks whose frame was not in by the next tick's deadline (the plant held its last frame).
+    /// Ticks whose frame was not in by its deadline while the unit was not
+    /// lost (the plant held its last frame).
     pub misses: u64,
     pub longest_miss_run: u64,
+    /// Ticks the unit was lost (its safe state applied).
+    #[serde(default)]
+    pub lost_ticks: u64,
+    /// How long after the bus frame its frame arrived, over the ticks it answered (us).
+    #[serde(default)]
+    pub response_p50_us: f64,
+    #[serde(default)]
+    pub response_p99_us: f64,
+    #[serde(default)]
+    pub response_max_us: f64,
+}
+
+/// A unit lost, back, or announced during a real-time run.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct NetEventInfo {
+    pub tick: u64,
+    pub time_s: f64,
+    pub unit: String,
+    /// `lost`, `rejoined`, `announced` or `refused`.
+    pub event: String,
+    pub detail: String,
 }
 
 /// A real-time run: 1 kHz of wall clock, tick k due at t0 + k ms.
@@ -219,15 +241,48 @@ pub struct RealtimeSummary {
     pub lateness_p99_us: f64,
     pub lateness_p999_us: f64,
     pub lateness_max_us: f64,
+    #[serde(default)]
+    pub events: Vec<NetEventInfo>,
 }
 
 impl RealtimeSummary {
     pub fn from_stats(s: &bus::net::RealtimeStats) -> RealtimeSummary {
         let names = ["driver", "hvc_ecu", "engine_ecu", "mg1_ecu", "mg2_ecu"];
+        let quantile_us = |v: &[u32], q: f64| {
+            if v.is_empty() {
+                return 0.0;
+            }
+            let mut v = v.to_vec();
+            v.sort_unstable();
+            let i = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1;
+            v[i] as f64 / 1000.0
+        };
         let units = names
             .iter()
             .enumerate()
-            .map(|(i, n)| (n.to_string(), UnitMisses { misses: s.misses[i], longest_miss_run: s.longest_miss_run[i] }))
+            .map(|(i, n)| {
+                let r = &s.response_ns[i];
+                let m = UnitMisses {
+                    misses: s.misses[i],
+                    longest_miss_run: s.longest_miss_run[i],
+                    lost_ticks: s.lost_ticks[i],
+                    response_p50_us: quantile_us(r, 0.5),
+                    response_p99_us: quantile_us(r, 0.99),
+                    response_max_us: quantile_us(r, 1.0),
+                };
+                (n.to_string(), m)
+            })
+            .collect();
+        let events = s
+            .events
+            .iter()
+            .map(|e| NetEventInfo {
+                tick: e.tick,
+                time_s: e.tick as f64 * bus::TICK_S,
+                unit: e.unit.name().to_string(),
+                event: e.kind.name().to_string(),
+                detail: e.detail.clone(),
+            })
             .collect();
         let us = |q: f64| s.lateness_quantile_ns(q) as f64 / 1000.0;
         RealtimeSummary {
@@ -238,6 +293,7 @@ impl RealtimeSummary {
             lateness_p99_us: us(0.99),
             lateness_p999_us: us(0.999),
             lateness_max_us: us(1.0),
+            events,
         }
     }
 }
@@ -583,8 +639,11 @@ impl Summary {
             let missed: Vec<String> = rt
                 .units
                 .iter()
-                .filter(|(_, m)| m.misses > 0)
-                .map(|(u, m)| format!("{u} {} (longest run {})", m.misses, m.longest_miss_run))
+                .filter(|(_, m)| m.misses > 0 || m.lost_ticks > 0)
+                .map(|(u, m)| {
+                    let lost = if m.lost_ticks > 0 { format!(", lost {} ticks", m.lost_ticks) } else { String::new() };
+                    format!("{u} {} (longest run {}{lost})", m.misses, m.longest_miss_run)
+                })
                 .collect();
             row(
                 "real time",
@@ -598,6 +657,9 @@ impl Summary {
                     if missed.is_empty() { String::new() } else { format!(": {}", missed.join(", ")) }
                 ),
             );
+            for e in &rt.events {
+                row("  event", format!("{:>9.3} s  {} {}: {}", e.time_s, e.unit, e.event, e.detail));
+            }
         }
         s
     }

@@ -118,6 +118,8 @@ fn settings(tag: &str, spin_us: u32) -> NetSettings {
         probe_ticks: 0,
         max_wall: None,
         realtime: false,
+        lost_after_misses: 20,
+        fault: Default::default(),
         stall_timeout: Duration::from_secs(10),
         announce_timeout: Duration::from_secs(10),
     }
