@@ -367,6 +367,102 @@ pub struct UnitDown {
     pub signal: i32,
 }
 
+/// Which process speaks for each unit, published by the launcher (history
+/// 1, so a process that starts late reads the latest). Per unit
+/// ([`crate::UnitId::index`]): `pid` from tick `since_tick` on, `prev_pid`
+/// before it; a pid of 0 names nobody (whoever runs as the unit speaks). A
+/// real-time controller publishes its frame of tick k only when the roster
+/// names it for k; one named before and no longer has been replaced and
+/// leaves. So a unit changes hands at a tick boundary both sides agree on.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("bus::Roster.v1")]
+pub struct Roster {
+    pub since_tick: [u64; 6],
+    pub pid: [u32; 6],
+    pub prev_pid: [u32; 6],
+}
+
+impl Roster {
+    /// Who speaks for unit `i` on tick `k` (0: nobody named).
+    pub fn named(&self, i: usize, k: u64) -> u32 {
+        match (self.since_tick.get(i), self.pid.get(i), self.prev_pid.get(i)) {
+            (Some(&since), Some(&pid), Some(&prev)) => {
+                if k >= since {
+                    pid
+                } else {
+                    prev
+                }
+            }
+            _ => 0,
+        }
+    }
+}
+
+/// `launch swap`'s request to the launcher of a running real-time session:
+/// run `binary` as `unit` instead.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("bus::SwapRequest.v1")]
+pub struct SwapRequest {
+    pub request_id: u64,
+    pub unit: u32,
+    pub binary_len: u32,
+    /// The binary's absolute path, UTF-8.
+    pub binary: [u8; 1024],
+}
+
+impl SwapRequest {
+    /// `None` when the path does not fit.
+    pub fn new(request_id: u64, unit: crate::UnitId, binary: &str) -> Option<SwapRequest> {
+        if binary.len() > 1024 {
+            return None;
+        }
+        let mut r =
+            SwapRequest { request_id, unit: unit.index() as u32, binary_len: binary.len() as u32, binary: [0; 1024] };
+        r.binary[..binary.len()].copy_from_slice(binary.as_bytes());
+        Some(r)
+    }
+
+    pub fn binary(&self) -> String {
+        String::from_utf8_lossy(&self.binary[..(self.binary_len as usize).min(1024)]).into_owned()
+    }
+
+    pub fn unit_id(&self) -> Option<crate::UnitId> {
+        crate::UnitId::ALL.get(self.unit as usize).copied()
+    }
+}
+
+/// The launcher's answers to a [`SwapRequest`]: progress lines, then one
+/// that is final.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("bus::SwapReply.v1")]
+pub struct SwapReply {
+    pub request_id: u64,
+    /// [`SwapReply::PROGRESS`], [`SwapReply::DONE`] or [`SwapReply::FAILED`].
+    pub status: u32,
+    pub message_len: u32,
+    pub message: [u8; 512],
+}
+
+impl SwapReply {
+    pub const PROGRESS: u32 = 0;
+    pub const DONE: u32 = 1;
+    pub const FAILED: u32 = 2;
+
+    pub fn new(request_id: u64, status: u32, message: &str) -> SwapReply {
+        let m = truncate_utf8(message, 512);
+        let mut r = SwapReply { request_id, status, message_len: m.len() as u32, message: [0; 512] };
+        r.message[..m.len()].copy_from_slice(m.as_bytes());
+        r
+    }
+
+    pub fn message(&self) -> String {
+        String::from_utf8_lossy(&self.message[..(self.message_len as usize).min(512)]).into_owned()
+    }
+}
+
 /// Vehicle mode, as in the report (Fig. 5.9): EV = 0, hybrid = 1.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[repr(u32)]

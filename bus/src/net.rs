@@ -33,13 +33,14 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError};
 
 use crate::run::WaitStrategy;
 use crate::{
     Announce, BusFrames, Controller, DriverCmd, EngineCmd, FRAME_HASHES, FRAME_NAMES, Frame, HvcCmd, INTERFACE_HASH,
-    Mg1Cmd, Mg2Cmd, Progress, Sensors, UnitDown, UnitId,
+    Mg1Cmd, Mg2Cmd, Progress, Roster, Sensors, SwapReply, SwapRequest, UnitDown, UnitId,
 };
 
 /// Event id: `Sensors(k)` is out.
@@ -208,6 +209,106 @@ impl<S: Service> DownNotices<S> {
 
     pub fn send(&self, d: UnitDown) -> Result<(), NetError> {
         self.publisher.send_copy(d).map(|_| ()).map_err(|e| NetError::Protocol(format!("publishing `down`: {e:?}")))
+    }
+}
+
+fn roster_service<S: Service>(
+    node: &Node<S>,
+) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, Roster, ()>, NetError> {
+    pubsub::<S, Roster>(node, "roster", 1, "bus::Roster.v1")
+}
+
+/// The launcher's control of a running real-time session: it publishes the
+/// [`Roster`], takes `launch swap`'s [`SwapRequest`]s and answers them.
+pub struct Control<S: Service> {
+    _node: Node<S>,
+    roster: Publisher<S, Roster, ()>,
+    requests: Subscriber<S, SwapRequest, ()>,
+    replies: Publisher<S, SwapReply, ()>,
+}
+
+impl<S: Service> Debug for Control<S> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Control")
+    }
+}
+
+impl<S: Service> Control<S> {
+    pub fn open(prefix: &str, root: &Path, name: &str) -> Result<Control<S>, NetError> {
+        let cfg = config(prefix, root)?;
+        let node = node_with::<S>(&cfg, name, SignalHandlingMode::Disabled)?;
+        let roster =
+            roster_service::<S>(&node)?.publisher_builder().create().map_err(|e| setup("publisher `roster`", e))?;
+        let requests = pubsub::<S, SwapRequest>(&node, "swap", 0, "bus::SwapRequest.v1")?
+            .subscriber_builder()
+            .buffer_size(8)
+            .create()
+            .map_err(|e| setup("subscriber `swap`", e))?;
+        let replies = pubsub::<S, SwapReply>(&node, "swap_reply", 0, "bus::SwapReply.v1")?
+            .publisher_builder()
+            .create()
+            .map_err(|e| setup("publisher `swap_reply`", e))?;
+        Ok(Control { _node: node, roster, requests, replies })
+    }
+
+    pub fn publish_roster(&self, r: &Roster) -> Result<(), NetError> {
+        self.roster.send_copy(*r).map(|_| ()).map_err(|e| NetError::Protocol(format!("publishing `roster`: {e:?}")))
+    }
+
+    /// Every swap request since the last call.
+    pub fn requests(&self) -> Vec<SwapRequest> {
+        let mut out = Vec::new();
+        while let Ok(Some(s)) = self.requests.receive() {
+            out.push(*s);
+        }
+        out
+    }
+
+    pub fn reply(&self, r: SwapReply) {
+        let _ = self.replies.send_copy(r);
+    }
+}
+
+/// `launch swap`'s side: sends a [`SwapRequest`] and reads the answers.
+pub struct SwapClient<S: Service> {
+    _node: Node<S>,
+    requests: Publisher<S, SwapRequest, ()>,
+    replies: Subscriber<S, SwapReply, ()>,
+}
+
+impl<S: Service> Debug for SwapClient<S> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("SwapClient")
+    }
+}
+
+impl<S: Service> SwapClient<S> {
+    pub fn open(prefix: &str, root: &Path, name: &str) -> Result<SwapClient<S>, NetError> {
+        let cfg = config(prefix, root)?;
+        let node = node_with::<S>(&cfg, name, SignalHandlingMode::Disabled)?;
+        let replies = pubsub::<S, SwapReply>(&node, "swap_reply", 0, "bus::SwapReply.v1")?
+            .subscriber_builder()
+            .buffer_size(8)
+            .create()
+            .map_err(|e| setup("subscriber `swap_reply`", e))?;
+        let requests = pubsub::<S, SwapRequest>(&node, "swap", 0, "bus::SwapRequest.v1")?
+            .publisher_builder()
+            .create()
+            .map_err(|e| setup("publisher `swap`", e))?;
+        Ok(SwapClient { _node: node, requests, replies })
+    }
+
+    pub fn send(&self, r: &SwapRequest) -> Result<(), NetError> {
+        self.requests.send_copy(*r).map(|_| ()).map_err(|e| NetError::Protocol(format!("publishing `swap`: {e:?}")))
+    }
+
+    /// Every answer since the last call.
+    pub fn replies(&self) -> Vec<SwapReply> {
+        let mut out = Vec::new();
+        while let Ok(Some(s)) = self.replies.receive() {
+            out.push(*s);
+        }
+        out
     }
 }
 
@@ -436,6 +537,9 @@ pub struct NetSettings {
     pub lost_after_misses: u64,
     /// The faults this unit injects (a controller's; the plant's is none).
     pub fault: crate::run::FaultSpec,
+    /// Real time: started during the run, this controller sends nothing
+    /// until the launcher's [`Roster`] names it.
+    pub wait_to_be_named: bool,
 }
 
 impl NetSettings {
@@ -451,6 +555,7 @@ impl NetSettings {
             realtime: r.realtime,
             lost_after_misses: r.lost_after_misses,
             fault: crate::run::FaultSpec::default(),
+            wait_to_be_named: false,
         }
     }
 
@@ -540,6 +645,8 @@ pub enum NetEventKind {
     Announced,
     /// A process announced itself as the unit during the run and was refused.
     Refused,
+    /// The launcher's roster hands the unit to another process from this tick (a swap).
+    HandedOver,
 }
 
 impl NetEventKind {
@@ -549,6 +656,7 @@ impl NetEventKind {
             NetEventKind::Rejoined => "rejoined",
             NetEventKind::Announced => "announced",
             NetEventKind::Refused => "refused",
+            NetEventKind::HandedOver => "handover",
         }
     }
 }
@@ -652,6 +760,21 @@ pub fn run_controller<S: Service, C: Controller>(
     let identity = &identity;
     announce.send_copy(*identity).map_err(|e| setup("announcing", e))?;
 
+    // real time: who speaks for this unit (see `Roster`)
+    let roster_sub = if net.realtime {
+        Some(
+            roster_service::<S>(&node)?
+                .subscriber_builder()
+                .buffer_size(2)
+                .create()
+                .map_err(|e| setup("subscriber `roster`", e))?,
+        )
+    } else {
+        None
+    };
+    let mut roster = Roster::default();
+    let me = identity.pid;
+    let mut spoke = false;
     let mut k: u64 = 0;
     let mut frozen = false;
     let mut last_announce = Instant::now();
@@ -725,7 +848,25 @@ pub fn run_controller<S: Service, C: Controller>(
         {
             p.out_ns.push(crate::clock::monotonic_ns());
         }
-        if !fault.drops(k) {
+        // not named yet: it steps in the shadow of the unit that speaks, sending nothing
+        let mut speak = true;
+        if let Some(sub) = &roster_sub {
+            while let Ok(Some(r)) = sub.receive() {
+                roster = *r;
+            }
+            let named = roster.named(C::UNIT.index(), k);
+            if named != me && (named != 0 || net.wait_to_be_named) {
+                if spoke {
+                    eprintln!("{}: replaced by pid {named} from tick {k}; leaving", C::UNIT.name());
+                    return Ok(ControllerEnd { ticks: k, probe });
+                }
+                speak = false;
+                // connected before its first frame, so that one is not late
+                let _ = out.update_connections();
+            }
+        }
+        if speak && !fault.drops(k) {
+            spoke = true;
             out.send_copy(mine).map_err(|e| NetError::Protocol(format!("publishing `{}`: {e:?}", C::Output::NAME)))?;
             notify(&done, TICK_EVENT, "done")?;
         }
@@ -851,6 +992,14 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
         .buffer_size(8)
         .create()
         .map_err(|e| setup("subscriber `down`", e))?;
+    let roster_sub = roster_service::<S>(&node)?
+        .subscriber_builder()
+        .buffer_size(2)
+        .create()
+        .map_err(|e| setup("subscriber `roster`", e))?;
+    let mut roster = Roster::default();
+    // per unit: the hand-over last reported (pid, tick)
+    let mut handed = [(0u32, 0u64); 6];
     ready();
 
     // announcements
@@ -974,6 +1123,20 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
                     }
                     Ok(None) => break,
                     Err(e) => return Err(NetError::Protocol(format!("receiving announcements: {e:?}"))),
+                }
+            }
+            // a swap: the roster names another process from a tick on
+            while let Ok(Some(r)) = roster_sub.receive() {
+                roster = *r;
+            }
+            for u in UnitId::ALL.iter().skip(1) {
+                let i = u.index();
+                let (pid, prev, since) = (roster.pid[i], roster.prev_pid[i], roster.since_tick[i]);
+                if prev != 0 && pid != 0 && k >= since && handed[i] != (pid, since) {
+                    handed[i] = (pid, since);
+                    let msg = format!("from pid {prev} to pid {pid} from tick {since}");
+                    eprintln!("plant: {} handed over {msg}", u.name());
+                    rt.events.push(NetEvent { tick: since, unit: *u, kind: NetEventKind::HandedOver, detail: msg });
                 }
             }
             // the launcher saw a unit's process end: lost now, not after its misses

@@ -24,9 +24,10 @@ pub const EXIT_INPUT: u8 = 2;
 pub const EXIT_REFUSED: u8 = 3;
 pub const EXIT_TERMINATED: u8 = 143;
 
-/// Set to `1` by the launcher when it starts a unit again after it was lost:
-/// the one-shot faults (`kill_at_tick`, `freeze_at_tick`) are the first
-/// process's, so a restarted unit does not inject them again.
+/// Set to `1` by the launcher when it starts a unit during a run (a restart
+/// after the unit was lost, or a swap): such a process speaks only once the
+/// launcher's roster names it, and the one-shot faults (`kill_at_tick`,
+/// `freeze_at_tick`) are the first process's, so it does not inject them.
 pub const RESTART_ENV: &str = "HEV_UNIT_RESTART";
 
 /// The exit status for a network error.
@@ -157,6 +158,7 @@ pub fn controller_main<C: Controller>(build: &str, make: impl FnOnce(&RunFile) -
         // one-shot faults are the first process's
         net.fault.kill_at_tick = None;
         net.fault.freeze_at_tick = None;
+        net.wait_to_be_named = true;
     }
     match run_controller::<ipc::Service, C>(&mut ctl, &net, &identity(unit, build)) {
         Ok(end) => match end.probe.map(|p| write_probe(&run, unit, &p)) {

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
+use std::time::Duration;
 
 use clap::{Args, Parser, Subcommand};
 use launch::Failure;
@@ -38,6 +39,12 @@ enum Command {
     /// run directory's record.mf4 and summary.json, into DIR/figures/, and
     /// DIR/report.html, a static page with the summary and every figure.
     Report(ReportArgs),
+    /// Swap a unit of a running real-time session for another build,
+    /// without stopping the plant: the launcher of the run starts BINARY,
+    /// checks its announcement (the unit, this network's interface hash),
+    /// and hands the unit over at a tick boundary. Exit 0 when swapped; 1
+    /// when refused or failed (the old process goes on as it was).
+    Swap(SwapArgs),
     /// Benchmarks.
     #[command(subcommand)]
     Bench(Bench),
@@ -221,6 +228,18 @@ struct ReplayArgs {
     /// No progress bar.
     #[arg(long, short)]
     quiet: bool,
+}
+
+#[derive(Args)]
+struct SwapArgs {
+    /// The running run's output directory (its `launch run --out`; it holds run.toml).
+    run: PathBuf,
+    /// The unit and the binary to run for it, e.g. hvc_ecu=target/release/hvc_ecu_ecms.
+    #[arg(value_name = "UNIT=BINARY", value_parser = launch::run::parse_swap)]
+    swap: (bus::UnitId, PathBuf),
+    /// Give up waiting for the launcher's answers after this long.
+    #[arg(long, value_name = "SECONDS", default_value_t = 30.0, value_parser = parse_duration)]
+    timeout: f64,
 }
 
 #[derive(Args)]
@@ -512,6 +531,13 @@ fn main() -> ExitCode {
         Command::Run(a) => run(a),
         Command::Compare(a) => compare(a),
         Command::Report(a) => make_report(&a.dir, a.vs.as_deref(), a.format.into()),
+        Command::Swap(a) => {
+            let (unit, binary) = &a.swap;
+            launch::process::request_swap(&a.run, *unit, binary, Duration::from_secs_f64(a.timeout), |m| {
+                println!("  {m}")
+            })
+            .map(|done| println!("  {done}"))
+        }
         Command::Replay(a) => match replay(a) {
             Ok(code) => return code,
             Err(e) => Err(e),

@@ -34,7 +34,10 @@ use record::Summary;
 
 use crate::Failure;
 use crate::cleanup;
+
+mod swap;
 use crate::run::{Output, RunSpec, progress_bar};
+pub use swap::request as request_swap;
 
 /// Where iceoryx2 keeps node files and event sockets for this tool's runs
 /// (short: socket paths have a length limit).
@@ -159,7 +162,11 @@ fn spawn_logged(
     let err = File::create(&log).with_context(|| format!("creating {}", log.display()))?;
     // its own process group: stopping the unit stops whatever it started
     // (a wrapper script's children too)
-    let restart = log.file_name().is_some_and(|n| n.to_string_lossy().contains(".restart"));
+    // a process started during the run (a restart, a swap) injects no one-shot faults
+    let restart = log.file_name().is_some_and(|n| {
+        let n = n.to_string_lossy();
+        n.contains(".restart") || n.contains(".swap")
+    });
     let child = Command::new(binary)
         .env(bus::unit::RESTART_ENV, if restart { "1" } else { "0" })
         .process_group(0)
@@ -513,6 +520,7 @@ fn supervise(
     }
     let watch = ProgressWatch::<ipc::Service>::open(prefix, root, "launch").ok();
     let down = if spec.realtime { DownNotices::<ipc::Service>::open(prefix, root, "launch_down").ok() } else { None };
+    let mut swapper = if spec.realtime { swap::Swapper::open(prefix, root) } else { None };
     let bar = progress_bar(spec.ticks, out.progress);
     let started = Instant::now();
     let announce_limit = Duration::from_secs_f64(spec.announce_timeout_s);
@@ -528,10 +536,11 @@ fn supervise(
             ticking = true;
             crate::run::update_bar(&bar, p.tick, started);
         }
+        let heard: Vec<Announce> = announcements.as_ref().map(|w| w.drain()).unwrap_or_default();
         // before tick 0: is every controller the unit it was started as, of
         // this interface, and has it said so in time?
-        if !ticking && let Some(w) = &announcements {
-            if let Err(e) = check_announcements(&mut units, &w.drain()) {
+        if !ticking && announcements.is_some() {
+            if let Err(e) = check_announcements(&mut units, &heard) {
                 break Err(e);
             }
             for u in units.iter_mut() {
@@ -551,11 +560,7 @@ fn supervise(
             }
         }
         // real time: a restarted unit must announce the unit it was started as, of this interface
-        if ticking
-            && units.iter().any(|u| !u.announced && !u.gone)
-            && let Some(w) = &announcements
-        {
-            let heard = w.drain();
+        if ticking && units.iter().any(|u| !u.announced && !u.gone) {
             if let Err(e) = check_announcements(&mut units, &heard) {
                 eprintln!("launch: {e}");
                 for u in units[1..].iter_mut().filter(|u| !u.announced && !u.gone) {
@@ -575,6 +580,12 @@ fn supervise(
                     u.gone = true;
                 }
             }
+        }
+        // real time: `launch swap` from another terminal
+        if let Some(sw) = swapper.as_mut() {
+            sw.requests(&units, ticking, run_file, logs);
+            sw.refresh();
+            sw.advance(&mut units, &heard, last_tick, announce_limit);
         }
         // the plant done: the controllers follow it out
         if let Some(st) = units[0].poll() {
@@ -611,7 +622,8 @@ fn supervise(
         }
         // a controller gone while the plant runs ends the run (status 0
         // included: a unit ends only after the plant has ended the run)
-        if let Some(i) = (1..units.len()).find(|&i| !units[i].gone && units[i].poll().is_some()) {
+        let handing_over = |i: usize| swapper.as_ref().is_some_and(|s| s.is_handing_over(i));
+        if let Some(i) = (1..units.len()).find(|&i| !units[i].gone && !handing_over(i) && units[i].poll().is_some()) {
             if let Some(p) = watch.as_ref().and_then(|w| w.latest()) {
                 last_tick = p.tick;
             }
@@ -626,6 +638,11 @@ fn supervise(
             // launcher starts it again if the network says so
             if spec.realtime && ticking && units[0].poll().is_none() {
                 restart_or_leave(&mut units[i], spec, last_tick, down.as_ref(), run_file, logs, prefix, root);
+                if !units[i].gone
+                    && let Some(sw) = swapper.as_mut()
+                {
+                    sw.restarted(units[i].id, units[i].pid());
+                }
                 continue;
             }
             // the plant may be ending the run, or have a better account (a refusal): give it a moment
@@ -666,6 +683,9 @@ fn supervise(
     };
     bar.finish_and_clear();
     drop(watch);
+    if let Some(u) = swapper.as_mut().and_then(|s| s.take_pending()) {
+        units.push(u);
+    }
     stop_all(&mut units);
     outcome
 }

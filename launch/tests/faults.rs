@@ -188,3 +188,87 @@ fn bad_faults_and_policies_are_refused_naming_what_is_wrong() {
     let bad = network(&d, "[realtime]\npriority = 120\n");
     refused(&["run", bad.to_str().unwrap()], "realtime.priority");
 }
+
+#[test]
+fn hvc_ecu_is_hot_swapped_during_a_real_time_run_with_no_tick_lost() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let alt = common::alt_build("mg2_ecu", "bus/alt-interface");
+    let ecms = common::unit_binary("hvc_ecu_ecms");
+    let d = scratch(TAG, "hot");
+    let net = network(&d, "");
+    let out = d.join("o");
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_launch"))
+        .current_dir(root())
+        .args(["run", net.to_str().unwrap(), "--duration", "8", "--out", out.to_str().unwrap(), "-q"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let swap = |what: &str| launch(&["swap", out.to_str().unwrap(), what]);
+    // until the run ticks (before tick 0 a swap is refused, saying so)
+    let t0 = std::time::Instant::now();
+    let refused = loop {
+        std::thread::sleep(std::time::Duration::from_millis(200));
+        if !out.join("run.toml").exists() {
+            continue;
+        }
+        let o = swap(&format!("mg2_ecu={}", alt.display()));
+        if !text(&o).contains("not reached tick 0") || t0.elapsed().as_secs() > 5 {
+            break o;
+        }
+    };
+    // another interface: refused, and mg2_ecu goes on as it was
+    assert_eq!(refused.status.code(), Some(1), "{}", text(&refused));
+    assert!(
+        text(&refused).contains("interface hash") && text(&refused).contains("stays as it was"),
+        "{}",
+        text(&refused)
+    );
+    let o = swap(&format!("hvc_ecu={}", ecms.display()));
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(t.contains("announced itself as hvc_ecu with this network's interface"), "{t}");
+    let from: u64 = t.split("from tick ").nth(1).unwrap().split(';').next().unwrap().trim().parse().unwrap();
+    let end = run.wait_with_output().unwrap();
+    assert!(end.status.success(), "{}", text(&end));
+    let s = json(&out.join("summary.json"));
+    let rt = &s["realtime"];
+    assert_eq!(events(&s, "hvc_ecu", "handover"), vec![from], "{rt}");
+    for u in ["driver", "hvc_ecu", "engine_ecu", "mg1_ecu", "mg2_ecu"] {
+        assert!(events(&s, u, "lost").is_empty(), "{u}: {rt}");
+    }
+    let binaries: Vec<String> = s["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|p| p["unit"] == "hvc_ecu")
+        .map(|p| p["binary"].as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(binaries.len(), 2, "{binaries:?}");
+    assert!(binaries[1].ends_with("hvc_ecu_ecms"), "{binaries:?}");
+    // every tick recorded, and the HVC's frames on time across the hand-over
+    let m = MdfReader::read(&out.join("record.mf4")).unwrap();
+    let tick = signal(&m, "sensors.tick");
+    assert_eq!(tick.len(), 8000);
+    assert!(tick.iter().enumerate().all(|(i, t)| *t == i as f64));
+    let held = signal(&m, "sensors.net_held_units_bits");
+    let f = from as usize;
+    // the old process's last frame and the new one's first
+    for k in [f - 1, f] {
+        assert_eq!(held[k + 1] as u32 & 2, 0, "hvc_ecu's frame of tick {k} was held");
+    }
+    // the old process left by itself, the new one ended with the run
+    assert!(text(&end).contains("pid") && !text(&end).contains("killed"), "{}", text(&end));
+
+    // a run that is over, and one in lockstep, take no swap
+    let o = swap(&format!("hvc_ecu={}", ecms.display()));
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("is not running"), "{}", text(&o));
+    let lock = d.join("lock");
+    let o = launch(&["run", "networks/udds.toml", "--duration", "0.2", "--out", lock.to_str().unwrap(), "-q"]);
+    assert!(o.status.success());
+    let o = launch(&["swap", lock.to_str().unwrap(), &format!("hvc_ecu={}", ecms.display())]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("in lockstep"), "{}", text(&o));
+    assert!(common::leftovers(&prefix_of(&out)).is_empty());
+}

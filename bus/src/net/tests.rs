@@ -120,6 +120,7 @@ fn settings(tag: &str, spin_us: u32) -> NetSettings {
         realtime: false,
         lost_after_misses: 20,
         fault: Default::default(),
+        wait_to_be_named: false,
         stall_timeout: Duration::from_secs(10),
         announce_timeout: Duration::from_secs(10),
     }
