@@ -756,6 +756,10 @@ pub fn run_controller<S: Service, C: Controller>(
     };
 
     let mut identity = *identity;
+    // connected now, so that the first frames are not the slow ones
+    let _ = out.update_connections();
+    let _ = bus.update_connections();
+    let _ = done.update_connections();
     identity.state = Announce::READY;
     let identity = &identity;
     announce.send_copy(*identity).map_err(|e| setup("announcing", e))?;
@@ -1068,6 +1072,12 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
             )));
         }
         std::thread::sleep(Duration::from_millis(5));
+    }
+    // every unit is ready: connected now, so that tick 0 is not the slow one
+    let _ = bus_pub.update_connections();
+    let _ = tick.update_connections();
+    for c in [&driver as &dyn UpdateConnections, &hvc, &engine, &mg1, &mg2] {
+        let _ = c.update_connections();
     }
     // tick 0 is next: the launcher stops judging announcements
     let _ = progress.send_copy(Progress { tick: 0, ticks_total: ticks });

@@ -28,6 +28,7 @@
 //! restart = "on-failure"                   # optional (real time): or "never" (the default)
 //! restart_limit = 3                        # optional: restarts at most this often
 //! fault = { delay_us = 300 }               # optional: faults the unit injects, see `FaultSpec`
+//! cpus = [1]                               # optional: pin the unit's process to these CPUs
 //! ```
 //!
 //! Unknown keys are errors, at every level.
@@ -60,6 +61,9 @@ pub struct UnitEntry {
     pub restart_limit: Option<u32>,
     #[serde(default)]
     pub fault: FaultSpec,
+    /// CPUs the unit's process is pinned to (empty: unpinned).
+    #[serde(default)]
+    pub cpus: Vec<usize>,
 }
 
 /// What the launcher does when a unit's process ends during a real-time run.
@@ -152,6 +156,7 @@ pub struct UnitConfig {
     pub restart: Restart,
     pub restart_limit: u32,
     pub fault: FaultSpec,
+    pub cpus: Vec<usize>,
 }
 
 impl UnitConfig {
@@ -163,6 +168,7 @@ impl UnitConfig {
             restart: Restart::Never,
             restart_limit: DEFAULT_RESTART_LIMIT,
             fault: FaultSpec::default(),
+            cpus: Vec::new(),
         }
     }
 }
@@ -247,6 +253,13 @@ impl Network {
             if let Err(e) = entry.fault.validate() {
                 return Err(fail(None, format!("[units.{name}] fault: {e}")));
             }
+            let have = bus::clock::available_cpus();
+            if let Some(c) = entry.cpus.iter().find(|c| !have.contains(c)) {
+                return Err(fail(
+                    None,
+                    format!("[units.{name}] cpus: CPU {c} is not one this process may run on ({have:?})"),
+                ));
+            }
             if entry.restart_limit == Some(0) {
                 return Err(fail(
                     None,
@@ -262,6 +275,7 @@ impl Network {
                     restart: entry.restart,
                     restart_limit: entry.restart_limit.unwrap_or(DEFAULT_RESTART_LIMIT),
                     fault: entry.fault,
+                    cpus: entry.cpus.clone(),
                 },
             );
         }

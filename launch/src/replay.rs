@@ -85,6 +85,9 @@ pub struct ReplayReport {
     pub record_unfinished: bool,
     /// Ticks on which at least one signal differs.
     pub differing_ticks: u64,
+    /// A real-time record: ticks on which the unit's recorded frame was not
+    /// its own of that tick (held, or its safe state when lost), not compared.
+    pub held_ticks: u64,
     pub first_divergent_tick: Option<u64>,
     pub first: Vec<FirstDiff>,
     pub signals: Vec<SignalDiff>,
@@ -112,6 +115,12 @@ impl ReplayReport {
         );
         if self.record_unfinished {
             s.push_str("  (the record is unfinished: its run did not end normally; every row it holds was replayed)\n");
+        }
+        if self.held_ticks > 0 {
+            s.push_str(&format!(
+                "  ({} ticks not compared: the real-time record holds the unit's previous frame or its safe state there)\n",
+                self.held_ticks
+            ));
         }
         if self.identical() {
             if self.tolerance == 0.0 {
@@ -230,6 +239,10 @@ impl PlantSide for Source<'_> {
         let sensors = self.sensors();
         *row = if self.k == 0 { BusFrames::default() } else { self.row(self.k - 1) };
         row.sensors = sensors;
+        // the frames applied on k - 1; in a real-time record a held one
+        // still carries the tick it was made on
+        let prev = self.k.saturating_sub(1) as u64;
+        (row.driver.tick, row.hvc.tick, row.engine.tick, row.mg1.tick, row.mg2.tick) = (prev, prev, prev, prev, prev);
     }
 }
 
@@ -446,7 +459,7 @@ fn replay_in(
     let outcome = drive(o, file, ticks, &run, binary, &mut child, &log);
     stop(&mut child);
     crate::cleanup::run(&prefix, &root);
-    let (tally, build, wall) = outcome?;
+    let (tally, held_ticks, build, wall) = outcome?;
     let cycle_name = ctx.cycle.clone();
     Ok(ReplayReport {
         record: o.record.display().to_string(),
@@ -459,6 +472,7 @@ fn replay_in(
         tolerance: o.tolerance,
         record_unfinished: !file.finished,
         differing_ticks: tally.differing_ticks,
+        held_ticks,
         first_divergent_tick: tally.first_tick,
         signals: unit_signals(o.unit, &tally),
         first: tally.first,
@@ -475,12 +489,14 @@ fn drive(
     binary: &Path,
     child: &mut Child,
     log: &Path,
-) -> Result<(Tally, String, f64), Failure> {
+) -> Result<(Tally, u64, String, f64), Failure> {
     let net = NetSettings::from_run(run);
     let mut live = [false; 5];
     live[o.unit.index() - 1] = true;
     let mut source = Source { file, k: 0 };
     let mut tally = Tally::default();
+    let mut held = 0u64;
+    let bit = 1u32 << (o.unit.index() - 1);
     let bar = crate::run::progress_bar(ticks, o.progress);
     let mut started: Option<Instant> = None;
     let end = run_plant_with::<ipc::Service, _>(
@@ -494,7 +510,14 @@ fn drive(
             let t0 = *started.get_or_insert_with(Instant::now);
             let rec = record::row_from_bytes(file.record(k as usize))
                 .ok_or_else(|| NetError::Protocol(format!("record row {k} is short")))?;
-            compare_unit(o.unit, row, &rec, k, o.tolerance, &mut tally);
+            // Sensors(k + 1) says whether the recorded frame of k was the unit's own
+            let i = k as usize + 1;
+            let next = (i < file.records()).then(|| record::row_from_bytes(file.record(i))).flatten();
+            if next.is_some_and(|n| n.sensors.net_held_units_bits & bit != 0) {
+                held += 1;
+            } else {
+                compare_unit(o.unit, row, &rec, k, o.tolerance, &mut tally);
+            }
             if k % 4096 == 0 {
                 crate::run::update_bar(&bar, k, t0);
             }
@@ -506,7 +529,7 @@ fn drive(
     match end {
         Ok(end) => {
             let build = end.announcements.first().map(|a| a.build()).unwrap_or_else(|| "unknown".into());
-            Ok((tally, build, wall))
+            Ok((tally, held, build, wall))
         }
         Err(e) => {
             // the unit's own account, if it has ended

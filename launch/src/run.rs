@@ -206,6 +206,7 @@ impl RunSpec {
         if o.lost_after_misses == Some(0) {
             return Err(Failure::Input("--lost-after 0: at least 1".into()));
         }
+        let cpus = units.iter().filter(|(_, c)| !c.cpus.is_empty()).map(|(u, c)| (*u, c.cpus.clone())).collect();
         let mut wait = net.file.wait;
         if let Some(s) = o.spin_us {
             wait.spin_us = s;
@@ -221,7 +222,7 @@ impl RunSpec {
             units,
             record: true,
             latency_probe_ticks: 0,
-            cpus: BTreeMap::new(),
+            cpus,
             max_wall_s: None,
             realtime,
             lost_after_misses: o

@@ -144,6 +144,25 @@ fn freeze_drop_and_delay_each_do_what_they_say() {
     let mg1_misses = rt["units"]["mg1_ecu"]["misses"].as_u64().unwrap();
     assert!(mg1_misses >= dropped.len() as u64, "{rt}");
     assert!(events(&s, "mg1_ecu", "lost").is_empty() && events(&s, "engine_ecu", "lost").is_empty(), "{rt}");
+    // a replay of MG1 from this record: the dropped ticks are not compared (the record holds
+    // its previous frame there), every other is its own, bit for bit, unless a miss of its
+    // own (late, so it skipped to the newest bus frame) came first
+    let rp = d.join("replay");
+    let o = launch(&[
+        "replay",
+        out.join("record.mf4").to_str().unwrap(),
+        "--unit",
+        "mg1_ecu",
+        "--out",
+        rp.to_str().unwrap(),
+    ]);
+    let r = json(&rp.join("replay.json"));
+    assert!(r["held_ticks"].as_u64().unwrap() >= dropped.len() as u64, "{r}");
+    if !o.status.success() {
+        let first = r["first_divergent_tick"].as_u64().unwrap() as usize;
+        let late = (0..first).any(|k| held[k + 1] as u32 & 8 != 0 && !f.drops(k as u64));
+        assert!(late, "diverged at {first} with no miss of mg1_ecu's own before it: {}", text(&o));
+    }
     // the delayed engine ECU answers 300 us later than it would (its frames still in time)
     let p50 = |u: &str| rt["units"][u]["response_p50_us"].as_f64().unwrap();
     assert!(p50("engine_ecu") >= 300.0, "{rt}");
@@ -187,6 +206,8 @@ fn bad_faults_and_policies_are_refused_naming_what_is_wrong() {
     refused(&["run", bad.to_str().unwrap()], "drop_frac = -1");
     let bad = network(&d, "[realtime]\npriority = 120\n");
     refused(&["run", bad.to_str().unwrap()], "realtime.priority");
+    let bad = network(&d, "[units.plant]\ncpus = [999]\n");
+    refused(&["run", bad.to_str().unwrap()], "CPU 999 is not one this process may run on");
 }
 
 #[test]
