@@ -26,6 +26,9 @@ pub const SIGNALS: &[&str] = &[
     "hvc.vehicle_mode_enum",
 ];
 
+/// Signals plotted when the record has them (records of earlier builds do not).
+pub const OPTIONAL_SIGNALS: &[&str] = &["sensors.net_held_units_bits", "sensors.net_lost_units_bits"];
+
 /// One run.
 #[derive(Debug, Clone)]
 pub struct RunData {
@@ -76,11 +79,15 @@ impl RunData {
         for s in SIGNALS {
             signals.insert(s.to_string(), column(s)?);
         }
+        for s in OPTIONAL_SIGNALS {
+            let v = if f.channel(s).is_some() { column(s)? } else { vec![0.0; time_s.len()] };
+            signals.insert(s.to_string(), v);
+        }
         let label = label_of(&summary, &vehicle, &cycle);
         Ok(RunData { label, vehicle, cycle, summary, time_s, signals })
     }
 
-    /// A signal (every [`SIGNALS`] entry is there).
+    /// A signal (every [`SIGNALS`] and [`OPTIONAL_SIGNALS`] entry is there).
     pub fn get(&self, name: &str) -> &[f64] {
         self.signals.get(name).map(Vec::as_slice).unwrap_or(&[])
     }
@@ -151,6 +158,52 @@ mod tests {
         let v = by("01_speed").series.iter().find(|s| s.label == "vehicle speed").unwrap();
         let top = v.points.iter().map(|p| p.1).fold(f64::MIN, f64::max);
         assert!((top - mph).abs() < 1e-9, "{top} vs {mph}");
+        // not a real-time run: no network figure
+        assert!(figs.iter().all(|f| f.file != "12_network"));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A real-time record: the network figure puts each held and lost tick
+    /// on its unit's lane, at the tick it tells of.
+    #[test]
+    fn a_real_time_record_shows_held_frames_lost_units_and_events() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let dir = std::env::temp_dir().join(format!("report-realtime-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let ctx = RunContext::gather(&root.join("vehicles/seed-2013.toml"), "udds", 0.65, 1, 1000, Default::default())
+            .unwrap();
+        let info = record::mdf::FileInfo { properties: vec![ctx.property().unwrap()], ..Default::default() };
+        let mut w: Box<dyn RowWriter> = Box::new(record::MdfRows::create(&dir.join("record.mf4"), &info).unwrap());
+        for k in 0..1000u64 {
+            let mut f = bus::BusFrames::default();
+            f.sensors.tick = k;
+            // mg1_ecu (bit 3) held on ticks 99 and 199 (told in rows 100, 200); mg2_ecu (bit 4) lost 500..520
+            if k == 100 || k == 200 {
+                f.sensors.net_held_units_bits = 1 << 3;
+            }
+            if (501..=520).contains(&k) {
+                f.sensors.net_held_units_bits = 1 << 4;
+                f.sensors.net_lost_units_bits = 1 << 4;
+            }
+            w.write(&f).unwrap();
+        }
+        w.finish().unwrap();
+        let summary = serde_json::json!({"mode": "realtime", "processes": [], "energy_audit": {},
+            "realtime": {"events": [{"tick": 500, "time_s": 0.5, "unit": "mg2_ecu", "event": "lost", "detail": ""}]}});
+        std::fs::write(dir.join("summary.json"), summary.to_string()).unwrap();
+        let r = RunData::load(&dir).unwrap();
+        let f = crate::figures::network(&[&r]).unwrap();
+        let series = |label: &str| &f.series.iter().find(|s| s.label.starts_with(label)).unwrap().points;
+        let held = series("frame held");
+        assert_eq!(held.len(), 2);
+        assert!((held[0].0 - 0.099).abs() < 1e-9 && held[0].1 == 4.0, "{held:?}");
+        let lost = series("unit lost");
+        assert_eq!(lost.len(), 20);
+        assert!((lost[0].0 - 0.5).abs() < 1e-9 && (lost[0].1 - 5.12).abs() < 1e-9, "{lost:?}");
+        assert_eq!(series("event").len(), 1);
+        // and it is drawn
+        crate::render_figure(&f, &dir.join("12_network.png"), crate::Format::Png).unwrap();
+        assert!(std::fs::metadata(dir.join("12_network.png")).unwrap().len() > 1000);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -200,6 +200,75 @@ pub fn all(runs: &[&RunData]) -> Vec<Figure> {
         machine_map(runs, false),
         energy(runs),
     ]
+    .into_iter()
+    .chain(network(runs))
+    .collect()
+}
+
+/// The units of the real-time figure, bottom up (frame order).
+pub const NETWORK_UNITS: [&str; 5] = ["driver", "hvc_ecu", "engine_ecu", "mg1_ecu", "mg2_ecu"];
+
+/// A real-time run: per unit (lane 1 driver ... 5 mg2_ecu), the recorded
+/// ticks on which its frame was held (it missed its deadline) and those on
+/// which it was lost (the safe state applied), and its events. `None` when
+/// no run is a real-time one.
+pub fn network(runs: &[&RunData]) -> Option<Figure> {
+    if !runs.iter().any(|r| r.summary["mode"] == "realtime") {
+        return None;
+    }
+    let mut f = Figure::new(
+        "12_network",
+        "Real time: held frames, lost units and events",
+        runs,
+        "time (s)",
+        "unit: 1 driver, 2 hvc_ecu, 3 engine_ecu, 4 mg1_ecu, 5 mg2_ecu",
+    );
+    for (n, r) in runs.iter().enumerate() {
+        // Sensors(k) tells of tick k - 1
+        let bits = |name: &str, bit: u32, lane: f64| -> Vec<(f64, f64)> {
+            r.time_s
+                .iter()
+                .zip(r.get(name))
+                .filter(|(_, b)| (**b as u32) & bit != 0)
+                .map(|(t, _)| (t - bus::TICK_S, lane))
+                .collect()
+        };
+        let lane = |i: usize| i as f64 + 1.0 + 0.3 * n as f64;
+        let mut held = Vec::new();
+        let mut lost = Vec::new();
+        for i in 0..5 {
+            let l = bits("sensors.net_lost_units_bits", 1 << i, lane(i) + 0.12);
+            let h: Vec<(f64, f64)> = bits("sensors.net_held_units_bits", 1 << i, lane(i))
+                .into_iter()
+                .filter(|p| !l.iter().any(|q| (q.0 - p.0).abs() < 1e-9))
+                .collect();
+            held.extend(h);
+            lost.extend(l);
+        }
+        f.line(named("frame held (a miss)", r, runs.len()), PALETTE[n][0], Kind::Points, held);
+        f.line(named("unit lost (safe state)", r, runs.len()), PALETTE[n][1], Kind::Points, lost);
+        let events: Vec<(f64, f64)> = r.summary["realtime"]["events"]
+            .as_array()
+            .map(|es| {
+                es.iter()
+                    .filter_map(|e| {
+                        let i = NETWORK_UNITS.iter().position(|u| e["unit"] == *u)?;
+                        Some((e["time_s"].as_f64()?, lane(i) + 0.24))
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+        f.line(
+            named("event (lost, rejoined, announced, handover)", r, runs.len()),
+            PALETTE[n][2],
+            Kind::Points,
+            events,
+        );
+    }
+    let mut f = f.fit();
+    f.x_range = (0.0, runs.iter().filter_map(|r| r.time_s.last()).fold(1.0, |a, b| a.max(*b)));
+    f.y_range = (0.5, 5.9);
+    Some(f)
 }
 
 /// Fig. 5.2: speed against the trace, the EPA band, the violations.
