@@ -293,3 +293,28 @@ fn hvc_ecu_is_hot_swapped_during_a_real_time_run_with_no_tick_lost() {
     assert!(text(&o).contains("in lockstep"), "{}", text(&o));
     assert!(common::leftovers(&prefix_of(&out)).is_empty());
 }
+
+#[test]
+fn a_lost_driver_that_is_not_restarted_means_a_controlled_stop() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let d = scratch(TAG, "stop");
+    let net = network(&d, "[units.driver]\nfault = { kill_at_tick = 4000 }\n");
+    let out = d.join("o");
+    let o = launch(&["run", net.to_str().unwrap(), "--duration", "9", "--out", out.to_str().unwrap(), "-q"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let s = json(&out.join("summary.json"));
+    let lost = events(&s, "driver", "lost");
+    assert_eq!(lost.len(), 1, "{}", s["realtime"]);
+    assert!(events(&s, "driver", "rejoined").is_empty());
+    let l = lost[0] as usize;
+    assert!((4000..=4020).contains(&l), "{l}");
+    assert_eq!(s["realtime"]["units"]["driver"]["lost_ticks"].as_u64().unwrap(), 9000 - lost[0]);
+    let m = MdfReader::read(&out.join("record.mf4")).unwrap();
+    let (accel, brake) = (signal(&m, "driver.accel_pedal_frac"), signal(&m, "driver.brake_pedal_frac"));
+    assert!(accel[l - 1] > 0.0, "the driver was holding 20 mph");
+    assert!((l..9000).all(|k| accel[k] == 0.0 && brake[k] == 0.3));
+    // the HVC brakes as for a driver: the car slows down steadily and comes to rest
+    let v = signal(&m, "sensors.vehicle_speed_mps");
+    assert!(v[l] > 8.0, "{}", v[l]);
+    assert!(v[l + 1000] < v[l] - 2.0 && v[8999] < 0.1, "{} {} {}", v[l], v[l + 1000], v[8999]);
+}
