@@ -447,6 +447,15 @@ fn start(spec: &RunSpec, out: &Output, stop: &Arc<AtomicBool>, kind: Kind) -> Re
     let _ = std::fs::remove_file(out.dir.join("summary.json"));
     let _ = std::fs::remove_file(out.dir.join("bare.json"));
 
+    if spec.realtime
+        && let Some(p) = spec.rt_priority
+    {
+        // say it here, plainly, where the units could only say it in their logs
+        let probe = std::thread::spawn(move || bus::clock::set_fifo_priority(p));
+        if let Ok(Err(e)) = probe.join() {
+            eprintln!("launch: {e}");
+        }
+    }
     let result = supervise(spec, out, stop, &binaries, &run_file, &logs, &prefix, &root);
     // whatever happened: this run's leftovers go
     cleanup::run(&prefix, &root);
