@@ -114,6 +114,12 @@ fn node_with<S: Service>(cfg: &Config, name: &str, mode: SignalHandlingMode) -> 
         .map_err(|e| setup(format!("the iceoryx2 node `{name}`"), e))
 }
 
+/// A node of a run for a process outside the lockstep (the launcher, `launch
+/// swap`): it leaves signal handling to its process.
+fn outside_node<S: Service>(prefix: &str, root: &Path, name: &str) -> Result<Node<S>, NetError> {
+    node_with::<S>(&config(prefix, root)?, name, SignalHandlingMode::Disabled)
+}
+
 /// Watches a run's progress from outside the lockstep (the launcher). Its
 /// node leaves signal handling to its process.
 pub struct ProgressWatch<S: Service> {
@@ -129,8 +135,7 @@ impl<S: Service> Debug for ProgressWatch<S> {
 
 impl<S: Service> ProgressWatch<S> {
     pub fn open(prefix: &str, root: &Path, name: &str) -> Result<ProgressWatch<S>, NetError> {
-        let cfg = config(prefix, root)?;
-        let node = node_with::<S>(&cfg, name, SignalHandlingMode::Disabled)?;
+        let node = outside_node::<S>(prefix, root, name)?;
         let sub = pubsub::<S, Progress>(&node, "progress", 1, "bus::Progress.v1")?
             .subscriber_builder()
             .buffer_size(8)
@@ -165,8 +170,7 @@ impl<S: Service> Debug for AnnounceWatch<S> {
 
 impl<S: Service> AnnounceWatch<S> {
     pub fn open(prefix: &str, root: &Path, name: &str) -> Result<AnnounceWatch<S>, NetError> {
-        let cfg = config(prefix, root)?;
-        let node = node_with::<S>(&cfg, name, SignalHandlingMode::Disabled)?;
+        let node = outside_node::<S>(prefix, root, name)?;
         let sub = pubsub::<S, Announce>(&node, "announce", 0, "bus::Announce.v2")?
             .subscriber_builder()
             .buffer_size(8)
@@ -200,8 +204,7 @@ impl<S: Service> Debug for DownNotices<S> {
 
 impl<S: Service> DownNotices<S> {
     pub fn open(prefix: &str, root: &Path, name: &str) -> Result<DownNotices<S>, NetError> {
-        let cfg = config(prefix, root)?;
-        let node = node_with::<S>(&cfg, name, SignalHandlingMode::Disabled)?;
+        let node = outside_node::<S>(prefix, root, name)?;
         let publisher =
             down_service::<S>(&node)?.publisher_builder().create().map_err(|e| setup("publisher `down`", e))?;
         Ok(DownNotices { _node: node, publisher })
@@ -235,8 +238,7 @@ impl<S: Service> Debug for Control<S> {
 
 impl<S: Service> Control<S> {
     pub fn open(prefix: &str, root: &Path, name: &str) -> Result<Control<S>, NetError> {
-        let cfg = config(prefix, root)?;
-        let node = node_with::<S>(&cfg, name, SignalHandlingMode::Disabled)?;
+        let node = outside_node::<S>(prefix, root, name)?;
         let roster =
             roster_service::<S>(&node)?.publisher_builder().create().map_err(|e| setup("publisher `roster`", e))?;
         let requests = pubsub::<S, SwapRequest>(&node, "swap", 0, "bus::SwapRequest.v1")?
@@ -284,8 +286,7 @@ impl<S: Service> Debug for SwapClient<S> {
 
 impl<S: Service> SwapClient<S> {
     pub fn open(prefix: &str, root: &Path, name: &str) -> Result<SwapClient<S>, NetError> {
-        let cfg = config(prefix, root)?;
-        let node = node_with::<S>(&cfg, name, SignalHandlingMode::Disabled)?;
+        let node = outside_node::<S>(prefix, root, name)?;
         let replies = pubsub::<S, SwapReply>(&node, "swap_reply", 0, "bus::SwapReply.v1")?
             .subscriber_builder()
             .buffer_size(8)

@@ -222,7 +222,7 @@ fn check_announcements(units: &mut [Unit], heard: &[Announce]) -> Result<(), Fai
             if let Some(c) = claimed
                 && let Some(u) = units.iter_mut().skip(1).find(|u| u.id == c)
             {
-                check_interface(u, a)?;
+                check_interface(u, a, " before tick 0")?;
                 u.announced = true;
             }
             continue;
@@ -239,13 +239,14 @@ fn check_announcements(units: &mut [Unit], heard: &[Announce]) -> Result<(), Fai
                 u.id.name()
             )));
         }
-        check_interface(u, a)?;
+        check_interface(u, a, " before tick 0")?;
         u.announced = true;
     }
     Ok(())
 }
 
-fn check_interface(u: &Unit, a: &Announce) -> Result<(), Failure> {
+/// `when`: " before tick 0", or empty during a run.
+fn check_interface(u: &Unit, a: &Announce, when: &str) -> Result<(), Failure> {
     if a.interface_hash == INTERFACE_HASH {
         return Ok(());
     }
@@ -256,7 +257,7 @@ fn check_interface(u: &Unit, a: &Announce) -> Result<(), Failure> {
         format!("frames that differ: {}", diff.join(", "))
     };
     Err(Failure::Input(format!(
-        "refusing {} (pid {}, {}, build {}) before tick 0: its interface hash is {:016x}, this network's is {:016x}; {frames}; rebuild it against this workspace's `bus`",
+        "refusing {} (pid {}, {}, build {}){when}: its interface hash is {:016x}, this network's is {:016x}; {frames}; rebuild it against this workspace's `bus`",
         u.id.name(),
         a.pid,
         u.binary.display(),

@@ -25,7 +25,7 @@ use iceoryx2::prelude::ipc;
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 
-use super::{Unit, check_binary, describe, spawn_logged, tail};
+use super::{Unit, check_binary, check_interface, describe, spawn_logged, tail};
 use crate::Failure;
 
 /// The new process takes over this many ticks after its announcement
@@ -140,8 +140,10 @@ impl Swapper {
             return;
         };
         let (id, unit) = (p.request_id, p.new.id);
-        let stop = |u: &Unit| {
+        // its process group, and reaped
+        let stop = |u: &mut Unit| {
             let _ = kill(Pid::from_raw(-(u.pid() as i32)), Signal::SIGKILL);
+            let _ = u.child.wait();
         };
         if let Some(st) = p.new.poll() {
             let t = tail(&p.new.log, 6).join(" | ");
@@ -161,32 +163,20 @@ impl Swapper {
                     let as_what =
                         a.unit_id().map(|u| u.name().to_string()).unwrap_or_else(|| format!("unit number {}", a.unit));
                     Some(format!(
-                        "it announced itself as {as_what} (build {}); the binary for {} must be a build of {}",
+                        "refusing {} (pid {}, {}): it announced itself as {as_what} (build {}); the binary for {} must be a build of {}",
+                        unit.name(),
+                        p.new.pid(),
+                        p.new.binary.display(),
                         a.build(),
                         unit.name(),
                         unit.name()
                     ))
-                } else if a.interface_hash != INTERFACE_HASH {
-                    let diff = bus::net::differing_frames(a);
-                    Some(format!(
-                        "its interface hash is {:016x}, this network's is {INTERFACE_HASH:016x} (frames that differ: {}); rebuild it against this workspace's `bus`",
-                        a.interface_hash,
-                        if diff.is_empty() { "layouts".to_string() } else { diff.join(", ") }
-                    ))
                 } else {
-                    None
+                    check_interface(&p.new, a, "").err().map(|e| e.to_string())
                 };
                 if let Some(why) = refused {
-                    stop(&p.new);
-                    let _ = p.new.child.wait();
-                    let msg = format!(
-                        "swap refused: {} (pid {}, build {}): {why}; {} stays as it was",
-                        p.new.binary.display(),
-                        p.new.pid(),
-                        a.build(),
-                        unit.name()
-                    );
-                    self.say(id, SwapReply::FAILED, &msg);
+                    stop(&mut p.new);
+                    self.say(id, SwapReply::FAILED, &format!("swap: {why}; {} stays as it was", unit.name()));
                     return;
                 }
                 if a.state == Announce::READY {
@@ -212,8 +202,7 @@ impl Swapper {
                 }
             }
             if p.from_tick.is_none() && p.new.started.elapsed() > announce_limit {
-                stop(&p.new);
-                let _ = p.new.child.wait();
+                stop(&mut p.new);
                 let msg = format!(
                     "swap failed: {} (pid {}) did not announce itself within {:.1} s; {} stays as it was",
                     p.new.binary.display(),
@@ -238,7 +227,6 @@ impl Swapper {
                         old.pid()
                     );
                     stop(old);
-                    let _ = old.child.wait();
                 }
                 let old_pid = old.pid();
                 let msg = format!(
