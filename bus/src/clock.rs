@@ -52,6 +52,16 @@ pub fn set_fifo_priority(priority: u8) -> Result<(), String> {
     ))
 }
 
+/// Puts the calling thread under SCHED_IDLE: it runs only when nothing
+/// else wants the CPU (a process leaving a run, so its teardown does not
+/// delay the units that go on). Best effort.
+#[allow(unsafe_code)]
+pub fn set_idle_priority() {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: plain system call on the calling thread with a valid parameter
+    let _ = unsafe { libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) };
+}
+
 /// The calling thread's scheduling policy is SCHED_FIFO.
 #[allow(unsafe_code)]
 pub fn is_fifo() -> bool {

@@ -54,6 +54,9 @@ const WAIT_SLICE: Duration = Duration::from_millis(50);
 const ANNOUNCE_EVERY: Duration = Duration::from_millis(100);
 /// The plant publishes its progress every this many ticks.
 const PROGRESS_EVERY: u64 = 4096;
+/// A controller replaced in a swap goes silent at the hand-over and leaves
+/// this many ticks later.
+const LEAVE_AFTER_TICKS: u64 = 250;
 /// How often a running loop checks for a termination request.
 const TERMINATION_CHECK_EVERY: u64 = 1024;
 
@@ -862,12 +865,19 @@ pub fn run_controller<S: Service, C: Controller>(
             let named = roster.named(C::UNIT.index(), k);
             if named != me && (named != 0 || net.wait_to_be_named) {
                 if spoke {
-                    eprintln!("{}: replaced by pid {named} from tick {k}; leaving", C::UNIT.name());
-                    return Ok(ControllerEnd { ticks: k, probe });
+                    // silent from here; it leaves a little later, so that tearing the
+                    // process down does not fall on the new one's first ticks
+                    let since = roster.since_tick[C::UNIT.index()];
+                    if k >= since + LEAVE_AFTER_TICKS {
+                        eprintln!("{}: replaced by pid {named} from tick {since}; leaving", C::UNIT.name());
+                        crate::clock::set_idle_priority();
+                        return Ok(ControllerEnd { ticks: k, probe });
+                    }
                 }
                 speak = false;
                 // connected before its first frame, so that one is not late
                 let _ = out.update_connections();
+                let _ = done.update_connections();
             }
         }
         if speak && !fault.drops(k) {
@@ -1189,6 +1199,8 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
         // live, and (real time) lost ones, whose frames are still taken
         let got = std::cell::Cell::new([false; 5]);
         let waived: [bool; 5] = std::array::from_fn(|i| !live[i] || lost[i].is_some());
+        let rejoinable: [bool; 5] = std::array::from_fn(|i| live[i] && lost[i].is_some());
+        let nominal = t0 + Duration::from_millis(k + 1);
         let realtime = rt.is_some();
         let arrived = std::cell::Cell::new([0u32; 5]);
         let collect_all = || {
@@ -1211,6 +1223,9 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
             }
             got.set(g);
             let all = (0..5).all(|i| g[i] || waived[i]);
+            // a lost unit may rejoin: its frame is waited for until the
+            // tick's deadline (no longer: a late plant catching up gives it nothing)
+            let all = all && ((0..5).all(|i| g[i] || !rejoinable[i]) || Instant::now() >= nominal);
             if g != before {
                 if realtime {
                     let dt = sent.elapsed().as_nanos().min(u32::MAX as u128) as u32;

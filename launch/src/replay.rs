@@ -86,7 +86,7 @@ pub struct ReplayReport {
     /// Ticks on which at least one signal differs.
     pub differing_ticks: u64,
     /// A real-time record: ticks on which the unit's recorded frame was not
-    /// its own of that tick (held, or its safe state when lost), not compared.
+    /// its own of that tick (held, or rewritten by a safe state), not compared.
     pub held_ticks: u64,
     pub first_divergent_tick: Option<u64>,
     pub first: Vec<FirstDiff>,
@@ -118,7 +118,7 @@ impl ReplayReport {
         }
         if self.held_ticks > 0 {
             s.push_str(&format!(
-                "  ({} ticks not compared: the real-time record holds the unit's previous frame or its safe state there)\n",
+                "  ({} ticks not compared: the real-time record holds the unit's previous frame or a safe state there)\n",
                 self.held_ticks
             ));
         }
@@ -510,10 +510,15 @@ fn drive(
             let t0 = *started.get_or_insert_with(Instant::now);
             let rec = record::row_from_bytes(file.record(k as usize))
                 .ok_or_else(|| NetError::Protocol(format!("record row {k} is short")))?;
-            // Sensors(k + 1) says whether the recorded frame of k was the unit's own
+            // Sensors(k + 1) says whether the recorded frame of k was the unit's own:
+            // not when it was held, nor when a safe state rewrote it
             let i = k as usize + 1;
             let next = (i < file.records()).then(|| record::row_from_bytes(file.record(i))).flatten();
-            if next.is_some_and(|n| n.sensors.net_held_units_bits & bit != 0) {
+            let not_its_own = next.is_some_and(|n| {
+                let lost = std::array::from_fn(|j| n.sensors.net_lost_units_bits & (1 << j) != 0);
+                n.sensors.net_held_units_bits & bit != 0 || plant::safe_state_covers(lost)[o.unit.index() - 1]
+            });
+            if not_its_own {
                 held += 1;
             } else {
                 compare_unit(o.unit, row, &rec, k, o.tolerance, &mut tally);

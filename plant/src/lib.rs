@@ -336,6 +336,14 @@ impl Plant {
 /// The brake pedal of the controlled stop when the driver is lost.
 pub const CONTROLLED_STOP_BRAKE_FRAC: f64 = 0.3;
 
+/// Which frames (frame order) the safe state rewrites when these units are
+/// lost: a lost unit's own, and, for a lost HVC, every actuator frame it
+/// commands (engine, MG1, MG2). A replay does not compare those.
+pub fn safe_state_covers(lost: [bool; 5]) -> [bool; 5] {
+    let [driver, hvc, engine, mg1, mg2] = lost;
+    [driver, hvc, engine || hvc, mg1 || hvc, mg2 || hvc]
+}
+
 impl Plant {
     /// Puts the frames of lost units (frame order: driver, hvc_ecu,
     /// engine_ecu, mg1_ecu, mg2_ecu) in their safe state, in place:
@@ -355,7 +363,8 @@ impl Plant {
         fn mg_zero(d: &mut f64, q: &mut f64, t: &mut f64) {
             (*d, *q, *t) = (0.0, 0.0, 0.0);
         }
-        let [driver, hvc, engine, mg1, mg2] = lost;
+        let hvc = lost[1];
+        let [driver, _, engine, mg1, mg2] = safe_state_covers(lost);
         if driver {
             row.driver.accel_pedal_frac = 0.0;
             row.driver.brake_pedal_frac = CONTROLLED_STOP_BRAKE_FRAC;
@@ -371,16 +380,16 @@ impl Plant {
             h.friction_brake_torque_req_nm = row.driver.brake_pedal_frac.clamp(0.0, 1.0) * self.p.max_brake_nm;
             h.clutch_engage_flag = self.gear.clutch_engaged as u32;
         }
-        if engine || hvc {
+        if engine {
             row.engine.throttle_frac = 0.0;
             row.engine.torque_target_nm = 0.0;
             row.engine.fuel_enable_flag = 0;
         }
-        if mg1 || hvc {
+        if mg1 {
             let m = &mut row.mg1;
             mg_zero(&mut m.d_current_ref_a, &mut m.q_current_ref_a, &mut m.torque_cmd_nm);
         }
-        if mg2 || hvc {
+        if mg2 {
             let m = &mut row.mg2;
             mg_zero(&mut m.d_current_ref_a, &mut m.q_current_ref_a, &mut m.torque_cmd_nm);
         }

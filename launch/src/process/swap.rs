@@ -8,9 +8,11 @@
 //! interface hash). The new process steps in the shadow of the old one
 //! meanwhile, sending nothing. Then the launcher publishes a [`Roster`]
 //! that names the new process from a tick a little ahead (both processes
-//! read it before that tick): on that tick the old process leaves (status
-//! 0) and the new one speaks, so the unit changes hands at a tick boundary
-//! with no frame missing and none twice. A binary that fails a check is
+//! read it before that tick): on that tick the old process goes silent and
+//! the new one speaks, so the unit changes hands at a tick boundary with no
+//! frame missing and none twice. The old process leaves (status 0) 250
+//! ticks later, so that its teardown does not fall on the new one's first
+//! ticks, at the lowest priority. A binary that fails a check is
 //! stopped and the old process never stops speaking. Every step is
 //! answered on `swap_reply`, which `launch swap` prints.
 
@@ -216,7 +218,7 @@ impl Swapper {
         }
         if let Some(from) = p.from_tick {
             let old = &mut units[p.index];
-            // the old process leaves by itself on the takeover tick; a lost one has nothing to hand over
+            // the old process leaves by itself after the takeover tick; a lost one has nothing to hand over
             let left = old.gone || old.poll().is_some();
             let late = last_tick > from + LEAVE_TICKS;
             if left || late {
@@ -292,6 +294,8 @@ pub fn request(
     timeout: Duration,
     mut say: impl FnMut(&str),
 ) -> Result<String, Failure> {
+    // a real-time session runs on this machine: this process takes only what it leaves idle
+    bus::clock::set_idle_priority();
     let run_file = run_dir.join("run.toml");
     if !run_file.exists() {
         return Err(Failure::Input(format!(
