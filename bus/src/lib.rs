@@ -146,6 +146,9 @@ pub enum UnitId {
 impl UnitId {
     pub const ALL: [UnitId; 6] =
         [UnitId::Plant, UnitId::Driver, UnitId::HvcEcu, UnitId::EngineEcu, UnitId::Mg1Ecu, UnitId::Mg2Ecu];
+    /// The controllers, in frame order (the order of per-controller arrays and bits).
+    pub const CONTROLLERS: [UnitId; 5] =
+        [UnitId::Driver, UnitId::HvcEcu, UnitId::EngineEcu, UnitId::Mg1Ecu, UnitId::Mg2Ecu];
 
     /// The unit's name, as in network files and binary names.
     pub const fn name(self) -> &'static str {

@@ -1108,7 +1108,7 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
         response_ns: std::array::from_fn(|_| Vec::with_capacity(ticks as usize)),
         ..Default::default()
     });
-    let names = ["driver", "hvc_ecu", "engine_ecu", "mg1_ecu", "mg2_ecu"];
+    let names = UnitId::CONTROLLERS.map(UnitId::name);
     // real time: often enough that the launcher can say when a unit ended
     let progress_every = if net.realtime { 100 } else { PROGRESS_EVERY };
     let lost_after = net.lost_after_misses.max(1);
@@ -1150,7 +1150,7 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
             while let Ok(Some(r)) = roster_sub.receive() {
                 roster = *r;
             }
-            for u in UnitId::ALL.iter().skip(1) {
+            for u in UnitId::CONTROLLERS.iter() {
                 let i = u.index();
                 let (pid, prev, since) = (roster.pid[i], roster.prev_pid[i], roster.since_tick[i]);
                 if prev != 0 && pid != 0 && k >= since && handed[i] != (pid, since) {
@@ -1283,7 +1283,7 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
                             eprintln!("plant: {} rejoined at tick {k}: {msg}", names[i]);
                             rt.events.push(NetEvent {
                                 tick: k,
-                                unit: UnitId::ALL[i + 1],
+                                unit: UnitId::CONTROLLERS[i],
                                 kind: NetEventKind::Rejoined,
                                 detail: msg,
                             });
@@ -1310,7 +1310,7 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
                         eprintln!("plant: {} lost at tick {k}: {msg}; its safe state applies", names[i]);
                         rt.events.push(NetEvent {
                             tick: k,
-                            unit: UnitId::ALL[i + 1],
+                            unit: UnitId::CONTROLLERS[i],
                             kind: NetEventKind::Lost,
                             detail: msg,
                         });

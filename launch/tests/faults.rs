@@ -11,7 +11,7 @@ use bus::run::FaultSpec;
 use record::mdf::{MdfFile, MdfReader};
 
 mod common;
-use common::{json, launch, root, scratch, text};
+use common::{json, launch, network_file, root, scratch, text};
 
 const TAG: &str = "faults";
 static SERIAL: Mutex<()> = Mutex::new(());
@@ -20,16 +20,9 @@ static SERIAL: Mutex<()> = Mutex::new(());
 fn network(dir: &Path, extra: &str) -> PathBuf {
     let cycle = dir.join("drive.csv");
     std::fs::write(&cycle, "time_s,speed_mph\n0,0\n0.5,0\n3.5,20\n30,20\n").unwrap();
-    let net = dir.join("net.toml");
-    std::fs::write(
-        &net,
-        format!(
-            "vehicle = \"{}\"\ncycle = \"drive.csv\"\ninitial_soc_frac = 0.65\nmode = \"realtime\"\nraster_ms = 1\n[wait]\nspin_us = 100\n{extra}",
-            root().join("vehicles/seed-2013.toml").display()
-        ),
-    )
-    .unwrap();
-    net
+    let body =
+        "cycle = \"drive.csv\"\ninitial_soc_frac = 0.65\nmode = \"realtime\"\nraster_ms = 1\n[wait]\nspin_us = 100\n";
+    network_file(dir, "net.toml", &format!("{body}{extra}"))
 }
 
 fn events(s: &serde_json::Value, unit: &str, event: &str) -> Vec<u64> {
@@ -190,15 +183,11 @@ fn bad_faults_and_policies_are_refused_naming_what_is_wrong() {
     refused(&["run", n, "--lost-after", "0"], "--lost-after 0");
     // dropping frames and restarting need real time
     refused(&["run", "networks/udds.toml", "--fault", "mg1_ecu.drop_frac=0.1"], "needs a real-time run");
-    let lock = d.join("lock.toml");
-    std::fs::write(
-        &lock,
-        format!(
-            "vehicle = \"{}\"\ncycle = \"udds\"\ninitial_soc_frac = 0.65\n[units.mg2_ecu]\nrestart = \"on-failure\"\n",
-            root().join("vehicles/seed-2013.toml").display()
-        ),
-    )
-    .unwrap();
+    let lock = network_file(
+        &d,
+        "lock.toml",
+        "cycle = \"udds\"\ninitial_soc_frac = 0.65\n[units.mg2_ecu]\nrestart = \"on-failure\"\n",
+    );
     refused(&["run", lock.to_str().unwrap()], "restart = \"on-failure\" needs a real-time run");
     let bad = network(&d, "[units.mg2_ecu]\nrestart = \"sometimes\"\n");
     refused(&["run", bad.to_str().unwrap()], "on-failure");

@@ -6,7 +6,7 @@
 use std::path::Path;
 
 mod common;
-use common::{json, launch, root, scratch, text};
+use common::{json, launch, network_file, scratch, text};
 
 const TAG: &str = "rt";
 
@@ -18,15 +18,11 @@ fn summary(dir: &Path) -> serde_json::Value {
 fn a_realtime_run_is_paced_and_reports_misses_and_lateness() {
     let d = scratch(TAG, "paced");
     // from the network file's `mode`
-    let net = d.join("rt.toml");
-    std::fs::write(
-        &net,
-        format!(
-            "vehicle = \"{}\"\ncycle = \"udds\"\ninitial_soc_frac = 0.65\nmode = \"realtime\"\n[wait]\nspin_us = 20\n",
-            root().join("vehicles/seed-2013.toml").display()
-        ),
-    )
-    .unwrap();
+    let net = network_file(
+        &d,
+        "rt.toml",
+        "cycle = \"udds\"\ninitial_soc_frac = 0.65\nmode = \"realtime\"\n[wait]\nspin_us = 20\n",
+    );
     let out = d.join("o");
     let o = launch(&["run", net.to_str().unwrap(), "--duration", "3", "--out", out.to_str().unwrap(), "-q"]);
     assert!(o.status.success(), "{}", text(&o));
@@ -65,15 +61,7 @@ fn a_realtime_run_is_paced_and_reports_misses_and_lateness() {
 #[test]
 fn a_bad_mode_is_refused_naming_the_choices() {
     let d = scratch(TAG, "mode");
-    let net = d.join("bad.toml");
-    std::fs::write(
-        &net,
-        format!(
-            "vehicle = \"{}\"\ncycle = \"udds\"\ninitial_soc_frac = 0.65\nmode = \"fast\"\n",
-            root().join("vehicles/seed-2013.toml").display()
-        ),
-    )
-    .unwrap();
+    let net = network_file(&d, "bad.toml", "cycle = \"udds\"\ninitial_soc_frac = 0.65\nmode = \"fast\"\n");
     let o = launch(&["run", net.to_str().unwrap(), "--duration", "1", "-q"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     let t = text(&o);

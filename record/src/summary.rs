@@ -247,7 +247,7 @@ pub struct RealtimeSummary {
 
 impl RealtimeSummary {
     pub fn from_stats(s: &bus::net::RealtimeStats) -> RealtimeSummary {
-        let names = ["driver", "hvc_ecu", "engine_ecu", "mg1_ecu", "mg2_ecu"];
+        let names = bus::UnitId::CONTROLLERS.map(bus::UnitId::name);
         let quantile_us = |v: &[u32], q: f64| {
             if v.is_empty() {
                 return 0.0;

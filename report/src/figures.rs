@@ -205,9 +205,6 @@ pub fn all(runs: &[&RunData]) -> Vec<Figure> {
     .collect()
 }
 
-/// The units of the real-time figure, bottom up (frame order).
-pub const NETWORK_UNITS: [&str; 5] = ["driver", "hvc_ecu", "engine_ecu", "mg1_ecu", "mg2_ecu"];
-
 /// A real-time run: per unit (lane 1 driver ... 5 mg2_ecu), the recorded
 /// ticks on which its frame was held (it missed its deadline) and those on
 /// which it was lost (the safe state applied), and its events. `None` when
@@ -252,7 +249,7 @@ pub fn network(runs: &[&RunData]) -> Option<Figure> {
             .map(|es| {
                 es.iter()
                     .filter_map(|e| {
-                        let i = NETWORK_UNITS.iter().position(|u| e["unit"] == *u)?;
+                        let i = bus::UnitId::CONTROLLERS.iter().position(|u| e["unit"] == u.name())?;
                         Some((e["time_s"].as_f64()?, lane(i) + 0.24))
                     })
                     .collect()

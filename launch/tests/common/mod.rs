@@ -83,3 +83,12 @@ pub fn scratch(tag: &str, name: &str) -> PathBuf {
 pub fn json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
+
+/// Writes `dir/name`, a network of the seed vehicle (by absolute path)
+/// with `body` after the vehicle line; returns its path.
+pub fn network_file(dir: &Path, name: &str, body: &str) -> PathBuf {
+    let path = dir.join(name);
+    let vehicle = root().join("vehicles/seed-2013.toml");
+    std::fs::write(&path, format!("vehicle = \"{}\"\n{body}", vehicle.display())).unwrap();
+    path
+}
