@@ -1112,7 +1112,7 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
     // real time: often enough that the launcher can say when a unit ended
     let progress_every = if net.realtime { 100 } else { PROGRESS_EVERY };
     let lost_after = net.lost_after_misses.max(1);
-    // per unit: consecutive misses (all of them, and those of its own: while another unit answered)
+    // per unit: consecutive misses (all of them, and those of its own: see `answered` below)
     let mut miss_run = [0u64; 5];
     let mut own_miss_run = [0u64; 5];
     // ticks in a row on which no unit that is not lost answered
@@ -1268,9 +1268,16 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
                 let g = got.get();
                 let arrived = arrived.get();
                 rt.ticks += 1;
-                // a miss is a unit's own when another unit (not lost) answered
+                // a miss is a unit's own when the plant was on time and most of
+                // the other units (not lost) answered: several missing together,
+                // or a late plant, is the machine stalling
                 let lost_before = lost;
-                let answered = |i: usize| (0..5).any(|j| j != i && live[j] && lost_before[j].is_none() && g[j]);
+                let on_time = rt.lateness_ns.last().is_some_and(|&l| l <= MIN_ANSWER_WINDOW.as_nanos() as u64);
+                let answered = |i: usize| {
+                    let others = (0..5).filter(|&j| j != i && live[j] && lost_before[j].is_none());
+                    let (n, yes) = others.fold((0, 0), |(n, y), j| (n + 1, y + g[j] as u32));
+                    on_time && n > 0 && 2 * yes > n
+                };
                 let mut any_miss = false;
                 let mut held = 0u32;
                 for i in 0..5 {
@@ -1306,7 +1313,10 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
                         own_miss_run[i] += 1;
                     }
                     if own_miss_run[i] >= lost_after {
-                        let msg = format!("{} consecutive deadlines missed while the others answered", own_miss_run[i]);
+                        let msg = format!(
+                            "{} consecutive deadlines missed while the plant was on time and most others answered",
+                            own_miss_run[i]
+                        );
                         eprintln!("plant: {} lost at tick {k}: {msg}; its safe state applies", names[i]);
                         rt.events.push(NetEvent {
                             tick: k,
