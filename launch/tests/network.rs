@@ -105,7 +105,7 @@ fn kill(pid: u32, sig: nix::sys::signal::Signal) {
 }
 
 #[test]
-fn network_and_in_process_records_are_bit_identical() {
+fn network_and_in_process_records_are_bit_identical_and_match_the_golden_trace() {
     let _g = serial();
     for vehicle in ["seed-2013", "prius-2010"] {
         let d = scratch(&format!("identical-{vehicle}"));
@@ -134,6 +134,8 @@ fn network_and_in_process_records_are_bit_identical() {
                 .collect();
             panic!("{vehicle}: records differ first at record {i}, in {ch:?}");
         }
+        // and both are what this vehicle gave when the golden trace was written
+        common::golden::check(&x, vehicle);
         let (sx, sy) = (summary(&net), summary(&one));
         assert_eq!(sx["mode"], "lockstep");
         assert_eq!(sy["mode"], "in_process");
@@ -149,6 +151,18 @@ fn network_and_in_process_records_are_bit_identical() {
             );
         }
     }
+}
+
+/// The golden check itself: one changed bit changes the channel's line.
+#[test]
+fn a_golden_digest_sees_one_changed_bit() {
+    let a = [1.0f64, 2.0, 3.0];
+    let mut b = a;
+    b[1] = f64::from_bits(b[1].to_bits() ^ 1);
+    assert_ne!(common::golden::fnv(a.into_iter()), common::golden::fnv(b.into_iter()));
+    assert_eq!(common::golden::fnv(a.into_iter()), common::golden::fnv([1.0, 2.0, 3.0].into_iter()));
+    let d = common::golden::differences("x 1\ny 2\n", "x 1\ny 3\n");
+    assert!(d.contains("golden: y 2") && d.contains("now:    y 3") && !d.contains("x 1"), "{d}");
 }
 
 #[test]
