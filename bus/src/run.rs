@@ -211,19 +211,9 @@ fn default_lost_after() -> u64 {
     DEFAULT_LOST_AFTER_MISSES
 }
 
-/// A run file that cannot be used.
-#[derive(Debug, thiserror::Error)]
-#[error("{path}: {message}")]
-pub struct RunFileError {
-    pub path: PathBuf,
-    pub message: String,
-}
-
 impl RunFile {
-    pub fn load(path: &Path) -> Result<RunFile, RunFileError> {
-        let fail = |m: String| RunFileError { path: path.to_path_buf(), message: m };
-        let text = std::fs::read_to_string(path).map_err(|e| fail(format!("cannot read it: {e}")))?;
-        toml::from_str(&text).map_err(|e| fail(e.message().split_whitespace().collect::<Vec<_>>().join(" ")))
+    pub fn load(path: &Path) -> Result<RunFile, input::InputError> {
+        input::load_toml(path, "a run file is written by `launch run`").map(|(r, _)| r)
     }
 
     pub fn save(&self, path: &Path) -> std::io::Result<()> {
@@ -253,14 +243,6 @@ impl RunFile {
     pub fn announce_timeout(&self) -> Duration {
         Duration::from_secs_f64(self.announce_timeout_s.max(0.001))
     }
-}
-
-/// Parses a unit's parameter table into its typed parameters (unknown keys
-/// are errors, as everywhere).
-pub fn parse_params<T: serde::de::DeserializeOwned>(unit: crate::UnitId, table: &toml::Table) -> Result<T, String> {
-    T::deserialize(toml::Value::Table(table.clone())).map_err(|e| {
-        format!("[units.{}.params]: {}", unit.name(), e.message().split_whitespace().collect::<Vec<_>>().join(" "))
-    })
 }
 
 #[cfg(test)]

@@ -5,8 +5,9 @@
 //! be non-negative and strictly increasing, speeds finite and non-negative.
 //! Between points the speed is interpolated linearly (to the 1 ms tick).
 
-use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::Path;
+
+use input::InputError;
 
 use vehicle::MPH_TO_MPS;
 
@@ -17,25 +18,6 @@ const UDDS_CSV: &str = include_str!("../cycles/udds.csv");
 /// EPA driver tolerance: 2 mph either side of the trace within 1 s.
 pub const TOLERANCE_MPS: f64 = 2.0 * MPH_TO_MPS;
 pub const TOLERANCE_WINDOW_S: f64 = 1.0;
-
-/// A cycle file that cannot be used. Displays as one line.
-#[derive(Debug, Clone, PartialEq)]
-pub struct CycleError {
-    pub file: PathBuf,
-    pub line: Option<usize>,
-    pub message: String,
-}
-
-impl std::error::Error for CycleError {}
-
-impl fmt::Display for CycleError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self.line {
-            Some(l) => write!(f, "{}:{l}: {}", self.file.display(), self.message),
-            None => write!(f, "{}: {}", self.file.display(), self.message),
-        }
-    }
-}
 
 /// A speed trace.
 #[derive(Debug, Clone, PartialEq)]
@@ -55,20 +37,20 @@ pub struct Cursor {
 
 impl Cycle {
     /// The built-in UDDS (its text is part of the build; a test parses it).
-    pub fn udds() -> Result<Cycle, CycleError> {
+    pub fn udds() -> Result<Cycle, InputError> {
         Cycle::parse(UDDS_CSV, Path::new("<built-in udds.csv>"), "udds")
     }
 
     /// `udds` (built in) or a path to a CSV file.
-    pub fn by_name_or_path(s: &str) -> Result<Cycle, CycleError> {
+    pub fn by_name_or_path(s: &str) -> Result<Cycle, InputError> {
         if s.eq_ignore_ascii_case("udds") {
             return Cycle::udds();
         }
         Cycle::load(Path::new(s))
     }
 
-    pub fn load(path: &Path) -> Result<Cycle, CycleError> {
-        let err = |m: String| CycleError { file: path.to_path_buf(), line: None, message: m };
+    pub fn load(path: &Path) -> Result<Cycle, InputError> {
+        let err = |m: String| InputError::new(path, m);
         let text = std::fs::read_to_string(path).map_err(|e| match e.kind() {
             std::io::ErrorKind::NotFound => {
                 err("no such file (give `udds` for the built-in cycle, or the path of a CSV with `time_s` and `speed_mph`, `speed_kmh` or `speed_mps`)".into())
@@ -80,8 +62,11 @@ impl Cycle {
     }
 
     /// Parses cycle CSV text; `path` is used in messages.
-    pub fn parse(text: &str, path: &Path, name: &str) -> Result<Cycle, CycleError> {
-        let fail = |line: Option<usize>, m: String| CycleError { file: path.to_path_buf(), line, message: m };
+    pub fn parse(text: &str, path: &Path, name: &str) -> Result<Cycle, InputError> {
+        let fail = |line: Option<usize>, m: String| match line {
+            Some(l) => InputError::new(path, m).at_line(l),
+            None => InputError::new(path, m),
+        };
         let mut lines =
             text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
         let Some((hline, header)) = lines.next() else {
@@ -137,7 +122,7 @@ impl Cycle {
             if fields.len() != cols.len() {
                 return Err(fail(Some(n), format!("{} fields, the header has {}", fields.len(), cols.len())));
             }
-            let num = |col: usize, what: &str| -> Result<f64, CycleError> {
+            let num = |col: usize, what: &str| -> Result<f64, InputError> {
                 let s = fields[col];
                 let v: f64 = s.parse().map_err(|_| fail(Some(n), format!("{what} `{s}` is not a number")))?;
                 if !v.is_finite() {
@@ -261,7 +246,7 @@ impl Cycle {
 mod tests {
     use super::*;
 
-    fn parse(text: &str) -> Result<Cycle, CycleError> {
+    fn parse(text: &str) -> Result<Cycle, InputError> {
         Cycle::parse(text, Path::new("c.csv"), "c")
     }
 
@@ -339,7 +324,7 @@ mod tests {
         ];
         for (text, line, want) in cases {
             let e = parse(text).expect_err(text);
-            assert_eq!(e.line, line, "{text:?}: {e}");
+            assert_eq!(e.line(), line, "{text:?}: {e}");
             assert!(e.message.contains(want), "{text:?}: {e}");
             assert!(e.to_string().starts_with("c.csv"), "{e}");
             assert!(!e.to_string().contains('\n'));

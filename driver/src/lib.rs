@@ -9,7 +9,8 @@ use blocks::{Pi, PiGains};
 use bus::{Controller, DriverCmd, Inputs, TICK_S, UnitId};
 use vehicle::Vehicle;
 
-pub use cycle::{Cursor, Cycle, CycleError};
+pub use cycle::{Cursor, Cycle};
+pub use input::InputError;
 
 /// The default speed-loop gain (N per (m/s) per kg).
 #[cfg(not(feature = "alt-gain"))]
@@ -76,7 +77,7 @@ impl DriverParams {
 impl Driver {
     /// The driver of a run: vehicle, cycle and `[units.driver.params]`.
     pub fn from_params(v: &Vehicle, cycle: Cycle, params: &toml::Table) -> Result<Driver, String> {
-        let t: DriverTuning = bus::run::parse_params(UnitId::Driver, params)?;
+        let t: DriverTuning = input::params(UnitId::Driver.name(), params)?;
         for (k, x, lo, hi) in [
             ("preview_s", t.preview_s, 0.0, 5.0),
             ("speed_kp_per_s", t.speed_kp_per_s, 0.0, 100.0),

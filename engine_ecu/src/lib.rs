@@ -51,7 +51,7 @@ impl EngineEcu {
 
     /// The engine ECU of a run, with `[units.engine_ecu.params]`.
     pub fn from_params(v: &Vehicle, params: &toml::Table) -> Result<EngineEcu, String> {
-        let t: EngineTuning = bus::run::parse_params(UnitId::EngineEcu, params)?;
+        let t: EngineTuning = input::params(UnitId::EngineEcu.name(), params)?;
         if !(t.idle_bandwidth_radps.is_finite() && t.idle_bandwidth_radps > 0.0 && t.idle_bandwidth_radps <= 100.0) {
             return Err(format!(
                 "[units.engine_ecu.params] idle_bandwidth_radps = {}: allowed above 0 to 100",

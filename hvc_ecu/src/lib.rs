@@ -141,7 +141,7 @@ impl HvcEcu {
 
     /// The HVC of a run, with `[units.hvc_ecu.params]`.
     pub fn from_params(v: &Vehicle, params: &toml::Table) -> Result<HvcEcu, String> {
-        let t: HvcTuning = bus::run::parse_params(UnitId::HvcEcu, params)?;
+        let t: HvcTuning = input::params(UnitId::HvcEcu.name(), params)?;
         if !(t.battery_limit_margin_frac.is_finite()
             && t.battery_limit_margin_frac > 0.0
             && t.battery_limit_margin_frac <= 1.0)
@@ -157,7 +157,7 @@ impl HvcEcu {
     /// The ECMS build's HVC (`hvc_ecu_ecms`), with `[units.hvc_ecu.params]`
     /// read as [`EcmsTuning`].
     pub fn ecms_from_params(v: &Vehicle, params: &toml::Table) -> Result<HvcEcu, String> {
-        let t: EcmsTuning = bus::run::parse_params(UnitId::HvcEcu, params)?;
+        let t: EcmsTuning = input::params(UnitId::HvcEcu.name(), params)?;
         t.validate()?;
         Ok(HvcEcu::with_ecms(v, &t))
     }

@@ -50,7 +50,7 @@ impl InProcessNetwork {
     ) -> Result<InProcessNetwork, String> {
         let empty = toml::Table::new();
         let p = |u: UnitId| params.get(&u).unwrap_or(&empty);
-        let _: plant::PlantTuning = bus::run::parse_params(UnitId::Plant, p(UnitId::Plant))?;
+        let _: plant::PlantTuning = input::params(UnitId::Plant.name(), p(UnitId::Plant))?;
         Ok(InProcessNetwork {
             plant: Plant::new(v, initial_soc_frac),
             driver: Driver::from_params(v, cycle, p(UnitId::Driver))?,

@@ -34,11 +34,11 @@
 //! Unknown keys are errors, at every level.
 
 use std::collections::BTreeMap;
-use std::fmt;
 use std::path::{Path, PathBuf};
 
 use bus::UnitId;
 use bus::run::{FaultSpec, WaitStrategy};
+use input::InputError;
 use serde::Deserialize;
 
 #[derive(Debug, Clone, Deserialize, PartialEq, Default)]
@@ -127,25 +127,6 @@ pub enum Mode {
     Realtime,
 }
 
-/// A network file that cannot be used. Displays as one line.
-#[derive(Debug, Clone, PartialEq)]
-pub struct NetworkError {
-    pub file: PathBuf,
-    pub line: Option<usize>,
-    pub message: String,
-}
-
-impl std::error::Error for NetworkError {}
-
-impl fmt::Display for NetworkError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self.line {
-            Some(l) => write!(f, "{}:{l}: {}", self.file.display(), self.message),
-            None => write!(f, "{}: {}", self.file.display(), self.message),
-        }
-    }
-}
-
 /// A unit as the network file configures it, with paths resolved.
 #[derive(Debug, Clone, PartialEq)]
 pub struct UnitConfig {
@@ -186,86 +167,14 @@ pub struct Network {
 }
 
 impl Network {
-    pub fn load(path: &Path) -> Result<Network, NetworkError> {
-        let fail = |line, message: String| NetworkError { file: path.to_path_buf(), line, message };
-        let text = std::fs::read_to_string(path).map_err(|e| match e.kind() {
-            std::io::ErrorKind::NotFound => fail(None, "no such file".into()),
-            _ => fail(None, format!("cannot read it: {e}")),
-        })?;
-        if text.trim().is_empty() {
-            return Err(fail(
-                None,
-                "the file is empty; a network needs `vehicle`, `cycle` and `initial_soc_frac`".into(),
-            ));
-        }
-        let file: NetworkFile = toml::from_str(&text).map_err(|e| {
-            let line = e.span().map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
-            fail(line, e.message().split_whitespace().collect::<Vec<_>>().join(" "))
-        })?;
-        if !(file.initial_soc_frac.is_finite() && (0.0..=1.0).contains(&file.initial_soc_frac)) {
-            return Err(fail(
-                None,
-                format!("key `initial_soc_frac` = {}: must be between 0 and 1", file.initial_soc_frac),
-            ));
-        }
-        if let Some(d) = file.duration_s
-            && !(d.is_finite() && d > 0.0)
-        {
-            return Err(fail(None, format!("key `duration_s` = {d}: must be a positive number of seconds")));
-        }
-        if file.raster_ms == Some(0) {
-            return Err(fail(None, "key `raster_ms` = 0: must be at least 1 (1 records every tick)".into()));
-        }
-        if file.wait.spin_us > 1_000_000 {
-            return Err(fail(None, format!("key `wait.spin_us` = {}: at most 1000000 (1 s)", file.wait.spin_us)));
-        }
-        if file.realtime.lost_after_misses == Some(0) {
-            return Err(fail(None, "key `realtime.lost_after_misses` = 0: at least 1".into()));
-        }
-        if let Some(p) = file.realtime.priority
-            && !(1..=99).contains(&p)
-        {
-            return Err(fail(None, format!("key `realtime.priority` = {p}: a SCHED_FIFO priority, 1 to 99")));
-        }
-        for (k, v) in [("timeouts.stall_s", file.timeouts.stall_s), ("timeouts.announce_s", file.timeouts.announce_s)] {
-            if let Some(v) = v
-                && !(v.is_finite() && v > 0.0 && v <= 3600.0)
-            {
-                return Err(fail(None, format!("key `{k}` = {v}: allowed above 0 to 3600 seconds")));
-            }
-        }
+    pub fn load(path: &Path) -> Result<Network, InputError> {
+        let (file, _): (NetworkFile, String) =
+            input::load_toml(path, "a network needs `vehicle`, `cycle` and `initial_soc_frac`")?;
+        file.check().map_err(|(key, value, why)| InputError::new(path, why).key(key).value(value))?;
         let base = path.parent().unwrap_or(Path::new("."));
-        let mut units = BTreeMap::new();
-        for u in UnitId::ALL {
-            units.insert(u, UnitConfig::new());
-        }
+        let mut units: BTreeMap<UnitId, UnitConfig> = UnitId::ALL.iter().map(|u| (*u, UnitConfig::new())).collect();
         for (name, entry) in &file.units {
-            let Some(u) = UnitId::from_name(name) else {
-                let known: Vec<&str> = UnitId::ALL.iter().map(|u| u.name()).collect();
-                return Err(fail(None, format!("unknown unit `[units.{name}]`; the units are {}", known.join(", "))));
-            };
-            if u == UnitId::Plant && (entry.restart != Restart::Never || !entry.fault.is_none()) {
-                return Err(fail(
-                    None,
-                    "[units.plant]: the plant holds the run's clock; it takes no `restart` or `fault`".into(),
-                ));
-            }
-            if let Err(e) = entry.fault.validate() {
-                return Err(fail(None, format!("[units.{name}] fault: {e}")));
-            }
-            let have = bus::clock::available_cpus();
-            if let Some(c) = entry.cpus.iter().find(|c| !have.contains(c)) {
-                return Err(fail(
-                    None,
-                    format!("[units.{name}] cpus: CPU {c} is not one this process may run on ({have:?})"),
-                ));
-            }
-            if entry.restart_limit == Some(0) {
-                return Err(fail(
-                    None,
-                    format!("[units.{name}] restart_limit = 0: at least 1 (or restart = \"never\")"),
-                ));
-            }
+            let u = entry.check(name).map_err(|why| InputError::new(path, why))?;
             units.insert(
                 u,
                 UnitConfig {
@@ -286,5 +195,64 @@ impl Network {
             base.join(&file.cycle).to_string_lossy().into_owned()
         };
         Ok(Network { path: path.to_path_buf(), file, vehicle_path, cycle, units })
+    }
+}
+
+impl NetworkFile {
+    /// The values a schema cannot check; `Err` is (key, value, what is wrong).
+    fn check(&self) -> Result<(), (&'static str, String, &'static str)> {
+        let bad = |key, value: &dyn std::fmt::Display, why| Err((key, value.to_string(), why));
+        if !(self.initial_soc_frac.is_finite() && (0.0..=1.0).contains(&self.initial_soc_frac)) {
+            return bad("initial_soc_frac", &self.initial_soc_frac, "must be between 0 and 1");
+        }
+        if let Some(d) = self.duration_s
+            && !(d.is_finite() && d > 0.0)
+        {
+            return bad("duration_s", &d, "must be a positive number of seconds");
+        }
+        if self.raster_ms == Some(0) {
+            return bad("raster_ms", &0, "must be at least 1 (1 records every tick)");
+        }
+        if self.wait.spin_us > 1_000_000 {
+            return bad("wait.spin_us", &self.wait.spin_us, "at most 1000000 (1 s)");
+        }
+        if self.realtime.lost_after_misses == Some(0) {
+            return bad("realtime.lost_after_misses", &0, "at least 1");
+        }
+        if let Some(p) = self.realtime.priority
+            && !(1..=99).contains(&p)
+        {
+            return bad("realtime.priority", &p, "a SCHED_FIFO priority, 1 to 99");
+        }
+        for (k, v) in [("timeouts.stall_s", self.timeouts.stall_s), ("timeouts.announce_s", self.timeouts.announce_s)] {
+            if let Some(v) = v
+                && !(v.is_finite() && v > 0.0 && v <= 3600.0)
+            {
+                return bad(k, &v, "allowed above 0 to 3600 seconds");
+            }
+        }
+        Ok(())
+    }
+}
+
+impl UnitEntry {
+    /// The unit `[units.NAME]` configures, if its entry is usable.
+    fn check(&self, name: &str) -> Result<UnitId, String> {
+        let Some(u) = UnitId::from_name(name) else {
+            let known: Vec<&str> = UnitId::ALL.iter().map(|u| u.name()).collect();
+            return Err(format!("unknown unit `[units.{name}]`; the units are {}", known.join(", ")));
+        };
+        if u == UnitId::Plant && (self.restart != Restart::Never || !self.fault.is_none()) {
+            return Err("[units.plant]: the plant holds the run's clock; it takes no `restart` or `fault`".into());
+        }
+        self.fault.validate().map_err(|e| format!("[units.{name}] fault: {e}"))?;
+        let have = bus::clock::available_cpus();
+        if let Some(c) = self.cpus.iter().find(|c| !have.contains(c)) {
+            return Err(format!("[units.{name}] cpus: CPU {c} is not one this process may run on ({have:?})"));
+        }
+        if self.restart_limit == Some(0) {
+            return Err(format!("[units.{name}] restart_limit = 0: at least 1 (or restart = \"never\")"));
+        }
+        Ok(u)
     }
 }

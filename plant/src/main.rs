@@ -42,7 +42,7 @@ fn go(run: &RunFile) -> Result<(), (u8, String)> {
     let runtime = |e: anyhow::Error| (EXIT_RUNTIME, format!("{e:#}"));
     let v = vehicle::Vehicle::load(&run.vehicle).map_err(|e| input(e.to_string()))?;
     let cycle = driver::Cycle::by_name_or_path(&run.cycle).map_err(|e| input(e.to_string()))?;
-    let _: plant::PlantTuning = bus::run::parse_params(UnitId::Plant, &run.params(UnitId::Plant)).map_err(input)?;
+    let _: plant::PlantTuning = input::params(UnitId::Plant.name(), &run.params(UnitId::Plant)).map_err(input)?;
     let mut p = plant::Plant::new(&v, run.initial_soc_frac);
     let params = run.units.iter().map(|(u, r)| (u.clone(), r.params.clone())).collect();
     let context = RunContext::gather(&run.vehicle, &run.cycle, run.initial_soc_frac, run.raster_ms, run.ticks, params)

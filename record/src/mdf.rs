@@ -21,6 +21,7 @@ use std::path::Path;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use bus::FieldType;
+use input::InputError;
 
 /// Records are written to the OS at least this often.
 pub const FLUSH_INTERVAL: Duration = Duration::from_millis(200);
@@ -291,50 +292,43 @@ pub struct MdfFile {
     pub data: Vec<u8>,
 }
 
-/// Why a file could not be read.
-#[derive(Debug)]
-pub struct MdfError(pub String);
-
-impl std::fmt::Display for MdfError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
+/// Why a file could not be read: at which byte, what is wrong (the
+/// file's path is added by [`MdfReader::read`]).
+fn bad(at: usize, message: impl Into<String>) -> InputError {
+    InputError::new(Path::new(""), message).at_byte(at as u64)
 }
-
-impl std::error::Error for MdfError {}
 
 /// Reads the files this module writes: one data group, one channel group,
 /// one DT block. Other MDF files are refused with a message saying why.
 #[derive(Debug)]
 pub struct MdfReader;
 
-fn u64_at(b: &[u8], at: usize) -> Result<u64, MdfError> {
-    b.get(at..at + 8)
-        .map(|s| u64::from_le_bytes(s.try_into().unwrap_or([0; 8])))
-        .ok_or_else(|| MdfError(format!("truncated at byte {at}")))
+fn u64_at(b: &[u8], at: usize) -> Result<u64, InputError> {
+    b.get(at..at + 8).map(|s| u64::from_le_bytes(s.try_into().unwrap_or([0; 8]))).ok_or_else(|| bad(at, "truncated"))
 }
 
-fn u32_at(b: &[u8], at: usize) -> Result<u32, MdfError> {
-    b.get(at..at + 4)
-        .map(|s| u32::from_le_bytes(s.try_into().unwrap_or([0; 4])))
-        .ok_or_else(|| MdfError(format!("truncated at byte {at}")))
+fn u32_at(b: &[u8], at: usize) -> Result<u32, InputError> {
+    b.get(at..at + 4).map(|s| u32::from_le_bytes(s.try_into().unwrap_or([0; 4]))).ok_or_else(|| bad(at, "truncated"))
 }
 
-fn block<'a>(b: &'a [u8], at: u64, id: &[u8; 4]) -> Result<&'a [u8], MdfError> {
+fn block<'a>(b: &'a [u8], at: u64, id: &[u8; 4]) -> Result<&'a [u8], InputError> {
     let at = at as usize;
-    let head = b.get(at..at + 24).ok_or_else(|| MdfError(format!("no block at byte {at}")))?;
+    let head = b.get(at..at + 24).ok_or_else(|| bad(at, "no block"))?;
     if &head[..4] != id {
-        return Err(MdfError(format!(
-            "expected a {} block at byte {at}, found {:?}",
-            String::from_utf8_lossy(id),
-            String::from_utf8_lossy(&head[..4])
-        )));
+        return Err(bad(
+            at,
+            format!(
+                "expected a {} block, found {:?}",
+                String::from_utf8_lossy(id),
+                String::from_utf8_lossy(&head[..4])
+            ),
+        ));
     }
     let len = u64_at(b, at + 8)? as usize;
     Ok(&b[at..(at + len.max(24)).min(b.len())])
 }
 
-fn text(b: &[u8], at: u64) -> Result<String, MdfError> {
+fn text(b: &[u8], at: u64) -> Result<String, InputError> {
     if at == 0 {
         return Ok(String::new());
     }
@@ -345,14 +339,16 @@ fn text(b: &[u8], at: u64) -> Result<String, MdfError> {
 }
 
 impl MdfReader {
-    pub fn read(path: &Path) -> Result<MdfFile, MdfError> {
+    pub fn read(path: &Path) -> Result<MdfFile, InputError> {
         let mut bytes = Vec::new();
-        File::open(path)
-            .and_then(|mut f| f.read_to_end(&mut bytes))
-            .map_err(|e| MdfError(format!("{}: {e}", path.display())))?;
-        let b = &bytes;
+        File::open(path).and_then(|mut f| f.read_to_end(&mut bytes)).map_err(|e| InputError::io(path, &e))?;
+        MdfReader::parse(&bytes).map_err(|e| InputError { file: path.to_path_buf(), ..e })
+    }
+
+    fn parse(bytes: &[u8]) -> Result<MdfFile, InputError> {
+        let b = bytes;
         if b.len() < 64 || !(&b[..8] == ID_FINISHED || &b[..8] == ID_UNFINISHED) {
-            return Err(MdfError(format!("{}: not an MDF 4 file", path.display())));
+            return Err(bad(0, "not an MDF 4 file"));
         }
         let finished = &b[..8] == ID_FINISHED;
         let hd = block(b, 64, b"##HD")?;
@@ -360,12 +356,12 @@ impl MdfReader {
         let comment = text(b, u64_at(hd, 24 + 5 * 8)?)?;
         let dg = block(b, dg_at, b"##DG")?;
         if u64_at(dg, 24)? != 0 {
-            return Err(MdfError("more than one data group".into()));
+            return Err(bad(dg_at as usize, "more than one data group"));
         }
         let cg = block(b, u64_at(dg, 32)?, b"##CG")?;
         let dt_at = u64_at(dg, 40)?;
         if u64_at(cg, 24)? != 0 {
-            return Err(MdfError("more than one channel group".into()));
+            return Err(bad(dg_at as usize, "more than one channel group"));
         }
         let cycles = u64_at(cg, 24 + 6 * 8 + 8)?;
         let record_size = u32_at(cg, 24 + 6 * 8 + 8 + 8 + 8)? as usize;
@@ -382,7 +378,7 @@ impl MdfReader {
                 (4, 64) => FieldType::F64,
                 (0, 64) => FieldType::U64,
                 (0, 32) => FieldType::U32,
-                other => return Err(MdfError(format!("unsupported channel data type/bits {other:?}"))),
+                other => return Err(bad(cn_at as usize, format!("unsupported channel data type/bits {other:?}"))),
             };
             channels.push(Channel {
                 name: text(b, links(2)?)?,
@@ -398,7 +394,7 @@ impl MdfReader {
         let available = b.len().saturating_sub(start);
         let mut n = if finished { (dt.len() - 24) / record_size.max(1) } else { available / record_size.max(1) };
         if finished && cycles as usize != n {
-            return Err(MdfError(format!("cycle count {cycles} does not match the DT block's {n} records")));
+            return Err(bad(dt_at as usize, format!("cycle count {cycles} does not match the DT block's {n} records")));
         }
         n = n.min(available / record_size.max(1));
         Ok(MdfFile { finished, comment, channels, record_size, data: b[start..start + n * record_size].to_vec() })

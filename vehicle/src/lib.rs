@@ -12,9 +12,9 @@ mod validate;
 
 use std::path::{Path, PathBuf};
 
+pub use input::InputError;
 pub use maps::{EngineMaps, OptimalLine};
 pub use spec::*;
-pub use validate::VehicleError;
 
 /// rpm → rad/s.
 pub const RPM_TO_RADPS: f64 = std::f64::consts::PI / 30.0;
@@ -103,34 +103,30 @@ pub struct Vehicle {
 
 impl Vehicle {
     /// Reads, parses and validates a vehicle file.
-    pub fn load(path: &Path) -> Result<Vehicle, VehicleError> {
-        let text = std::fs::read_to_string(path).map_err(|e| VehicleError::io(path, &e))?;
+    pub fn load(path: &Path) -> Result<Vehicle, InputError> {
+        let text = std::fs::read_to_string(path).map_err(|e| InputError::io(path, &e))?;
         Vehicle::from_toml_str(&text, path)
     }
 
     /// Parses and validates vehicle TOML; `path` is used in messages.
-    pub fn from_toml_str(text: &str, path: &Path) -> Result<Vehicle, VehicleError> {
-        if text.trim().is_empty() {
-            return Err(VehicleError::new(
-                path,
-                None,
-                "the file is empty; a vehicle file needs [body], [gears], [engine], [mg1], [mg2], [battery], [electrical], [brakes] and [control]",
-            ));
-        }
-        let spec: VehicleSpec = toml::from_str(text).map_err(|e| VehicleError::toml(path, text, &e))?;
+    pub fn from_toml_str(text: &str, path: &Path) -> Result<Vehicle, InputError> {
+        let spec: VehicleSpec = input::parse_toml(
+            text,
+            path,
+            "a vehicle file needs [body], [gears], [engine], [mg1], [mg2], [battery], [electrical], [brakes] and [control]",
+        )?;
         Vehicle::from_spec(spec, path)
     }
 
     /// Validates a spec and builds the derived data.
-    pub fn from_spec(spec: VehicleSpec, path: &Path) -> Result<Vehicle, VehicleError> {
+    pub fn from_spec(spec: VehicleSpec, path: &Path) -> Result<Vehicle, InputError> {
         validate::validate(&spec, path)?;
         let t = |key: &str, r: Result<blocks::Table1d, blocks::TableError>| {
-            r.map_err(|e| VehicleError::new(path, Some(key), &e.to_string()))
+            r.map_err(|e| InputError::new(path, e.to_string()).key(key))
         };
-        let engine_maps =
-            EngineMaps::build(&spec.engine).map_err(|(key, e)| VehicleError::new(path, Some(&key), &e))?;
+        let engine_maps = EngineMaps::build(&spec.engine).map_err(|(key, e)| InputError::new(path, e).key(key))?;
         let optimal_line = OptimalLine::compute(&engine_maps, &spec.engine).map_err(|e| {
-            VehicleError::new(path, Some("engine.bsfc_g_per_kwh"), &format!("no optimal operating line: {e}"))
+            InputError::new(path, format!("no optimal operating line: {e}")).key("engine.bsfc_g_per_kwh")
         })?;
         let battery_ocv = t(
             "battery.ocv_soc_frac",

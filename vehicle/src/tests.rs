@@ -35,7 +35,7 @@ fn with(text: &str, section: &str, key: &str, value: &str) -> String {
     out.join("\n")
 }
 
-fn err(text: &str) -> VehicleError {
+fn err(text: &str) -> InputError {
     Vehicle::from_toml_str(text, Path::new("vehicles/test.toml")).expect_err("should be rejected")
 }
 
@@ -114,10 +114,10 @@ fn syntax_errors_and_unknown_keys_name_the_line() {
     let text = seed_text().replacen("mass_kg = 1250.0", "mass_kg = 1250.0\nmass_lb = 2755.0", 1);
     let e = err(&text);
     let line = text.lines().position(|l| l.starts_with("mass_lb")).unwrap() + 1;
-    assert_eq!(e.line, Some(line), "{e}");
+    assert_eq!(e.line(), Some(line), "{e}");
     assert!(e.message.contains("mass_lb"), "{e}");
     let e = err(&seed_text().replacen("mass_kg = 1250.0", "mass_kg = = 1", 1));
-    assert!(e.line.is_some(), "{e}");
+    assert!(e.line().is_some(), "{e}");
     let seed = seed_text();
     let without = seed.lines().filter(|l| !l.starts_with("mass_kg")).collect::<Vec<_>>().join("\n");
     let e = err(&without);

@@ -1,72 +1,21 @@
 //! Validation of a vehicle spec: every impossible value is rejected with a
 //! message that names the file, the key, the value and what is allowed.
 
-use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::Path;
+
+use input::InputError;
 
 use crate::spec::*;
-
-/// A vehicle file that cannot be used. Displays as one line.
-#[derive(Debug, Clone, PartialEq)]
-pub struct VehicleError {
-    pub file: PathBuf,
-    /// 1-based line, where the error has a place in the text.
-    pub line: Option<usize>,
-    /// Dotted key (`battery.soc_min_frac`), where the error is about one value.
-    pub key: Option<String>,
-    pub message: String,
-}
-
-impl std::error::Error for VehicleError {}
-
-impl fmt::Display for VehicleError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}", self.file.display())?;
-        if let Some(line) = self.line {
-            write!(f, ":{line}")?;
-        }
-        if let Some(key) = &self.key {
-            write!(f, ": key `{key}`")?;
-        }
-        write!(f, ": {}", self.message)
-    }
-}
-
-impl VehicleError {
-    pub fn new(file: &Path, key: Option<&str>, message: &str) -> VehicleError {
-        VehicleError {
-            file: file.to_path_buf(),
-            line: None,
-            key: key.map(str::to_string),
-            message: message.to_string(),
-        }
-    }
-
-    pub(crate) fn io(file: &Path, e: &std::io::Error) -> VehicleError {
-        let what = match e.kind() {
-            std::io::ErrorKind::NotFound => "no such file".to_string(),
-            _ => format!("cannot read it: {e}"),
-        };
-        VehicleError::new(file, None, &what)
-    }
-
-    pub(crate) fn toml(file: &Path, text: &str, e: &toml::de::Error) -> VehicleError {
-        let line = e.span().map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
-        // toml's message can span lines; keep it to one
-        let message = e.message().split_whitespace().collect::<Vec<_>>().join(" ");
-        VehicleError { file: file.to_path_buf(), line, key: None, message }
-    }
-}
 
 struct Check<'a> {
     path: &'a Path,
 }
 
-type R = Result<(), VehicleError>;
+type R = Result<(), InputError>;
 
 impl Check<'_> {
-    fn fail(&self, key: &str, message: String) -> VehicleError {
-        VehicleError::new(self.path, Some(key), &message)
+    fn fail(&self, key: &str, message: String) -> InputError {
+        InputError::new(self.path, message).key(key)
     }
 
     /// `lo <= v <= hi`, finite.

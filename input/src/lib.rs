@@ -1,0 +1,176 @@
+//! What every input file's error says: the file, the line or key (and its
+//! value) where that has a place, and what is wrong, on one line:
+//!
+//! ```text
+//! vehicles/x.toml:12: key `body.mass_kg`: -1250 is out of range: allowed 100 to 10000
+//! networks/n.toml: key `initial_soc_frac` = 1.5: must be between 0 and 1
+//! cycle.csv:3: not a finite number: `NaN`
+//! out/record.mf4: byte 4096: expected a ##CG block, found "\0\0\0\0"
+//! ```
+//!
+//! Vehicle files, cycle CSVs, network files, run files and records all
+//! report their errors as an [`InputError`].
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// Where in a file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Place {
+    /// A 1-based line of a text file.
+    Line(usize),
+    /// A byte offset of a binary file.
+    Byte(u64),
+}
+
+/// An input file that cannot be used. Displays as one line.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct InputError {
+    pub file: PathBuf,
+    /// Where in the file, if the error has a place there.
+    pub place: Option<Place>,
+    /// Dotted key (`battery.soc_min_frac`), where the error is about one value.
+    pub key: Option<String>,
+    /// The value given for `key`, where the message does not show it.
+    pub value: Option<String>,
+    pub message: String,
+}
+
+impl std::error::Error for InputError {}
+
+impl fmt::Display for InputError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.file.display())?;
+        match self.place {
+            Some(Place::Line(l)) => write!(f, ":{l}")?,
+            Some(Place::Byte(b)) => write!(f, ": byte {b}")?,
+            None => {}
+        }
+        if let Some(key) = &self.key {
+            write!(f, ": key `{key}`")?;
+        }
+        if let Some(v) = &self.value {
+            write!(f, " = {v}")?;
+        }
+        write!(f, ": {}", self.message)
+    }
+}
+
+impl InputError {
+    /// An error about the file as a whole.
+    pub fn new(file: &Path, message: impl Into<String>) -> InputError {
+        InputError { file: file.to_path_buf(), place: None, key: None, value: None, message: message.into() }
+    }
+
+    pub fn at_line(self, line: usize) -> InputError {
+        InputError { place: Some(Place::Line(line)), ..self }
+    }
+
+    pub fn at_byte(self, byte: u64) -> InputError {
+        InputError { place: Some(Place::Byte(byte)), ..self }
+    }
+
+    pub fn key(self, key: impl Into<String>) -> InputError {
+        InputError { key: Some(key.into()), ..self }
+    }
+
+    /// The line, if the error is at one.
+    pub fn line(&self) -> Option<usize> {
+        match self.place {
+            Some(Place::Line(l)) => Some(l),
+            _ => None,
+        }
+    }
+
+    /// The value of the key, shown as `key `k` = value`.
+    pub fn value(self, value: impl fmt::Display) -> InputError {
+        InputError { value: Some(value.to_string()), ..self }
+    }
+
+    /// A file that cannot be read: "no such file" or why not.
+    pub fn io(file: &Path, e: &std::io::Error) -> InputError {
+        let what = match e.kind() {
+            std::io::ErrorKind::NotFound => "no such file".to_string(),
+            _ => format!("cannot read it: {e}"),
+        };
+        InputError::new(file, what)
+    }
+
+    /// A TOML text that does not parse into its schema, at the line of the error.
+    pub fn toml(file: &Path, text: &str, e: &toml::de::Error) -> InputError {
+        let err = InputError::new(file, one_line(e.message()));
+        match e.span() {
+            Some(s) => err.at_line(text[..s.start.min(text.len())].matches('\n').count() + 1),
+            None => err,
+        }
+    }
+
+    /// The same error with its message prefixed: `what: message`.
+    pub fn context(self, what: impl fmt::Display) -> InputError {
+        InputError { message: format!("{what}: {}", self.message), ..self }
+    }
+}
+
+/// A message on one line (TOML's messages can span several).
+pub fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// Reads a TOML file into its schema (unknown keys are the schema's to
+/// refuse): an empty file, a missing one and a parse error each say so.
+pub fn load_toml<T: serde::de::DeserializeOwned>(path: &Path, empty_hint: &str) -> Result<(T, String), InputError> {
+    let text = std::fs::read_to_string(path).map_err(|e| InputError::io(path, &e))?;
+    parse_toml(&text, path, empty_hint).map(|v| (v, text))
+}
+
+/// Parses TOML text into its schema; `path` is used in messages.
+pub fn parse_toml<T: serde::de::DeserializeOwned>(text: &str, path: &Path, empty_hint: &str) -> Result<T, InputError> {
+    if text.trim().is_empty() {
+        return Err(InputError::new(path, format!("the file is empty; {empty_hint}")));
+    }
+    toml::from_str(text).map_err(|e| InputError::toml(path, text, &e))
+}
+
+/// Parses a unit's parameter table (`[units.UNIT.params]` of a network
+/// file) into its typed parameters; unknown keys are errors, as everywhere.
+/// `Err` names the table.
+pub fn params<T: serde::de::DeserializeOwned>(unit: &str, table: &toml::Table) -> Result<T, String> {
+    T::deserialize(toml::Value::Table(table.clone()))
+        .map_err(|e| format!("[units.{unit}.params]: {}", one_line(e.message())))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn one_line_with_every_place() {
+        let p = Path::new("n.toml");
+        assert_eq!(InputError::new(p, "the file is empty").to_string(), "n.toml: the file is empty");
+        let e = InputError::new(p, "must be between 0 and 1").key("initial_soc_frac").value(1.5);
+        assert_eq!(e.to_string(), "n.toml: key `initial_soc_frac` = 1.5: must be between 0 and 1");
+        assert_eq!(InputError::new(p, "x").at_line(3).key("a.b").to_string(), "n.toml:3: key `a.b`: x");
+        assert_eq!(InputError::new(p, "short").at_byte(64).to_string(), "n.toml: byte 64: short");
+    }
+
+    #[test]
+    fn toml_errors_name_their_line_and_missing_files_say_so() {
+        #[derive(Debug, serde::Deserialize)]
+        #[serde(deny_unknown_fields)]
+        #[allow(dead_code)]
+        struct S {
+            a: f64,
+        }
+        let p = Path::new("s.toml");
+        let e = parse_toml::<S>("a = 1.0\nb = 2\n", p, "").unwrap_err();
+        assert_eq!(e.line(), Some(2), "{e}");
+        assert!(e.to_string().contains("unknown field `b`"), "{e}");
+        assert!(!e.message.contains('\n'));
+        let e = parse_toml::<S>("  \n", p, "it needs `a`").unwrap_err();
+        assert_eq!(e.to_string(), "s.toml: the file is empty; it needs `a`");
+        let e = load_toml::<S>(Path::new("/no/such/s.toml"), "").unwrap_err();
+        assert_eq!(e.to_string(), "/no/such/s.toml: no such file");
+        let bad: Result<S, String> = params("hvc_ecu", &toml::from_str("z = 1").unwrap());
+        assert!(bad.unwrap_err().starts_with("[units.hvc_ecu.params]: unknown field `z`"));
+    }
+}
