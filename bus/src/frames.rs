@@ -1,12 +1,26 @@
 //! The frames. Field order is chosen so `#[repr(C)]` adds no padding (a test
 //! checks it): `tick`, then the `f64` signals, then `u32` fields in pairs.
 
-// iceoryx2's `ZeroCopySend` derive emits an `unsafe impl`: the frames are
-// `#[repr(C)]` plain data, which is what the trait requires.
+// `ZeroCopySend` is an `unsafe` trait: the frames are `#[repr(C)]` plain
+// data with no pointers, which is what it requires.
 #![allow(unsafe_code)]
 
 use crate::{FieldInfo, FieldKind, Frame};
-use iceoryx2::prelude::ZeroCopySend;
+
+/// Marks a `#[repr(C)]` plain-data type as sendable through shared memory
+/// under `$type_name` (what iceoryx2's derive does, without its macro crate).
+macro_rules! zero_copy {
+    ($name:ident, $type_name:literal) => {
+        // SAFETY: `$name` is `#[repr(C)]`, `Copy`, and holds only numbers and
+        // arrays of numbers: no pointers, handles or references.
+        unsafe impl iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend for $name {
+            unsafe fn type_name() -> &'static str {
+                $type_name
+            }
+        }
+    };
+}
+pub(crate) use zero_copy;
 
 macro_rules! frame {
     (
@@ -17,11 +31,11 @@ macro_rules! frame {
     ) => {
         $(#[$meta])*
         #[repr(C)]
-        #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-        #[type_name($type_name)]
+        #[derive(Debug, Clone, Copy, PartialEq, Default)]
         pub struct $name {
             $( $(#[$fmeta])* pub $field: $ty, )*
         }
+        zero_copy!($name, $type_name);
 
         impl Frame for $name {
             const NAME: &'static str = $short;
@@ -255,8 +269,7 @@ frame! {
 /// the plant's per-tick sample on the `bus` service: `Sensors(k)` and the
 /// controllers' frames of `k - 1`, exactly a controller's [`Inputs`].
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("bus::BusFrames")]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct BusFrames {
     pub sensors: Sensors,
     pub driver: DriverCmd,
@@ -265,203 +278,7 @@ pub struct BusFrames {
     pub mg1: Mg1Cmd,
     pub mg2: Mg2Cmd,
 }
-
-/// A unit's announcement before tick 0: who it is, which build, and the
-/// layout of the frames it was built with. Not a per-tick frame and not part
-/// of the interface hash, so that a unit of another build can still say so;
-/// its own layout is versioned in its type name.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("bus::Announce.v2")]
-pub struct Announce {
-    /// The unit's [`crate::INTERFACE_HASH`].
-    pub interface_hash: u64,
-    /// [`crate::FRAME_HASHES`]: one per frame, to tell which one differs.
-    pub frame_hashes: [u64; 6],
-    pub pid: u32,
-    /// [`crate::UnitId`] as its index in [`crate::UnitId::ALL`].
-    pub unit: u32,
-    pub binary_len: u32,
-    pub build_len: u32,
-    /// [`Announce::HELLO`] on start; [`Announce::READY`] once every port of
-    /// the unit exists (the plant starts tick 0 only when all are ready).
-    pub state: u32,
-    pub reserved: u32,
-    /// The executable's path, UTF-8, truncated to 256 bytes.
-    pub binary: [u8; 256],
-    /// A free-form build label (crate name and version).
-    pub build: [u8; 64],
-}
-
-impl Announce {
-    pub const HELLO: u32 = 0;
-    pub const READY: u32 = 1;
-
-    pub fn new(unit: crate::UnitId, pid: u32, binary: &str, build: &str) -> Announce {
-        let mut a = Announce {
-            interface_hash: crate::INTERFACE_HASH,
-            frame_hashes: crate::FRAME_HASHES,
-            pid,
-            unit: unit.index() as u32,
-            binary_len: 0,
-            build_len: 0,
-            state: Announce::HELLO,
-            reserved: 0,
-            binary: [0; 256],
-            build: [0; 64],
-        };
-        let b = truncate_utf8(binary, 256);
-        a.binary[..b.len()].copy_from_slice(b.as_bytes());
-        a.binary_len = b.len() as u32;
-        let b = truncate_utf8(build, 64);
-        a.build[..b.len()].copy_from_slice(b.as_bytes());
-        a.build_len = b.len() as u32;
-        a
-    }
-
-    pub fn binary(&self) -> String {
-        String::from_utf8_lossy(&self.binary[..(self.binary_len as usize).min(256)]).into_owned()
-    }
-
-    pub fn build(&self) -> String {
-        String::from_utf8_lossy(&self.build[..(self.build_len as usize).min(64)]).into_owned()
-    }
-
-    pub fn unit_id(&self) -> Option<crate::UnitId> {
-        crate::UnitId::ALL.get(self.unit as usize).copied()
-    }
-}
-
-fn truncate_utf8(s: &str, max: usize) -> &str {
-    let mut end = s.len().min(max);
-    while !s.is_char_boundary(end) {
-        end -= 1;
-    }
-    &s[..end]
-}
-
-/// The plant's progress, published now and then for whoever watches (the
-/// launcher's progress bar). Not part of the lockstep.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("bus::Progress.v1")]
-pub struct Progress {
-    /// Ticks simulated so far.
-    pub tick: u64,
-    pub ticks_total: u64,
-}
-
-/// The launcher tells a real-time plant that a unit's process has ended
-/// (liveness from outside: the plant declares it lost at once, without
-/// waiting for its misses). Not part of the lockstep.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("bus::UnitDown.v1")]
-pub struct UnitDown {
-    /// The unit's number ([`crate::UnitId::index`]).
-    pub unit: u32,
-    pub pid: u32,
-    /// Its exit status, or -1 when a signal ended it.
-    pub exit_code: i32,
-    /// The signal that ended it, or 0.
-    pub signal: i32,
-}
-
-/// Which process speaks for each unit, published by the launcher (history
-/// 1, so a process that starts late reads the latest). Per unit
-/// ([`crate::UnitId::index`]): `pid` from tick `since_tick` on, `prev_pid`
-/// before it; a pid of 0 names nobody (whoever runs as the unit speaks). A
-/// real-time controller publishes its frame of tick k only when the roster
-/// names it for k; one named before and no longer has been replaced and
-/// leaves. So a unit changes hands at a tick boundary both sides agree on.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
-#[type_name("bus::Roster.v1")]
-pub struct Roster {
-    pub since_tick: [u64; 6],
-    pub pid: [u32; 6],
-    pub prev_pid: [u32; 6],
-}
-
-impl Roster {
-    /// Who speaks for unit `i` on tick `k` (0: nobody named).
-    pub fn named(&self, i: usize, k: u64) -> u32 {
-        match (self.since_tick.get(i), self.pid.get(i), self.prev_pid.get(i)) {
-            (Some(&since), Some(&pid), Some(&prev)) => {
-                if k >= since {
-                    pid
-                } else {
-                    prev
-                }
-            }
-            _ => 0,
-        }
-    }
-}
-
-/// `launch swap`'s request to the launcher of a running real-time session:
-/// run `binary` as `unit` instead.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("bus::SwapRequest.v1")]
-pub struct SwapRequest {
-    pub request_id: u64,
-    pub unit: u32,
-    pub binary_len: u32,
-    /// The binary's absolute path, UTF-8.
-    pub binary: [u8; 1024],
-}
-
-impl SwapRequest {
-    /// `None` when the path does not fit.
-    pub fn new(request_id: u64, unit: crate::UnitId, binary: &str) -> Option<SwapRequest> {
-        if binary.len() > 1024 {
-            return None;
-        }
-        let mut r =
-            SwapRequest { request_id, unit: unit.index() as u32, binary_len: binary.len() as u32, binary: [0; 1024] };
-        r.binary[..binary.len()].copy_from_slice(binary.as_bytes());
-        Some(r)
-    }
-
-    pub fn binary(&self) -> String {
-        String::from_utf8_lossy(&self.binary[..(self.binary_len as usize).min(1024)]).into_owned()
-    }
-
-    pub fn unit_id(&self) -> Option<crate::UnitId> {
-        crate::UnitId::ALL.get(self.unit as usize).copied()
-    }
-}
-
-/// The launcher's answers to a [`SwapRequest`]: progress lines, then one
-/// that is final.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("bus::SwapReply.v1")]
-pub struct SwapReply {
-    pub request_id: u64,
-    /// [`SwapReply::PROGRESS`], [`SwapReply::DONE`] or [`SwapReply::FAILED`].
-    pub status: u32,
-    pub message_len: u32,
-    pub message: [u8; 512],
-}
-
-impl SwapReply {
-    pub const PROGRESS: u32 = 0;
-    pub const DONE: u32 = 1;
-    pub const FAILED: u32 = 2;
-
-    pub fn new(request_id: u64, status: u32, message: &str) -> SwapReply {
-        let m = truncate_utf8(message, 512);
-        let mut r = SwapReply { request_id, status, message_len: m.len() as u32, message: [0; 512] };
-        r.message[..m.len()].copy_from_slice(m.as_bytes());
-        r
-    }
-
-    pub fn message(&self) -> String {
-        String::from_utf8_lossy(&self.message[..(self.message_len as usize).min(512)]).into_owned()
-    }
-}
+zero_copy!(BusFrames, "bus::BusFrames");
 
 /// Vehicle mode, as in the report (Fig. 5.9): EV = 0, hybrid = 1.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -578,88 +395,4 @@ pub mod fault {
     pub const ENGINE_OVERSPEED: u32 = 1 << 7;
     /// A command arrived that was not a finite number; it was replaced by 0.
     pub const BAD_COMMAND: u32 = 1 << 8;
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn check_layout<F: Frame>() {
-        let sum: usize = F::FIELDS.iter().map(|f| f.ty.size()).sum();
-        assert_eq!(sum, std::mem::size_of::<F>(), "{} has padding", F::NAME);
-        assert_eq!(F::FIELDS[0].name, "tick", "{} must start with its tick", F::NAME);
-        for f in F::FIELDS {
-            assert!(crate::unit_of(f.name).is_some(), "{}.{} has no unit suffix", F::NAME, f.name);
-        }
-        let mut v = vec![0.0; F::FIELDS.len()];
-        F::default().write_values(&mut v);
-        assert!(v.iter().all(|x| *x == 0.0));
-    }
-
-    #[test]
-    fn frames_have_no_padding_a_tick_and_units() {
-        check_layout::<Sensors>();
-        check_layout::<DriverCmd>();
-        check_layout::<HvcCmd>();
-        check_layout::<EngineCmd>();
-        check_layout::<Mg1Cmd>();
-        check_layout::<Mg2Cmd>();
-    }
-
-    #[test]
-    fn values_follow_field_order() {
-        let f = EngineCmd {
-            tick: 7,
-            throttle_frac: 0.5,
-            torque_target_nm: 12.0,
-            fuel_enable_flag: 1,
-            engine_state_enum: 2,
-        };
-        let mut v = vec![0.0; EngineCmd::FIELDS.len()];
-        f.write_values(&mut v);
-        assert_eq!(v, vec![7.0, 0.5, 12.0, 1.0, 2.0]);
-        for (i, want) in v.iter().enumerate() {
-            assert_eq!(f.value(i), *want);
-        }
-        assert!(f.value(99).is_nan());
-    }
-
-    #[test]
-    fn frames_round_trip_through_their_bytes() {
-        let mut s =
-            Sensors { tick: 42, vehicle_speed_mps: 1.5, clutch_engaged_flag: 1, fault_bits: 7, ..Sensors::default() };
-        s.mg2_torque_nm = -12.25;
-        let mut b = Vec::new();
-        s.write_le_bytes(&mut b);
-        assert_eq!(b.len(), Sensors::SIZE);
-        assert_eq!(Sensors::read_le_bytes(&b), Some(s));
-        assert_eq!(Sensors::read_le_bytes(&b[1..]), None);
-        // the byte offsets are the struct's
-        let f = Sensors::FIELDS.iter().find(|f| f.name == "mg2_torque_nm").unwrap();
-        assert_eq!(&b[f.offset..f.offset + 8], &(-12.25f64).to_le_bytes());
-    }
-
-    #[test]
-    fn announce_carries_its_strings() {
-        let a = Announce::new(crate::UnitId::Mg2Ecu, 77, "/x/mg2_ecu", "mg2_ecu 0.1.0");
-        assert_eq!(a.binary(), "/x/mg2_ecu");
-        assert_eq!(a.build(), "mg2_ecu 0.1.0");
-        assert_eq!(a.unit_id(), Some(crate::UnitId::Mg2Ecu));
-        let long = "é".repeat(200);
-        assert!(Announce::new(crate::UnitId::Plant, 1, &long, "").binary().len() <= 256);
-    }
-
-    #[test]
-    fn hvc_state_round_trips() {
-        for s in [
-            HvcState::EvEngineOff,
-            HvcState::EngineStarting,
-            HvcState::EngineIdle,
-            HvcState::Hybrid,
-            HvcState::EngineStopping,
-        ] {
-            assert_eq!(HvcState::from_u32(s as u32), Some(s));
-        }
-        assert_eq!(HvcState::from_u32(42), None);
-    }
 }

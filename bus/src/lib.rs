@@ -18,18 +18,18 @@
 //! Before tick 0 the "previous" frames are the all-zero defaults (tick 0,
 //! every command zero).
 
+mod announce;
 mod audit;
-pub mod clock;
 mod frames;
 mod hash;
-pub mod net;
-pub mod run;
-pub mod unit;
+pub mod lockstep;
 mod units;
 
+pub use announce::{Announce, Roster, check_announcement, differing_frames, frames_that_differ, truncate_utf8};
 pub use audit::EnergyAudit;
 pub use frames::*;
 pub use hash::{FRAME_HASHES, FRAME_NAMES, INTERFACE_HASH, frame_hash, interface_description};
+pub use lockstep::ALL_LIVE;
 pub use units::unit_of;
 
 /// The fixed step of the network: 1 ms.
@@ -108,7 +108,9 @@ impl FieldInfo {
 }
 
 /// A frame: a fixed-layout record that crosses a process boundary.
-pub trait Frame: Copy + Default + std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static {
+pub trait Frame:
+    Copy + Default + std::fmt::Debug + iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend + 'static
+{
     /// Short name, used as the signal prefix in records (`sensors`, `hvc`, ...).
     const NAME: &'static str;
     /// The type name shared memory services see (`bus::Sensors`).
@@ -193,11 +195,29 @@ impl BusFrames {
 }
 
 /// A controller of the network: a plain struct stepped once per tick. It never
-/// names the transport; `bus`'s runner (or an in-process loop, or a replay)
-/// feeds it.
+/// names the transport; the transport's runner (or an in-process loop, or a
+/// replay) feeds it.
 pub trait Controller {
     type Output: Frame;
     const UNIT: UnitId;
     /// Computes this unit's frame for tick `inputs.sensors.tick`.
     fn step(&mut self, inputs: &Inputs<'_>) -> Self::Output;
+}
+
+/// The plant's side of a run, as the transport's barrier steps it.
+pub trait PlantSide {
+    /// `Sensors(k)` for the current tick.
+    fn sensors(&self) -> Sensors;
+    /// Applies the controllers' frames of tick `k` and advances to `k + 1`.
+    fn step(&mut self, frames: &BusFrames);
+    /// Makes the bus frame of the current tick `k` in `row`, which holds the
+    /// controller frames of `k - 1`: by default it sets `Sensors(k)`. A
+    /// replay puts the recorded frames there instead.
+    fn bus_frame(&mut self, row: &mut BusFrames) {
+        row.sensors = self.sensors();
+    }
+    /// Real time: puts the frames of the lost units (frame order) in their
+    /// safe state, in place, before they are recorded and applied. By
+    /// default nothing changes (their last frames are held).
+    fn safe_state(&self, _row: &mut BusFrames, _lost: [bool; 5]) {}
 }

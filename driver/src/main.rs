@@ -1,10 +1,10 @@
 //! The `driver` unit: the driver (PI + feed-forward over the run's drive cycle), as its own process in a network.
-//! `driver --run RUN.toml`; exit statuses in `bus::unit`.
+//! `driver --run RUN.toml`; exit statuses in `transport::unit`.
 
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    bus::unit::controller_main(driver::BUILD, |run| {
+    transport::unit::controller_main(driver::BUILD, |run| {
         let v = vehicle::Vehicle::load(&run.vehicle).map_err(|e| e.to_string())?;
         let cycle = driver::Cycle::by_name_or_path(&run.cycle).map_err(|e| e.to_string())?;
         driver::Driver::from_params(&v, cycle, &run.params(bus::UnitId::Driver))

@@ -4,7 +4,8 @@
 
 #[test]
 fn command_line_and_bad_input() {
-    if let Err(e) = bus::unit::check_binary_cli(std::path::Path::new(env!("CARGO_BIN_EXE_driver")), bus::UnitId::Driver)
+    if let Err(e) =
+        transport::unit::check_binary_cli(std::path::Path::new(env!("CARGO_BIN_EXE_driver")), bus::UnitId::Driver)
     {
         panic!("{e}");
     }

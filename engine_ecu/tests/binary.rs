@@ -4,9 +4,10 @@
 
 #[test]
 fn command_line_and_bad_input() {
-    if let Err(e) =
-        bus::unit::check_binary_cli(std::path::Path::new(env!("CARGO_BIN_EXE_engine_ecu")), bus::UnitId::EngineEcu)
-    {
+    if let Err(e) = transport::unit::check_binary_cli(
+        std::path::Path::new(env!("CARGO_BIN_EXE_engine_ecu")),
+        bus::UnitId::EngineEcu,
+    ) {
         panic!("{e}");
     }
 }

@@ -5,7 +5,7 @@
 #[test]
 fn command_line_and_bad_input() {
     if let Err(e) =
-        bus::unit::check_binary_cli(std::path::Path::new(env!("CARGO_BIN_EXE_hvc_ecu")), bus::UnitId::HvcEcu)
+        transport::unit::check_binary_cli(std::path::Path::new(env!("CARGO_BIN_EXE_hvc_ecu")), bus::UnitId::HvcEcu)
     {
         panic!("{e}");
     }
@@ -14,7 +14,7 @@ fn command_line_and_bad_input() {
 #[test]
 fn ecms_build_command_line_and_bad_input() {
     if let Err(e) =
-        bus::unit::check_binary_cli(std::path::Path::new(env!("CARGO_BIN_EXE_hvc_ecu_ecms")), bus::UnitId::HvcEcu)
+        transport::unit::check_binary_cli(std::path::Path::new(env!("CARGO_BIN_EXE_hvc_ecu_ecms")), bus::UnitId::HvcEcu)
     {
         panic!("{e}");
     }

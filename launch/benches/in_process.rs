@@ -18,7 +18,8 @@ use std::path::Path;
 use std::time::Instant;
 
 use launch::inprocess::InProcessNetwork;
-use launch::run::{Output, Overrides, RunSpec, run_in_process};
+use launch::inprocess::run_in_process;
+use launch::spec::{Output, Overrides, RunSpec};
 use record::SummaryBuilder;
 
 fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {

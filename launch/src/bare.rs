@@ -6,10 +6,10 @@ use std::path::Path;
 use std::process::ExitCode;
 use std::time::Instant;
 
-use bus::net::{PlantSide, run_controller, run_plant};
-use bus::unit::{EXIT_INPUT, exit_code, identity, load_run_from};
-use bus::{BusFrames, Controller, DriverCmd, EngineCmd, HvcCmd, Inputs, Mg1Cmd, Mg2Cmd, Sensors, UnitId};
-use iceoryx2::prelude::ipc;
+use bus::{BusFrames, Controller, DriverCmd, EngineCmd, HvcCmd, Inputs, Mg1Cmd, Mg2Cmd, PlantSide, Sensors, UnitId};
+use serde::{Deserialize, Serialize};
+use transport::unit::{EXIT_INPUT, exit_code, identity, load_run_from, write_probe};
+use transport::{Ipc, NetSettings, run_controller, run_plant};
 
 macro_rules! null {
     ($name:ident, $out:ident, $unit:expr) => {
@@ -48,24 +48,30 @@ impl PlantSide for NullPlant {
 
 const BUILD: &str = concat!("launch bare-unit ", env!("CARGO_PKG_VERSION"));
 
+/// What the bare plant writes to `bare.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct BareResult {
+    pub ticks: u64,
+    /// From tick 0 to the end.
+    pub wall_time_s: f64,
+}
+
 fn controller<C: Controller + Default>(path: &Path) -> ExitCode {
     let run = match load_run_from(C::UNIT, path) {
         Ok(r) => r,
         Err(c) => return c,
     };
     let mut c = C::default();
-    match run_controller::<ipc::Service, C>(&mut c, &bus::net::NetSettings::from_run(&run), &identity(C::UNIT, BUILD)) {
-        Ok(end) => {
-            if let Some(p) = end.probe
-                && let Err(e) = bus::unit::write_probe(&run, C::UNIT, &p)
-            {
-                eprintln!("bare {}: {e}", C::UNIT.name());
-                return ExitCode::from(1);
+    match run_controller::<Ipc, C>(&mut c, &NetSettings::from_run(&run), &identity(C::UNIT, BUILD)) {
+        Ok(end) => match end.probe.map(|p| write_probe(&run, C::UNIT, &p)) {
+            Some(Err(e)) => {
+                tracing::error!("{e}");
+                ExitCode::from(1)
             }
-            ExitCode::SUCCESS
-        }
+            _ => ExitCode::SUCCESS,
+        },
         Err(e) => {
-            eprintln!("bare {}: {e}", C::UNIT.name());
+            tracing::error!("{e}");
             ExitCode::from(exit_code(&e))
         }
     }
@@ -78,9 +84,9 @@ fn plant(path: &Path) -> ExitCode {
     };
     let mut p = NullPlant::default();
     let mut started = None;
-    let r = run_plant::<ipc::Service, _>(
+    let r = run_plant::<Ipc, _>(
         &mut p,
-        &bus::net::NetSettings::from_run(&run),
+        &NetSettings::from_run(&run),
         run.ticks,
         || {
             println!("ready");
@@ -97,23 +103,22 @@ fn plant(path: &Path) -> ExitCode {
     let wall = started.map(|t| t.elapsed().as_secs_f64()).unwrap_or(0.0);
     match r {
         Ok(end) => {
-            if let Some(p) = end.probe
-                && let Err(e) = bus::unit::write_probe(&run, UnitId::Plant, &p)
-            {
-                eprintln!("bare plant: {e}");
-                return ExitCode::from(1);
-            }
-            let json = format!("{{\"ticks\": {}, \"wall_time_s\": {wall}}}\n", run.ticks);
-            match std::fs::write(run.out_dir.join("bare.json"), json) {
+            let written = end.probe.map(|p| write_probe(&run, UnitId::Plant, &p)).unwrap_or(Ok(())).and_then(|()| {
+                let json = serde_json::to_string(&BareResult { ticks: run.ticks, wall_time_s: wall })
+                    .map_err(|e| e.to_string())?;
+                std::fs::write(run.out_dir.join("bare.json"), json + "\n")
+                    .map_err(|e| format!("writing bare.json: {e}"))
+            });
+            match written {
                 Ok(()) => ExitCode::SUCCESS,
                 Err(e) => {
-                    eprintln!("bare plant: writing bare.json: {e}");
+                    tracing::error!("{e}");
                     ExitCode::from(1)
                 }
             }
         }
         Err(e) => {
-            eprintln!("bare plant: {e}");
+            tracing::error!("{e}");
             ExitCode::from(exit_code(&e))
         }
     }
@@ -129,7 +134,7 @@ pub fn main(unit: &str, run: &Path) -> ExitCode {
         Some(UnitId::Mg1Ecu) => controller::<NullMg1>(run),
         Some(UnitId::Mg2Ecu) => controller::<NullMg2>(run),
         None => {
-            eprintln!("launch bare-unit: unknown unit `{unit}`");
+            tracing::error!("bare-unit: unknown unit `{unit}`");
             ExitCode::from(EXIT_INPUT)
         }
     }

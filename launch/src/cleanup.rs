@@ -102,7 +102,7 @@ fn remove_named(prefix: &str, root: &Path) -> usize {
 /// Cleans one run: iceoryx2's own dead-node cleanup first, then whatever
 /// files still carry the prefix.
 pub fn run(prefix: &str, root: &Path) {
-    let _ = bus::net::cleanup_dead_nodes(prefix, root);
+    let _ = transport::service::cleanup_dead_nodes(prefix, root);
     remove_named(prefix, root);
 }
 

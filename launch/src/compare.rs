@@ -10,7 +10,7 @@ use record::Summary;
 use serde::Serialize;
 
 use crate::Failure;
-use crate::run::{Output, Overrides, RunSpec};
+use crate::spec::{Output, Overrides, RunSpec};
 
 /// One figure of both runs.
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -238,9 +238,9 @@ pub fn compare(
         std::fs::create_dir_all(&out.dir)
             .map_err(|e| Failure::Input(format!("cannot create {}: {e}", out.dir.display())))?;
         if progress {
-            eprintln!("launch: running the {name} network into {}", out.dir.display());
+            tracing::info!("running the {name} network into {}", out.dir.display());
         }
-        crate::process::run_network(spec, &out, stop)
+        crate::supervise::run_network(spec, &out, stop)
     };
     let baseline = run(&baseline_spec, "baseline")?;
     let swapped = run(&swapped_spec, "swapped")?;

@@ -1,17 +1,25 @@
 //! The whole network in one process: the plant and the five controllers
 //! stepped by the tick contract of `bus` (each controller sees `Sensors(k)`
-//! and the other controllers' frames of `k - 1`).
+//! and the other controllers' frames of `k - 1`), recorded as the plant's
+//! process records a network.
 
 use std::collections::BTreeMap;
+use std::time::Instant;
 
-use bus::{BusFrames, Controller, UnitId};
+use bus::{BusFrames, Controller, INTERFACE_HASH, UnitId};
 use driver::{Cycle, Driver};
 use engine_ecu::EngineEcu;
 use hvc_ecu::HvcEcu;
 use mg1_ecu::Mg1Ecu;
 use mg2_ecu::Mg2Ecu;
 use plant::{Plant, PlantInputs};
+use record::Summary;
+use record::run::{RecordSetup, RunRecord};
+use record::summary::{ProcessInfo, RunInfo, write_json};
 use vehicle::Vehicle;
+
+use crate::Failure;
+use crate::spec::{Output, RunSpec};
 
 /// The six units of a network, in one process.
 #[derive(Debug)]
@@ -77,5 +85,72 @@ impl InProcessNetwork {
         let p = &self.prev;
         self.plant.step(&PlantInputs { hvc: &p.hvc, engine: &p.engine, mg1: &p.mg1, mg2: &p.mg2 });
         &self.prev
+    }
+}
+
+/// Runs the network in one process and writes `summary.json` and
+/// `record.mf4` (and `signals.csv`) to the output directory.
+pub fn run_in_process(spec: &RunSpec, out: &Output) -> Result<Summary, Failure> {
+    if spec.realtime {
+        return Err(Failure::Input(
+            "a real-time run paces the units' processes at 1 kHz; run it as a network (without --in-process)".into(),
+        ));
+    }
+    if let Some((u, b)) = spec.swapped().first() {
+        return Err(Failure::Input(format!(
+            "{} runs {}, another build: one process steps only this build's units; run it as a network (without --in-process)",
+            u.name(),
+            b.display()
+        )));
+    }
+    let mut net = spec.network().map_err(Failure::Input)?;
+    let mut rec = RunRecord::start(&record_setup(spec, out), spec.cycle.clone(), net.plant.sensors())?;
+    let bar = crate::progress::bar(spec.ticks, out.progress);
+    let started = Instant::now();
+    const REPORT_EVERY: u64 = 1 << 14;
+    for k in 0..spec.ticks {
+        rec.observe(net.tick())?;
+        if k % REPORT_EVERY == 0 {
+            crate::progress::update(&bar, k, started);
+        }
+    }
+    let wall = started.elapsed().as_secs_f64();
+    bar.finish_and_clear();
+    let (closed, summary) = rec.close();
+    closed?;
+    let exe = std::env::current_exe().map(|p| p.display().to_string()).unwrap_or_else(|_| "launch".into());
+    // every unit is this workspace's build of it, stepped inside `launch`
+    let processes = UnitId::ALL
+        .iter()
+        .map(|u| {
+            let build = format!("{} {} (in launch)", u.name(), env!("CARGO_PKG_VERSION"));
+            ProcessInfo::of(*u, std::process::id(), &exe, &build, INTERFACE_HASH)
+        })
+        .collect();
+    let info = RunInfo {
+        mode: "in_process".into(),
+        wait: "none (one process)".into(),
+        network: spec.network_path.display().to_string(),
+        processes,
+    };
+    let summary = summary.finish(net.plant.sensors(), net.plant.audit(), &spec.vehicle, &info, wall);
+    write_json(&out.dir, &summary)?;
+    Ok(summary)
+}
+
+fn record_setup(spec: &RunSpec, out: &Output) -> RecordSetup {
+    RecordSetup {
+        dir: out.dir.clone(),
+        vehicle_path: spec.vehicle_path.clone(),
+        vehicle_name: spec.vehicle.name().to_string(),
+        cycle_source: spec.cycle_source.clone(),
+        initial_soc_frac: spec.initial_soc_frac,
+        raster_ms: spec.raster_ms,
+        ticks: spec.ticks,
+        params: spec.units.iter().map(|(u, c)| (u.name().to_string(), c.params.clone())).collect(),
+        mdf: spec.record,
+        csv: spec.record_csv,
+        network: spec.network_path.display().to_string(),
+        how: "in one process".to_string(),
     }
 }

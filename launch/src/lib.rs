@@ -1,15 +1,29 @@
 //! The `launch` tool: runs a network of the plant and its ECUs from a network
-//! file, records every signal and writes the run's summary.
+//! file, records every signal and writes the run's summary; compares,
+//! replays, swaps, reports and measures.
+//!
+//! - [`cli`]: the command line; [`commands`]: what each command does.
+//! - [`spec`]: a network file and the command line resolved into what to run;
+//!   [`network`]: network files.
+//! - [`inprocess`]: the whole network in this one process.
+//! - [`supervise`]: the network as one process per unit, and the launcher's
+//!   watch over them (start, announcements, restarts, swaps, stop).
+//! - [`compare`], [`replay`], [`latency`], [`bare`]: what the other commands run.
 
 pub mod bare;
 pub mod cleanup;
+pub mod cli;
+pub mod commands;
 pub mod compare;
 pub mod inprocess;
 pub mod latency;
 pub mod network;
-pub mod process;
+pub mod progress;
 pub mod replay;
-pub mod run;
+pub mod spec;
+pub mod supervise;
+
+use std::path::{Path, PathBuf};
 
 /// A failure of the tool: bad input (exit 2) or a failure while running (exit 1).
 #[derive(Debug, thiserror::Error)]
@@ -32,4 +46,14 @@ impl Failure {
             Failure::Interrupted => 130,
         }
     }
+
+    /// A failure while running, from its message.
+    pub fn runtime(msg: impl std::fmt::Display) -> Failure {
+        Failure::Runtime(anyhow::anyhow!("{msg}"))
+    }
+}
+
+/// A path made absolute (against the working directory), as the units get it.
+pub fn abs(p: &Path) -> PathBuf {
+    std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf())
 }

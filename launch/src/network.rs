@@ -37,9 +37,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use bus::UnitId;
-use bus::run::{FaultSpec, WaitStrategy};
 use input::InputError;
 use serde::Deserialize;
+use transport::run::{FaultSpec, WaitStrategy};
 
 #[derive(Debug, Clone, Deserialize, PartialEq, Default)]
 #[serde(deny_unknown_fields)]
@@ -246,7 +246,7 @@ impl UnitEntry {
             return Err("[units.plant]: the plant holds the run's clock; it takes no `restart` or `fault`".into());
         }
         self.fault.validate().map_err(|e| format!("[units.{name}] fault: {e}"))?;
-        let have = bus::clock::available_cpus();
+        let have = transport::clock::available_cpus();
         if let Some(c) = self.cpus.iter().find(|c| !have.contains(c)) {
             return Err(format!("[units.{name}] cpus: CPU {c} is not one this process may run on ({have:?})"));
         }

@@ -7,8 +7,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
-use bus::run::FaultSpec;
 use record::mdf::{MdfFile, MdfReader};
+use transport::run::FaultSpec;
 
 mod common;
 use common::{json, launch, network_file, root, scratch, text};
@@ -91,7 +91,7 @@ fn a_killed_mg2_ecu_is_lost_safe_restarted_and_the_trace_followed_again() {
 }
 
 fn prefix_of(out: &Path) -> String {
-    let run = bus::run::RunFile::load(&out.join("run.toml")).unwrap();
+    let run = transport::run::RunFile::load(&out.join("run.toml")).unwrap();
     run.iceoryx_prefix
 }
 

@@ -61,7 +61,7 @@ fn summary(dir: &Path) -> serde_json::Value {
 }
 
 fn prefix_of(dir: &Path) -> String {
-    let run: bus::run::RunFile = bus::run::RunFile::load(&dir.join("run.toml")).unwrap();
+    let run: transport::run::RunFile = transport::run::RunFile::load(&dir.join("run.toml")).unwrap();
     run.iceoryx_prefix
 }
 

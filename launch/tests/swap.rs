@@ -86,7 +86,7 @@ fn the_ecms_hvc_swapped_in_runs_udds_charge_sustaining_and_beats_the_rules() {
     // each run kept its own record and summary
     for run in ["baseline", "swapped"] {
         assert!(d.join(run).join("record.mf4").exists() && d.join(run).join("summary.json").exists());
-        let prefix = bus::run::RunFile::load(&d.join(run).join("run.toml")).unwrap().iceoryx_prefix;
+        let prefix = transport::run::RunFile::load(&d.join(run).join("run.toml")).unwrap().iceoryx_prefix;
         let left = leftovers(&prefix);
         assert!(left.is_empty(), "{run}: left behind: {left:?}");
     }
@@ -164,7 +164,7 @@ fn every_bad_swap_gets_its_own_clear_error_before_tick_0_and_none_hangs() {
         assert!(!err.contains("panicked"), "{err}");
         // refused before tick 0: no summary; nothing left running or in shared memory
         assert!(!out.join("summary.json").exists(), "{swap}");
-        if let Ok(run) = bus::run::RunFile::load(&out.join("run.toml")) {
+        if let Ok(run) = transport::run::RunFile::load(&out.join("run.toml")) {
             let left = leftovers(&run.iceoryx_prefix);
             assert!(left.is_empty(), "{swap}: left behind: {left:?}");
             let left = processes_with(&out.join("run.toml").display().to_string());
@@ -210,7 +210,7 @@ fn replaying_each_unit_with_its_own_build_is_identical() {
         assert_eq!(r["ticks"], 30_000, "{unit}");
         assert_eq!(r["differing_ticks"], 0, "{unit}");
         assert_eq!(r["build"], format!("{unit} 0.1.0"));
-        let run = bus::run::RunFile::load(&out.join("run.toml")).unwrap();
+        let run = transport::run::RunFile::load(&out.join("run.toml")).unwrap();
         let left = leftovers(&run.iceoryx_prefix);
         assert!(left.is_empty(), "{unit}: left behind: {left:?}");
     }

@@ -1,10 +1,10 @@
 //! The `mg1_ecu` unit: the MG1 controller, as its own process in a network.
-//! `mg1_ecu --run RUN.toml`; exit statuses in `bus::unit`.
+//! `mg1_ecu --run RUN.toml`; exit statuses in `transport::unit`.
 
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    bus::unit::controller_main(concat!(env!("CARGO_PKG_NAME"), " ", env!("CARGO_PKG_VERSION")), |run| {
+    transport::unit::controller_main(concat!(env!("CARGO_PKG_NAME"), " ", env!("CARGO_PKG_VERSION")), |run| {
         let v = vehicle::Vehicle::load(&run.vehicle).map_err(|e| e.to_string())?;
         mg1_ecu::Mg1Ecu::from_params(&v, &run.params(bus::UnitId::Mg1Ecu))
     })

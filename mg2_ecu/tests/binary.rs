@@ -5,7 +5,7 @@
 #[test]
 fn command_line_and_bad_input() {
     if let Err(e) =
-        bus::unit::check_binary_cli(std::path::Path::new(env!("CARGO_BIN_EXE_mg2_ecu")), bus::UnitId::Mg2Ecu)
+        transport::unit::check_binary_cli(std::path::Path::new(env!("CARGO_BIN_EXE_mg2_ecu")), bus::UnitId::Mg2Ecu)
     {
         panic!("{e}");
     }

@@ -396,7 +396,7 @@ impl Plant {
     }
 }
 
-impl bus::net::PlantSide for Plant {
+impl bus::PlantSide for Plant {
     fn sensors(&self) -> Sensors {
         self.sensors
     }

@@ -4,7 +4,9 @@
 
 #[test]
 fn command_line_and_bad_input() {
-    if let Err(e) = bus::unit::check_binary_cli(std::path::Path::new(env!("CARGO_BIN_EXE_plant")), bus::UnitId::Plant) {
+    if let Err(e) =
+        transport::unit::check_binary_cli(std::path::Path::new(env!("CARGO_BIN_EXE_plant")), bus::UnitId::Plant)
+    {
         panic!("{e}");
     }
 }

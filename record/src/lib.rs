@@ -6,6 +6,8 @@
 pub mod context;
 pub mod csv;
 pub mod mdf;
+pub mod quantiles;
+pub mod run;
 pub mod summary;
 
 use std::path::{Path, PathBuf};

@@ -5,6 +5,8 @@ use std::collections::BTreeMap;
 use bus::EnergyAudit;
 use bus::{BusFrames, EngineMode, HvcState, Sensors, TICK_S, VehicleMode, fault, start_reason};
 use driver::Cycle;
+
+use crate::quantiles::Quantiles;
 use serde::{Deserialize, Serialize};
 use vehicle::{MPH_TO_MPS, Vehicle};
 
@@ -246,29 +248,21 @@ pub struct RealtimeSummary {
 }
 
 impl RealtimeSummary {
-    pub fn from_stats(s: &bus::net::RealtimeStats) -> RealtimeSummary {
+    pub fn from_stats(s: &bus::lockstep::RealtimeStats) -> RealtimeSummary {
         let names = bus::UnitId::CONTROLLERS.map(bus::UnitId::name);
-        let quantile_us = |v: &[u32], q: f64| {
-            if v.is_empty() {
-                return 0.0;
-            }
-            let mut v = v.to_vec();
-            v.sort_unstable();
-            let i = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1;
-            v[i] as f64 / 1000.0
-        };
+        let us = |ns: u64| ns as f64 / 1000.0;
         let units = names
             .iter()
             .enumerate()
             .map(|(i, n)| {
-                let r = &s.response_ns[i];
+                let r = Quantiles::of(s.response_ns[i].iter().map(|&v| v as u64));
                 let m = UnitMisses {
                     misses: s.misses[i],
                     longest_miss_run: s.longest_miss_run[i],
                     lost_ticks: s.lost_ticks[i],
-                    response_p50_us: quantile_us(r, 0.5),
-                    response_p99_us: quantile_us(r, 0.99),
-                    response_max_us: quantile_us(r, 1.0),
+                    response_p50_us: us(r.at(0.5)),
+                    response_p99_us: us(r.at(0.99)),
+                    response_max_us: us(r.max()),
                 };
                 (n.to_string(), m)
             })
@@ -284,15 +278,15 @@ impl RealtimeSummary {
                 detail: e.detail.clone(),
             })
             .collect();
-        let us = |q: f64| s.lateness_quantile_ns(q) as f64 / 1000.0;
+        let late = Quantiles::of(s.lateness_ns.iter().copied());
         RealtimeSummary {
             ticks: s.ticks,
             missed_tick_frac: if s.ticks > 0 { s.ticks_with_a_miss as f64 / s.ticks as f64 } else { 0.0 },
             units,
-            lateness_p50_us: us(0.5),
-            lateness_p99_us: us(0.99),
-            lateness_p999_us: us(0.999),
-            lateness_max_us: us(1.0),
+            lateness_p50_us: us(late.at(0.5)),
+            lateness_p99_us: us(late.at(0.99)),
+            lateness_p999_us: us(late.at(0.999)),
+            lateness_max_us: us(late.max()),
             events,
         }
     }
@@ -536,6 +530,15 @@ pub struct RunInfo {
     pub wait: String,
     pub network: String,
     pub processes: Vec<ProcessInfo>,
+}
+
+/// Writes `dir/summary.json`.
+/// Reads `dir/summary.json`.
+pub fn read_json(dir: &std::path::Path) -> anyhow::Result<Summary> {
+    use anyhow::Context;
+    let path = dir.join("summary.json");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))
 }
 
 /// Writes `dir/summary.json`.

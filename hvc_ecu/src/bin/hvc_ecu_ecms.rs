@@ -2,12 +2,12 @@
 //! (`hvc_ecu::ecms`), an alternate build of the `hvc_ecu` unit: the same
 //! statechart shell, the same frames, the same interface. Swap it in with
 //! `launch run NETWORK --swap hvc_ecu=target/release/hvc_ecu_ecms`.
-//! `hvc_ecu_ecms --run RUN.toml`; exit statuses in `bus::unit`.
+//! `hvc_ecu_ecms --run RUN.toml`; exit statuses in `transport::unit`.
 
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    bus::unit::controller_main(concat!("hvc_ecu_ecms ", env!("CARGO_PKG_VERSION")), |run| {
+    transport::unit::controller_main(concat!("hvc_ecu_ecms ", env!("CARGO_PKG_VERSION")), |run| {
         let v = vehicle::Vehicle::load(&run.vehicle).map_err(|e| e.to_string())?;
         hvc_ecu::HvcEcu::ecms_from_params(&v, &run.params(bus::UnitId::HvcEcu))
     })

@@ -59,7 +59,7 @@ pub fn leftovers(prefix: &str) -> Vec<PathBuf> {
     }
     let mut out = Vec::new();
     walk(Path::new("/dev/shm"), prefix, &mut out);
-    walk(Path::new(launch::process::IOX_ROOT), prefix, &mut out);
+    walk(Path::new(launch::supervise::IOX_ROOT), prefix, &mut out);
     out
 }
 

@@ -17,17 +17,20 @@
 //! answered on `swap_reply`, which `launch swap` prints.
 
 use std::path::{Path, PathBuf};
-use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use bus::net::{Control, SwapClient};
-use bus::run::RunFile;
-use bus::{Announce, INTERFACE_HASH, Roster, SwapReply, SwapRequest, UnitId};
-use iceoryx2::prelude::ipc;
-use nix::sys::signal::{Signal, kill};
+use bus::{Announce, INTERFACE_HASH, Roster, UnitId};
+use nix::sys::signal::kill;
 use nix::unistd::Pid;
+use transport::Ipc;
+use transport::messages::{SwapReply, SwapRequest};
+use transport::port::{Endpoint, Inbox, Outbox};
+use transport::run::RunFile;
+use transport::service::{ROSTER, SWAP, SWAP_REPLY};
 
-use super::{Unit, check_binary, check_interface, describe, spawn_logged, tail};
+use super::announce::{Unit, check_interface, wrong_unit};
+use super::check_binary;
+use super::child::{Child, Spawn, Start, describe};
 use crate::Failure;
 
 /// The new process takes over this many ticks after its announcement
@@ -46,9 +49,18 @@ struct Pending {
     from_tick: Option<u64>,
 }
 
+/// The launcher's ports of a real-time session: it publishes the
+/// [`Roster`], takes `launch swap`'s [`SwapRequest`]s and answers them.
+struct Control {
+    _endpoint: Endpoint<Ipc>,
+    roster: Outbox<Ipc, Roster>,
+    requests: Inbox<Ipc, SwapRequest>,
+    replies: Outbox<Ipc, SwapReply>,
+}
+
 /// The launcher's side of hot swaps (and the roster restarts update).
 pub(super) struct Swapper {
-    control: Control<ipc::Service>,
+    control: Control,
     roster: Roster,
     pending: Option<Pending>,
     swaps: u32,
@@ -60,7 +72,12 @@ const REPUBLISH_EVERY: Duration = Duration::from_millis(20);
 
 impl Swapper {
     pub(super) fn open(prefix: &str, root: &Path) -> Option<Swapper> {
-        match Control::<ipc::Service>::open(prefix, root, "launch_control") {
+        let control = (|| -> Result<Control, transport::NetError> {
+            let ep = Endpoint::<Ipc>::open(prefix, root, "launch_control")?;
+            let (roster, requests, replies) = (ep.outbox(&ROSTER)?, ep.inbox(&SWAP)?, ep.outbox(&SWAP_REPLY)?);
+            Ok(Control { _endpoint: ep, roster, requests, replies })
+        })();
+        match control {
             Ok(control) => Some(Swapper {
                 control,
                 roster: Roster::default(),
@@ -69,20 +86,24 @@ impl Swapper {
                 last_publish: Instant::now(),
             }),
             Err(e) => {
-                eprintln!("launch: `launch swap` will not reach this run: {e}");
+                tracing::warn!("`launch swap` will not reach this run: {e}");
                 None
             }
         }
     }
 
     fn say(&self, id: u64, status: u32, msg: &str) {
-        eprintln!("launch: {msg}");
-        self.control.reply(SwapReply::new(id, status, msg));
+        if status == SwapReply::FAILED {
+            tracing::warn!("{msg}");
+        } else {
+            tracing::info!("{msg}");
+        }
+        let _ = self.control.replies.send(SwapReply::new(id, status, msg));
     }
 
     /// Takes new requests: checks the binary and starts it as the unit.
     pub(super) fn requests(&mut self, units: &[Unit], ticking: bool, run_file: &Path, logs: &Path) {
-        for r in self.control.requests() {
+        for r in self.control.requests.drain().unwrap_or_default() {
             let id = r.request_id;
             if let Some(p) = &self.pending {
                 self.say(id, SwapReply::FAILED, &format!("swap refused: a swap of {} is in progress", p.new.id.name()));
@@ -115,8 +136,9 @@ impl Swapper {
             self.publish();
             self.swaps += 1;
             let log = logs.join(format!("{}.swap{}.log", unit.name(), self.swaps));
-            match spawn_logged(unit, &binary, &[], run_file, &log, Stdio::null()) {
+            match Child::spawn(Spawn::unit(unit.name(), &binary, &[], run_file, &log, Start::Swap)) {
                 Ok(new) => {
+                    let new = Unit::new(unit, new);
                     self.say(
                         id,
                         SwapReply::PROGRESS,
@@ -142,16 +164,11 @@ impl Swapper {
             return;
         };
         let (id, unit) = (p.request_id, p.new.id);
-        // its process group, and reaped
-        let stop = |u: &mut Unit| {
-            let _ = kill(Pid::from_raw(-(u.pid() as i32)), Signal::SIGKILL);
-            let _ = u.child.wait();
-        };
-        if let Some(st) = p.new.poll() {
-            let t = tail(&p.new.log, 6).join(" | ");
+        if let Some(st) = p.new.proc.poll() {
+            let t = p.new.proc.tail(6).join(" | ");
             let msg = format!(
                 "swap failed: {} (pid {}) {} before it took over; {} stays as it was; its stderr: {t}",
-                p.new.binary.display(),
+                p.new.proc.binary().display(),
                 p.new.pid(),
                 describe(&st),
                 unit.name()
@@ -162,22 +179,12 @@ impl Swapper {
         if p.from_tick.is_none() {
             for a in heard.iter().filter(|a| a.pid == p.new.pid()) {
                 let refused = if a.unit_id() != Some(unit) {
-                    let as_what =
-                        a.unit_id().map(|u| u.name().to_string()).unwrap_or_else(|| format!("unit number {}", a.unit));
-                    Some(format!(
-                        "refusing {} (pid {}, {}): it announced itself as {as_what} (build {}); the binary for {} must be a build of {}",
-                        unit.name(),
-                        p.new.pid(),
-                        p.new.binary.display(),
-                        a.build(),
-                        unit.name(),
-                        unit.name()
-                    ))
+                    Some(wrong_unit(&p.new, p.new.pid(), a, "").to_string())
                 } else {
                     check_interface(&p.new, a, "").err().map(|e| e.to_string())
                 };
                 if let Some(why) = refused {
-                    stop(&mut p.new);
+                    p.new.proc.kill();
                     self.say(id, SwapReply::FAILED, &format!("swap: {why}; {} stays as it was", unit.name()));
                     return;
                 }
@@ -203,11 +210,11 @@ impl Swapper {
                     break;
                 }
             }
-            if p.from_tick.is_none() && p.new.started.elapsed() > announce_limit {
-                stop(&mut p.new);
+            if p.from_tick.is_none() && p.new.proc.age() > announce_limit {
+                p.new.proc.kill();
                 let msg = format!(
                     "swap failed: {} (pid {}) did not announce itself within {:.1} s; {} stays as it was",
-                    p.new.binary.display(),
+                    p.new.proc.binary().display(),
                     p.new.pid(),
                     announce_limit.as_secs_f64(),
                     unit.name()
@@ -219,23 +226,19 @@ impl Swapper {
         if let Some(from) = p.from_tick {
             let old = &mut units[p.index];
             // the old process leaves by itself after the takeover tick; a lost one has nothing to hand over
-            let left = old.gone || old.poll().is_some();
+            let left = old.gone || old.proc.poll().is_some();
             let late = last_tick > from + LEAVE_TICKS;
             if left || late {
                 if !left {
-                    eprintln!(
-                        "launch: {} (pid {}) did not leave after tick {from}; stopping it",
-                        unit.name(),
-                        old.pid()
-                    );
-                    stop(old);
+                    tracing::warn!("{} (pid {}) did not leave after tick {from}; stopping it", unit.name(), old.pid());
+                    old.proc.kill();
                 }
                 let old_pid = old.pid();
                 let msg = format!(
                     "swapped: {} is pid {} ({}) from tick {from}; pid {old_pid} left",
                     unit.name(),
                     p.new.pid(),
-                    p.new.binary.display()
+                    p.new.proc.binary().display()
                 );
                 *old = p.new;
                 self.say(id, SwapReply::DONE, &msg);
@@ -270,8 +273,9 @@ impl Swapper {
 
     fn publish(&mut self) {
         self.last_publish = Instant::now();
-        if let Err(e) = self.control.publish_roster(&self.roster) {
-            eprintln!("launch: publishing the roster: {e}");
+        tracing::debug!("roster: {:?}", self.roster);
+        if let Err(e) = self.control.roster.send(self.roster) {
+            tracing::warn!("publishing the roster: {e}");
         }
     }
 
@@ -295,7 +299,7 @@ pub fn request(
     mut say: impl FnMut(&str),
 ) -> Result<String, Failure> {
     // a real-time session runs on this machine: this process takes only what it leaves idle
-    bus::clock::set_idle_priority();
+    transport::clock::set_idle_priority();
     let run_file = run_dir.join("run.toml");
     if !run_file.exists() {
         return Err(Failure::Input(format!(
@@ -325,13 +329,17 @@ pub fn request(
     let id = ((std::process::id() as u64) << 32) | nanos as u64;
     let req = SwapRequest::new(id, unit, &abs.display().to_string())
         .ok_or_else(|| Failure::Input(format!("{}: the path is longer than 1024 bytes", abs.display())))?;
-    let client = SwapClient::<ipc::Service>::open(&run.iceoryx_prefix, &run.iceoryx_root, "launch_swap")
-        .map_err(|e| Failure::Runtime(anyhow::anyhow!("connecting to the run: {e}")))?;
-    // the launcher's reply subscription must see the request's answers: send after subscribing
-    client.send(&req).map_err(|e| Failure::Runtime(anyhow::anyhow!("{e}")))?;
+    let connect = || -> Result<_, transport::NetError> {
+        let ep = Endpoint::<Ipc>::open(&run.iceoryx_prefix, &run.iceoryx_root, "launch_swap")?;
+        let (replies, requests) = (ep.inbox(&SWAP_REPLY)?, ep.outbox(&SWAP)?);
+        Ok((ep, replies, requests))
+    };
+    let (_ep, replies, requests) = connect().map_err(|e| Failure::runtime(format!("connecting to the run: {e}")))?;
+    // the reply subscription must see the request's answers: send after subscribing
+    requests.send(req).map_err(Failure::runtime)?;
     let t0 = Instant::now();
     loop {
-        for r in client.replies().into_iter().filter(|r| r.request_id == id) {
+        for r in replies.drain().map_err(Failure::runtime)?.into_iter().filter(|r| r.request_id == id) {
             let m = r.message();
             match r.status {
                 SwapReply::DONE => return Ok(m),

@@ -7,6 +7,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
+use bus::UnitId;
 use serde::{Deserialize, Serialize};
 
 /// How a unit waits for the next frame.
@@ -204,6 +205,11 @@ pub struct RunFile {
     pub units: BTreeMap<String, UnitRun>,
 }
 
+/// The default of [`RunFile::stall_timeout_s`].
+pub const DEFAULT_STALL_TIMEOUT_S: f64 = 10.0;
+/// The default of [`RunFile::announce_timeout_s`]: a unit of this project
+/// announces itself within milliseconds.
+pub const DEFAULT_ANNOUNCE_TIMEOUT_S: f64 = 5.0;
 /// The default of [`RunFile::lost_after_misses`].
 pub const DEFAULT_LOST_AFTER_MISSES: u64 = 20;
 
@@ -212,6 +218,53 @@ fn default_lost_after() -> u64 {
 }
 
 impl RunFile {
+    /// A run file of `ticks` ticks of `vehicle` over `cycle` (`udds` or a
+    /// CSV path) from `initial_soc_frac`, under the iceoryx2 `prefix` and
+    /// `root`, writing into `out_dir`, with no units yet and every other
+    /// setting at its default: lockstep, blocking waits, no record, a 1 ms
+    /// raster, this process as the launcher. The one place a run file is
+    /// made; callers set what differs.
+    pub fn new(
+        prefix: &str,
+        root: &Path,
+        vehicle: &Path,
+        cycle: &str,
+        initial_soc_frac: f64,
+        ticks: u64,
+        out_dir: &Path,
+    ) -> RunFile {
+        RunFile {
+            iceoryx_prefix: prefix.to_string(),
+            iceoryx_root: root.to_path_buf(),
+            launcher_pid: Some(std::process::id()),
+            network: String::new(),
+            vehicle: vehicle.to_path_buf(),
+            cycle: cycle.to_string(),
+            initial_soc_frac,
+            ticks,
+            out_dir: out_dir.to_path_buf(),
+            raster_ms: 1,
+            record_mdf: false,
+            record_csv: false,
+            wait: WaitStrategy::default(),
+            stall_timeout_s: DEFAULT_STALL_TIMEOUT_S,
+            announce_timeout_s: DEFAULT_ANNOUNCE_TIMEOUT_S,
+            latency_probe_ticks: 0,
+            max_wall_s: None,
+            realtime: false,
+            lost_after_misses: DEFAULT_LOST_AFTER_MISSES,
+            rt_priority: None,
+            units: BTreeMap::new(),
+        }
+    }
+
+    /// Adds a unit: its binary and parameters (unpinned, no faults).
+    pub fn with_unit(mut self, unit: UnitId, binary: &Path, params: toml::Table) -> RunFile {
+        let u = UnitRun { binary: binary.to_path_buf(), cpus: Vec::new(), params, fault: FaultSpec::default() };
+        self.units.insert(unit.name().to_string(), u);
+        self
+    }
+
     pub fn load(path: &Path) -> Result<RunFile, input::InputError> {
         input::load_toml(path, "a run file is written by `launch run`").map(|(r, _)| r)
     }
@@ -222,17 +275,17 @@ impl RunFile {
     }
 
     /// A unit's CPUs (empty: unpinned).
-    pub fn cpus(&self, unit: crate::UnitId) -> Vec<usize> {
+    pub fn cpus(&self, unit: UnitId) -> Vec<usize> {
         self.units.get(unit.name()).map(|u| u.cpus.clone()).unwrap_or_default()
     }
 
     /// A unit's injected faults (none when the network sets none).
-    pub fn fault(&self, unit: crate::UnitId) -> FaultSpec {
+    pub fn fault(&self, unit: UnitId) -> FaultSpec {
         self.units.get(unit.name()).map(|u| u.fault).unwrap_or_default()
     }
 
     /// A unit's parameters (empty when the network gives none).
-    pub fn params(&self, unit: crate::UnitId) -> toml::Table {
+    pub fn params(&self, unit: UnitId) -> toml::Table {
         self.units.get(unit.name()).map(|u| u.params.clone()).unwrap_or_default()
     }
 

@@ -1,9 +1,20 @@
 //! The runner and the barrier on threads over `local::Service`: the same
 //! network stepped sequentially and over the bus gives the same frames.
 
-use super::*;
-use crate::{Inputs, TICK_S};
+#![allow(clippy::unwrap_used)]
+
+use std::time::Duration;
+
+use bus::{
+    Announce, BusFrames, Controller, DriverCmd, EngineCmd, HvcCmd, INTERFACE_HASH, Inputs, Mg1Cmd, Mg2Cmd, PlantSide,
+    Sensors, TICK_S, UnitId, differing_frames,
+};
 use iceoryx2::prelude::local;
+
+use crate::port::Outbox;
+use crate::run::WaitStrategy;
+use crate::service::{ANNOUNCE, config, node};
+use crate::{ControllerEnd, NetError, NetSettings, run_controller, run_plant};
 
 /// A controller whose output mixes `Sensors(k)` with the other frames of
 /// `k - 1`, so any break of the tick contract changes the numbers.
@@ -193,13 +204,9 @@ fn a_unit_of_another_build_is_refused_before_tick_0() {
         // announce by hand, as another build would, and keep at it
         let cfg = config(&n2.prefix, &n2.root).unwrap();
         let node = node::<local::Service>(&cfg, "liar").unwrap();
-        let p = pubsub::<local::Service, Announce>(&node, "announce", 0, "bus::Announce.v2")
-            .unwrap()
-            .publisher_builder()
-            .create()
-            .unwrap();
+        let p = Outbox::create(&node, &ANNOUNCE).unwrap();
         for _ in 0..100 {
-            let _ = p.send_copy(bad);
+            let _ = p.send(bad);
             std::thread::sleep(Duration::from_millis(10));
         }
     });

@@ -1,21 +1,15 @@
-//! `launch run`: resolve the network and its overrides into a [`RunSpec`],
-//! and run it in one process ([`run_in_process`]) or as one process per
-//! unit ([`crate::process::run_network`]).
+//! What to run: the network file and the command line's overrides,
+//! resolved and checked into a [`RunSpec`] before anything starts. It runs
+//! in one process ([`crate::inprocess::run_in_process`]) or as one process
+//! per unit ([`crate::supervise::run_network`]).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
-use serde::Deserialize;
-
-use bus::run::WaitStrategy;
-use bus::{INTERFACE_HASH, TICK_S, TICKS_PER_S, UnitId};
+use bus::{TICKS_PER_S, UnitId};
 use driver::Cycle;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use record::context::RunContext;
-use record::mdf::FileInfo;
-use record::summary::{ProcessInfo, RunInfo, write_json};
-use record::{RecordOptions, Recorder, Summary, SummaryBuilder};
+use serde::Deserialize;
+use transport::run::{DEFAULT_ANNOUNCE_TIMEOUT_S, DEFAULT_STALL_TIMEOUT_S, WaitStrategy};
 use vehicle::Vehicle;
 
 use crate::Failure;
@@ -24,10 +18,6 @@ use crate::network::{Network, UnitConfig};
 
 /// Default record raster.
 pub const DEFAULT_RASTER_MS: u64 = 10;
-pub const DEFAULT_STALL_TIMEOUT_S: f64 = 10.0;
-/// How long a unit may take to announce itself after it is started (a unit
-/// of this project takes milliseconds).
-pub const DEFAULT_ANNOUNCE_TIMEOUT_S: f64 = 5.0;
 
 /// What to run, after the network file and the command line are combined.
 #[derive(Debug, Clone)]
@@ -84,7 +74,7 @@ pub struct Overrides {
     pub rt_priority: Option<u8>,
 }
 
-/// Parses `UNIT.KEY=VALUE`, a fault a unit injects (see [`bus::run::FaultSpec`]).
+/// Parses `UNIT.KEY=VALUE`, a fault a unit injects (see [`transport::run::FaultSpec`]).
 pub fn parse_fault(s: &str) -> Result<(UnitId, String, toml::Value), String> {
     let example = "e.g. mg2_ecu.kill_at_tick=5000, hvc_ecu.delay_us=300, mg1_ecu.drop_frac=0.01";
     let Some((lhs, value)) = s.split_once('=') else {
@@ -112,10 +102,14 @@ pub fn parse_fault(s: &str) -> Result<(UnitId, String, toml::Value), String> {
 }
 
 /// A unit's faults with `KEY = VALUE` set; `Err` names the key.
-fn with_fault(f: &bus::run::FaultSpec, key: &str, value: &toml::Value) -> Result<bus::run::FaultSpec, String> {
+fn with_fault(
+    f: &transport::run::FaultSpec,
+    key: &str,
+    value: &toml::Value,
+) -> Result<transport::run::FaultSpec, String> {
     let mut t = toml::Table::try_from(f).map_err(|e| e.to_string())?;
     t.insert(key.to_string(), value.clone());
-    bus::run::FaultSpec::deserialize(toml::Value::Table(t))
+    transport::run::FaultSpec::deserialize(toml::Value::Table(t))
         .map_err(|e| e.message().split_whitespace().collect::<Vec<_>>().join(" "))
 }
 
@@ -172,7 +166,7 @@ impl RunSpec {
                 return Err(Failure::Input(format!("--swap {}: given twice", u.name())));
             }
             swapped.push(*u);
-            crate::process::check_binary(*u, path, false)?;
+            crate::supervise::check_binary(*u, path, false)?;
             if let Some(c) = units.get_mut(u) {
                 c.binary = Some(path.clone());
             }
@@ -228,7 +222,7 @@ impl RunSpec {
             lost_after_misses: o
                 .lost_after_misses
                 .or(net.file.realtime.lost_after_misses)
-                .unwrap_or(bus::run::DEFAULT_LOST_AFTER_MISSES),
+                .unwrap_or(transport::run::DEFAULT_LOST_AFTER_MISSES),
             rt_priority: o.rt_priority.or(net.file.realtime.priority),
             vehicle,
             vehicle_path,
@@ -268,106 +262,4 @@ impl RunSpec {
 pub struct Output {
     pub dir: PathBuf,
     pub progress: bool,
-}
-
-/// The record options of a run.
-pub fn record_options(spec: &RunSpec, dir: &Path, mode: &str) -> Result<RecordOptions, Failure> {
-    let params = spec.units.iter().map(|(u, c)| (u.name().to_string(), c.params.clone())).collect();
-    let context = RunContext::gather(
-        &spec.vehicle_path,
-        &spec.cycle_source,
-        spec.initial_soc_frac,
-        spec.raster_ms,
-        spec.ticks,
-        params,
-    )?;
-    Ok(RecordOptions {
-        dir: dir.to_path_buf(),
-        raster_ms: spec.raster_ms,
-        mdf: spec.record,
-        csv: spec.record_csv,
-        info: FileInfo {
-            comment: format!(
-                "vehicle {}, cycle {}, network {}, {mode}",
-                spec.vehicle.name(),
-                spec.cycle.name,
-                spec.network_path.display()
-            ),
-            tool_version: env!("CARGO_PKG_VERSION").to_string(),
-            properties: vec![context.property()?],
-        },
-    })
-}
-
-/// Runs the network in one process and writes `summary.json` and
-/// `record.mf4` (and `signals.csv`) to the output directory.
-pub fn run_in_process(spec: &RunSpec, out: &Output) -> Result<Summary, Failure> {
-    if spec.realtime {
-        return Err(Failure::Input(
-            "a real-time run paces the units' processes at 1 kHz; run it as a network (without --in-process)".into(),
-        ));
-    }
-    if let Some((u, b)) = spec.swapped().first() {
-        return Err(Failure::Input(format!(
-            "{} runs {}, another build: one process steps only this build's units; run it as a network (without --in-process)",
-            u.name(),
-            b.display()
-        )));
-    }
-    let mut recorder = Recorder::create(&record_options(spec, &out.dir, "in one process")?)?;
-    let mut net = spec.network().map_err(Failure::Input)?;
-    let mut summary = SummaryBuilder::new(spec.cycle.clone(), net.plant.sensors());
-    let bar = progress_bar(spec.ticks, out.progress);
-    let started = Instant::now();
-    const REPORT_EVERY: u64 = 1 << 14;
-    for k in 0..spec.ticks {
-        let row = net.tick();
-        summary.observe(row);
-        recorder.observe(row)?;
-        if k % REPORT_EVERY == 0 {
-            update_bar(&bar, k, started);
-        }
-    }
-    let wall = started.elapsed().as_secs_f64();
-    bar.finish_and_clear();
-    recorder.finish()?;
-    let exe = std::env::current_exe().map(|p| p.display().to_string()).unwrap_or_else(|_| "launch".into());
-    // every unit is this workspace's build of it, stepped inside `launch`
-    let processes = UnitId::ALL
-        .iter()
-        .map(|u| {
-            let build = format!("{} {} (in launch)", u.name(), env!("CARGO_PKG_VERSION"));
-            ProcessInfo::of(*u, std::process::id(), &exe, &build, INTERFACE_HASH)
-        })
-        .collect();
-    let info = RunInfo {
-        mode: "in_process".into(),
-        wait: "none (one process)".into(),
-        network: spec.network_path.display().to_string(),
-        processes,
-    };
-    let summary = summary.finish(net.plant.sensors(), net.plant.audit(), &spec.vehicle, &info, wall);
-    write_json(&out.dir, &summary)?;
-    Ok(summary)
-}
-
-pub fn progress_bar(ticks: u64, show: bool) -> ProgressBar {
-    let bar = ProgressBar::with_draw_target(
-        Some(ticks),
-        if show { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() },
-    );
-    if let Ok(style) = ProgressStyle::with_template("{bar:40} {msg}") {
-        bar.set_style(style);
-    }
-    bar
-}
-
-pub fn update_bar(bar: &ProgressBar, k: u64, started: Instant) {
-    let wall = started.elapsed().as_secs_f64();
-    let sim = k as f64 * TICK_S;
-    let total = bar.length().unwrap_or(k.max(1)) as f64 * TICK_S;
-    let rtf = if wall > 0.0 { sim / wall } else { 0.0 };
-    let eta = if rtf > 0.0 { (total - sim) / rtf } else { 0.0 };
-    bar.set_position(k);
-    bar.set_message(format!("{sim:.0}/{total:.0} s simulated, {rtf:.0}x real time, ETA {eta:.1} s"));
 }

@@ -13,11 +13,11 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use bus::{Announce, Controller, UnitId};
 use iceoryx2::prelude::ipc;
 
-use crate::net::{NetError, NetSettings, run_controller};
 use crate::run::RunFile;
-use crate::{Announce, Controller, UnitId};
+use crate::{NetError, NetSettings, run_controller};
 
 pub const EXIT_RUNTIME: u8 = 1;
 pub const EXIT_INPUT: u8 = 2;
@@ -84,7 +84,7 @@ pub fn die_with_parent(launcher_pid: Option<u32>) {
     if let Some(pid) = launcher_pid {
         let _ = nix::sys::prctl::set_pdeathsig(nix::sys::signal::Signal::SIGTERM);
         if nix::unistd::getppid().as_raw() as u32 != pid {
-            eprintln!("launcher (pid {pid}) is gone; not starting");
+            tracing::warn!("launcher (pid {pid}) is gone; not starting");
             std::process::exit(EXIT_TERMINATED as i32);
         }
     }
@@ -102,15 +102,14 @@ pub fn load_run(unit: UnitId, build: &str) -> Result<RunFile, ExitCode> {
 /// Reads a run file (status 2 on bad input) and ties this process's life to
 /// the launcher's.
 pub fn load_run_from(unit: UnitId, path: &std::path::Path) -> Result<RunFile, ExitCode> {
-    // iceoryx2 logs to stderr at Info; the unit reports what matters itself
-    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
+    crate::log::init(unit.name());
     let run = RunFile::load(path).map_err(|e| {
-        eprintln!("{}: {e}", unit.name());
+        tracing::error!("{e}");
         ExitCode::from(EXIT_INPUT)
     })?;
     die_with_parent(run.launcher_pid);
     if let Err(e) = crate::clock::pin(&run.cpus(unit)) {
-        eprintln!("{}: {e}", unit.name());
+        tracing::error!("{e}");
         return Err(ExitCode::from(EXIT_INPUT));
     }
     if run.realtime
@@ -118,7 +117,7 @@ pub fn load_run_from(unit: UnitId, path: &std::path::Path) -> Result<RunFile, Ex
         && let Err(e) = crate::clock::set_fifo_priority(p)
     {
         // where the OS does not allow it, the run goes on and says so
-        eprintln!("{}: {e}", unit.name());
+        tracing::warn!("{e}");
     }
     Ok(run)
 }
@@ -149,7 +148,7 @@ pub fn controller_main<C: Controller>(build: &str, make: impl FnOnce(&RunFile) -
     let mut ctl = match make(&run) {
         Ok(c) => c,
         Err(e) => {
-            eprintln!("{}: {e}", unit.name());
+            tracing::error!("{e}");
             return ExitCode::from(EXIT_INPUT);
         }
     };
@@ -163,13 +162,13 @@ pub fn controller_main<C: Controller>(build: &str, make: impl FnOnce(&RunFile) -
     match run_controller::<ipc::Service, C>(&mut ctl, &net, &identity(unit, build)) {
         Ok(end) => match end.probe.map(|p| write_probe(&run, unit, &p)) {
             Some(Err(e)) => {
-                eprintln!("{}: {e}", unit.name());
+                tracing::error!("{e}");
                 ExitCode::from(EXIT_RUNTIME)
             }
             _ => ExitCode::SUCCESS,
         },
         Err(e) => {
-            eprintln!("{}: {e}", unit.name());
+            tracing::error!("{e}");
             ExitCode::from(exit_code(&e))
         }
     }
@@ -204,36 +203,11 @@ pub fn check_binary_cli(binary: &std::path::Path, unit: UnitId) -> Result<(), St
     expect(&["--run", bad.to_str().unwrap_or("")], EXIT_INPUT as i32, "bad.toml")?;
     // a run file whose parameters for this unit are wrong
     let vehicle = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../vehicles/seed-2013.toml");
-    let mut units = std::collections::BTreeMap::new();
     let mut params = toml::Table::new();
     params.insert("no_such_param".into(), toml::Value::Integer(1));
-    units.insert(
-        unit.name().to_string(),
-        crate::run::UnitRun { binary: binary.to_path_buf(), cpus: Vec::new(), params, fault: Default::default() },
-    );
-    let rf = RunFile {
-        iceoryx_prefix: format!("hevcli_{}_", std::process::id()),
-        iceoryx_root: dir.clone(),
-        launcher_pid: None,
-        network: "test".into(),
-        vehicle,
-        cycle: "udds".into(),
-        initial_soc_frac: 0.65,
-        ticks: 10,
-        out_dir: dir.clone(),
-        raster_ms: 10,
-        record_mdf: false,
-        record_csv: false,
-        wait: crate::run::WaitStrategy::default(),
-        stall_timeout_s: 1.0,
-        announce_timeout_s: 1.0,
-        latency_probe_ticks: 0,
-        max_wall_s: None,
-        realtime: false,
-        lost_after_misses: crate::run::DEFAULT_LOST_AFTER_MISSES,
-        rt_priority: None,
-        units,
-    };
+    let prefix = format!("hevcli_{}_", std::process::id());
+    let mut rf = RunFile::new(&prefix, &dir, &vehicle, "udds", 0.65, 10, &dir).with_unit(unit, binary, params);
+    (rf.launcher_pid, rf.network, rf.stall_timeout_s, rf.announce_timeout_s) = (None, "test".into(), 1.0, 1.0);
     let path = dir.join("run.toml");
     rf.save(&path).map_err(|e| e.to_string())?;
     expect(&["--run", path.to_str().unwrap_or("")], EXIT_INPUT as i32, "no_such_param")?;

@@ -1,0 +1,467 @@
+//! The decisions of the tick contract, with no transport and no clock: the
+//! checks of the frames a unit receives, the plant's roll call before tick
+//! 0, and (real time) its account of misses, losses and rejoins, fed one
+//! tick at a time. A transport carries the frames and measures the time;
+//! what they mean is decided here.
+
+use std::fmt;
+
+use crate::{Announce, BusFrames, Roster, UnitId, check_announcement};
+
+/// Why a unit is refused or a run cannot go on.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Breach {
+    /// A unit the run will not take (another build, another unit's claim).
+    Refused(String),
+    /// A frame the tick contract does not allow (a lost, stale or repeated one).
+    Protocol(String),
+}
+
+impl fmt::Display for Breach {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Breach::Refused(m) => f.write_str(m),
+            Breach::Protocol(m) => write!(f, "protocol error: {m}"),
+        }
+    }
+}
+
+impl std::error::Error for Breach {}
+
+/// Which controllers (frame order) are live processes of a run.
+pub type Live = [bool; 5];
+
+/// Every controller is a live process.
+pub const ALL_LIVE: Live = [true; 5];
+
+fn is_live(live: &Live, u: UnitId) -> bool {
+    u != UnitId::Plant && live[u.index() - 1]
+}
+
+/// A controller's check of the bus frame it got for tick `k` (`n` of them
+/// since the last): in lockstep exactly one, `Sensors(k)` with every
+/// controller frame of `k - 1`; in real time the newest, of `k` or later.
+pub fn check_bus_frame(f: &BusFrames, k: u64, n: usize, realtime: bool) -> Result<(), Breach> {
+    if realtime {
+        if f.sensors.tick < k {
+            return Err(Breach::Protocol(format!(
+                "expected the bus frame of tick {k} or later, got Sensors({})",
+                f.sensors.tick
+            )));
+        }
+        return Ok(());
+    }
+    let prev = k.saturating_sub(1);
+    let ticks = [f.driver.tick, f.hvc.tick, f.engine.tick, f.mg1.tick, f.mg2.tick];
+    if n != 1 || f.sensors.tick != k || ticks.iter().any(|&t| t != prev) {
+        return Err(Breach::Protocol(format!(
+            "expected the bus frame of tick {k} (controller frames of {prev}), got {n} frame(s), the last with Sensors({}) and controller ticks {ticks:?}",
+            f.sensors.tick
+        )));
+    }
+    Ok(())
+}
+
+/// The plant's check of a controller frame (`name`, of tick `tick`) while it
+/// collects tick `k`: `Ok(true)` takes it, `Ok(false)` drops it (real time:
+/// it came after its deadline, and was held).
+pub fn accept_frame(name: &str, tick: u64, k: u64, already: bool, realtime: bool) -> Result<bool, Breach> {
+    if realtime && tick < k {
+        return Ok(false);
+    }
+    if tick != k || already {
+        return Err(Breach::Protocol(format!("unexpected `{name}` frame of tick {tick} while collecting tick {k}")));
+    }
+    Ok(true)
+}
+
+/// Whether the frames of a tick are complete: every controller's is in or
+/// waived, and every lost one that may rejoin is in, unless the tick's
+/// deadline has passed.
+pub fn complete(got: [bool; 5], waived: [bool; 5], rejoinable: [bool; 5], past_deadline: bool) -> bool {
+    (0..5).all(|i| got[i] || waived[i]) && ((0..5).all(|i| got[i] || !rejoinable[i]) || past_deadline)
+}
+
+/// The plant's roll call before tick 0: every live unit announces itself
+/// ready, with this network's interface, once per unit.
+#[derive(Debug, Clone)]
+pub struct RollCall {
+    live: Live,
+    heard: [Option<Announce>; 6],
+}
+
+impl RollCall {
+    pub fn new(live: Live) -> RollCall {
+        RollCall { live, heard: [None; 6] }
+    }
+
+    /// Takes an announcement; `Err` refuses the run.
+    pub fn hear(&mut self, a: &Announce) -> Result<(), Breach> {
+        let unit = check_announcement(a)?;
+        if unit == UnitId::Plant {
+            return Err(Breach::Refused(format!(
+                "a second plant announced itself (pid {}, binary {})",
+                a.pid,
+                a.binary()
+            )));
+        }
+        if !is_live(&self.live, unit) {
+            let expected: Vec<&str> =
+                UnitId::ALL.iter().filter(|u| is_live(&self.live, **u)).map(|u| u.name()).collect();
+            return Err(Breach::Refused(format!(
+                "{} announced itself (pid {}, binary {}, build {}), but this run expects only {}",
+                unit.name(),
+                a.pid,
+                a.binary(),
+                a.build(),
+                expected.join(", ")
+            )));
+        }
+        if let Some(prev) = &self.heard[unit.index()]
+            && prev.pid != a.pid
+        {
+            return Err(Breach::Refused(format!(
+                "two processes claim {}: pid {} ({}) and pid {} ({})",
+                unit.name(),
+                prev.pid,
+                prev.binary(),
+                a.pid,
+                a.binary()
+            )));
+        }
+        self.heard[unit.index()] = Some(*a);
+        Ok(())
+    }
+
+    /// The live units not yet ready (empty: tick 0 may start).
+    pub fn missing(&self) -> Vec<&'static str> {
+        UnitId::CONTROLLERS
+            .iter()
+            .filter(|u| is_live(&self.live, **u) && self.heard[u.index()].is_none_or(|a| a.state != Announce::READY))
+            .map(|u| u.name())
+            .collect()
+    }
+
+    /// The announcements heard, in unit order.
+    pub fn announcements(&self) -> Vec<Announce> {
+        self.heard.iter().flatten().copied().collect()
+    }
+}
+
+/// Something that happened to a unit during a real-time run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NetEvent {
+    /// The tick it happened on (a loss: the first tick of the safe state; a
+    /// rejoin: the first tick of the unit's own frames again).
+    pub tick: u64,
+    pub unit: UnitId,
+    pub kind: NetEventKind,
+    pub detail: String,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NetEventKind {
+    /// Declared lost: its safe state applies from this tick.
+    Lost,
+    /// Its frames are back: the safe state ends at this tick.
+    Rejoined,
+    /// A process announced itself as the unit during the run (a restart or
+    /// a swap), with this network's interface.
+    Announced,
+    /// A process announced itself as the unit during the run and was refused.
+    Refused,
+    /// The roster hands the unit to another process from this tick (a swap).
+    HandedOver,
+}
+
+impl NetEventKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            NetEventKind::Lost => "lost",
+            NetEventKind::Rejoined => "rejoined",
+            NetEventKind::Announced => "announced",
+            NetEventKind::Refused => "refused",
+            NetEventKind::HandedOver => "handover",
+        }
+    }
+}
+
+impl fmt::Display for NetEvent {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{} {} at tick {}: {}", self.unit.name(), self.kind.name(), self.tick, self.detail)?;
+        if self.kind == NetEventKind::Lost {
+            f.write_str("; its safe state applies")?;
+        }
+        Ok(())
+    }
+}
+
+/// A real-time run's account, per controller (frame order): ticks whose
+/// frame was not in by its deadline (its last frame held) and the longest
+/// run of them, ticks lost, and how long after the bus frame its frames
+/// came; each tick's lateness (how long after its deadline the plant sent
+/// its bus frame); and what happened to the units.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RealtimeStats {
+    pub ticks: u64,
+    pub misses: [u64; 5],
+    pub longest_miss_run: [u64; 5],
+    /// Ticks on which at least one controller (not lost) missed.
+    pub ticks_with_a_miss: u64,
+    /// Ticks each unit was lost (the plant applied its safe state).
+    pub lost_ticks: [u64; 5],
+    /// Per unit, per answered tick: its frame's arrival after the bus frame (ns).
+    pub response_ns: [Vec<u32>; 5],
+    pub lateness_ns: Vec<u64>,
+    /// Wall time from tick 0's deadline to the end of the last tick's period.
+    pub span_ns: u64,
+    pub events: Vec<NetEvent>,
+}
+
+/// What a real-time tick ends with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TickEnd {
+    /// Controllers whose frame was held (bit i: frame order).
+    pub held_bits: u32,
+    /// Controllers lost now: the plant applies their safe state.
+    pub lost: [bool; 5],
+    pub lost_bits: u32,
+    /// Ticks in a row on which no unit that is not lost answered.
+    pub silent_ticks: u64,
+}
+
+/// The real-time plant's account of its units, fed one tick at a time. A
+/// unit is lost when the launcher reports its process gone, or after
+/// `lost_after` consecutive misses of its own: ticks on which the plant was
+/// on time and most of the other units answered (several missing together,
+/// or a late plant, is the machine stalling, nobody's loss). A lost unit's
+/// first frame on time rejoins it.
+#[derive(Debug, Clone)]
+pub struct Liveness {
+    live: Live,
+    lost_after: u64,
+    miss_run: [u64; 5],
+    own_miss_run: [u64; 5],
+    silent_run: u64,
+    /// The tick each lost unit was lost at.
+    lost: [Option<u64>; 5],
+    /// Per unit: the hand-over last reported (pid, tick).
+    handed: [(u32, u64); 6],
+    heard: Vec<Announce>,
+    later: Vec<Announce>,
+    pub stats: RealtimeStats,
+}
+
+impl Liveness {
+    /// `heard`: the announcements of the roll call.
+    pub fn new(live: Live, lost_after: u64, heard: Vec<Announce>, ticks: usize) -> Liveness {
+        let stats = RealtimeStats {
+            lateness_ns: Vec::with_capacity(ticks),
+            response_ns: std::array::from_fn(|_| Vec::with_capacity(ticks)),
+            ..RealtimeStats::default()
+        };
+        Liveness {
+            live,
+            lost_after: lost_after.max(1),
+            miss_run: [0; 5],
+            own_miss_run: [0; 5],
+            silent_run: 0,
+            lost: [None; 5],
+            handed: [(0, 0); 6],
+            heard,
+            later: Vec::new(),
+            stats,
+        }
+    }
+
+    /// Frames not waited for: controllers not live, and lost ones.
+    pub fn waived(&self) -> [bool; 5] {
+        std::array::from_fn(|i| !self.live[i] || self.lost[i].is_some())
+    }
+
+    /// Lost controllers whose frames are still taken (and waited for until the deadline).
+    pub fn rejoinable(&self) -> [bool; 5] {
+        std::array::from_fn(|i| self.live[i] && self.lost[i].is_some())
+    }
+
+    fn event(&mut self, tick: u64, unit: UnitId, kind: NetEventKind, detail: String) {
+        self.stats.events.push(NetEvent { tick, unit, kind, detail });
+    }
+
+    /// An announcement heard during the run on tick `k`: a restarted or
+    /// swapped-in process of a live unit, checked as before tick 0 (an
+    /// event either way; a refused process's frames cannot reach the plant,
+    /// its frame services refuse it).
+    pub fn announced(&mut self, a: &Announce, k: u64) {
+        let known = self.heard.iter().chain(&self.later).any(|h| h.pid == a.pid);
+        if known || a.state != Announce::READY {
+            return;
+        }
+        let (unit, kind, detail) = match check_announcement(a) {
+            Ok(u) if is_live(&self.live, u) => (
+                u,
+                NetEventKind::Announced,
+                format!(
+                    "pid {}, binary {}, build {}, interface {:016x} (this network's)",
+                    a.pid,
+                    a.binary(),
+                    a.build(),
+                    a.interface_hash
+                ),
+            ),
+            Ok(u) => {
+                (u, NetEventKind::Refused, format!("pid {} ({}): not a unit this run has live", a.pid, a.binary()))
+            }
+            Err(e) => (a.unit_id().unwrap_or(UnitId::Plant), NetEventKind::Refused, e.to_string()),
+        };
+        self.event(k, unit, kind, detail);
+        self.later.push(*a);
+    }
+
+    /// The roster on tick `k`: a hand-over it names from a tick reached is an event.
+    pub fn roster(&mut self, r: &Roster, k: u64) {
+        for u in UnitId::CONTROLLERS {
+            let i = u.index();
+            let (pid, prev, since) = (r.pid[i], r.prev_pid[i], r.since_tick[i]);
+            if prev != 0 && pid != 0 && k >= since && self.handed[i] != (pid, since) {
+                self.handed[i] = (pid, since);
+                self.event(
+                    since,
+                    u,
+                    NetEventKind::HandedOver,
+                    format!("from pid {prev} to pid {pid} from tick {since}"),
+                );
+            }
+        }
+    }
+
+    /// The launcher saw the process `pid` of unit number `unit` end (`how`):
+    /// lost on tick `k`, if it is the unit's current process.
+    pub fn down(&mut self, unit: u32, pid: u32, how: &str, k: u64) {
+        let Some(u) = UnitId::ALL.get(unit as usize).copied().filter(|u| is_live(&self.live, *u)) else {
+            return;
+        };
+        let i = u.index() - 1;
+        let current = self.later.iter().rev().chain(self.heard.iter()).find(|a| a.unit_id() == Some(u));
+        if self.lost[i].is_some() || current.is_some_and(|a| a.pid != pid) {
+            return;
+        }
+        self.event(k, u, NetEventKind::Lost, format!("its process (pid {pid}) {how}"));
+        self.lost[i] = Some(k);
+    }
+
+    /// The end of tick `k`'s wait: which frames are in (`got`), when they
+    /// came after the bus frame (`arrived_ns`), and whether the plant sent
+    /// the bus frame on time.
+    pub fn end_tick(&mut self, k: u64, got: [bool; 5], arrived_ns: [u32; 5], on_time: bool) -> TickEnd {
+        self.stats.ticks += 1;
+        let lost_before = self.lost;
+        let live = self.live;
+        let answered = |i: usize| {
+            let others = (0..5).filter(|&j| j != i && live[j] && lost_before[j].is_none());
+            let (n, yes) = others.fold((0, 0), |(n, y), j| (n + 1, y + got[j] as u32));
+            on_time && n > 0 && 2 * yes > n
+        };
+        let mut any_miss = false;
+        let mut held_bits = 0u32;
+        for (i, u) in UnitId::CONTROLLERS.into_iter().enumerate().filter(|(i, _)| live[*i]) {
+            if got[i] {
+                if let Some(at) = self.lost[i].take() {
+                    self.event(
+                        k,
+                        u,
+                        NetEventKind::Rejoined,
+                        format!("its frames are back after {} ticks lost", k - at),
+                    );
+                }
+                self.miss_run[i] = 0;
+                self.own_miss_run[i] = 0;
+                self.stats.response_ns[i].push(arrived_ns[i]);
+                continue;
+            }
+            held_bits |= 1 << i;
+            if self.lost[i].is_some() {
+                self.stats.lost_ticks[i] += 1;
+                continue;
+            }
+            any_miss = true;
+            self.stats.misses[i] += 1;
+            self.miss_run[i] += 1;
+            self.stats.longest_miss_run[i] = self.stats.longest_miss_run[i].max(self.miss_run[i]);
+            if answered(i) {
+                self.own_miss_run[i] += 1;
+            }
+            if self.own_miss_run[i] >= self.lost_after {
+                let detail = format!(
+                    "{} consecutive deadlines missed while the plant was on time and most others answered",
+                    self.own_miss_run[i]
+                );
+                self.event(k, u, NetEventKind::Lost, detail);
+                self.lost[i] = Some(k);
+                self.stats.lost_ticks[i] += 1;
+            }
+        }
+        self.stats.ticks_with_a_miss += any_miss as u64;
+        let alive = (0..5).any(|i| live[i] && self.lost[i].is_none());
+        let silent = (0..5).all(|i| !live[i] || self.lost[i].is_some() || !got[i]);
+        self.silent_run = if alive && silent { self.silent_run + 1 } else { 0 };
+        let lost: [bool; 5] = std::array::from_fn(|i| self.lost[i].is_some());
+        let lost_bits = (0..5).filter(|&i| lost[i]).fold(0u32, |b, i| b | 1 << i);
+        TickEnd { held_bits, lost, lost_bits, silent_ticks: self.silent_run }
+    }
+
+    /// The account, and the processes that announced themselves during the run.
+    pub fn finish(self) -> (RealtimeStats, Vec<Announce>) {
+        (self.stats, self.later)
+    }
+}
+
+/// What a real-time controller process does with its frame of a tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Voice {
+    /// The roster names it (or names nobody and it was there first): send.
+    Speak,
+    /// Another process speaks for the unit: step in its shadow, send nothing.
+    Silent,
+    /// It spoke and has been replaced this long: leave.
+    Leave,
+}
+
+/// Who speaks for a unit, as one of its processes sees the [`Roster`]: so
+/// exactly one process speaks for a unit on any tick.
+#[derive(Debug, Clone, Copy)]
+pub struct Speaker {
+    unit: UnitId,
+    pid: u32,
+    /// Started during the run (a restart, a swap): silent until named.
+    wait_to_be_named: bool,
+    spoke: bool,
+}
+
+impl Speaker {
+    /// A process replaced in a swap leaves this many ticks after the
+    /// hand-over (its teardown away from the new process's first ticks).
+    pub const LEAVE_AFTER_TICKS: u64 = 250;
+
+    pub fn new(unit: UnitId, pid: u32, wait_to_be_named: bool) -> Speaker {
+        Speaker { unit, pid, wait_to_be_named, spoke: false }
+    }
+
+    /// Its voice on tick `k` under roster `r`.
+    pub fn voice(&self, r: &Roster, k: u64) -> Voice {
+        let i = self.unit.index();
+        let named = r.named(i, k);
+        if named == self.pid || (named == 0 && !self.wait_to_be_named) {
+            return Voice::Speak;
+        }
+        if self.spoke && k >= r.since_tick[i] + Self::LEAVE_AFTER_TICKS {
+            return Voice::Leave;
+        }
+        Voice::Silent
+    }
+
+    /// It sent its frame of a tick.
+    pub fn spoke(&mut self) {
+        self.spoke = true;
+    }
+}

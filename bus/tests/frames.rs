@@ -1,0 +1,80 @@
+//! The frames' layout (no padding, a tick first, a unit in every name), their
+//! values and bytes, and the announcement's strings.
+
+#![allow(clippy::unwrap_used)]
+
+use bus::*;
+
+fn check_layout<F: Frame>() {
+    let sum: usize = F::FIELDS.iter().map(|f| f.ty.size()).sum();
+    assert_eq!(sum, std::mem::size_of::<F>(), "{} has padding", F::NAME);
+    assert_eq!(F::FIELDS[0].name, "tick", "{} must start with its tick", F::NAME);
+    for f in F::FIELDS {
+        assert!(bus::unit_of(f.name).is_some(), "{}.{} has no unit suffix", F::NAME, f.name);
+    }
+    let mut v = vec![0.0; F::FIELDS.len()];
+    F::default().write_values(&mut v);
+    assert!(v.iter().all(|x| *x == 0.0));
+}
+
+#[test]
+fn frames_have_no_padding_a_tick_and_units() {
+    check_layout::<Sensors>();
+    check_layout::<DriverCmd>();
+    check_layout::<HvcCmd>();
+    check_layout::<EngineCmd>();
+    check_layout::<Mg1Cmd>();
+    check_layout::<Mg2Cmd>();
+}
+
+#[test]
+fn values_follow_field_order() {
+    let f =
+        EngineCmd { tick: 7, throttle_frac: 0.5, torque_target_nm: 12.0, fuel_enable_flag: 1, engine_state_enum: 2 };
+    let mut v = vec![0.0; EngineCmd::FIELDS.len()];
+    f.write_values(&mut v);
+    assert_eq!(v, vec![7.0, 0.5, 12.0, 1.0, 2.0]);
+    for (i, want) in v.iter().enumerate() {
+        assert_eq!(f.value(i), *want);
+    }
+    assert!(f.value(99).is_nan());
+}
+
+#[test]
+fn frames_round_trip_through_their_bytes() {
+    let mut s =
+        Sensors { tick: 42, vehicle_speed_mps: 1.5, clutch_engaged_flag: 1, fault_bits: 7, ..Sensors::default() };
+    s.mg2_torque_nm = -12.25;
+    let mut b = Vec::new();
+    s.write_le_bytes(&mut b);
+    assert_eq!(b.len(), Sensors::SIZE);
+    assert_eq!(Sensors::read_le_bytes(&b), Some(s));
+    assert_eq!(Sensors::read_le_bytes(&b[1..]), None);
+    // the byte offsets are the struct's
+    let f = Sensors::FIELDS.iter().find(|f| f.name == "mg2_torque_nm").unwrap();
+    assert_eq!(&b[f.offset..f.offset + 8], &(-12.25f64).to_le_bytes());
+}
+
+#[test]
+fn announce_carries_its_strings() {
+    let a = Announce::new(bus::UnitId::Mg2Ecu, 77, "/x/mg2_ecu", "mg2_ecu 0.1.0");
+    assert_eq!(a.binary(), "/x/mg2_ecu");
+    assert_eq!(a.build(), "mg2_ecu 0.1.0");
+    assert_eq!(a.unit_id(), Some(bus::UnitId::Mg2Ecu));
+    let long = "é".repeat(200);
+    assert!(Announce::new(bus::UnitId::Plant, 1, &long, "").binary().len() <= 256);
+}
+
+#[test]
+fn hvc_state_round_trips() {
+    for s in [
+        HvcState::EvEngineOff,
+        HvcState::EngineStarting,
+        HvcState::EngineIdle,
+        HvcState::Hybrid,
+        HvcState::EngineStopping,
+    ] {
+        assert_eq!(HvcState::from_u32(s as u32), Some(s));
+    }
+    assert_eq!(HvcState::from_u32(42), None);
+}

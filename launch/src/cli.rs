@@ -1,0 +1,277 @@
+//! The command line: `launch run | compare | replay | report | swap | bench`,
+//! each command's arguments, and the parsers of their values. What each
+//! command does is in [`crate::commands`].
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+
+#[derive(Debug, Parser)]
+#[command(name = "launch", version, about = "Run a soft-ECU network of a power-split hybrid vehicle")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run a network file: one process per unit in lockstep over iceoryx2
+    /// (or all in this process with --in-process), record every signal to
+    /// record.mf4, print the summary.
+    Run(RunArgs),
+    /// Run a network twice, as its file has it and with units swapped for
+    /// other builds, and print the two side by side (fuel, SOC, tracking,
+    /// starts, modes, wall time) with the differences; writes
+    /// DIR/compare.json and each run's record and summary under DIR.
+    Compare(CompareArgs),
+    /// Run one unit alone, in lockstep, fed tick by tick from a record's
+    /// inputs to it, and compare its outputs with the recorded ones: exit 0
+    /// if identical (or within --tolerance), 1 with the first divergent tick
+    /// and a count per signal if not. Needs a record of every tick
+    /// (`launch run ... --raster-ms 1`).
+    Replay(ReplayArgs),
+    /// The report's figures (Figs. 5.2 to 5.11 and the energy audit) from a
+    /// run directory's record.mf4 and summary.json, into DIR/figures/, and
+    /// DIR/report.html, a static page with the summary and every figure.
+    Report(ReportArgs),
+    /// Swap a unit of a running real-time session for another build,
+    /// without stopping the plant: the launcher of the run starts BINARY,
+    /// checks its announcement (the unit, this network's interface hash),
+    /// and hands the unit over at a tick boundary. Exit 0 when swapped; 1
+    /// when refused or failed (the old process goes on as it was).
+    Swap(SwapArgs),
+    /// Benchmarks.
+    #[command(subcommand)]
+    Bench(Bench),
+    /// (internal) a unit of the bare tick loop the network benchmark runs.
+    #[command(hide = true)]
+    BareUnit {
+        unit: String,
+        #[arg(long)]
+        run: PathBuf,
+    },
+    /// (internal) the far end of a latency ping-pong.
+    #[command(hide = true)]
+    BenchPeer {
+        /// `iox` or `uds`
+        kind: String,
+        #[arg(long)]
+        prefix: Option<String>,
+        #[arg(long, default_value_t = 0)]
+        spin_us: u32,
+        #[arg(long)]
+        busy_poll: bool,
+        #[arg(long)]
+        dir: Option<PathBuf>,
+        /// CPUs to pin to, comma-separated (empty: unpinned)
+        #[arg(long, default_value = "")]
+        cpus: String,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Bench {
+    /// Wall time and ticks/s of a network: in one process, as six
+    /// processes, and as the bare six-process tick loop with the same wait
+    /// strategy and no physics.
+    Network {
+        /// Network file [default: networks/udds.toml].
+        network: Option<PathBuf>,
+        #[command(flatten)]
+        o: CommonArgs,
+        /// Runs of each (the minimum is reported).
+        #[arg(long, default_value_t = 1)]
+        runs: u32,
+    },
+    /// Inter-process latency on the network's own frames and services, with
+    /// the baselines that bound it (atomics, bare iceoryx2, Unix socket
+    /// ping-pongs), as p50/p90/p99/p99.9/max.
+    Latency {
+        /// Network file [default: networks/udds.toml].
+        network: Option<PathBuf>,
+        /// Write the measurements as JSON here.
+        #[arg(long, value_name = "FILE.json")]
+        out: Option<PathBuf>,
+        /// Samples per measurement (ticks, or ping-pongs).
+        #[arg(long, default_value_t = 20_000, value_parser = clap::value_parser!(u64).range(100..=10_000_000))]
+        samples: u64,
+        /// Every layout (one core, two cores, unpinned, restricted to 2
+        /// cores) times every wait (block, spin then block, busy-poll).
+        #[arg(long)]
+        matrix: bool,
+        /// Time bound of each measurement, seconds [default: 10, or 4 with --matrix].
+        #[arg(long, value_parser = parse_duration)]
+        budget_s: Option<f64>,
+        /// The spin of "spin then block" [default: the network's, or 100].
+        #[arg(long, value_name = "US")]
+        spin_us: Option<u32>,
+    },
+}
+
+#[derive(Debug, Args, Clone)]
+pub struct CommonArgs {
+    /// Drive cycle: `udds` (built in) or a CSV with `time_s` and
+    /// `speed_mph`, `speed_kmh` or `speed_mps`.
+    #[arg(long, value_name = "NAME|PATH")]
+    pub cycle: Option<String>,
+    /// Vehicle file, instead of the network's.
+    #[arg(long, value_name = "PATH")]
+    pub vehicle: Option<PathBuf>,
+    /// Simulate this long instead of the whole cycle.
+    #[arg(long, value_name = "SECONDS", value_parser = parse_duration, allow_negative_numbers = true)]
+    pub duration: Option<f64>,
+    /// Initial battery SOC (0..1), instead of the network's.
+    #[arg(long, value_name = "FRAC", allow_negative_numbers = true)]
+    pub initial_soc: Option<f64>,
+    /// Poll (yielding the CPU) this long before blocking on an event,
+    /// instead of the network's `wait.spin_us`; 0 blocks at once.
+    #[arg(long, value_name = "US")]
+    pub spin_us: Option<u32>,
+}
+
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// The network file (e.g. networks/udds.toml).
+    pub network: PathBuf,
+    /// Step every unit in this one process instead of one process per unit.
+    #[arg(long)]
+    pub in_process: bool,
+    /// Output directory [default: out/<network>-<vehicle>].
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Record every Nth tick (1 ms each) [default: the network's, else 10].
+    #[arg(long, value_name = "MS", value_parser = clap::value_parser!(u64).range(1..))]
+    pub raster_ms: Option<u64>,
+    #[command(flatten)]
+    pub o: CommonArgs,
+    /// Run this unit's binary instead of the workspace's (repeatable), e.g.
+    /// `--swap hvc_ecu=target/release/hvc_ecu_ecms`; also settable in the
+    /// network file as `[units.UNIT] binary`.
+    #[arg(long, value_name = "UNIT=BINARY", value_parser = crate::spec::parse_swap)]
+    pub swap: Vec<(bus::UnitId, PathBuf)>,
+    /// Also write signals.csv.
+    #[arg(long)]
+    pub csv: bool,
+    /// Also write the figures and report.html (as `launch report`).
+    #[arg(long)]
+    pub report: bool,
+    /// Pace the ticks at 1 kHz of wall clock (as `mode = "realtime"` in the
+    /// network file): a frame late by the next tick's deadline is a miss and
+    /// its unit's last frame is held; the summary gives misses per unit and
+    /// the tick lateness.
+    #[arg(long)]
+    pub realtime: bool,
+    /// Inject a fault into a unit (repeatable; as `[units.UNIT] fault` in
+    /// the network file): delay_us=N (hold each frame N us), drop_frac=P
+    /// (drop frames with probability P; seed=N picks which), freeze_at_tick=K
+    /// with freeze_ms=T (stop answering for T ms), kill_at_tick=K (SIGKILL
+    /// itself), e.g. `--fault mg2_ecu.kill_at_tick=5000`.
+    #[arg(long, value_name = "UNIT.KEY=VALUE", value_parser = crate::spec::parse_fault)]
+    pub fault: Vec<(bus::UnitId, String, toml::Value)>,
+    /// Real time: a unit missing this many deadlines in a row (while the
+    /// others answer) is lost [default: the network's, else 20].
+    #[arg(long, value_name = "TICKS")]
+    pub lost_after: Option<u64>,
+    /// Real time: every unit asks for this SCHED_FIFO priority (1..99);
+    /// where the OS does not allow it the run says so and goes on.
+    #[arg(long, value_name = "PRIO", value_parser = clap::value_parser!(u8).range(1..=99))]
+    pub priority: Option<u8>,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// The network file (e.g. networks/udds.toml).
+    pub network: PathBuf,
+    /// The swapped run runs this unit's binary instead (repeatable), e.g.
+    /// `--swap hvc_ecu=target/release/hvc_ecu_ecms`.
+    #[arg(long, value_name = "UNIT=BINARY", value_parser = crate::spec::parse_swap, required = true)]
+    pub swap: Vec<(bus::UnitId, PathBuf)>,
+    /// Output directory [default: out/compare-<network>-<vehicle>].
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Record every Nth tick (1 ms each) [default: the network's, else 10].
+    #[arg(long, value_name = "MS", value_parser = clap::value_parser!(u64).range(1..))]
+    pub raster_ms: Option<u64>,
+    #[command(flatten)]
+    pub o: CommonArgs,
+    /// No progress bars.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// The record (a run's record.mf4, recorded with --raster-ms 1).
+    pub record: PathBuf,
+    /// The unit to replay: driver, hvc_ecu, engine_ecu, mg1_ecu or mg2_ecu.
+    #[arg(long, value_parser = parse_unit)]
+    pub unit: bus::UnitId,
+    /// The unit's binary [default: the workspace's build next to launch].
+    #[arg(long, value_name = "BINARY")]
+    pub bin: Option<PathBuf>,
+    /// Relative tolerance for float signals: a value may differ by
+    /// REL * max(|recorded|, |replayed|, 1); 0 compares bit for bit.
+    #[arg(long, value_name = "REL", default_value_t = 0.0, allow_negative_numbers = true)]
+    pub tolerance: f64,
+    /// Keep the unit's run file, inputs, log and replay.json here
+    /// [default: a temporary directory, removed afterwards].
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct SwapArgs {
+    /// The running run's output directory (its `launch run --out`; it holds run.toml).
+    pub run: PathBuf,
+    /// The unit and the binary to run for it, e.g. hvc_ecu=target/release/hvc_ecu_ecms.
+    #[arg(value_name = "UNIT=BINARY", value_parser = crate::spec::parse_swap)]
+    pub swap: (bus::UnitId, PathBuf),
+    /// Give up waiting for the launcher's answers after this long.
+    #[arg(long, value_name = "SECONDS", default_value_t = 30.0, value_parser = parse_duration)]
+    pub timeout: f64,
+}
+
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// A run directory (what `launch run` wrote: record.mf4, summary.json).
+    pub dir: PathBuf,
+    /// Overlay a second run directory in another colour.
+    #[arg(long, value_name = "OTHER_DIR")]
+    pub vs: Option<PathBuf>,
+    /// Image format of the figures.
+    #[arg(long, value_enum, default_value_t = FormatArg::Png)]
+    pub format: FormatArg,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum FormatArg {
+    Png,
+    Svg,
+}
+
+impl From<FormatArg> for report::Format {
+    fn from(f: FormatArg) -> report::Format {
+        match f {
+            FormatArg::Png => report::Format::Png,
+            FormatArg::Svg => report::Format::Svg,
+        }
+    }
+}
+
+pub fn parse_unit(s: &str) -> Result<bus::UnitId, String> {
+    bus::UnitId::from_name(s).ok_or_else(|| {
+        let names: Vec<&str> = bus::UnitId::ALL[1..].iter().map(|u| u.name()).collect();
+        format!("`{s}` is not a unit; replay one of {}", names.join(", "))
+    })
+}
+
+pub fn parse_duration(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number of seconds"))?;
+    if v.is_finite() && v > 0.0 { Ok(v) } else { Err(format!("`{s}`: must be a positive number of seconds")) }
+}

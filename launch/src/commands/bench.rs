@@ -1,0 +1,125 @@
+//! `launch bench network`, `launch bench latency`, and the far end of a
+//! latency ping-pong (`launch bench-peer`, internal).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use super::{overrides, show_progress, stop_flag};
+use crate::Failure;
+use crate::cli::{Bench, CommonArgs};
+use crate::spec::{Output, Overrides, RunSpec};
+
+fn network_file(network: Option<PathBuf>) -> PathBuf {
+    network.unwrap_or_else(|| PathBuf::from("networks/udds.toml"))
+}
+
+/// Wall time and ticks/s: in one process, as six processes, and as the
+/// bare six-process tick loop.
+pub fn network(network: Option<PathBuf>, o: CommonArgs, runs: u32) -> Result<ExitCode, Failure> {
+    let network = network_file(network);
+    let spec = RunSpec::resolve(&network, &overrides(&o, None, false))?;
+    let base = std::env::temp_dir().join(format!("launch-bench-{}", std::process::id()));
+    let stop = stop_flag();
+    let runs = runs.max(1);
+    let mut inproc = Vec::new();
+    let mut net = Vec::new();
+    let mut bare = Vec::new();
+    for r in 0..runs {
+        let out = |name: &str| Output { dir: base.join(format!("{name}-{r}")), progress: false };
+        let o = out("in-process");
+        std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
+        inproc.push(crate::inprocess::run_in_process(&spec, &o)?.wall_time_s);
+        let o = out("network");
+        std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
+        net.push(crate::supervise::run_network(&spec, &o, &stop)?.wall_time_s);
+        let o = out("bare");
+        std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
+        bare.push(crate::supervise::run_bare(&spec, &o, &stop)?);
+    }
+    let _ = std::fs::remove_dir_all(&base);
+    let min = |v: &[f64]| v.iter().cloned().fold(f64::INFINITY, f64::min);
+    let ticks = spec.ticks as f64;
+    println!(
+        "network {} ({}, {} ticks), wait: {}, {} run(s), minimum wall time from tick 0",
+        network.display(),
+        spec.vehicle.name(),
+        spec.ticks,
+        spec.wait.describe(),
+        runs
+    );
+    for (what, v) in [("in one process", &inproc), ("6 processes, lockstep", &net), ("bare 6-process tick loop", &bare)]
+    {
+        let t = min(v);
+        println!("  {what:<26} {t:8.3} s  {:>9.0} ticks/s  {:>7.0}x real time", ticks / t, ticks / 1000.0 / t);
+    }
+    println!("  network / bare loop        {:8.2}", min(&net) / min(&bare));
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Inter-process latency on the network's own frames, with its baselines.
+pub fn latency(b: Bench) -> Result<ExitCode, Failure> {
+    let Bench::Latency { network, out, samples, matrix, budget_s, spin_us } = b else {
+        return Err(Failure::Input("not a latency benchmark".into()));
+    };
+    let network = network_file(network);
+    let spec = RunSpec::resolve(&network, &Overrides { spin_us, ..Overrides::default() })?;
+    let opts = crate::latency::LatencyOptions {
+        samples: samples as usize,
+        matrix,
+        budget: std::time::Duration::from_secs_f64(budget_s.unwrap_or(if matrix { 4.0 } else { 10.0 })),
+    };
+    let t0 = std::time::Instant::now();
+    let show = show_progress(false);
+    let ms = crate::latency::measure(&spec, &opts, &mut |what| {
+        if show {
+            eprintln!("  measuring {what} ({:.0} s)", t0.elapsed().as_secs_f64());
+        }
+    })?;
+    println!(
+        "latency on {} ({} CPUs here), {} samples per measurement, {:.0} s",
+        network.display(),
+        transport::clock::available_cpus().len(),
+        samples,
+        t0.elapsed().as_secs_f64()
+    );
+    print!("{}", crate::latency::table(&ms));
+    print!("{}", crate::latency::explain(&ms));
+    if let Some(path) = out {
+        let json = serde_json::to_string_pretty(&ms).map_err(|e| Failure::Runtime(e.into()))?;
+        std::fs::write(&path, json + "\n")
+            .map_err(|e| Failure::Input(format!("cannot write {}: {e}", path.display())))?;
+        println!("written {}", path.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The far end of a ping-pong: `iox --prefix P` or `uds --dir D`.
+pub fn peer(
+    kind: &str,
+    prefix: Option<String>,
+    spin_us: u32,
+    busy_poll: bool,
+    dir: Option<PathBuf>,
+    cpus: &str,
+) -> ExitCode {
+    let cpus: Vec<usize> = cpus.split(',').filter(|s| !s.is_empty()).filter_map(|s| s.parse().ok()).collect();
+    if let Err(e) = transport::clock::pin(&cpus) {
+        tracing::error!("{e}");
+        return ExitCode::from(2);
+    }
+    let r = match (kind, prefix, dir) {
+        ("iox", Some(p), _) => {
+            crate::latency::baselines::iox_peer(&p, transport::run::WaitStrategy { spin_us, busy_poll })
+                .map_err(|e| e.to_string())
+        }
+        ("uds", _, Some(d)) => crate::latency::baselines::uds_peer(&d).map_err(|e| format!("{e:#}")),
+        _ => Err("usage: bench-peer iox --prefix P | bench-peer uds --dir D".to_string()),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            tracing::error!("{e}");
+            ExitCode::from(1)
+        }
+    }
+}

@@ -1,0 +1,89 @@
+//! What each command of [`crate::cli`] does: resolve its arguments, run
+//! the library function behind it, print its result. [`main`] is the whole
+//! of `launch`'s `main`.
+
+mod bench;
+mod replay;
+mod report;
+mod run;
+mod swap;
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+use clap::Parser;
+
+use crate::Failure;
+use crate::cli::{Bench, Cli, Command, CommonArgs};
+use crate::spec::{Overrides, RunSpec};
+
+/// Parses the command line, runs the command, and maps its outcome to the
+/// exit status (0 done, 1 failed while running, 2 bad input, 130
+/// interrupted; `replay`: 1 when the unit's outputs differ).
+pub fn main() -> ExitCode {
+    transport::log::init("launch");
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run(a) => run::run(a),
+        Command::Compare(a) => run::compare(a),
+        Command::Report(a) => report::report(&a.dir, a.vs.as_deref(), a.format.into()),
+        Command::Swap(a) => swap::swap(a),
+        Command::Replay(a) => replay::replay(a),
+        Command::Bench(Bench::Network { network, o, runs }) => bench::network(network, o, runs),
+        Command::Bench(b @ Bench::Latency { .. }) => bench::latency(b),
+        Command::BareUnit { unit, run } => return crate::bare::main(&unit, &run),
+        Command::BenchPeer { kind, prefix, spin_us, busy_poll, dir, cpus } => {
+            return bench::peer(&kind, prefix, spin_us, busy_poll, dir, &cpus);
+        }
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            // the command's result, not a log line: always shown
+            eprintln!("launch: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}
+
+/// The overrides every command that runs a network takes.
+fn overrides(o: &CommonArgs, raster_ms: Option<u64>, csv: bool) -> Overrides {
+    Overrides {
+        vehicle: o.vehicle.clone(),
+        cycle: o.cycle.clone(),
+        duration_s: o.duration,
+        raster_ms,
+        initial_soc_frac: o.initial_soc,
+        spin_us: o.spin_us,
+        csv,
+        ..Overrides::default()
+    }
+}
+
+/// Set by Ctrl-C or SIGTERM: the run stops its units and ends.
+fn stop_flag() -> Arc<AtomicBool> {
+    let flag = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        let _ = signal_hook::flag::register(sig, Arc::clone(&flag));
+    }
+    flag
+}
+
+/// `out/<prefix><network>-<vehicle>`.
+fn default_out(network: &Path, prefix: &str, spec: &RunSpec) -> PathBuf {
+    let stem = network.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into());
+    PathBuf::from("out").join(format!("{prefix}{stem}-{}", spec.vehicle.name()))
+}
+
+/// Creates an output directory the user named (or the default one).
+fn create_dir(dir: &Path) -> Result<(), Failure> {
+    std::fs::create_dir_all(dir).map_err(|e| Failure::Input(format!("cannot create {}: {e}", dir.display())))
+}
+
+/// Whether to draw progress bars: asked for, and stderr is a terminal.
+fn show_progress(quiet: bool) -> bool {
+    use std::io::IsTerminal;
+    !quiet && std::io::stderr().is_terminal()
+}

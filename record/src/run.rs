@@ -1,0 +1,82 @@
+//! A run's recording, set up the same way wherever the run steps: in the
+//! plant's process (a network) or in one process (`--in-process`). It
+//! writes `record.mf4` (and `signals.csv`) on the raster, with the run's
+//! context in the header, and builds the summary from every tick.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use anyhow::Result;
+use bus::{BusFrames, Sensors};
+use driver::Cycle;
+
+use crate::context::RunContext;
+use crate::mdf::FileInfo;
+use crate::{RecordOptions, Recorder, SummaryBuilder};
+
+/// What a run records and where.
+#[derive(Debug, Clone)]
+pub struct RecordSetup {
+    pub dir: PathBuf,
+    pub vehicle_path: PathBuf,
+    pub vehicle_name: String,
+    /// `udds` or the cycle CSV's path.
+    pub cycle_source: String,
+    pub initial_soc_frac: f64,
+    pub raster_ms: u64,
+    pub ticks: u64,
+    /// Every unit's parameters, by unit name.
+    pub params: BTreeMap<String, toml::Table>,
+    pub mdf: bool,
+    pub csv: bool,
+    /// The network file, for display.
+    pub network: String,
+    /// How the units ran: "in one process", "lockstep (spin 100 us then block)".
+    pub how: String,
+}
+
+/// The recorder and the summary of a run.
+#[derive(Debug)]
+pub struct RunRecord {
+    recorder: Recorder,
+    summary: SummaryBuilder,
+}
+
+impl RunRecord {
+    /// Opens the record files; `initial` is the plant's state before tick 0.
+    pub fn start(s: &RecordSetup, cycle: Cycle, initial: &Sensors) -> Result<RunRecord> {
+        let context = RunContext::gather(
+            &s.vehicle_path,
+            &s.cycle_source,
+            s.initial_soc_frac,
+            s.raster_ms,
+            s.ticks,
+            s.params.clone(),
+        )?;
+        let recorder = Recorder::create(&RecordOptions {
+            dir: s.dir.clone(),
+            raster_ms: s.raster_ms,
+            mdf: s.mdf,
+            csv: s.csv,
+            info: FileInfo {
+                comment: format!("vehicle {}, cycle {}, network {}, {}", s.vehicle_name, cycle.name, s.network, s.how),
+                tool_version: env!("CARGO_PKG_VERSION").to_string(),
+                properties: vec![context.property()?],
+            },
+        })?;
+        Ok(RunRecord { recorder, summary: SummaryBuilder::new(cycle, initial) })
+    }
+
+    /// Tick `k`'s frames: into the summary, and into the record on the raster.
+    #[inline]
+    pub fn observe(&mut self, row: &BusFrames) -> Result<()> {
+        self.summary.observe(row);
+        self.recorder.observe(row)
+    }
+
+    /// Completes the record files (whatever happened to the run, they hold
+    /// every row observed) and hands over the summary to finish.
+    pub fn close(self) -> (Result<()>, SummaryBuilder) {
+        (self.recorder.finish(), self.summary)
+    }
+}

@@ -1,0 +1,73 @@
+//! The logs of the units and the launcher: `tracing`, to stderr (a unit's
+//! stderr is its log file under the run's `logs/`), one line per event,
+//! `<process>: <message>`, with `warning: ` or `error: ` before those.
+//!
+//! What each level is for:
+//!
+//! | level | for |
+//! |---|---|
+//! | error | why this process stops with a failure |
+//! | warn | something went wrong and the run goes on: a unit lost or refused, a fault injected, a late process stopped, a setting the OS refused |
+//! | info | what happened to the run: a unit restarted, announced, handed over, rejoined, replaced |
+//! | debug | details for diagnosing: connections, roster publications, clean-up |
+//! | trace | per tick; nothing in the 1 kHz loop logs unless a change happens |
+//!
+//! `HEV_LOG` sets the level (`error`, `warn`, `info`, `debug`, `trace` or
+//! `off`; default `info`). A command's own result (the summary, the
+//! message a failed command exits with) is its output, not a log line.
+
+use std::fmt;
+
+use tracing::{Event, Level, Subscriber};
+use tracing_subscriber::fmt::format::Writer;
+use tracing_subscriber::fmt::{FmtContext, FormatEvent, FormatFields};
+use tracing_subscriber::registry::LookupSpan;
+
+/// The variable that sets the level.
+pub const LEVEL_ENV: &str = "HEV_LOG";
+
+struct Line {
+    process: &'static str,
+}
+
+impl<S, N> FormatEvent<S, N> for Line
+where
+    S: Subscriber + for<'a> LookupSpan<'a>,
+    N: for<'a> FormatFields<'a> + 'static,
+{
+    fn format_event(&self, ctx: &FmtContext<'_, S, N>, mut w: Writer<'_>, event: &Event<'_>) -> fmt::Result {
+        write!(w, "{}: ", self.process)?;
+        match *event.metadata().level() {
+            Level::ERROR => w.write_str("error: ")?,
+            Level::WARN => w.write_str("warning: ")?,
+            _ => {}
+        }
+        ctx.field_format().format_fields(w.by_ref(), event)?;
+        writeln!(w)
+    }
+}
+
+/// The level `HEV_LOG` asks for (`info` when unset or not a level).
+pub fn level() -> tracing_subscriber::filter::LevelFilter {
+    use tracing_subscriber::filter::LevelFilter;
+    match std::env::var(LEVEL_ENV).map(|v| v.to_ascii_lowercase()).as_deref() {
+        Ok("off") => LevelFilter::OFF,
+        Ok("error") => LevelFilter::ERROR,
+        Ok("warn") => LevelFilter::WARN,
+        Ok("debug") => LevelFilter::DEBUG,
+        Ok("trace") => LevelFilter::TRACE,
+        _ => LevelFilter::INFO,
+    }
+}
+
+/// Sends this process's log lines to stderr, named `process`. Once per
+/// process; a second call changes nothing.
+pub fn init(process: &'static str) {
+    let _ = tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_max_level(level())
+        .event_format(Line { process })
+        .try_init();
+    // iceoryx2 logs to stderr at Info; the units report what matters themselves
+    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
+}

@@ -1,0 +1,101 @@
+//! The transport's own messages between the launcher, the plant and `launch
+//! swap`: progress, a unit's process gone, swap requests and answers. None
+//! of them reaches a controller or the tick contract's frames.
+
+// iceoryx2's `ZeroCopySend` derive emits an `unsafe impl`: these are
+// `#[repr(C)]` plain data, which is what the trait requires.
+#![allow(unsafe_code)]
+
+use bus::{UnitId, truncate_utf8};
+use iceoryx2::prelude::ZeroCopySend;
+
+/// The plant's progress, published now and then for whoever watches (the
+/// launcher's progress bar). Not part of the lockstep.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("bus::Progress.v1")]
+pub struct Progress {
+    /// Ticks simulated so far.
+    pub tick: u64,
+    pub ticks_total: u64,
+}
+
+/// The launcher tells a real-time plant that a unit's process has ended
+/// (liveness from outside: the plant declares it lost at once, without
+/// waiting for its misses). Not part of the lockstep.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("bus::UnitDown.v1")]
+pub struct UnitDown {
+    /// The unit's number ([`UnitId::index`]).
+    pub unit: u32,
+    pub pid: u32,
+    /// Its exit status, or -1 when a signal ended it.
+    pub exit_code: i32,
+    /// The signal that ended it, or 0.
+    pub signal: i32,
+}
+
+/// `launch swap`'s request to the launcher of a running real-time session:
+/// run `binary` as `unit` instead.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("bus::SwapRequest.v1")]
+pub struct SwapRequest {
+    pub request_id: u64,
+    pub unit: u32,
+    pub binary_len: u32,
+    /// The binary's absolute path, UTF-8.
+    pub binary: [u8; 1024],
+}
+
+impl SwapRequest {
+    /// `None` when the path does not fit.
+    pub fn new(request_id: u64, unit: UnitId, binary: &str) -> Option<SwapRequest> {
+        if binary.len() > 1024 {
+            return None;
+        }
+        let mut r =
+            SwapRequest { request_id, unit: unit.index() as u32, binary_len: binary.len() as u32, binary: [0; 1024] };
+        r.binary[..binary.len()].copy_from_slice(binary.as_bytes());
+        Some(r)
+    }
+
+    pub fn binary(&self) -> String {
+        String::from_utf8_lossy(&self.binary[..(self.binary_len as usize).min(1024)]).into_owned()
+    }
+
+    pub fn unit_id(&self) -> Option<UnitId> {
+        UnitId::ALL.get(self.unit as usize).copied()
+    }
+}
+
+/// The launcher's answers to a [`SwapRequest`]: progress lines, then one
+/// that is final.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("bus::SwapReply.v1")]
+pub struct SwapReply {
+    pub request_id: u64,
+    /// [`SwapReply::PROGRESS`], [`SwapReply::DONE`] or [`SwapReply::FAILED`].
+    pub status: u32,
+    pub message_len: u32,
+    pub message: [u8; 512],
+}
+
+impl SwapReply {
+    pub const PROGRESS: u32 = 0;
+    pub const DONE: u32 = 1;
+    pub const FAILED: u32 = 2;
+
+    pub fn new(request_id: u64, status: u32, message: &str) -> SwapReply {
+        let m = truncate_utf8(message, 512);
+        let mut r = SwapReply { request_id, status, message_len: m.len() as u32, message: [0; 512] };
+        r.message[..m.len()].copy_from_slice(m.as_bytes());
+        r
+    }
+
+    pub fn message(&self) -> String {
+        String::from_utf8_lossy(&self.message[..(self.message_len as usize).min(512)]).into_owned()
+    }
+}
