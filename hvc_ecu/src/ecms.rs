@@ -32,7 +32,7 @@
 
 use blocks::FirstOrderLag;
 
-use super::PowerModel;
+use vehicle::PowerModel;
 use vehicle::{MPH_TO_MPS, Vehicle};
 
 /// The strategy re-prices the options every 10 ms.

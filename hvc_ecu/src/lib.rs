@@ -32,7 +32,7 @@ use blocks::{FirstOrderLag, RateLimiter};
 use bus::{Controller, EngineMode, EngineState, HvcCmd, HvcState, Inputs, TICK_S, UnitId, VehicleMode};
 use statig::blocking::StateMachine;
 use statig::prelude::IntoStateMachineExt;
-use vehicle::{MPH_TO_MPS, RPM_TO_RADPS, Vehicle};
+use vehicle::{MPH_TO_MPS, PowerModel, RPM_TO_RADPS, Vehicle};
 
 use ecms::{Ecms, EcmsInputs, EcmsTuning};
 use modes::{Conditions, ModeLogic, ModeParams};
@@ -61,37 +61,6 @@ pub struct HvcTuning {
 impl Default for HvcTuning {
     fn default() -> Self {
         HvcTuning { battery_limit_margin_frac: 0.95 }
-    }
-}
-
-/// The HVC's estimate of a machine's electric power: mechanical power plus
-/// copper, inverter and iron losses, with the current from the torque
-/// constant (`i = T / (1.5 p ψ)`).
-#[derive(Debug, Clone, Copy)]
-pub struct PowerModel {
-    torque_per_a: f64,
-    r_ohm: f64,
-    switching_w_per_a: f64,
-    iron_w_per_radps2: f64,
-}
-
-impl PowerModel {
-    pub fn new(m: &vehicle::Motor) -> PowerModel {
-        PowerModel {
-            torque_per_a: 1.5 * m.pole_pairs_count as f64 * m.pm_flux_linkage_wb,
-            r_ohm: m.stator_resistance_ohm + m.inverter_resistance_ohm,
-            switching_w_per_a: m.inverter_switching_loss_w_per_a,
-            iron_w_per_radps2: m.iron_loss_w_per_radps2,
-        }
-    }
-
-    /// Battery-side power of a torque at a speed (negative: generating).
-    pub fn electric_w(&self, torque_nm: f64, speed_radps: f64) -> f64 {
-        let i = (torque_nm / self.torque_per_a).abs();
-        torque_nm * speed_radps
-            + 1.5 * self.r_ohm * i * i
-            + self.switching_w_per_a * i
-            + self.iron_w_per_radps2 * speed_radps * speed_radps
     }
 }
 

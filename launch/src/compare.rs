@@ -7,13 +7,13 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 use record::Summary;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::Failure;
 use crate::spec::{Output, Overrides, RunSpec};
 
 /// One figure of both runs.
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Delta {
     pub baseline: f64,
     pub swapped: f64,
@@ -32,13 +32,13 @@ impl Delta {
 }
 
 /// What `compare.json` holds.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Comparison {
     /// The swaps, `UNIT=BINARY`.
     pub swaps: Vec<String>,
     pub baseline: Summary,
     pub swapped: Summary,
-    /// Every figure of the table, by key (`mpg_soc_corrected`, ...).
+    /// Every figure of the table, by key (`soc_corrected_mpg`, ...).
     pub delta: BTreeMap<String, Delta>,
 }
 
@@ -69,37 +69,37 @@ const FIGURES: &[Figure] = &[
     },
     Figure { key: "mpg", label: "mpg", get: |s| s.mpg, digits: 1, better: Better::Higher },
     Figure {
-        key: "mpg_soc_corrected",
+        key: "soc_corrected_mpg",
         label: "SOC-corrected mpg",
-        get: |s| s.mpg_soc_corrected,
+        get: |s| s.soc_corrected_mpg,
         digits: 1,
         better: Better::Higher,
     },
     Figure {
         key: "soc_start_pct",
         label: "SOC start %",
-        get: |s| Some(100.0 * s.soc_start),
+        get: |s| Some(100.0 * s.soc_start_frac),
         digits: 2,
         better: Better::Neither,
     },
     Figure {
         key: "soc_end_pct",
         label: "SOC end %",
-        get: |s| Some(100.0 * s.soc_end),
+        get: |s| Some(100.0 * s.soc_end_frac),
         digits: 2,
         better: Better::Neither,
     },
     Figure {
         key: "soc_min_pct",
         label: "SOC min %",
-        get: |s| Some(100.0 * s.soc_min),
+        get: |s| Some(100.0 * s.soc_min_frac),
         digits: 2,
         better: Better::Neither,
     },
     Figure {
         key: "soc_max_pct",
         label: "SOC max %",
-        get: |s| Some(100.0 * s.soc_max),
+        get: |s| Some(100.0 * s.soc_max_frac),
         digits: 2,
         better: Better::Neither,
     },
@@ -118,51 +118,51 @@ const FIGURES: &[Figure] = &[
         better: Better::Lower,
     },
     Figure {
-        key: "trace_violations",
+        key: "trace_violation_ticks",
         label: "trace violations",
-        get: |s| Some(s.trace_violations as f64),
+        get: |s| Some(s.trace_violation_ticks as f64),
         digits: 0,
         better: Better::Lower,
     },
     Figure {
-        key: "engine_starts",
+        key: "engine_start_count",
         label: "engine starts",
-        get: |s| Some(s.engine_starts as f64),
+        get: |s| Some(s.engine_start_count as f64),
         digits: 0,
         better: Better::Lower,
     },
     Figure {
         key: "ev_pct",
         label: "EV mode %",
-        get: |s| Some(100.0 * s.time_share.ev),
+        get: |s| Some(100.0 * s.time_share.ev_frac),
         digits: 1,
         better: Better::Neither,
     },
     Figure {
         key: "hybrid_pct",
         label: "hybrid mode %",
-        get: |s| Some(100.0 * s.time_share.hybrid),
+        get: |s| Some(100.0 * s.time_share.hybrid_frac),
         digits: 1,
         better: Better::Neither,
     },
     Figure {
         key: "engine_off_pct",
         label: "engine off %",
-        get: |s| Some(100.0 * s.time_share.engine_off),
+        get: |s| Some(100.0 * s.time_share.engine_off_frac),
         digits: 1,
         better: Better::Neither,
     },
     Figure {
         key: "engine_idle_pct",
         label: "engine idle %",
-        get: |s| Some(100.0 * s.time_share.engine_idle),
+        get: |s| Some(100.0 * s.time_share.engine_idle_frac),
         digits: 1,
         better: Better::Neither,
     },
     Figure {
         key: "engine_power_pct",
         label: "engine power %",
-        get: |s| Some(100.0 * s.time_share.engine_power),
+        get: |s| Some(100.0 * s.time_share.engine_power_frac),
         digits: 1,
         better: Better::Neither,
     },

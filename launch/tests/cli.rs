@@ -149,8 +149,31 @@ fn bad_network_files_and_values() {
     }
 }
 
-fn read_summary(dir: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+fn read_summary(dir: &Path) -> record::Summary {
+    record::summary::read_json(dir).unwrap()
+}
+
+/// Every number in summary.json is named with its unit (or counts something).
+fn numbers_carry_units(v: &serde_json::Value, key: &str, bad: &mut Vec<String>) {
+    const UNITS: [&str; 16] = [
+        "_s", "_us", "_j", "_g", "_l", "_km", "_mi", "_mph", "_nm", "_frac", "_ratio", "_count", "_ticks", "_mpg",
+        "_100km", "_pct",
+    ];
+    const NAMES: [&str; 5] = ["ticks", "tick", "mpg", "pid", "interface_hash"];
+    match v {
+        serde_json::Value::Object(m) => {
+            for (k, x) in m {
+                // a map by name (fault bits, units): its entries are named by their parent
+                let name = if key.ends_with("_ticks") { key.to_string() } else { k.clone() };
+                numbers_carry_units(x, &name, bad);
+            }
+        }
+        serde_json::Value::Array(a) => a.iter().for_each(|x| numbers_carry_units(x, key, bad)),
+        serde_json::Value::Number(_) if !(UNITS.iter().any(|u| key.ends_with(u)) || NAMES.contains(&key)) => {
+            bad.push(key.to_string())
+        }
+        _ => {}
+    }
 }
 
 #[test]
@@ -180,41 +203,26 @@ fn records_on_the_raster_and_summarises_every_tick() {
     // the summary does not depend on the raster
     let (mut sa, mut sb) = (read_summary(&a), read_summary(&b));
     for s in [&mut sa, &mut sb] {
-        let o = s.as_object_mut().unwrap();
-        o.remove("wall_time_s");
-        o.remove("realtime_factor");
-        o.remove("processes");
+        (s.wall_time_s, s.realtime_ratio, s.processes) = (0.0, 0.0, Vec::new());
     }
     assert_eq!(sa, sb);
-    assert_eq!(sa["ticks"], 30_000);
-    for key in [
-        "ticks",
-        "sim_time_s",
-        "wall_time_s",
-        "realtime_factor",
-        "vehicle",
-        "cycle",
-        "fuel_g",
-        "fuel_l_per_100km",
-        "mpg",
-        "mpg_soc_corrected",
-        "soc_start",
-        "soc_end",
-        "soc_min",
-        "soc_max",
-        "speed_error_max_mph",
-        "speed_error_rms_mph",
-        "trace_violations",
-        "time_share",
-        "engine_starts",
-        "clutch_events",
-        "energy_audit",
-    ] {
-        assert!(read_summary(&b).get(key).is_some(), "summary.json has {key}");
-    }
-    for key in ["ev", "hybrid", "engine_off", "engine_idle", "engine_power"] {
-        assert!(sa["time_share"].get(key).is_some(), "time_share has {key}");
-    }
+    assert_eq!(sa.ticks, 30_000);
+    let t = &sa.time_share;
+    let shares = t.ev_frac + t.hybrid_frac;
+    assert!(
+        (shares - 1.0).abs() < 1e-12
+            && (t.engine_off_frac + t.engine_idle_frac + t.engine_power_frac - 1.0).abs() < 1e-12
+    );
+    // every number of the file names its unit
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(b.join("summary.json")).unwrap()).unwrap();
+    let mut bad = Vec::new();
+    numbers_carry_units(&json, "", &mut bad);
+    assert!(bad.is_empty(), "summary.json keys without a unit: {bad:?}");
+    // and a summary of the earlier schema still reads
+    let old = std::fs::read_to_string(b.join("summary.json")).unwrap().replace("\"soc_start_frac\"", "\"soc_start\"");
+    let old: record::Summary = serde_json::from_str(&old).unwrap();
+    assert_eq!(old.soc_start_frac, sb.soc_start_frac);
     // every column's header carries the unit its name ends in
     let text = std::fs::read_to_string(b.join("signals.csv")).unwrap();
     let header = text.lines().next().unwrap();

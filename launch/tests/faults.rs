@@ -11,7 +11,7 @@ use record::mdf::{MdfFile, MdfReader};
 use transport::run::FaultSpec;
 
 mod common;
-use common::{json, launch, network_file, root, scratch, text};
+use common::{json, launch, network_file, root, scratch, summary, text};
 
 const TAG: &str = "faults";
 static SERIAL: Mutex<()> = Mutex::new(());
@@ -25,14 +25,8 @@ fn network(dir: &Path, extra: &str) -> PathBuf {
     network_file(dir, "net.toml", &format!("{body}{extra}"))
 }
 
-fn events(s: &serde_json::Value, unit: &str, event: &str) -> Vec<u64> {
-    s["realtime"]["events"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|e| e["unit"] == unit && e["event"] == event)
-        .map(|e| e["tick"].as_u64().unwrap())
-        .collect()
+fn events(s: &record::Summary, unit: &str, event: &str) -> Vec<u64> {
+    s.realtime.as_ref().unwrap().events.iter().filter(|e| e.unit == unit && e.event == event).map(|e| e.tick).collect()
 }
 
 fn signal(m: &MdfFile, name: &str) -> Vec<f64> {
@@ -51,19 +45,18 @@ fn a_killed_mg2_ecu_is_lost_safe_restarted_and_the_trace_followed_again() {
     assert!(o.status.success(), "{t}");
     assert!(t.contains("mg2_ecu (pid") && t.contains("was killed by signal 9 (SIGKILL)"), "{t}");
     assert!(t.contains("restarted mg2_ecu as pid"), "{t}");
-    let s = json(&out.join("summary.json"));
+    let s = summary(&out);
     let lost = events(&s, "mg2_ecu", "lost");
-    assert_eq!(lost.len(), 1, "{}", s["realtime"]);
+    assert_eq!(lost.len(), 1, "{:?}", s.realtime);
     // within 20 ticks of the kill
     assert!((3000..=3020).contains(&lost[0]), "lost at {}", lost[0]);
-    assert_eq!(events(&s, "mg2_ecu", "announced").len(), 1, "{}", s["realtime"]);
+    assert_eq!(events(&s, "mg2_ecu", "announced").len(), 1, "{:?}", s.realtime);
     let back = events(&s, "mg2_ecu", "rejoined");
-    assert_eq!(back.len(), 1, "{}", s["realtime"]);
+    assert_eq!(back.len(), 1, "{:?}", s.realtime);
     assert!(back[0] > lost[0] && back[0] < 5000, "rejoined at {}", back[0]);
     // the restarted process is one of the run's processes
-    let pids: Vec<&serde_json::Value> =
-        s["processes"].as_array().unwrap().iter().filter(|p| p["unit"] == "mg2_ecu").collect();
-    assert_eq!(pids.len(), 2, "{}", s["processes"]);
+    let pids: Vec<_> = s.processes.iter().filter(|p| p.unit == "mg2_ecu").collect();
+    assert_eq!(pids.len(), 2, "{:?}", s.processes);
 
     // the record: every tick, MG2 safe (zero) from the loss until the rejoin, flagged
     let m = MdfReader::read(&out.join("record.mf4")).unwrap();
@@ -109,16 +102,16 @@ fn freeze_drop_and_delay_each_do_what_they_say() {
     let o = launch(&["run", net.to_str().unwrap(), "--duration", "5", "--out", out.to_str().unwrap(), "-q"]);
     let t = text(&o);
     assert!(o.status.success(), "{t}");
-    let s = json(&out.join("summary.json"));
-    let rt = &s["realtime"];
+    let s = summary(&out);
+    let rt = s.realtime.as_ref().unwrap();
     // the frozen HVC: 20 misses of its own make it lost; it comes back by itself
     let lost = events(&s, "hvc_ecu", "lost");
-    assert_eq!(lost.len(), 1, "{rt}");
-    assert!((2019..2030).contains(&lost[0]), "{rt}");
+    assert_eq!(lost.len(), 1, "{rt:?}");
+    assert!((2019..2030).contains(&lost[0]), "{rt:?}");
     let back = events(&s, "hvc_ecu", "rejoined");
-    assert_eq!(back.len(), 1, "{rt}");
-    assert!((2045..2120).contains(&back[0]), "{rt}");
-    assert!(rt["units"]["hvc_ecu"]["lost_ticks"].as_u64().unwrap() >= 25, "{rt}");
+    assert_eq!(back.len(), 1, "{rt:?}");
+    assert!((2045..2120).contains(&back[0]), "{rt:?}");
+    assert!(rt.units["hvc_ecu"].lost_ticks >= 25, "{rt:?}");
     // the record: while the HVC is lost the friction brakes follow the driver's pedal, the MGs are safe
     let m = MdfReader::read(&out.join("record.mf4")).unwrap();
     let (l, b) = (lost[0] as usize, back[0] as usize);
@@ -134,9 +127,9 @@ fn freeze_drop_and_delay_each_do_what_they_say() {
     for k in &dropped {
         assert_eq!(held[k + 1] as u32 & 8, 8, "mg1_ecu's frame of tick {k} was dropped");
     }
-    let mg1_misses = rt["units"]["mg1_ecu"]["misses"].as_u64().unwrap();
-    assert!(mg1_misses >= dropped.len() as u64, "{rt}");
-    assert!(events(&s, "mg1_ecu", "lost").is_empty() && events(&s, "engine_ecu", "lost").is_empty(), "{rt}");
+    let mg1_misses = rt.units["mg1_ecu"].miss_ticks;
+    assert!(mg1_misses >= dropped.len() as u64, "{rt:?}");
+    assert!(events(&s, "mg1_ecu", "lost").is_empty() && events(&s, "engine_ecu", "lost").is_empty(), "{rt:?}");
     // a replay of MG1 from this record: the dropped ticks are not compared (the record holds
     // its previous frame there), every other is its own, bit for bit, unless a miss of its
     // own (late, so it skipped to the newest bus frame) came first
@@ -157,9 +150,9 @@ fn freeze_drop_and_delay_each_do_what_they_say() {
         assert!(late, "diverged at {first} with no miss of mg1_ecu's own before it: {}", text(&o));
     }
     // the delayed engine ECU answers 300 us later than it would (its frames still in time)
-    let p50 = |u: &str| rt["units"][u]["response_p50_us"].as_f64().unwrap();
-    assert!(p50("engine_ecu") >= 300.0, "{rt}");
-    assert!(p50("engine_ecu") > p50("mg2_ecu") + 150.0, "{rt}");
+    let p50 = |u: &str| rt.units[u].response_p50_us;
+    assert!(p50("engine_ecu") >= 300.0, "{rt:?}");
+    assert!(p50("engine_ecu") > p50("mg2_ecu") + 150.0, "{rt:?}");
 }
 
 #[test]
@@ -241,19 +234,13 @@ fn hvc_ecu_is_hot_swapped_during_a_real_time_run_with_no_tick_lost() {
     let from: u64 = t.split("from tick ").nth(1).unwrap().split(';').next().unwrap().trim().parse().unwrap();
     let end = run.wait_with_output().unwrap();
     assert!(end.status.success(), "{}", text(&end));
-    let s = json(&out.join("summary.json"));
-    let rt = &s["realtime"];
-    assert_eq!(events(&s, "hvc_ecu", "handover"), vec![from], "{rt}");
+    let s = summary(&out);
+    let rt = s.realtime.as_ref().unwrap();
+    assert_eq!(events(&s, "hvc_ecu", "handover"), vec![from], "{rt:?}");
     for u in ["driver", "hvc_ecu", "engine_ecu", "mg1_ecu", "mg2_ecu"] {
-        assert!(events(&s, u, "lost").is_empty(), "{u}: {rt}");
+        assert!(events(&s, u, "lost").is_empty(), "{u}: {rt:?}");
     }
-    let binaries: Vec<String> = s["processes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|p| p["unit"] == "hvc_ecu")
-        .map(|p| p["binary"].as_str().unwrap().to_string())
-        .collect();
+    let binaries: Vec<&str> = s.processes.iter().filter(|p| p.unit == "hvc_ecu").map(|p| p.binary.as_str()).collect();
     assert_eq!(binaries.len(), 2, "{binaries:?}");
     assert!(binaries[1].ends_with("hvc_ecu_ecms"), "{binaries:?}");
     // every tick recorded, and the HVC's frames on time across the hand-over
@@ -291,13 +278,13 @@ fn a_lost_driver_that_is_not_restarted_means_a_controlled_stop() {
     let out = d.join("o");
     let o = launch(&["run", net.to_str().unwrap(), "--duration", "9", "--out", out.to_str().unwrap(), "-q"]);
     assert!(o.status.success(), "{}", text(&o));
-    let s = json(&out.join("summary.json"));
+    let s = summary(&out);
     let lost = events(&s, "driver", "lost");
-    assert_eq!(lost.len(), 1, "{}", s["realtime"]);
+    assert_eq!(lost.len(), 1, "{:?}", s.realtime);
     assert!(events(&s, "driver", "rejoined").is_empty());
     let l = lost[0] as usize;
     assert!((4000..=4020).contains(&l), "{l}");
-    assert_eq!(s["realtime"]["units"]["driver"]["lost_ticks"].as_u64().unwrap(), 9000 - lost[0]);
+    assert_eq!(s.realtime.as_ref().unwrap().units["driver"].lost_ticks, 9000 - lost[0]);
     let m = MdfReader::read(&out.join("record.mf4")).unwrap();
     let (accel, brake) = (signal(&m, "driver.accel_pedal_frac"), signal(&m, "driver.brake_pedal_frac"));
     assert!(accel[l - 1] > 0.0, "the driver was holding 20 mph");

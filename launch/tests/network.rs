@@ -56,10 +56,6 @@ fn mdf(dir: &Path) -> MdfFile {
     MdfReader::read(&dir.join("record.mf4")).unwrap()
 }
 
-fn summary(dir: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
-}
-
 fn prefix_of(dir: &Path) -> String {
     let run: transport::run::RunFile = transport::run::RunFile::load(&dir.join("run.toml")).unwrap();
     run.iceoryx_prefix
@@ -136,19 +132,23 @@ fn network_and_in_process_records_are_bit_identical_and_match_the_golden_trace()
         }
         // and both are what this vehicle gave when the golden trace was written
         common::golden::check(&x, vehicle);
-        let (sx, sy) = (summary(&net), summary(&one));
-        assert_eq!(sx["mode"], "lockstep");
-        assert_eq!(sy["mode"], "in_process");
-        assert_eq!(sx["processes"].as_array().unwrap().len(), 6);
-        for key in ["fuel_g", "soc_end", "speed_error_rms_mph", "trace_violations", "energy_audit", "ticks"] {
-            assert_eq!(sx[key], sy[key], "{vehicle}: {key}");
-        }
+        let (sx, sy) = (common::summary(&net), common::summary(&one));
+        assert_eq!((sx.mode.as_str(), sy.mode.as_str()), ("lockstep", "in_process"));
+        assert_eq!(sx.processes.len(), 6);
+        // the same figures, bit for bit, but for the wall time and who ran
+        let same = |s: &record::Summary| record::Summary {
+            mode: String::new(),
+            wait: String::new(),
+            processes: Vec::new(),
+            wall_time_s: 0.0,
+            realtime_ratio: 0.0,
+            ..s.clone()
+        };
+        assert_eq!(same(&sx), same(&sy), "{vehicle}");
         // every process of the network is named with its pid, binary and hash
-        for p in sx["processes"].as_array().unwrap() {
-            assert_eq!(p["interface_hash"], format!("{:016x}", bus::INTERFACE_HASH));
-            assert!(
-                p["pid"].as_u64().unwrap() > 0 && p["binary"].as_str().unwrap().ends_with(p["unit"].as_str().unwrap())
-            );
+        for p in &sx.processes {
+            assert_eq!(p.interface_hash, format!("{:016x}", bus::INTERFACE_HASH));
+            assert!(p.pid > 0 && p.binary.ends_with(&p.unit), "{p:?}");
         }
     }
 }

@@ -3,16 +3,10 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::path::Path;
-
 mod common;
-use common::{json, launch, network_file, scratch, text};
+use common::{launch, network_file, scratch, summary, text};
 
 const TAG: &str = "rt";
-
-fn summary(dir: &Path) -> serde_json::Value {
-    json(&dir.join("summary.json"))
-}
 
 #[test]
 fn a_realtime_run_is_paced_and_reports_misses_and_lateness() {
@@ -28,31 +22,25 @@ fn a_realtime_run_is_paced_and_reports_misses_and_lateness() {
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("real time    lateness p50"), "{}", text(&o));
     let s = summary(&out);
-    assert_eq!(s["mode"], "realtime");
-    assert_eq!(s["ticks"], 3000);
+    assert_eq!((s.mode.as_str(), s.ticks), ("realtime", 3000));
     // 3000 ticks of 1 ms from tick 0's deadline cannot take less than 3 s
-    assert!(s["wall_time_s"].as_f64().unwrap() >= 3.0, "{}", s["wall_time_s"]);
-    let rt = &s["realtime"];
-    assert_eq!(rt["ticks"], 3000);
+    assert!(s.wall_time_s >= 3.0, "{}", s.wall_time_s);
+    let rt = s.realtime.unwrap();
+    assert_eq!(rt.ticks, 3000);
     for u in ["driver", "hvc_ecu", "engine_ecu", "mg1_ecu", "mg2_ecu"] {
-        let m = &rt["units"][u];
-        let (misses, run) = (m["misses"].as_u64().unwrap(), m["longest_miss_run"].as_u64().unwrap());
-        assert!(run <= misses && misses < 3000, "{u}: {m}");
+        let m = &rt.units[u];
+        assert!(m.longest_miss_run_ticks <= m.miss_ticks && m.miss_ticks < 3000, "{u}: {m:?}");
     }
-    let q: Vec<f64> = ["lateness_p50_us", "lateness_p99_us", "lateness_p999_us", "lateness_max_us"]
-        .iter()
-        .map(|k| rt[*k].as_f64().unwrap())
-        .collect();
+    let q = [rt.lateness_p50_us, rt.lateness_p99_us, rt.lateness_p999_us, rt.lateness_max_us];
     assert!(q.windows(2).all(|w| w[0] <= w[1]) && q[0] >= 0.0, "{q:?}");
-    let frac = rt["missed_tick_frac"].as_f64().unwrap();
-    assert!((0.0..=1.0).contains(&frac));
+    assert!((0.0..=1.0).contains(&rt.missed_tick_frac));
 
     // `--realtime` on the command line does the same; a lockstep run has no such section
     let lock = d.join("lock");
     let o = launch(&["run", "networks/udds.toml", "--duration", "1", "--out", lock.to_str().unwrap(), "-q"]);
     assert!(o.status.success(), "{}", text(&o));
-    assert_eq!(summary(&lock)["mode"], "lockstep");
-    assert!(summary(&lock).get("realtime").is_none());
+    assert_eq!(summary(&lock).mode, "lockstep");
+    assert!(summary(&lock).realtime.is_none());
     let o = launch(&["run", "networks/udds.toml", "--realtime", "--in-process", "--duration", "1", "-q"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("run it as a network"), "{}", text(&o));

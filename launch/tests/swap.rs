@@ -61,28 +61,25 @@ fn the_ecms_hvc_swapped_in_runs_udds_charge_sustaining_and_beats_the_rules() {
     {
         assert!(out.contains(want), "{want:?} not in:\n{out}");
     }
-    let c = json(&d.join("compare.json"));
-    let (b, s) = (&c["baseline"], &c["swapped"]);
-    let build = |s: &serde_json::Value| {
-        s["processes"].as_array().unwrap().iter().find(|p| p["unit"] == "hvc_ecu").unwrap()["build"].clone()
-    };
+    let text = std::fs::read_to_string(d.join("compare.json")).unwrap();
+    let c: launch::compare::Comparison = serde_json::from_str(&text).unwrap();
+    let (b, s) = (&c.baseline, &c.swapped);
+    let build = |s: &record::Summary| s.processes.iter().find(|p| p.unit == "hvc_ecu").unwrap().build.clone();
     assert_eq!(build(b), "hvc_ecu 0.1.0");
     assert_eq!(build(s), "hvc_ecu_ecms 0.1.0");
     // the whole cycle, in six processes
-    assert_eq!(s["ticks"], 1_369_000);
-    assert_eq!(s["mode"], "lockstep");
+    assert_eq!((s.ticks, s.mode.as_str()), (1_369_000, "lockstep"));
     // charge-sustaining, inside the battery window, on the trace
-    let soc_end = s["soc_end"].as_f64().unwrap();
-    assert!((soc_end - s["soc_start"].as_f64().unwrap()).abs() <= 0.01, "ECMS ends at SOC {soc_end}");
-    assert!(s["soc_min"].as_f64().unwrap() > 0.6 - 0.01, "{}", s["soc_min"]);
-    assert!(s["trace_violations"].as_u64().unwrap() <= b["trace_violations"].as_u64().unwrap());
-    assert!(s["speed_error_max_mph"].as_f64().unwrap() < 1.0);
+    assert!((s.soc_end_frac - s.soc_start_frac).abs() <= 0.01, "ECMS ends at SOC {}", s.soc_end_frac);
+    assert!(s.soc_min_frac > 0.6 - 0.01, "{}", s.soc_min_frac);
+    assert!(s.trace_violation_ticks <= b.trace_violation_ticks);
+    assert!(s.speed_error_max_mph < 1.0);
     // the goal: at least 5 % better SOC-corrected fuel economy on the seed vehicle
-    let d_mpg = &c["delta"]["mpg_soc_corrected"];
-    let pct = d_mpg["pct"].as_f64().unwrap();
-    assert!(pct >= 5.0, "ECMS SOC-corrected mpg {} vs rule-based {}: {pct:+.1} %", d_mpg["swapped"], d_mpg["baseline"]);
-    let mpg = |s: &serde_json::Value| s["mpg_soc_corrected"].as_f64().unwrap();
-    assert!((d_mpg["diff"].as_f64().unwrap() - (mpg(s) - mpg(b))).abs() < 1e-9);
+    let d_mpg = &c.delta["soc_corrected_mpg"];
+    let pct = d_mpg.pct.unwrap();
+    assert!(pct >= 5.0, "ECMS SOC-corrected mpg {} vs rule-based {}: {pct:+.1} %", d_mpg.swapped, d_mpg.baseline);
+    let mpg = |s: &record::Summary| s.soc_corrected_mpg.unwrap();
+    assert!((d_mpg.diff - (mpg(s) - mpg(b))).abs() < 1e-9);
     // each run kept its own record and summary
     for run in ["baseline", "swapped"] {
         assert!(d.join(run).join("record.mf4").exists() && d.join(run).join("summary.json").exists());

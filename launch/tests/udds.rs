@@ -105,17 +105,17 @@ fn seed_2013_meets_the_report_over_udds() {
     let s = &c.summary;
     eprintln!("{}", s.table());
     assert_eq!(s.ticks, 1_369_000);
-    assert_eq!(s.trace_violations, 0, "EPA driver tolerance");
+    assert_eq!(s.trace_violation_ticks, 0, "EPA driver tolerance");
     assert!(s.speed_error_rms_mph <= 0.3, "rms {}", s.speed_error_rms_mph);
     // engine stops and starts at speed included: the HVC counts only the MG1
     // torque that reaches the gear (not what spins MG1's rotor) as wheel torque
     assert!(s.speed_error_max_mph < 0.3, "max {}", s.speed_error_max_mph);
-    assert!(s.soc_min >= 0.55 && s.soc_max <= 0.72, "SOC {}..{}", s.soc_min, s.soc_max);
-    assert!((s.soc_end - 0.60).abs() <= 0.03, "SOC ends at {}", s.soc_end);
-    assert!(s.time_share.ev > 0.0 && s.time_share.hybrid > 0.0, "both modes occur");
+    assert!(s.soc_min_frac >= 0.55 && s.soc_max_frac <= 0.72, "SOC {}..{}", s.soc_min_frac, s.soc_max_frac);
+    assert!((s.soc_end_frac - 0.60).abs() <= 0.03, "SOC ends at {}", s.soc_end_frac);
+    assert!(s.time_share.ev_frac > 0.0 && s.time_share.hybrid_frac > 0.0, "both modes occur");
     assert!(c.hybrid_ticks > 10_000 && c.released_ticks > c.hybrid_ticks);
     assert!(c.engine_speed_err_rms_rpm < 25.0, "engine speed tracking {} rpm rms", c.engine_speed_err_rms_rpm);
-    assert!(s.engine_starts > 0);
+    assert!(s.engine_start_count > 0);
     // every start follows a rule of Fig. 4.2
     let ctl = &vehicle("seed-2013").spec.control;
     for e in &s.engine_start_events {
@@ -138,10 +138,10 @@ fn prius_2010_closes_its_energy_books_and_reports_fuel_economy() {
     let s = &c.summary;
     eprintln!("{}", s.table());
     assert!(s.mpg.is_some_and(|m| m > 20.0 && m < 200.0), "{:?}", s.mpg);
-    assert!(s.mpg_soc_corrected.is_some());
+    assert!(s.soc_corrected_mpg.is_some());
     assert!(s.energy_audit.closure_error_frac < 0.005, "closure {}", s.energy_audit.closure_error_frac);
     assert!(s.energy_audit.losses.boost_converter_j > 0.0 && s.energy_audit.losses.accessories_j > 0.0);
-    assert_eq!(s.trace_violations, 0);
+    assert_eq!(s.trace_violation_ticks, 0);
     assert!(s.fault_ticks.is_empty(), "{:?}", s.fault_ticks);
     // the start rules of the Prius file include its power-demand extension
     assert!(s.engine_start_events.iter().all(|e| e.reason != "none"));
@@ -154,7 +154,7 @@ const SUSTAINED_SOC_FRAC: f64 = 0.01;
 /// The ECMS HVC follows the trace as well as the rule-based one: no more
 /// violations, and RMS and maximum errors no more than a hair above.
 fn tracks_as_well(ecms: &Summary, rules: &Summary) {
-    assert!(ecms.trace_violations <= rules.trace_violations);
+    assert!(ecms.trace_violation_ticks <= rules.trace_violation_ticks);
     assert!(
         ecms.speed_error_max_mph <= rules.speed_error_max_mph + 0.05,
         "max error: ECMS {} mph, rules {} mph",
@@ -175,10 +175,15 @@ fn ecms_hvc_is_charge_sustaining_and_beats_the_rules_on_the_seed_vehicle() {
     let c = run_udds_with("seed-2013", true);
     let s = &c.summary;
     eprintln!("{}", s.table());
-    assert!((s.soc_end - s.soc_start).abs() <= SUSTAINED_SOC_FRAC, "SOC {} -> {}", s.soc_start, s.soc_end);
-    assert!(s.soc_min >= 0.55 && s.soc_max <= 0.72, "SOC {}..{}", s.soc_min, s.soc_max);
+    assert!(
+        (s.soc_end_frac - s.soc_start_frac).abs() <= SUSTAINED_SOC_FRAC,
+        "SOC {} -> {}",
+        s.soc_start_frac,
+        s.soc_end_frac
+    );
+    assert!(s.soc_min_frac >= 0.55 && s.soc_max_frac <= 0.72, "SOC {}..{}", s.soc_min_frac, s.soc_max_frac);
     tracks_as_well(s, &rules);
-    let (e, r) = (s.mpg_soc_corrected.unwrap(), rules.mpg_soc_corrected.unwrap());
+    let (e, r) = (s.soc_corrected_mpg.unwrap(), rules.soc_corrected_mpg.unwrap());
     assert!(e >= 1.05 * r, "ECMS {e:.1} mpg vs rules {r:.1} mpg (SOC-corrected)");
     // every start is the strategy's (or the emergency rule's), and the statechart shell still holds
     assert!(s.engine_start_events.iter().all(|e| e.reason == "ecms_cost" || e.reason == "soc_emergency"));
@@ -194,8 +199,13 @@ fn ecms_hvc_is_charge_sustaining_on_the_prius() {
     let c = run_udds_with("prius-2010", true);
     let s = &c.summary;
     eprintln!("{}", s.table());
-    assert!((s.soc_end - s.soc_start).abs() <= SUSTAINED_SOC_FRAC, "SOC {} -> {}", s.soc_start, s.soc_end);
-    assert_eq!(s.trace_violations, 0);
+    assert!(
+        (s.soc_end_frac - s.soc_start_frac).abs() <= SUSTAINED_SOC_FRAC,
+        "SOC {} -> {}",
+        s.soc_start_frac,
+        s.soc_end_frac
+    );
+    assert_eq!(s.trace_violation_ticks, 0);
     tracks_as_well(s, &rules);
     assert!(s.fault_ticks.is_empty(), "{:?}", s.fault_ticks);
     assert!(s.energy_audit.closure_error_frac < 0.005, "closure {}", s.energy_audit.closure_error_frac);

@@ -17,16 +17,21 @@ const L_PER_US_GALLON: f64 = 3.785_411_784;
 /// and the battery's charge path.
 pub const CHARGE_PATH_EFFICIENCY: f64 = 0.85;
 
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
 pub struct TimeShare {
-    pub ev: f64,
-    pub hybrid: f64,
-    pub engine_off: f64,
-    pub engine_idle: f64,
-    pub engine_power: f64,
+    #[serde(alias = "ev")]
+    pub ev_frac: f64,
+    #[serde(alias = "hybrid")]
+    pub hybrid_frac: f64,
+    #[serde(alias = "engine_off")]
+    pub engine_off_frac: f64,
+    #[serde(alias = "engine_idle")]
+    pub engine_idle_frac: f64,
+    #[serde(alias = "engine_power")]
+    pub engine_power_frac: f64,
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
 pub struct StartEvent {
     pub tick: u64,
     pub time_s: f64,
@@ -36,7 +41,7 @@ pub struct StartEvent {
     pub vehicle_speed_mph: f64,
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
 pub struct Losses {
     pub engine_j: f64,
     pub mg1_j: f64,
@@ -57,7 +62,7 @@ pub struct Losses {
     pub clutch_j: f64,
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
 pub struct EnergyAuditSummary {
     pub fuel_chemical_j: f64,
     pub battery_chemical_j: f64,
@@ -117,7 +122,7 @@ impl EnergyAuditSummary {
 }
 
 /// A process of the run.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
 pub struct ProcessInfo {
     pub unit: String,
     pub pid: u32,
@@ -151,7 +156,7 @@ impl ProcessInfo {
 }
 
 /// What `summary.json` holds.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
 pub struct Summary {
     /// `lockstep` (one process per unit) or `in_process`.
     pub mode: String,
@@ -164,7 +169,9 @@ pub struct Summary {
     pub ticks: u64,
     pub sim_time_s: f64,
     pub wall_time_s: f64,
-    pub realtime_factor: f64,
+    /// Simulated time over wall time (95: 95x real time).
+    #[serde(alias = "realtime_factor")]
+    pub realtime_ratio: f64,
     pub distance_km: f64,
     pub distance_mi: f64,
     pub fuel_g: f64,
@@ -174,11 +181,16 @@ pub struct Summary {
     /// Fuel plus the fuel the net battery energy used would have cost
     /// (`battery chemical energy / (LHV * mean engine efficiency * 0.85)`).
     pub soc_corrected_fuel_g: f64,
-    pub mpg_soc_corrected: Option<f64>,
-    pub soc_start: f64,
-    pub soc_end: f64,
-    pub soc_min: f64,
-    pub soc_max: f64,
+    #[serde(alias = "mpg_soc_corrected")]
+    pub soc_corrected_mpg: Option<f64>,
+    #[serde(alias = "soc_start")]
+    pub soc_start_frac: f64,
+    #[serde(alias = "soc_end")]
+    pub soc_end_frac: f64,
+    #[serde(alias = "soc_min")]
+    pub soc_min_frac: f64,
+    #[serde(alias = "soc_max")]
+    pub soc_max_frac: f64,
     pub speed_error_max_mph: f64,
     pub speed_error_rms_mph: f64,
     pub speed_error_ev_max_mph: f64,
@@ -186,13 +198,17 @@ pub struct Summary {
     pub speed_error_hybrid_max_mph: f64,
     pub speed_error_hybrid_rms_mph: f64,
     /// Ticks (1 ms samples) outside the EPA driver tolerance.
-    pub trace_violations: u64,
+    #[serde(alias = "trace_violations")]
+    pub trace_violation_ticks: u64,
     pub trace_violation_s: f64,
     pub time_share: TimeShare,
-    pub engine_starts: u64,
+    #[serde(alias = "engine_starts")]
+    pub engine_start_count: u64,
     pub engine_start_events: Vec<StartEvent>,
-    pub clutch_events: u64,
-    pub hvc_transitions: u64,
+    #[serde(alias = "clutch_events")]
+    pub clutch_event_count: u64,
+    #[serde(alias = "hvc_transitions")]
+    pub hvc_transition_count: u64,
     /// Ticks with each plant fault bit set (only bits that occurred).
     pub fault_ticks: BTreeMap<String, u64>,
     pub energy_audit: EnergyAuditSummary,
@@ -202,12 +218,14 @@ pub struct Summary {
 }
 
 /// One unit's deadline misses in a real-time run.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
 pub struct UnitMisses {
     /// Ticks whose frame was not in by its deadline while the unit was not
     /// lost (the plant held its last frame).
-    pub misses: u64,
-    pub longest_miss_run: u64,
+    #[serde(alias = "misses")]
+    pub miss_ticks: u64,
+    #[serde(alias = "longest_miss_run")]
+    pub longest_miss_run_ticks: u64,
     /// Ticks the unit was lost (its safe state applied).
     #[serde(default)]
     pub lost_ticks: u64,
@@ -221,7 +239,7 @@ pub struct UnitMisses {
 }
 
 /// A unit lost, back, or announced during a real-time run.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
 pub struct NetEventInfo {
     pub tick: u64,
     pub time_s: f64,
@@ -232,7 +250,7 @@ pub struct NetEventInfo {
 }
 
 /// A real-time run: 1 kHz of wall clock, tick k due at t0 + k ms.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
 pub struct RealtimeSummary {
     pub ticks: u64,
     /// Ticks on which at least one unit missed its deadline, over all ticks.
@@ -257,8 +275,8 @@ impl RealtimeSummary {
             .map(|(i, n)| {
                 let r = Quantiles::of(s.response_ns[i].iter().map(|&v| v as u64));
                 let m = UnitMisses {
-                    misses: s.misses[i],
-                    longest_miss_run: s.longest_miss_run[i],
+                    miss_ticks: s.misses[i],
+                    longest_miss_run_ticks: s.longest_miss_run[i],
                     lost_ticks: s.lost_ticks[i],
                     response_p50_us: us(r.at(0.5)),
                     response_p99_us: us(r.at(0.99)),
@@ -484,7 +502,7 @@ impl SummaryBuilder {
             ticks: self.ticks,
             sim_time_s,
             wall_time_s,
-            realtime_factor: if wall_time_s > 0.0 { sim_time_s / wall_time_s } else { 0.0 },
+            realtime_ratio: if wall_time_s > 0.0 { sim_time_s / wall_time_s } else { 0.0 },
             distance_km: km,
             distance_mi: mi,
             fuel_g: self.fuel_g,
@@ -492,30 +510,30 @@ impl SummaryBuilder {
             fuel_l_per_100km: per_100km(fuel_l),
             mpg: mpg(fuel_l),
             soc_corrected_fuel_g: corrected_g,
-            mpg_soc_corrected: mpg(corrected_l),
-            soc_start: self.soc_start,
-            soc_end: self.soc_last,
-            soc_min: self.soc_min,
-            soc_max: self.soc_max,
+            soc_corrected_mpg: mpg(corrected_l),
+            soc_start_frac: self.soc_start,
+            soc_end_frac: self.soc_last,
+            soc_min_frac: self.soc_min,
+            soc_max_frac: self.soc_max,
             speed_error_max_mph: self.err_max[0] / MPH_TO_MPS,
             speed_error_rms_mph: rms(0),
             speed_error_ev_max_mph: self.err_max[1] / MPH_TO_MPS,
             speed_error_ev_rms_mph: rms(1),
             speed_error_hybrid_max_mph: self.err_max[2] / MPH_TO_MPS,
             speed_error_hybrid_rms_mph: rms(2),
-            trace_violations: self.violations,
+            trace_violation_ticks: self.violations,
             trace_violation_s: self.violations as f64 * TICK_S,
             time_share: TimeShare {
-                ev: self.vehicle_mode[VehicleMode::Ev as usize] as f64 / n,
-                hybrid: self.vehicle_mode[VehicleMode::Hybrid as usize] as f64 / n,
-                engine_off: self.engine_mode[EngineMode::Off as usize] as f64 / n,
-                engine_idle: self.engine_mode[EngineMode::Idle as usize] as f64 / n,
-                engine_power: self.engine_mode[EngineMode::Power as usize] as f64 / n,
+                ev_frac: self.vehicle_mode[VehicleMode::Ev as usize] as f64 / n,
+                hybrid_frac: self.vehicle_mode[VehicleMode::Hybrid as usize] as f64 / n,
+                engine_off_frac: self.engine_mode[EngineMode::Off as usize] as f64 / n,
+                engine_idle_frac: self.engine_mode[EngineMode::Idle as usize] as f64 / n,
+                engine_power_frac: self.engine_mode[EngineMode::Power as usize] as f64 / n,
             },
-            engine_starts: self.starts.len() as u64,
+            engine_start_count: self.starts.len() as u64,
             engine_start_events: self.starts,
-            clutch_events: self.clutch_events,
-            hvc_transitions: self.hvc_transitions,
+            clutch_event_count: self.clutch_events,
+            hvc_transition_count: self.hvc_transitions,
             fault_ticks,
             energy_audit: EnergyAuditSummary::from_audit(audit),
             realtime: None,
@@ -583,17 +601,17 @@ impl Summary {
                 self.fuel_g,
                 opt(self.fuel_l_per_100km, 2),
                 opt(self.mpg, 1),
-                opt(self.mpg_soc_corrected, 1)
+                opt(self.soc_corrected_mpg, 1)
             ),
         );
         row(
             "SOC",
             format!(
                 "start {}  end {}  min {}  max {}",
-                pct(self.soc_start),
-                pct(self.soc_end),
-                pct(self.soc_min),
-                pct(self.soc_max)
+                pct(self.soc_start_frac),
+                pct(self.soc_end_frac),
+                pct(self.soc_min_frac),
+                pct(self.soc_max_frac)
             ),
         );
         row(
@@ -604,21 +622,21 @@ impl Summary {
                 self.speed_error_rms_mph,
                 self.speed_error_ev_max_mph,
                 self.speed_error_hybrid_max_mph,
-                self.trace_violations
+                self.trace_violation_ticks
             ),
         );
         row(
             "modes",
             format!(
                 "EV {}  hybrid {}  |  engine off {}  idle {}  power {}",
-                pct(t.ev),
-                pct(t.hybrid),
-                pct(t.engine_off),
-                pct(t.engine_idle),
-                pct(t.engine_power)
+                pct(t.ev_frac),
+                pct(t.hybrid_frac),
+                pct(t.engine_off_frac),
+                pct(t.engine_idle_frac),
+                pct(t.engine_power_frac)
             ),
         );
-        row("engine", format!("{} starts, {} clutch events", self.engine_starts, self.clutch_events));
+        row("engine", format!("{} starts, {} clutch events", self.engine_start_count, self.clutch_event_count));
         row(
             "energy",
             format!(
@@ -636,16 +654,16 @@ impl Summary {
         }
         row(
             "run",
-            format!("{} ticks in {:.2} s ({:.0}x real time)", self.ticks, self.wall_time_s, self.realtime_factor),
+            format!("{} ticks in {:.2} s ({:.0}x real time)", self.ticks, self.wall_time_s, self.realtime_ratio),
         );
         if let Some(rt) = &self.realtime {
             let missed: Vec<String> = rt
                 .units
                 .iter()
-                .filter(|(_, m)| m.misses > 0 || m.lost_ticks > 0)
+                .filter(|(_, m)| m.miss_ticks > 0 || m.lost_ticks > 0)
                 .map(|(u, m)| {
                     let lost = if m.lost_ticks > 0 { format!(", lost {} ticks", m.lost_ticks) } else { String::new() };
-                    format!("{u} {} (longest run {}{lost})", m.misses, m.longest_miss_run)
+                    format!("{u} {} (longest run {}{lost})", m.miss_ticks, m.longest_miss_run_ticks)
                 })
                 .collect();
             row(

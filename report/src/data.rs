@@ -36,8 +36,8 @@ pub struct RunData {
     pub label: String,
     pub vehicle: Vehicle,
     pub cycle: driver::Cycle,
-    /// `summary.json`, as written.
-    pub summary: serde_json::Value,
+    /// `summary.json`.
+    pub summary: record::Summary,
     pub time_s: Vec<f64>,
     /// Every signal of [`SIGNALS`], one value per record row.
     pub signals: BTreeMap<String, Vec<f64>>,
@@ -51,11 +51,7 @@ impl RunData {
         if f.records() == 0 {
             bail!("{}: the record holds no rows: nothing to plot", rec.display());
         }
-        let path = dir.join("summary.json");
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("reading {} (a run directory has record.mf4 and summary.json)", path.display()))?;
-        let summary: serde_json::Value =
-            serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+        let summary = record::summary::read_json(dir).context("a run directory has record.mf4 and summary.json")?;
         let ctx_text = f.property(RunContext::PROPERTY).ok_or_else(|| {
             anyhow!("{}: the record does not say which vehicle it ran (no run context); record it again", rec.display())
         })?;
@@ -94,12 +90,8 @@ impl RunData {
 }
 
 /// "seed-2013, udds, hvc_ecu_ecms 0.1.0".
-pub fn label_of(summary: &serde_json::Value, vehicle: &Vehicle, cycle: &driver::Cycle) -> String {
-    let hvc = summary["processes"]
-        .as_array()
-        .and_then(|ps| ps.iter().find(|p| p["unit"] == "hvc_ecu"))
-        .and_then(|p| p["build"].as_str())
-        .unwrap_or("hvc_ecu");
+pub fn label_of(summary: &record::Summary, vehicle: &Vehicle, cycle: &driver::Cycle) -> String {
+    let hvc = summary.processes.iter().find(|p| p.unit == "hvc_ecu").map(|p| p.build.as_str()).unwrap_or("hvc_ecu");
     format!("{}, {}, {hvc}", vehicle.name(), cycle.name)
 }
 
@@ -108,6 +100,8 @@ mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
     use record::RowWriter;
+    use record::Summary;
+    use record::summary::{NetEventInfo, ProcessInfo, RealtimeSummary, write_json};
 
     /// A record written by the project's own writer with known values, and
     /// its summary: what is plotted spans exactly what was recorded.
@@ -133,9 +127,8 @@ mod tests {
             w.write(&f).unwrap();
         }
         assert_eq!(w.finish().unwrap(), 3000);
-        let summary =
-            serde_json::json!({"processes": [{"unit": "hvc_ecu", "build": "hvc_ecu_test 1.0"}], "energy_audit": {}});
-        std::fs::write(dir.join("summary.json"), summary.to_string()).unwrap();
+        let hvc = ProcessInfo { unit: "hvc_ecu".into(), build: "hvc_ecu_test 1.0".into(), ..Default::default() };
+        write_json(&dir, &Summary { processes: vec![hvc], ..Default::default() }).unwrap();
 
         let r = RunData::load(&dir).unwrap();
         assert_eq!(r.label, "prius-2010, udds, hvc_ecu_test 1.0");
@@ -188,9 +181,10 @@ mod tests {
             w.write(&f).unwrap();
         }
         w.finish().unwrap();
-        let summary = serde_json::json!({"mode": "realtime", "processes": [], "energy_audit": {},
-            "realtime": {"events": [{"tick": 500, "time_s": 0.5, "unit": "mg2_ecu", "event": "lost", "detail": ""}]}});
-        std::fs::write(dir.join("summary.json"), summary.to_string()).unwrap();
+        let lost =
+            NetEventInfo { tick: 500, time_s: 0.5, unit: "mg2_ecu".into(), event: "lost".into(), ..Default::default() };
+        let realtime = RealtimeSummary { events: vec![lost], ..Default::default() };
+        write_json(&dir, &Summary { mode: "realtime".into(), realtime: Some(realtime), ..Default::default() }).unwrap();
         let r = RunData::load(&dir).unwrap();
         let f = crate::figures::network(&[&r]).unwrap();
         let series = |label: &str| &f.series.iter().find(|s| s.label.starts_with(label)).unwrap().points;

@@ -2,6 +2,7 @@
 //! Drawing ([`crate::draw`]) only renders these, so a test can check a
 //! figure's extents against the data without reading pixels.
 
+use record::summary::Losses;
 use vehicle::{MPH_TO_MPS, RPM_TO_RADPS};
 
 const MPS_TO_MPH: f64 = 1.0 / MPH_TO_MPS;
@@ -210,7 +211,7 @@ pub fn all(runs: &[&RunData]) -> Vec<Figure> {
 /// which it was lost (the safe state applied), and its events. `None` when
 /// no run is a real-time one.
 pub fn network(runs: &[&RunData]) -> Option<Figure> {
-    if !runs.iter().any(|r| r.summary["mode"] == "realtime") {
+    if !runs.iter().any(|r| r.summary.mode == "realtime") {
         return None;
     }
     let mut f = Figure::new(
@@ -244,17 +245,16 @@ pub fn network(runs: &[&RunData]) -> Option<Figure> {
         }
         f.line(named("frame held (a miss)", r, runs.len()), PALETTE[n][0], Kind::Points, held);
         f.line(named("unit lost (safe state)", r, runs.len()), PALETTE[n][1], Kind::Points, lost);
-        let events: Vec<(f64, f64)> = r.summary["realtime"]["events"]
-            .as_array()
-            .map(|es| {
-                es.iter()
-                    .filter_map(|e| {
-                        let i = bus::UnitId::CONTROLLERS.iter().position(|u| e["unit"] == u.name())?;
-                        Some((e["time_s"].as_f64()?, lane(i) + 0.24))
-                    })
-                    .collect()
+        let events: Vec<(f64, f64)> = r
+            .summary
+            .realtime
+            .iter()
+            .flat_map(|rt| &rt.events)
+            .filter_map(|e| {
+                let i = bus::UnitId::CONTROLLERS.iter().position(|u| e.unit == u.name())?;
+                Some((e.time_s, lane(i) + 0.24))
             })
-            .unwrap_or_default();
+            .collect();
         f.line(
             named("event (lost, rejoined, announced, handover)", r, runs.len()),
             PALETTE[n][2],
@@ -497,7 +497,7 @@ pub fn machine_map(runs: &[&RunData], mg2: bool) -> Figure {
     };
     let mut f = Figure::new(file, title, runs, &format!("{name} speed (rpm)"), &format!("{name} torque (N*m)"));
     let m = if mg2 { &runs[0].vehicle.spec.mg2 } else { &runs[0].vehicle.spec.mg1 };
-    let model = hvc_ecu::PowerModel::new(m);
+    let model = vehicle::PowerModel::new(m);
     const N: usize = 60;
     let xs: Vec<f64> = (0..=N).map(|i| -m.max_speed_rpm + 2.0 * m.max_speed_rpm * i as f64 / N as f64).collect();
     let ys: Vec<f64> = (0..=N).map(|j| -m.max_torque_nm + 2.0 * m.max_torque_nm * j as f64 / N as f64).collect();
@@ -544,28 +544,28 @@ pub fn machine_map(runs: &[&RunData], mg2: bool) -> Figure {
 /// charged, and what is left: kinetic and grade energy, closure error).
 pub fn energy(runs: &[&RunData]) -> Figure {
     let mut f = Figure::new("11_energy", "Energy audit: sources and where they went", runs, "", "energy (MJ)");
-    const LOSSES: [(&str, &str); 11] = [
-        ("engine", "engine_j"),
-        ("MG1", "mg1_j"),
-        ("MG2", "mg2_j"),
-        ("battery loss", "battery_j"),
-        ("boost converter", "boost_converter_j"),
-        ("accessories", "accessories_j"),
-        ("aerodynamic drag", "aerodynamic_j"),
-        ("rolling resistance", "rolling_j"),
-        ("friction brakes", "friction_brakes_j"),
-        ("driveline", "driveline_j"),
-        ("clutch", "clutch_j"),
+    const LOSSES: [(&str, fn(&Losses) -> f64); 11] = [
+        ("engine", |l| l.engine_j),
+        ("MG1", |l| l.mg1_j),
+        ("MG2", |l| l.mg2_j),
+        ("battery loss", |l| l.battery_j),
+        ("boost converter", |l| l.boost_converter_j),
+        ("accessories", |l| l.accessories_j),
+        ("aerodynamic drag", |l| l.aerodynamic_j),
+        ("rolling resistance", |l| l.rolling_j),
+        ("friction brakes", |l| l.friction_brakes_j),
+        ("driveline", |l| l.driveline_j),
+        ("clutch", |l| l.clutch_j),
     ];
     for (i, r) in runs.iter().enumerate() {
-        let a = &r.summary["energy_audit"];
-        let mj = |v: &serde_json::Value| v.as_f64().unwrap_or(0.0) / 1e6;
-        let fuel = mj(&a["fuel_chemical_j"]);
-        let battery = mj(&a["battery_chemical_j"]);
+        let a = &r.summary.energy_audit;
+        let fuel = a.fuel_chemical_j / 1e6;
+        let battery = a.battery_chemical_j / 1e6;
         // runs in the title's order
         let suffix = if runs.len() > 1 { format!(", run {} of the title", i + 1) } else { String::new() };
         let sources = vec![("fuel".to_string(), fuel), ("battery discharged".to_string(), battery.max(0.0))];
-        let mut sinks: Vec<(String, f64)> = LOSSES.iter().map(|(l, k)| (l.to_string(), mj(&a["losses"][*k]))).collect();
+        let mut sinks: Vec<(String, f64)> =
+            LOSSES.iter().map(|(l, get)| (l.to_string(), get(&a.losses) / 1e6)).collect();
         sinks.push(("battery charged".into(), (-battery).max(0.0)));
         let listed: f64 = sinks.iter().map(|s| s.1).sum();
         sinks.push(("kinetic, grade, closure".into(), fuel + battery.max(0.0) - listed));
@@ -611,11 +611,17 @@ mod tests {
         put("sensors.mg2_torque_nm", &|i| 50.0 - 100.0 * frac(i));
         put("hvc.engine_mode_enum", &|i| if i > 500 { 2.0 } else { 0.0 });
         put("hvc.vehicle_mode_enum", &|i| if i > 500 { 1.0 } else { 0.0 });
-        let summary = serde_json::json!({
-            "processes": [{"unit": "hvc_ecu", "build": "hvc_ecu 9.9"}],
-            "energy_audit": {"fuel_chemical_j": 2.5e6, "battery_chemical_j": -1.0e5, "wheel_work_positive_j": 1.0e6,
-                "losses": {"engine_j": 1.4e6, "mg2_j": 5.0e4}}
-        });
+        let losses = record::summary::Losses { engine_j: 1.4e6, mg2_j: 5.0e4, ..Default::default() };
+        let energy_audit = record::summary::EnergyAuditSummary {
+            fuel_chemical_j: 2.5e6,
+            battery_chemical_j: -1.0e5,
+            wheel_work_positive_j: 1.0e6,
+            losses,
+            ..Default::default()
+        };
+        let hvc =
+            record::summary::ProcessInfo { unit: "hvc_ecu".into(), build: "hvc_ecu 9.9".into(), ..Default::default() };
+        let summary = record::Summary { processes: vec![hvc], energy_audit, ..Default::default() };
         let cycle = driver::Cycle::udds().unwrap();
         let label = crate::data::label_of(&summary, &vehicle, &cycle);
         RunData { label, vehicle, cycle, summary, time_s, signals }

@@ -13,7 +13,7 @@ pub mod figures;
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Context, Result};
 use plotters::prelude::*;
 
 pub use data::RunData;
@@ -95,9 +95,7 @@ fn page(runs: &[&RunData], figures: &[PathBuf], dir: &Path) -> Result<String> {
     s.push_str("</title>\n<style>body{font-family:sans-serif;margin:2em;max-width:1700px}pre{background:#f4f4f4;padding:1em}img{width:100%;max-width:1600px;border:1px solid #ddd;margin:1em 0}</style></head><body>\n");
     s.push_str(&format!("<h1>{}</h1>\n", escape(&names.join(" vs "))));
     for r in runs {
-        let summary: record::Summary = serde_json::from_value(r.summary.clone())
-            .map_err(|e| anyhow!("the summary of {} cannot be read: {e}", r.label))?;
-        s.push_str(&format!("<h2>{}</h2>\n<pre>{}</pre>\n", escape(&r.label), escape(&summary.table())));
+        s.push_str(&format!("<h2>{}</h2>\n<pre>{}</pre>\n", escape(&r.label), escape(&r.summary.table())));
     }
     for f in figures {
         let rel = f.strip_prefix(dir).unwrap_or(f);

@@ -7,6 +7,7 @@
 //! range, and builds the lookup tables and gear ratios everyone uses.
 
 mod maps;
+mod power;
 mod spec;
 mod validate;
 
@@ -14,6 +15,7 @@ use std::path::{Path, PathBuf};
 
 pub use input::InputError;
 pub use maps::{EngineMaps, OptimalLine};
+pub use power::PowerModel;
 pub use spec::*;
 
 /// rpm → rad/s.

@@ -81,6 +81,11 @@ pub fn scratch(tag: &str, name: &str) -> PathBuf {
     d
 }
 
+/// A run directory's summary.json.
+pub fn summary(dir: &Path) -> record::Summary {
+    record::summary::read_json(dir).unwrap()
+}
+
 /// A JSON file.
 pub fn json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
