@@ -544,7 +544,8 @@ pub fn machine_map(runs: &[&RunData], mg2: bool) -> Figure {
 /// charged, and what is left: kinetic and grade energy, closure error).
 pub fn energy(runs: &[&RunData]) -> Figure {
     let mut f = Figure::new("11_energy", "Energy audit: sources and where they went", runs, "", "energy (MJ)");
-    const LOSSES: [(&str, fn(&Losses) -> f64); 11] = [
+    type Loss = (&'static str, fn(&Losses) -> f64);
+    const LOSSES: [Loss; 11] = [
         ("engine", |l| l.engine_j),
         ("MG1", |l| l.mg1_j),
         ("MG2", |l| l.mg2_j),
