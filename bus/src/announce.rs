@@ -1,7 +1,6 @@
 //! Who a unit is: its announcement before tick 0 (unit, pid, binary,
-//! build, and the layout of the frames it was built with), its check
-//! against this build, and the roster that names which process speaks for
-//! a unit in real time.
+//! build, and the layout of the frames it was built with), and its check
+//! against this build.
 
 // `ZeroCopySend` is an `unsafe` trait (see `frames`).
 #![allow(unsafe_code)]
@@ -42,25 +41,19 @@ impl Announce {
     pub const READY: u32 = 1;
 
     pub fn new(unit: UnitId, pid: u32, binary: &str, build: &str) -> Announce {
-        let mut a = Announce {
+        let (mut binary_bytes, mut build_bytes) = ([0; 256], [0; 64]);
+        Announce {
             interface_hash: INTERFACE_HASH,
             frame_hashes: FRAME_HASHES,
             pid,
             unit: unit.index() as u32,
-            binary_len: 0,
-            build_len: 0,
+            binary_len: put_str(&mut binary_bytes, binary),
+            build_len: put_str(&mut build_bytes, build),
             state: Announce::HELLO,
             reserved: 0,
-            binary: [0; 256],
-            build: [0; 64],
-        };
-        let b = truncate_utf8(binary, 256);
-        a.binary[..b.len()].copy_from_slice(b.as_bytes());
-        a.binary_len = b.len() as u32;
-        let b = truncate_utf8(build, 64);
-        a.build[..b.len()].copy_from_slice(b.as_bytes());
-        a.build_len = b.len() as u32;
-        a
+            binary: binary_bytes,
+            build: build_bytes,
+        }
     }
 
     pub fn binary(&self) -> String {
@@ -76,6 +69,7 @@ impl Announce {
     }
 }
 
+/// The longest start of `s` of at most `max` bytes that is whole characters.
 pub fn truncate_utf8(s: &str, max: usize) -> &str {
     let mut end = s.len().min(max);
     while !s.is_char_boundary(end) {
@@ -84,36 +78,11 @@ pub fn truncate_utf8(s: &str, max: usize) -> &str {
     &s[..end]
 }
 
-/// Which process speaks for each unit, published by the launcher (history
-/// 1, so a process that starts late reads the latest). Per unit
-/// ([`UnitId::index`]): `pid` from tick `since_tick` on, `prev_pid`
-/// before it; a pid of 0 names nobody (whoever runs as the unit speaks). A
-/// real-time controller publishes its frame of tick k only when the roster
-/// names it for k; one named before and no longer has been replaced and
-/// leaves. So a unit changes hands at a tick boundary both sides agree on.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct Roster {
-    pub since_tick: [u64; 6],
-    pub pid: [u32; 6],
-    pub prev_pid: [u32; 6],
-}
-zero_copy!(Roster, "bus::Roster.v1");
-
-impl Roster {
-    /// Who speaks for unit `i` on tick `k` (0: nobody named).
-    pub fn named(&self, i: usize, k: u64) -> u32 {
-        match (self.since_tick.get(i), self.pid.get(i), self.prev_pid.get(i)) {
-            (Some(&since), Some(&pid), Some(&prev)) => {
-                if k >= since {
-                    pid
-                } else {
-                    prev
-                }
-            }
-            _ => 0,
-        }
-    }
+/// Copies as much of `s` as fits (whole characters) into `dst`; returns its length.
+pub fn put_str(dst: &mut [u8], s: &str) -> u32 {
+    let s = truncate_utf8(s, dst.len());
+    dst[..s.len()].copy_from_slice(s.as_bytes());
+    s.len() as u32
 }
 
 /// Which frames differ between an announcement and this build.
@@ -139,24 +108,16 @@ pub fn frames_that_differ(a: &Announce) -> String {
 
 /// Checks an announcement against this build: `Err` refuses the unit.
 pub fn check_announcement(a: &Announce) -> Result<UnitId, Breach> {
+    let (pid, bin, n, hash) = (a.pid, a.binary(), a.unit, a.interface_hash);
     let Some(unit) = a.unit_id() else {
-        return Err(Breach::Refused(format!(
-            "a process (pid {}, binary {}) announced unit number {}, which this network does not have",
-            a.pid,
-            a.binary(),
-            a.unit
-        )));
+        let m =
+            format!("a process (pid {pid}, binary {bin}) announced unit number {n}, which this network does not have");
+        return Err(Breach::Refused(m));
     };
-    if a.interface_hash != INTERFACE_HASH {
+    if hash != INTERFACE_HASH {
+        let (name, build, frames) = (unit.name(), a.build(), frames_that_differ(a));
         return Err(Breach::Refused(format!(
-            "refusing {} (pid {}, binary {}, build {}): its interface hash is {:016x}, this network's is {:016x}; {}",
-            unit.name(),
-            a.pid,
-            a.binary(),
-            a.build(),
-            a.interface_hash,
-            INTERFACE_HASH,
-            frames_that_differ(a)
+            "refusing {name} (pid {pid}, binary {bin}, build {build}): its interface hash is {hash:016x}, this network's is {INTERFACE_HASH:016x}; {frames}"
         )));
     }
     Ok(unit)

@@ -36,6 +36,7 @@ macro_rules! frame {
             $( $(#[$fmeta])* pub $field: $ty, )*
         }
         zero_copy!($name, $type_name);
+        const _: () = assert!(<$name as Frame>::FIELDS.len() <= crate::MAX_FIELDS);
 
         impl Frame for $name {
             const NAME: &'static str = $short;
@@ -62,29 +63,9 @@ macro_rules! frame {
                 )*
             }
 
-            fn value(&self, index: usize) -> f64 {
-                let mut _i = 0usize;
-                $(
-                    if index == _i {
-                        return self.$field as f64;
-                    }
-                    _i += 1;
-                )*
-                f64::NAN
-            }
-
-            #[inline]
-            fn write_le_bytes(&self, out: &mut Vec<u8>) {
-                $( FieldKind::put_le(self.$field, out); )*
-            }
-
-            fn read_le_bytes(bytes: &[u8]) -> Option<Self> {
-                if bytes.len() < <Self as Frame>::SIZE {
-                    return None;
-                }
-                Some($name {
-                    $( $field: <$ty as FieldKind>::get_le(&bytes[::core::mem::offset_of!($name, $field)..]), )*
-                })
+            fn from_values(values: &[f64]) -> Option<Self> {
+                let mut v = values.iter();
+                Some($name { $( $field: *v.next()? as $ty, )* })
             }
         }
     };
@@ -136,13 +117,10 @@ frame! {
         clutch_engaged_flag: u32,
         /// See [`fault`].
         fault_bits: u32,
-        /// Real time: bit i (frame order: driver, hvc_ecu, engine_ecu,
-        /// mg1_ecu, mg2_ecu) when unit i's frame of the previous tick missed
-        /// its deadline, so the plant held its last frame (or, lost, its
-        /// safe state). Always 0 in lockstep.
+        /// Real time: bit i (frame order) when unit i's frame of the previous
+        /// tick missed its deadline and was held (or its safe state applied).
         net_held_units_bits: u32,
-        /// Real time: bit i when unit i is lost (the plant applied its safe
-        /// state to the previous tick). Always 0 in lockstep.
+        /// Real time: bit i when unit i is lost (its safe state applied to the previous tick).
         net_lost_units_bits: u32,
     }
 }
@@ -204,66 +182,49 @@ frame! {
     }
 }
 
-frame! {
+/// An MG controller's frame: its current references to the inverter; the
+/// same fields for MG1 and MG2 (`$extra`: fields of a test build only).
+macro_rules! mg_frame {
+    ($(#[$meta:meta])* $name:ident, $short:literal, $type_name:literal $(, $extra:ident)*) => {
+        frame! {
+            $(#[$meta])*
+            $name, $short, $type_name {
+                tick: u64,
+                d_current_ref_a: f64,
+                q_current_ref_a: f64,
+                torque_cmd_nm: f64,
+                /// d/q currents from the sampled phase currents (Eq. 26).
+                d_current_meas_a: f64,
+                q_current_meas_a: f64,
+                /// Torque estimated from the measured currents (Eq. 25).
+                torque_est_nm: f64,
+                speed_target_radps: f64,
+                /// The torque limit in force (speed, power and current limits, derating).
+                torque_limit_nm: f64,
+                /// [`MgControlMode`].
+                control_mode_enum: u32,
+                derate_flag: u32,
+                $($extra: u32,)*
+            }
+        }
+    };
+}
+
+mg_frame!(
     /// The MG1 controller's current references to the inverter.
-    Mg1Cmd, "mg1", "bus::Mg1Cmd" {
-        tick: u64,
-        d_current_ref_a: f64,
-        q_current_ref_a: f64,
-        torque_cmd_nm: f64,
-        /// d/q currents from the sampled phase currents (Eq. 26).
-        d_current_meas_a: f64,
-        q_current_meas_a: f64,
-        /// Torque estimated from the measured currents (Eq. 25).
-        torque_est_nm: f64,
-        speed_target_radps: f64,
-        /// The torque limit in force (speed, power and current limits, derating).
-        torque_limit_nm: f64,
-        /// [`MgControlMode`].
-        control_mode_enum: u32,
-        derate_flag: u32,
-    }
-}
-
+    Mg1Cmd, "mg1", "bus::Mg1Cmd"
+);
 #[cfg(not(feature = "alt-interface"))]
-frame! {
+mg_frame!(
     /// The MG2 controller's current references to the inverter.
-    Mg2Cmd, "mg2", "bus::Mg2Cmd" {
-        tick: u64,
-        d_current_ref_a: f64,
-        q_current_ref_a: f64,
-        torque_cmd_nm: f64,
-        d_current_meas_a: f64,
-        q_current_meas_a: f64,
-        torque_est_nm: f64,
-        speed_target_radps: f64,
-        torque_limit_nm: f64,
-        control_mode_enum: u32,
-        derate_flag: u32,
-    }
-}
-
-// the same frame with two more fields: another interface (tests only)
+    Mg2Cmd, "mg2", "bus::Mg2Cmd"
+);
+// two more fields: another interface (the `alt-interface` test build only)
 #[cfg(feature = "alt-interface")]
-frame! {
+mg_frame!(
     /// The MG2 controller's current references to the inverter.
-    Mg2Cmd, "mg2", "bus::Mg2Cmd" {
-        tick: u64,
-        d_current_ref_a: f64,
-        q_current_ref_a: f64,
-        torque_cmd_nm: f64,
-        d_current_meas_a: f64,
-        q_current_meas_a: f64,
-        torque_est_nm: f64,
-        speed_target_radps: f64,
-        torque_limit_nm: f64,
-        control_mode_enum: u32,
-        derate_flag: u32,
-        /// Only in the `alt-interface` test build.
-        alt_test_flag: u32,
-        alt_reserved_flag: u32,
-    }
-}
+    Mg2Cmd, "mg2", "bus::Mg2Cmd", alt_test_flag, alt_reserved_flag
+);
 
 /// One frame of each kind. As a record row: every frame of tick `k`. As
 /// the plant's per-tick sample on the `bus` service: `Sensors(k)` and the
@@ -340,16 +301,17 @@ pub enum HvcState {
 }
 
 impl HvcState {
+    /// Every state, in value order.
+    pub const ALL: [HvcState; 5] = [
+        HvcState::EvEngineOff,
+        HvcState::EngineStarting,
+        HvcState::EngineIdle,
+        HvcState::Hybrid,
+        HvcState::EngineStopping,
+    ];
+
     pub fn from_u32(v: u32) -> Option<HvcState> {
-        [
-            HvcState::EvEngineOff,
-            HvcState::EngineStarting,
-            HvcState::EngineIdle,
-            HvcState::Hybrid,
-            HvcState::EngineStopping,
-        ]
-        .into_iter()
-        .find(|s| *s as u32 == v)
+        HvcState::ALL.get(v as usize).copied()
     }
 
     pub const fn name(self) -> &'static str {

@@ -40,6 +40,12 @@ const fn mix_frame(mut h: u64, name: &str, type_name: &str, size: usize, align: 
     h
 }
 
+/// The hash of one frame's layout: its name, type name, size, alignment
+/// and fields.
+pub const fn layout_hash(name: &str, type_name: &str, size: usize, align: usize, fields: &[FieldInfo]) -> u64 {
+    mix_frame(FNV_OFFSET, name, type_name, size, align, fields)
+}
+
 macro_rules! mix {
     ($h:expr, $t:ty) => {
         mix_frame(
@@ -84,67 +90,3 @@ pub const FRAME_HASHES: [u64; 6] = [
 
 /// The frame names in [`FRAME_HASHES`] order.
 pub const FRAME_NAMES: [&str; 6] = ["sensors", "driver", "hvc", "engine", "mg1", "mg2"];
-
-/// A readable listing of the layout the hash covers, one line per field
-/// (`frame.field type @offset`), for telling which frame differs.
-pub fn interface_description() -> Vec<String> {
-    fn lines<F: Frame>(out: &mut Vec<String>) {
-        out.push(format!(
-            "{} {} size={} align={}",
-            F::NAME,
-            F::TYPE_NAME,
-            std::mem::size_of::<F>(),
-            std::mem::align_of::<F>()
-        ));
-        for f in F::FIELDS {
-            out.push(format!("{}.{} {} @{}", F::NAME, f.name, f.ty.name(), f.offset));
-        }
-    }
-    let mut out = Vec::new();
-    lines::<Sensors>(&mut out);
-    lines::<DriverCmd>(&mut out);
-    lines::<HvcCmd>(&mut out);
-    lines::<EngineCmd>(&mut out);
-    lines::<Mg1Cmd>(&mut out);
-    lines::<Mg2Cmd>(&mut out);
-    out
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::FieldType;
-
-    const BASE: [FieldInfo; 2] = [
-        FieldInfo { name: "tick", ty: FieldType::U64, offset: 0 },
-        FieldInfo { name: "x_m", ty: FieldType::F64, offset: 8 },
-    ];
-
-    fn h(fields: &[FieldInfo], size: usize) -> u64 {
-        mix_frame(FNV_OFFSET, "f", "bus::F", size, 8, fields)
-    }
-
-    #[test]
-    fn any_layout_change_changes_the_hash() {
-        let base = h(&BASE, 16);
-        let mut renamed = BASE;
-        renamed[1].name = "x_s";
-        let mut retyped = BASE;
-        retyped[1].ty = FieldType::U64;
-        let mut moved = BASE;
-        moved[1].offset = 16;
-        assert_ne!(base, h(&renamed, 16));
-        assert_ne!(base, h(&retyped, 16));
-        assert_ne!(base, h(&moved, 16));
-        assert_ne!(base, h(&BASE, 24));
-        assert_ne!(base, h(&BASE[..1], 16));
-        assert_ne!(base, mix_frame(FNV_OFFSET, "g", "bus::F", 16, 8, &BASE));
-        assert_eq!(base, h(&BASE, 16));
-    }
-
-    #[test]
-    fn hash_is_stable_within_a_build() {
-        assert_eq!(INTERFACE_HASH, compute());
-        assert!(interface_description().len() > 6);
-    }
-}

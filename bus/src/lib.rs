@@ -1,34 +1,24 @@
-//! The network's contract: the frames that cross process boundaries (the
-//! "DBC" of this network), the unit of every signal, the interface hash, and
-//! the tick contract.
+//! The network's contract, with no transport: the frames that cross process
+//! boundaries (the network's "DBC": `#[repr(C)]`, `Copy`, the `tick` first,
+//! a unit in every field name, see [`unit_of`]), the interface hash, the
+//! units' announcement, the [`Controller`] and [`PlantSide`] traits, and the
+//! tick contract's decisions ([`lockstep`]).
 //!
-//! Only this crate defines what crosses a process boundary. Every frame is
-//! `#[repr(C)]`, fixed-size, `Copy`, carries the `tick` it belongs to as its
-//! first field, and has a unit in every field name (see [`unit_of`]).
-//!
-//! # The tick contract (lockstep)
-//!
-//! - The plant publishes [`Sensors`]`(k)`: the plant state at `t = k * TICK_S`.
-//! - Every controller, for tick `k`, reads `Sensors(k)` and the frames the
-//!   other controllers published for tick `k - 1` (one tick of network delay),
-//!   computes, and publishes its own frame tagged `k`. That view is [`Inputs`].
-//! - The plant waits for every controller's frame of tick `k`, applies the
-//!   actuator commands over `[k, k+1)` and publishes `Sensors(k + 1)`.
-//!
-//! Before tick 0 the "previous" frames are the all-zero defaults (tick 0,
-//! every command zero).
+//! The tick contract: the plant publishes [`Sensors`]`(k)`, the plant state
+//! at `t = k * TICK_S`; every controller, for tick `k`, reads `Sensors(k)`
+//! and the others' frames of `k - 1` (its [`Inputs`]; before tick 0 the
+//! all-zero defaults) and publishes its frame of `k`; the plant applies the
+//! frames of `k` over `[k, k+1)` and publishes `Sensors(k + 1)`.
 
 mod announce;
-mod audit;
 mod frames;
 mod hash;
 pub mod lockstep;
 mod units;
 
-pub use announce::{Announce, Roster, check_announcement, differing_frames, frames_that_differ, truncate_utf8};
-pub use audit::EnergyAudit;
+pub use announce::{Announce, check_announcement, differing_frames, frames_that_differ, put_str, truncate_utf8};
 pub use frames::*;
-pub use hash::{FRAME_HASHES, FRAME_NAMES, INTERFACE_HASH, frame_hash, interface_description};
+pub use hash::{FRAME_HASHES, FRAME_NAMES, INTERFACE_HASH, frame_hash, layout_hash};
 pub use lockstep::ALL_LIVE;
 pub use units::unit_of;
 
@@ -36,6 +26,9 @@ pub use units::unit_of;
 pub const TICK_S: f64 = 0.001;
 /// Ticks per second.
 pub const TICKS_PER_S: u64 = 1000;
+
+/// The most fields a frame has (a buffer of this many values holds any frame).
+pub const MAX_FIELDS: usize = 64;
 
 /// Storage types a frame field can have.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -45,34 +38,15 @@ pub enum FieldType {
     U32,
 }
 
-/// Little-endian encoding of a field's value, for records.
+/// The storage type of a field's Rust type.
 pub trait FieldKind: Copy {
     const KIND: FieldType;
-    fn put_le(self, out: &mut Vec<u8>);
-    fn get_le(bytes: &[u8]) -> Self;
 }
 
 macro_rules! field_kind {
-    ($t:ty, $kind:expr, $n:literal) => {
-        impl FieldKind for $t {
-            const KIND: FieldType = $kind;
-            #[inline]
-            fn put_le(self, out: &mut Vec<u8>) {
-                out.extend_from_slice(&self.to_le_bytes());
-            }
-            #[inline]
-            fn get_le(b: &[u8]) -> Self {
-                let mut a = [0u8; $n];
-                a.copy_from_slice(&b[..$n]);
-                <$t>::from_le_bytes(a)
-            }
-        }
-    };
+    ($($t:ty => $k:ident),*) => { $(impl FieldKind for $t { const KIND: FieldType = FieldType::$k; })* };
 }
-
-field_kind!(f64, FieldType::F64, 8);
-field_kind!(u64, FieldType::U64, 8);
-field_kind!(u32, FieldType::U32, 4);
+field_kind!(f64 => F64, u64 => U64, u32 => U32);
 
 impl FieldType {
     pub const fn name(self) -> &'static str {
@@ -100,8 +74,7 @@ pub struct FieldInfo {
 }
 
 impl FieldInfo {
-    /// The unit, from the field name's suffix. Every field has one (a test
-    /// of this crate checks it).
+    /// The unit, from the field name's suffix (every field has one: a test checks).
     pub fn unit(&self) -> &'static str {
         unit_of(self.name).unwrap_or("?")
     }
@@ -119,17 +92,17 @@ pub trait Frame:
     const FIELDS: &'static [FieldInfo];
     /// The tick this frame belongs to.
     fn tick(&self) -> u64;
-    /// Writes every field as `f64`, in [`Frame::FIELDS`] order, to
-    /// `out[..FIELDS.len()]`.
+    /// Writes every field as `f64`, in [`Frame::FIELDS`] order, to `out[..FIELDS.len()]`.
     fn write_values(&self, out: &mut [f64]);
-    /// The value of field `index` as `f64`.
-    fn value(&self, index: usize) -> f64;
-    /// Appends every field, little-endian, in declaration order (the frame's
-    /// bytes in a record: `#[repr(C)]` without padding, so offsets match).
-    fn write_le_bytes(&self, out: &mut Vec<u8>);
-    /// Reads a frame back from [`Frame::write_le_bytes`]'s bytes; `None` if
-    /// there are too few.
-    fn read_le_bytes(bytes: &[u8]) -> Option<Self>;
+    /// The value of field `index` as `f64` (NaN past the last field).
+    fn value(&self, index: usize) -> f64 {
+        let mut v = [0.0; MAX_FIELDS];
+        self.write_values(&mut v);
+        v[..Self::FIELDS.len()].get(index).copied().unwrap_or(f64::NAN)
+    }
+    /// A frame from its values as [`Frame::write_values`] gives them (integers
+    /// are exact in `f64`); `None` if there are too few.
+    fn from_values(values: &[f64]) -> Option<Self>;
     /// Size in bytes.
     const SIZE: usize = std::mem::size_of::<Self>();
 }
@@ -194,9 +167,8 @@ impl BusFrames {
     }
 }
 
-/// A controller of the network: a plain struct stepped once per tick. It never
-/// names the transport; the transport's runner (or an in-process loop, or a
-/// replay) feeds it.
+/// A controller of the network: a plain struct stepped once per tick, fed by
+/// the transport's runner, an in-process loop or a replay alike.
 pub trait Controller {
     type Output: Frame;
     const UNIT: UnitId;
@@ -210,14 +182,12 @@ pub trait PlantSide {
     fn sensors(&self) -> Sensors;
     /// Applies the controllers' frames of tick `k` and advances to `k + 1`.
     fn step(&mut self, frames: &BusFrames);
-    /// Makes the bus frame of the current tick `k` in `row`, which holds the
-    /// controller frames of `k - 1`: by default it sets `Sensors(k)`. A
-    /// replay puts the recorded frames there instead.
+    /// Makes the bus frame of tick `k` in `row` (which holds the controller
+    /// frames of `k - 1`): `Sensors(k)`; a replay puts recorded frames there.
     fn bus_frame(&mut self, row: &mut BusFrames) {
         row.sensors = self.sensors();
     }
-    /// Real time: puts the frames of the lost units (frame order) in their
-    /// safe state, in place, before they are recorded and applied. By
-    /// default nothing changes (their last frames are held).
+    /// Real time: puts the lost units' frames (frame order) in their safe
+    /// state before they are recorded and applied (default: held as they are).
     fn safe_state(&self, _row: &mut BusFrames, _lost: [bool; 5]) {}
 }

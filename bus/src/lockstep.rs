@@ -6,7 +6,7 @@
 
 use std::fmt;
 
-use crate::{Announce, BusFrames, Roster, UnitId, check_announcement};
+use crate::{Announce, BusFrames, UnitId, check_announcement};
 
 /// Why a unit is refused or a run cannot go on.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -42,21 +42,18 @@ fn is_live(live: &Live, u: UnitId) -> bool {
 /// since the last): in lockstep exactly one, `Sensors(k)` with every
 /// controller frame of `k - 1`; in real time the newest, of `k` or later.
 pub fn check_bus_frame(f: &BusFrames, k: u64, n: usize, realtime: bool) -> Result<(), Breach> {
+    let (s, prev) = (f.sensors.tick, k.saturating_sub(1));
     if realtime {
-        if f.sensors.tick < k {
-            return Err(Breach::Protocol(format!(
-                "expected the bus frame of tick {k} or later, got Sensors({})",
-                f.sensors.tick
-            )));
-        }
-        return Ok(());
+        return if s < k {
+            Err(Breach::Protocol(format!("expected the bus frame of tick {k} or later, got Sensors({s})")))
+        } else {
+            Ok(())
+        };
     }
-    let prev = k.saturating_sub(1);
     let ticks = [f.driver.tick, f.hvc.tick, f.engine.tick, f.mg1.tick, f.mg2.tick];
-    if n != 1 || f.sensors.tick != k || ticks.iter().any(|&t| t != prev) {
+    if n != 1 || s != k || ticks.iter().any(|&t| t != prev) {
         return Err(Breach::Protocol(format!(
-            "expected the bus frame of tick {k} (controller frames of {prev}), got {n} frame(s), the last with Sensors({}) and controller ticks {ticks:?}",
-            f.sensors.tick
+            "expected the bus frame of tick {k} (controller frames of {prev}), got {n} frame(s), the last with Sensors({s}) and controller ticks {ticks:?}"
         )));
     }
     Ok(())
@@ -98,36 +95,22 @@ impl RollCall {
     /// Takes an announcement; `Err` refuses the run.
     pub fn hear(&mut self, a: &Announce) -> Result<(), Breach> {
         let unit = check_announcement(a)?;
+        let (name, pid, bin) = (unit.name(), a.pid, a.binary());
         if unit == UnitId::Plant {
-            return Err(Breach::Refused(format!(
-                "a second plant announced itself (pid {}, binary {})",
-                a.pid,
-                a.binary()
-            )));
+            return Err(Breach::Refused(format!("a second plant announced itself (pid {pid}, binary {bin})")));
         }
         if !is_live(&self.live, unit) {
             let expected: Vec<&str> =
                 UnitId::ALL.iter().filter(|u| is_live(&self.live, **u)).map(|u| u.name()).collect();
-            return Err(Breach::Refused(format!(
-                "{} announced itself (pid {}, binary {}, build {}), but this run expects only {}",
-                unit.name(),
-                a.pid,
-                a.binary(),
-                a.build(),
-                expected.join(", ")
-            )));
+            let (build, expected) = (a.build(), expected.join(", "));
+            let m = format!(
+                "{name} announced itself (pid {pid}, binary {bin}, build {build}), but this run expects only {expected}"
+            );
+            return Err(Breach::Refused(m));
         }
-        if let Some(prev) = &self.heard[unit.index()]
-            && prev.pid != a.pid
-        {
-            return Err(Breach::Refused(format!(
-                "two processes claim {}: pid {} ({}) and pid {} ({})",
-                unit.name(),
-                prev.pid,
-                prev.binary(),
-                a.pid,
-                a.binary()
-            )));
+        if let Some(prev) = self.heard[unit.index()].filter(|p| p.pid != pid) {
+            let (p, pbin) = (prev.pid, prev.binary());
+            return Err(Breach::Refused(format!("two processes claim {name}: pid {p} ({pbin}) and pid {pid} ({bin})")));
         }
         self.heard[unit.index()] = Some(*a);
         Ok(())
@@ -236,7 +219,7 @@ pub struct TickEnd {
 /// on time and most of the other units answered (several missing together,
 /// or a late plant, is the machine stalling, nobody's loss). A lost unit's
 /// first frame on time rejoins it.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct Liveness {
     live: Live,
     lost_after: u64,
@@ -260,18 +243,7 @@ impl Liveness {
             response_ns: std::array::from_fn(|_| Vec::with_capacity(ticks)),
             ..RealtimeStats::default()
         };
-        Liveness {
-            live,
-            lost_after: lost_after.max(1),
-            miss_run: [0; 5],
-            own_miss_run: [0; 5],
-            silent_run: 0,
-            lost: [None; 5],
-            handed: [(0, 0); 6],
-            heard,
-            later: Vec::new(),
-            stats,
-        }
+        Liveness { live, lost_after: lost_after.max(1), heard, stats, ..Liveness::default() }
     }
 
     /// Frames not waited for: controllers not live, and lost ones.
@@ -297,41 +269,27 @@ impl Liveness {
         if known || a.state != Announce::READY {
             return;
         }
+        let (pid, bin, build, hash) = (a.pid, a.binary(), a.build(), a.interface_hash);
         let (unit, kind, detail) = match check_announcement(a) {
-            Ok(u) if is_live(&self.live, u) => (
-                u,
-                NetEventKind::Announced,
-                format!(
-                    "pid {}, binary {}, build {}, interface {:016x} (this network's)",
-                    a.pid,
-                    a.binary(),
-                    a.build(),
-                    a.interface_hash
-                ),
-            ),
-            Ok(u) => {
-                (u, NetEventKind::Refused, format!("pid {} ({}): not a unit this run has live", a.pid, a.binary()))
+            Ok(u) if is_live(&self.live, u) => {
+                let detail = format!("pid {pid}, binary {bin}, build {build}, interface {hash:016x} (this network's)");
+                (u, NetEventKind::Announced, detail)
             }
+            Ok(u) => (u, NetEventKind::Refused, format!("pid {pid} ({bin}): not a unit this run has live")),
             Err(e) => (a.unit_id().unwrap_or(UnitId::Plant), NetEventKind::Refused, e.to_string()),
         };
         self.event(k, unit, kind, detail);
         self.later.push(*a);
     }
 
-    /// The roster on tick `k`: a hand-over it names from a tick reached is an event.
-    pub fn roster(&mut self, r: &Roster, k: u64) {
-        for u in UnitId::CONTROLLERS {
-            let i = u.index();
-            let (pid, prev, since) = (r.pid[i], r.prev_pid[i], r.since_tick[i]);
-            if prev != 0 && pid != 0 && k >= since && self.handed[i] != (pid, since) {
-                self.handed[i] = (pid, since);
-                self.event(
-                    since,
-                    u,
-                    NetEventKind::HandedOver,
-                    format!("from pid {prev} to pid {pid} from tick {since}"),
-                );
-            }
+    /// On tick `k`, the roster hands unit `u` from process `prev` to `pid`
+    /// from tick `since`: an event once that tick is reached.
+    pub fn hand_over(&mut self, u: UnitId, prev: u32, pid: u32, since: u64, k: u64) {
+        let i = u.index();
+        if prev != 0 && pid != 0 && k >= since && self.handed[i] != (pid, since) {
+            self.handed[i] = (pid, since);
+            let detail = format!("from pid {prev} to pid {pid} from tick {since}");
+            self.event(since, u, NetEventKind::HandedOver, detail);
         }
     }
 
@@ -367,12 +325,8 @@ impl Liveness {
         for (i, u) in UnitId::CONTROLLERS.into_iter().enumerate().filter(|(i, _)| live[*i]) {
             if got[i] {
                 if let Some(at) = self.lost[i].take() {
-                    self.event(
-                        k,
-                        u,
-                        NetEventKind::Rejoined,
-                        format!("its frames are back after {} ticks lost", k - at),
-                    );
+                    let detail = format!("its frames are back after {} ticks lost", k - at);
+                    self.event(k, u, NetEventKind::Rejoined, detail);
                 }
                 self.miss_run[i] = 0;
                 self.own_miss_run[i] = 0;
@@ -392,10 +346,9 @@ impl Liveness {
                 self.own_miss_run[i] += 1;
             }
             if self.own_miss_run[i] >= self.lost_after {
-                let detail = format!(
-                    "{} consecutive deadlines missed while the plant was on time and most others answered",
-                    self.own_miss_run[i]
-                );
+                let n = self.own_miss_run[i];
+                let detail =
+                    format!("{n} consecutive deadlines missed while the plant was on time and most others answered");
                 self.event(k, u, NetEventKind::Lost, detail);
                 self.lost[i] = Some(k);
                 self.stats.lost_ticks[i] += 1;
@@ -413,55 +366,5 @@ impl Liveness {
     /// The account, and the processes that announced themselves during the run.
     pub fn finish(self) -> (RealtimeStats, Vec<Announce>) {
         (self.stats, self.later)
-    }
-}
-
-/// What a real-time controller process does with its frame of a tick.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Voice {
-    /// The roster names it (or names nobody and it was there first): send.
-    Speak,
-    /// Another process speaks for the unit: step in its shadow, send nothing.
-    Silent,
-    /// It spoke and has been replaced this long: leave.
-    Leave,
-}
-
-/// Who speaks for a unit, as one of its processes sees the [`Roster`]: so
-/// exactly one process speaks for a unit on any tick.
-#[derive(Debug, Clone, Copy)]
-pub struct Speaker {
-    unit: UnitId,
-    pid: u32,
-    /// Started during the run (a restart, a swap): silent until named.
-    wait_to_be_named: bool,
-    spoke: bool,
-}
-
-impl Speaker {
-    /// A process replaced in a swap leaves this many ticks after the
-    /// hand-over (its teardown away from the new process's first ticks).
-    pub const LEAVE_AFTER_TICKS: u64 = 250;
-
-    pub fn new(unit: UnitId, pid: u32, wait_to_be_named: bool) -> Speaker {
-        Speaker { unit, pid, wait_to_be_named, spoke: false }
-    }
-
-    /// Its voice on tick `k` under roster `r`.
-    pub fn voice(&self, r: &Roster, k: u64) -> Voice {
-        let i = self.unit.index();
-        let named = r.named(i, k);
-        if named == self.pid || (named == 0 && !self.wait_to_be_named) {
-            return Voice::Speak;
-        }
-        if self.spoke && k >= r.since_tick[i] + Self::LEAVE_AFTER_TICKS {
-            return Voice::Leave;
-        }
-        Voice::Silent
-    }
-
-    /// It sent its frame of a tick.
-    pub fn spoke(&mut self) {
-        self.spoke = true;
     }
 }

@@ -35,20 +35,3 @@ pub fn unit_of(name: &str) -> Option<&'static str> {
     }
     SUFFIXES.iter().find(|(suffix, _)| name.ends_with(suffix)).map(|(_, unit)| *unit)
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn units_from_suffixes() {
-        assert_eq!(unit_of("vehicle_speed_mps"), Some("m/s"));
-        assert_eq!(unit_of("vehicle_accel_mps2"), Some("m/s^2"));
-        assert_eq!(unit_of("mg1_speed_radps"), Some("rad/s"));
-        assert_eq!(unit_of("engine_torque_nm"), Some("N*m"));
-        assert_eq!(unit_of("battery_soc_frac"), Some("1"));
-        assert_eq!(unit_of("time_s"), Some("s"));
-        assert_eq!(unit_of("tick"), Some("1"));
-        assert_eq!(unit_of("speed"), None);
-    }
-}

@@ -41,18 +41,19 @@ fn values_follow_field_order() {
 }
 
 #[test]
-fn frames_round_trip_through_their_bytes() {
+fn frames_round_trip_through_their_values() {
     let mut s =
         Sensors { tick: 42, vehicle_speed_mps: 1.5, clutch_engaged_flag: 1, fault_bits: 7, ..Sensors::default() };
     s.mg2_torque_nm = -12.25;
-    let mut b = Vec::new();
-    s.write_le_bytes(&mut b);
-    assert_eq!(b.len(), Sensors::SIZE);
-    assert_eq!(Sensors::read_le_bytes(&b), Some(s));
-    assert_eq!(Sensors::read_le_bytes(&b[1..]), None);
-    // the byte offsets are the struct's
+    let mut v = vec![0.0; Sensors::FIELDS.len()];
+    s.write_values(&mut v);
+    assert_eq!(Sensors::from_values(&v), Some(s));
+    assert_eq!(Sensors::from_values(&v[1..]), None);
+    // the offsets are the struct's, and tile it
     let f = Sensors::FIELDS.iter().find(|f| f.name == "mg2_torque_nm").unwrap();
-    assert_eq!(&b[f.offset..f.offset + 8], &(-12.25f64).to_le_bytes());
+    assert_eq!(f.offset, std::mem::offset_of!(Sensors, mg2_torque_nm));
+    let last = Sensors::FIELDS.last().unwrap();
+    assert_eq!(last.offset + last.ty.size(), Sensors::SIZE);
 }
 
 #[test]

@@ -5,7 +5,7 @@
 #![allow(clippy::unwrap_used)]
 
 use bus::lockstep::*;
-use bus::{Announce, BusFrames, INTERFACE_HASH, Roster, UnitId};
+use bus::{Announce, BusFrames, INTERFACE_HASH, UnitId};
 
 fn bus_frame(k: u64) -> BusFrames {
     let mut f = BusFrames::default();
@@ -169,41 +169,13 @@ fn announcements_and_hand_overs_during_a_run_are_events_once() {
     l.announced(&other, 7);
     assert_eq!(l.stats.events.len(), 1);
     assert_eq!(l.stats.events[0].kind, NetEventKind::Refused);
-    let mut r = Roster::default();
-    let i = UnitId::HvcEcu.index();
-    (r.prev_pid[i], r.pid[i], r.since_tick[i]) = (11, 51, 300);
-    l.roster(&r, 299);
+    let hvc = UnitId::HvcEcu;
+    l.hand_over(hvc, 11, 51, 300, 299);
     assert_eq!(l.stats.events.len(), 1, "not before its tick");
-    l.roster(&r, 300);
-    l.roster(&r, 301);
+    l.hand_over(hvc, 11, 51, 300, 300);
+    l.hand_over(hvc, 11, 51, 300, 301);
     assert_eq!(l.stats.events.len(), 2);
     assert_eq!((l.stats.events[1].tick, l.stats.events[1].kind), (300, NetEventKind::HandedOver));
     let (_, later) = l.finish();
     assert_eq!(later.len(), 1);
-}
-
-#[test]
-fn exactly_one_process_speaks_for_a_unit() {
-    let u = UnitId::HvcEcu;
-    let i = u.index();
-    let mut first = Speaker::new(u, 11, false);
-    let mut second = Speaker::new(u, 51, true);
-    let mut r = Roster::default();
-    // nobody named: the first process speaks, one started during the run waits
-    assert_eq!((first.voice(&r, 0), second.voice(&r, 0)), (Voice::Speak, Voice::Silent));
-    first.spoke();
-    (r.prev_pid[i], r.pid[i], r.since_tick[i]) = (11, 51, 300);
-    for k in [299, 300, 549, 550] {
-        let (a, b) = (first.voice(&r, k), second.voice(&r, k));
-        let want = match k {
-            299 => (Voice::Speak, Voice::Silent),
-            550 => (Voice::Leave, Voice::Speak),
-            _ => (Voice::Silent, Voice::Speak),
-        };
-        assert_eq!((a, b), want, "tick {k}");
-    }
-    second.spoke();
-    // a process that never spoke does not leave; it stays silent
-    let idle = Speaker::new(u, 77, true);
-    assert_eq!(idle.voice(&r, 10_000), Voice::Silent);
 }

@@ -29,7 +29,7 @@ pub mod modes;
 
 use blocks::foc::TorqueLimits;
 use blocks::{FirstOrderLag, RateLimiter};
-use bus::{Controller, EngineMode, EngineState, HvcCmd, HvcState, Inputs, TICK_S, UnitId, VehicleMode};
+use bus::{Controller, EngineMode, EngineState, HvcCmd, HvcState, Inputs, Sensors, TICK_S, UnitId, VehicleMode};
 use statig::blocking::StateMachine;
 use statig::prelude::IntoStateMachineExt;
 use vehicle::{MPH_TO_MPS, PowerModel, RPM_TO_RADPS, Vehicle};
@@ -232,29 +232,7 @@ impl Controller for HvcEcu {
         let w_hi = ((g_max - r.k2 * s.mg2_speed_radps) / r.k1).min(self.max_engine_radps).max(w_lo);
         let dis_lim = self.battery_margin * s.battery_discharge_limit_w;
         let chg_lim = self.battery_margin * s.battery_charge_limit_w;
-        let engine_wanted = match self.ecms.as_mut() {
-            Some(ecms) => {
-                let c = &v.spec.control;
-                let in_hybrid = self.last_state == HvcState::Hybrid;
-                let hybrid_speed =
-                    if in_hybrid { c.hybrid_exit_speed_mph } else { c.hybrid_min_speed_mph } * MPH_TO_MPS;
-                let x = EcmsInputs {
-                    soc_frac: s.battery_soc_frac,
-                    wheel_torque_req_nm: torque_req,
-                    q_req_nm: if torque_req > 0.0 { torque_req / r.wheel_per_mg2_torque() } else { 0.0 },
-                    mg2_speed_radps: s.mg2_speed_radps,
-                    mg1_limit_nm: self.mg1_limits.limit_nm(s.mg1_speed_radps, -1.0).0,
-                    mg2_limit_nm: self.mg2_limits.limit_nm(s.mg2_speed_radps, -1.0).0,
-                    hybrid_possible: speed > hybrid_speed,
-                    engine_speed_lo_radps: w_lo,
-                    engine_speed_hi_radps: w_hi,
-                    discharge_limit_w: dis_lim,
-                    charge_limit_w: chg_lim,
-                };
-                Some(ecms.step(&x, TICK_S).engine_wanted)
-            }
-            None => None,
-        };
+        let engine_wanted = self.ecms_wants_engine(s, torque_req, (w_lo, w_hi), (dis_lim, chg_lim));
         self.modes.handle(&Conditions {
             dt_s: TICK_S,
             soc_frac: s.battery_soc_frac,
@@ -276,24 +254,13 @@ impl Controller for HvcEcu {
         let wpm2 = r.wheel_per_mg2_torque(); // wheel torque per MG2 torque (< 0)
         let lim_m = self.mg2_limits.limit_nm(w_m, -1.0).0;
         let lim_g = self.mg1_limits.limit_nm(w_g, -1.0).0;
-        let fade = if v.spec.control.regen_fade_speed_mps > 0.0 {
-            (speed / v.spec.control.regen_fade_speed_mps).clamp(0.0, 1.0)
-        } else {
-            1.0
-        };
+        let fade = self.regen_fade(speed);
         let clutch = state == HvcState::EvEngineOff;
         // with the clutch released MG1's torque is set by its own loop; the
         // HVC budgets the battery around what it does now
         let t_g_actual = s.mg1_torque_nm;
         let p_g_actual = if clutch { 0.0 } else { self.mg1_power.electric_w(t_g_actual, w_g) };
-        // of it, this much reaches the sun gear (and, by it, the ring): the
-        // rest spins MG1 up or down, which is most of it while MG1 pulls the
-        // engine to rest at speed, or cranks it
-        let a_g = match self.mg1_last_speed_radps.replace(w_g) {
-            Some(last) => self.mg1_accel.step((w_g - last) / TICK_S, TICK_S),
-            None => 0.0,
-        };
-        let t_g_to_gear = t_g_actual - self.mg1_inertia_kgm2 * a_g;
+        let t_g_to_gear = self.mg1_torque_to_gear(t_g_actual, w_g);
 
         // brake blending: regeneration first, friction for the rest
         let (wheel_torque, friction, regen) = if torque_req < 0.0 {
@@ -327,26 +294,8 @@ impl Controller for HvcEcu {
         out.clutch_engage_flag = clutch as u32;
 
         // the engine speed target and its rate limit
-        let target = match state {
-            HvcState::EvEngineOff => 0.0,
-            HvcState::EngineStarting | HvcState::EngineIdle => self.idle_radps,
-            HvcState::EngineStopping => 0.0,
-            HvcState::Hybrid => {
-                let p_engine = match self.ecms.as_mut() {
-                    Some(ecms) => {
-                        if entered {
-                            ecms.reset_power(s.engine_torque_nm.max(0.0) * s.engine_speed_radps);
-                        }
-                        ecms.decision().engine_power_w
-                    }
-                    None => power_req + v.charge_power.eval(s.battery_soc_frac).min(0.8 * chg_lim),
-                };
-                let p_engine = p_engine.max(v.spec.control.engine_min_power_w).min(v.optimal_line.max_power_w);
-                out.engine_power_req_w = p_engine;
-                // Eq. 15 bounds the engine speed by MG1's speed limit
-                v.optimal_line.speed_for_power_radps(p_engine).clamp(w_lo, w_hi)
-            }
-        };
+        let now = Now { s, state, entered };
+        let target = self.engine_speed_target(&now, power_req, chg_lim, (w_lo, w_hi), &mut out);
         if entered && matches!(state, HvcState::EngineStarting | HvcState::EngineStopping | HvcState::Hybrid) {
             self.engine_speed_target.reset_to(s.engine_speed_radps);
             self.engine_speed_smooth.reset_to(s.engine_speed_radps);
@@ -370,52 +319,164 @@ impl Controller for HvcEcu {
                 out.mg1_torque_req_nm = t_g;
             }
             _ => {
-                // clutch released: MG2 makes the wheel torque and cancels MG1's reaction
-                out.vehicle_mode_enum =
-                    if state == HvcState::Hybrid { VehicleMode::Hybrid } else { VehicleMode::Ev } as u32;
-                out.engine_mode_enum = match state {
-                    HvcState::Hybrid => EngineMode::Power,
-                    HvcState::EngineStopping => EngineMode::Off,
-                    _ => EngineMode::Idle,
-                } as u32;
-                if state == HvcState::EngineIdle {
-                    if entered {
-                        self.mg1_holds_idle = true;
-                    }
-                    if s.engine_torque_nm.abs() < IDLE_HANDOVER_TORQUE_NM {
-                        self.mg1_holds_idle = false;
-                    }
-                }
-                out.mg1_speed_mode_flag = (state != HvcState::EngineIdle || self.mg1_holds_idle) as u32;
-                let mut t_m = (q_req - r.k2 * t_g_to_gear).clamp(-lim_m, lim_m);
-                // battery limits: MG1's power is what it is; MG2 gives way
-                let p_g = p_g_actual;
-                let p_m = self.mg2_power.electric_w(t_m, w_m);
-                if p_m + p_g > dis_lim && p_m > 0.0 {
-                    let k = ((dis_lim - p_g).max(0.0) / p_m).clamp(0.0, 1.0);
-                    t_m *= k;
-                }
-                let charge_excess = -(p_m + p_g) - chg_lim;
-                if charge_excess > 0.0 && w_m.abs() > 1.0 {
-                    // the engine delivers more than wheels and battery take
-                    // (its torque lags a falling request): MG2 generates less
-                    // for a moment, and the engine power request drops below
-                    t_m = (t_m + charge_excess / w_m).clamp(-lim_m, lim_m);
-                    if state == HvcState::Hybrid {
-                        out.engine_power_req_w = (out.engine_power_req_w - charge_excess).max(0.0);
-                    }
-                }
-                out.mg2_torque_req_nm = t_m;
-                out.mg1_torque_req_nm = 0.0;
-                if state == HvcState::Hybrid {
-                    // torque for the power at the engine's current speed, within its full load
-                    let w_e = s.engine_speed_radps.max(self.idle_radps);
-                    let full = v.engine_maps.full_load_nm.eval(w_e);
-                    out.engine_torque_req_nm = (out.engine_power_req_w / w_e).min(full);
-                }
+                let b = Budget { w_m, lim_m, dis_lim, chg_lim, p_g: p_g_actual };
+                self.engine_on_torques(&mut out, &now, q_req, t_g_to_gear, &b);
             }
         }
         out
+    }
+}
+
+/// The tick's sensors and the statechart's state (`entered` on this tick).
+struct Now<'a> {
+    s: &'a Sensors,
+    state: HvcState,
+    entered: bool,
+}
+
+/// What a tick's torques are budgeted against: MG2's speed and torque
+/// limit, the battery's limits (with the HVC's margin), MG1's electric power now.
+struct Budget {
+    w_m: f64,
+    lim_m: f64,
+    dis_lim: f64,
+    chg_lim: f64,
+    p_g: f64,
+}
+
+impl HvcEcu {
+    /// How much of regeneration's share of braking is taken at `speed` (it
+    /// fades out towards standstill).
+    fn regen_fade(&self, speed: f64) -> f64 {
+        let fade_speed = self.v.spec.control.regen_fade_speed_mps;
+        if fade_speed > 0.0 { (speed / fade_speed).clamp(0.0, 1.0) } else { 1.0 }
+    }
+
+    /// Of MG1's torque, what reaches the sun gear (and, by it, the ring):
+    /// the rest spins MG1 up or down, which is most of it while MG1 pulls
+    /// the engine to rest at speed, or cranks it.
+    fn mg1_torque_to_gear(&mut self, t_g: f64, w_g: f64) -> f64 {
+        let a_g = match self.mg1_last_speed_radps.replace(w_g) {
+            Some(last) => self.mg1_accel.step((w_g - last) / TICK_S, TICK_S),
+            None => 0.0,
+        };
+        t_g - self.mg1_inertia_kgm2 * a_g
+    }
+
+    /// ECMS only: whether it wants the engine on now.
+    fn ecms_wants_engine(
+        &mut self,
+        s: &Sensors,
+        torque_req: f64,
+        (w_lo, w_hi): (f64, f64),
+        (dis_lim, chg_lim): (f64, f64),
+    ) -> Option<bool> {
+        let ecms = self.ecms.as_mut()?;
+        let (c, r) = (&self.v.spec.control, self.v.ratios);
+        let in_hybrid = self.last_state == HvcState::Hybrid;
+        let hybrid_speed = if in_hybrid { c.hybrid_exit_speed_mph } else { c.hybrid_min_speed_mph } * MPH_TO_MPS;
+        let x = EcmsInputs {
+            soc_frac: s.battery_soc_frac,
+            wheel_torque_req_nm: torque_req,
+            q_req_nm: if torque_req > 0.0 { torque_req / r.wheel_per_mg2_torque() } else { 0.0 },
+            mg2_speed_radps: s.mg2_speed_radps,
+            mg1_limit_nm: self.mg1_limits.limit_nm(s.mg1_speed_radps, -1.0).0,
+            mg2_limit_nm: self.mg2_limits.limit_nm(s.mg2_speed_radps, -1.0).0,
+            hybrid_possible: s.vehicle_speed_mps > hybrid_speed,
+            engine_speed_lo_radps: w_lo,
+            engine_speed_hi_radps: w_hi,
+            discharge_limit_w: dis_lim,
+            charge_limit_w: chg_lim,
+        };
+        Some(ecms.step(&x, TICK_S).engine_wanted)
+    }
+
+    /// The engine speed the state asks for; in hybrid mode, from the engine
+    /// power (the rules' or ECMS's), which goes into `out`.
+    fn engine_speed_target(
+        &mut self,
+        &Now { s, state, entered }: &Now<'_>,
+        power_req: f64,
+        chg_lim: f64,
+        (w_lo, w_hi): (f64, f64),
+        out: &mut HvcCmd,
+    ) -> f64 {
+        let v = &self.v;
+        match state {
+            HvcState::EvEngineOff => 0.0,
+            HvcState::EngineStarting | HvcState::EngineIdle => self.idle_radps,
+            HvcState::EngineStopping => 0.0,
+            HvcState::Hybrid => {
+                let p_engine = match self.ecms.as_mut() {
+                    Some(ecms) => {
+                        if entered {
+                            ecms.reset_power(s.engine_torque_nm.max(0.0) * s.engine_speed_radps);
+                        }
+                        ecms.decision().engine_power_w
+                    }
+                    None => power_req + v.charge_power.eval(s.battery_soc_frac).min(0.8 * chg_lim),
+                };
+                let p_engine = p_engine.max(v.spec.control.engine_min_power_w).min(v.optimal_line.max_power_w);
+                out.engine_power_req_w = p_engine;
+                // Eq. 15 bounds the engine speed by MG1's speed limit
+                v.optimal_line.speed_for_power_radps(p_engine).clamp(w_lo, w_hi)
+            }
+        }
+    }
+
+    /// The torques with the clutch released (the engine on or stopping).
+    fn engine_on_torques(
+        &mut self,
+        out: &mut HvcCmd,
+        &Now { s, state, entered }: &Now<'_>,
+        q_req: f64,
+        t_g_to_gear: f64,
+        b: &Budget,
+    ) {
+        let (v, r) = (&self.v, self.v.ratios);
+        let (w_m, lim_m, dis_lim, chg_lim, p_g_actual) = (b.w_m, b.lim_m, b.dis_lim, b.chg_lim, b.p_g);
+        // clutch released: MG2 makes the wheel torque and cancels MG1's reaction
+        out.vehicle_mode_enum = if state == HvcState::Hybrid { VehicleMode::Hybrid } else { VehicleMode::Ev } as u32;
+        out.engine_mode_enum = match state {
+            HvcState::Hybrid => EngineMode::Power,
+            HvcState::EngineStopping => EngineMode::Off,
+            _ => EngineMode::Idle,
+        } as u32;
+        if state == HvcState::EngineIdle {
+            if entered {
+                self.mg1_holds_idle = true;
+            }
+            if s.engine_torque_nm.abs() < IDLE_HANDOVER_TORQUE_NM {
+                self.mg1_holds_idle = false;
+            }
+        }
+        out.mg1_speed_mode_flag = (state != HvcState::EngineIdle || self.mg1_holds_idle) as u32;
+        let mut t_m = (q_req - r.k2 * t_g_to_gear).clamp(-lim_m, lim_m);
+        // battery limits: MG1's power is what it is; MG2 gives way
+        let p_g = p_g_actual;
+        let p_m = self.mg2_power.electric_w(t_m, w_m);
+        if p_m + p_g > dis_lim && p_m > 0.0 {
+            let k = ((dis_lim - p_g).max(0.0) / p_m).clamp(0.0, 1.0);
+            t_m *= k;
+        }
+        let charge_excess = -(p_m + p_g) - chg_lim;
+        if charge_excess > 0.0 && w_m.abs() > 1.0 {
+            // the engine delivers more than wheels and battery take
+            // (its torque lags a falling request): MG2 generates less
+            // for a moment, and the engine power request drops below
+            t_m = (t_m + charge_excess / w_m).clamp(-lim_m, lim_m);
+            if state == HvcState::Hybrid {
+                out.engine_power_req_w = (out.engine_power_req_w - charge_excess).max(0.0);
+            }
+        }
+        out.mg2_torque_req_nm = t_m;
+        out.mg1_torque_req_nm = 0.0;
+        if state == HvcState::Hybrid {
+            // torque for the power at the engine's current speed, within its full load
+            let w_e = s.engine_speed_radps.max(self.idle_radps);
+            let full = v.engine_maps.full_load_nm.eval(w_e);
+            out.engine_torque_req_nm = (out.engine_power_req_w / w_e).min(full);
+        }
     }
 }
 

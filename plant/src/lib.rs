@@ -16,11 +16,11 @@ use blocks::FirstOrderLag;
 use bus::{EngineCmd, HvcCmd, Mg1Cmd, Mg2Cmd, Sensors, TICK_S, fault};
 use vehicle::{Ratios, Vehicle};
 
-use battery::BatteryParams;
-pub use bus::EnergyAudit;
-use engine::{EngineParams, EngineState};
-use gear_train::{GearTrainInputs, GearTrainParams, GearTrainState};
-use motor::{MotorParams, MotorState};
+use battery::{BatteryParams, BatteryTick};
+use engine::{EngineParams, EngineState, EngineTick};
+use gear_train::{GearTrainInputs, GearTrainParams, GearTrainState, GearTrainStep};
+use motor::{MotorParams, MotorState, MotorTick};
+pub use vehicle::EnergyAudit;
 
 /// The plant's tunable parameters (`[units.plant.params]`): none yet; the
 /// vehicle file holds its physics. Unknown keys are refused like everywhere.
@@ -165,6 +165,89 @@ impl Plant {
         ((dis * eta - self.p.aux_w).max(0.0), chg / eta + self.p.aux_w)
     }
 
+    /// The electrical faults of a tick: battery current, SOC and power, an
+    /// inverter at its voltage limit.
+    fn electrical_faults(&self, bat: &BatteryTick, m1: &MotorTick, m2: &MotorTick) -> u32 {
+        let p = &self.p;
+        let mut faults = 0;
+        if bat.current_a > p.battery.max_discharge_a * 1.01 || -bat.current_a > p.battery.max_charge_a * 1.01 {
+            faults |= fault::BATTERY_CURRENT;
+        }
+        if self.soc < p.battery.soc_min || self.soc > p.battery.soc_max {
+            faults |= fault::BATTERY_SOC;
+        }
+        if bat.power_infeasible {
+            faults |= fault::BATTERY_POWER;
+        }
+        if m1.voltage_limited {
+            faults |= fault::MG1_VOLTAGE;
+        }
+        if m2.voltage_limited {
+            faults |= fault::MG2_VOLTAGE;
+        }
+        faults
+    }
+
+    /// A machine above its maximum speed.
+    fn speed_faults(&self, w_e: f64, w_g: f64, w_m: f64) -> u32 {
+        let p = &self.p;
+        let mut faults = 0;
+        if w_g.abs() > p.mg1.max_speed_radps {
+            faults |= fault::MG1_OVERSPEED;
+        }
+        if w_m.abs() > p.mg2.max_speed_radps {
+            faults |= fault::MG2_OVERSPEED;
+        }
+        if w_e > p.engine.max_speed_radps * 1.02 {
+            faults |= fault::ENGINE_OVERSPEED;
+        }
+        faults
+    }
+
+    /// Books one tick's energies in the audit, each where the physics happened.
+    fn book(
+        &mut self,
+        eng: &EngineTick,
+        bat: &BatteryTick,
+        (m1, m2): (&MotorTick, &MotorTick),
+        gt: &GearTrainStep,
+        (w_g, w_m): (f64, f64),
+        boost_loss_w: f64,
+    ) {
+        let dt = TICK_S;
+        let p = &self.p;
+        let a = &mut self.audit;
+        let e = &gt.energy;
+        let mid_g = p.ratios.mg1_speed_radps(gt.mid_engine_speed_radps, gt.mid_mg2_speed_radps);
+        a.fuel_chemical_j += eng.fuel_rate_gps * 1e-3 * p.engine.fuel_lhv_j_per_kg * dt;
+        a.battery_chemical_j += bat.chemical_j;
+        a.engine_work_j += e.engine_work_j;
+        a.mg1_shaft_work_j += e.mg1_work_j;
+        a.mg2_shaft_work_j += e.mg2_work_j;
+        a.mg1_dc_energy_j += m1.dc_power_w * dt;
+        a.mg2_dc_energy_j += m2.dc_power_w * dt;
+        a.mg1_copper_loss_j += m1.copper_loss_j;
+        a.mg2_copper_loss_j += m2.copper_loss_j;
+        a.mg1_inverter_loss_j += m1.inverter_loss_j;
+        a.mg2_inverter_loss_j += m2.inverter_loss_j;
+        a.mg1_iron_loss_j += p.mg1.iron_loss_w_per_radps2 * w_g * mid_g * dt;
+        a.mg2_iron_loss_j += p.mg2.iron_loss_w_per_radps2 * w_m * gt.mid_mg2_speed_radps * dt;
+        a.battery_loss_j += bat.loss_j;
+        a.boost_loss_j += boost_loss_w * dt;
+        a.aux_j += p.aux_w * dt;
+        a.aero_loss_j += e.aero_loss_j;
+        a.rolling_loss_j += e.rolling_loss_j;
+        a.friction_brake_j += e.brake_loss_j;
+        a.grade_work_j += e.grade_work_j;
+        a.driveline_loss_j += e.drag_loss_j;
+        a.clutch_loss_j += e.clutch_loss_j;
+        if e.wheel_work_j >= 0.0 {
+            a.wheel_work_positive_j += e.wheel_work_j;
+        } else {
+            a.wheel_work_negative_j += e.wheel_work_j;
+        }
+    }
+
     /// Applies the commands of tick `k` over `[k, k+1)` and returns `Sensors(k+1)`.
     pub fn step(&mut self, u: &PlantInputs<'_>) -> &Sensors {
         let dt = TICK_S;
@@ -219,70 +302,18 @@ impl Plant {
         let bat = p.battery.step(&mut self.soc, terminal_w, dt);
         self.dc_bus_v = p.boost_voltage_v.unwrap_or(bat.voltage_v);
 
-        // faults
-        if bat.current_a > p.battery.max_discharge_a * 1.01 || -bat.current_a > p.battery.max_charge_a * 1.01 {
-            faults |= fault::BATTERY_CURRENT;
-        }
-        if self.soc < p.battery.soc_min || self.soc > p.battery.soc_max {
-            faults |= fault::BATTERY_SOC;
-        }
-        if bat.power_infeasible {
-            faults |= fault::BATTERY_POWER;
-        }
-        if m1.voltage_limited {
-            faults |= fault::MG1_VOLTAGE;
-        }
-        if m2.voltage_limited {
-            faults |= fault::MG2_VOLTAGE;
-        }
-
-        // audit
-        let a = &mut self.audit;
-        let e = &gt.energy;
-        let mid_g = p.ratios.mg1_speed_radps(gt.mid_engine_speed_radps, gt.mid_mg2_speed_radps);
-        a.fuel_chemical_j += eng.fuel_rate_gps * 1e-3 * p.engine.fuel_lhv_j_per_kg * dt;
-        a.battery_chemical_j += bat.chemical_j;
-        a.engine_work_j += e.engine_work_j;
-        a.mg1_shaft_work_j += e.mg1_work_j;
-        a.mg2_shaft_work_j += e.mg2_work_j;
-        a.mg1_dc_energy_j += m1.dc_power_w * dt;
-        a.mg2_dc_energy_j += m2.dc_power_w * dt;
-        a.mg1_copper_loss_j += m1.copper_loss_j;
-        a.mg2_copper_loss_j += m2.copper_loss_j;
-        a.mg1_inverter_loss_j += m1.inverter_loss_j;
-        a.mg2_inverter_loss_j += m2.inverter_loss_j;
-        a.mg1_iron_loss_j += p.mg1.iron_loss_w_per_radps2 * w_g * mid_g * dt;
-        a.mg2_iron_loss_j += p.mg2.iron_loss_w_per_radps2 * w_m * gt.mid_mg2_speed_radps * dt;
-        a.battery_loss_j += bat.loss_j;
-        a.boost_loss_j += boost_loss_w * dt;
-        a.aux_j += p.aux_w * dt;
-        a.aero_loss_j += e.aero_loss_j;
-        a.rolling_loss_j += e.rolling_loss_j;
-        a.friction_brake_j += e.brake_loss_j;
-        a.grade_work_j += e.grade_work_j;
-        a.driveline_loss_j += e.drag_loss_j;
-        a.clutch_loss_j += e.clutch_loss_j;
-        if e.wheel_work_j >= 0.0 {
-            a.wheel_work_positive_j += e.wheel_work_j;
-        } else {
-            a.wheel_work_negative_j += e.wheel_work_j;
-        }
+        faults |= self.electrical_faults(&bat, &m1, &m2);
+        self.book(&eng, &bat, (&m1, &m2), &gt, (w_g, w_m), boost_loss_w);
+        let p = &self.p;
 
         // sensors
+        let mid_g = p.ratios.mg1_speed_radps(gt.mid_engine_speed_radps, gt.mid_mg2_speed_radps);
         let (ph1, th1) = p.mg1.sample(&mut self.mg1, mid_g, dt);
         let (ph2, th2) = p.mg2.sample(&mut self.mg2, gt.mid_mg2_speed_radps, dt);
         let w_e1 = self.gear.engine_speed_radps;
         let w_m1 = self.gear.mg2_speed_radps;
         let w_g1 = p.ratios.mg1_speed_radps(w_e1, w_m1);
-        if w_g1.abs() > p.mg1.max_speed_radps {
-            faults |= fault::MG1_OVERSPEED;
-        }
-        if w_m1.abs() > p.mg2.max_speed_radps {
-            faults |= fault::MG2_OVERSPEED;
-        }
-        if w_e1 > p.engine.max_speed_radps * 1.02 {
-            faults |= fault::ENGINE_OVERSPEED;
-        }
+        faults |= self.speed_faults(w_e1, w_g1, w_m1);
         let wheel = -p.gear.wheel_per_mg2 * w_m1;
         let v_new = wheel * p.wheel_radius_m;
         let v_old = self.sensors.vehicle_speed_mps;

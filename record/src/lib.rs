@@ -15,7 +15,7 @@ use std::sync::mpsc::{SyncSender, sync_channel};
 use std::thread::JoinHandle;
 
 use anyhow::{Context, Result, anyhow};
-use bus::{BusFrames, Frame, TICK_S};
+use bus::{BusFrames, FieldType, Frame, TICK_S};
 
 pub use summary::{Summary, SummaryBuilder};
 
@@ -41,16 +41,44 @@ pub fn mdf_channels() -> Vec<mdf::Channel> {
         .collect()
 }
 
+/// A frame's bytes in a record: every field little-endian, in declaration
+/// order (the `#[repr(C)]` layout, which has no padding).
+fn frame_bytes<F: Frame>(f: &F, out: &mut Vec<u8>) {
+    let mut v = [0.0; bus::MAX_FIELDS];
+    f.write_values(&mut v);
+    for (x, field) in v.iter().zip(F::FIELDS) {
+        match field.ty {
+            FieldType::F64 => out.extend_from_slice(&x.to_le_bytes()),
+            FieldType::U64 => out.extend_from_slice(&(*x as u64).to_le_bytes()),
+            FieldType::U32 => out.extend_from_slice(&(*x as u32).to_le_bytes()),
+        }
+    }
+}
+
+/// A frame from its bytes in a record; `None` if there are too few.
+fn frame_from_bytes<F: Frame>(b: &[u8]) -> Option<F> {
+    let mut v = [0.0; bus::MAX_FIELDS];
+    for (x, field) in v.iter_mut().zip(F::FIELDS) {
+        let at = b.get(field.offset..field.offset + field.ty.size())?;
+        *x = match field.ty {
+            FieldType::F64 => f64::from_le_bytes(at.try_into().ok()?),
+            FieldType::U64 => u64::from_le_bytes(at.try_into().ok()?) as f64,
+            FieldType::U32 => u32::from_le_bytes(at.try_into().ok()?) as f64,
+        };
+    }
+    F::from_values(&v[..F::FIELDS.len()])
+}
+
 /// A record row's bytes: time (f64 s), then each frame's bytes.
 pub fn row_bytes(f: &BusFrames, out: &mut Vec<u8>) {
     out.clear();
     out.extend_from_slice(&(f.sensors.tick as f64 * TICK_S).to_le_bytes());
-    f.sensors.write_le_bytes(out);
-    f.driver.write_le_bytes(out);
-    f.hvc.write_le_bytes(out);
-    f.engine.write_le_bytes(out);
-    f.mg1.write_le_bytes(out);
-    f.mg2.write_le_bytes(out);
+    frame_bytes(&f.sensors, out);
+    frame_bytes(&f.driver, out);
+    frame_bytes(&f.hvc, out);
+    frame_bytes(&f.engine, out);
+    frame_bytes(&f.mg1, out);
+    frame_bytes(&f.mg2, out);
 }
 
 /// A record row from its bytes.
@@ -62,12 +90,12 @@ pub fn row_from_bytes(b: &[u8]) -> Option<BusFrames> {
         s
     };
     Some(BusFrames {
-        sensors: Frame::read_le_bytes(next(bus::Sensors::SIZE)?)?,
-        driver: Frame::read_le_bytes(next(bus::DriverCmd::SIZE)?)?,
-        hvc: Frame::read_le_bytes(next(bus::HvcCmd::SIZE)?)?,
-        engine: Frame::read_le_bytes(next(bus::EngineCmd::SIZE)?)?,
-        mg1: Frame::read_le_bytes(next(bus::Mg1Cmd::SIZE)?)?,
-        mg2: Frame::read_le_bytes(next(bus::Mg2Cmd::SIZE)?)?,
+        sensors: frame_from_bytes(next(bus::Sensors::SIZE)?)?,
+        driver: frame_from_bytes(next(bus::DriverCmd::SIZE)?)?,
+        hvc: frame_from_bytes(next(bus::HvcCmd::SIZE)?)?,
+        engine: frame_from_bytes(next(bus::EngineCmd::SIZE)?)?,
+        mg1: frame_from_bytes(next(bus::Mg1Cmd::SIZE)?)?,
+        mg2: frame_from_bytes(next(bus::Mg2Cmd::SIZE)?)?,
     })
 }
 

@@ -4,18 +4,20 @@
 
 use std::time::{Duration, Instant};
 
-use bus::lockstep::{Speaker, Voice, check_bus_frame};
-use bus::{Announce, BusFrames, Controller, Frame, Roster, UnitId};
+use bus::lockstep::check_bus_frame;
+use bus::{Announce, BusFrames, Controller, Frame, UnitId};
 use iceoryx2::node::Node;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
+use crate::messages::Roster;
 use crate::port::{Inbox, Outbox};
 use crate::run::FaultSpec;
 use crate::service::{ANNOUNCE, BUS, ROSTER, TICK_EVENT, config, frame_topic, listener, node, notifier, notify, setup};
 use crate::settings::{ControllerEnd, ControllerProbe, NetSettings};
+use crate::speaker::{Speaker, Voice};
 use crate::wait::{Woke, sleep_until, terminating, wait_until};
 use crate::{NetError, clock};
 

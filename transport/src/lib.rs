@@ -18,6 +18,7 @@ pub mod port;
 pub mod run;
 pub mod service;
 mod settings;
+pub mod speaker;
 pub mod unit;
 pub mod wait;
 

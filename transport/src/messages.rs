@@ -99,3 +99,35 @@ impl SwapReply {
         String::from_utf8_lossy(&self.message[..(self.message_len as usize).min(512)]).into_owned()
     }
 }
+
+/// Which process speaks for each unit, published by the launcher (history
+/// 1, so a process that starts late reads the latest). Per unit
+/// ([`UnitId::index`]): `pid` from tick `since_tick` on, `prev_pid`
+/// before it; a pid of 0 names nobody (whoever runs as the unit speaks). A
+/// real-time controller publishes its frame of tick k only when the roster
+/// names it for k; one named before and no longer has been replaced and
+/// leaves. So a unit changes hands at a tick boundary both sides agree on.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("bus::Roster.v1")]
+pub struct Roster {
+    pub since_tick: [u64; 6],
+    pub pid: [u32; 6],
+    pub prev_pid: [u32; 6],
+}
+
+impl Roster {
+    /// Who speaks for unit `i` on tick `k` (0: nobody named).
+    pub fn named(&self, i: usize, k: u64) -> u32 {
+        match (self.since_tick.get(i), self.pid.get(i), self.prev_pid.get(i)) {
+            (Some(&since), Some(&pid), Some(&prev)) => {
+                if k >= since {
+                    pid
+                } else {
+                    prev
+                }
+            }
+            _ => 0,
+        }
+    }
+}

@@ -9,15 +9,15 @@
 use std::cell::Cell;
 use std::time::{Duration, Instant};
 
-use bus::lockstep::{Live, Liveness, NetEvent, NetEventKind, RollCall, accept_frame, complete};
-use bus::{Announce, BusFrames, DriverCmd, EngineCmd, Frame, HvcCmd, Mg1Cmd, Mg2Cmd, PlantSide, Roster, UnitId};
+use bus::lockstep::{Live, Liveness, NetEvent, NetEventKind, RollCall, TickEnd, accept_frame, complete};
+use bus::{Announce, BusFrames, DriverCmd, EngineCmd, Frame, HvcCmd, Mg1Cmd, Mg2Cmd, PlantSide, UnitId};
 use iceoryx2::node::Node;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
-use crate::messages::{Progress, UnitDown};
+use crate::messages::{Progress, Roster, UnitDown};
 use crate::port::{Inbox, Outbox};
 use crate::service::{
     ANNOUNCE, BUS, DOWN, END_EVENT, PROGRESS, ROSTER, TICK_EVENT, config, frame_topic, listener, node, notifier, notify,
@@ -161,6 +161,14 @@ impl<S: Service> Ports<S> {
         self.frames.connect();
     }
 
+    /// Real time: sleeps to the tick's deadline, notes how late it woke, and
+    /// takes the news between ticks.
+    fn pace(&self, l: &mut Liveness, deadline: Instant, roster: &mut Roster, k: u64) -> Result<(), NetError> {
+        sleep_until(deadline);
+        l.stats.lateness_ns.push(Instant::now().saturating_duration_since(deadline).as_nanos() as u64);
+        self.news(l, roster, k)
+    }
+
     /// Real time, between ticks: a unit restarted or swapped in says who it
     /// is; the roster names another process from a tick on; the launcher
     /// saw a unit's process end (lost now, not after its misses).
@@ -171,7 +179,10 @@ impl<S: Service> Ports<S> {
         if let (Some(r), _) = self.roster.latest()? {
             *roster = r;
         }
-        liveness.roster(roster, k);
+        for u in UnitId::CONTROLLERS {
+            let i = u.index();
+            liveness.hand_over(u, roster.prev_pid[i], roster.pid[i], roster.since_tick[i], k);
+        }
         while let Some(d) = self.down.next()? {
             let how = if d.signal != 0 {
                 format!("was killed by signal {}", d.signal)
@@ -191,6 +202,18 @@ struct Collection {
 }
 
 impl Collection {
+    /// Real time: the tick's account once its wait is over (a stall when
+    /// no unit has answered for the stall timeout).
+    fn end(&self, l: &mut Liveness, k: u64, waived: [bool; 5], net: &NetSettings) -> Result<TickEnd, NetError> {
+        let on_time = l.stats.lateness_ns.last().is_some_and(|&v| v <= MIN_ANSWER_WINDOW.as_nanos() as u64);
+        let end = l.end_tick(k, self.got.get(), self.arrived_ns.get(), on_time);
+        let stall = net.stall_timeout.as_secs_f64();
+        if end.silent_ticks as f64 * 1e-3 > stall {
+            return Err(NetError::Stalled(format!("no {} for {stall:.1} s", self.missing(waived, k))));
+        }
+        Ok(end)
+    }
+
     fn missing(&self, waived: [bool; 5], k: u64) -> String {
         let g = self.got.get();
         let names: Vec<&str> = (0..5).filter(|&i| !g[i] && !waived[i]).map(|i| UnitId::CONTROLLERS[i].name()).collect();
@@ -207,6 +230,16 @@ fn log_events(events: &[NetEvent], logged: &mut usize) {
         }
     }
     *logged = events.len();
+}
+
+/// Real time: the last tick lasts its full period too (n ticks take n ms
+/// from tick 0's deadline `t0`); the account, and who announced themselves.
+fn finish_realtime(l: Liveness, t0: Instant, announcements: &mut Vec<Announce>) -> bus::lockstep::RealtimeStats {
+    let (mut stats, later) = l.finish();
+    sleep_until(t0 + Duration::from_millis(stats.ticks));
+    stats.span_ns = Instant::now().saturating_duration_since(t0).as_nanos() as u64;
+    announcements.extend(later);
+    stats
 }
 
 /// Runs the plant's side: waits for every controller's announcement and
@@ -269,10 +302,7 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
         }
         let probing = (k as usize) < probe_n;
         if let Some(l) = liveness.as_mut() {
-            let deadline = t0 + Duration::from_millis(k);
-            sleep_until(deadline);
-            l.stats.lateness_ns.push(Instant::now().saturating_duration_since(deadline).as_nanos() as u64);
-            ports.news(l, &mut roster, k)?;
+            ports.pace(l, t0 + Duration::from_millis(k), &mut roster, k)?;
             log_events(&l.stats.events, &mut logged);
         }
         // the bus frame: Sensors(k) and the controller frames of k - 1 (still in `row`)
@@ -327,16 +357,8 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
                 // until the next tick's deadline (and at least the answer
                 // window); what is not in by then is held
                 wait_until_deadline(&ports.node, &ports.done, nominal.max(sent + MIN_ANSWER_WINDOW), &mut poll)?;
-                let on_time = l.stats.lateness_ns.last().is_some_and(|&v| v <= MIN_ANSWER_WINDOW.as_nanos() as u64);
-                let end = l.end_tick(k, c.got.get(), c.arrived_ns.get(), on_time);
+                let end = c.end(l, k, waived, net)?;
                 log_events(&l.stats.events, &mut logged);
-                if end.silent_ticks as f64 * 1e-3 > net.stall_timeout.as_secs_f64() {
-                    return Err(NetError::Stalled(format!(
-                        "no {} for {:.1} s",
-                        c.missing(waived, k),
-                        net.stall_timeout.as_secs_f64()
-                    )));
-                }
                 plant.safe_state(&mut row, end.lost);
                 net_bits = (end.held_bits, end.lost_bits);
             }
@@ -351,14 +373,7 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
         }
     }
     let mut announcements = roll.announcements();
-    let realtime = liveness.map(|l| {
-        let (mut stats, later) = l.finish();
-        // the last tick lasts its full period too: n ticks take n ms
-        sleep_until(t0 + Duration::from_millis(stats.ticks));
-        stats.span_ns = Instant::now().saturating_duration_since(t0).as_nanos() as u64;
-        announcements.extend(later);
-        stats
-    });
+    let realtime = liveness.map(|l| finish_realtime(l, t0, &mut announcements));
     let _ = ports.progress.send(Progress { tick: ticks, ticks_total: ticks });
     notify(&ports.tick, END_EVENT, "tick")?;
     Ok(PlantEnd { announcements, probe, realtime })

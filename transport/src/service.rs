@@ -16,7 +16,7 @@ use std::fmt::Debug;
 use std::marker::PhantomData;
 use std::path::Path;
 
-use bus::{Announce, BusFrames, Frame, INTERFACE_HASH, Roster};
+use bus::{Announce, BusFrames, Frame, INTERFACE_HASH};
 use iceoryx2::node::Node;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -25,7 +25,7 @@ use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeOpenError, P
 use iceoryx2::service::port_factory::{event as event_factory, publish_subscribe as pubsub_factory};
 
 use crate::NetError;
-use crate::messages::{Progress, SwapReply, SwapRequest, UnitDown};
+use crate::messages::{Progress, Roster, SwapReply, SwapRequest, UnitDown};
 
 /// Event id: `Sensors(k)` is out (on `tick`), a frame of `k` is out (on `done`).
 pub const TICK_EVENT: usize = 1;

@@ -6,6 +6,7 @@
 //! values with a message naming the file, the key, the value and the allowed
 //! range, and builds the lookup tables and gear ratios everyone uses.
 
+mod audit;
 mod maps;
 mod power;
 mod spec;
@@ -13,6 +14,7 @@ mod validate;
 
 use std::path::{Path, PathBuf};
 
+pub use audit::EnergyAudit;
 pub use input::InputError;
 pub use maps::{EngineMaps, OptimalLine};
 pub use power::PowerModel;

@@ -134,7 +134,16 @@ pub(crate) fn validate(s: &VehicleSpec, path: &Path) -> R {
     if s.name.trim().is_empty() {
         return Err(c.fail("name", "must not be empty".into()));
     }
+    check_body_and_gears(&c, s)?;
+    check_engine(&c, s)?;
+    check_motor(&c, "mg1", &s.mg1)?;
+    check_motor(&c, "mg2", &s.mg2)?;
+    check_battery_and_electrical(&c, s)?;
+    check_control(&c, s)
+}
 
+/// The body and the gear train.
+fn check_body_and_gears(c: &Check<'_>, s: &VehicleSpec) -> R {
     let b = &s.body;
     c.range("body.mass_kg", b.mass_kg, 100.0, 20_000.0)?;
     c.range("body.wheel_radius_m", b.wheel_radius_m, 0.1, 1.0)?;
@@ -147,8 +156,8 @@ pub(crate) fn validate(s: &VehicleSpec, path: &Path) -> R {
     c.range("body.road_grade_rad", b.road_grade_rad, -0.3, 0.3)?;
 
     let g = &s.gears;
-    check_planetary(&c, "ps", g.ps_sun_teeth, g.ps_pinion_teeth, g.ps_ring_teeth, g.ps_planet_count)?;
-    check_planetary(&c, "msr", g.msr_sun_teeth, g.msr_pinion_teeth, g.msr_ring_teeth, g.msr_planet_count)?;
+    check_planetary(c, "ps", g.ps_sun_teeth, g.ps_pinion_teeth, g.ps_ring_teeth, g.ps_planet_count)?;
+    check_planetary(c, "msr", g.msr_sun_teeth, g.msr_pinion_teeth, g.msr_ring_teeth, g.msr_planet_count)?;
     c.count("gears.counter_drive_teeth", g.counter_drive_teeth, 8, 200)?;
     c.count("gears.counter_driven_teeth", g.counter_driven_teeth, 8, 200)?;
     c.count("gears.final_drive_teeth", g.final_drive_teeth, 8, 200)?;
@@ -158,7 +167,11 @@ pub(crate) fn validate(s: &VehicleSpec, path: &Path) -> R {
     c.range("gears.ps_sun_inertia_kgm2", g.ps_sun_inertia_kgm2, 0.0, 10.0)?;
     c.range("gears.msr_sun_inertia_kgm2", g.msr_sun_inertia_kgm2, 0.0, 10.0)?;
     c.range("gears.driveline_drag_nm_per_radps", g.driveline_drag_nm_per_radps, 0.0, 1.0)?;
+    Ok(())
+}
 
+/// The engine: speeds, curves and the fuel map.
+fn check_engine(c: &Check<'_>, s: &VehicleSpec) -> R {
     let e = &s.engine;
     c.range("engine.displacement_l", e.displacement_l, 0.1, 10.0)?;
     c.positive("engine.inertia_kgm2", e.inertia_kgm2, 10.0)?;
@@ -205,6 +218,14 @@ pub(crate) fn validate(s: &VehicleSpec, path: &Path) -> R {
         |x| (0.0..=10.0).contains(&x),
         "between 0 and 10",
     )?;
+    check_bsfc(c, e)?;
+    c.range("engine.fuel_lhv_j_per_kg", e.fuel_lhv_j_per_kg, 1e7, 1.5e8)?;
+    c.range("engine.fuel_density_kg_per_l", e.fuel_density_kg_per_l, 0.5, 1.1)?;
+    Ok(())
+}
+
+/// The BSFC map: its shape, its values, and fuel flow rising with torque.
+fn check_bsfc(c: &Check<'_>, e: &Engine) -> R {
     if e.bsfc_g_per_kwh.len() != e.bsfc_torque_nm.len() {
         return Err(c.fail(
             "engine.bsfc_g_per_kwh",
@@ -251,12 +272,11 @@ pub(crate) fn validate(s: &VehicleSpec, path: &Path) -> R {
             last = (*t, flow);
         }
     }
-    c.range("engine.fuel_lhv_j_per_kg", e.fuel_lhv_j_per_kg, 1e7, 1.5e8)?;
-    c.range("engine.fuel_density_kg_per_l", e.fuel_density_kg_per_l, 0.5, 1.1)?;
+    Ok(())
+}
 
-    check_motor(&c, "mg1", &s.mg1)?;
-    check_motor(&c, "mg2", &s.mg2)?;
-
+/// The battery, the boost converter, the accessories and the brakes.
+fn check_battery_and_electrical(c: &Check<'_>, s: &VehicleSpec) -> R {
     let bat = &s.battery;
     c.count("battery.cell_count", bat.cell_count, 1, 10_000)?;
     c.positive("battery.capacity_ah", bat.capacity_ah, 1000.0)?;
@@ -293,7 +313,11 @@ pub(crate) fn validate(s: &VehicleSpec, path: &Path) -> R {
 
     c.positive("brakes.max_wheel_torque_nm", s.brakes.max_wheel_torque_nm, 100_000.0)?;
     c.range("brakes.time_constant_s", s.brakes.time_constant_s, 0.0, 2.0)?;
+    Ok(())
+}
 
+/// The HVC's calibration: SOC limits in order, speeds, torque and power limits.
+fn check_control(c: &Check<'_>, s: &VehicleSpec) -> R {
     let ct = &s.control;
     for (key, v) in [
         ("control.soc_low_frac", ct.soc_low_frac),
@@ -303,10 +327,10 @@ pub(crate) fn validate(s: &VehicleSpec, path: &Path) -> R {
         c.range(key, v, 0.0, 1.0)?;
     }
     // the SOC limits in order: min < emergency < low < high < max
-    c.below("battery.soc_min_frac", bat.soc_min_frac, "control.soc_emergency_frac", ct.soc_emergency_frac)?;
+    c.below("battery.soc_min_frac", s.battery.soc_min_frac, "control.soc_emergency_frac", ct.soc_emergency_frac)?;
     c.below("control.soc_emergency_frac", ct.soc_emergency_frac, "control.soc_low_frac", ct.soc_low_frac)?;
     c.below("control.soc_low_frac", ct.soc_low_frac, "control.soc_high_frac", ct.soc_high_frac)?;
-    c.below("control.soc_high_frac", ct.soc_high_frac, "battery.soc_max_frac", bat.soc_max_frac)?;
+    c.below("control.soc_high_frac", ct.soc_high_frac, "battery.soc_max_frac", s.battery.soc_max_frac)?;
     c.range("control.hybrid_min_speed_mph", ct.hybrid_min_speed_mph, 0.0, 100.0)?;
     c.range("control.hybrid_exit_speed_mph", ct.hybrid_exit_speed_mph, 0.0, 100.0)?;
     if ct.hybrid_exit_speed_mph > ct.hybrid_min_speed_mph {

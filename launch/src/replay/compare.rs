@@ -27,8 +27,11 @@ fn compare_frame<F: Frame>(live: &F, rec: &F, k: u64, tol: f64, t: &mut Tally) {
         t.max_rel = vec![0.0; F::FIELDS.len()];
     }
     let mut any = false;
+    let (mut recorded, mut replayed) = ([0.0; bus::MAX_FIELDS], [0.0; bus::MAX_FIELDS]);
+    rec.write_values(&mut recorded);
+    live.write_values(&mut replayed);
     for (i, field) in F::FIELDS.iter().enumerate() {
-        let (a, b) = (rec.value(i), live.value(i));
+        let (a, b) = (recorded[i], replayed[i]);
         let same = match field.ty {
             FieldType::F64 if tol > 0.0 => a.to_bits() == b.to_bits() || rel(a, b) <= tol,
             _ => a.to_bits() == b.to_bits(),
@@ -105,11 +108,8 @@ mod tests {
         // one f64 field a hair off
         let mut values = vec![0.0; bus::DriverCmd::FIELDS.len()];
         a.write_values(&mut values);
-        let mut bytes = Vec::new();
-        a.write_le_bytes(&mut bytes);
-        let off = bus::DriverCmd::FIELDS[i].offset;
-        bytes[off..off + 8].copy_from_slice(&1e-12f64.to_le_bytes());
-        b = bus::DriverCmd::read_le_bytes(&bytes).unwrap();
+        values[i] = 1e-12;
+        b = bus::DriverCmd::from_values(&values).unwrap();
         compare_frame(&b, &a, 8, 0.0, &mut t);
         assert_eq!(t.differing_ticks, 1);
         assert_eq!(t.first_tick, Some(8));

@@ -19,11 +19,11 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use bus::{Announce, INTERFACE_HASH, Roster, UnitId};
+use bus::{Announce, INTERFACE_HASH, UnitId};
 use nix::sys::signal::kill;
 use nix::unistd::Pid;
 use transport::Ipc;
-use transport::messages::{SwapReply, SwapRequest};
+use transport::messages::{Roster, SwapReply, SwapRequest};
 use transport::port::{Endpoint, Inbox, Outbox};
 use transport::run::RunFile;
 use transport::service::{ROSTER, SWAP, SWAP_REPLY};

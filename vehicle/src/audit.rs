@@ -1,6 +1,7 @@
-//! The plant's energy audit: every source, sink and store, each booked where
-//! the physics happens, over every tick. It lives here because it leaves the
-//! plant's process (into the run's summary).
+//! The energy books of a run of the vehicle: every source, sink and store
+//! of its components, each booked by the plant where the physics happens,
+//! over every tick, and summarised by the recorder. It lives with the
+//! vehicle, below both.
 //!
 //! Sources: fuel (chemical, at the fuel's lower heating value) and the
 //! battery's chemistry (`OCV * I`). Sinks: each component's losses, the work
