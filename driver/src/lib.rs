@@ -84,9 +84,7 @@ impl Driver {
             ("speed_ki_per_s2", t.speed_ki_per_s2, 0.0, 100.0),
             ("hold_brake_frac", t.hold_brake_frac, 0.0, 1.0),
         ] {
-            if !(x.is_finite() && (lo..=hi).contains(&x)) {
-                return Err(format!("[units.driver.params] {k} = {x}: allowed {lo} to {hi}"));
-            }
+            input::param_in("driver", k, x, (lo, hi), false)?;
         }
         Ok(Driver::new(DriverParams::tuned(v, &t), cycle))
     }

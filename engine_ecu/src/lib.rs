@@ -52,12 +52,7 @@ impl EngineEcu {
     /// The engine ECU of a run, with `[units.engine_ecu.params]`.
     pub fn from_params(v: &Vehicle, params: &toml::Table) -> Result<EngineEcu, String> {
         let t: EngineTuning = input::params(UnitId::EngineEcu.name(), params)?;
-        if !(t.idle_bandwidth_radps.is_finite() && t.idle_bandwidth_radps > 0.0 && t.idle_bandwidth_radps <= 100.0) {
-            return Err(format!(
-                "[units.engine_ecu.params] idle_bandwidth_radps = {}: allowed above 0 to 100",
-                t.idle_bandwidth_radps
-            ));
-        }
+        input::param_in("engine_ecu", "idle_bandwidth_radps", t.idle_bandwidth_radps, (0.0, 100.0), true)?;
         Ok(EngineEcu::tuned(v, &t))
     }
 

@@ -87,12 +87,7 @@ impl EcmsTuning {
     pub fn validate(&self) -> Result<(), String> {
         let bad = |k: &str, v: f64, allowed: &str| Err(format!("[units.hvc_ecu.params] {k} = {v}: allowed {allowed}"));
         let t = self;
-        if !(t.battery_limit_margin_frac.is_finite()
-            && t.battery_limit_margin_frac > 0.0
-            && t.battery_limit_margin_frac <= 1.0)
-        {
-            return bad("battery_limit_margin_frac", t.battery_limit_margin_frac, "above 0 to 1");
-        }
+        input::param_in("hvc_ecu", "battery_limit_margin_frac", t.battery_limit_margin_frac, (0.0, 1.0), true)?;
         if let Some(s) = t.soc_target_frac
             && !(s.is_finite() && s > 0.0 && s < 1.0)
         {

@@ -111,15 +111,7 @@ impl HvcEcu {
     /// The HVC of a run, with `[units.hvc_ecu.params]`.
     pub fn from_params(v: &Vehicle, params: &toml::Table) -> Result<HvcEcu, String> {
         let t: HvcTuning = input::params(UnitId::HvcEcu.name(), params)?;
-        if !(t.battery_limit_margin_frac.is_finite()
-            && t.battery_limit_margin_frac > 0.0
-            && t.battery_limit_margin_frac <= 1.0)
-        {
-            return Err(format!(
-                "[units.hvc_ecu.params] battery_limit_margin_frac = {}: allowed above 0 to 1",
-                t.battery_limit_margin_frac
-            ));
-        }
+        input::param_in("hvc_ecu", "battery_limit_margin_frac", t.battery_limit_margin_frac, (0.0, 1.0), true)?;
         Ok(HvcEcu::tuned(v, &t))
     }
 

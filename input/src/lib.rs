@@ -139,6 +139,17 @@ pub fn params<T: serde::de::DeserializeOwned>(unit: &str, table: &toml::Table) -
         .map_err(|e| format!("[units.{unit}.params]: {}", one_line(e.message())))
 }
 
+/// Checks one parameter of `[units.UNIT.params]`: finite and within `lo`
+/// (excluded when `above_lo`) to `hi`; `Err` names it, its value and the range.
+pub fn param_in(unit: &str, key: &str, v: f64, (lo, hi): (f64, f64), above_lo: bool) -> Result<(), String> {
+    let low_ok = if above_lo { v > lo } else { v >= lo };
+    if v.is_finite() && low_ok && v <= hi {
+        return Ok(());
+    }
+    let above = if above_lo { "above " } else { "" };
+    Err(format!("[units.{unit}.params] {key} = {v}: allowed {above}{lo} to {hi}"))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -172,5 +183,12 @@ mod tests {
         assert_eq!(e.to_string(), "/no/such/s.toml: no such file");
         let bad: Result<S, String> = params("hvc_ecu", &toml::from_str("z = 1").unwrap());
         assert!(bad.unwrap_err().starts_with("[units.hvc_ecu.params]: unknown field `z`"));
+        assert!(param_in("u", "k", 0.5, (0.0, 1.0), true).is_ok());
+        assert_eq!(
+            param_in("u", "k", 0.0, (0.0, 1.0), true).unwrap_err(),
+            "[units.u.params] k = 0: allowed above 0 to 1"
+        );
+        assert!(param_in("u", "k", 0.0, (0.0, 1.0), false).is_ok());
+        assert!(param_in("u", "k", f64::NAN, (0.0, 1.0), false).is_err());
     }
 }

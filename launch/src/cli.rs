@@ -110,6 +110,9 @@ pub enum Bench {
 
 #[derive(Debug, Args, Clone)]
 pub struct CommonArgs {
+    /// Record every Nth tick (1 ms each) [default: the network's, else 10].
+    #[arg(long, value_name = "MS", value_parser = clap::value_parser!(u64).range(1..))]
+    pub raster_ms: Option<u64>,
     /// Drive cycle: `udds` (built in) or a CSV with `time_s` and
     /// `speed_mph`, `speed_kmh` or `speed_mps`.
     #[arg(long, value_name = "NAME|PATH")]
@@ -139,9 +142,6 @@ pub struct RunArgs {
     /// Output directory [default: out/<network>-<vehicle>].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Record every Nth tick (1 ms each) [default: the network's, else 10].
-    #[arg(long, value_name = "MS", value_parser = clap::value_parser!(u64).range(1..))]
-    pub raster_ms: Option<u64>,
     #[command(flatten)]
     pub o: CommonArgs,
     /// Run this unit's binary instead of the workspace's (repeatable), e.g.
@@ -192,9 +192,6 @@ pub struct CompareArgs {
     /// Output directory [default: out/compare-<network>-<vehicle>].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Record every Nth tick (1 ms each) [default: the network's, else 10].
-    #[arg(long, value_name = "MS", value_parser = clap::value_parser!(u64).range(1..))]
-    pub raster_ms: Option<u64>,
     #[command(flatten)]
     pub o: CommonArgs,
     /// No progress bars.

@@ -55,12 +55,7 @@ impl Mg1Ecu {
     /// MG1's controller of a run, with `[units.mg1_ecu.params]`.
     pub fn from_params(v: &Vehicle, params: &toml::Table) -> Result<Mg1Ecu, String> {
         let t: Mg1Tuning = input::params(UnitId::Mg1Ecu.name(), params)?;
-        if !(t.speed_bandwidth_radps.is_finite() && t.speed_bandwidth_radps > 0.0 && t.speed_bandwidth_radps <= 300.0) {
-            return Err(format!(
-                "[units.mg1_ecu.params] speed_bandwidth_radps = {}: allowed above 0 to 300",
-                t.speed_bandwidth_radps
-            ));
-        }
+        input::param_in("mg1_ecu", "speed_bandwidth_radps", t.speed_bandwidth_radps, (0.0, 300.0), true)?;
         Ok(Mg1Ecu::tuned(v, &t))
     }
 

@@ -36,12 +36,7 @@ impl Mg2Ecu {
     /// MG2's controller of a run, with `[units.mg2_ecu.params]`.
     pub fn from_params(v: &Vehicle, params: &toml::Table) -> Result<Mg2Ecu, String> {
         let t: Mg2Tuning = input::params(UnitId::Mg2Ecu.name(), params)?;
-        if !(t.torque_trim_gain_per_s.is_finite() && (0.0..=1000.0).contains(&t.torque_trim_gain_per_s)) {
-            return Err(format!(
-                "[units.mg2_ecu.params] torque_trim_gain_per_s = {}: allowed 0 to 1000",
-                t.torque_trim_gain_per_s
-            ));
-        }
+        input::param_in("mg2_ecu", "torque_trim_gain_per_s", t.torque_trim_gain_per_s, (0.0, 1000.0), false)?;
         Ok(Mg2Ecu::tuned(v, &t))
     }
 

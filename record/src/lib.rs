@@ -15,7 +15,7 @@ use std::sync::mpsc::{SyncSender, sync_channel};
 use std::thread::JoinHandle;
 
 use anyhow::{Context, Result, anyhow};
-use bus::{BusFrames, FieldType, Frame, TICK_S};
+use bus::{BusFrames, FieldType, Frame};
 
 pub use summary::{Summary, SummaryBuilder};
 
@@ -41,20 +41,6 @@ pub fn mdf_channels() -> Vec<mdf::Channel> {
         .collect()
 }
 
-/// A frame's bytes in a record: every field little-endian, in declaration
-/// order (the `#[repr(C)]` layout, which has no padding).
-fn frame_bytes<F: Frame>(f: &F, out: &mut Vec<u8>) {
-    let mut v = [0.0; bus::MAX_FIELDS];
-    f.write_values(&mut v);
-    for (x, field) in v.iter().zip(F::FIELDS) {
-        match field.ty {
-            FieldType::F64 => out.extend_from_slice(&x.to_le_bytes()),
-            FieldType::U64 => out.extend_from_slice(&(*x as u64).to_le_bytes()),
-            FieldType::U32 => out.extend_from_slice(&(*x as u32).to_le_bytes()),
-        }
-    }
-}
-
 /// A frame from its bytes in a record; `None` if there are too few.
 fn frame_from_bytes<F: Frame>(b: &[u8]) -> Option<F> {
     let mut v = [0.0; bus::MAX_FIELDS];
@@ -69,16 +55,20 @@ fn frame_from_bytes<F: Frame>(b: &[u8]) -> Option<F> {
     F::from_values(&v[..F::FIELDS.len()])
 }
 
-/// A record row's bytes: time (f64 s), then each frame's bytes.
-pub fn row_bytes(f: &BusFrames, out: &mut Vec<u8>) {
+/// A record row's bytes: every value of [`csv::row_values`] (`values` is
+/// scratch space), little-endian, in the type of its column (`kinds`, as
+/// [`mdf_channels`] has them): the frames' `#[repr(C)]` layouts back to back
+/// after the time.
+pub fn row_bytes(f: &BusFrames, kinds: &[FieldType], values: &mut Vec<f64>, out: &mut Vec<u8>) {
+    csv::row_values(f, values);
     out.clear();
-    out.extend_from_slice(&(f.sensors.tick as f64 * TICK_S).to_le_bytes());
-    frame_bytes(&f.sensors, out);
-    frame_bytes(&f.driver, out);
-    frame_bytes(&f.hvc, out);
-    frame_bytes(&f.engine, out);
-    frame_bytes(&f.mg1, out);
-    frame_bytes(&f.mg2, out);
+    for (x, kind) in values.iter().zip(kinds) {
+        match kind {
+            FieldType::F64 => out.extend_from_slice(&x.to_le_bytes()),
+            FieldType::U64 => out.extend_from_slice(&(*x as u64).to_le_bytes()),
+            FieldType::U32 => out.extend_from_slice(&(*x as u32).to_le_bytes()),
+        }
+    }
 }
 
 /// A record row from its bytes.
@@ -103,20 +93,24 @@ pub fn row_from_bytes(b: &[u8]) -> Option<BusFrames> {
 #[derive(Debug)]
 pub struct MdfRows {
     w: mdf::MdfWriter,
+    kinds: Vec<FieldType>,
+    values: Vec<f64>,
     buf: Vec<u8>,
 }
 
 impl MdfRows {
     pub fn create(path: &Path, info: &mdf::FileInfo) -> Result<MdfRows> {
-        let w = mdf::MdfWriter::create(path, &mdf_channels(), info)
-            .with_context(|| format!("creating {}", path.display()))?;
-        Ok(MdfRows { buf: Vec::with_capacity(w.record_size()), w })
+        let channels = mdf_channels();
+        let w =
+            mdf::MdfWriter::create(path, &channels, info).with_context(|| format!("creating {}", path.display()))?;
+        let kinds: Vec<FieldType> = channels.iter().map(|c| c.kind).collect();
+        Ok(MdfRows { buf: Vec::with_capacity(w.record_size()), values: Vec::with_capacity(kinds.len()), kinds, w })
     }
 }
 
 impl RowWriter for MdfRows {
     fn write(&mut self, f: &BusFrames) -> Result<()> {
-        row_bytes(f, &mut self.buf);
+        row_bytes(f, &self.kinds, &mut self.values, &mut self.buf);
         self.w.append(&self.buf)?;
         Ok(())
     }
@@ -276,8 +270,9 @@ mod tests {
         f.sensors.battery_soc_frac = 0.6;
         f.hvc.hvc_state_enum = 3;
         f.mg2.q_current_ref_a = -12.5;
+        let kinds: Vec<FieldType> = mdf_channels().iter().map(|c| c.kind).collect();
         let mut b = Vec::new();
-        row_bytes(&f, &mut b);
+        row_bytes(&f, &kinds, &mut Vec::new(), &mut b);
         assert_eq!(b.len(), mdf_channels().iter().map(|c| c.kind.size()).sum::<usize>());
         assert_eq!(row_from_bytes(&b), Some(f));
         assert_eq!(row_from_bytes(&b[..b.len() - 1]), None);

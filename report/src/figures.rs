@@ -166,6 +166,17 @@ impl Figure {
         let points = if kind == Kind::Points { points } else { thin(points) };
         self.series.push(Series { label, color, kind, points });
     }
+
+    /// A signal of run `r` (of `runs`) over time, scaled.
+    fn trace(
+        &mut self,
+        (label, r, runs): (&str, &RunData, usize),
+        color: Rgb,
+        kind: Kind,
+        (signal, scale): (&str, f64),
+    ) {
+        self.line(named(label, r, runs), color, kind, over_time(r, signal, scale));
+    }
 }
 
 /// `label` with the run's name when there are two runs.
@@ -315,18 +326,8 @@ fn thin_band(b: &[(f64, f64, f64)]) -> Vec<(f64, f64, f64)> {
 pub fn engine_torque(runs: &[&RunData]) -> Figure {
     let mut f = Figure::new("02_engine_torque", "Fig. 5.3 Engine torque", runs, "time (s)", "torque (N*m)");
     for (i, r) in runs.iter().enumerate() {
-        f.line(
-            named("requested", r, runs.len()),
-            PALETTE[i][1],
-            Kind::Dashed,
-            over_time(r, "hvc.engine_torque_req_nm", 1.0),
-        );
-        f.line(
-            named("delivered", r, runs.len()),
-            PALETTE[i][0],
-            Kind::Line,
-            over_time(r, "sensors.engine_torque_nm", 1.0),
-        );
+        f.trace(("requested", r, runs.len()), PALETTE[i][1], Kind::Dashed, ("hvc.engine_torque_req_nm", 1.0));
+        f.trace(("delivered", r, runs.len()), PALETTE[i][0], Kind::Line, ("sensors.engine_torque_nm", 1.0));
     }
     f.fit()
 }
@@ -340,7 +341,7 @@ pub fn soc(runs: &[&RunData]) -> Figure {
         f.line(format!("{name} {:.0} %", 100.0 * v), LIMIT, Kind::Dashed, vec![(0.0, 100.0 * v), (t_end, 100.0 * v)]);
     }
     for (i, r) in runs.iter().enumerate() {
-        f.line(named("SOC", r, runs.len()), PALETTE[i][0], Kind::Line, over_time(r, "sensors.battery_soc_frac", 100.0));
+        f.trace(("SOC", r, runs.len()), PALETTE[i][0], Kind::Line, ("sensors.battery_soc_frac", 100.0));
     }
     f.fit()
 }
@@ -349,12 +350,7 @@ pub fn soc(runs: &[&RunData]) -> Figure {
 pub fn machine_speed(runs: &[&RunData], file: &str, title: &str, signal: &str, name: &str) -> Figure {
     let mut f = Figure::new(file, title, runs, "time (s)", &format!("{name} speed (rpm)"));
     for (i, r) in runs.iter().enumerate() {
-        f.line(
-            named(&format!("{name} speed"), r, runs.len()),
-            PALETTE[i][0],
-            Kind::Line,
-            over_time(r, signal, RADPS_TO_RPM),
-        );
+        f.trace((&format!("{name} speed"), r, runs.len()), PALETTE[i][0], Kind::Line, (signal, RADPS_TO_RPM));
     }
     f.fit()
 }
@@ -369,18 +365,13 @@ pub fn modes(runs: &[&RunData]) -> Figure {
         "speed (mph); engine mode 0 off, 10 idle, 20 power; vehicle mode 30 EV, 40 hybrid",
     );
     for (i, r) in runs.iter().enumerate() {
-        f.line(
-            named("vehicle speed (mph)", r, runs.len()),
+        f.trace(
+            ("vehicle speed (mph)", r, runs.len()),
             PALETTE[i][0],
             Kind::Line,
-            over_time(r, "sensors.vehicle_speed_mps", MPS_TO_MPH),
+            ("sensors.vehicle_speed_mps", MPS_TO_MPH),
         );
-        f.line(
-            named("engine mode", r, runs.len()),
-            PALETTE[i][1],
-            Kind::Line,
-            over_time(r, "hvc.engine_mode_enum", 10.0),
-        );
+        f.trace(("engine mode", r, runs.len()), PALETTE[i][1], Kind::Line, ("hvc.engine_mode_enum", 10.0));
         let vm = r.time_s.iter().zip(r.get("hvc.vehicle_mode_enum")).map(|(t, m)| (*t, 30.0 + 10.0 * m)).collect();
         f.line(named("vehicle mode", r, runs.len()), PALETTE[i][2], Kind::Line, vm);
     }
@@ -392,18 +383,13 @@ pub fn engine_vs_mg1(runs: &[&RunData]) -> Figure {
     let mut f =
         Figure::new("07_engine_mg1_speed", "Fig. 5.8 Engine speed and MG1 speed", runs, "time (s)", "speed (rpm)");
     for (i, r) in runs.iter().enumerate() {
-        f.line(
-            named("engine speed", r, runs.len()),
+        f.trace(
+            ("engine speed", r, runs.len()),
             PALETTE[i][0],
             Kind::Line,
-            over_time(r, "sensors.engine_speed_radps", RADPS_TO_RPM),
+            ("sensors.engine_speed_radps", RADPS_TO_RPM),
         );
-        f.line(
-            named("MG1 speed", r, runs.len()),
-            PALETTE[i][1],
-            Kind::Line,
-            over_time(r, "sensors.mg1_speed_radps", RADPS_TO_RPM),
-        );
+        f.trace(("MG1 speed", r, runs.len()), PALETTE[i][1], Kind::Line, ("sensors.mg1_speed_radps", RADPS_TO_RPM));
     }
     f.fit()
 }

@@ -17,7 +17,7 @@ fn network_file(network: Option<PathBuf>) -> PathBuf {
 /// bare six-process tick loop.
 pub fn network(network: Option<PathBuf>, o: CommonArgs, runs: u32) -> Result<ExitCode, Failure> {
     let network = network_file(network);
-    let spec = RunSpec::resolve(&network, &overrides(&o, None, false))?;
+    let spec = RunSpec::resolve(&network, &overrides(&o, false))?;
     let base = std::env::temp_dir().join(format!("launch-bench-{}", std::process::id()));
     let stop = stop_flag();
     let runs = runs.max(1);

@@ -49,12 +49,12 @@ pub fn main() -> ExitCode {
 }
 
 /// The overrides every command that runs a network takes.
-fn overrides(o: &CommonArgs, raster_ms: Option<u64>, csv: bool) -> Overrides {
+fn overrides(o: &CommonArgs, csv: bool) -> Overrides {
     Overrides {
         vehicle: o.vehicle.clone(),
         cycle: o.cycle.clone(),
         duration_s: o.duration,
-        raster_ms,
+        raster_ms: o.raster_ms,
         initial_soc_frac: o.initial_soc,
         spin_us: o.spin_us,
         csv,

@@ -15,7 +15,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode, Failure> {
         faults: a.fault.clone(),
         lost_after_misses: a.lost_after,
         rt_priority: a.priority,
-        ..overrides(&a.o, a.raster_ms, a.csv)
+        ..overrides(&a.o, a.csv)
     };
     let spec = RunSpec::resolve(&a.network, &o)?;
     let dir = a.out.unwrap_or_else(|| default_out(&a.network, "", &spec));
@@ -39,7 +39,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode, Failure> {
 
 /// Runs a network as it is and with units swapped; prints both side by side.
 pub fn compare(a: CompareArgs) -> Result<ExitCode, Failure> {
-    let o = Overrides { swaps: a.swap.clone(), ..overrides(&a.o, a.raster_ms, false) };
+    let o = Overrides { swaps: a.swap.clone(), ..overrides(&a.o, false) };
     let dir = match a.out {
         Some(d) => d,
         None => default_out(&a.network, "compare-", &RunSpec::resolve(&a.network, &o)?),
