@@ -1,6 +1,5 @@
-//! Who a unit is: its announcement before tick 0 (unit, pid, binary,
-//! build, and the layout of the frames it was built with), and its check
-//! against this build.
+//! Who a unit is: its announcement before tick 0 (unit, pid, binary, build, and the layout of the frames it was built
+//! with), and its check against this build.
 
 // `ZeroCopySend` is an `unsafe` trait (see `frames`).
 #![allow(unsafe_code)]
@@ -9,10 +8,9 @@ use crate::frames::zero_copy;
 use crate::lockstep::Breach;
 use crate::{FRAME_HASHES, FRAME_NAMES, INTERFACE_HASH, UnitId};
 
-/// A unit's announcement before tick 0: who it is, which build, and the
-/// layout of the frames it was built with. Not a per-tick frame and not part
-/// of the interface hash, so that a unit of another build can still say so;
-/// its own layout is versioned in its type name.
+/// A unit's announcement before tick 0: who it is, which build, and the layout of the frames it was built with. Not a
+/// per-tick frame and not part of the interface hash, so that a unit of another build can still say so; its own layout
+/// is versioned in its type name.
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct Announce {
@@ -25,8 +23,8 @@ pub struct Announce {
     pub unit: u32,
     pub binary_len: u32,
     pub build_len: u32,
-    /// [`Announce::HELLO`] on start; [`Announce::READY`] once every port of
-    /// the unit exists (the plant starts tick 0 only when all are ready).
+    /// [`Announce::HELLO`] on start; [`Announce::READY`] once every port of the unit exists (the plant starts tick 0
+    /// only when all are ready).
     pub state: u32,
     pub reserved: u32,
     /// The executable's path, UTF-8, truncated to 256 bytes.
@@ -95,8 +93,7 @@ pub fn differing_frames(a: &Announce) -> Vec<&'static str> {
         .collect()
 }
 
-/// "frames that differ: mg2", or "the frame layouts differ" when no single
-/// frame's hash tells.
+/// "frames that differ: mg2", or "the frame layouts differ" when no single frame's hash tells.
 pub fn frames_that_differ(a: &Announce) -> String {
     let diff = differing_frames(a);
     if diff.is_empty() {

@@ -1,5 +1,5 @@
-//! The frames. Field order is chosen so `#[repr(C)]` adds no padding (a test
-//! checks it): `tick`, then the `f64` signals, then `u32` fields in pairs.
+//! The frames. Field order is chosen so `#[repr(C)]` adds no padding (a test checks it): `tick`, then the `f64`
+//! signals, then `u32` fields in pairs.
 
 // `ZeroCopySend` is an `unsafe` trait: the frames are `#[repr(C)]` plain
 // data with no pointers, which is what it requires.
@@ -7,8 +7,8 @@
 
 use crate::{FieldInfo, FieldKind, Frame};
 
-/// Marks a `#[repr(C)]` plain-data type as sendable through shared memory
-/// under `$type_name` (what iceoryx2's derive does, without its macro crate).
+/// Marks a `#[repr(C)]` plain-data type as sendable through shared memory under `$type_name` (what iceoryx2's derive
+/// does, without its macro crate).
 macro_rules! zero_copy {
     ($name:ident, $type_name:literal) => {
         // SAFETY: `$name` is `#[repr(C)]`, `Copy`, and holds only numbers and
@@ -41,28 +41,15 @@ macro_rules! frame {
         impl Frame for $name {
             const NAME: &'static str = $short;
             const TYPE_NAME: &'static str = $type_name;
-            const FIELDS: &'static [FieldInfo] = &[
-                $( FieldInfo {
-                    name: stringify!($field),
-                    ty: <$ty as FieldKind>::KIND,
-                    offset: ::core::mem::offset_of!($name, $field),
-                }, )*
-            ];
-
+            const FIELDS: &'static [FieldInfo] = &[$(FieldInfo {
+                name: stringify!($field), ty: <$ty as FieldKind>::KIND, offset: ::core::mem::offset_of!($name, $field),
+            },)*];
             #[inline]
-            fn tick(&self) -> u64 {
-                self.tick
-            }
-
+            fn tick(&self) -> u64 { self.tick }
             #[inline]
             fn write_values(&self, out: &mut [f64]) {
-                let mut _i = 0usize;
-                $(
-                    out[_i] = self.$field as f64;
-                    _i += 1;
-                )*
+                out[..Self::FIELDS.len()].copy_from_slice(&[$(self.$field as f64),*]);
             }
-
             fn from_values(values: &[f64]) -> Option<Self> {
                 let mut v = values.iter();
                 Some($name { $( $field: *v.next()? as $ty, )* })
@@ -117,8 +104,8 @@ frame! {
         clutch_engaged_flag: u32,
         /// See [`fault`].
         fault_bits: u32,
-        /// Real time: bit i (frame order) when unit i's frame of the previous
-        /// tick missed its deadline and was held (or its safe state applied).
+        /// Real time: bit i (frame order) when unit i's frame of the previous tick missed its deadline and was held (or
+        /// its safe state applied).
         net_held_units_bits: u32,
         /// Real time: bit i when unit i is lost (its safe state applied to the previous tick).
         net_lost_units_bits: u32,
@@ -182,8 +169,8 @@ frame! {
     }
 }
 
-/// An MG controller's frame: its current references to the inverter; the
-/// same fields for MG1 and MG2 (`$extra`: fields of a test build only).
+/// An MG controller's frame: its current references to the inverter; the same fields for MG1 and MG2 (`$extra`: fields
+/// of a test build only).
 macro_rules! mg_frame {
     ($(#[$meta:meta])* $name:ident, $short:literal, $type_name:literal $(, $extra:ident)*) => {
         frame! {
@@ -226,9 +213,8 @@ mg_frame!(
     Mg2Cmd, "mg2", "bus::Mg2Cmd", alt_test_flag, alt_reserved_flag
 );
 
-/// One frame of each kind. As a record row: every frame of tick `k`. As
-/// the plant's per-tick sample on the `bus` service: `Sensors(k)` and the
-/// controllers' frames of `k - 1`, exactly a controller's [`Inputs`].
+/// One frame of each kind. As a record row: every frame of tick `k`. As the plant's per-tick sample on the `bus`
+/// service: `Sensors(k)` and the controllers' frames of `k - 1`, exactly a controller's [`Inputs`].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct BusFrames {
@@ -300,31 +286,6 @@ pub enum HvcState {
     EngineStopping = 4,
 }
 
-impl HvcState {
-    /// Every state, in value order.
-    pub const ALL: [HvcState; 5] = [
-        HvcState::EvEngineOff,
-        HvcState::EngineStarting,
-        HvcState::EngineIdle,
-        HvcState::Hybrid,
-        HvcState::EngineStopping,
-    ];
-
-    pub fn from_u32(v: u32) -> Option<HvcState> {
-        HvcState::ALL.get(v as usize).copied()
-    }
-
-    pub const fn name(self) -> &'static str {
-        match self {
-            HvcState::EvEngineOff => "ev_engine_off",
-            HvcState::EngineStarting => "engine_starting",
-            HvcState::EngineIdle => "engine_idle",
-            HvcState::Hybrid => "hybrid",
-            HvcState::EngineStopping => "engine_stopping",
-        }
-    }
-}
-
 /// Why the HVC started the engine.
 pub mod start_reason {
     pub const NONE: u32 = 0;
@@ -332,8 +293,7 @@ pub mod start_reason {
     pub const SOC_LOW: u32 = 1;
     /// SOC below the emergency limit.
     pub const SOC_EMERGENCY: u32 = 2;
-    /// Power demand beyond what EV mode may deliver (only where the vehicle
-    /// file enables it).
+    /// Power demand beyond what EV mode may deliver (only where the vehicle file enables it).
     pub const POWER_DEMAND: u32 = 3;
     /// An energy management strategy (ECMS) found running the engine cheaper.
     pub const ECMS: u32 = 4;

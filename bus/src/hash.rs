@@ -1,7 +1,5 @@
-//! The interface hash: a 64-bit FNV-1a over every frame's name, type name,
-//! size, alignment and, for each field, its name, type and offset. Two builds
-//! whose frames differ in any of these never agree on it. Computed at compile
-//! time.
+//! The interface hash: a 64-bit FNV-1a over every frame's name, type name, size, alignment and, for each field, its
+//! name, type and offset. Two builds whose frames differ in any of these never agree on it. Computed at compile time.
 
 use crate::{DriverCmd, EngineCmd, FieldInfo, Frame, HvcCmd, Mg1Cmd, Mg2Cmd, Sensors};
 
@@ -40,53 +38,55 @@ const fn mix_frame(mut h: u64, name: &str, type_name: &str, size: usize, align: 
     h
 }
 
-/// The hash of one frame's layout: its name, type name, size, alignment
-/// and fields.
+/// The hash of one frame's layout: its name, type name, size, alignment and fields.
 pub const fn layout_hash(name: &str, type_name: &str, size: usize, align: usize, fields: &[FieldInfo]) -> u64 {
     mix_frame(FNV_OFFSET, name, type_name, size, align, fields)
 }
 
-macro_rules! mix {
-    ($h:expr, $t:ty) => {
-        mix_frame(
-            $h,
-            <$t as Frame>::NAME,
-            <$t as Frame>::TYPE_NAME,
-            ::core::mem::size_of::<$t>(),
-            ::core::mem::align_of::<$t>(),
-            <$t as Frame>::FIELDS,
-        )
-    };
+/// A frame's layout, as the hash sees it.
+type Layout = (&'static str, &'static str, usize, usize, &'static [FieldInfo]);
+
+const fn layout<F: Frame>() -> Layout {
+    (F::NAME, F::TYPE_NAME, ::core::mem::size_of::<F>(), ::core::mem::align_of::<F>(), F::FIELDS)
 }
 
-const fn compute() -> u64 {
-    let mut h = FNV_OFFSET;
-    h = mix!(h, Sensors);
-    h = mix!(h, DriverCmd);
-    h = mix!(h, HvcCmd);
-    h = mix!(h, EngineCmd);
-    h = mix!(h, Mg1Cmd);
-    h = mix!(h, Mg2Cmd);
+/// The frames, in the order sensors, driver, hvc, engine, mg1, mg2.
+const LAYOUTS: [Layout; 6] = [
+    layout::<Sensors>(),
+    layout::<DriverCmd>(),
+    layout::<HvcCmd>(),
+    layout::<EngineCmd>(),
+    layout::<Mg1Cmd>(),
+    layout::<Mg2Cmd>(),
+];
+
+/// The interface hash of this build's frames: their layouts, one after another.
+pub const INTERFACE_HASH: u64 = {
+    let (mut h, mut i) = (FNV_OFFSET, 0);
+    while i < LAYOUTS.len() {
+        let (name, type_name, size, align, fields) = LAYOUTS[i];
+        h = mix_frame(h, name, type_name, size, align, fields);
+        i += 1;
+    }
     h
-}
-
-/// The interface hash of this build's frames.
-pub const INTERFACE_HASH: u64 = compute();
+};
 
 /// The hash of one frame's layout alone.
 pub const fn frame_hash<F: Frame>() -> u64 {
-    mix!(FNV_OFFSET, F)
+    let (name, type_name, size, align, fields) = layout::<F>();
+    layout_hash(name, type_name, size, align, fields)
 }
 
-/// Per-frame hashes, in the order sensors, driver, hvc, engine, mg1, mg2.
-pub const FRAME_HASHES: [u64; 6] = [
-    frame_hash::<Sensors>(),
-    frame_hash::<DriverCmd>(),
-    frame_hash::<HvcCmd>(),
-    frame_hash::<EngineCmd>(),
-    frame_hash::<Mg1Cmd>(),
-    frame_hash::<Mg2Cmd>(),
-];
+/// Per-frame hashes, in [`FRAME_NAMES`] order.
+pub const FRAME_HASHES: [u64; 6] = {
+    let (mut out, mut i) = ([0; 6], 0);
+    while i < LAYOUTS.len() {
+        let (name, type_name, size, align, fields) = LAYOUTS[i];
+        out[i] = layout_hash(name, type_name, size, align, fields);
+        i += 1;
+    }
+    out
+};
 
 /// The frame names in [`FRAME_HASHES`] order.
 pub const FRAME_NAMES: [&str; 6] = ["sensors", "driver", "hvc", "engine", "mg1", "mg2"];

@@ -1,14 +1,10 @@
-//! The network's contract, with no transport: the frames that cross process
-//! boundaries (the network's "DBC": `#[repr(C)]`, `Copy`, the `tick` first,
-//! a unit in every field name, see [`unit_of`]), the interface hash, the
-//! units' announcement, the [`Controller`] and [`PlantSide`] traits, and the
-//! tick contract's decisions ([`lockstep`]).
+//! The network's contract, with no transport: the frames that cross process boundaries (the network's "DBC":
+//! `#[repr(C)]`, `Copy`, the `tick` first, a unit in every field name, see [`unit_of`]), the interface hash, the units'
+//! announcement, the [`Controller`] and [`PlantSide`] traits, and the tick contract's decisions ([`lockstep`]).
 //!
-//! The tick contract: the plant publishes [`Sensors`]`(k)`, the plant state
-//! at `t = k * TICK_S`; every controller, for tick `k`, reads `Sensors(k)`
-//! and the others' frames of `k - 1` (its [`Inputs`]; before tick 0 the
-//! all-zero defaults) and publishes its frame of `k`; the plant applies the
-//! frames of `k` over `[k, k+1)` and publishes `Sensors(k + 1)`.
+//! The tick contract: the plant publishes [`Sensors`]`(k)`, the plant state at `t = k * TICK_S`; every controller, for
+//! tick `k`, reads `Sensors(k)` and the others' frames of `k - 1` (its [`Inputs`]; before tick 0 the all-zero defaults)
+//! and publishes its frame of `k`; the plant applies the frames of `k` over `[k, k+1)` and publishes `Sensors(k + 1)`.
 
 mod announce;
 mod frames;
@@ -50,18 +46,12 @@ field_kind!(f64 => F64, u64 => U64, u32 => U32);
 
 impl FieldType {
     pub const fn name(self) -> &'static str {
-        match self {
-            FieldType::F64 => "f64",
-            FieldType::U64 => "u64",
-            FieldType::U32 => "u32",
-        }
+        ["f64", "u64", "u32"][self as usize]
     }
 
+    /// Bytes.
     pub const fn size(self) -> usize {
-        match self {
-            FieldType::F64 | FieldType::U64 => 8,
-            FieldType::U32 => 4,
-        }
+        [8, 8, 4][self as usize]
     }
 }
 
@@ -94,14 +84,8 @@ pub trait Frame:
     fn tick(&self) -> u64;
     /// Writes every field as `f64`, in [`Frame::FIELDS`] order, to `out[..FIELDS.len()]`.
     fn write_values(&self, out: &mut [f64]);
-    /// The value of field `index` as `f64` (NaN past the last field).
-    fn value(&self, index: usize) -> f64 {
-        let mut v = [0.0; MAX_FIELDS];
-        self.write_values(&mut v);
-        v[..Self::FIELDS.len()].get(index).copied().unwrap_or(f64::NAN)
-    }
-    /// A frame from its values as [`Frame::write_values`] gives them (integers
-    /// are exact in `f64`); `None` if there are too few.
+    /// A frame from its values as [`Frame::write_values`] gives them (integers are exact in `f64`); `None` if there are
+    /// too few.
     fn from_values(values: &[f64]) -> Option<Self>;
     /// Size in bytes.
     const SIZE: usize = std::mem::size_of::<Self>();
@@ -127,14 +111,7 @@ impl UnitId {
 
     /// The unit's name, as in network files and binary names.
     pub const fn name(self) -> &'static str {
-        match self {
-            UnitId::Plant => "plant",
-            UnitId::Driver => "driver",
-            UnitId::HvcEcu => "hvc_ecu",
-            UnitId::EngineEcu => "engine_ecu",
-            UnitId::Mg1Ecu => "mg1_ecu",
-            UnitId::Mg2Ecu => "mg2_ecu",
-        }
+        ["plant", "driver", "hvc_ecu", "engine_ecu", "mg1_ecu", "mg2_ecu"][self as usize]
     }
 
     pub fn from_name(name: &str) -> Option<UnitId> {
@@ -147,8 +124,7 @@ impl UnitId {
     }
 }
 
-/// What a controller sees for tick `k`: `Sensors(k)` and every controller
-/// frame of tick `k - 1`.
+/// What a controller sees for tick `k`: `Sensors(k)` and every controller frame of tick `k - 1`.
 #[derive(Debug, Clone, Copy)]
 pub struct Inputs<'a> {
     pub sensors: &'a Sensors,
@@ -160,15 +136,14 @@ pub struct Inputs<'a> {
 }
 
 impl BusFrames {
-    /// The inputs of tick `k` when `self` holds the controller frames of
-    /// tick `k - 1` and `sensors` is `Sensors(k)`.
+    /// The inputs of tick `k` when `self` holds the controller frames of tick `k - 1` and `sensors` is `Sensors(k)`.
     pub fn inputs<'a>(&'a self, sensors: &'a Sensors) -> Inputs<'a> {
         Inputs { sensors, driver: &self.driver, hvc: &self.hvc, engine: &self.engine, mg1: &self.mg1, mg2: &self.mg2 }
     }
 }
 
-/// A controller of the network: a plain struct stepped once per tick, fed by
-/// the transport's runner, an in-process loop or a replay alike.
+/// A controller of the network: a plain struct stepped once per tick, fed by the transport's runner, an in-process loop
+/// or a replay alike.
 pub trait Controller {
     type Output: Frame;
     const UNIT: UnitId;
@@ -182,12 +157,12 @@ pub trait PlantSide {
     fn sensors(&self) -> Sensors;
     /// Applies the controllers' frames of tick `k` and advances to `k + 1`.
     fn step(&mut self, frames: &BusFrames);
-    /// Makes the bus frame of tick `k` in `row` (which holds the controller
-    /// frames of `k - 1`): `Sensors(k)`; a replay puts recorded frames there.
+    /// Makes the bus frame of tick `k` in `row` (which holds the controller frames of `k - 1`): `Sensors(k)`; a replay
+    /// puts recorded frames there.
     fn bus_frame(&mut self, row: &mut BusFrames) {
         row.sensors = self.sensors();
     }
-    /// Real time: puts the lost units' frames (frame order) in their safe
-    /// state before they are recorded and applied (default: held as they are).
+    /// Real time: puts the lost units' frames (frame order) in their safe state before they are recorded and applied
+    /// (default: held as they are).
     fn safe_state(&self, _row: &mut BusFrames, _lost: [bool; 5]) {}
 }

@@ -1,8 +1,6 @@
-//! The decisions of the tick contract, with no transport and no clock: the
-//! checks of the frames a unit receives, the plant's roll call before tick
-//! 0, and (real time) its account of misses, losses and rejoins, fed one
-//! tick at a time. A transport carries the frames and measures the time;
-//! what they mean is decided here.
+//! The decisions of the tick contract, with no transport and no clock: the checks of the frames a unit receives, the
+//! plant's roll call before tick 0, and (real time) its account of misses, losses and rejoins, fed one tick at a time.
+//! A transport carries the frames and measures the time; what they mean is decided here.
 
 use std::fmt;
 
@@ -38,9 +36,8 @@ fn is_live(live: &Live, u: UnitId) -> bool {
     u != UnitId::Plant && live[u.index() - 1]
 }
 
-/// A controller's check of the bus frame it got for tick `k` (`n` of them
-/// since the last): in lockstep exactly one, `Sensors(k)` with every
-/// controller frame of `k - 1`; in real time the newest, of `k` or later.
+/// A controller's check of the bus frame it got for tick `k` (`n` of them since the last): in lockstep exactly one,
+/// `Sensors(k)` with every controller frame of `k - 1`; in real time the newest, of `k` or later.
 pub fn check_bus_frame(f: &BusFrames, k: u64, n: usize, realtime: bool) -> Result<(), Breach> {
     let (s, prev) = (f.sensors.tick, k.saturating_sub(1));
     if realtime {
@@ -59,9 +56,8 @@ pub fn check_bus_frame(f: &BusFrames, k: u64, n: usize, realtime: bool) -> Resul
     Ok(())
 }
 
-/// The plant's check of a controller frame (`name`, of tick `tick`) while it
-/// collects tick `k`: `Ok(true)` takes it, `Ok(false)` drops it (real time:
-/// it came after its deadline, and was held).
+/// The plant's check of a controller frame (`name`, of tick `tick`) while it collects tick `k`: `Ok(true)` takes it,
+/// `Ok(false)` drops it (real time: it came after its deadline, and was held).
 pub fn accept_frame(name: &str, tick: u64, k: u64, already: bool, realtime: bool) -> Result<bool, Breach> {
     if realtime && tick < k {
         return Ok(false);
@@ -72,15 +68,14 @@ pub fn accept_frame(name: &str, tick: u64, k: u64, already: bool, realtime: bool
     Ok(true)
 }
 
-/// Whether the frames of a tick are complete: every controller's is in or
-/// waived, and every lost one that may rejoin is in, unless the tick's
-/// deadline has passed.
+/// Whether the frames of a tick are complete: every controller's is in or waived, and every lost one that may rejoin is
+/// in, unless the tick's deadline has passed.
 pub fn complete(got: [bool; 5], waived: [bool; 5], rejoinable: [bool; 5], past_deadline: bool) -> bool {
     (0..5).all(|i| got[i] || waived[i]) && ((0..5).all(|i| got[i] || !rejoinable[i]) || past_deadline)
 }
 
-/// The plant's roll call before tick 0: every live unit announces itself
-/// ready, with this network's interface, once per unit.
+/// The plant's roll call before tick 0: every live unit announces itself ready, with this network's interface, once per
+/// unit.
 #[derive(Debug, Clone)]
 pub struct RollCall {
     live: Live,
@@ -134,8 +129,8 @@ impl RollCall {
 /// Something that happened to a unit during a real-time run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NetEvent {
-    /// The tick it happened on (a loss: the first tick of the safe state; a
-    /// rejoin: the first tick of the unit's own frames again).
+    /// The tick it happened on (a loss: the first tick of the safe state; a rejoin: the first tick of the unit's own
+    /// frames again).
     pub tick: u64,
     pub unit: UnitId,
     pub kind: NetEventKind,
@@ -148,8 +143,7 @@ pub enum NetEventKind {
     Lost,
     /// Its frames are back: the safe state ends at this tick.
     Rejoined,
-    /// A process announced itself as the unit during the run (a restart or
-    /// a swap), with this network's interface.
+    /// A process (a restart, a swap) announced itself as the unit, with this network's interface.
     Announced,
     /// A process announced itself as the unit during the run and was refused.
     Refused,
@@ -159,13 +153,7 @@ pub enum NetEventKind {
 
 impl NetEventKind {
     pub fn name(self) -> &'static str {
-        match self {
-            NetEventKind::Lost => "lost",
-            NetEventKind::Rejoined => "rejoined",
-            NetEventKind::Announced => "announced",
-            NetEventKind::Refused => "refused",
-            NetEventKind::HandedOver => "handover",
-        }
+        ["lost", "rejoined", "announced", "refused", "handover"][self as usize]
     }
 }
 
@@ -179,11 +167,8 @@ impl fmt::Display for NetEvent {
     }
 }
 
-/// A real-time run's account, per controller (frame order): ticks whose
-/// frame was not in by its deadline (its last frame held) and the longest
-/// run of them, ticks lost, and how long after the bus frame its frames
-/// came; each tick's lateness (how long after its deadline the plant sent
-/// its bus frame); and what happened to the units.
+/// A real-time run's account, per controller (frame order): misses (ticks its frame was held) and their longest run,
+/// ticks lost, its frames' response after the bus frame; each tick's lateness; the events.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RealtimeStats {
     pub ticks: u64,
@@ -208,17 +193,14 @@ pub struct TickEnd {
     pub held_bits: u32,
     /// Controllers lost now: the plant applies their safe state.
     pub lost: [bool; 5],
-    pub lost_bits: u32,
     /// Ticks in a row on which no unit that is not lost answered.
     pub silent_ticks: u64,
 }
 
-/// The real-time plant's account of its units, fed one tick at a time. A
-/// unit is lost when the launcher reports its process gone, or after
-/// `lost_after` consecutive misses of its own: ticks on which the plant was
-/// on time and most of the other units answered (several missing together,
-/// or a late plant, is the machine stalling, nobody's loss). A lost unit's
-/// first frame on time rejoins it.
+/// The real-time plant's account of its units, fed one tick at a time. A unit is lost when the launcher reports its
+/// process gone, or after `lost_after` consecutive misses of its own: ticks on which the plant was on time and most of
+/// the other units answered (several missing together, or a late plant, is the machine stalling, nobody's loss). A lost
+/// unit's first frame on time rejoins it.
 #[derive(Debug, Clone, Default)]
 pub struct Liveness {
     live: Live,
@@ -260,10 +242,9 @@ impl Liveness {
         self.stats.events.push(NetEvent { tick, unit, kind, detail });
     }
 
-    /// An announcement heard during the run on tick `k`: a restarted or
-    /// swapped-in process of a live unit, checked as before tick 0 (an
-    /// event either way; a refused process's frames cannot reach the plant,
-    /// its frame services refuse it).
+    /// An announcement heard during the run on tick `k`: a restarted or swapped-in process of a live unit, checked as
+    /// before tick 0 (an event either way; a refused process's frames cannot reach the plant, its frame services refuse
+    /// it).
     pub fn announced(&mut self, a: &Announce, k: u64) {
         let known = self.heard.iter().chain(&self.later).any(|h| h.pid == a.pid);
         if known || a.state != Announce::READY {
@@ -282,8 +263,8 @@ impl Liveness {
         self.later.push(*a);
     }
 
-    /// On tick `k`, the roster hands unit `u` from process `prev` to `pid`
-    /// from tick `since`: an event once that tick is reached.
+    /// On tick `k`, the roster hands unit `u` from process `prev` to `pid` from tick `since`: an event once that tick
+    /// is reached.
     pub fn hand_over(&mut self, u: UnitId, prev: u32, pid: u32, since: u64, k: u64) {
         let i = u.index();
         if prev != 0 && pid != 0 && k >= since && self.handed[i] != (pid, since) {
@@ -293,8 +274,8 @@ impl Liveness {
         }
     }
 
-    /// The launcher saw the process `pid` of unit number `unit` end (`how`):
-    /// lost on tick `k`, if it is the unit's current process.
+    /// The launcher saw the process `pid` of unit number `unit` end (`how`): lost on tick `k`, if it is the unit's
+    /// current process.
     pub fn down(&mut self, unit: u32, pid: u32, how: &str, k: u64) {
         let Some(u) = UnitId::ALL.get(unit as usize).copied().filter(|u| is_live(&self.live, *u)) else {
             return;
@@ -308,9 +289,8 @@ impl Liveness {
         self.lost[i] = Some(k);
     }
 
-    /// The end of tick `k`'s wait: which frames are in (`got`), when they
-    /// came after the bus frame (`arrived_ns`), and whether the plant sent
-    /// the bus frame on time.
+    /// The end of tick `k`'s wait: which frames are in (`got`), when they came after the bus frame (`arrived_ns`), and
+    /// whether the plant sent the bus frame on time.
     pub fn end_tick(&mut self, k: u64, got: [bool; 5], arrived_ns: [u32; 5], on_time: bool) -> TickEnd {
         self.stats.ticks += 1;
         let lost_before = self.lost;
@@ -358,9 +338,7 @@ impl Liveness {
         let alive = (0..5).any(|i| live[i] && self.lost[i].is_none());
         let silent = (0..5).all(|i| !live[i] || self.lost[i].is_some() || !got[i]);
         self.silent_run = if alive && silent { self.silent_run + 1 } else { 0 };
-        let lost: [bool; 5] = std::array::from_fn(|i| self.lost[i].is_some());
-        let lost_bits = (0..5).filter(|&i| lost[i]).fold(0u32, |b, i| b | 1 << i);
-        TickEnd { held_bits, lost, lost_bits, silent_ticks: self.silent_run }
+        TickEnd { held_bits, lost: std::array::from_fn(|i| self.lost[i].is_some()), silent_ticks: self.silent_run }
     }
 
     /// The account, and the processes that announced themselves during the run.

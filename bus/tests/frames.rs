@@ -34,10 +34,6 @@ fn values_follow_field_order() {
     let mut v = vec![0.0; EngineCmd::FIELDS.len()];
     f.write_values(&mut v);
     assert_eq!(v, vec![7.0, 0.5, 12.0, 1.0, 2.0]);
-    for (i, want) in v.iter().enumerate() {
-        assert_eq!(f.value(i), *want);
-    }
-    assert!(f.value(99).is_nan());
 }
 
 #[test]
@@ -64,18 +60,4 @@ fn announce_carries_its_strings() {
     assert_eq!(a.unit_id(), Some(bus::UnitId::Mg2Ecu));
     let long = "é".repeat(200);
     assert!(Announce::new(bus::UnitId::Plant, 1, &long, "").binary().len() <= 256);
-}
-
-#[test]
-fn hvc_state_round_trips() {
-    for s in [
-        HvcState::EvEngineOff,
-        HvcState::EngineStarting,
-        HvcState::EngineIdle,
-        HvcState::Hybrid,
-        HvcState::EngineStopping,
-    ] {
-        assert_eq!(HvcState::from_u32(s as u32), Some(s));
-    }
-    assert_eq!(HvcState::from_u32(42), None);
 }

@@ -96,18 +96,18 @@ const MG2_OUT: [bool; 5] = [true, true, true, true, false];
 fn a_unit_missing_its_own_deadlines_is_lost_and_rejoins_when_its_frames_are_back() {
     let mut l = liveness(3);
     let e = l.end_tick(0, ALL_IN, [7; 5], true);
-    assert_eq!((e.held_bits, e.lost_bits), (0, 0));
+    assert_eq!((e.held_bits, e.lost), (0, [false; 5]));
     for k in 1..3 {
         let e = l.end_tick(k, MG2_OUT, [7; 5], true);
         assert_eq!((e.held_bits, e.lost), (1 << 4, [false; 5]), "tick {k}");
     }
     let e = l.end_tick(3, MG2_OUT, [7; 5], true);
-    assert_eq!((e.lost[4], e.lost_bits), (true, 1 << 4));
+    assert_eq!(e.lost, [false, false, false, false, true]);
     assert_eq!(l.waived(), [false, false, false, false, true]);
     assert_eq!(l.rejoinable(), [false, false, false, false, true]);
     l.end_tick(4, MG2_OUT, [7; 5], true);
     let e = l.end_tick(5, ALL_IN, [7; 5], true);
-    assert_eq!((e.held_bits, e.lost_bits), (0, 0));
+    assert_eq!((e.held_bits, e.lost), (0, [false; 5]));
     let s = &l.stats;
     assert_eq!((s.misses[4], s.longest_miss_run[4], s.lost_ticks[4], s.ticks_with_a_miss, s.ticks), (3, 3, 2, 3, 6));
     let kinds: Vec<(u64, NetEventKind)> = s.events.iter().map(|e| (e.tick, e.kind)).collect();

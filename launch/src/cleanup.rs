@@ -99,10 +99,11 @@ fn remove_named(prefix: &str, root: &Path) -> usize {
     removed
 }
 
-/// Cleans one run: iceoryx2's own dead-node cleanup first, then whatever
-/// files still carry the prefix.
+/// Cleans one run whose processes have all ended: every file that carries
+/// its prefix (shared memory, node and service records, event sockets).
+/// Not iceoryx2's own dead-node cleanup: a segment a killed process never
+/// finished creating makes it wait forever (iceoryx2 0.10).
 pub fn run(prefix: &str, root: &Path) {
-    let _ = transport::service::cleanup_dead_nodes(prefix, root);
     remove_named(prefix, root);
 }
 

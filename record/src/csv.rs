@@ -29,19 +29,9 @@ pub fn columns() -> Vec<(String, &'static str, FieldType)> {
 
 /// Every value of a row, in [`columns`] order.
 pub fn row_values(f: &BusFrames, out: &mut Vec<f64>) {
-    fn put<F: Frame>(frame: &F, out: &mut Vec<f64>) {
-        let start = out.len();
-        out.resize(start + F::FIELDS.len(), 0.0);
-        frame.write_values(&mut out[start..]);
-    }
     out.clear();
     out.push(f.sensors.tick as f64 * TICK_S);
-    put(&f.sensors, out);
-    put(&f.driver, out);
-    put(&f.hvc, out);
-    put(&f.engine, out);
-    put(&f.mg1, out);
-    put(&f.mg2, out);
+    crate::each_frame(f, |values, _| out.extend_from_slice(values));
 }
 
 /// Writes CSV rows.

@@ -15,7 +15,7 @@ use std::sync::mpsc::{SyncSender, sync_channel};
 use std::thread::JoinHandle;
 
 use anyhow::{Context, Result, anyhow};
-use bus::{BusFrames, FieldType, Frame};
+use bus::{BusFrames, FieldInfo, FieldType, Frame, TICK_S};
 
 pub use summary::{Summary, SummaryBuilder};
 
@@ -55,20 +55,36 @@ fn frame_from_bytes<F: Frame>(b: &[u8]) -> Option<F> {
     F::from_values(&v[..F::FIELDS.len()])
 }
 
-/// A record row's bytes: every value of [`csv::row_values`] (`values` is
-/// scratch space), little-endian, in the type of its column (`kinds`, as
-/// [`mdf_channels`] has them): the frames' `#[repr(C)]` layouts back to back
-/// after the time.
-pub fn row_bytes(f: &BusFrames, kinds: &[FieldType], values: &mut Vec<f64>, out: &mut Vec<u8>) {
-    csv::row_values(f, values);
-    out.clear();
-    for (x, kind) in values.iter().zip(kinds) {
-        match kind {
-            FieldType::F64 => out.extend_from_slice(&x.to_le_bytes()),
-            FieldType::U64 => out.extend_from_slice(&(*x as u64).to_le_bytes()),
-            FieldType::U32 => out.extend_from_slice(&(*x as u32).to_le_bytes()),
-        }
+/// Calls `visit` with every frame of a row in record order (sensors,
+/// driver, hvc, engine, mg1, mg2): its values and its fields.
+pub fn each_frame(f: &BusFrames, mut visit: impl FnMut(&[f64], &'static [FieldInfo])) {
+    fn one<F: Frame>(frame: &F, visit: &mut impl FnMut(&[f64], &'static [FieldInfo])) {
+        let mut v = [0.0; bus::MAX_FIELDS];
+        frame.write_values(&mut v);
+        visit(&v[..F::FIELDS.len()], F::FIELDS);
     }
+    one(&f.sensors, &mut visit);
+    one(&f.driver, &mut visit);
+    one(&f.hvc, &mut visit);
+    one(&f.engine, &mut visit);
+    one(&f.mg1, &mut visit);
+    one(&f.mg2, &mut visit);
+}
+
+/// A record row's bytes: the time (f64 s), then every field of every frame,
+/// little-endian in its type: the frames' `#[repr(C)]` layouts back to back.
+pub fn row_bytes(f: &BusFrames, out: &mut Vec<u8>) {
+    out.clear();
+    out.extend_from_slice(&(f.sensors.tick as f64 * TICK_S).to_le_bytes());
+    each_frame(f, |values, fields| {
+        for (x, field) in values.iter().zip(fields) {
+            match field.ty {
+                FieldType::F64 => out.extend_from_slice(&x.to_le_bytes()),
+                FieldType::U64 => out.extend_from_slice(&(*x as u64).to_le_bytes()),
+                FieldType::U32 => out.extend_from_slice(&(*x as u32).to_le_bytes()),
+            }
+        }
+    });
 }
 
 /// A record row from its bytes.
@@ -93,24 +109,20 @@ pub fn row_from_bytes(b: &[u8]) -> Option<BusFrames> {
 #[derive(Debug)]
 pub struct MdfRows {
     w: mdf::MdfWriter,
-    kinds: Vec<FieldType>,
-    values: Vec<f64>,
     buf: Vec<u8>,
 }
 
 impl MdfRows {
     pub fn create(path: &Path, info: &mdf::FileInfo) -> Result<MdfRows> {
-        let channels = mdf_channels();
-        let w =
-            mdf::MdfWriter::create(path, &channels, info).with_context(|| format!("creating {}", path.display()))?;
-        let kinds: Vec<FieldType> = channels.iter().map(|c| c.kind).collect();
-        Ok(MdfRows { buf: Vec::with_capacity(w.record_size()), values: Vec::with_capacity(kinds.len()), kinds, w })
+        let w = mdf::MdfWriter::create(path, &mdf_channels(), info)
+            .with_context(|| format!("creating {}", path.display()))?;
+        Ok(MdfRows { buf: Vec::with_capacity(w.record_size()), w })
     }
 }
 
 impl RowWriter for MdfRows {
     fn write(&mut self, f: &BusFrames) -> Result<()> {
-        row_bytes(f, &self.kinds, &mut self.values, &mut self.buf);
+        row_bytes(f, &mut self.buf);
         self.w.append(&self.buf)?;
         Ok(())
     }
@@ -270,9 +282,8 @@ mod tests {
         f.sensors.battery_soc_frac = 0.6;
         f.hvc.hvc_state_enum = 3;
         f.mg2.q_current_ref_a = -12.5;
-        let kinds: Vec<FieldType> = mdf_channels().iter().map(|c| c.kind).collect();
         let mut b = Vec::new();
-        row_bytes(&f, &kinds, &mut Vec::new(), &mut b);
+        row_bytes(&f, &mut b);
         assert_eq!(b.len(), mdf_channels().iter().map(|c| c.kind.size()).sum::<usize>());
         assert_eq!(row_from_bytes(&b), Some(f));
         assert_eq!(row_from_bytes(&b[..b.len() - 1]), None);

@@ -360,7 +360,7 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
                 let end = c.end(l, k, waived, net)?;
                 log_events(&l.stats.events, &mut logged);
                 plant.safe_state(&mut row, end.lost);
-                net_bits = (end.held_bits, end.lost_bits);
+                net_bits = (end.held_bits, (0..5).filter(|&i| end.lost[i]).fold(0, |b, i| b | 1 << i));
             }
         }
         observe(&row)?;

@@ -78,6 +78,13 @@ pub fn config(prefix: &str, root: &Path) -> Result<Config, NetError> {
     let root_path =
         iceoryx2::prelude::Path::new(root_s.as_bytes()).map_err(|e| setup(format!("the root path `{root_s}`"), e))?;
     cfg.global.set_root_path(&root_path);
+    // No scan for dead nodes when a node is created or dropped: iceoryx2
+    // 0.10 waits forever on a shared-memory segment its creator was killed
+    // before sizing (seen: a launcher hung in its nodes' drop after a
+    // refused unit was stopped). A run's dead nodes are the launcher's to
+    // clean, explicitly (`cleanup_dead_nodes`, and its files at the end).
+    cfg.global.node.cleanup_dead_nodes_on_creation = false;
+    cfg.global.node.cleanup_dead_nodes_on_destruction = false;
     Ok(cfg)
 }
 

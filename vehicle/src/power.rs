@@ -26,6 +26,7 @@ impl PowerModel {
     }
 
     /// Battery-side power of a torque at a speed (negative: generating).
+    #[inline]
     pub fn electric_w(&self, torque_nm: f64, speed_radps: f64) -> f64 {
         let i = (torque_nm / self.torque_per_a).abs();
         torque_nm * speed_radps

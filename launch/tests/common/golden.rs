@@ -43,12 +43,12 @@ pub fn digest(f: &MdfFile, vehicle: &str) -> String {
         f.channels.len()
     );
     for c in &f.channels {
-        let values = || (0..n).map(|i| f.value(c, i));
-        let (min, max) = values().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
-        let mean = values().sum::<f64>() / n.max(1) as f64;
-        write!(out, "{} [{}] {:016x} {min} {max} {mean} |", c.name, c.unit, fnv(values())).unwrap();
+        let values: Vec<f64> = (0..n).map(|i| f.value(c, i)).collect();
+        let (min, max) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(*v), hi.max(*v)));
+        let mean = values.iter().sum::<f64>() / n.max(1) as f64;
+        write!(out, "{} [{}] {:016x} {min} {max} {mean} |", c.name, c.unit, fnv(values.iter().copied())).unwrap();
         for i in (0..n).step_by(SAMPLE_EVERY).chain(n.checked_sub(1)) {
-            write!(out, " {}", f.value(c, i)).unwrap();
+            write!(out, " {}", values[i]).unwrap();
         }
         out.push('\n');
     }
