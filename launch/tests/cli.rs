@@ -7,6 +7,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+mod common;
+
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
@@ -20,12 +22,8 @@ fn launch(args: &[&str]) -> Output {
         .expect("runs the launch binary")
 }
 
-/// A scratch directory of this test's own, emptied first.
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("launch-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn scratch(name: &str) -> common::Scratch {
+    common::scratch("cli", name)
 }
 
 fn network() -> String {

@@ -73,12 +73,40 @@ pub fn text(o: &Output) -> String {
     format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
 }
 
-/// A fresh directory for one test: `<tmp>/launch-<tag>-<pid>-<name>`.
-pub fn scratch(tag: &str, name: &str) -> PathBuf {
+/// A test's own directory, `<tmp>/launch-<tag>-<pid>-<name>`: made empty,
+/// and removed when the test is done with it (kept, and named, when the
+/// test fails, for a look at what it left).
+#[derive(Debug)]
+pub struct Scratch(PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for Scratch {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            eprintln!("kept {} (the test failed)", self.0.display());
+        } else {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+pub fn scratch(tag: &str, name: &str) -> Scratch {
     let d = std::env::temp_dir().join(format!("launch-{tag}-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
-    d
+    Scratch(d)
 }
 
 /// A run directory's summary.json.
