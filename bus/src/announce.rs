@@ -68,7 +68,7 @@ impl Announce {
 }
 
 /// The longest start of `s` of at most `max` bytes that is whole characters.
-pub fn truncate_utf8(s: &str, max: usize) -> &str {
+fn truncate_utf8(s: &str, max: usize) -> &str {
     let mut end = s.len().min(max);
     while !s.is_char_boundary(end) {
         end -= 1;

@@ -12,7 +12,7 @@ mod hash;
 pub mod lockstep;
 mod units;
 
-pub use announce::{Announce, check_announcement, differing_frames, frames_that_differ, put_str, truncate_utf8};
+pub use announce::{Announce, check_announcement, differing_frames, frames_that_differ, put_str};
 pub use frames::*;
 pub use hash::{FRAME_HASHES, FRAME_NAMES, INTERFACE_HASH, frame_hash, layout_hash};
 pub use lockstep::ALL_LIVE;

@@ -118,9 +118,9 @@ pub fn one_line(s: &str) -> String {
 
 /// Reads a TOML file into its schema (unknown keys are the schema's to
 /// refuse): an empty file, a missing one and a parse error each say so.
-pub fn load_toml<T: serde::de::DeserializeOwned>(path: &Path, empty_hint: &str) -> Result<(T, String), InputError> {
+pub fn load_toml<T: serde::de::DeserializeOwned>(path: &Path, empty_hint: &str) -> Result<T, InputError> {
     let text = std::fs::read_to_string(path).map_err(|e| InputError::io(path, &e))?;
-    parse_toml(&text, path, empty_hint).map(|v| (v, text))
+    parse_toml(&text, path, empty_hint)
 }
 
 /// Parses TOML text into its schema; `path` is used in messages.

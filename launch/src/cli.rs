@@ -86,26 +86,29 @@ pub enum Bench {
     /// Inter-process latency on the network's own frames and services, with
     /// the baselines that bound it (atomics, bare iceoryx2, Unix socket
     /// ping-pongs), as p50/p90/p99/p99.9/max.
-    Latency {
-        /// Network file [default: networks/udds.toml].
-        network: Option<PathBuf>,
-        /// Write the measurements as JSON here.
-        #[arg(long, value_name = "FILE.json")]
-        out: Option<PathBuf>,
-        /// Samples per measurement (ticks, or ping-pongs).
-        #[arg(long, default_value_t = 20_000, value_parser = clap::value_parser!(u64).range(100..=10_000_000))]
-        samples: u64,
-        /// Every layout (one core, two cores, unpinned, restricted to 2
-        /// cores) times every wait (block, spin then block, busy-poll).
-        #[arg(long)]
-        matrix: bool,
-        /// Time bound of each measurement, seconds [default: 10, or 4 with --matrix].
-        #[arg(long, value_parser = parse_duration)]
-        budget_s: Option<f64>,
-        /// The spin of "spin then block" [default: the network's, or 100].
-        #[arg(long, value_name = "US")]
-        spin_us: Option<u32>,
-    },
+    Latency(LatencyArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct LatencyArgs {
+    /// Network file [default: networks/udds.toml].
+    pub network: Option<PathBuf>,
+    /// Write the measurements as JSON here.
+    #[arg(long, value_name = "FILE.json")]
+    pub out: Option<PathBuf>,
+    /// Samples per measurement (ticks, or ping-pongs).
+    #[arg(long, default_value_t = 20_000, value_parser = clap::value_parser!(u64).range(100..=10_000_000))]
+    pub samples: u64,
+    /// Every layout (one core, two cores, unpinned, restricted to 2
+    /// cores) times every wait (block, spin then block, busy-poll).
+    #[arg(long)]
+    pub matrix: bool,
+    /// Time bound of each measurement, seconds [default: 10, or 4 with --matrix].
+    #[arg(long, value_parser = parse_duration)]
+    pub budget_s: Option<f64>,
+    /// The spin of "spin then block" [default: the network's, or 100].
+    #[arg(long, value_name = "US")]
+    pub spin_us: Option<u32>,
 }
 
 #[derive(Debug, Args, Clone)]

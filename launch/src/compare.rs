@@ -248,8 +248,7 @@ pub fn compare(
     let c = Comparison::new(swaps, baseline, swapped);
     let json = serde_json::to_string_pretty(&c).map_err(|e| Failure::Runtime(e.into()))?;
     let path = dir.join("compare.json");
-    std::fs::write(&path, json + "\n")
-        .map_err(|e| Failure::Runtime(anyhow::anyhow!("writing {}: {e}", path.display())))?;
+    std::fs::write(&path, json + "\n").map_err(|e| Failure::runtime(format!("writing {}: {e}", path.display())))?;
     Ok(c)
 }
 

@@ -168,8 +168,7 @@ pub struct Network {
 
 impl Network {
     pub fn load(path: &Path) -> Result<Network, InputError> {
-        let (file, _): (NetworkFile, String) =
-            input::load_toml(path, "a network needs `vehicle`, `cycle` and `initial_soc_frac`")?;
+        let file: NetworkFile = input::load_toml(path, "a network needs `vehicle`, `cycle` and `initial_soc_frac`")?;
         file.check().map_err(|(key, value, why)| InputError::new(path, why).key(key).value(value))?;
         let base = path.parent().unwrap_or(Path::new("."));
         let mut units: BTreeMap<UnitId, UnitConfig> = UnitId::ALL.iter().map(|u| (*u, UnitConfig::new())).collect();

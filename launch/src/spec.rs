@@ -109,8 +109,7 @@ fn with_fault(
 ) -> Result<transport::run::FaultSpec, String> {
     let mut t = toml::Table::try_from(f).map_err(|e| e.to_string())?;
     t.insert(key.to_string(), value.clone());
-    transport::run::FaultSpec::deserialize(toml::Value::Table(t))
-        .map_err(|e| e.message().split_whitespace().collect::<Vec<_>>().join(" "))
+    transport::run::FaultSpec::deserialize(toml::Value::Table(t)).map_err(|e| input::one_line(e.message()))
 }
 
 /// Parses `UNIT=BINARY` (a controller's name and a path).

@@ -74,7 +74,7 @@ impl RunContext {
     }
 
     pub fn from_toml(text: &str) -> Result<RunContext, String> {
-        toml::from_str(text).map_err(|e| e.message().split_whitespace().collect::<Vec<_>>().join(" "))
+        toml::from_str(text).map_err(|e| input::one_line(e.message()))
     }
 
     /// The header property of a record.

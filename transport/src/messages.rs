@@ -6,7 +6,7 @@
 // `#[repr(C)]` plain data, which is what the trait requires.
 #![allow(unsafe_code)]
 
-use bus::{UnitId, truncate_utf8};
+use bus::{UnitId, put_str};
 use iceoryx2::prelude::ZeroCopySend;
 
 /// The plant's progress, published now and then for whoever watches (the
@@ -89,10 +89,8 @@ impl SwapReply {
     pub const FAILED: u32 = 2;
 
     pub fn new(request_id: u64, status: u32, message: &str) -> SwapReply {
-        let m = truncate_utf8(message, 512);
-        let mut r = SwapReply { request_id, status, message_len: m.len() as u32, message: [0; 512] };
-        r.message[..m.len()].copy_from_slice(m.as_bytes());
-        r
+        let mut bytes = [0; 512];
+        SwapReply { request_id, status, message_len: put_str(&mut bytes, message), message: bytes }
     }
 
     pub fn message(&self) -> String {

@@ -293,6 +293,8 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
     let mut net_bits = (0u32, 0u32);
     // row: the frames of tick k; before tick 0 the controller frames are the zero defaults
     let mut row = BusFrames::default();
+    // lockstep: the frames not waited for are the controllers that are not live
+    let not_live: [bool; 5] = std::array::from_fn(|i| !live[i]);
     for k in 0..ticks {
         if k % 64 == 0
             && let Some(limit) = net.max_wall
@@ -320,7 +322,7 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
         // live, and (real time) lost ones, whose frames are still taken until the deadline
         let (waived, rejoinable) = match &liveness {
             Some(l) => (l.waived(), l.rejoinable()),
-            None => (std::array::from_fn(|i| !live[i]), [false; 5]),
+            None => (not_live, [false; 5]),
         };
         let nominal = t0 + Duration::from_millis(k + 1);
         let c = Collection { got: Cell::new([false; 5]), arrived_ns: Cell::new([0; 5]) };

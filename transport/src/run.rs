@@ -266,7 +266,7 @@ impl RunFile {
     }
 
     pub fn load(path: &Path) -> Result<RunFile, input::InputError> {
-        input::load_toml(path, "a run file is written by `launch run`").map(|(r, _)| r)
+        input::load_toml(path, "a run file is written by `launch run`")
     }
 
     pub fn save(&self, path: &Path) -> std::io::Result<()> {

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use super::{overrides, show_progress, stop_flag};
 use crate::Failure;
-use crate::cli::{Bench, CommonArgs};
+use crate::cli::{CommonArgs, LatencyArgs};
 use crate::spec::{Output, Overrides, RunSpec};
 
 fn network_file(network: Option<PathBuf>) -> PathBuf {
@@ -57,10 +57,8 @@ pub fn network(network: Option<PathBuf>, o: CommonArgs, runs: u32) -> Result<Exi
 }
 
 /// Inter-process latency on the network's own frames, with its baselines.
-pub fn latency(b: Bench) -> Result<ExitCode, Failure> {
-    let Bench::Latency { network, out, samples, matrix, budget_s, spin_us } = b else {
-        return Err(Failure::Input("not a latency benchmark".into()));
-    };
+pub fn latency(a: LatencyArgs) -> Result<ExitCode, Failure> {
+    let LatencyArgs { network, out, samples, matrix, budget_s, spin_us } = a;
     let network = network_file(network);
     let spec = RunSpec::resolve(&network, &Overrides { spin_us, ..Overrides::default() })?;
     let opts = crate::latency::LatencyOptions {

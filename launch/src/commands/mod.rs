@@ -32,7 +32,7 @@ pub fn main() -> ExitCode {
         Command::Swap(a) => swap::swap(a),
         Command::Replay(a) => replay::replay(a),
         Command::Bench(Bench::Network { network, o, runs }) => bench::network(network, o, runs),
-        Command::Bench(b @ Bench::Latency { .. }) => bench::latency(b),
+        Command::Bench(Bench::Latency(a)) => bench::latency(a),
         Command::BareUnit { unit, run } => return crate::bare::main(&unit, &run),
         Command::BenchPeer { kind, prefix, spin_us, busy_poll, dir, cpus } => {
             return bench::peer(&kind, prefix, spin_us, busy_poll, dir, &cpus);

@@ -9,7 +9,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, anyhow};
+use anyhow::Context;
 use transport::port::{Inbox, Outbox};
 use transport::run::WaitStrategy;
 use transport::service::{Topic, config, listener, node, notifier, notify};
@@ -126,10 +126,10 @@ pub fn iceoryx2(layout: Layout, wait: WaitStrategy, samples: usize, budget: Dura
         s.spawn(|| -> Result<Vec<u64>, Failure> {
             transport::clock::pin(&a).map_err(Failure::Input)?;
             iox_ping(&prefix, &root, wait, samples, budget)
-                .map_err(|e| Failure::Runtime(anyhow!("iceoryx2 ping-pong: {e}")))
+                .map_err(|e| Failure::runtime(format!("iceoryx2 ping-pong: {e}")))
         })
         .join()
-        .unwrap_or_else(|_| Err(Failure::Runtime(anyhow!("the ping thread panicked"))))
+        .unwrap_or_else(|_| Err(Failure::runtime("the ping thread panicked")))
     });
     end_peer(child);
     crate::cleanup::run(&prefix, &root);
@@ -259,7 +259,7 @@ pub fn uds(layout: Layout, samples: usize, budget: Duration) -> Result<Vec<u64>,
             Ok(out)
         })
         .join()
-        .unwrap_or_else(|_| Err(Failure::Runtime(anyhow!("the ping thread panicked"))))
+        .unwrap_or_else(|_| Err(Failure::runtime("the ping thread panicked")))
     });
     end_peer(child);
     let _ = std::fs::remove_dir_all(&dir);

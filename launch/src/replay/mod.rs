@@ -301,32 +301,23 @@ fn drive(
 /// What a replay that failed says: the unit's own account, if it has ended.
 fn unit_failure(o: &ReplayOptions, e: NetError, child: &mut Child, k: usize) -> Failure {
     let name = o.unit.name();
-    let mut msg = match (&e, child.wait_for(Duration::from_millis(500))) {
+    let msg = match (&e, child.wait_for(Duration::from_millis(500))) {
         (_, Some(st)) => {
             let when = if k == 0 { "before tick 0".to_string() } else { format!("at tick {k}") };
             child.failure(&st, &when)
         }
         (NetError::Stalled(_), None) if k == 0 => format!(
-            "{name} (pid {}, {}) did not announce itself within {ANNOUNCE_TIMEOUT_S:.1} s of starting (is it a build of this project's {name}?)",
+            "{name} (pid {}, {}) did not announce itself within {ANNOUNCE_TIMEOUT_S:.1} s of starting (is it a build of this project's {name}?){}",
             child.pid(),
             child.binary().display(),
+            child.stderr_tail()
         ),
-        _ => format!("replaying {name} ({}): {e}", child.binary().display()),
+        _ => format!("replaying {name} ({}): {e}{}", child.binary().display(), child.stderr_tail()),
     };
-    if !msg.contains("last lines of its stderr") {
-        let lines = child.tail(crate::supervise::child::TAIL_LINES);
-        if let (false, Some(log)) = (lines.is_empty(), child.log()) {
-            msg.push_str(&format!("; last lines of its stderr ({}):", log.display()));
-            for l in lines {
-                msg.push_str("\n    ");
-                msg.push_str(&l);
-            }
-        }
-    }
     match e {
         NetError::Refused(_) | NetError::IncompatibleTypes { .. } => Failure::Input(msg),
         NetError::Stalled(_) if k == 0 => Failure::Input(msg),
         NetError::Terminated => Failure::Interrupted,
-        _ => Failure::Runtime(anyhow::anyhow!(msg)),
+        _ => Failure::runtime(msg),
     }
 }

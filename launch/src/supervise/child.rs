@@ -182,23 +182,30 @@ impl Child {
         self.log.as_deref().map(|l| tail(l, n)).unwrap_or_default()
     }
 
+    /// "; last lines of its stderr (LOG):" and them, each an indented line;
+    /// empty when the log is (or there is none).
+    pub fn stderr_tail(&self) -> String {
+        let (Some(log), lines) = (&self.log, self.tail(TAIL_LINES)) else {
+            return String::new();
+        };
+        if lines.is_empty() {
+            return String::new();
+        }
+        let mut s = format!("; last lines of its stderr ({}):", log.display());
+        for l in lines {
+            s.push_str("\n    ");
+            s.push_str(&l);
+        }
+        s
+    }
+
     /// "mg2_ecu (pid 7, /x/mg2_ecu) exited with status 1 WHEN; last lines of its stderr (...):".
     pub fn failure(&self, status: &ExitStatus, when: &str) -> String {
-        let mut msg =
-            format!("{} (pid {}, {}) {} {when}", self.name, self.pid(), self.binary.display(), describe(status));
-        let t = self.tail(TAIL_LINES);
-        match (&self.log, t.is_empty()) {
-            (Some(_), true) => msg.push_str("; its stderr is empty"),
-            (Some(log), false) => {
-                msg.push_str(&format!("; last lines of its stderr ({}):", log.display()));
-                for l in t {
-                    msg.push_str("\n    ");
-                    msg.push_str(&l);
-                }
-            }
-            (None, _) => {}
+        let msg = format!("{} (pid {}, {}) {} {when}", self.name, self.pid(), self.binary.display(), describe(status));
+        match (&self.log, self.stderr_tail()) {
+            (Some(_), t) if t.is_empty() => msg + "; its stderr is empty",
+            (_, t) => msg + &t,
         }
-        msg
     }
 }
 

@@ -169,6 +169,7 @@ impl<'a> Supervisor<'a> {
         plant: Child,
         ports: LauncherPorts,
     ) -> Supervisor<'a> {
+        let swapper = if spec.realtime { Swapper::open(&ports.endpoint) } else { None };
         Supervisor {
             spec,
             stop,
@@ -178,7 +179,7 @@ impl<'a> Supervisor<'a> {
             progress: ports.progress,
             announcements: ports.announcements,
             down: ports.down,
-            swapper: if spec.realtime { Swapper::open(paths.prefix, paths.root) } else { None },
+            swapper,
             bar: crate::progress::bar(spec.ticks, out.progress),
             started: Instant::now(),
             last_tick: 0,

@@ -52,7 +52,6 @@ struct Pending {
 /// The launcher's ports of a real-time session: it publishes the
 /// [`Roster`], takes `launch swap`'s [`SwapRequest`]s and answers them.
 struct Control {
-    _endpoint: Endpoint<Ipc>,
     roster: Outbox<Ipc, Roster>,
     requests: Inbox<Ipc, SwapRequest>,
     replies: Outbox<Ipc, SwapReply>,
@@ -71,11 +70,11 @@ pub(super) struct Swapper {
 const REPUBLISH_EVERY: Duration = Duration::from_millis(20);
 
 impl Swapper {
-    pub(super) fn open(prefix: &str, root: &Path) -> Option<Swapper> {
+    /// Its ports, on the launcher's node of the run.
+    pub(super) fn open(ep: &Endpoint<Ipc>) -> Option<Swapper> {
         let control = (|| -> Result<Control, transport::NetError> {
-            let ep = Endpoint::<Ipc>::open(prefix, root, "launch_control")?;
             let (roster, requests, replies) = (ep.outbox(&ROSTER)?, ep.inbox(&SWAP)?, ep.outbox(&SWAP_REPLY)?);
-            Ok(Control { _endpoint: ep, roster, requests, replies })
+            Ok(Control { roster, requests, replies })
         })();
         match control {
             Ok(control) => Some(Swapper {
@@ -343,19 +342,19 @@ pub fn request(
             let m = r.message();
             match r.status {
                 SwapReply::DONE => return Ok(m),
-                SwapReply::FAILED => return Err(Failure::Runtime(anyhow::anyhow!(m))),
+                SwapReply::FAILED => return Err(Failure::runtime(m)),
                 _ => say(&m),
             }
         }
         if t0.elapsed() > timeout {
-            return Err(Failure::Runtime(anyhow::anyhow!(
+            return Err(Failure::runtime(format!(
                 "no answer from the run's launcher within {:.0} s (is {} a running real-time run?)",
                 timeout.as_secs_f64(),
                 run_dir.display()
             )));
         }
         if kill(Pid::from_raw(run.launcher_pid.unwrap_or(0) as i32), None).is_err() {
-            return Err(Failure::Runtime(anyhow::anyhow!("the run's launcher ended before the swap completed")));
+            return Err(Failure::runtime("the run's launcher ended before the swap completed"));
         }
         std::thread::sleep(Duration::from_millis(5));
     }
