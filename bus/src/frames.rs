@@ -98,6 +98,8 @@ frame! {
         /// What the battery may absorb now (positive number).
         battery_charge_limit_w: f64,
         battery_temperature_degc: f64,
+        /// The engine's block, oil and coolant temperature (warm without a thermal model).
+        engine_coolant_temperature_degc: f64,
         dc_bus_voltage_v: f64,
         /// Friction brake torque applied at the wheels (positive number).
         friction_brake_torque_nm: f64,
@@ -297,6 +299,10 @@ pub mod start_reason {
     pub const POWER_DEMAND: u32 = 3;
     /// An energy management strategy (ECMS) found running the engine cheaper.
     pub const ECMS: u32 = 4;
+    /// Too fast for EV: MG1, turning with the ring, would pass its speed limit.
+    pub const EV_SPEED: u32 = 5;
+    /// The engine is cold: it runs until warm (where the vehicle file asks for it).
+    pub const WARM_UP: u32 = 6;
 }
 
 /// Fault bits of [`Sensors::fault_bits`]. The plant flags, clamps and carries on.

@@ -1,4 +1,4 @@
-//! Drive cycles: the UDDS built in, any other from a CSV file.
+//! Drive cycles: the UDDS and the HWFET built in, any other from a CSV file.
 //!
 //! A cycle CSV has a header line with `time_s` and exactly one speed column,
 //! `speed_mph`, `speed_kmh` or `speed_mps`, then one row per point. Times must
@@ -14,6 +14,17 @@ use vehicle::MPH_TO_MPS;
 /// The EPA Urban Dynamometer Driving Schedule (40 CFR Part 86, Appendix I),
 /// 1 Hz, mph. US government work, public domain.
 const UDDS_CSV: &str = include_str!("../cycles/udds.csv");
+/// The EPA Highway Fuel Economy Test (40 CFR Part 600, Appendix I), 1 Hz,
+/// mph. US government work, public domain.
+const HWFET_CSV: &str = include_str!("../cycles/hwfet.csv");
+
+/// The built-in cycles by name, with their CSV text.
+pub const BUILT_IN: [(&str, &str); 2] = [("udds", UDDS_CSV), ("hwfet", HWFET_CSV)];
+
+/// The built-in cycle of this name (any case), if there is one.
+pub fn built_in_name(s: &str) -> Option<&'static str> {
+    BUILT_IN.iter().map(|(n, _)| *n).find(|n| n.eq_ignore_ascii_case(s))
+}
 
 /// EPA driver tolerance: 2 mph either side of the trace within 1 s.
 pub const TOLERANCE_MPS: f64 = 2.0 * MPH_TO_MPS;
@@ -41,19 +52,25 @@ impl Cycle {
         Cycle::parse(UDDS_CSV, Path::new("<built-in udds.csv>"), "udds")
     }
 
-    /// `udds` (built in) or a path to a CSV file.
+    /// The built-in HWFET.
+    pub fn hwfet() -> Result<Cycle, InputError> {
+        Cycle::parse(HWFET_CSV, Path::new("<built-in hwfet.csv>"), "hwfet")
+    }
+
+    /// A built-in cycle (`udds`, `hwfet`) or a path to a CSV file.
     pub fn by_name_or_path(s: &str) -> Result<Cycle, InputError> {
-        if s.eq_ignore_ascii_case("udds") {
-            return Cycle::udds();
+        match built_in_name(s) {
+            Some("udds") => Cycle::udds(),
+            Some(_) => Cycle::hwfet(),
+            None => Cycle::load(Path::new(s)),
         }
-        Cycle::load(Path::new(s))
     }
 
     pub fn load(path: &Path) -> Result<Cycle, InputError> {
         let err = |m: String| InputError::new(path, m);
         let text = std::fs::read_to_string(path).map_err(|e| match e.kind() {
             std::io::ErrorKind::NotFound => {
-                err("no such file (give `udds` for the built-in cycle, or the path of a CSV with `time_s` and `speed_mph`, `speed_kmh` or `speed_mps`)".into())
+                err("no such file (give `udds` or `hwfet` for a built-in cycle, or the path of a CSV with `time_s` and `speed_mph`, `speed_kmh` or `speed_mps`)".into())
             }
             _ => err(format!("cannot read it: {e}")),
         })?;

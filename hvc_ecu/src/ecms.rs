@@ -6,9 +6,11 @@
 //!
 //! ```text
 //! J(P_e) = m_fuel(P_e) + s(SOC) * P_batt(P_w, P_e) / LHV
-//! P_batt = (P_w - P_e) / eta        discharging (the machines make up the rest)
-//!        = (P_w - P_e) * eta        charging (surplus engine power through MG1)
-//!          + R_batt * I^2           the battery's own loss, I = P_batt / OCV
+//! P_t    = P_el(P_w, P_e) + P_boost + P_aux    battery terminal power: the
+//!                                   machines' (with their losses), the boost
+//!                                   converter's loss, the accessories
+//! P_batt = P_t + R_batt * I^2       the battery's own loss, I = P_t / OCV
+//!          (times the coulombic efficiency when charging: what is stored)
 //! s(SOC) = s0 + k_soc * (SOC_target - SOC)        (SOC feedback)
 //! ```
 //!
@@ -160,7 +162,7 @@ pub struct Ecms {
     max_power_w: f64,
     idle_fuel_gps: f64,
     r_ohm: f64,
-    boost_eff: f64,
+    charge_efficiency: f64,
     k1: f64,
     k2: f64,
     mg1: PowerModel,
@@ -187,11 +189,7 @@ impl Ecms {
             max_power_w: v.optimal_line.max_power_w,
             idle_fuel_gps: v.engine_maps.fuel_rate_gps(idle, 0.0),
             r_ohm: v.spec.battery.internal_resistance_ohm,
-            boost_eff: if v.spec.electrical.boost_voltage_v.is_some() {
-                v.spec.electrical.boost_efficiency_frac.clamp(0.5, 1.0)
-            } else {
-                1.0
-            },
+            charge_efficiency: v.spec.battery.charge_efficiency_frac,
             k1: v.ratios.k1,
             k2: v.ratios.k2,
             mg1: PowerModel::new(&v.spec.mg1),
@@ -221,13 +219,17 @@ impl Ecms {
     }
 
     /// The battery's chemical power (W) for a power drawn from the DC bus:
-    /// through the boost converter (where there is one), plus the battery's
-    /// resistive loss.
+    /// through the boost converter (where there is one, taken at its highest
+    /// voltage), plus the accessories and the battery's resistive loss; of a
+    /// charging power only the coulombic efficiency's share is stored.
     fn chemical_w(&self, bus_w: f64, soc: f64) -> f64 {
-        let terminal_w = if bus_w >= 0.0 { bus_w / self.boost_eff } else { bus_w * self.boost_eff };
+        let el = &self.v.spec.electrical;
         let ocv = self.v.battery_ocv.eval(soc).max(1.0);
+        let bus_v = el.boost_voltage_v.unwrap_or(ocv);
+        let terminal_w = bus_w + el.boost_loss_w(bus_w / ocv, ocv, bus_v) + el.aux_load_w;
         let i = terminal_w / ocv;
-        terminal_w + self.r_ohm * i * i
+        let chemical = terminal_w + self.r_ohm * i * i;
+        if chemical < 0.0 { chemical * self.charge_efficiency } else { chemical }
     }
 
     /// The most power the engine makes within the speed range.

@@ -49,6 +49,21 @@ const IDLE_HANDOVER_TORQUE_NM: f64 = 8.0;
 /// The rate-limited target is smoothed by a lag of this time constant, so the
 /// acceleration it asks of MG1 fades in and out instead of stepping.
 const ENGINE_SPEED_SMOOTHING_S: f64 = 0.05;
+/// The clutch engages once the engine has come down to this speed: the
+/// slip it then takes up in one tick is a jolt at the wheels.
+pub const ENGINE_STOPPED_RPM: f64 = 3.0;
+/// EV runs up to this share of the speed at which MG1 (turning with the
+/// ring while the engine stands) reaches its limit.
+const EV_MAX_SPEED_SHARE: f64 = 0.9;
+
+/// The fastest EV speed (m/s): with the engine at rest MG1 turns at
+/// `k2 ω_mg2` (Eq. 15), clutch or not; above this the engine must turn.
+pub fn ev_max_speed_mps(v: &Vehicle) -> f64 {
+    let r = v.ratios;
+    let mg2_max = EV_MAX_SPEED_SHARE * v.spec.mg1.max_speed_rpm * RPM_TO_RADPS / r.k2;
+    mg2_max * (r.rho2 / r.final_drive) * v.spec.body.wheel_radius_m
+}
+
 /// The HVC's tunable parameters (`[units.hvc_ecu.params]`).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -77,6 +92,8 @@ pub struct HvcEcu {
     engine_speed_smooth: FirstOrderLag,
     braking_time_s: f64,
     last_state: HvcState,
+    /// The engine has reached its warm-up temperature (or needs no warm-up).
+    warmed_up: bool,
     /// MG1 holds the engine speed in idle (see [`IDLE_HANDOVER_TORQUE_NM`]).
     mg1_holds_idle: bool,
     idle_radps: f64,
@@ -147,8 +164,10 @@ impl HvcEcu {
             hybrid_exit_speed_mps: c.hybrid_exit_speed_mph * MPH_TO_MPS,
             brake_clutch_time_s: c.brake_clutch_time_s,
             engine_start_power_w: c.engine_start_power_w,
+            engine_stop_power_w: c.engine_stop_power_w,
+            ev_max_speed_mps: ev_max_speed_mps(v),
             engine_started_radps: 0.9 * idle,
-            engine_stopped_radps: 30.0 * RPM_TO_RADPS,
+            engine_stopped_radps: ENGINE_STOPPED_RPM * RPM_TO_RADPS,
         };
         let (_, mg1_limits) = v.spec.mg1.controller_params();
         let (_, mg2_limits) = v.spec.mg2.controller_params();
@@ -165,6 +184,7 @@ impl HvcEcu {
             braking_time_s: 0.0,
             last_state: HvcState::EvEngineOff,
             mg1_holds_idle: false,
+            warmed_up: false,
             mg1_inertia_kgm2: v.spec.mg1.rotor_inertia_kgm2 + v.spec.gears.ps_sun_inertia_kgm2,
             mg1_last_speed_radps: None,
             mg1_accel: FirstOrderLag::new(MG1_ACCEL_SMOOTHING_S, 0.0),
@@ -224,6 +244,11 @@ impl Controller for HvcEcu {
         let w_hi = ((g_max - r.k2 * s.mg2_speed_radps) / r.k1).min(self.max_engine_radps).max(w_lo);
         let dis_lim = self.battery_margin * s.battery_discharge_limit_w;
         let chg_lim = self.battery_margin * s.battery_charge_limit_w;
+        // the warm-up ends once the engine has reached its temperature (and
+        // stays ended: a warm engine cooling a little at a stop is not cold)
+        let warmup_degc = v.spec.control.warmup_coolant_degc;
+        self.warmed_up |= warmup_degc.is_none_or(|t| s.engine_coolant_temperature_degc >= t);
+        let engine_cold = !self.warmed_up;
         let engine_wanted = self.ecms_wants_engine(s, torque_req, (w_lo, w_hi), (dis_lim, chg_lim));
         self.modes.handle(&Conditions {
             dt_s: TICK_S,
@@ -234,6 +259,7 @@ impl Controller for HvcEcu {
             braking_time_s: self.braking_time_s,
             engine_running: inputs.engine.engine_state_enum == EngineState::Running as u32,
             engine_speed_radps: s.engine_speed_radps,
+            engine_cold,
             engine_wanted,
         });
         let state = self.state();

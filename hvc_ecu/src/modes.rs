@@ -30,6 +30,9 @@ use statig::prelude::*;
 
 pub const START_TIMEOUT_S: f64 = 3.0;
 pub const STOP_TIMEOUT_S: f64 = 2.0;
+/// With a stop power set: how long the demand must stay below it before
+/// the engine stops (no stop for a moment's lift of the pedal).
+pub const LOW_POWER_STOP_S: f64 = 2.0;
 
 /// Thresholds of the statechart.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -41,6 +44,13 @@ pub struct ModeParams {
     pub hybrid_exit_speed_mps: f64,
     pub brake_clutch_time_s: f64,
     pub engine_start_power_w: Option<f64>,
+    /// If set: in hybrid mode, with the SOC at or above the low limit, the
+    /// engine stops once the power demand has stayed below this for
+    /// [`LOW_POWER_STOP_S`] (the stock Prius's on/off by demand).
+    pub engine_stop_power_w: Option<f64>,
+    /// Above this speed EV is not possible (MG1, turning with the ring,
+    /// would pass its speed limit): the engine starts.
+    pub ev_max_speed_mps: f64,
     /// The engine counts as started when running at this speed or above.
     pub engine_started_radps: f64,
     /// The clutch may engage below this engine speed.
@@ -62,6 +72,9 @@ pub struct Conditions {
     /// The engine ECU reports the engine fuelled and firing.
     pub engine_running: bool,
     pub engine_speed_radps: f64,
+    /// The engine is below its warm-up temperature (and the vehicle file
+    /// asks for a warm-up): it runs, whatever the demand.
+    pub engine_cold: bool,
     /// `Some`: an energy management strategy (ECMS) decides when the engine
     /// runs, in place of the SOC rules; the emergency SOC, the high SOC,
     /// the braking rule and the hybrid speeds still hold.
@@ -75,24 +88,34 @@ pub struct ModeLogic {
     /// Why the engine was last started ([`start_reason`]).
     pub start_reason: u32,
     pub time_in_state_s: f64,
+    /// How long the power demand has been below the stop power.
+    pub low_power_s: f64,
     /// Transitions taken so far (for tests and records).
     pub transitions: u64,
 }
 
 impl ModeLogic {
     pub fn new(p: ModeParams) -> ModeLogic {
-        ModeLogic { p, start_reason: start_reason::NONE, time_in_state_s: 0.0, transitions: 0 }
+        ModeLogic { p, start_reason: start_reason::NONE, time_in_state_s: 0.0, low_power_s: 0.0, transitions: 0 }
     }
 
     /// Which rule of Fig. 4.2 (if any) starts the engine now.
     fn start_rule(&self, c: &Conditions) -> Option<u32> {
         if c.soc_frac < self.p.soc_emergency_frac {
             Some(start_reason::SOC_EMERGENCY)
+        } else if c.speed_mps > self.p.ev_max_speed_mps {
+            Some(start_reason::EV_SPEED)
+        } else if c.engine_cold && c.soc_frac < self.p.soc_high_frac {
+            Some(start_reason::WARM_UP)
         } else if let Some(wanted) = c.engine_wanted {
             (wanted && c.torque_req_nm > 0.0 && c.soc_frac < self.p.soc_high_frac).then_some(start_reason::ECMS)
         } else if c.torque_req_nm > 0.0 && c.soc_frac < self.p.soc_low_frac {
             Some(start_reason::SOC_LOW)
-        } else if self.p.engine_start_power_w.is_some_and(|p| c.torque_req_nm > 0.0 && c.power_req_w > p) {
+        } else if self
+            .p
+            .engine_start_power_w
+            .is_some_and(|p| c.torque_req_nm > 0.0 && c.power_req_w > p && c.soc_frac < self.p.soc_high_frac)
+        {
             Some(start_reason::POWER_DEMAND)
         } else {
             None
@@ -128,7 +151,8 @@ impl ModeLogic {
     #[state]
     fn engine_starting(&mut self, event: &Conditions) -> Outcome<State> {
         self.time_in_state_s += event.dt_s;
-        if event.braking_time_s > self.p.brake_clutch_time_s || self.time_in_state_s > START_TIMEOUT_S {
+        let braking_stop = event.braking_time_s > self.p.brake_clutch_time_s && !event.engine_cold;
+        if braking_stop || self.time_in_state_s > START_TIMEOUT_S {
             Transition(State::engine_stopping())
         } else if event.engine_running && event.engine_speed_radps >= self.p.engine_started_radps {
             Transition(State::engine_idle())
@@ -143,8 +167,10 @@ impl ModeLogic {
         self.time_in_state_s += event.dt_s;
         let p = &self.p;
         let emergency = event.soc_frac < p.soc_emergency_frac;
-        if event.braking_time_s > p.brake_clutch_time_s
-            || (event.soc_frac >= p.soc_high_frac && !emergency)
+        // too fast for EV, or warming up: the engine keeps running
+        let keep = event.speed_mps > p.ev_max_speed_mps || event.engine_cold;
+        if (event.braking_time_s > p.brake_clutch_time_s && !keep)
+            || (event.soc_frac >= p.soc_high_frac && !emergency && !keep)
             || (event.engine_wanted == Some(false) && !emergency)
         {
             Transition(State::engine_stopping())
@@ -167,7 +193,18 @@ impl ModeLogic {
         self.time_in_state_s += event.dt_s;
         let p = &self.p;
         let emergency = event.soc_frac < p.soc_emergency_frac;
-        if event.soc_frac >= p.soc_high_frac || (event.engine_wanted == Some(false) && !emergency) {
+        let low_power = p.engine_stop_power_w.is_some_and(|stop| event.power_req_w < stop);
+        self.low_power_s = if low_power { self.low_power_s + event.dt_s } else { 0.0 };
+        let too_fast = event.speed_mps > p.ev_max_speed_mps;
+        let demand_stop = self.low_power_s >= LOW_POWER_STOP_S
+            && event.soc_frac >= p.soc_low_frac
+            && event.engine_wanted.is_none()
+            && !too_fast
+            && !event.engine_cold;
+        if (event.soc_frac >= p.soc_high_frac && !too_fast)
+            || (event.engine_wanted == Some(false) && !emergency)
+            || demand_stop
+        {
             Transition(State::engine_stopping())
         } else if event.torque_req_nm < 0.0 || (event.speed_mps < p.hybrid_exit_speed_mps && !emergency) {
             Transition(State::engine_idle())

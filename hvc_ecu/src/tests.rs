@@ -16,6 +16,8 @@ fn params() -> ModeParams {
         hybrid_exit_speed_mps: 15.0 * MPH_TO_MPS,
         brake_clutch_time_s: 1.0,
         engine_start_power_w: None,
+        engine_stop_power_w: None,
+        ev_max_speed_mps: 40.0,
         engine_started_radps: 75.0,
         engine_stopped_radps: 3.0,
     }
@@ -32,6 +34,7 @@ fn calm() -> Conditions {
         braking_time_s: 0.0,
         engine_running: false,
         engine_speed_radps: 0.0,
+        engine_cold: false,
         engine_wanted: None,
     }
 }
@@ -114,6 +117,57 @@ fn power_demand_start_only_where_enabled() {
     sm.handle(&Conditions { power_req_w: 21_000.0, ..calm() });
     assert_eq!(state(&sm), HvcState::EngineStarting);
     assert_eq!(sm.inner().start_reason, start_reason::POWER_DEMAND);
+}
+
+#[test]
+fn too_fast_for_ev_starts_the_engine_and_keeps_it() {
+    let mut sm = reach(HvcState::EvEngineOff);
+    sm.handle(&Conditions { speed_mps: 41.0, torque_req_nm: -10.0, power_req_w: 0.0, ..calm() });
+    assert_eq!(state(&sm), HvcState::EngineStarting);
+    assert_eq!(sm.inner().start_reason, start_reason::EV_SPEED);
+    // in hybrid a full battery does not stop it while EV is impossible
+    let mut sm = reach(HvcState::Hybrid);
+    sm.handle(&Conditions { speed_mps: 41.0, soc_frac: 0.72, ..calm() });
+    assert_eq!(state(&sm), HvcState::Hybrid);
+    sm.handle(&Conditions { speed_mps: 35.0, soc_frac: 0.72, ..calm() });
+    assert_eq!(state(&sm), HvcState::EngineStopping);
+}
+
+#[test]
+fn the_engine_stops_on_low_demand_only_where_enabled_and_after_a_while() {
+    let low = Conditions { power_req_w: 1000.0, ..calm() };
+    let mut sm = reach(HvcState::Hybrid);
+    for _ in 0..3000 {
+        sm.handle(&low);
+    }
+    assert_eq!(state(&sm), HvcState::Hybrid, "Fig. 4.2 has no demand stop");
+    let mut sm =
+        machine(ModeParams { engine_start_power_w: Some(6000.0), engine_stop_power_w: Some(3000.0), ..params() });
+    sm.handle(&Conditions { power_req_w: 7000.0, ..calm() });
+    assert_eq!(state(&sm), HvcState::EngineStarting);
+    sm.handle(&Conditions { engine_running: true, engine_speed_radps: 84.0, ..calm() });
+    sm.handle(&Conditions { engine_running: true, engine_speed_radps: 84.0, ..calm() });
+    assert_eq!(state(&sm), HvcState::Hybrid);
+    for _ in 0..1900 {
+        sm.handle(&low);
+    }
+    assert_eq!(state(&sm), HvcState::Hybrid, "a moment's lift does not stop it");
+    for _ in 0..200 {
+        sm.handle(&Conditions { engine_running: true, engine_speed_radps: 84.0, ..low });
+    }
+    assert_eq!(state(&sm), HvcState::EngineStopping);
+    // nor while the engine warms up
+    let mut sm =
+        machine(ModeParams { engine_start_power_w: Some(6000.0), engine_stop_power_w: Some(3000.0), ..params() });
+    sm.handle(&Conditions { engine_cold: true, torque_req_nm: -10.0, speed_mps: 0.0, ..calm() });
+    assert_eq!(sm.inner().start_reason, start_reason::WARM_UP);
+    sm.handle(&Conditions { engine_cold: true, engine_running: true, engine_speed_radps: 84.0, ..calm() });
+    sm.handle(&Conditions { engine_cold: true, engine_running: true, engine_speed_radps: 84.0, ..calm() });
+    assert_eq!(state(&sm), HvcState::Hybrid);
+    for _ in 0..3000 {
+        sm.handle(&Conditions { engine_cold: true, ..low });
+    }
+    assert_eq!(state(&sm), HvcState::Hybrid);
 }
 
 #[test]

@@ -40,6 +40,26 @@ pub enum Command {
     /// and hands the unit over at a tick boundary. Exit 0 when swapped; 1
     /// when refused or failed (the old process goes on as it was).
     Swap(SwapArgs),
+    /// Run the reference cycles (the FTP's cold UDDS, hot 505 s and the
+    /// HWFET, in this process) and print the model against its dynamometer
+    /// references, with their sources: FTP and HWFET fuel economy
+    /// (SOC-corrected, the FTP bag-weighted per 40 CFR 600), engine-on
+    /// share, starts, engine and machine efficiencies, audit closure;
+    /// writes DIR/validate.json and each run under DIR.
+    Validate {
+        /// The network whose units and calibration run [default: networks/udds.toml].
+        #[arg(long, default_value = "networks/udds.toml")]
+        network: PathBuf,
+        /// Vehicle file, instead of the network's.
+        #[arg(long, value_name = "PATH")]
+        vehicle: Option<PathBuf>,
+        /// Where the runs and validate.json go [default: out/validate-<vehicle>].
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// No progress bars.
+        #[arg(short, long)]
+        quiet: bool,
+    },
     /// Benchmarks.
     #[command(subcommand)]
     Bench(Bench),
@@ -116,8 +136,8 @@ pub struct CommonArgs {
     /// Record every Nth tick (1 ms each) [default: the network's, else 10].
     #[arg(long, value_name = "MS", value_parser = clap::value_parser!(u64).range(1..))]
     pub raster_ms: Option<u64>,
-    /// Drive cycle: `udds` (built in) or a CSV with `time_s` and
-    /// `speed_mph`, `speed_kmh` or `speed_mps`.
+    /// Drive cycle: `udds` or `hwfet` (built in) or a CSV with `time_s`
+    /// and `speed_mph`, `speed_kmh` or `speed_mps`.
     #[arg(long, value_name = "NAME|PATH")]
     pub cycle: Option<String>,
     /// Vehicle file, instead of the network's.
@@ -129,6 +149,10 @@ pub struct CommonArgs {
     /// Initial battery SOC (0..1), instead of the network's.
     #[arg(long, value_name = "FRAC", allow_negative_numbers = true)]
     pub initial_soc: Option<f64>,
+    /// Start the engine cold, at its ambient temperature (the FTP's cold
+    /// start), instead of warm [default: the network's `cold_start`].
+    #[arg(long)]
+    pub cold_start: bool,
     /// Poll (yielding the CPU) this long before blocking on an event,
     /// instead of the network's `wait.spin_us`; 0 blocks at once.
     #[arg(long, value_name = "US")]

@@ -58,9 +58,9 @@ impl InProcessNetwork {
     ) -> Result<InProcessNetwork, String> {
         let empty = toml::Table::new();
         let p = |u: UnitId| params.get(&u).unwrap_or(&empty);
-        let _: plant::PlantTuning = input::params(UnitId::Plant.name(), p(UnitId::Plant))?;
+        let tuning: plant::PlantTuning = input::params(UnitId::Plant.name(), p(UnitId::Plant))?;
         Ok(InProcessNetwork {
-            plant: Plant::new(v, initial_soc_frac),
+            plant: Plant::tuned(v, initial_soc_frac, &tuning),
             driver: Driver::from_params(v, cycle, p(UnitId::Driver))?,
             hvc: HvcEcu::from_params(v, p(UnitId::HvcEcu))?,
             engine: EngineEcu::from_params(v, p(UnitId::EngineEcu))?,

@@ -102,6 +102,10 @@ pub struct NetworkFile {
     pub raster_ms: Option<u64>,
     #[serde(default)]
     pub record_csv: bool,
+    /// The engine starts cold, at its ambient temperature (the FTP's cold
+    /// start; the vehicle needs an `[engine.thermal]` model for it to matter).
+    #[serde(default)]
+    pub cold_start: bool,
     /// `lockstep` (the default: as fast as the units go) or `realtime`.
     #[serde(default)]
     pub mode: Mode,
@@ -188,8 +192,8 @@ impl Network {
             );
         }
         let vehicle_path = base.join(&file.vehicle);
-        let cycle = if file.cycle.eq_ignore_ascii_case("udds") {
-            "udds".to_string()
+        let cycle = if let Some(name) = driver::cycle::built_in_name(&file.cycle) {
+            name.to_string()
         } else {
             base.join(&file.cycle).to_string_lossy().into_owned()
         };

@@ -61,6 +61,8 @@ pub struct Overrides {
     pub raster_ms: Option<u64>,
     pub initial_soc_frac: Option<f64>,
     pub spin_us: Option<u32>,
+    /// `--cold-start`.
+    pub cold_start: bool,
     pub csv: bool,
     /// `--swap UNIT=BINARY`: these units run these binaries.
     pub swaps: Vec<(UnitId, PathBuf)>,
@@ -159,6 +161,12 @@ impl RunSpec {
             )));
         }
         let mut units = net.units.clone();
+        if o.cold_start || net.file.cold_start {
+            // the plant's parameter: every build of it reads it there
+            if let Some(c) = units.get_mut(&UnitId::Plant) {
+                c.params.insert("cold_start".into(), toml::Value::Boolean(true));
+            }
+        }
         let mut swapped = Vec::new();
         for (u, path) in &o.swaps {
             if swapped.contains(u) {

@@ -257,3 +257,30 @@ fn two_runs_give_identical_records() {
     assert!(ra.len() > 1_000_000);
     assert!(ra == rb, "the in-process run is deterministic to the bit");
 }
+
+#[test]
+fn validate_puts_the_prius_within_its_dynamometer_figures() {
+    let d = scratch("validate");
+    let out = launch(&["validate", "--vehicle", "vehicles/prius-2010.toml", "--out", d.to_str().unwrap(), "-q"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(text.contains("FTP (cold start, weighted)"), "{text}");
+    let v = common::json(&d.join("validate.json"));
+    let rows = v["rows"].as_array().unwrap();
+    let row = |m: &str| rows.iter().find(|r| r["metric"].as_str().unwrap().starts_with(m)).unwrap();
+    // done when: FTP within 5 % of 72.2 mpg and HWFET of 69.2, SOC-corrected
+    let ftp = row("FTP")["model"].as_f64().unwrap();
+    let hwfet = row("HWFET")["model"].as_f64().unwrap();
+    assert!((ftp / 72.2 - 1.0).abs() <= 0.05, "FTP {ftp} mpg");
+    assert!((hwfet / 69.2 - 1.0).abs() <= 0.05, "HWFET {hwfet} mpg");
+    // the cold start costs fuel: the cold UDDS below the hot one
+    assert!(row("  cold UDDS")["model"].as_f64().unwrap() < row("  hot UDDS")["model"].as_f64().unwrap());
+    // every row with a reference is within it
+    for r in rows.iter().filter(|r| !r["within"].is_null()) {
+        assert_eq!(r["within"], true, "{r}");
+    }
+    // each run is there, with its record
+    for run in ["ftp-bag1-cold", "ftp-cold-udds", "ftp-bag3-hot", "hwfet"] {
+        assert!(d.join(run).join("record.mf4").is_file(), "{run}");
+    }
+}

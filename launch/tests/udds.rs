@@ -33,6 +33,9 @@ struct Checked {
     hybrid_ticks: u64,
     released_ticks: u64,
     engine_speed_err_rms_rpm: f64,
+    /// The largest one-tick change of the vehicle's acceleration as the
+    /// clutch engages (the jolt of the slip it takes up), m/s².
+    clutch_jolt_max_mps2: f64,
 }
 
 /// Runs UDDS with the rule-based HVC, checking the invariants on every tick.
@@ -55,9 +58,23 @@ fn run_udds_with(name: &str, ecms: bool) -> Checked {
     let mut prev: Option<BusFrames> = None;
     let (mut hybrid_ticks, mut released_ticks) = (0u64, 0u64);
     let (mut err_sq, mut err_n) = (0.0, 0u64);
+    let mut clutch_jolt_max_mps2 = 0.0f64;
     for _ in 0..ticks {
         let row = *net.tick();
         let s = &row.sensors;
+        if let Some(p) = &prev
+            && p.sensors.clutch_engaged_flag == 0
+            && s.clutch_engaged_flag == 1
+        {
+            clutch_jolt_max_mps2 =
+                clutch_jolt_max_mps2.max((s.vehicle_accel_mps2 - p.sensors.vehicle_accel_mps2).abs());
+        }
+        if s.engine_speed_radps == 0.0
+            && s.engine_fuel_rate_gps == 0.0
+            && prev.as_ref().is_some_and(|p| p.sensors.engine_speed_radps == 0.0)
+        {
+            assert_eq!(s.engine_torque_nm, 0.0, "{name} tick {}: a stopped engine makes no torque", s.tick);
+        }
         let tol = |x: f64| 1e-9 * (1.0 + x.abs());
         if s.clutch_engaged_flag == 0 {
             released_ticks += 1;
@@ -96,6 +113,7 @@ fn run_udds_with(name: &str, ecms: bool) -> Checked {
         hybrid_ticks,
         released_ticks,
         engine_speed_err_rms_rpm: if err_n > 0 { (err_sq / err_n as f64).sqrt() } else { f64::NAN },
+        clutch_jolt_max_mps2,
     }
 }
 
@@ -139,13 +157,60 @@ fn prius_2010_closes_its_energy_books_and_reports_fuel_economy() {
     eprintln!("{}", s.table());
     assert!(s.mpg.is_some_and(|m| m > 20.0 && m < 200.0), "{:?}", s.mpg);
     assert!(s.soc_corrected_mpg.is_some());
-    assert!(s.energy_audit.closure_error_frac < 0.005, "closure {}", s.energy_audit.closure_error_frac);
-    assert!(s.energy_audit.losses.boost_converter_j > 0.0 && s.energy_audit.losses.accessories_j > 0.0);
+    let a = &s.energy_audit;
+    assert!(a.closure_error_frac < 0.001, "closure {}", a.closure_error_frac);
+    // every loss is booked as its own sink, each where the physics has it
+    let l = &a.losses;
+    for (name, j) in [
+        ("boost converter", l.boost_converter_j),
+        ("accessories", l.accessories_j),
+        ("MG1 map", l.mg1_map_j),
+        ("MG2 map", l.mg2_map_j),
+        ("battery coulombic", l.battery_coulombic_j),
+        ("engine start fuel", l.engine_start_fuel_j),
+        ("gear meshes", l.gear_mesh_j),
+    ] {
+        assert!(j > 1e3, "{name}: {j} J");
+    }
+    // the accessories draw their 300 W the whole run
+    assert!((l.accessories_j - 300.0 * s.sim_time_s).abs() < 1.0, "{}", l.accessories_j);
+    // start fuel: its grams at every start
+    let start_g = vehicle("prius-2010").spec.engine.start_fuel_g;
+    let lhv_j_per_g = 43_000.0;
+    assert!((l.engine_start_fuel_j - start_g * lhv_j_per_g * s.engine_start_count as f64).abs() < 1.0);
     assert_eq!(s.trace_violation_ticks, 0);
     assert!(s.fault_ticks.is_empty(), "{:?}", s.fault_ticks);
-    // the start rules of the Prius file include its power-demand extension
+    // the start rules of the Prius file: by demand, not the SOC rule alone
+    assert!(s.engine_start_events.iter().any(|e| e.reason == "power_demand"));
     assert!(s.engine_start_events.iter().all(|e| e.reason != "none"));
+    // the engine is fuelled for a share of the cycle like the stock car's
+    let fuelled = s.time_share.engine_idle_frac + s.time_share.engine_power_frac;
+    assert!((0.3..0.6).contains(&fuelled), "engine fuelled {fuelled}");
+    // the clutch engages on an engine at rest: no jolt (it was up to 7 m/s² with 30 rpm of slip)
+    assert!(c.clutch_jolt_max_mps2 < 0.5, "clutch jolt {} m/s^2", c.clutch_jolt_max_mps2);
     let _ = HvcState::EvEngineOff;
+}
+
+#[test]
+fn prius_2010_keeps_its_soc_in_the_window_on_a_long_motorway_stretch() {
+    // 110 km/h for 15 min, 120 km/h for 5 min, 100 km/h for 10 min, a CSV in km/h
+    let csv = "time_s,speed_kmh\n0,0\n20,0\n60,110\n960,110\n980,120\n1280,120\n1300,100\n1900,100\n1960,0\n1980,0\n";
+    let cycle = Cycle::parse(csv, Path::new("motorway.csv"), "motorway").unwrap();
+    let v = vehicle("prius-2010");
+    let ticks = (cycle.duration_s() * 1000.0) as u64;
+    let mut net = InProcessNetwork::new(&v, cycle.clone(), 0.65);
+    let mut sb = SummaryBuilder::new(cycle, net.plant.sensors());
+    for _ in 0..ticks {
+        sb.observe(net.tick());
+    }
+    let info = RunInfo { mode: "in_process".into(), ..RunInfo::default() };
+    let s = sb.finish(net.plant.sensors(), net.plant.audit(), &v, &info, 1.0);
+    let ctl = &v.spec.control;
+    // the statechart's limits, with 1 point of SOC for the regeneration of the last stop
+    assert!(s.soc_max_frac <= ctl.soc_high_frac + 0.01, "SOC max {}", s.soc_max_frac);
+    assert!(s.soc_min_frac >= ctl.soc_emergency_frac, "SOC min {}", s.soc_min_frac);
+    assert_eq!(s.trace_violation_ticks, 0);
+    assert!(s.fault_ticks.is_empty(), "{:?}", s.fault_ticks);
 }
 
 /// Charge-sustaining: the SOC ends within this of where it started.
@@ -199,9 +264,13 @@ fn ecms_hvc_is_charge_sustaining_on_the_prius() {
     let c = run_udds_with("prius-2010", true);
     let s = &c.summary;
     eprintln!("{}", s.table());
+    // it sustains the charge around its own target, the middle of the
+    // Prius's SOC window (62.5 %), which is below the run's start
+    let v = vehicle("prius-2010");
+    let target = 0.5 * (v.spec.control.soc_low_frac + v.spec.control.soc_high_frac);
     assert!(
-        (s.soc_end_frac - s.soc_start_frac).abs() <= SUSTAINED_SOC_FRAC,
-        "SOC {} -> {}",
+        (s.soc_end_frac - target).abs() <= SUSTAINED_SOC_FRAC,
+        "SOC {} -> {} (target {target})",
         s.soc_start_frac,
         s.soc_end_frac
     );

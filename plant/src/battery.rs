@@ -21,6 +21,8 @@ pub struct BatteryParams {
     pub soc_min: f64,
     pub soc_max: f64,
     pub temperature_degc: f64,
+    /// Coulombic efficiency of charging.
+    pub charge_efficiency: f64,
 }
 
 /// One tick of the battery.
@@ -30,9 +32,13 @@ pub struct BatteryTick {
     pub current_a: f64,
     pub voltage_v: f64,
     pub ocv_v: f64,
-    /// Chemical energy released, OCV * I * dt (negative when charging).
+    /// Chemical energy released, OCV * I * dt (negative when charging: what
+    /// is stored, the coulombic efficiency times OCV * I * dt).
     pub chemical_j: f64,
+    /// Ohmic loss, I² R dt.
     pub loss_j: f64,
+    /// Charging: the energy of the charge lost to side reactions.
+    pub coulombic_loss_j: f64,
     /// The power asked for exceeds the battery's maximum power (V²/4R); the
     /// current was held at that maximum.
     pub power_infeasible: bool,
@@ -49,6 +55,7 @@ impl BatteryParams {
             soc_min: b.soc_min_frac,
             soc_max: b.soc_max_frac,
             temperature_degc: b.temperature_degc,
+            charge_efficiency: b.charge_efficiency_frac,
         }
     }
 
@@ -73,13 +80,16 @@ impl BatteryParams {
         } else {
             (ocv / (2.0 * self.r_ohm), true)
         };
-        *soc -= current * dt_s / self.capacity_as;
+        // of a charging current only the coulombic efficiency's share is stored
+        let stored = if current < 0.0 { self.charge_efficiency * current } else { current };
+        *soc -= stored * dt_s / self.capacity_as;
         BatteryTick {
             current_a: current,
             voltage_v: ocv - current * self.r_ohm,
             ocv_v: ocv,
-            chemical_j: ocv * current * dt_s,
+            chemical_j: ocv * stored * dt_s,
             loss_j: current * current * self.r_ohm * dt_s,
+            coulombic_loss_j: ocv * (stored - current) * dt_s,
             power_infeasible: infeasible,
         }
     }
@@ -99,6 +109,7 @@ mod tests {
             soc_min: 0.3,
             soc_max: 0.9,
             temperature_degc: 25.0,
+            charge_efficiency: 0.95,
         }
     }
 
@@ -109,8 +120,26 @@ mod tests {
         for p in [20_000.0, -15_000.0, 0.0, 80_000.0] {
             let t = b.step(&mut soc, p, 0.001);
             assert!((t.voltage_v * t.current_a - p).abs() < 1e-6, "P = V I at {p}");
-            assert!((t.chemical_j - (p * 0.001 + t.loss_j)).abs() < 1e-9);
+            assert!((t.chemical_j - (p * 0.001 + t.loss_j + t.coulombic_loss_j)).abs() < 1e-9);
+            assert!(t.coulombic_loss_j >= 0.0);
         }
+    }
+
+    #[test]
+    fn charging_stores_the_coulombic_share_and_loses_the_rest() {
+        let b = bat();
+        let mut soc = 0.5;
+        // 10 kW of charging at 350 V OCV: about 29 A, 5 % of its charge lost
+        let t = b.step(&mut soc, -10_000.0, 1.0);
+        let i = -t.current_a;
+        assert!((soc - (0.5 + 0.95 * i / b.capacity_as)).abs() < 1e-12, "{soc}");
+        assert!((t.coulombic_loss_j - 0.05 * t.ocv_v * i).abs() < 1e-9, "{}", t.coulombic_loss_j);
+        assert!(t.coulombic_loss_j > 450.0 && t.coulombic_loss_j < 550.0, "{}", t.coulombic_loss_j);
+        // discharging loses no charge
+        let mut soc = 0.5;
+        let t = b.step(&mut soc, 10_000.0, 1.0);
+        assert_eq!(t.coulombic_loss_j, 0.0);
+        assert!((soc - (0.5 - t.current_a / b.capacity_as)).abs() < 1e-12);
     }
 
     #[test]

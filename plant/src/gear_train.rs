@@ -89,6 +89,8 @@ pub struct GearTrainParams {
     pub rolling_force_n: f64,
     /// Vehicle body and wheels, about the wheel axis: m r² + I_wheels.
     pub vehicle_inertia_kgm2: f64,
+    /// Efficiency of one gear stage (see [`GearTrainParams::mesh_friction_nm`]).
+    pub mesh_efficiency: f64,
 }
 
 impl GearTrainParams {
@@ -113,7 +115,22 @@ impl GearTrainParams {
             grade_force_n: b.mass_kg * b.gravity_mps2 * b.road_grade_rad.sin(),
             rolling_force_n: b.mass_kg * b.gravity_mps2 * b.road_grade_rad.cos() * b.rolling_resistance_coef,
             vehicle_inertia_kgm2: b.mass_kg * b.wheel_radius_m * b.wheel_radius_m + b.wheel_inertia_kgm2,
+            mesh_efficiency: s.gears.mesh_efficiency_frac,
         }
+    }
+
+    /// Mesh friction as a Coulomb torque at the wheels (>= 0): each gear
+    /// stage loses `1 - η` of the torque it carries: the counter gear and
+    /// the final drive (two stages) the powertrain's whole torque on the
+    /// ring (`k2 T_g + T_m`), the reduction set MG2's (`T_m`), the
+    /// power-split set MG1's reaction, the engine's share included
+    /// (`k2 T_g`), each referred to the wheels. Like all friction it opposes
+    /// the motion and sticks at standstill.
+    pub fn mesh_friction_nm(&self, mg1_torque_nm: f64, mg2_torque_nm: f64) -> f64 {
+        let loss = 1.0 - self.mesh_efficiency;
+        let ring = (self.k2 * mg1_torque_nm + mg2_torque_nm).abs();
+        let planetaries = mg2_torque_nm.abs() + (self.k2 * mg1_torque_nm).abs();
+        ((1.0 - self.mesh_efficiency * self.mesh_efficiency) * ring + loss * planetaries) / self.wheel_per_mg2
     }
 
     /// Kinetic energy of the whole system (vehicle and every rotating part).
@@ -160,6 +177,8 @@ pub struct StepEnergy {
     /// Work against gravity (negative downhill).
     pub grade_work_j: f64,
     pub drag_loss_j: f64,
+    /// Friction in the gear meshes.
+    pub mesh_loss_j: f64,
     /// Energy the clutch or the engine's one-way resistance absorbed.
     pub clutch_loss_j: f64,
     /// Work the driveline did at the wheel hubs: the vehicle's kinetic energy
@@ -196,7 +215,9 @@ impl GearTrainParams {
         let forces = Vector2::new(q_e, q_m);
         // Coulomb friction at the wheels: rolling resistance and brakes
         let roll_cap = self.rolling_force_n * self.wheel_radius_m;
-        let fric_cap = roll_cap + u.brake_torque_nm.max(0.0);
+        let brake_cap = u.brake_torque_nm.max(0.0);
+        let mesh_cap = self.mesh_friction_nm(u.mg1_torque_nm, u.mg2_torque_nm);
+        let fric_cap = roll_cap + brake_cap + mesh_cap;
 
         let engine_locked = s.clutch_engaged;
         let (mut q_new, mut fric) = self.solve(q, forces, wheel_speed, fric_cap, engine_locked, dt_s);
@@ -214,9 +235,13 @@ impl GearTrainParams {
         let mid_wheel = -self.wheel_per_mg2 * mid_m;
         let mid_ring = -self.rho2 * mid_m;
         let wheel_new = -self.wheel_per_mg2 * q_new[1];
-        // split the friction between rolling resistance and brakes by capacity
-        let (roll_t, brake_t) =
-            if fric_cap > 0.0 { (fric * roll_cap / fric_cap, fric * (1.0 - roll_cap / fric_cap)) } else { (0.0, 0.0) };
+        // split the friction between rolling resistance, brakes and meshes by capacity
+        let (roll_t, brake_t, mesh_t) = if fric_cap > 0.0 {
+            let k = fric / fric_cap;
+            (k * roll_cap, k * brake_cap, k * mesh_cap)
+        } else {
+            (0.0, 0.0, 0.0)
+        };
         let energy = StepEnergy {
             engine_work_j: u.engine_torque_nm * mid_e * dt_s,
             mg1_work_j: u.mg1_torque_nm * mid_g * dt_s,
@@ -224,11 +249,12 @@ impl GearTrainParams {
             aero_loss_j: aero_t * mid_wheel * dt_s,
             rolling_loss_j: roll_t * mid_wheel * dt_s,
             brake_loss_j: brake_t * mid_wheel * dt_s,
+            mesh_loss_j: mesh_t * mid_wheel * dt_s,
             grade_work_j: grade_t * mid_wheel * dt_s,
             drag_loss_j: drag_t * mid_ring * dt_s,
             clutch_loss_j: -lambda * mid_e * dt_s,
             wheel_work_j: 0.5 * self.vehicle_inertia_kgm2 * (wheel_new * wheel_new - wheel_speed * wheel_speed)
-                + (aero_t + grade_t + fric) * mid_wheel * dt_s,
+                + (aero_t + grade_t + fric - mesh_t) * mid_wheel * dt_s,
         };
         GearTrainStep {
             state: GearTrainState {
@@ -315,6 +341,7 @@ mod tests {
         p.rolling_force_n = 0.0;
         p.grade_force_n = 0.0;
         p.drag_nm_per_radps = 0.0;
+        p.mesh_efficiency = 1.0;
         p
     }
 
@@ -347,7 +374,7 @@ mod tests {
             let ke0 = p.kinetic_energy_j(s.q());
             let ke1 = p.kinetic_energy_j(out.state.q());
             let power_in = e.engine_work_j + e.mg1_work_j + e.mg2_work_j - e.clutch_loss_j
-                - (e.aero_loss_j + e.rolling_loss_j + e.brake_loss_j + e.grade_work_j + e.drag_loss_j);
+                - (e.aero_loss_j + e.rolling_loss_j + e.brake_loss_j + e.grade_work_j + e.drag_loss_j + e.mesh_loss_j);
             prop_assert!((ke1 - ke0 - power_in).abs() < 1e-9 * (1.0 + ke0.abs()), "dKE {} vs work {}", ke1 - ke0, power_in);
             // engaging dissipates; the one-way stop from a small forward speed
             // may book a sliver of work of the order of the step's own
@@ -402,6 +429,31 @@ mod tests {
         // a small drive torque does not move a braked vehicle
         let u = GearTrainInputs { brake_torque_nm: 3000.0, mg2_torque_nm: -50.0, ..Default::default() };
         assert_eq!(p.step(&s, &u, 0.001).state.mg2_speed_radps, 0.0);
+    }
+
+    #[test]
+    fn mesh_friction_takes_its_share_of_the_power_through_the_meshes() {
+        // MG2 alone driving at speed: three stages (reduction set, counter
+        // gear, final drive) lose about 1 - η³ of its power (η = 0.985: 4.4 %)
+        let (p, v) = params();
+        assert_eq!(v.spec.gears.mesh_efficiency_frac, 0.985);
+        let mut only_mesh = lossless(p.clone());
+        only_mesh.mesh_efficiency = p.mesh_efficiency;
+        let s = GearTrainState { engine_speed_radps: 0.0, mg2_speed_radps: -400.0, clutch_engaged: true };
+        let u = GearTrainInputs { mg2_torque_nm: -100.0, ..Default::default() };
+        let out = only_mesh.step(&s, &u, 0.001);
+        let share = out.energy.mesh_loss_j / out.energy.mg2_work_j;
+        let eta = 0.985f64;
+        assert!((share - ((1.0 - eta * eta) + (1.0 - eta))).abs() < 1e-3, "{share}");
+        assert!((share - (1.0 - eta.powi(3))).abs() < 1e-3, "{share}");
+        assert!(out.energy.mesh_loss_j > 0.0);
+        // regenerating the same: the loss is still a loss (positive)
+        let u = GearTrainInputs { mg2_torque_nm: 100.0, ..Default::default() };
+        let out = only_mesh.step(&s, &u, 0.001);
+        assert!(out.energy.mesh_loss_j > 0.0 && out.energy.mg2_work_j < 0.0);
+        // no torque, no mesh loss
+        let out = only_mesh.step(&s, &GearTrainInputs::default(), 0.001);
+        assert_eq!(out.energy.mesh_loss_j, 0.0);
     }
 
     #[test]

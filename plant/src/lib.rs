@@ -22,11 +22,15 @@ use gear_train::{GearTrainInputs, GearTrainParams, GearTrainState, GearTrainStep
 use motor::{MotorParams, MotorState, MotorTick};
 pub use vehicle::EnergyAudit;
 
-/// The plant's tunable parameters (`[units.plant.params]`): none yet; the
-/// vehicle file holds its physics. Unknown keys are refused like everywhere.
+/// The plant's parameters (`[units.plant.params]`; the vehicle file holds
+/// its physics). Unknown keys are refused like everywhere.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PlantTuning {}
+#[serde(deny_unknown_fields, default)]
+pub struct PlantTuning {
+    /// The engine starts at its ambient temperature (the FTP's cold start;
+    /// `cold_start = true` in the network file, `--cold-start`), not warm.
+    pub cold_start: bool,
+}
 
 /// The actuator frames the plant applies over one tick.
 #[derive(Debug, Clone, Copy)]
@@ -46,8 +50,7 @@ struct Params {
     battery: BatteryParams,
     engine: EngineParams,
     max_brake_nm: f64,
-    boost_voltage_v: Option<f64>,
-    boost_efficiency: f64,
+    electrical: vehicle::Electrical,
     aux_w: f64,
     wheel_radius_m: f64,
 }
@@ -78,8 +81,13 @@ fn finite(v: f64, faults: &mut u32) -> f64 {
 }
 
 impl Plant {
-    /// A plant at rest: vehicle stopped, engine off, clutch engaged.
+    /// A plant at rest: vehicle stopped, engine off and warm, clutch engaged.
     pub fn new(v: &Vehicle, initial_soc_frac: f64) -> Plant {
+        Plant::tuned(v, initial_soc_frac, &PlantTuning::default())
+    }
+
+    /// A plant at rest with its parameters (a cold engine for a cold start).
+    pub fn tuned(v: &Vehicle, initial_soc_frac: f64, t: &PlantTuning) -> Plant {
         let s = &v.spec;
         let battery = BatteryParams::from_spec(&s.battery, v.battery_ocv.clone());
         let soc = initial_soc_frac.clamp(0.0, 1.0);
@@ -92,15 +100,14 @@ impl Plant {
             engine: EngineParams::from_vehicle(v),
             battery,
             max_brake_nm: s.brakes.max_wheel_torque_nm,
-            boost_voltage_v: s.electrical.boost_voltage_v,
-            boost_efficiency: s.electrical.boost_efficiency_frac,
+            electrical: s.electrical.clone(),
             aux_w: s.electrical.aux_load_w,
             wheel_radius_m: s.body.wheel_radius_m,
         };
         let gear = GearTrainState { engine_speed_radps: 0.0, mg2_speed_radps: 0.0, clutch_engaged: true };
-        let dc_bus_v = p.boost_voltage_v.unwrap_or(ocv);
+        let dc_bus_v = p.electrical.bus_voltage_v(0.0, ocv);
         let mut plant = Plant {
-            engine: p.engine.initial_state(),
+            engine: p.engine.initial_state(t.cold_start),
             brake: FirstOrderLag::new(s.brakes.time_constant_s, 0.0),
             p,
             gear,
@@ -112,22 +119,27 @@ impl Plant {
             sensors: Sensors::default(),
             audit: EnergyAudit::default(),
         };
-        plant.sensors = plant.initial_sensors(ocv);
+        plant.sensors = plant.initial_sensors();
         plant.audit.kinetic_energy_start_j = plant.kinetic_energy_j();
         plant.audit.kinetic_energy_end_j = plant.audit.kinetic_energy_start_j;
         plant
     }
 
-    fn initial_sensors(&self, ocv: f64) -> Sensors {
+    /// `Sensors(0)`: at rest, the battery already carrying the accessories.
+    fn initial_sensors(&self) -> Sensors {
         let (dis, chg) = self.bus_limits_w(self.soc);
+        let mut soc = self.soc;
+        let bat = self.p.battery.step(&mut soc, self.p.aux_w, TICK_S);
         Sensors {
             tick: 0,
             battery_soc_frac: self.soc,
-            battery_voltage_v: ocv,
-            battery_ocv_v: ocv,
+            battery_voltage_v: bat.voltage_v,
+            battery_current_a: bat.current_a,
+            battery_ocv_v: bat.ocv_v,
             battery_discharge_limit_w: dis,
             battery_charge_limit_w: chg,
             battery_temperature_degc: self.p.battery.temperature_degc,
+            engine_coolant_temperature_degc: self.engine.coolant_degc,
             dc_bus_voltage_v: self.dc_bus_v,
             clutch_engaged_flag: 1,
             ..Sensors::default()
@@ -158,11 +170,23 @@ impl Plant {
     }
 
     /// What the inverters may take from (discharge) or give to (charge) the
-    /// DC bus, after the boost converter and the accessory load.
+    /// DC bus, after the accessory load and the boost converter's loss at
+    /// the battery's current limits.
     fn bus_limits_w(&self, soc: f64) -> (f64, f64) {
-        let (dis, chg) = self.p.battery.limits_w(soc);
-        let eta = if self.p.boost_voltage_v.is_some() { self.p.boost_efficiency } else { 1.0 };
-        ((dis * eta - self.p.aux_w).max(0.0), chg / eta + self.p.aux_w)
+        let b = &self.p.battery;
+        let (dis, chg) = b.limits_w(soc);
+        let ocv = b.ocv.eval(soc);
+        let el = &self.p.electrical;
+        let bus_v = self.dc_bus_v;
+        let dis_loss = el.boost_loss_w(b.max_discharge_a, ocv - b.max_discharge_a * b.r_ohm, bus_v);
+        let chg_loss = el.boost_loss_w(b.max_charge_a, ocv + b.max_charge_a * b.r_ohm, bus_v);
+        ((dis - self.p.aux_w - dis_loss).max(0.0), chg + self.p.aux_w + chg_loss)
+    }
+
+    /// The bus voltage the machines need now: back-EMF and inductive drop,
+    /// `sqrt(3) |ω_e ψ_dq|`, the larger of the two.
+    fn machines_voltage_need_v(&self, w_g: f64, w_m: f64) -> f64 {
+        self.p.mg1.voltage_need_v(&self.mg1, w_g).max(self.p.mg2.voltage_need_v(&self.mg2, w_m))
     }
 
     /// The electrical faults of a tick: battery current, SOC and power, an
@@ -223,6 +247,11 @@ impl Plant {
         a.battery_chemical_j += bat.chemical_j;
         a.engine_work_j += e.engine_work_j;
         a.mg1_shaft_work_j += e.mg1_work_j;
+        a.mg1_shaft_abs_j += e.mg1_work_j.abs();
+        a.mg2_shaft_abs_j += e.mg2_work_j.abs();
+        if eng.firing {
+            a.engine_fuelled_work_j += e.engine_work_j;
+        }
         a.mg2_shaft_work_j += e.mg2_work_j;
         a.mg1_dc_energy_j += m1.dc_power_w * dt;
         a.mg2_dc_energy_j += m2.dc_power_w * dt;
@@ -230,6 +259,11 @@ impl Plant {
         a.mg2_copper_loss_j += m2.copper_loss_j;
         a.mg1_inverter_loss_j += m1.inverter_loss_j;
         a.mg2_inverter_loss_j += m2.inverter_loss_j;
+        a.mg1_map_loss_j += m1.map_loss_j;
+        a.mg2_map_loss_j += m2.map_loss_j;
+        a.engine_start_fuel_j += eng.start_fuel_rate_gps * 1e-3 * p.engine.fuel_lhv_j_per_kg * dt;
+        a.battery_coulombic_loss_j += bat.coulombic_loss_j;
+        a.gear_mesh_loss_j += e.mesh_loss_j;
         a.mg1_iron_loss_j += p.mg1.iron_loss_w_per_radps2 * w_g * mid_g * dt;
         a.mg2_iron_loss_j += p.mg2.iron_loss_w_per_radps2 * w_m * gt.mid_mg2_speed_radps * dt;
         a.battery_loss_j += bat.loss_j;
@@ -292,15 +326,14 @@ impl Plant {
         );
         self.gear = gt.state;
 
-        // DC bus and battery (Eq. 22: the battery carries what the inverters draw)
-        let bus_w = m1.dc_power_w + m2.dc_power_w + p.aux_w;
-        let (terminal_w, boost_loss_w) = match p.boost_voltage_v {
-            Some(_) if bus_w >= 0.0 => (bus_w / p.boost_efficiency, bus_w * (1.0 / p.boost_efficiency - 1.0)),
-            Some(_) => (bus_w * p.boost_efficiency, -bus_w * (1.0 - p.boost_efficiency)),
-            None => (bus_w, 0.0),
-        };
+        // DC bus and battery (Eq. 22: the battery carries what the inverters
+        // draw, through the boost converter, and the accessories); the
+        // converter's current from the battery's voltage of the tick before
+        let inverters_w = m1.dc_power_w + m2.dc_power_w;
+        let battery_v = self.sensors.battery_voltage_v.max(1.0);
+        let boost_loss_w = p.electrical.boost_loss_w(inverters_w / battery_v, battery_v, self.dc_bus_v);
+        let terminal_w = inverters_w + boost_loss_w + p.aux_w;
         let bat = p.battery.step(&mut self.soc, terminal_w, dt);
-        self.dc_bus_v = p.boost_voltage_v.unwrap_or(bat.voltage_v);
 
         faults |= self.electrical_faults(&bat, &m1, &m2);
         self.book(&eng, &bat, (&m1, &m2), &gt, (w_g, w_m), boost_loss_w);
@@ -314,6 +347,9 @@ impl Plant {
         let w_m1 = self.gear.mg2_speed_radps;
         let w_g1 = p.ratios.mg1_speed_radps(w_e1, w_m1);
         faults |= self.speed_faults(w_e1, w_g1, w_m1);
+        // the converter sets the bus for the next tick
+        self.dc_bus_v = p.electrical.bus_voltage_v(self.machines_voltage_need_v(w_g1, w_m1), bat.voltage_v);
+        let p = &self.p;
         let wheel = -p.gear.wheel_per_mg2 * w_m1;
         let v_new = wheel * p.wheel_radius_m;
         let v_old = self.sensors.vehicle_speed_mps;
@@ -351,6 +387,7 @@ impl Plant {
             battery_discharge_limit_w: dis,
             battery_charge_limit_w: chg,
             battery_temperature_degc: p.battery.temperature_degc,
+            engine_coolant_temperature_degc: self.engine.coolant_degc,
             dc_bus_voltage_v: self.dc_bus_v,
             friction_brake_torque_nm: gt.brake_torque_nm,
             clutch_engaged_flag: self.gear.clutch_engaged as u32,

@@ -39,8 +39,8 @@ fn go(run: &RunFile) -> Result<(), (u8, String)> {
     let runtime = |e: anyhow::Error| (EXIT_RUNTIME, format!("{e:#}"));
     let v = vehicle::Vehicle::load(&run.vehicle).map_err(|e| input(e.to_string()))?;
     let cycle = driver::Cycle::by_name_or_path(&run.cycle).map_err(|e| input(e.to_string()))?;
-    let _: plant::PlantTuning = input::params(UnitId::Plant.name(), &run.params(UnitId::Plant)).map_err(input)?;
-    let mut p = plant::Plant::new(&v, run.initial_soc_frac);
+    let tuning: plant::PlantTuning = input::params(UnitId::Plant.name(), &run.params(UnitId::Plant)).map_err(input)?;
+    let mut p = plant::Plant::tuned(&v, run.initial_soc_frac, &tuning);
     let setup = RecordSetup {
         dir: run.out_dir.clone(),
         vehicle_path: run.vehicle.clone(),

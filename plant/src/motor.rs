@@ -43,6 +43,9 @@ pub struct MotorParams {
     pub iron_loss_w_per_radps2: f64,
     pub inverter_r_ohm: f64,
     pub inverter_sw_w_per_a: f64,
+    /// The vehicle file's loss map over (|torque|, |speed| rad/s): what the
+    /// dq model does not dissipate itself (iron, inverter, stray).
+    pub loss_map: Option<blocks::Table2d>,
     kp_d: f64,
     kp_q: f64,
     ki: f64,
@@ -62,6 +65,7 @@ impl MotorParams {
             iron_loss_w_per_radps2: m.iron_loss_w_per_radps2,
             inverter_r_ohm: m.inverter_resistance_ohm,
             inverter_sw_w_per_a: m.inverter_switching_loss_w_per_a,
+            loss_map: m.loss_map(),
             kp_d: m.d_inductance_h * wc,
             kp_q: m.q_inductance_h * wc,
             ki: m.stator_resistance_ohm * wc,
@@ -72,6 +76,15 @@ impl MotorParams {
     #[inline]
     pub fn torque_nm(&self, id: f64, iq: f64) -> f64 {
         1.5 * self.pole_pairs * (self.psi_wb * iq + (self.ld_h - self.lq_h) * id * iq)
+    }
+
+    /// The DC bus voltage the inverter needs at a speed with the machine's
+    /// present currents (space-vector modulation: `V_dc >= sqrt(3) |v|`,
+    /// `|v| ≈ |ω_e| |ψ_dq|`, the resistive drop neglected).
+    pub fn voltage_need_v(&self, s: &MotorState, speed_radps: f64) -> f64 {
+        let psi_d = self.psi_wb + self.ld_h * s.id_a;
+        let psi_q = self.lq_h * s.iq_a;
+        3f64.sqrt() * (self.pole_pairs * speed_radps).abs() * psi_d.hypot(psi_q)
     }
 
     /// Stored magnetic energy of the d/q inductances.
@@ -104,6 +117,8 @@ pub struct MotorTick {
     pub dc_power_w: f64,
     pub copper_loss_j: f64,
     pub inverter_loss_j: f64,
+    /// The loss map's loss at the tick's torque and speed, drawn from the bus.
+    pub map_loss_j: f64,
     /// Electrical energy converted at the air gap, T * ω over the sub-steps.
     pub airgap_work_j: f64,
     /// The voltage limit was reached in the last sub-step.
@@ -294,12 +309,14 @@ impl Substeps {
         // RMS over the tick (the current barely changes within one)
         let i_mag = (self.i2 / n).sqrt();
         let inverter = 1.5 * p.inverter_r_ohm * self.i2 * h + p.inverter_sw_w_per_a * i_mag * dt_s;
+        let map_w = p.loss_map.as_ref().map_or(0.0, |m| m.eval(em.abs(), speed_radps.abs()));
         MotorTick {
             em_torque_nm: em,
             shaft_torque_nm: em - p.iron_loss_w_per_radps2 * speed_radps,
-            dc_power_w: 1.5 * self.p_el / n + inverter / dt_s,
+            dc_power_w: 1.5 * self.p_el / n + inverter / dt_s + map_w,
             copper_loss_j: copper,
             inverter_loss_j: inverter,
+            map_loss_j: map_w * dt_s,
             airgap_work_j: em * speed_radps * dt_s,
             voltage_limited: self.limited,
         }
@@ -367,7 +384,7 @@ pub fn tick_pair(
 mod tests {
     use super::*;
     use std::path::Path;
-    use vehicle::Vehicle;
+    use vehicle::{RPM_TO_RADPS, Vehicle};
 
     fn mg2() -> MotorParams {
         let v = Vehicle::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../vehicles/prius-2010.toml")).unwrap();
@@ -414,12 +431,34 @@ mod tests {
             let iq = if k < 100 { 1.5 * k as f64 } else { 150.0 - 2.3 * (k - 100) as f64 };
             let t = m.tick(&mut s, -20.0, iq, 600.0, 650.0, 0.001);
             dc += t.dc_power_w * 0.001;
-            loss += t.copper_loss_j + t.inverter_loss_j;
+            loss += t.copper_loss_j + t.inverter_loss_j + t.map_loss_j;
             airgap += t.airgap_work_j;
         }
         let e1 = m.magnetic_energy_j(s.id_a, s.iq_a);
         let err = dc - loss - airgap - (e1 - e0);
         assert!(err.abs() < 1e-3 * dc.abs().max(1.0), "imbalance {err} J of {dc} J");
+    }
+
+    #[test]
+    fn the_loss_map_adds_its_loss_at_the_operating_point_either_way() {
+        let m = mg2();
+        let map = m.loss_map.clone().expect("the Prius's MG2 has a loss map");
+        let w = 3000.0 * RPM_TO_RADPS;
+        for iq in [500.0 / 6.0, -500.0 / 6.0] {
+            // 50 N*m motoring, then generating, at 3000 rpm, in steady state
+            let mut s = MotorState::default();
+            let mut t = MotorTick::default();
+            for _ in 0..20 {
+                t = m.tick(&mut s, 0.0, iq, w, 650.0, 0.001);
+            }
+            let want = map.eval(t.em_torque_nm.abs(), w);
+            assert!((t.map_loss_j / 0.001 - want).abs() < 1e-9, "{} vs {want}", t.map_loss_j / 0.001);
+            // the file's point: 821.1 W at 50 N*m and 3000 rpm
+            assert!((want - 821.1).abs() < 5.0, "{want} W");
+            let mech = t.em_torque_nm * w;
+            let eta = if mech > 0.0 { mech / t.dc_power_w } else { t.dc_power_w / mech };
+            assert!((0.88..0.95).contains(&eta), "efficiency {eta} at {} N*m", t.em_torque_nm);
+        }
     }
 
     #[test]

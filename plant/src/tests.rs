@@ -159,6 +159,22 @@ fn energy_audit_closes_over_a_manoeuvre() {
 }
 
 #[test]
+fn sensors_of_tick_0_show_the_accessories_drawing() {
+    let v = vehicle("prius-2010");
+    let plant = Plant::new(&v, 0.6);
+    let s = plant.sensors();
+    let aux = v.spec.electrical.aux_load_w;
+    assert!(aux > 0.0);
+    // the battery carries the accessories from the start (it read 0 A: 205 W missing)
+    assert!((s.battery_current_a * s.battery_voltage_v - aux).abs() < 1e-6, "{} A", s.battery_current_a);
+    assert!(s.battery_voltage_v < s.battery_ocv_v);
+    // and the first tick at rest agrees with it
+    let mut p = plant.clone();
+    let s1 = Cmds::default().step(&mut p);
+    assert!((s1.battery_current_a - s.battery_current_a).abs() < 1e-3);
+}
+
+#[test]
 fn at_rest_without_commands_nothing_moves() {
     let v = vehicle("prius-2010");
     let mut plant = Plant::new(&v, 0.6);
@@ -172,7 +188,7 @@ fn at_rest_without_commands_nothing_moves() {
     assert_eq!(s.tick, 1000);
     // only the accessory load (and the boost converter) drew energy
     let a = plant.audit();
-    assert!((a.aux_j - 200.0).abs() < 1e-6);
+    assert!((a.aux_j - v.spec.electrical.aux_load_w).abs() < 1e-6);
     assert!(s.battery_soc_frac < 0.6);
 }
 

@@ -37,7 +37,7 @@ impl RunContext {
     /// The name of the header property that holds it.
     pub const PROPERTY: &'static str = "run_context";
 
-    /// Reads the vehicle file and (unless `udds`) the cycle CSV.
+    /// Reads the vehicle file and (unless built in) the cycle CSV.
     pub fn gather(
         vehicle: &Path,
         cycle: &str,
@@ -48,8 +48,8 @@ impl RunContext {
     ) -> Result<RunContext> {
         let vehicle_toml = std::fs::read_to_string(vehicle)
             .with_context(|| format!("reading {} for the record", vehicle.display()))?;
-        let (cycle, cycle_csv) = if cycle.eq_ignore_ascii_case("udds") {
-            ("udds".to_string(), None)
+        let (cycle, cycle_csv) = if let Some(name) = driver::cycle::built_in_name(cycle) {
+            (name.to_string(), None)
         } else {
             let p = Path::new(cycle);
             let text = std::fs::read_to_string(p).with_context(|| format!("reading {} for the record", p.display()))?;

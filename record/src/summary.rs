@@ -47,11 +47,26 @@ pub struct Losses {
     pub mg1_copper_j: f64,
     pub mg1_iron_j: f64,
     pub mg1_inverter_j: f64,
+    /// The loss map's share (iron, inverter, stray), where the vehicle has one.
+    #[serde(default)]
+    pub mg1_map_j: f64,
     pub mg2_j: f64,
     pub mg2_copper_j: f64,
     pub mg2_iron_j: f64,
     pub mg2_inverter_j: f64,
+    #[serde(default)]
+    pub mg2_map_j: f64,
+    /// Ohmic loss in the battery.
     pub battery_j: f64,
+    /// Charge the battery lost to side reactions while charging.
+    #[serde(default)]
+    pub battery_coulombic_j: f64,
+    /// Fuel the engine's starts burnt beyond its map.
+    #[serde(default)]
+    pub engine_start_fuel_j: f64,
+    /// Friction in the gear meshes.
+    #[serde(default)]
+    pub gear_mesh_j: f64,
     pub boost_converter_j: f64,
     pub accessories_j: f64,
     pub aerodynamic_j: f64,
@@ -66,6 +81,14 @@ pub struct EnergyAuditSummary {
     pub fuel_chemical_j: f64,
     pub battery_chemical_j: f64,
     pub engine_work_j: f64,
+    /// The engine's work while fuelled.
+    #[serde(default)]
+    pub engine_fuelled_work_j: f64,
+    /// The machines' shaft throughput, the integral of |T ω|.
+    #[serde(default)]
+    pub mg1_shaft_abs_j: f64,
+    #[serde(default)]
+    pub mg2_shaft_abs_j: f64,
     pub wheel_work_j: f64,
     pub wheel_work_positive_j: f64,
     pub wheel_work_negative_j: f64,
@@ -86,6 +109,9 @@ impl EnergyAuditSummary {
             fuel_chemical_j: a.fuel_chemical_j,
             battery_chemical_j: a.battery_chemical_j,
             engine_work_j: a.engine_work_j,
+            engine_fuelled_work_j: a.engine_fuelled_work_j,
+            mg1_shaft_abs_j: a.mg1_shaft_abs_j,
+            mg2_shaft_abs_j: a.mg2_shaft_abs_j,
             wheel_work_j: a.wheel_work_positive_j + a.wheel_work_negative_j,
             wheel_work_positive_j: a.wheel_work_positive_j,
             wheel_work_negative_j: a.wheel_work_negative_j,
@@ -96,11 +122,16 @@ impl EnergyAuditSummary {
                 mg1_copper_j: a.mg1_copper_loss_j,
                 mg1_iron_j: a.mg1_iron_loss_j,
                 mg1_inverter_j: a.mg1_inverter_loss_j,
+                mg1_map_j: a.mg1_map_loss_j,
                 mg2_j: a.mg2_loss_j(),
                 mg2_copper_j: a.mg2_copper_loss_j,
                 mg2_iron_j: a.mg2_iron_loss_j,
                 mg2_inverter_j: a.mg2_inverter_loss_j,
+                mg2_map_j: a.mg2_map_loss_j,
                 battery_j: a.battery_loss_j,
+                battery_coulombic_j: a.battery_coulombic_loss_j,
+                engine_start_fuel_j: a.engine_start_fuel_j,
+                gear_mesh_j: a.gear_mesh_loss_j,
                 boost_converter_j: a.boost_loss_j,
                 accessories_j: a.aux_j,
                 aerodynamic_j: a.aero_loss_j,

@@ -59,7 +59,7 @@ impl RunData {
         let vehicle = Vehicle::from_toml_str(&ctx.vehicle_toml, Path::new(&ctx.vehicle_file))
             .map_err(|e| anyhow!("{}: its vehicle: {e}", rec.display()))?;
         let cycle = match &ctx.cycle_csv {
-            None => driver::Cycle::udds(),
+            None => driver::Cycle::by_name_or_path(&ctx.cycle),
             Some(text) => {
                 let name = Path::new(&ctx.cycle).file_stem().map(|s| s.to_string_lossy().into_owned());
                 driver::Cycle::parse(text, Path::new(&ctx.cycle), &name.unwrap_or_else(|| "cycle".into()))

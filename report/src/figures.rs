@@ -531,17 +531,20 @@ pub fn machine_map(runs: &[&RunData], mg2: bool) -> Figure {
 pub fn energy(runs: &[&RunData]) -> Figure {
     let mut f = Figure::new("11_energy", "Energy audit: sources and where they went", runs, "", "energy (MJ)");
     type Loss = (&'static str, fn(&Losses) -> f64);
-    const LOSSES: [Loss; 11] = [
+    const LOSSES: [Loss; 14] = [
         ("engine", |l| l.engine_j),
+        ("engine start fuel", |l| l.engine_start_fuel_j),
         ("MG1", |l| l.mg1_j),
         ("MG2", |l| l.mg2_j),
         ("battery loss", |l| l.battery_j),
+        ("battery coulombic", |l| l.battery_coulombic_j),
         ("boost converter", |l| l.boost_converter_j),
         ("accessories", |l| l.accessories_j),
         ("aerodynamic drag", |l| l.aerodynamic_j),
         ("rolling resistance", |l| l.rolling_j),
         ("friction brakes", |l| l.friction_brakes_j),
         ("driveline", |l| l.driveline_j),
+        ("gear meshes", |l| l.gear_mesh_j),
         ("clutch", |l| l.clutch_j),
     ];
     for (i, r) in runs.iter().enumerate() {

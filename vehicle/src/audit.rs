@@ -20,17 +20,33 @@ pub struct EnergyAudit {
     /// Net chemical energy taken from the battery (negative: net charging).
     pub battery_chemical_j: f64,
     pub engine_work_j: f64,
+    /// Of it, the work while fuelled (not a sink: for the mean efficiency).
+    pub engine_fuelled_work_j: f64,
+    /// Shaft energy throughput, the integral of |T ω| (not a sink: for the
+    /// machines' mean efficiency).
+    pub mg1_shaft_abs_j: f64,
+    pub mg2_shaft_abs_j: f64,
     pub mg1_shaft_work_j: f64,
     pub mg1_dc_energy_j: f64,
     pub mg1_copper_loss_j: f64,
     pub mg1_iron_loss_j: f64,
     pub mg1_inverter_loss_j: f64,
+    /// Losses of the machine's loss map (iron, inverter, stray).
+    pub mg1_map_loss_j: f64,
     pub mg2_shaft_work_j: f64,
     pub mg2_dc_energy_j: f64,
     pub mg2_copper_loss_j: f64,
     pub mg2_iron_loss_j: f64,
     pub mg2_inverter_loss_j: f64,
+    pub mg2_map_loss_j: f64,
+    /// Ohmic loss in the battery's internal resistance.
     pub battery_loss_j: f64,
+    /// Charge that went into side reactions instead of being stored.
+    pub battery_coulombic_loss_j: f64,
+    /// Fuel burnt by the start enrichment (part of `fuel_chemical_j`).
+    pub engine_start_fuel_j: f64,
+    /// Friction in the gear meshes.
+    pub gear_mesh_loss_j: f64,
     pub boost_loss_j: f64,
     pub aux_j: f64,
     pub aero_loss_j: f64,
@@ -50,17 +66,17 @@ pub struct EnergyAudit {
 }
 
 impl EnergyAudit {
-    /// Fuel energy not delivered at the crankshaft.
+    /// Fuel energy not delivered at the crankshaft, but for the start fuel.
     pub fn engine_loss_j(&self) -> f64 {
-        self.fuel_chemical_j - self.engine_work_j
+        self.fuel_chemical_j - self.engine_work_j - self.engine_start_fuel_j
     }
 
     pub fn mg1_loss_j(&self) -> f64 {
-        self.mg1_copper_loss_j + self.mg1_iron_loss_j + self.mg1_inverter_loss_j
+        self.mg1_copper_loss_j + self.mg1_iron_loss_j + self.mg1_inverter_loss_j + self.mg1_map_loss_j
     }
 
     pub fn mg2_loss_j(&self) -> f64 {
-        self.mg2_copper_loss_j + self.mg2_iron_loss_j + self.mg2_inverter_loss_j
+        self.mg2_copper_loss_j + self.mg2_iron_loss_j + self.mg2_inverter_loss_j + self.mg2_map_loss_j
     }
 
     pub fn kinetic_energy_change_j(&self) -> f64 {
@@ -77,9 +93,11 @@ impl EnergyAudit {
 
     pub fn sinks_j(&self) -> f64 {
         self.engine_loss_j()
+            + self.engine_start_fuel_j
             + self.mg1_loss_j()
             + self.mg2_loss_j()
             + self.battery_loss_j
+            + self.battery_coulombic_loss_j
             + self.boost_loss_j
             + self.aux_j
             + self.aero_loss_j
@@ -87,6 +105,7 @@ impl EnergyAudit {
             + self.friction_brake_j
             + self.grade_work_j
             + self.driveline_loss_j
+            + self.gear_mesh_loss_j
             + self.clutch_loss_j
             + self.kinetic_energy_change_j()
             + self.magnetic_energy_change_j()

@@ -58,6 +58,15 @@ pub struct Gears {
     pub msr_sun_inertia_kgm2: f64,
     /// Viscous drag of the transaxle, referred to the ring gear.
     pub driveline_drag_nm_per_radps: f64,
+    /// Efficiency of one gear mesh: each mesh loses `1 - η` of the torque it
+    /// carries as friction (Coulomb, opposing the motion, so the loss grows
+    /// with the load). Default 1: lossless meshes.
+    #[serde(default = "one")]
+    pub mesh_efficiency_frac: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 #[derive(Debug, Clone, Deserialize, PartialEq)]
@@ -85,7 +94,43 @@ pub struct Engine {
     pub zero_torque_fuel_rate_gps: Vec<f64>,
     pub fuel_lhv_j_per_kg: f64,
     pub fuel_density_kg_per_l: f64,
+    /// Fuel burnt at each start beyond the map's flow (the enrichment of the
+    /// first firings), spread over the first [`START_FUEL_TIME_S`]. Default 0.
+    #[serde(default)]
+    pub start_fuel_g: f64,
+    /// Lowest speed the HVC runs the loaded engine at (its optimal line
+    /// starts here; below it the engine lugs). Default: the idle speed.
+    #[serde(default)]
+    pub min_loaded_speed_rpm: Option<f64>,
+    /// The engine's thermal state: absent, always warm.
+    #[serde(default)]
+    pub thermal: Option<EngineThermal>,
 }
+
+/// A lumped thermal model of the engine (block, oil and coolant as one
+/// mass): a share of the fuel's energy heats it, it loses heat to the air
+/// around it, the thermostat holds it at `warm_degc`; its friction is
+/// higher while it is cold (thicker oil), falling linearly to the warm
+/// friction at `warm_degc`.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct EngineThermal {
+    /// Heat capacity of block, oil and coolant together.
+    pub heat_capacity_j_per_k: f64,
+    /// Share of the fuel's power that heats the engine.
+    pub heat_to_engine_frac: f64,
+    /// Heat lost to the air around it while the thermostat is closed.
+    pub heat_loss_w_per_k: f64,
+    /// The thermostat's temperature: a warm engine.
+    pub warm_degc: f64,
+    /// Where a cold start starts (the FTP's test cell: 20-30 degC).
+    pub ambient_degc: f64,
+    /// Friction (and pumping) at `ambient_degc` over the warm friction.
+    pub cold_friction_factor: f64,
+}
+
+/// Over how long an engine start's extra fuel is burnt.
+pub const START_FUEL_TIME_S: f64 = 0.2;
 
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -110,6 +155,18 @@ pub struct Motor {
     pub inverter_switching_loss_w_per_a: f64,
     /// Bandwidth of the inverter's dq current loop.
     pub current_loop_bandwidth_hz: f64,
+    /// Measured or estimated losses of the machine and its inverter other
+    /// than the stator copper loss the dq model already dissipates (iron,
+    /// inverter conduction and switching, stray load), at the DC bus, over
+    /// |shaft torque| x |speed|: one row per `loss_map_torque_nm`, one value
+    /// per `loss_map_speed_rpm`. All three or none; absent: only the
+    /// parametric losses above.
+    #[serde(default)]
+    pub loss_map_speed_rpm: Vec<f64>,
+    #[serde(default)]
+    pub loss_map_torque_nm: Vec<f64>,
+    #[serde(default)]
+    pub loss_map_w: Vec<Vec<f64>>,
 }
 
 #[derive(Debug, Clone, Deserialize, PartialEq)]
@@ -127,16 +184,38 @@ pub struct Battery {
     pub soc_min_frac: f64,
     pub soc_max_frac: f64,
     pub temperature_degc: f64,
+    /// Coulombic (charge) efficiency: of the charge put in, what is stored;
+    /// the rest goes to side reactions (heat). Default 1.
+    #[serde(default = "one")]
+    pub charge_efficiency_frac: f64,
 }
 
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Electrical {
-    /// DC bus voltage held by a boost converter; absent: the battery is on the bus.
+    /// Highest DC bus voltage of the boost converter; absent: no converter,
+    /// the battery is on the bus.
     pub boost_voltage_v: Option<f64>,
-    /// Boost converter efficiency (ignored without a converter).
-    pub boost_efficiency_frac: f64,
-    /// 12 V and accessory load taken from the high-voltage bus.
+    /// Set: the converter raises the bus only as far as the machines need
+    /// (their back-EMF and inductive drop, `sqrt(3) |ω_e| |ψ_dq|`, plus this
+    /// margin), between the battery's voltage and `boost_voltage_v`, as the
+    /// Prius's does; absent: it holds `boost_voltage_v`.
+    #[serde(default)]
+    pub boost_voltage_margin_frac: Option<f64>,
+    /// Conduction loss of the converter (inductor, switch and diode) as a
+    /// series resistance in the battery current. Default 0.
+    #[serde(default)]
+    pub boost_resistance_ohm: f64,
+    /// Switching loss per ampere of battery current while boosting, at
+    /// `boost_voltage_v` (it scales with the bus voltage). Default 0.
+    #[serde(default)]
+    pub boost_switching_loss_w_per_a: f64,
+    /// Gate drive, control and ripple losses while boosting, whatever the
+    /// load (what makes the converter poor at light load). Default 0.
+    #[serde(default)]
+    pub boost_standby_w: f64,
+    /// 12 V and accessory load (DC-DC converter, electric A/C at rest) taken
+    /// from the battery's side of the converter.
     pub aux_load_w: f64,
 }
 
@@ -178,6 +257,17 @@ pub struct Control {
     /// (an extension of Fig. 4.2 for vehicles whose battery cannot carry EV
     /// mode alone).
     pub engine_start_power_w: Option<f64>,
+    /// If set: in hybrid mode the engine stops when the power demand stays
+    /// below this (and the SOC is at or above `soc_low_frac`): on/off by
+    /// demand, as the stock Prius; absent: only the SOC and braking rules of
+    /// Fig. 4.2 stop it.
+    #[serde(default)]
+    pub engine_stop_power_w: Option<f64>,
+    /// If set (and the engine has a thermal model): below this coolant
+    /// temperature the engine runs whatever the demand (warm-up: catalyst,
+    /// cabin heat), as the stock Prius does after a cold start.
+    #[serde(default)]
+    pub warmup_coolant_degc: Option<f64>,
     /// Below this speed regeneration fades out and the friction brakes take over.
     pub regen_fade_speed_mps: f64,
 }
@@ -205,5 +295,53 @@ impl Motor {
                 slew_nm_per_s: 10.0 * self.max_torque_nm,
             },
         )
+    }
+}
+
+impl Motor {
+    /// The loss map as a table over (|torque| N*m, |speed| rad/s), if the
+    /// file has one (a validated file's map always builds).
+    pub fn loss_map(&self) -> Option<blocks::Table2d> {
+        if self.loss_map_w.is_empty() {
+            return None;
+        }
+        let speeds = self.loss_map_speed_rpm.iter().map(|x| x * crate::RPM_TO_RADPS).collect();
+        blocks::Table2d::new(self.loss_map_torque_nm.clone(), speeds, &self.loss_map_w).ok()
+    }
+}
+
+impl Engine {
+    /// The lowest loaded speed (rpm): `min_loaded_speed_rpm`, else idle.
+    pub fn min_loaded_rpm(&self) -> f64 {
+        self.min_loaded_speed_rpm.unwrap_or(self.idle_speed_rpm)
+    }
+}
+
+impl Electrical {
+    /// The bus voltage the converter sets: what the machines need (`need_v`)
+    /// plus the margin, between the battery's voltage and the maximum; the
+    /// maximum without a margin; the battery's voltage without a converter.
+    pub fn bus_voltage_v(&self, need_v: f64, battery_v: f64) -> f64 {
+        match (self.boost_voltage_v, self.boost_voltage_margin_frac) {
+            (Some(max), Some(m)) => (need_v * (1.0 + m)).clamp(battery_v.min(max), max),
+            (Some(max), None) => max,
+            (None, _) => battery_v,
+        }
+    }
+
+    /// The converter's loss (W, >= 0) carrying `current_a` of battery
+    /// current (either way) from `battery_v` up to `bus_v`: conduction
+    /// always, switching and standby only while it boosts (at the battery's
+    /// voltage its high-side switch simply conducts).
+    pub fn boost_loss_w(&self, current_a: f64, battery_v: f64, bus_v: f64) -> f64 {
+        let Some(max) = self.boost_voltage_v else { return 0.0 };
+        let i = current_a.abs();
+        let boosting = bus_v > battery_v + 1.0;
+        let conduction = self.boost_resistance_ohm * i * i;
+        if boosting {
+            conduction + self.boost_switching_loss_w_per_a * i * bus_v / max + self.boost_standby_w
+        } else {
+            conduction
+        }
     }
 }

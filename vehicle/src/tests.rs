@@ -195,8 +195,10 @@ fn every_rejected_value_names_key_and_value() {
         ("battery", "soc_min_frac", "0.95", "battery.soc_min_frac"),
         ("battery", "soc_max_frac", "1.5", "battery.soc_max_frac"),
         ("battery", "temperature_degc", "200.0", "battery.temperature_degc"),
-        ("electrical", "boost_efficiency_frac", "1.2", "electrical.boost_efficiency_frac"),
         ("electrical", "aux_load_w", "-1.0", "electrical.aux_load_w"),
+        ("battery", "charge_efficiency_frac", "1.5", "battery.charge_efficiency_frac"),
+        ("gears", "mesh_efficiency_frac", "0.5", "gears.mesh_efficiency_frac"),
+        ("engine", "start_fuel_g", "20.0", "engine.start_fuel_g"),
         ("brakes", "max_wheel_torque_nm", "0.0", "brakes.max_wheel_torque_nm"),
         ("control", "soc_low_frac", "0.75", "control.soc_low_frac"),
         ("control", "soc_high_frac", "0.95", "control.soc_high_frac"),
@@ -239,4 +241,43 @@ fn gear_mesh_message_explains() {
     let e = err(&t);
     assert!(e.message.contains("cannot mesh"), "{e}");
     assert!(e.message.contains("22 + 2 x 23 = 68"), "{e}");
+}
+
+#[test]
+fn the_boost_converter_boosts_only_as_far_as_the_machines_need_and_loses_accordingly() {
+    let prius = Vehicle::load(&vehicles_dir().join("prius-2010.toml")).unwrap();
+    let el = &prius.spec.electrical;
+    // at rest the bus is the battery; the need plus its 20 % margin; at most 650 V
+    assert_eq!(el.bus_voltage_v(0.0, 210.0), 210.0);
+    assert!((el.bus_voltage_v(300.0, 210.0) - 360.0).abs() < 1e-9);
+    assert_eq!(el.bus_voltage_v(1000.0, 210.0), 650.0);
+    // passing through: conduction only (25 mOhm at 100 A: 250 W)
+    assert!((el.boost_loss_w(100.0, 210.0, 210.0) - 250.0).abs() < 1e-9);
+    // boosting to 650 V: plus 2 W/A of switching and 40 W of standby
+    assert!((el.boost_loss_w(-100.0, 210.0, 650.0) - 490.0).abs() < 1e-9);
+    // light load is where it is poor: 2 kW through it loses over 3 %
+    let i = 2000.0 / 210.0;
+    assert!(el.boost_loss_w(i, 210.0, 650.0) / 2000.0 > 0.03);
+    // the seed vehicle has no converter
+    let seed = Vehicle::load(&vehicles_dir().join("seed-2013.toml")).unwrap();
+    assert_eq!(seed.spec.electrical.boost_loss_w(100.0, 360.0, 360.0), 0.0);
+    assert_eq!(seed.spec.electrical.bus_voltage_v(500.0, 360.0), 360.0);
+}
+
+#[test]
+fn new_loss_keys_are_checked() {
+    let prius = std::fs::read_to_string(vehicles_dir().join("prius-2010.toml")).unwrap();
+    for (section, key, value, want) in [
+        ("gears", "mesh_efficiency_frac", "1.2", "gears.mesh_efficiency_frac"),
+        ("battery", "charge_efficiency_frac", "0.2", "battery.charge_efficiency_frac"),
+        ("engine", "start_fuel_g", "-1.0", "engine.start_fuel_g"),
+        ("engine", "min_loaded_speed_rpm", "100.0", "engine.min_loaded_speed_rpm"),
+        ("electrical", "boost_resistance_ohm", "-0.1", "electrical.boost_resistance_ohm"),
+        ("electrical", "boost_voltage_margin_frac", "3.0", "electrical.boost_voltage_margin_frac"),
+        ("mg2", "loss_map_torque_nm", "[0.0, 5.0]", "mg2.loss_map_w"),
+        ("control", "engine_stop_power_w", "9000.0", "control.engine_stop_power_w"),
+    ] {
+        let e = err(&with(&prius, section, key, value));
+        assert_eq!(e.key.as_deref(), Some(want), "{section}.{key} = {value}: {e}");
+    }
 }

@@ -115,6 +115,7 @@ fn check_motor(c: &Check, name: &str, m: &Motor) -> R {
     c.range(&k("inverter_switching_loss_w_per_a"), m.inverter_switching_loss_w_per_a, 0.0, 100.0)?;
     // the plant's inverter runs at 10 kHz; a loop faster than ~1.5 kHz would not be stable there
     c.range(&k("current_loop_bandwidth_hz"), m.current_loop_bandwidth_hz, 10.0, 1500.0)?;
+    check_loss_map(c, name, m)?;
     // the torque must be reachable within the current limit (q current only)
     let iq = m.max_torque_nm / (1.5 * m.pole_pairs_count as f64 * m.pm_flux_linkage_wb);
     if iq > m.max_current_a {
@@ -125,6 +126,52 @@ fn check_motor(c: &Check, name: &str, m: &Motor) -> R {
                 m.max_torque_nm, m.max_current_a
             ),
         ));
+    }
+    Ok(())
+}
+
+/// A machine's loss map: all three keys or none, one row per torque, one
+/// value per speed, losses of 0 to 100 kW on axes that rise.
+fn check_loss_map(c: &Check, name: &str, m: &Motor) -> R {
+    let k = |s: &str| format!("{name}.{s}");
+    let given = [m.loss_map_speed_rpm.is_empty(), m.loss_map_torque_nm.is_empty(), m.loss_map_w.is_empty()];
+    if given.iter().all(|x| *x) {
+        return Ok(());
+    }
+    if given.iter().any(|x| *x) {
+        return Err(c.fail(
+            &k("loss_map_w"),
+            "a loss map needs all three of `loss_map_speed_rpm`, `loss_map_torque_nm` and `loss_map_w`".into(),
+        ));
+    }
+    c.each(&k("loss_map_speed_rpm"), &m.loss_map_speed_rpm, |x| (0.0..=50_000.0).contains(&x), "between 0 and 50000")?;
+    c.each(&k("loss_map_torque_nm"), &m.loss_map_torque_nm, |x| (0.0..=5000.0).contains(&x), "between 0 and 5000")?;
+    if m.loss_map_w.len() != m.loss_map_torque_nm.len() {
+        return Err(c.fail(
+            &k("loss_map_w"),
+            format!(
+                "has {} rows but `{name}.loss_map_torque_nm` has {} points; give one row per torque",
+                m.loss_map_w.len(),
+                m.loss_map_torque_nm.len()
+            ),
+        ));
+    }
+    for (i, row) in m.loss_map_w.iter().enumerate() {
+        if row.len() != m.loss_map_speed_rpm.len() {
+            return Err(c.fail(
+                &k("loss_map_w"),
+                format!(
+                    "row {i} has {} values but `{name}.loss_map_speed_rpm` has {} points",
+                    row.len(),
+                    m.loss_map_speed_rpm.len()
+                ),
+            ));
+        }
+        c.each(&k("loss_map_w"), row, |x| (0.0..=100_000.0).contains(&x), "between 0 and 100000 W")?;
+    }
+    let speeds: Vec<f64> = m.loss_map_speed_rpm.clone();
+    if let Err(e) = blocks::Table2d::new(m.loss_map_torque_nm.clone(), speeds, &m.loss_map_w) {
+        return Err(c.fail(&k("loss_map_w"), format!("is not a table: {e} (the axes must rise)")));
     }
     Ok(())
 }
@@ -167,6 +214,7 @@ fn check_body_and_gears(c: &Check<'_>, s: &VehicleSpec) -> R {
     c.range("gears.ps_sun_inertia_kgm2", g.ps_sun_inertia_kgm2, 0.0, 10.0)?;
     c.range("gears.msr_sun_inertia_kgm2", g.msr_sun_inertia_kgm2, 0.0, 10.0)?;
     c.range("gears.driveline_drag_nm_per_radps", g.driveline_drag_nm_per_radps, 0.0, 1.0)?;
+    c.range("gears.mesh_efficiency_frac", g.mesh_efficiency_frac, 0.8, 1.0)?;
     Ok(())
 }
 
@@ -221,6 +269,19 @@ fn check_engine(c: &Check<'_>, s: &VehicleSpec) -> R {
     check_bsfc(c, e)?;
     c.range("engine.fuel_lhv_j_per_kg", e.fuel_lhv_j_per_kg, 1e7, 1.5e8)?;
     c.range("engine.fuel_density_kg_per_l", e.fuel_density_kg_per_l, 0.5, 1.1)?;
+    c.range("engine.start_fuel_g", e.start_fuel_g, 0.0, 10.0)?;
+    if let Some(t) = &e.thermal {
+        c.positive("engine.thermal.heat_capacity_j_per_k", t.heat_capacity_j_per_k, 1e7)?;
+        c.range("engine.thermal.heat_to_engine_frac", t.heat_to_engine_frac, 0.0, 1.0)?;
+        c.range("engine.thermal.heat_loss_w_per_k", t.heat_loss_w_per_k, 0.0, 1e5)?;
+        c.range("engine.thermal.warm_degc", t.warm_degc, 0.0, 150.0)?;
+        c.range("engine.thermal.ambient_degc", t.ambient_degc, -40.0, 50.0)?;
+        c.below("engine.thermal.ambient_degc", t.ambient_degc, "engine.thermal.warm_degc", t.warm_degc)?;
+        c.range("engine.thermal.cold_friction_factor", t.cold_friction_factor, 1.0, 5.0)?;
+    }
+    if let Some(w) = e.min_loaded_speed_rpm {
+        c.range("engine.min_loaded_speed_rpm", w, e.idle_speed_rpm, e.max_speed_rpm)?;
+    }
     Ok(())
 }
 
@@ -299,6 +360,7 @@ fn check_battery_and_electrical(c: &Check<'_>, s: &VehicleSpec) -> R {
     c.range("battery.soc_max_frac", bat.soc_max_frac, 0.0, 1.0)?;
     c.below("battery.soc_min_frac", bat.soc_min_frac, "battery.soc_max_frac", bat.soc_max_frac)?;
     c.range("battery.temperature_degc", bat.temperature_degc, -40.0, 80.0)?;
+    c.range("battery.charge_efficiency_frac", bat.charge_efficiency_frac, 0.5, 1.0)?;
 
     let el = &s.electrical;
     if let Some(v) = el.boost_voltage_v {
@@ -308,7 +370,12 @@ fn check_battery_and_electrical(c: &Check<'_>, s: &VehicleSpec) -> R {
             return Err(c.fail("electrical.boost_voltage_v", format!("{v} must be above the battery's highest open-circuit voltage ({max_ocv}): a boost converter only steps up")));
         }
     }
-    c.range("electrical.boost_efficiency_frac", el.boost_efficiency_frac, 0.5, 1.0)?;
+    if let Some(m) = el.boost_voltage_margin_frac {
+        c.range("electrical.boost_voltage_margin_frac", m, 0.0, 1.0)?;
+    }
+    c.range("electrical.boost_resistance_ohm", el.boost_resistance_ohm, 0.0, 1.0)?;
+    c.range("electrical.boost_switching_loss_w_per_a", el.boost_switching_loss_w_per_a, 0.0, 100.0)?;
+    c.range("electrical.boost_standby_w", el.boost_standby_w, 0.0, 5000.0)?;
     c.range("electrical.aux_load_w", el.aux_load_w, 0.0, 20_000.0)?;
 
     c.positive("brakes.max_wheel_torque_nm", s.brakes.max_wheel_torque_nm, 100_000.0)?;
@@ -361,6 +428,14 @@ fn check_control(c: &Check<'_>, s: &VehicleSpec) -> R {
     c.range("control.engine_min_power_w", ct.engine_min_power_w, 0.0, 1e6)?;
     if let Some(p) = ct.engine_start_power_w {
         c.positive("control.engine_start_power_w", p, 2e6)?;
+    }
+    if let Some(t) = ct.warmup_coolant_degc {
+        c.range("control.warmup_coolant_degc", t, -40.0, 150.0)?;
+    }
+    if let Some(stop) = ct.engine_stop_power_w {
+        c.range("control.engine_stop_power_w", stop, 0.0, 2e6)?;
+        let start = ct.engine_start_power_w.unwrap_or(f64::INFINITY);
+        c.below("control.engine_stop_power_w", stop, "control.engine_start_power_w", start)?;
     }
     c.range("control.regen_fade_speed_mps", ct.regen_fade_speed_mps, 0.0, 20.0)?;
     Ok(())

@@ -7,6 +7,7 @@ mod replay;
 mod report;
 mod run;
 mod swap;
+mod validate;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -30,6 +31,7 @@ pub fn main() -> ExitCode {
         Command::Compare(a) => run::compare(a),
         Command::Report(a) => report::report(&a.dir, a.vs.as_deref(), a.format.into()),
         Command::Swap(a) => swap::swap(a),
+        Command::Validate { network, vehicle, out, quiet } => validate::validate(network, vehicle, out, quiet),
         Command::Replay(a) => replay::replay(a),
         Command::Bench(Bench::Network { network, o, runs }) => bench::network(network, o, runs),
         Command::Bench(Bench::Latency(a)) => bench::latency(a),
@@ -57,6 +59,7 @@ fn overrides(o: &CommonArgs, csv: bool) -> Overrides {
         raster_ms: o.raster_ms,
         initial_soc_frac: o.initial_soc,
         spin_us: o.spin_us,
+        cold_start: o.cold_start,
         csv,
         ..Overrides::default()
     }

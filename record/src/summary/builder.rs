@@ -43,6 +43,8 @@ fn reason_name(r: u32) -> &'static str {
         start_reason::SOC_LOW => "soc_low_and_torque_request",
         start_reason::SOC_EMERGENCY => "soc_emergency",
         start_reason::POWER_DEMAND => "power_demand",
+        start_reason::EV_SPEED => "ev_speed",
+        start_reason::WARM_UP => "warm_up",
         start_reason::ECMS => "ecms_cost",
         _ => "none",
     }

@@ -1,0 +1,161 @@
+//! `launch validate`: the reference cycles, model against the dynamometer.
+//!
+//! Runs (in this process, bit-identical to the network) the FTP's three
+//! bags and the HWFET, SOC-corrects each, weights the FTP per 40 CFR 600
+//! (cold UDDS 0.43, hot UDDS 0.57, the hot UDDS being the hot 505 s plus the
+//! cold run's stabilised bag 2), and prints one table with its references.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use serde::Serialize;
+
+use super::{create_dir, show_progress};
+use crate::Failure;
+use crate::spec::{Output, Overrides, RunSpec};
+use record::Summary;
+
+/// The FTP's first bag (cold transient) and its hot repeat: 505 s.
+const BAG_505_S: f64 = 505.0;
+
+/// One line of the table.
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    pub metric: String,
+    pub model: f64,
+    pub unit: String,
+    /// The reference range (lo, hi), if there is one.
+    pub reference: Option<(f64, f64)>,
+    pub source: String,
+    pub within: Option<bool>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Validation {
+    pub vehicle: String,
+    pub rows: Vec<Row>,
+}
+
+fn run(network: &Path, o: &Overrides, dir: &Path, quiet: bool) -> Result<Summary, Failure> {
+    let spec = RunSpec::resolve(network, o)?;
+    create_dir(dir)?;
+    let out = Output { dir: dir.to_path_buf(), progress: show_progress(quiet) };
+    crate::inprocess::run_in_process(&spec, &out)
+}
+
+/// SOC-corrected fuel (g) and distance (mi) of a run.
+fn fuel_mi(s: &Summary) -> (f64, f64) {
+    (s.soc_corrected_fuel_g, s.distance_mi)
+}
+
+fn mpg(fuel_g: f64, mi: f64, density_kg_per_l: f64) -> f64 {
+    let gal = fuel_g / 1000.0 / density_kg_per_l / 3.785_411_784;
+    mi / gal
+}
+
+pub fn validate(
+    network: PathBuf,
+    vehicle: Option<PathBuf>,
+    out: Option<PathBuf>,
+    quiet: bool,
+) -> Result<ExitCode, Failure> {
+    let base = Overrides { vehicle: vehicle.clone(), ..Overrides::default() };
+    let name = RunSpec::resolve(&network, &base)?.vehicle.name().to_string();
+    let dir = out.unwrap_or_else(|| PathBuf::from("out").join(format!("validate-{name}")));
+    create_dir(&dir)?;
+    let udds = |cold, duration| Overrides {
+        cycle: Some("udds".into()),
+        cold_start: cold,
+        duration_s: duration,
+        ..base.clone()
+    };
+    let bag1 = run(&network, &udds(true, Some(BAG_505_S)), &dir.join("ftp-bag1-cold"), quiet)?;
+    let cold = run(&network, &udds(true, None), &dir.join("ftp-cold-udds"), quiet)?;
+    let bag3 = run(&network, &udds(false, Some(BAG_505_S)), &dir.join("ftp-bag3-hot"), quiet)?;
+    let hwfet = run(&network, &Overrides { cycle: Some("hwfet".into()), ..base.clone() }, &dir.join("hwfet"), quiet)?;
+    let rho = RunSpec::resolve(&network, &base)?.vehicle.spec.engine.fuel_density_kg_per_l;
+
+    let (f1, d1) = fuel_mi(&bag1);
+    let (fc, dc) = fuel_mi(&cold);
+    let (f3, d3) = fuel_mi(&bag3);
+    let (f2, d2) = (fc - f1, dc - d1);
+    let cold_mpg = mpg(fc, dc, rho);
+    let hot_mpg = mpg(f3 + f2, d3 + d2, rho);
+    let ftp = 1.0 / (0.43 / cold_mpg + 0.57 / hot_mpg);
+    let (fh, dh) = fuel_mi(&hwfet);
+    let hwfet_mpg = mpg(fh, dh, rho);
+
+    let within5 = |x: f64, r: f64| (x, Some((0.95 * r, 1.05 * r)));
+    let share = |s: &Summary| 100.0 * (s.time_share.engine_idle_frac + s.time_share.engine_power_frac);
+    let closure =
+        100.0 * [&bag1, &cold, &bag3, &hwfet].iter().map(|s| s.energy_audit.closure_error_frac).fold(0.0, f64::max);
+    let violations = [&cold, &bag3, &hwfet].iter().map(|s| s.trace_violation_s).sum::<f64>();
+    let a = &cold.energy_audit;
+    let engine_eff = 100.0 * a.engine_fuelled_work_j / (a.fuel_chemical_j - a.losses.engine_start_fuel_j).max(1.0);
+    let mg_eff = |abs_j: f64, loss_j: f64| 100.0 * abs_j / (abs_j + loss_j).max(1.0);
+    let epa = "EPA label 51/48 mpg by the 2008 label formulas (40 CFR 600.210-08); Argonne's models: within 5 %";
+    let mut rows = Vec::new();
+    let mut push = |metric: &str, (model, reference): (f64, Option<(f64, f64)>), unit: &str, source: &str| {
+        let within = reference.map(|(lo, hi)| (lo..=hi).contains(&model));
+        rows.push(Row { metric: metric.into(), model, unit: unit.into(), reference, source: source.into(), within });
+    };
+    push("FTP (cold start, weighted), SOC-corrected", within5(ftp, 72.2), "mpg", epa);
+    push("HWFET, SOC-corrected", within5(hwfet_mpg, 69.2), "mpg", epa);
+    push("  cold UDDS (bags 1+2)", (cold_mpg, None), "mpg", "this model");
+    push("  hot UDDS (bags 3+2)", (hot_mpg, None), "mpg", "this model");
+    push(
+        "engine fuelled, cold UDDS",
+        (share(&cold), Some((35.0, 60.0))),
+        "% of time",
+        "the stock car's on/off (issue 12's range)",
+    );
+    push("engine starts, cold UDDS", (cold.engine_start_count as f64, None), "", "this model");
+    push(
+        "engine efficiency when fuelled, cold UDDS",
+        (engine_eff, Some((30.0, 38.5))),
+        "%",
+        "2ZR-FXE peak 38 % (Toyota); mean below it",
+    );
+    let (m1a, m1l) = (a.mg1_shaft_abs_j, a.losses.mg1_j);
+    let (m2a, m2l) = (a.mg2_shaft_abs_j, a.losses.mg2_j);
+    push(
+        "MG1 + inverter efficiency, cold UDDS",
+        (mg_eff(m1a, m1l), Some((80.0, 92.0))),
+        "%",
+        "ORNL/TM-2010/253 maps over UDDS points",
+    );
+    push(
+        "MG2 + inverter efficiency, cold UDDS",
+        (mg_eff(m2a, m2l), Some((85.0, 92.0))),
+        "%",
+        "ORNL/TM-2010/253; report Fig. 5.11 (close to 85 %)",
+    );
+    push("energy audit closure, worst run", (closure, Some((0.0, 0.1))), "% of fuel", "every source and sink booked");
+    push("trace violations", (violations, Some((0.0, 0.0))), "s", "40 CFR 86.115: +-2 mph, +-1 s");
+    let v = Validation { vehicle: name, rows };
+    print!("{}", table(&v));
+    let json = serde_json::to_string_pretty(&v).map_err(|e| Failure::runtime(e.to_string()))?;
+    std::fs::write(dir.join("validate.json"), json)
+        .map_err(|e| Failure::runtime(format!("{}: {e}", dir.join("validate.json").display())))?;
+    println!("  written      {}", dir.join("validate.json").display());
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn table(v: &Validation) -> String {
+    let mut s = format!("  vehicle      {}\n", v.vehicle);
+    s += &format!("  {:<44} {:>9}  {:<15} {:<4} {}\n", "", "model", "reference", "", "source");
+    for r in &v.rows {
+        let reference = match r.reference {
+            Some((lo, hi)) if lo == hi => format!("{lo:.1}"),
+            Some((lo, hi)) => format!("{lo:.1}-{hi:.1}"),
+            None => String::new(),
+        };
+        let ok = match r.within {
+            Some(true) => "ok",
+            Some(false) => "OFF",
+            None => "",
+        };
+        s += &format!("  {:<44} {:>9.2}  {:<15} {:<4} {} {}\n", r.metric, r.model, reference, ok, r.unit, r.source);
+    }
+    s
+}
