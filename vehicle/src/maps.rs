@@ -69,7 +69,8 @@ pub struct OptimalLine {
 
 impl OptimalLine {
     pub fn compute(maps: &EngineMaps, e: &Engine) -> Result<OptimalLine, blocks::TableError> {
-        let lo = e.idle_speed_rpm * RPM_TO_RADPS;
+        // no lugging: the loaded engine turns at least its loaded floor
+        let lo = e.min_loaded_rpm() * RPM_TO_RADPS;
         let hi = e.max_speed_rpm * RPM_TO_RADPS;
         const N_SPEED: usize = 240;
         let speeds: Vec<f64> = (0..N_SPEED).map(|i| lo + (hi - lo) * i as f64 / (N_SPEED - 1) as f64).collect();

@@ -68,11 +68,11 @@ fn optimal_line_is_monotone_and_near_the_best_point() {
         let ol = &v.optimal_line;
         let ys = ol.speed_radps.ys();
         assert!(ys.windows(2).all(|w| w[1] >= w[0]), "{f}: speed must not fall as power rises");
-        // at every power the line's point burns no more than 2 % above any other feasible speed
+        // at every power the line's point burns no more than 2 % above any other feasible speed (above the loaded floor)
         for &p in &ol.speed_radps.xs()[1..] {
             let w = ol.speed_for_power_radps(p);
             let f_line = v.engine_maps.fuel_rate_gps(w, p / w);
-            let lo = v.spec.engine.idle_speed_rpm * RPM_TO_RADPS;
+            let lo = v.spec.engine.min_loaded_rpm() * RPM_TO_RADPS;
             let hi = v.spec.engine.max_speed_rpm * RPM_TO_RADPS;
             for i in 0..100 {
                 let w2 = lo + (hi - lo) * i as f64 / 99.0;
@@ -280,4 +280,17 @@ fn new_loss_keys_are_checked() {
         let e = err(&with(&prius, section, key, value));
         assert_eq!(e.key.as_deref(), Some(want), "{section}.{key} = {value}: {e}");
     }
+}
+
+#[test]
+fn the_optimal_line_keeps_the_loaded_engine_above_its_floor() {
+    let prius = Vehicle::load(&vehicles_dir().join("prius-2010.toml")).unwrap();
+    let floor = prius.spec.engine.min_loaded_speed_rpm.unwrap() * RPM_TO_RADPS;
+    assert!(floor > prius.spec.engine.idle_speed_rpm * RPM_TO_RADPS);
+    for p in [0.0, 1000.0, 3000.0, 8000.0, 20_000.0] {
+        assert!(prius.optimal_line.speed_for_power_radps(p) >= floor - 1e-9, "{p} W");
+    }
+    // without a floor the line may start at idle
+    let seed = Vehicle::load(&vehicles_dir().join("seed-2013.toml")).unwrap();
+    assert_eq!(seed.optimal_line.min_speed_radps, seed.spec.engine.idle_speed_rpm * RPM_TO_RADPS);
 }
