@@ -182,6 +182,14 @@ pub struct RunArgs {
     /// Also write the figures and report.html (as `launch report`).
     #[arg(long)]
     pub report: bool,
+    /// The FTP's fuel economy: this run is its cold UDDS (the cycle must be
+    /// `udds`, whole; the engine starts cold), and its bag 1 (the first
+    /// 505 s, cold) and bag 3 (505 s warm) run in this process beside it,
+    /// into DIR/ftp-bag1-cold and DIR/ftp-bag3-hot; the summary gains the
+    /// bag-weighted figure (0.43 cold, 0.57 hot, per 40 CFR 600), each bag
+    /// SOC-corrected.
+    #[arg(long)]
+    pub ftp: bool,
     /// Pace the ticks at 1 kHz of wall clock (as `mode = "realtime"` in the
     /// network file): a frame late by the next tick's deadline is a miss and
     /// its unit's last frame is held; the summary gives misses per unit and

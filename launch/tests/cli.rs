@@ -283,4 +283,18 @@ fn validate_puts_the_prius_within_its_dynamometer_figures() {
     for run in ["ftp-bag1-cold", "ftp-cold-udds", "ftp-bag3-hot", "hwfet"] {
         assert!(d.join(run).join("record.mf4").is_file(), "{run}");
     }
+    // `launch run --ftp` gives the same figure in its summary
+    let r = d.join("run-ftp");
+    let args = ["run", &network(), "--vehicle", "vehicles/prius-2010.toml", "--in-process", "--ftp", "-q", "--out"];
+    let out = launch(&[&args[..], &[r.to_str().unwrap()]].concat());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("FTP "));
+    let s = common::summary(&r);
+    let f = s.ftp.expect("the summary has the FTP");
+    assert_eq!(f.ftp_mpg, ftp, "one computation");
+    assert!(f.cold_udds_mpg < f.hot_udds_mpg);
+    // the FTP is the whole UDDS: anything else is refused
+    let out =
+        launch(&["run", &network(), "--in-process", "--ftp", "--duration", "100", "-q", "--out", r.to_str().unwrap()]);
+    assert_rejected(&out, "--ftp", &["whole UDDS"]);
 }

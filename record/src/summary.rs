@@ -3,6 +3,7 @@
 
 mod builder;
 
+use builder::L_PER_US_GALLON;
 pub use builder::{SummaryBuilder, fault_name};
 
 use std::collections::BTreeMap;
@@ -245,6 +246,56 @@ pub struct Summary {
     /// A real-time run's deadline misses and tick lateness.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub realtime: Option<RealtimeSummary>,
+    /// The FTP's bag-weighted fuel economy, when asked for (`--ftp`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ftp: Option<Ftp>,
+}
+
+/// The FTP's fuel economy (40 CFR 600.113): bag 1 is the cold UDDS's first
+/// 505 s, bag 2 the rest of it, bag 3 the first 505 s again with the engine
+/// warm; the cold UDDS is bags 1 + 2, the hot UDDS bags 3 + 2, weighted
+/// 0.43 / 0.57 in fuel per distance. Every bag's fuel is SOC-corrected.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+pub struct Ftp {
+    pub bag1_fuel_g: f64,
+    pub bag1_mi: f64,
+    pub bag2_fuel_g: f64,
+    pub bag2_mi: f64,
+    pub bag3_fuel_g: f64,
+    pub bag3_mi: f64,
+    pub cold_udds_mpg: f64,
+    pub hot_udds_mpg: f64,
+    pub ftp_mpg: f64,
+}
+
+/// Weight of the cold UDDS in the FTP.
+pub const FTP_COLD_WEIGHT: f64 = 0.43;
+
+impl Ftp {
+    /// From the runs of bag 1 (cold, 505 s), the whole cold UDDS and bag 3
+    /// (warm, 505 s); `fuel_density_kg_per_l` turns grams into gallons.
+    pub fn from_runs(bag1: &Summary, cold_udds: &Summary, bag3: &Summary, fuel_density_kg_per_l: f64) -> Ftp {
+        let mpg =
+            |g: f64, mi: f64| if g > 0.0 { mi / (g / 1000.0 / fuel_density_kg_per_l / L_PER_US_GALLON) } else { 0.0 };
+        let (f1, d1) = (bag1.soc_corrected_fuel_g, bag1.distance_mi);
+        let (f2, d2) = (cold_udds.soc_corrected_fuel_g - f1, cold_udds.distance_mi - d1);
+        let (f3, d3) = (bag3.soc_corrected_fuel_g, bag3.distance_mi);
+        let cold = mpg(f1 + f2, d1 + d2);
+        let hot = mpg(f3 + f2, d3 + d2);
+        let ftp =
+            if cold > 0.0 && hot > 0.0 { 1.0 / (FTP_COLD_WEIGHT / cold + (1.0 - FTP_COLD_WEIGHT) / hot) } else { 0.0 };
+        Ftp {
+            bag1_fuel_g: f1,
+            bag1_mi: d1,
+            bag2_fuel_g: f2,
+            bag2_mi: d2,
+            bag3_fuel_g: f3,
+            bag3_mi: d3,
+            cold_udds_mpg: cold,
+            hot_udds_mpg: hot,
+            ftp_mpg: ftp,
+        }
+    }
 }
 
 /// One unit's deadline misses in a real-time run.
@@ -429,6 +480,15 @@ impl Summary {
             ),
         );
         row("engine", format!("{} starts, {} clutch events", self.engine_start_count, self.clutch_event_count));
+        if let Some(f) = &self.ftp {
+            row(
+                "FTP",
+                format!(
+                    "{:.1} mpg bag-weighted, SOC-corrected  (cold UDDS {:.1}, hot UDDS {:.1} mpg; 40 CFR 600)",
+                    f.ftp_mpg, f.cold_udds_mpg, f.hot_udds_mpg
+                ),
+            );
+        }
         row(
             "energy",
             format!(

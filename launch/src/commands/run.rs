@@ -17,15 +17,23 @@ pub fn run(a: RunArgs) -> Result<ExitCode, Failure> {
         rt_priority: a.priority,
         ..overrides(&a.o, a.csv)
     };
+    let o = if a.ftp { Overrides { cold_start: true, ..o } } else { o };
     let spec = RunSpec::resolve(&a.network, &o)?;
+    if a.ftp {
+        check_ftp(&spec)?;
+    }
     let dir = a.out.unwrap_or_else(|| default_out(&a.network, "", &spec));
     create_dir(&dir)?;
     let out = Output { dir: dir.clone(), progress: show_progress(a.quiet) };
-    let summary = if a.in_process {
+    let mut summary = if a.in_process {
         crate::inprocess::run_in_process(&spec, &out)?
     } else {
         crate::supervise::run_network(&spec, &out, &stop_flag())?
     };
+    if a.ftp {
+        summary.ftp = Some(ftp_bags(&a.network, &o, &dir, &summary, a.quiet, a.in_process)?);
+        record::summary::write_json(&dir, &summary)?;
+    }
     print!("{}", summary.table());
     for line in swapped_lines(&spec, &summary) {
         println!("  {:<12} {line}", "swapped");
@@ -62,3 +70,53 @@ fn swapped_lines(spec: &RunSpec, summary: &record::Summary) -> Vec<String> {
         })
         .collect()
 }
+
+/// `--ftp` runs the FTP: its cold UDDS must be the whole UDDS.
+fn check_ftp(spec: &RunSpec) -> Result<(), Failure> {
+    let udds = driver::Cycle::udds().map_err(|e| Failure::Input(e.to_string()))?;
+    let whole = spec.ticks == (udds.duration_s() * bus::TICKS_PER_S as f64).round() as u64;
+    if spec.realtime {
+        return Err(Failure::Input("--ftp: the FTP's bags run in lockstep; leave out --realtime".into()));
+    }
+    if spec.cycle_source != "udds" || !whole {
+        return Err(Failure::Input(format!(
+            "--ftp: the FTP is the whole UDDS from a cold start; this run is {} over {:.1} s (give --cycle udds and no --duration)",
+            spec.cycle_source,
+            spec.ticks as f64 / bus::TICKS_PER_S as f64
+        )));
+    }
+    Ok(())
+}
+
+/// Bags 1 and 3 of the FTP beside its cold UDDS (`cold`), run as it was (in
+/// this process, or as the network with its swaps), and the bag-weighted
+/// figure.
+pub fn ftp_bags(
+    network: &std::path::Path,
+    o: &Overrides,
+    dir: &std::path::Path,
+    cold: &record::Summary,
+    quiet: bool,
+    in_process: bool,
+) -> Result<record::summary::Ftp, Failure> {
+    let bag = |cold_start: bool, name: &str| -> Result<record::Summary, Failure> {
+        let bo =
+            Overrides { cycle: Some("udds".into()), duration_s: Some(FTP_BAG_S), cold_start, csv: false, ..o.clone() };
+        let spec = RunSpec::resolve(network, &bo)?;
+        let d = dir.join(name);
+        create_dir(&d)?;
+        let out = Output { dir: d, progress: show_progress(quiet) };
+        if in_process {
+            crate::inprocess::run_in_process(&spec, &out)
+        } else {
+            crate::supervise::run_network(&spec, &out, &stop_flag())
+        }
+    };
+    let bag1 = bag(true, "ftp-bag1-cold")?;
+    let bag3 = bag(false, "ftp-bag3-hot")?;
+    let density = RunSpec::resolve(network, o)?.vehicle.spec.engine.fuel_density_kg_per_l;
+    Ok(record::summary::Ftp::from_runs(&bag1, cold, &bag3, density))
+}
+
+/// The FTP's first bag (cold transient) and its hot repeat: 505 s.
+pub const FTP_BAG_S: f64 = 505.0;

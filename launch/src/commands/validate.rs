@@ -15,8 +15,7 @@ use crate::Failure;
 use crate::spec::{Output, Overrides, RunSpec};
 use record::Summary;
 
-/// The FTP's first bag (cold transient) and its hot repeat: 505 s.
-const BAG_505_S: f64 = 505.0;
+use super::run::FTP_BAG_S;
 
 /// One line of the table.
 #[derive(Debug, Clone, Serialize)]
@@ -69,19 +68,14 @@ pub fn validate(
         duration_s: duration,
         ..base.clone()
     };
-    let bag1 = run(&network, &udds(true, Some(BAG_505_S)), &dir.join("ftp-bag1-cold"), quiet)?;
+    let bag1 = run(&network, &udds(true, Some(FTP_BAG_S)), &dir.join("ftp-bag1-cold"), quiet)?;
     let cold = run(&network, &udds(true, None), &dir.join("ftp-cold-udds"), quiet)?;
-    let bag3 = run(&network, &udds(false, Some(BAG_505_S)), &dir.join("ftp-bag3-hot"), quiet)?;
+    let bag3 = run(&network, &udds(false, Some(FTP_BAG_S)), &dir.join("ftp-bag3-hot"), quiet)?;
     let hwfet = run(&network, &Overrides { cycle: Some("hwfet".into()), ..base.clone() }, &dir.join("hwfet"), quiet)?;
     let rho = RunSpec::resolve(&network, &base)?.vehicle.spec.engine.fuel_density_kg_per_l;
 
-    let (f1, d1) = fuel_mi(&bag1);
-    let (fc, dc) = fuel_mi(&cold);
-    let (f3, d3) = fuel_mi(&bag3);
-    let (f2, d2) = (fc - f1, dc - d1);
-    let cold_mpg = mpg(fc, dc, rho);
-    let hot_mpg = mpg(f3 + f2, d3 + d2, rho);
-    let ftp = 1.0 / (0.43 / cold_mpg + 0.57 / hot_mpg);
+    let f = record::summary::Ftp::from_runs(&bag1, &cold, &bag3, rho);
+    let (cold_mpg, hot_mpg, ftp) = (f.cold_udds_mpg, f.hot_udds_mpg, f.ftp_mpg);
     let (fh, dh) = fuel_mi(&hwfet);
     let hwfet_mpg = mpg(fh, dh, rho);
 

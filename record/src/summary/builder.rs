@@ -9,7 +9,7 @@ use vehicle::{EnergyAudit, MPH_TO_MPS, Vehicle};
 use super::{CHARGE_PATH_EFFICIENCY, EnergyAuditSummary, RunInfo, StartEvent, Summary, TimeShare};
 
 const M_PER_MILE: f64 = 1609.344;
-const L_PER_US_GALLON: f64 = 3.785_411_784;
+pub(crate) const L_PER_US_GALLON: f64 = 3.785_411_784;
 
 /// Accumulates the summary tick by tick.
 #[derive(Debug, Clone)]
@@ -240,6 +240,7 @@ impl SummaryBuilder {
             fault_ticks,
             energy_audit: EnergyAuditSummary::from_audit(audit),
             realtime: None,
+            ftp: None,
         }
     }
 }
