@@ -244,11 +244,7 @@ impl Controller for HvcEcu {
         let w_hi = ((g_max - r.k2 * s.mg2_speed_radps) / r.k1).min(self.max_engine_radps).max(w_lo);
         let dis_lim = self.battery_margin * s.battery_discharge_limit_w;
         let chg_lim = self.battery_margin * s.battery_charge_limit_w;
-        // the warm-up ends once the engine has reached its temperature (and
-        // stays ended: a warm engine cooling a little at a stop is not cold)
-        let warmup_degc = v.spec.control.warmup_coolant_degc;
-        self.warmed_up |= warmup_degc.is_none_or(|t| s.engine_coolant_temperature_degc >= t);
-        let engine_cold = !self.warmed_up;
+        let engine_cold = self.engine_cold(s);
         let engine_wanted = self.ecms_wants_engine(s, torque_req, (w_lo, w_hi), (dis_lim, chg_lim));
         self.modes.handle(&Conditions {
             dt_s: TICK_S,
@@ -379,6 +375,15 @@ impl HvcEcu {
             None => 0.0,
         };
         t_g - self.mg1_inertia_kgm2 * a_g
+    }
+
+    /// Whether the engine still warms up: until it first reaches the vehicle
+    /// file's warm-up temperature (a warm engine cooling a little at a stop
+    /// is not cold again).
+    fn engine_cold(&mut self, s: &Sensors) -> bool {
+        let warmup_degc = self.v.spec.control.warmup_coolant_degc;
+        self.warmed_up |= warmup_degc.is_none_or(|t| s.engine_coolant_temperature_degc >= t);
+        !self.warmed_up
     }
 
     /// ECMS only: whether it wants the engine on now.
