@@ -275,11 +275,16 @@ impl Ftp {
     /// From the runs of bag 1 (cold, 505 s), the whole cold UDDS and bag 3
     /// (warm, 505 s); `fuel_density_kg_per_l` turns grams into gallons.
     pub fn from_runs(bag1: &Summary, cold_udds: &Summary, bag3: &Summary, fuel_density_kg_per_l: f64) -> Ftp {
+        let g = |s: &Summary| (s.soc_corrected_fuel_g, s.distance_mi);
+        Ftp::from_fuel([g(bag1), g(cold_udds), g(bag3)], fuel_density_kg_per_l)
+    }
+
+    /// From the (fuel g, distance mi) of bag 1, the whole cold UDDS and bag 3.
+    pub fn from_fuel(runs: [(f64, f64); 3], fuel_density_kg_per_l: f64) -> Ftp {
         let mpg =
             |g: f64, mi: f64| if g > 0.0 { mi / (g / 1000.0 / fuel_density_kg_per_l / L_PER_US_GALLON) } else { 0.0 };
-        let (f1, d1) = (bag1.soc_corrected_fuel_g, bag1.distance_mi);
-        let (f2, d2) = (cold_udds.soc_corrected_fuel_g - f1, cold_udds.distance_mi - d1);
-        let (f3, d3) = (bag3.soc_corrected_fuel_g, bag3.distance_mi);
+        let [(f1, d1), (fc, dc), (f3, d3)] = runs;
+        let (f2, d2) = (fc - f1, dc - d1);
         let cold = mpg(f1 + f2, d1 + d2);
         let hot = mpg(f3 + f2, d3 + d2);
         let ftp =

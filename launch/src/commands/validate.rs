@@ -76,6 +76,13 @@ pub fn validate(
 
     let f = record::summary::Ftp::from_runs(&bag1, &cold, &bag3, rho);
     let (cold_mpg, hot_mpg, ftp) = (f.cold_udds_mpg, f.hot_udds_mpg, f.ftp_mpg);
+    let raw = |s: &Summary| (s.fuel_g, s.distance_mi);
+    let ftp_raw = record::summary::Ftp::from_fuel([raw(&bag1), raw(&cold), raw(&bag3)], rho).ftp_mpg;
+    // SAE J1711: a net battery energy within 1 % of the fuel energy needs no correction
+    let net_battery = [&bag1, &cold, &bag3, &hwfet]
+        .iter()
+        .map(|s| 100.0 * s.energy_audit.battery_chemical_j.abs() / s.energy_audit.fuel_chemical_j.max(1.0))
+        .fold(0.0, f64::max);
     let (fh, dh) = fuel_mi(&hwfet);
     let hwfet_mpg = mpg(fh, dh, rho);
 
@@ -95,6 +102,14 @@ pub fn validate(
     };
     push("FTP (cold start, weighted), SOC-corrected", within5(ftp, 72.2), "mpg", epa);
     push("HWFET, SOC-corrected", within5(hwfet_mpg, 69.2), "mpg", epa);
+    push("  FTP, not SOC-corrected", (ftp_raw, None), "mpg", "this model");
+    push("  HWFET, not SOC-corrected", (hwfet.mpg.unwrap_or(0.0), None), "mpg", "this model");
+    push(
+        "  net battery energy, worst run",
+        (net_battery, None),
+        "% of fuel",
+        "SAE J1711: within 1 % needs no correction",
+    );
     push("  cold UDDS (bags 1+2)", (cold_mpg, None), "mpg", "this model");
     push("  hot UDDS (bags 3+2)", (hot_mpg, None), "mpg", "this model");
     push(
