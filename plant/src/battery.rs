@@ -61,7 +61,12 @@ impl BatteryParams {
 
     /// The BMS limits at the terminals: (discharge W, charge W), both >= 0.
     pub fn limits_w(&self, soc: f64) -> (f64, f64) {
-        let ocv = self.ocv.eval(soc);
+        self.limits_at_ocv_w(soc, self.ocv.eval(soc))
+    }
+
+    /// [`BatteryParams::limits_w`] with the open-circuit voltage at `soc`
+    /// already looked up.
+    pub fn limits_at_ocv_w(&self, soc: f64, ocv: f64) -> (f64, f64) {
         let dis = self.max_discharge_a * (ocv - self.max_discharge_a * self.r_ohm).max(0.0);
         let chg = self.max_charge_a * (ocv + self.max_charge_a * self.r_ohm);
         let dis_k = ((soc - self.soc_min) / SOC_TAPER_FRAC).clamp(0.0, 1.0);

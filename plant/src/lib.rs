@@ -174,8 +174,8 @@ impl Plant {
     /// the battery's current limits.
     fn bus_limits_w(&self, soc: f64) -> (f64, f64) {
         let b = &self.p.battery;
-        let (dis, chg) = b.limits_w(soc);
         let ocv = b.ocv.eval(soc);
+        let (dis, chg) = b.limits_at_ocv_w(soc, ocv);
         let el = &self.p.electrical;
         let bus_v = self.dc_bus_v;
         let dis_loss = el.boost_loss_w(b.max_discharge_a, ocv - b.max_discharge_a * b.r_ohm, bus_v);

@@ -268,6 +268,11 @@ pub struct Ftp {
     pub ftp_mpg: f64,
 }
 
+/// US miles per gallon of `fuel_g` grams over `mi` miles (0 without fuel).
+pub fn us_mpg(fuel_g: f64, mi: f64, fuel_density_kg_per_l: f64) -> f64 {
+    if fuel_g > 0.0 { mi / (fuel_g / 1000.0 / fuel_density_kg_per_l / L_PER_US_GALLON) } else { 0.0 }
+}
+
 /// Weight of the cold UDDS in the FTP.
 pub const FTP_COLD_WEIGHT: f64 = 0.43;
 
@@ -281,8 +286,7 @@ impl Ftp {
 
     /// From the (fuel g, distance mi) of bag 1, the whole cold UDDS and bag 3.
     pub fn from_fuel(runs: [(f64, f64); 3], fuel_density_kg_per_l: f64) -> Ftp {
-        let mpg =
-            |g: f64, mi: f64| if g > 0.0 { mi / (g / 1000.0 / fuel_density_kg_per_l / L_PER_US_GALLON) } else { 0.0 };
+        let mpg = |g: f64, mi: f64| us_mpg(g, mi, fuel_density_kg_per_l);
         let [(f1, d1), (fc, dc), (f3, d3)] = runs;
         let (f2, d2) = (fc - f1, dc - d1);
         let cold = mpg(f1 + f2, d1 + d2);

@@ -31,7 +31,8 @@ pub fn run(a: RunArgs) -> Result<ExitCode, Failure> {
         crate::supervise::run_network(&spec, &out, &stop_flag())?
     };
     if a.ftp {
-        summary.ftp = Some(ftp_bags(&a.network, &o, &dir, &summary, a.quiet, a.in_process)?);
+        let density = spec.vehicle.spec.engine.fuel_density_kg_per_l;
+        summary.ftp = Some(ftp_bags(&a.network, &o, &dir, (&summary, density), a.quiet, a.in_process)?);
         record::summary::write_json(&dir, &summary)?;
     }
     print!("{}", summary.table());
@@ -88,14 +89,15 @@ fn check_ftp(spec: &RunSpec) -> Result<(), Failure> {
     Ok(())
 }
 
-/// Bags 1 and 3 of the FTP beside its cold UDDS (`cold`), run as it was (in
+/// Bags 1 and 3 of the FTP beside its cold UDDS (`cold`, and the fuel's
+/// density), run as it was (in
 /// this process, or as the network with its swaps), and the bag-weighted
 /// figure.
 pub fn ftp_bags(
     network: &std::path::Path,
     o: &Overrides,
     dir: &std::path::Path,
-    cold: &record::Summary,
+    (cold, fuel_density_kg_per_l): (&record::Summary, f64),
     quiet: bool,
     in_process: bool,
 ) -> Result<record::summary::Ftp, Failure> {
@@ -114,8 +116,7 @@ pub fn ftp_bags(
     };
     let bag1 = bag(true, "ftp-bag1-cold")?;
     let bag3 = bag(false, "ftp-bag3-hot")?;
-    let density = RunSpec::resolve(network, o)?.vehicle.spec.engine.fuel_density_kg_per_l;
-    Ok(record::summary::Ftp::from_runs(&bag1, cold, &bag3, density))
+    Ok(record::summary::Ftp::from_runs(&bag1, cold, &bag3, fuel_density_kg_per_l))
 }
 
 /// The FTP's first bag (cold transient) and its hot repeat: 505 s.

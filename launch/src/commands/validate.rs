@@ -42,16 +42,6 @@ fn run(network: &Path, o: &Overrides, dir: &Path, quiet: bool) -> Result<Summary
     crate::inprocess::run_in_process(&spec, &out)
 }
 
-/// SOC-corrected fuel (g) and distance (mi) of a run.
-fn fuel_mi(s: &Summary) -> (f64, f64) {
-    (s.soc_corrected_fuel_g, s.distance_mi)
-}
-
-fn mpg(fuel_g: f64, mi: f64, density_kg_per_l: f64) -> f64 {
-    let gal = fuel_g / 1000.0 / density_kg_per_l / 3.785_411_784;
-    mi / gal
-}
-
 pub fn validate(
     network: PathBuf,
     vehicle: Option<PathBuf>,
@@ -59,7 +49,8 @@ pub fn validate(
     quiet: bool,
 ) -> Result<ExitCode, Failure> {
     let base = Overrides { vehicle: vehicle.clone(), ..Overrides::default() };
-    let name = RunSpec::resolve(&network, &base)?.vehicle.name().to_string();
+    let v = RunSpec::resolve(&network, &base)?.vehicle;
+    let (name, rho) = (v.name().to_string(), v.spec.engine.fuel_density_kg_per_l);
     let dir = out.unwrap_or_else(|| PathBuf::from("out").join(format!("validate-{name}")));
     create_dir(&dir)?;
     let udds = |cold, duration| Overrides {
@@ -72,7 +63,6 @@ pub fn validate(
     let cold = run(&network, &udds(true, None), &dir.join("ftp-cold-udds"), quiet)?;
     let bag3 = run(&network, &udds(false, Some(FTP_BAG_S)), &dir.join("ftp-bag3-hot"), quiet)?;
     let hwfet = run(&network, &Overrides { cycle: Some("hwfet".into()), ..base.clone() }, &dir.join("hwfet"), quiet)?;
-    let rho = RunSpec::resolve(&network, &base)?.vehicle.spec.engine.fuel_density_kg_per_l;
 
     let f = record::summary::Ftp::from_runs(&bag1, &cold, &bag3, rho);
     let (cold_mpg, hot_mpg, ftp) = (f.cold_udds_mpg, f.hot_udds_mpg, f.ftp_mpg);
@@ -83,8 +73,7 @@ pub fn validate(
         .iter()
         .map(|s| 100.0 * s.energy_audit.battery_chemical_j.abs() / s.energy_audit.fuel_chemical_j.max(1.0))
         .fold(0.0, f64::max);
-    let (fh, dh) = fuel_mi(&hwfet);
-    let hwfet_mpg = mpg(fh, dh, rho);
+    let hwfet_mpg = record::summary::us_mpg(hwfet.soc_corrected_fuel_g, hwfet.distance_mi, rho);
 
     let within5 = |x: f64, r: f64| (x, Some((0.95 * r, 1.05 * r)));
     let share = |s: &Summary| 100.0 * (s.time_share.engine_idle_frac + s.time_share.engine_power_frac);
