@@ -249,6 +249,11 @@ impl TorqueController {
         }
     }
 
+    /// The trim loop's integral gain from the next step on.
+    pub fn set_trim_gain(&mut self, trim_gain_per_s: f64) {
+        self.trim.set_gains(crate::PiGains { kp: 0.0, ki_per_s: trim_gain_per_s });
+    }
+
     pub fn step(&mut self, torque_req_nm: f64, m: &MachineSample, dt_s: f64) -> TorqueOutput {
         let req = if torque_req_nm.is_finite() { torque_req_nm } else { 0.0 };
         let (lim, speed_derated) = self.limits.limit_nm(m.speed_radps, req.signum());

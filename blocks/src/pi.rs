@@ -30,6 +30,12 @@ impl Pi {
         self.gains
     }
 
+    /// New gains from the next step on; the integrator (in output units)
+    /// carries over, so the output does not jump.
+    pub fn set_gains(&mut self, gains: PiGains) {
+        self.gains = gains;
+    }
+
     /// The integrator's value, in output units.
     pub fn integrator(&self) -> f64 {
         self.integrator

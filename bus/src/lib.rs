@@ -10,12 +10,14 @@ mod announce;
 mod frames;
 mod hash;
 pub mod lockstep;
+mod params;
 mod units;
 
 pub use announce::{Announce, check_announcement, differing_frames, frames_that_differ, put_str};
 pub use frames::*;
 pub use hash::{FRAME_HASHES, FRAME_NAMES, INTERFACE_HASH, frame_hash, layout_hash};
 pub use lockstep::ALL_LIVE;
+pub use params::{ParamSpec, check_calibration, name_hash, param_index};
 pub use units::unit_of;
 
 /// The fixed step of the network: 1 ms.
@@ -149,6 +151,20 @@ pub trait Controller {
     const UNIT: UnitId;
     /// Computes this unit's frame for tick `inputs.sensors.tick`.
     fn step(&mut self, inputs: &Inputs<'_>) -> Self::Output;
+    /// The parameters that can be calibrated while a run goes, in a fixed
+    /// order (a calibration event's index); none by default.
+    fn params(&self) -> &'static [ParamSpec] {
+        &[]
+    }
+    /// The value of `params()[index]` now.
+    fn param(&self, _index: usize) -> Option<f64> {
+        None
+    }
+    /// Sets `params()[index]` from the next step on (the caller has checked
+    /// the range with [`check_calibration`]); `Err` if the unit cannot.
+    fn calibrate(&mut self, index: usize, _value: f64) -> Result<(), String> {
+        Err(format!("{} has no calibratable parameter {index}", Self::UNIT.name()))
+    }
 }
 
 /// The plant's side of a run, as the transport's barrier steps it.

@@ -3,7 +3,8 @@
 /// Suffix → unit, longest suffixes first where one is a suffix of another.
 #[rustfmt::skip]
 const SUFFIXES: &[(&str, &str)] = &[
-    ("_mps2", "m/s^2"), ("_mps", "m/s"), ("_radps", "rad/s"), ("_rpm", "rpm"), ("_nm", "N*m"), ("_kw", "kW"),
+    ("_mps2", "m/s^2"), ("_per_s2", "1/s^2"), ("_per_s", "1/s"), ("_mps", "m/s"), ("_radps", "rad/s"),
+    ("_rpm", "rpm"), ("_nm", "N*m"), ("_kw", "kW"),
     ("_w", "W"), ("_j", "J"), ("_v", "V"), ("_a", "A"), ("_gps", "g/s"), ("_frac", "1"), ("_rad", "rad"),
     ("_m", "m"), ("_s", "s"), ("_degc", "degC"), ("_mph", "mph"), ("_coef", "1"), ("_n", "N"), ("_flag", "1"),
     ("_enum", "1"), ("_bits", "1"), ("_count", "1"),

@@ -46,6 +46,45 @@ impl Default for DriverTuning {
     }
 }
 
+/// What [`DriverTuning`] allows, in calibration order.
+pub const PARAMS: &[bus::ParamSpec] = &[
+    bus::ParamSpec {
+        name: "preview_s",
+        min: 0.0,
+        max: 5.0,
+        min_exclusive: false,
+        doc: "how far ahead the driver's acceleration feed-forward looks",
+    },
+    bus::ParamSpec {
+        name: "speed_kp_per_s",
+        min: 0.0,
+        max: 100.0,
+        min_exclusive: false,
+        doc: "speed PI proportional gain, N per (m/s) per kg of equivalent mass",
+    },
+    bus::ParamSpec {
+        name: "speed_ki_per_s2",
+        min: 0.0,
+        max: 100.0,
+        min_exclusive: false,
+        doc: "speed PI integral gain, N per m per kg of equivalent mass",
+    },
+    bus::ParamSpec {
+        name: "hold_brake_frac",
+        min: 0.0,
+        max: 1.0,
+        min_exclusive: false,
+        doc: "brake pedal held at standstill when the trace is at zero",
+    },
+];
+
+impl DriverTuning {
+    /// `PARAMS[index]`'s value.
+    pub fn get(&self, index: usize) -> Option<f64> {
+        [self.preview_s, self.speed_kp_per_s, self.speed_ki_per_s2, self.hold_brake_frac].get(index).copied()
+    }
+}
+
 /// Calibration of the driver.
 #[derive(Debug, Clone)]
 pub struct DriverParams {
@@ -56,6 +95,8 @@ pub struct DriverParams {
     pub preview_s: f64,
     /// Brake pedal held at standstill when the trace is at zero.
     pub hold_brake_frac: f64,
+    /// What the above were made from.
+    pub tuning: DriverTuning,
 }
 
 impl DriverParams {
@@ -70,6 +111,7 @@ impl DriverParams {
             gains: PiGains { kp: t.speed_kp_per_s * m, ki_per_s: t.speed_ki_per_s2 * m },
             preview_s: t.preview_s,
             hold_brake_frac: t.hold_brake_frac,
+            tuning: *t,
         }
     }
 }
@@ -78,13 +120,8 @@ impl Driver {
     /// The driver of a run: vehicle, cycle and `[units.driver.params]`.
     pub fn from_params(v: &Vehicle, cycle: Cycle, params: &toml::Table) -> Result<Driver, String> {
         let t: DriverTuning = input::params(UnitId::Driver.name(), params)?;
-        for (k, x, lo, hi) in [
-            ("preview_s", t.preview_s, 0.0, 5.0),
-            ("speed_kp_per_s", t.speed_kp_per_s, 0.0, 100.0),
-            ("speed_ki_per_s2", t.speed_ki_per_s2, 0.0, 100.0),
-            ("hold_brake_frac", t.hold_brake_frac, 0.0, 1.0),
-        ] {
-            input::param_in("driver", k, x, (lo, hi), false)?;
+        for (i, p) in PARAMS.iter().enumerate() {
+            input::param_in("driver", p.name, t.get(i).unwrap_or(f64::NAN), (p.min, p.max), p.min_exclusive)?;
         }
         Ok(Driver::new(DriverParams::tuned(v, &t), cycle))
     }
@@ -115,6 +152,29 @@ impl Driver {
 impl Controller for Driver {
     type Output = DriverCmd;
     const UNIT: UnitId = UnitId::Driver;
+
+    fn params(&self) -> &'static [bus::ParamSpec] {
+        PARAMS
+    }
+
+    fn param(&self, index: usize) -> Option<f64> {
+        self.p.tuning.get(index)
+    }
+
+    fn calibrate(&mut self, index: usize, value: f64) -> Result<(), String> {
+        let mut t = self.p.tuning;
+        match index {
+            0 => t.preview_s = value,
+            1 => t.speed_kp_per_s = value,
+            2 => t.speed_ki_per_s2 = value,
+            3 => t.hold_brake_frac = value,
+            _ => return Err(format!("driver has no parameter {index}")),
+        }
+        let p = DriverParams::tuned(&self.p.vehicle, &t);
+        self.pi.set_gains(p.gains);
+        self.p = p;
+        Ok(())
+    }
 
     fn step(&mut self, inputs: &Inputs<'_>) -> DriverCmd {
         let s = inputs.sensors;

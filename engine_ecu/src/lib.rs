@@ -11,7 +11,7 @@
 //!   above the engine's maximum speed.
 
 use blocks::{Pi, PiGains, Table1d};
-use bus::{Controller, EngineCmd, EngineMode, EngineState, Inputs, TICK_S, UnitId};
+use bus::{Controller, EngineCmd, EngineMode, EngineState, Inputs, ParamSpec, TICK_S, UnitId};
 use vehicle::{RPM_TO_RADPS, Vehicle};
 
 /// The engine ECU's tunable parameters (`[units.engine_ecu.params]`).
@@ -21,6 +21,15 @@ pub struct EngineTuning {
     /// Bandwidth of the idle speed loop.
     pub idle_bandwidth_radps: f64,
 }
+
+/// What [`EngineTuning`] allows, in calibration order.
+pub const PARAMS: &[ParamSpec] = &[ParamSpec {
+    name: "idle_bandwidth_radps",
+    min: 0.0,
+    max: 100.0,
+    min_exclusive: true,
+    doc: "bandwidth of the engine ECU's idle speed loop",
+}];
 
 impl Default for EngineTuning {
     fn default() -> Self {
@@ -39,6 +48,9 @@ pub struct EngineEcu {
     stopped_radps: f64,
     max_radps: f64,
     idle_pi: Pi,
+    tuning: EngineTuning,
+    /// The idle loop's `kp` per rad/s of bandwidth.
+    idle_kp_per_bw: f64,
     state: EngineState,
     idle_control: bool,
     last_throttle: f64,
@@ -52,7 +64,8 @@ impl EngineEcu {
     /// The engine ECU of a run, with `[units.engine_ecu.params]`.
     pub fn from_params(v: &Vehicle, params: &toml::Table) -> Result<EngineEcu, String> {
         let t: EngineTuning = input::params(UnitId::EngineEcu.name(), params)?;
-        input::param_in("engine_ecu", "idle_bandwidth_radps", t.idle_bandwidth_radps, (0.0, 100.0), true)?;
+        let p = &PARAMS[0];
+        input::param_in("engine_ecu", p.name, t.idle_bandwidth_radps, (p.min, p.max), p.min_exclusive)?;
         Ok(EngineEcu::tuned(v, &t))
     }
 
@@ -62,8 +75,7 @@ impl EngineEcu {
         // inertia the idle loop accelerates: engine and carrier, MG1 free on the sun
         let [[m00, _], _] = v.mass_matrix_kgm2();
         let torque_span = v.engine_maps.full_load_nm.eval(idle) - v.engine_maps.motoring_nm.eval(idle);
-        let bw = t.idle_bandwidth_radps;
-        let kp = m00 * bw / torque_span.max(1.0);
+        let idle_kp_per_bw = m00 / torque_span.max(1.0);
         EngineEcu {
             full_load: v.engine_maps.full_load_nm.clone(),
             motoring: v.engine_maps.motoring_nm.clone(),
@@ -73,7 +85,9 @@ impl EngineEcu {
             stall_radps: 0.5 * e.firing_speed_rpm * RPM_TO_RADPS,
             stopped_radps: 30.0 * RPM_TO_RADPS,
             max_radps: e.max_speed_rpm * RPM_TO_RADPS,
-            idle_pi: Pi::new(PiGains { kp, ki_per_s: kp * bw / 2.0 }),
+            idle_pi: Pi::new(idle_gains(idle_kp_per_bw, t.idle_bandwidth_radps)),
+            tuning: *t,
+            idle_kp_per_bw,
             state: EngineState::Stopped,
             idle_control: false,
             last_throttle: 0.0,
@@ -92,9 +106,32 @@ impl EngineEcu {
     }
 }
 
+/// The idle PI of a bandwidth: the integral's corner at half of it.
+fn idle_gains(kp_per_bw: f64, bw_radps: f64) -> PiGains {
+    let kp = kp_per_bw * bw_radps;
+    PiGains { kp, ki_per_s: kp * bw_radps / 2.0 }
+}
+
 impl Controller for EngineEcu {
     type Output = EngineCmd;
     const UNIT: UnitId = UnitId::EngineEcu;
+
+    fn params(&self) -> &'static [ParamSpec] {
+        PARAMS
+    }
+
+    fn param(&self, index: usize) -> Option<f64> {
+        (index == 0).then_some(self.tuning.idle_bandwidth_radps)
+    }
+
+    fn calibrate(&mut self, index: usize, value: f64) -> Result<(), String> {
+        if index != 0 {
+            return Err(format!("engine_ecu has no parameter {index}"));
+        }
+        self.tuning.idle_bandwidth_radps = value;
+        self.idle_pi.set_gains(idle_gains(self.idle_kp_per_bw, value));
+        Ok(())
+    }
 
     fn step(&mut self, inputs: &Inputs<'_>) -> EngineCmd {
         let s = inputs.sensors;

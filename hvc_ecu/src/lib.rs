@@ -73,6 +73,16 @@ pub struct HvcTuning {
     pub battery_limit_margin_frac: f64,
 }
 
+/// What [`HvcTuning`] allows, in calibration order (the ECMS build's
+/// further parameters are set from the network file only).
+pub const PARAMS: &[bus::ParamSpec] = &[bus::ParamSpec {
+    name: "battery_limit_margin_frac",
+    min: 0.0,
+    max: 1.0,
+    min_exclusive: true,
+    doc: "share of the battery's power limits the HVC plans to use",
+}];
+
 impl Default for HvcTuning {
     fn default() -> Self {
         HvcTuning { battery_limit_margin_frac: 0.95 }
@@ -128,7 +138,8 @@ impl HvcEcu {
     /// The HVC of a run, with `[units.hvc_ecu.params]`.
     pub fn from_params(v: &Vehicle, params: &toml::Table) -> Result<HvcEcu, String> {
         let t: HvcTuning = input::params(UnitId::HvcEcu.name(), params)?;
-        input::param_in("hvc_ecu", "battery_limit_margin_frac", t.battery_limit_margin_frac, (0.0, 1.0), true)?;
+        let p = &PARAMS[0];
+        input::param_in("hvc_ecu", p.name, t.battery_limit_margin_frac, (p.min, p.max), p.min_exclusive)?;
         Ok(HvcEcu::tuned(v, &t))
     }
 
@@ -220,6 +231,22 @@ fn split_ev(q: f64, k2: f64, lim_m: f64, lim_g: f64) -> (f64, f64) {
 impl Controller for HvcEcu {
     type Output = HvcCmd;
     const UNIT: UnitId = UnitId::HvcEcu;
+
+    fn params(&self) -> &'static [bus::ParamSpec] {
+        PARAMS
+    }
+
+    fn param(&self, index: usize) -> Option<f64> {
+        (index == 0).then_some(self.battery_margin)
+    }
+
+    fn calibrate(&mut self, index: usize, value: f64) -> Result<(), String> {
+        if index != 0 {
+            return Err(format!("hvc_ecu has no parameter {index}"));
+        }
+        self.battery_margin = value;
+        Ok(())
+    }
 
     fn step(&mut self, inputs: &Inputs<'_>) -> HvcCmd {
         let s = inputs.sensors;

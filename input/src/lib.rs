@@ -11,6 +11,8 @@
 //! Vehicle files, cycle CSVs, network files, run files and records all
 //! report their errors as an [`InputError`].
 
+pub mod calibration;
+
 use std::fmt;
 use std::path::{Path, PathBuf};
 

@@ -211,6 +211,11 @@ pub struct RunArgs {
     /// where the OS does not allow it the run says so and goes on.
     #[arg(long, value_name = "PRIO", value_parser = clap::value_parser!(u8).range(1..=99))]
     pub priority: Option<u8>,
+    /// Apply the calibration events of this file at their ticks: `[[event]]`
+    /// tables of tick, unit, param, value (what a calibrated run writes to
+    /// its calibration.toml, so a live-tuned run reruns bit for bit).
+    #[arg(long, value_name = "FILE.toml")]
+    pub calibration: Option<PathBuf>,
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,

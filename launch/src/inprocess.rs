@@ -16,10 +16,23 @@ use plant::{Plant, PlantInputs};
 use record::Summary;
 use record::run::{RecordSetup, RunRecord};
 use record::summary::{ProcessInfo, RunInfo, write_json};
+use transport::calibration::{self, CalEvent, CalTable, Characteristic, Schedule};
 use vehicle::Vehicle;
 
 use crate::Failure;
 use crate::spec::{Output, RunSpec};
+
+/// A controller's calibratable parameters, as this workspace builds it.
+pub fn unit_params(u: UnitId) -> &'static [bus::ParamSpec] {
+    match u {
+        UnitId::Plant => &[],
+        UnitId::Driver => driver::PARAMS,
+        UnitId::HvcEcu => hvc_ecu::PARAMS,
+        UnitId::EngineEcu => engine_ecu::PARAMS,
+        UnitId::Mg1Ecu => mg1_ecu::PARAMS,
+        UnitId::Mg2Ecu => mg2_ecu::PARAMS,
+    }
+}
 
 /// The six units of a network, in one process.
 #[derive(Debug)]
@@ -70,6 +83,34 @@ impl InProcessNetwork {
         })
     }
 
+    /// Every controller's calibratable parameters, with their values now.
+    pub fn characteristics(&self) -> Vec<Characteristic> {
+        let mut v = Characteristic::of(&self.driver);
+        v.extend(Characteristic::of(&self.hvc));
+        v.extend(Characteristic::of(&self.engine));
+        v.extend(Characteristic::of(&self.mg1));
+        v.extend(Characteristic::of(&self.mg2));
+        v
+    }
+
+    /// Applies calibration events to their units (as each unit's runner does
+    /// before it steps their tick).
+    pub fn calibrate(&mut self, events: &[CalEvent]) -> Result<(), String> {
+        for e in events {
+            let mut one = vec![*e];
+            let k = e.tick;
+            match UnitId::ALL.get(e.unit as usize) {
+                Some(UnitId::Driver) => calibration::apply(&mut self.driver, &mut one, k)?,
+                Some(UnitId::HvcEcu) => calibration::apply(&mut self.hvc, &mut one, k)?,
+                Some(UnitId::EngineEcu) => calibration::apply(&mut self.engine, &mut one, k)?,
+                Some(UnitId::Mg1Ecu) => calibration::apply(&mut self.mg1, &mut one, k)?,
+                Some(UnitId::Mg2Ecu) => calibration::apply(&mut self.mg2, &mut one, k)?,
+                _ => return Err(format!("a calibration of unit {}, which has no parameters", e.unit)),
+            };
+        }
+        Ok(())
+    }
+
     /// One tick: every controller's frame for tick `k`, then the plant's
     /// step to `k + 1`. Returns the frames of tick `k` (with `Sensors(k)`).
     #[inline]
@@ -108,7 +149,15 @@ pub fn run_in_process(spec: &RunSpec, out: &Output) -> Result<Summary, Failure> 
     let bar = crate::progress::bar(spec.ticks, out.progress);
     let started = Instant::now();
     const REPORT_EVERY: u64 = 1 << 14;
+    let table = CalTable::new(spec.characteristics.clone());
+    let mut schedule = Schedule::new(spec.calibration_events().map_err(Failure::Input)?, None);
+    let mut due = Vec::new();
     for k in 0..spec.ticks {
+        if !schedule.is_idle() {
+            schedule.due(k, &mut due);
+            net.calibrate(&due).map_err(Failure::Input)?;
+            rec.calibrated(&due.iter().map(|e| table.entry(e)).collect::<Vec<_>>())?;
+        }
         rec.observe(net.tick())?;
         if k % REPORT_EVERY == 0 {
             crate::progress::update(&bar, k, started);
@@ -152,5 +201,6 @@ fn record_setup(spec: &RunSpec, out: &Output) -> RecordSetup {
         csv: spec.record_csv,
         network: spec.network_path.display().to_string(),
         how: "in one process".to_string(),
+        characteristics: spec.characteristics.iter().map(|c| (c.full_name(), c.value)).collect(),
     }
 }

@@ -8,7 +8,9 @@ use std::path::{Path, PathBuf};
 
 use bus::{TICKS_PER_S, UnitId};
 use driver::Cycle;
+use input::calibration::CalEntry;
 use serde::Deserialize;
+use transport::calibration::{CalEvent, CalTable, Characteristic};
 use transport::run::{DEFAULT_ANNOUNCE_TIMEOUT_S, DEFAULT_STALL_TIMEOUT_S, WaitStrategy};
 use vehicle::Vehicle;
 
@@ -50,6 +52,11 @@ pub struct RunSpec {
     pub lost_after_misses: u64,
     /// Real time: the SCHED_FIFO priority every unit asks for.
     pub rt_priority: Option<u8>,
+    /// The units' calibratable parameters (a swapped unit's are its own
+    /// build's business: not listed) with their values at tick 0.
+    pub characteristics: Vec<Characteristic>,
+    /// Calibration events to apply at their ticks (`--calibration`).
+    pub calibration: Vec<CalEntry>,
 }
 
 /// Overrides from the command line.
@@ -74,6 +81,8 @@ pub struct Overrides {
     pub lost_after_misses: Option<u64>,
     /// `--priority N`.
     pub rt_priority: Option<u8>,
+    /// `--calibration FILE`.
+    pub calibration: Option<PathBuf>,
 }
 
 /// Parses `UNIT.KEY=VALUE`, a fault a unit injects (see [`transport::run::FaultSpec`]).
@@ -212,7 +221,7 @@ impl RunSpec {
         if let Some(s) = o.spin_us {
             wait.spin_us = s;
         }
-        let spec = RunSpec {
+        let mut spec = RunSpec {
             network_path: network.to_path_buf(),
             ticks: (duration_s * TICKS_PER_S as f64).round() as u64,
             raster_ms,
@@ -236,6 +245,8 @@ impl RunSpec {
             cycle,
             cycle_source: cycle_name,
             initial_soc_frac,
+            characteristics: Vec::new(),
+            calibration: Vec::new(),
         };
         // the parameters are checked here, before anything starts; a unit of
         // another build checks its own (it may take other ones)
@@ -243,9 +254,36 @@ impl RunSpec {
         for (u, _) in spec.swapped() {
             params.insert(u, toml::Table::new());
         }
-        InProcessNetwork::with_params(&spec.vehicle, spec.cycle.clone(), spec.initial_soc_frac, &params)
+        let built = InProcessNetwork::with_params(&spec.vehicle, spec.cycle.clone(), spec.initial_soc_frac, &params)
             .map_err(|e| Failure::Input(format!("{}: {e}", network.display())))?;
+        let swapped: Vec<UnitId> = spec.swapped().iter().map(|(u, _)| *u).collect();
+        spec.characteristics =
+            built.characteristics().into_iter().filter(|c| !swapped.iter().any(|u| u.name() == c.unit)).collect();
+        if let Some(path) = &o.calibration {
+            spec.load_calibration(path)?;
+        }
         Ok(spec)
+    }
+
+    /// Reads a calibration file's events and checks each against the run.
+    fn load_calibration(&mut self, path: &Path) -> Result<(), Failure> {
+        self.calibration = input::calibration::load(path).map_err(|e| Failure::Input(e.to_string()))?;
+        if let Some(e) = self.calibration.iter().find(|e| e.tick >= self.ticks) {
+            return Err(Failure::Input(format!(
+                "{}: an event at tick {} is after the run's last tick ({})",
+                path.display(),
+                e.tick,
+                self.ticks.saturating_sub(1)
+            )));
+        }
+        self.calibration_events().map_err(|e| Failure::Input(format!("{}: {e}", path.display())))?;
+        Ok(())
+    }
+
+    /// The calibration events of `calibration`, checked against the characteristics.
+    pub fn calibration_events(&self) -> Result<Vec<CalEvent>, String> {
+        let table = CalTable::new(self.characteristics.clone());
+        self.calibration.iter().map(|e| table.event(e)).collect()
     }
 
     /// The units that run another binary than the workspace's build.

@@ -7,7 +7,7 @@
 
 use blocks::foc::{MachineSample, TorqueController};
 use blocks::{Pi, PiGains};
-use bus::{Controller, Inputs, Mg1Cmd, MgControlMode, TICK_S, UnitId, fault};
+use bus::{Controller, Inputs, Mg1Cmd, MgControlMode, ParamSpec, TICK_S, UnitId, fault};
 use vehicle::{Ratios, Vehicle};
 
 /// MG1's tunable parameters (`[units.mg1_ecu.params]`).
@@ -17,6 +17,15 @@ pub struct Mg1Tuning {
     /// Bandwidth of the speed loop.
     pub speed_bandwidth_radps: f64,
 }
+
+/// What [`Mg1Tuning`] allows, in calibration order.
+pub const PARAMS: &[ParamSpec] = &[ParamSpec {
+    name: "speed_bandwidth_radps",
+    min: 0.0,
+    max: 300.0,
+    min_exclusive: true,
+    doc: "bandwidth of MG1's speed loop (holds the engine speed in hybrid mode)",
+}];
 
 impl Default for Mg1Tuning {
     fn default() -> Self {
@@ -30,6 +39,8 @@ pub struct Mg1Ecu {
     ctl: TorqueController,
     speed_pi: Pi,
     ratios: Ratios,
+    tuning: Mg1Tuning,
+    inertia_kgm2: f64,
     max_speed_radps: f64,
     was_speed_mode: bool,
     last_torque_nm: f64,
@@ -55,19 +66,20 @@ impl Mg1Ecu {
     /// MG1's controller of a run, with `[units.mg1_ecu.params]`.
     pub fn from_params(v: &Vehicle, params: &toml::Table) -> Result<Mg1Ecu, String> {
         let t: Mg1Tuning = input::params(UnitId::Mg1Ecu.name(), params)?;
-        input::param_in("mg1_ecu", "speed_bandwidth_radps", t.speed_bandwidth_radps, (0.0, 300.0), true)?;
+        let p = &PARAMS[0];
+        input::param_in("mg1_ecu", p.name, t.speed_bandwidth_radps, (p.min, p.max), p.min_exclusive)?;
         Ok(Mg1Ecu::tuned(v, &t))
     }
 
     pub fn tuned(v: &Vehicle, t: &Mg1Tuning) -> Mg1Ecu {
         let (foc, limits) = v.spec.mg1.controller_params();
         let j = mg1_effective_inertia_kgm2(v);
-        let bw = t.speed_bandwidth_radps;
-        let kp = j * bw;
         Mg1Ecu {
             ctl: TorqueController::new(foc, limits),
-            speed_pi: Pi::new(PiGains { kp, ki_per_s: kp * bw / 4.0 }),
+            speed_pi: Pi::new(speed_gains(j, t.speed_bandwidth_radps)),
             ratios: v.ratios,
+            tuning: *t,
+            inertia_kgm2: j,
             max_speed_radps: limits.max_speed_radps,
             was_speed_mode: false,
             last_torque_nm: 0.0,
@@ -75,9 +87,32 @@ impl Mg1Ecu {
     }
 }
 
+/// The speed PI of a bandwidth: `kp = J bw`, the integral's corner at a quarter of it.
+fn speed_gains(inertia_kgm2: f64, bw_radps: f64) -> PiGains {
+    let kp = inertia_kgm2 * bw_radps;
+    PiGains { kp, ki_per_s: kp * bw_radps / 4.0 }
+}
+
 impl Controller for Mg1Ecu {
     type Output = Mg1Cmd;
     const UNIT: UnitId = UnitId::Mg1Ecu;
+
+    fn params(&self) -> &'static [ParamSpec] {
+        PARAMS
+    }
+
+    fn param(&self, index: usize) -> Option<f64> {
+        (index == 0).then_some(self.tuning.speed_bandwidth_radps)
+    }
+
+    fn calibrate(&mut self, index: usize, value: f64) -> Result<(), String> {
+        if index != 0 {
+            return Err(format!("mg1_ecu has no parameter {index}"));
+        }
+        self.tuning.speed_bandwidth_radps = value;
+        self.speed_pi.set_gains(speed_gains(self.inertia_kgm2, value));
+        Ok(())
+    }
 
     fn step(&mut self, inputs: &Inputs<'_>) -> Mg1Cmd {
         let s = inputs.sensors;

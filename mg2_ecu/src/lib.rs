@@ -5,7 +5,7 @@
 //! estimate its trim loop closes on.
 
 use blocks::foc::{MachineSample, TorqueController};
-use bus::{Controller, Inputs, Mg2Cmd, MgControlMode, TICK_S, UnitId, fault};
+use bus::{Controller, Inputs, Mg2Cmd, MgControlMode, ParamSpec, TICK_S, UnitId, fault};
 use vehicle::Vehicle;
 
 /// MG2's tunable parameters (`[units.mg2_ecu.params]`).
@@ -15,6 +15,15 @@ pub struct Mg2Tuning {
     /// Integral gain of the torque trim on the measured currents.
     pub torque_trim_gain_per_s: f64,
 }
+
+/// What [`Mg2Tuning`] allows, in calibration order.
+pub const PARAMS: &[ParamSpec] = &[ParamSpec {
+    name: "torque_trim_gain_per_s",
+    min: 0.0,
+    max: 1000.0,
+    min_exclusive: false,
+    doc: "integral gain of MG2's torque trim on the measured currents",
+}];
 
 impl Default for Mg2Tuning {
     fn default() -> Self {
@@ -26,6 +35,7 @@ impl Default for Mg2Tuning {
 #[derive(Debug, Clone)]
 pub struct Mg2Ecu {
     ctl: TorqueController,
+    tuning: Mg2Tuning,
 }
 
 impl Mg2Ecu {
@@ -36,19 +46,37 @@ impl Mg2Ecu {
     /// MG2's controller of a run, with `[units.mg2_ecu.params]`.
     pub fn from_params(v: &Vehicle, params: &toml::Table) -> Result<Mg2Ecu, String> {
         let t: Mg2Tuning = input::params(UnitId::Mg2Ecu.name(), params)?;
-        input::param_in("mg2_ecu", "torque_trim_gain_per_s", t.torque_trim_gain_per_s, (0.0, 1000.0), false)?;
+        let p = &PARAMS[0];
+        input::param_in("mg2_ecu", p.name, t.torque_trim_gain_per_s, (p.min, p.max), p.min_exclusive)?;
         Ok(Mg2Ecu::tuned(v, &t))
     }
 
     pub fn tuned(v: &Vehicle, t: &Mg2Tuning) -> Mg2Ecu {
         let (foc, limits) = v.spec.mg2.controller_params();
-        Mg2Ecu { ctl: TorqueController::with_trim_gain(foc, limits, t.torque_trim_gain_per_s) }
+        Mg2Ecu { ctl: TorqueController::with_trim_gain(foc, limits, t.torque_trim_gain_per_s), tuning: *t }
     }
 }
 
 impl Controller for Mg2Ecu {
     type Output = Mg2Cmd;
     const UNIT: UnitId = UnitId::Mg2Ecu;
+
+    fn params(&self) -> &'static [ParamSpec] {
+        PARAMS
+    }
+
+    fn param(&self, index: usize) -> Option<f64> {
+        (index == 0).then_some(self.tuning.torque_trim_gain_per_s)
+    }
+
+    fn calibrate(&mut self, index: usize, value: f64) -> Result<(), String> {
+        if index != 0 {
+            return Err(format!("mg2_ecu has no parameter {index}"));
+        }
+        self.tuning.torque_trim_gain_per_s = value;
+        self.ctl.set_trim_gain(value);
+        Ok(())
+    }
 
     fn step(&mut self, inputs: &Inputs<'_>) -> Mg2Cmd {
         let s = inputs.sensors;

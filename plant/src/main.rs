@@ -14,9 +14,10 @@ use std::time::Instant;
 use bus::{INTERFACE_HASH, UnitId};
 use record::run::{RecordSetup, RunRecord};
 use record::summary::{ProcessInfo, RealtimeSummary, RunInfo, write_json};
+use transport::calibration::{CalEvent, CalTable, Schedule};
 use transport::run::RunFile;
 use transport::unit::{EXIT_INPUT, EXIT_RUNTIME, exit_code, identity, load_run};
-use transport::{NetError, NetSettings, PlantEnd, run_plant};
+use transport::{NetError, NetSettings, PlantEnd, PlantExtras, run_plant_ext};
 
 const BUILD: &str = concat!(env!("CARGO_PKG_NAME"), " ", env!("CARGO_PKG_VERSION"));
 
@@ -54,15 +55,25 @@ fn go(run: &RunFile) -> Result<(), (u8, String)> {
         csv: run.record_csv,
         network: run.network.clone(),
         how: format!("lockstep ({})", run.wait.describe()),
+        characteristics: run.characteristics.iter().map(|c| (c.full_name(), c.value)).collect(),
     };
+    let table = CalTable::new(run.characteristics.clone());
+    let planned: Vec<CalEvent> =
+        run.calibration.iter().map(|e| table.event(e)).collect::<Result<_, _>>().map_err(input)?;
+    let extras = PlantExtras { schedule: Schedule::new(planned, None), tap: None };
     let mut rec = RunRecord::start(&setup, cycle, p.sensors()).map_err(runtime)?;
     let mut started: Option<Instant> = None;
     let ready = || {
         println!("ready");
         let _ = std::io::stdout().flush();
     };
-    let end = run_plant::<transport::Ipc, _>(&mut p, &NetSettings::from_run(run), run.ticks, ready, |row| {
+    let net = NetSettings::from_run(run);
+    let end = run_plant_ext::<transport::Ipc, _>(&mut p, &net, run.ticks, bus::ALL_LIVE, extras, ready, |row, cal| {
         started.get_or_insert_with(Instant::now);
+        if !cal.is_empty() {
+            let entries: Vec<_> = cal.iter().map(|e| table.entry(e)).collect();
+            rec.calibrated(&entries).map_err(|e| NetError::Protocol(format!("recording: {e:#}")))?;
+        }
         rec.observe(row).map_err(|e| NetError::Protocol(format!("recording: {e:#}")))
     });
     let ran = started.map(|t| t.elapsed().as_secs_f64()).unwrap_or(0.0);

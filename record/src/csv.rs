@@ -89,7 +89,7 @@ impl RowWriter for CsvWriter {
         Ok(())
     }
 
-    fn finish(mut self: Box<Self>) -> Result<u64> {
+    fn finish(mut self: Box<Self>, _events: Option<&crate::mdf::EventGroup>) -> Result<u64> {
         self.w.flush()?;
         let rows = self.rows;
         self.w.into_inner().map_err(|e| anyhow!("{}", e.error()))?.sync_all()?;

@@ -22,8 +22,9 @@ pub use summary::{Summary, SummaryBuilder};
 /// Something that writes record rows.
 pub trait RowWriter: Send {
     fn write(&mut self, row: &BusFrames) -> Result<()>;
-    /// Completes the file; returns the number of rows.
-    fn finish(self: Box<Self>) -> Result<u64>;
+    /// Completes the file (with the run's calibration events, where the
+    /// format holds them); returns the number of rows.
+    fn finish(self: Box<Self>, events: Option<&mdf::EventGroup>) -> Result<u64>;
 }
 
 /// The MDF channels of a record row: the time master, then every field of
@@ -127,8 +128,8 @@ impl RowWriter for MdfRows {
         Ok(())
     }
 
-    fn finish(self: Box<Self>) -> Result<u64> {
-        Ok(self.w.finish()?)
+    fn finish(self: Box<Self>, events: Option<&mdf::EventGroup>) -> Result<u64> {
+        Ok(self.w.finish_with(events)?)
     }
 }
 
@@ -139,7 +140,7 @@ const BATCH: usize = 1024;
 pub struct Threaded {
     what: PathBuf,
     batch: Vec<BusFrames>,
-    tx: Option<SyncSender<Vec<BusFrames>>>,
+    tx: Option<SyncSender<ToWriter>>,
     worker: Option<JoinHandle<Result<u64>>>,
 }
 
@@ -149,18 +150,31 @@ impl std::fmt::Debug for Threaded {
     }
 }
 
+/// What the recorder's thread is handed.
+enum ToWriter {
+    Rows(Vec<BusFrames>),
+    /// The run's calibration events, for the file's end.
+    Events(mdf::EventGroup),
+}
+
 impl Threaded {
     pub fn start(what: &Path, mut w: Box<dyn RowWriter>) -> Result<Threaded> {
-        let (tx, rx) = sync_channel::<Vec<BusFrames>>(16);
+        let (tx, rx) = sync_channel::<ToWriter>(16);
         let worker = std::thread::Builder::new()
             .name("recorder".into())
             .spawn(move || -> Result<u64> {
-                for batch in rx {
-                    for f in &batch {
-                        w.write(f)?;
+                let mut events = None;
+                for m in rx {
+                    match m {
+                        ToWriter::Rows(batch) => {
+                            for f in &batch {
+                                w.write(f)?;
+                            }
+                        }
+                        ToWriter::Events(g) => events = Some(g),
                     }
                 }
-                w.finish()
+                w.finish(events.as_ref())
             })
             .with_context(|| format!("starting the recorder for {}", what.display()))?;
         Ok(Threaded { what: what.to_path_buf(), batch: Vec::with_capacity(BATCH), tx: Some(tx), worker: Some(worker) })
@@ -178,7 +192,7 @@ impl Threaded {
     fn send(&mut self) -> Result<()> {
         let batch = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH));
         if let Some(tx) = &self.tx
-            && tx.send(batch).is_err()
+            && tx.send(ToWriter::Rows(batch)).is_err()
         {
             // the writer stopped: its error says why
             return self.join().map(|_| ());
@@ -197,10 +211,15 @@ impl Threaded {
         }
     }
 
-    /// Writes what is left and waits until the file is complete.
-    pub fn finish(mut self) -> Result<u64> {
+    /// Writes what is left (and the events) and waits until the file is complete.
+    pub fn finish(mut self, events: Option<&mdf::EventGroup>) -> Result<u64> {
         if !self.batch.is_empty() {
             self.send()?;
+        }
+        if let (Some(g), Some(tx)) = (events, &self.tx)
+            && tx.send(ToWriter::Events(g.clone())).is_err()
+        {
+            return self.join();
         }
         self.join()
     }
@@ -227,13 +246,101 @@ pub struct RecordOptions {
     pub mdf: bool,
     pub csv: bool,
     pub info: mdf::FileInfo,
+    /// The run's calibratable parameters (`unit.param`) and their values at tick 0.
+    pub characteristics: Vec<(String, f64)>,
 }
 
-/// The record of a run: `record.mf4` and/or `signals.csv` on the raster.
+/// The calibration events of a run, as the record keeps them: after each,
+/// the time, the tick, which characteristic it set (`changed_enum`, its
+/// column among the `cal.` channels) and every characteristic's value.
+#[derive(Debug, Default)]
+struct CalRecord {
+    names: Vec<String>,
+    values: Vec<f64>,
+    records: Vec<Vec<u8>>,
+}
+
+impl CalRecord {
+    fn new(characteristics: &[(String, f64)]) -> CalRecord {
+        let (names, values) = characteristics.iter().cloned().unzip();
+        CalRecord { names, values, records: Vec::new() }
+    }
+
+    fn event(&mut self, tick: u64, name: &str, value: f64) {
+        match self.names.iter().position(|n| n == name) {
+            Some(i) => self.values[i] = value,
+            None => {
+                self.names.push(name.to_string());
+                self.values.push(value);
+                // earlier records lack the column: give them this value's NaN
+                let n = self.names.len();
+                for r in &mut self.records {
+                    r.extend_from_slice(&f64::NAN.to_le_bytes());
+                    debug_assert_eq!(r.len(), CAL_HEAD + 8 * n);
+                }
+            }
+        }
+        let changed = self.names.iter().position(|n| n == name).unwrap_or(0) as u64;
+        let mut r = Vec::with_capacity(CAL_HEAD + 8 * self.values.len());
+        r.extend_from_slice(&(tick as f64 * TICK_S).to_le_bytes());
+        r.extend_from_slice(&tick.to_le_bytes());
+        r.extend_from_slice(&changed.to_le_bytes());
+        self.values.iter().for_each(|v| r.extend_from_slice(&v.to_le_bytes()));
+        self.records.push(r);
+    }
+
+    /// The MDF group (`calibration`: `time_s`, `tick`, then `cal.unit.param`), if there were events.
+    fn group(&self) -> Option<mdf::EventGroup> {
+        if self.records.is_empty() {
+            return None;
+        }
+        let ch = |name: String, unit: &str, kind, at: u32, master| mdf::Channel {
+            name,
+            unit: unit.to_string(),
+            kind,
+            byte_offset: at,
+            master,
+        };
+        let mut channels = vec![
+            ch("time_s".into(), "s", FieldType::F64, 0, true),
+            ch("tick".into(), "1", FieldType::U64, 8, false),
+            ch("changed_enum".into(), "1", FieldType::U64, 16, false),
+        ];
+        for (i, n) in self.names.iter().enumerate() {
+            let unit = bus::unit_of(n.rsplit('.').next().unwrap_or(n)).unwrap_or("?");
+            channels.push(ch(format!("cal.{n}"), unit, FieldType::F64, (CAL_HEAD + 8 * i) as u32, false));
+        }
+        Some(mdf::EventGroup { name: CAL_GROUP.into(), channels, records: self.records.clone() })
+    }
+}
+
+/// The bytes before the values in a calibration record: time, tick, changed.
+const CAL_HEAD: usize = 24;
+/// The name of the record's calibration group.
+pub const CAL_GROUP: &str = "calibration";
+
+/// The calibration events a record holds: (tick, `unit.param`, value), in order.
+pub fn calibration_events(f: &mdf::MdfFile) -> Vec<(u64, String, f64)> {
+    let Some(g) = f.events.as_ref().filter(|g| g.name == CAL_GROUP) else {
+        return Vec::new();
+    };
+    let names: Vec<&str> = g.channels.iter().filter_map(|c| c.name.strip_prefix("cal.")).collect();
+    (0..g.records())
+        .filter_map(|i| {
+            let tick = g.value("tick", i)? as u64;
+            let name = *names.get(g.value("changed_enum", i)? as usize)?;
+            Some((tick, name.to_string(), g.value(&format!("cal.{name}"), i)?))
+        })
+        .collect()
+}
+
+/// The record of a run: `record.mf4` and/or `signals.csv` on the raster,
+/// and the calibration events (a group of their own in `record.mf4`).
 #[derive(Debug)]
 pub struct Recorder {
     raster: u64,
     sinks: Vec<Threaded>,
+    calibration: CalRecord,
 }
 
 impl Recorder {
@@ -248,7 +355,12 @@ impl Recorder {
             let p = o.dir.join("signals.csv");
             sinks.push(Threaded::start(&p, Box::new(csv::CsvWriter::create(&p)?))?);
         }
-        Ok(Recorder { raster: o.raster_ms.max(1), sinks })
+        Ok(Recorder { raster: o.raster_ms.max(1), sinks, calibration: CalRecord::new(&o.characteristics) })
+    }
+
+    /// A calibration event applied at `tick`: `name` (`unit.param`) is `value`.
+    pub fn calibrated(&mut self, tick: u64, name: &str, value: f64) {
+        self.calibration.event(tick, name, value);
     }
 
     /// Tick `k`'s frames: recorded when `k` is on the raster.
@@ -264,8 +376,9 @@ impl Recorder {
 
     /// Completes every file.
     pub fn finish(self) -> Result<()> {
+        let events = self.calibration.group();
         for s in self.sinks {
-            s.finish()?;
+            s.finish(events.as_ref())?;
         }
         Ok(())
     }

@@ -6,9 +6,10 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use bus::{BusFrames, Sensors};
 use driver::Cycle;
+use input::calibration::CalEntry;
 
 use crate::context::RunContext;
 use crate::mdf::FileInfo;
@@ -33,6 +34,8 @@ pub struct RecordSetup {
     pub network: String,
     /// How the units ran: "in one process", "lockstep (spin 100 us then block)".
     pub how: String,
+    /// The calibratable parameters (`unit.param`) and their values at tick 0.
+    pub characteristics: Vec<(String, f64)>,
 }
 
 /// The recorder and the summary of a run.
@@ -40,6 +43,9 @@ pub struct RecordSetup {
 pub struct RunRecord {
     recorder: Recorder,
     summary: SummaryBuilder,
+    dir: PathBuf,
+    /// `calibration.toml`, once there is an event.
+    calibration_file: Option<std::fs::File>,
 }
 
 impl RunRecord {
@@ -63,8 +69,33 @@ impl RunRecord {
                 tool_version: env!("CARGO_PKG_VERSION").to_string(),
                 properties: vec![context.property()?],
             },
+            characteristics: s.characteristics.clone(),
         })?;
-        Ok(RunRecord { recorder, summary: SummaryBuilder::new(cycle, initial) })
+        let summary = SummaryBuilder::new(cycle, initial);
+        Ok(RunRecord { recorder, summary, dir: s.dir.clone(), calibration_file: None })
+    }
+
+    /// Calibration events applied at their ticks: into the record, the
+    /// summary, and `calibration.toml` (written as they come, so a killed
+    /// run keeps them; `launch run --calibration` replays the file).
+    pub fn calibrated(&mut self, events: &[CalEntry]) -> Result<()> {
+        use std::io::Write;
+        for e in events {
+            self.recorder.calibrated(e.tick, &format!("{}.{}", e.unit, e.param), e.value);
+            self.summary.calibrated(e.clone());
+            if self.calibration_file.is_none() {
+                let p = self.dir.join("calibration.toml");
+                let mut f = std::fs::File::create(&p).with_context(|| format!("creating {}", p.display()))?;
+                f.write_all(input::calibration::to_text(&[]).as_bytes())?;
+                self.calibration_file = Some(f);
+            }
+            if let Some(f) = self.calibration_file.as_mut() {
+                f.write_all(input::calibration::entry_text(e).as_bytes())
+                    .and_then(|_| f.flush())
+                    .context("writing calibration.toml")?;
+            }
+        }
+        Ok(())
     }
 
     /// Tick `k`'s frames: into the summary, and into the record on the raster.

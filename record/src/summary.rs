@@ -249,6 +249,9 @@ pub struct Summary {
     /// The FTP's bag-weighted fuel economy, when asked for (`--ftp`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ftp: Option<Ftp>,
+    /// Every calibration event applied, with its tick (as in `calibration.toml`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub calibration: Vec<input::calibration::CalEntry>,
 }
 
 /// The FTP's fuel economy (40 CFR 600.113): bag 1 is the cold UDDS's first

@@ -126,7 +126,7 @@ mod tests {
             f.hvc.engine_torque_req_nm = 40.0 * x;
             w.write(&f).unwrap();
         }
-        assert_eq!(w.finish().unwrap(), 3000);
+        assert_eq!(w.finish(None).unwrap(), 3000);
         let hvc = ProcessInfo { unit: "hvc_ecu".into(), build: "hvc_ecu_test 1.0".into(), ..Default::default() };
         write_json(&dir, &Summary { processes: vec![hvc], ..Default::default() }).unwrap();
 
@@ -180,7 +180,7 @@ mod tests {
             }
             w.write(&f).unwrap();
         }
-        w.finish().unwrap();
+        w.finish(None).unwrap();
         let lost =
             NetEventInfo { tick: 500, time_s: 0.5, unit: "mg2_ecu".into(), event: "lost".into(), ..Default::default() };
         let realtime = RealtimeSummary { events: vec![lost], ..Default::default() };

@@ -12,10 +12,13 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
+use crate::calibration::{self, CalEvent};
 use crate::messages::Roster;
 use crate::port::{Inbox, Outbox};
 use crate::run::FaultSpec;
-use crate::service::{ANNOUNCE, BUS, ROSTER, TICK_EVENT, config, frame_topic, listener, node, notifier, notify, setup};
+use crate::service::{
+    ANNOUNCE, BUS, CALIBRATE, ROSTER, TICK_EVENT, config, frame_topic, listener, node, notifier, notify, setup,
+};
 use crate::settings::{ControllerEnd, ControllerProbe, NetSettings};
 use crate::speaker::{Speaker, Voice};
 use crate::wait::{Woke, sleep_until, terminating, wait_until};
@@ -36,6 +39,7 @@ struct Ports<S: Service, O: Frame> {
     done: Notifier<S>,
     /// Real time: who speaks for the unit.
     roster: Option<Inbox<S, Roster>>,
+    calibrate: Inbox<S, CalEvent>,
 }
 
 impl<S: Service, O: Frame> Ports<S, O> {
@@ -72,7 +76,8 @@ impl<S: Service, O: Frame> Ports<S, O> {
         identity.state = Announce::READY;
         announce.send(*identity).map_err(|e| setup("announcing", e))?;
         let roster = if net.realtime { Some(Inbox::create(&node, &ROSTER, 2)?) } else { None };
-        Ok(Ports { node, announce, bus, out, tick, done, roster })
+        let calibrate = Inbox::create(&node, &CALIBRATE, calibration::BUFFER)?;
+        Ok(Ports { node, announce, bus, out, tick, done, roster, calibrate })
     }
 
     fn connect_out(&self) {
@@ -127,6 +132,7 @@ pub fn run_controller<S: Service, C: Controller>(
     let mut probe = (probe_n > 0)
         .then(|| ControllerProbe { bus_in_ns: Vec::with_capacity(probe_n), out_ns: Vec::with_capacity(probe_n) });
     let mut k: u64 = 0;
+    let mut calibrations: Vec<CalEvent> = Vec::new();
     let mut last_announce = Instant::now();
     let start = Instant::now();
     loop {
@@ -165,6 +171,14 @@ pub fn run_controller<S: Service, C: Controller>(
             };
         };
         k = f.sensors.tick;
+        // the plant sent tick k's calibrations before its bus frame
+        while let Some(e) = p.calibrate.next()? {
+            calibrations.push(e);
+        }
+        if !calibrations.is_empty() {
+            calibration::apply(ctl, &mut calibrations, k)
+                .map_err(|e| NetError::Protocol(format!("refusing a calibration at tick {k}: {e}")))?;
+        }
         faults.before_step(C::UNIT, k);
         let mine = ctl.step(&f.inputs(&f.sensors));
         faults.after_step();

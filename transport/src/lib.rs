@@ -9,6 +9,7 @@
 //! Generic over the iceoryx2 service type: `ipc::Service` between
 //! processes, `local::Service` between threads (the tests).
 
+pub mod calibration;
 pub mod clock;
 mod controller;
 pub mod log;
@@ -27,7 +28,7 @@ pub use controller::run_controller;
 pub type Ipc = iceoryx2::prelude::ipc::Service;
 /// The service type between threads of one process (tests).
 pub type Local = iceoryx2::prelude::local::Service;
-pub use plant::{MIN_ANSWER_WINDOW, run_plant, run_plant_with};
+pub use plant::{MIN_ANSWER_WINDOW, PlantExtras, Tap, run_plant, run_plant_ext, run_plant_with};
 pub use settings::{ControllerEnd, ControllerProbe, NetSettings, PlantEnd, PlantProbe};
 
 /// Why a run could not go on.

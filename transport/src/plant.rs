@@ -17,10 +17,12 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
+use crate::calibration::{CalEvent, Schedule};
 use crate::messages::{Progress, Roster, UnitDown};
 use crate::port::{Inbox, Outbox};
 use crate::service::{
-    ANNOUNCE, BUS, DOWN, END_EVENT, PROGRESS, ROSTER, TICK_EVENT, config, frame_topic, listener, node, notifier, notify,
+    ANNOUNCE, BUS, CALIBRATE, DOWN, END_EVENT, PROGRESS, ROSTER, TICK_EVENT, config, frame_topic, listener, node,
+    notifier, notify,
 };
 use crate::settings::{NetSettings, PlantEnd, PlantProbe};
 use crate::wait::{sleep_until, terminating, wait_until, wait_until_deadline};
@@ -111,6 +113,7 @@ struct Ports<S: Service> {
     done: Listener<S>,
     down: Inbox<S, UnitDown>,
     roster: Inbox<S, Roster>,
+    calibrate: Outbox<S, CalEvent>,
 }
 
 impl<S: Service> Ports<S> {
@@ -124,7 +127,8 @@ impl<S: Service> Ports<S> {
         let done = listener::<S>(&node, "done")?;
         let down = Inbox::create(&node, &DOWN, 8)?;
         let roster = Inbox::create(&node, &ROSTER, 2)?;
-        Ok(Ports { node, announce, progress, bus, frames, tick, done, down, roster })
+        let calibrate = Outbox::create(&node, &CALIBRATE)?;
+        Ok(Ports { node, announce, progress, bus, frames, tick, done, down, roster, calibrate })
     }
 
     /// Before tick 0: every live unit announces itself ready, with this
@@ -157,8 +161,36 @@ impl<S: Service> Ports<S> {
     /// Every unit is ready: connected now, so that tick 0 is not the slow one.
     fn connect(&self) {
         self.bus.connect();
+        self.calibrate.connect();
         let _ = self.tick.update_connections();
         self.frames.connect();
+    }
+
+    /// Up to tick 0: the ports, the roll call, the tap's start (which may
+    /// wait for a client), then the launcher stops judging announcements.
+    fn start(
+        net: &NetSettings,
+        live: Live,
+        ticks: u64,
+        ready: impl FnOnce(),
+        tap: &mut dyn Tap,
+    ) -> Result<(Ports<S>, RollCall), NetError> {
+        let ports = Ports::<S>::open(net)?;
+        ready();
+        let roll = ports.roll_call(live, net)?;
+        ports.connect();
+        tap.before_start(&|| terminating(&ports.node))?;
+        let _ = ports.progress.send(Progress { tick: 0, ticks_total: ticks });
+        Ok((ports, roll))
+    }
+
+    /// Tick `k`'s calibrations, sent so that they reach the units before its bus frame.
+    fn calibrations(&self, schedule: &mut Schedule, k: u64, due: &mut Vec<CalEvent>) -> Result<(), NetError> {
+        schedule.due(k, due);
+        for e in due.iter() {
+            self.calibrate.send(*e).map_err(|e| NetError::Protocol(format!("a calibration of tick {k}: {e}")))?;
+        }
+        Ok(())
     }
 
     /// Real time: sleeps to the tick's deadline, notes how late it woke, and
@@ -221,6 +253,17 @@ impl Collection {
     }
 }
 
+impl PlantProbe {
+    /// Room for `n` ticks' timestamps (`None`: no probe).
+    fn of(n: usize) -> Option<PlantProbe> {
+        (n > 0).then(|| PlantProbe {
+            bus_out_ns: Vec::with_capacity(n),
+            in_ns: std::array::from_fn(|_| Vec::with_capacity(n)),
+            all_in_ns: Vec::with_capacity(n),
+        })
+    }
+}
+
 /// Logs the account's events from the `logged`-th on.
 fn log_events(events: &[NetEvent], logged: &mut usize) {
     for e in &events[*logged..] {
@@ -269,18 +312,72 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
     ready: impl FnOnce(),
     mut observe: impl FnMut(&BusFrames) -> Result<(), NetError>,
 ) -> Result<PlantEnd, NetError> {
-    let ports = Ports::<S>::open(net)?;
-    ready();
-    let roll = ports.roll_call(live, net)?;
-    ports.connect();
-    // tick 0 is next: the launcher stops judging announcements
-    let _ = ports.progress.send(Progress { tick: 0, ticks_total: ticks });
+    let extras = PlantExtras { schedule: Schedule::default(), tap: None };
+    run_plant_ext::<S, P>(plant, net, ticks, live, extras, ready, |row, _| observe(row))
+}
+
+/// Watches every tick of a run from inside the plant (XCP): what it does
+/// must not change what the units see.
+pub trait Tap {
+    /// Before tick 0, once every unit is in: may hold the start (until a
+    /// client is ready). `terminating` says whether the run is being stopped.
+    fn before_start(&mut self, terminating: &dyn Fn() -> bool) -> Result<(), NetError>;
+    /// Tick `k`'s frames, once recorded. Lockstep: may wait (for a
+    /// transmit queue), never drop; real time: never waits.
+    fn tick(&mut self, row: &BusFrames, realtime: bool) -> Result<(), NetError>;
+}
+
+struct NoTap;
+
+impl Tap for NoTap {
+    fn before_start(&mut self, _terminating: &dyn Fn() -> bool) -> Result<(), NetError> {
+        Ok(())
+    }
+
+    fn tick(&mut self, _row: &BusFrames, _realtime: bool) -> Result<(), NetError> {
+        Ok(())
+    }
+}
+
+/// Whether a run bounded in wall time (`max_wall`) is past it (checked every 64 ticks).
+fn out_of_time(net: &NetSettings, k: u64, t_start: Instant) -> bool {
+    k.is_multiple_of(64) && net.max_wall.is_some_and(|limit| t_start.elapsed() > limit)
+}
+
+/// What a plant may do beyond the lockstep: calibration events and a tap.
+pub struct PlantExtras<'a> {
+    pub schedule: Schedule,
+    pub tap: Option<&'a mut dyn Tap>,
+}
+
+impl std::fmt::Debug for PlantExtras<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PlantExtras").field("schedule", &self.schedule).field("tap", &self.tap.is_some()).finish()
+    }
+}
+
+/// [`run_plant_with`] with calibration events (sent to the units before
+/// the bus frame of their tick, and handed to `observe` with that tick's
+/// frames) and a tap that sees every tick.
+pub fn run_plant_ext<S: Service, P: PlantSide>(
+    plant: &mut P,
+    net: &NetSettings,
+    ticks: u64,
+    live: Live,
+    extras: PlantExtras<'_>,
+    ready: impl FnOnce(),
+    mut observe: impl FnMut(&BusFrames, &[CalEvent]) -> Result<(), NetError>,
+) -> Result<PlantEnd, NetError> {
+    let PlantExtras { mut schedule, tap } = extras;
+    let mut no_tap = NoTap;
+    let tap: &mut dyn Tap = match tap {
+        Some(t) => t,
+        None => &mut no_tap,
+    };
+    let (ports, roll) = Ports::<S>::start(net, live, ticks, ready, tap)?;
+    let mut due: Vec<CalEvent> = Vec::new();
     let probe_n = net.probe_ticks.min(ticks) as usize;
-    let mut probe = (probe_n > 0).then(|| PlantProbe {
-        bus_out_ns: Vec::with_capacity(probe_n),
-        in_ns: std::array::from_fn(|_| Vec::with_capacity(probe_n)),
-        all_in_ns: Vec::with_capacity(probe_n),
-    });
+    let mut probe = PlantProbe::of(probe_n);
     let t_start = Instant::now();
     // real time: tick k starts at t0 + k ms
     let t0 = Instant::now() + Duration::from_millis(2);
@@ -296,10 +393,7 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
     // lockstep: the frames not waited for are the controllers that are not live
     let not_live: [bool; 5] = std::array::from_fn(|i| !live[i]);
     for k in 0..ticks {
-        if k % 64 == 0
-            && let Some(limit) = net.max_wall
-            && t_start.elapsed() > limit
-        {
+        if out_of_time(net, k, t_start) {
             break;
         }
         let probing = (k as usize) < probe_n;
@@ -307,6 +401,7 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
             ports.pace(l, t0 + Duration::from_millis(k), &mut roster, k)?;
             log_events(&l.stats.events, &mut logged);
         }
+        ports.calibrations(&mut schedule, k, &mut due)?;
         // the bus frame: Sensors(k) and the controller frames of k - 1 (still in `row`)
         plant.bus_frame(&mut row);
         if liveness.is_some() {
@@ -365,7 +460,8 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
                 net_bits = (end.held_bits, (0..5).filter(|&i| end.lost[i]).fold(0, |b, i| b | 1 << i));
             }
         }
-        observe(&row)?;
+        observe(&row, &due)?;
+        tap.tick(&row, liveness.is_some())?;
         plant.step(&row);
         if (k + 1) % progress_every == 0 {
             let _ = ports.progress.send(Progress { tick: k + 1, ticks_total: ticks });

@@ -8,7 +8,10 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use bus::UnitId;
+use input::calibration::CalEntry;
 use serde::{Deserialize, Serialize};
+
+use crate::calibration::Characteristic;
 
 /// How a unit waits for the next frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -203,6 +206,13 @@ pub struct RunFile {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rt_priority: Option<u8>,
     pub units: BTreeMap<String, UnitRun>,
+    /// The units' calibratable parameters, their ranges and values at tick
+    /// 0 (what XCP offers; the launcher lists them from the units).
+    #[serde(default, rename = "characteristic", skip_serializing_if = "Vec::is_empty")]
+    pub characteristics: Vec<Characteristic>,
+    /// Calibration events the plant applies at their ticks (`--calibration`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub calibration: Vec<CalEntry>,
 }
 
 /// The default of [`RunFile::stall_timeout_s`].
@@ -255,6 +265,8 @@ impl RunFile {
             lost_after_misses: DEFAULT_LOST_AFTER_MISSES,
             rt_priority: None,
             units: BTreeMap::new(),
+            characteristics: Vec::new(),
+            calibration: Vec::new(),
         }
     }
 

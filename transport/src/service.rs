@@ -25,6 +25,7 @@ use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeOpenError, P
 use iceoryx2::service::port_factory::{event as event_factory, publish_subscribe as pubsub_factory};
 
 use crate::NetError;
+use crate::calibration::CalEvent;
 use crate::messages::{Progress, Roster, SwapReply, SwapRequest, UnitDown};
 
 /// Event id: `Sensors(k)` is out (on `tick`), a frame of `k` is out (on `done`).
@@ -43,12 +44,19 @@ pub struct Topic<T> {
     pub name: &'static str,
     pub history: usize,
     pub type_name: &'static str,
+    /// The most samples a subscriber may hold (and so the most history).
+    pub max_buffer: usize,
     payload: PhantomData<fn() -> T>,
 }
 
 impl<T> Topic<T> {
     pub const fn new(name: &'static str, history: usize, type_name: &'static str) -> Topic<T> {
-        Topic { name, history, type_name, payload: PhantomData }
+        Topic { name, history, type_name, max_buffer: 8, payload: PhantomData }
+    }
+
+    /// The topic with subscribers holding up to `max_buffer` samples.
+    pub const fn with_buffer(self, max_buffer: usize) -> Topic<T> {
+        Topic { max_buffer, ..self }
     }
 }
 
@@ -61,6 +69,10 @@ pub const DOWN: Topic<UnitDown> = Topic::new("down", 0, "bus::UnitDown.v1");
 pub const ROSTER: Topic<Roster> = Topic::new("roster", 1, "bus::Roster.v1");
 pub const SWAP: Topic<SwapRequest> = Topic::new("swap", 0, "bus::SwapRequest.v1");
 pub const SWAP_REPLY: Topic<SwapReply> = Topic::new("swap_reply", 0, "bus::SwapReply.v1");
+/// The plant's calibration events (history: a unit started during a run
+/// catches up on the latest [`crate::calibration::HISTORY`]).
+pub const CALIBRATE: Topic<CalEvent> = Topic::new("calibrate", crate::calibration::HISTORY, "transport::CalEvent.v1")
+    .with_buffer(crate::calibration::BUFFER);
 
 /// A controller frame's service: the frame's short name and type name.
 pub const fn frame_topic<F: Frame>() -> Topic<F> {
@@ -125,7 +137,7 @@ pub fn pubsub<S: Service, T: Debug + ZeroCopySend + Copy + 'static>(
         .max_subscribers(8)
         .max_nodes(16)
         .history_size(topic.history)
-        .subscriber_max_buffer_size(8)
+        .subscriber_max_buffer_size(topic.max_buffer)
         .enable_safe_overflow(true)
         .open_or_create()
         .map_err(|e| match e {

@@ -15,6 +15,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode, Failure> {
         faults: a.fault.clone(),
         lost_after_misses: a.lost_after,
         rt_priority: a.priority,
+        calibration: a.calibration.clone(),
         ..overrides(&a.o, a.csv)
     };
     let o = if a.ftp { Overrides { cold_start: true, ..o } } else { o };

@@ -11,6 +11,8 @@
 //! The record carries the run it came from ([`record::context::RunContext`]:
 //! vehicle file, cycle, parameters, raster), so a record is all a replay
 //! needs. Only a record of every tick (`raster_ms = 1`) can be replayed.
+//! The record's calibration events for the unit reach it at their ticks,
+//! as they did in the run.
 
 mod compare;
 mod report;
@@ -21,8 +23,9 @@ use std::time::{Duration, Instant};
 use bus::{BusFrames, INTERFACE_HASH, PlantSide, Sensors, UnitId};
 use record::context::RunContext;
 use record::mdf::{MdfFile, MdfReader};
+use transport::calibration::{CalEvent, Schedule};
 use transport::run::{RunFile, WaitStrategy};
-use transport::{Ipc, NetError, NetSettings, run_plant_with};
+use transport::{Ipc, NetError, NetSettings, PlantExtras, run_plant_ext};
 
 pub use report::{FirstDiff, ReplayReport, SignalDiff};
 
@@ -265,13 +268,15 @@ fn drive(
     let mut held = 0u64;
     let bar = crate::progress::bar(ticks, o.progress);
     let mut started: Option<Instant> = None;
-    let end = run_plant_with::<Ipc, _>(
+    let extras = PlantExtras { schedule: Schedule::new(recorded_calibration(o, file)?, None), tap: None };
+    let end = run_plant_ext::<Ipc, _>(
         &mut source,
         &NetSettings::from_run(run),
         ticks,
         live,
+        extras,
         || {},
-        |row| {
+        |row, _| {
             let k = row.sensors.tick;
             let t0 = *started.get_or_insert_with(Instant::now);
             let rec = record::row_from_bytes(file.record(k as usize))
@@ -296,6 +301,28 @@ fn drive(
         }
         Err(e) => Err(unit_failure(o, e, child, source.k)),
     }
+}
+
+/// The record's calibration events for the replayed unit; `Err` if one
+/// names a parameter this build of the unit does not have.
+fn recorded_calibration(o: &ReplayOptions, file: &MdfFile) -> Result<Vec<CalEvent>, Failure> {
+    let specs = crate::inprocess::unit_params(o.unit);
+    let mut out = Vec::new();
+    for (tick, name, value) in record::calibration_events(file) {
+        let Some(param) = name.strip_prefix(&format!("{}.", o.unit.name())) else {
+            continue;
+        };
+        let Some(i) = bus::param_index(specs, param) else {
+            return Err(input(format!(
+                "{}: calibrates {name} at tick {tick}, which {} of this build does not have",
+                o.record.display(),
+                o.unit.name()
+            )));
+        };
+        let unit = o.unit.index() as u32;
+        out.push(CalEvent { tick, name_hash: bus::name_hash(param), value, unit, param: i as u32 });
+    }
+    Ok(out)
 }
 
 /// What a replay that failed says: the unit's own account, if it has ended.

@@ -155,6 +155,8 @@ fn run_file(spec: &RunSpec, prefix: &str, root: &Path, out_dir: &Path, binaries:
     run.realtime = spec.realtime;
     run.lost_after_misses = spec.lost_after_misses;
     run.rt_priority = spec.rt_priority;
+    run.characteristics = spec.characteristics.clone();
+    run.calibration = spec.calibration.clone();
     for b in binaries {
         let unit = UnitRun {
             binary: abs(&b.binary),

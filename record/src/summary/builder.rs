@@ -17,6 +17,7 @@ pub struct SummaryBuilder {
     cycle: Cycle,
     now: driver::Cursor,
     band: [driver::Cursor; 2],
+    calibration: Vec<input::calibration::CalEntry>,
     ticks: u64,
     fuel_g: f64,
     soc_start: f64,
@@ -71,6 +72,7 @@ impl SummaryBuilder {
             cycle,
             now: driver::Cursor::default(),
             band: [driver::Cursor::default(); 2],
+            calibration: Vec::new(),
             ticks: 0,
             fuel_g: 0.0,
             soc_start: initial.battery_soc_frac,
@@ -94,6 +96,11 @@ impl SummaryBuilder {
     }
 
     /// Observes tick `k`: `Sensors(k)` and the controllers' frames of tick `k`.
+    /// A calibration event applied (listed in the summary).
+    pub fn calibrated(&mut self, e: input::calibration::CalEntry) {
+        self.calibration.push(e);
+    }
+
     pub fn observe(&mut self, f: &BusFrames) {
         let s = &f.sensors;
         let h = &f.hvc;
@@ -241,6 +248,7 @@ impl SummaryBuilder {
             energy_audit: EnergyAuditSummary::from_audit(audit),
             realtime: None,
             ftp: None,
+            calibration: std::mem::take(&mut self.calibration),
         }
     }
 }

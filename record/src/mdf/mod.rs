@@ -1,10 +1,12 @@
 //! A minimal, spec-complete ASAM MDF 4.1 writer for one channel group of
-//! fixed-size records, and a reader for the files it writes.
+//! fixed-size records (and, written when the file is finished, a second
+//! data group of events), and a reader for the files it writes.
 //!
 //! Layout: ID, HD (+ MD comment), FH (+ MD comment with the tool), DG, CG,
 //! then a TX name (and a TX unit) and a CN per channel, the first channel
 //! being the time master (channel type 2, sync type 1), then one DT block of
-//! records. Values are stored in their native types (IEEE 754 double, 64- and
+//! records; at finish, optionally a second DG (its CG named, its channels,
+//! its DT) after the first DT. Values are stored in their native types (IEEE 754 double, 64- and
 //! 32-bit unsigned integers, little-endian); no conversions.
 //!
 //! Crash safety: the file is created as an unfinished MDF (`UnFinMF `, with
@@ -16,12 +18,11 @@
 //! record; so does [`MdfReader`].
 
 use std::fs::File;
-use std::io::{self, BufWriter, Read, Seek, SeekFrom, Write};
+use std::io::{self, BufWriter, Seek, SeekFrom, Write};
 use std::path::Path;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use bus::FieldType;
-use input::InputError;
 
 /// Records are written to the OS at least this often.
 pub const FLUSH_INTERVAL: Duration = Duration::from_millis(200);
@@ -100,27 +101,122 @@ fn u64s(out: &mut Vec<u8>, v: &[u64]) {
     }
 }
 
+/// A second data group, written when the file is finished: a named
+/// channel group (time master first) and its records.
+#[derive(Debug, Clone)]
+pub struct EventGroup {
+    pub name: String,
+    pub channels: Vec<Channel>,
+    pub records: Vec<Vec<u8>>,
+}
+
 /// Writes one channel group of fixed-size records.
 #[derive(Debug)]
 pub struct MdfWriter {
     file: BufWriter<File>,
     record_size: usize,
     records: u64,
+    dg_offset: u64,
     dt_offset: u64,
     cycle_count_offset: u64,
     last_flush: Instant,
 }
 
+fn check_master(channels: &[Channel]) -> io::Result<()> {
+    if channels.first().is_none_or(|c| !c.master) || channels.iter().skip(1).any(|c| c.master) {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            "the first channel, and only it, must be the time master",
+        ));
+    }
+    Ok(())
+}
+
+fn record_size_of(channels: &[Channel]) -> usize {
+    channels.iter().map(|c| c.byte_offset as usize + c.kind.size()).max().unwrap_or(0)
+}
+
+/// Appends a DG, its CG (named `acq_name` if given) and every channel's
+/// TX name, TX unit and CN to `b`, which starts at file offset `base`;
+/// the DG's data link points right after them (where the DT goes). Returns
+/// the file offsets of the DG and of the CG's cycle count.
+fn data_group(b: &mut Vec<u8>, base: u64, channels: &[Channel], acq_name: Option<&str>, cycles: u64) -> (u64, u64) {
+    let dg = base + b.len() as u64;
+    let cg = dg + 64;
+    let mut pos = cg + 104;
+    let acq = acq_name.map(|n| {
+        let at = pos;
+        pos += text_block_len(n);
+        at
+    });
+    let mut places = Vec::with_capacity(channels.len());
+    for c in channels {
+        let name = pos;
+        pos += text_block_len(&c.name);
+        let unit = pos;
+        pos += text_block_len(&c.unit);
+        let cn = pos;
+        pos += 160;
+        places.push((name, unit, cn));
+    }
+    let dt = pos;
+    // DG: dg_next, cg_first, data, md_comment; rec_id_size 0
+    header(b, b"##DG", 64, 4);
+    u64s(b, &[0, cg, dt, 0]);
+    b.extend_from_slice(&[0u8; 8]);
+    // CG: cg_next, cn_first, tx_acq_name, si_acq_source, sr_first, md_comment
+    header(b, b"##CG", 104, 6);
+    u64s(b, &[0, places.first().map(|p| p.2).unwrap_or(0), acq.unwrap_or(0), 0, 0, 0]);
+    b.extend_from_slice(&0u64.to_le_bytes()); // record id
+    let cycle_count_offset = base + b.len() as u64;
+    b.extend_from_slice(&cycles.to_le_bytes()); // cycle count (patched at finish for the main group)
+    b.extend_from_slice(&0u16.to_le_bytes()); // flags
+    b.extend_from_slice(&0u16.to_le_bytes()); // path separator
+    b.extend_from_slice(&[0u8; 4]);
+    b.extend_from_slice(&(record_size_of(channels) as u32).to_le_bytes()); // data bytes
+    b.extend_from_slice(&0u32.to_le_bytes()); // invalidation bytes
+    if let Some(n) = acq_name {
+        text_block(b, b"##TX", n);
+    }
+    for (i, c) in channels.iter().enumerate() {
+        let (name, unit, cn) = places[i];
+        debug_assert_eq!(base + b.len() as u64, name);
+        text_block(b, b"##TX", &c.name);
+        text_block(b, b"##TX", &c.unit);
+        debug_assert_eq!(base + b.len() as u64, cn);
+        let next = places.get(i + 1).map(|p| p.2).unwrap_or(0);
+        channel_block(b, c, next, name, unit);
+    }
+    debug_assert_eq!(base + b.len() as u64, dt);
+    (dg, cycle_count_offset)
+}
+
+/// A CN block: cn_next, composition, tx_name, si_source, cc_conversion,
+/// data, md_unit, md_comment, then the channel's layout.
+fn channel_block(b: &mut Vec<u8>, c: &Channel, next: u64, name: u64, unit: u64) {
+    header(b, b"##CN", 160, 8);
+    u64s(b, &[next, 0, name, 0, 0, 0, unit, 0]);
+    b.push(if c.master { 2 } else { 0 }); // channel type
+    b.push(if c.master { 1 } else { 0 }); // sync type: time
+    b.push(c.data_type());
+    b.push(0); // bit offset
+    b.extend_from_slice(&c.byte_offset.to_le_bytes());
+    b.extend_from_slice(&c.bits().to_le_bytes());
+    b.extend_from_slice(&0u32.to_le_bytes()); // flags
+    b.extend_from_slice(&0u32.to_le_bytes()); // invalidation bit position
+    b.push(0xff); // precision: unrestricted
+    b.push(0);
+    b.extend_from_slice(&0u16.to_le_bytes()); // attachments
+    for _ in 0..6 {
+        b.extend_from_slice(&0f64.to_le_bytes()); // ranges and limits (not set)
+    }
+}
+
 impl MdfWriter {
     /// Creates the file and writes everything but the records.
     pub fn create(path: &Path, channels: &[Channel], info: &FileInfo) -> io::Result<MdfWriter> {
-        if channels.first().is_none_or(|c| !c.master) || channels.iter().skip(1).any(|c| c.master) {
-            return Err(io::Error::new(
-                io::ErrorKind::InvalidInput,
-                "the first channel, and only it, must be the time master",
-            ));
-        }
-        let record_size = channels.iter().map(|c| c.byte_offset as usize + c.kind.size()).max().unwrap_or(0);
+        check_master(channels)?;
+        let record_size = record_size_of(channels);
         let now_ns = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0);
         let mut props = String::new();
         if !info.properties.is_empty() {
@@ -141,21 +237,7 @@ impl MdfWriter {
         let fh_md = fh + 56;
         let hd_md = fh_md + text_block_len(&fh_comment);
         let dg = hd_md + text_block_len(&hd_comment);
-        let cg = dg + 64;
-        let mut pos = cg + 104;
-        let mut places = Vec::with_capacity(channels.len());
-        for c in channels {
-            let name = pos;
-            pos += text_block_len(&c.name);
-            let unit = pos;
-            pos += text_block_len(&c.unit);
-            let cn = pos;
-            pos += 160;
-            places.push((name, unit, cn));
-        }
-        let dt = pos;
-
-        let mut b = Vec::with_capacity(dt as usize + 24);
+        let mut b = Vec::with_capacity(dg as usize + 4096);
         // ID
         b.extend_from_slice(ID_UNFINISHED);
         b.extend_from_slice(b"4.10    ");
@@ -183,52 +265,22 @@ impl MdfWriter {
         b.extend_from_slice(&[0u8; 4]); // time flags, reserved
         text_block(&mut b, b"##MD", &fh_comment);
         text_block(&mut b, b"##MD", &hd_comment);
-        // DG: dg_next, cg_first, data, md_comment; rec_id_size 0
-        header(&mut b, b"##DG", 64, 4);
-        u64s(&mut b, &[0, cg, dt, 0]);
-        b.extend_from_slice(&[0u8; 8]);
-        // CG: cg_next, cn_first, tx_acq_name, si_acq_source, sr_first, md_comment
-        header(&mut b, b"##CG", 104, 6);
-        u64s(&mut b, &[0, places[0].2, 0, 0, 0, 0]);
-        b.extend_from_slice(&0u64.to_le_bytes()); // record id
-        let cycle_count_offset = b.len() as u64;
-        b.extend_from_slice(&0u64.to_le_bytes()); // cycle count, patched
-        b.extend_from_slice(&0u16.to_le_bytes()); // flags
-        b.extend_from_slice(&0u16.to_le_bytes()); // path separator
-        b.extend_from_slice(&[0u8; 4]);
-        b.extend_from_slice(&(record_size as u32).to_le_bytes()); // data bytes
-        b.extend_from_slice(&0u32.to_le_bytes()); // invalidation bytes
-        for (i, c) in channels.iter().enumerate() {
-            let (name, unit, cn) = places[i];
-            debug_assert_eq!(b.len() as u64, name);
-            text_block(&mut b, b"##TX", &c.name);
-            text_block(&mut b, b"##TX", &c.unit);
-            debug_assert_eq!(b.len() as u64, cn);
-            let next = places.get(i + 1).map(|p| p.2).unwrap_or(0);
-            // CN: cn_next, composition, tx_name, si_source, cc_conversion, data, md_unit, md_comment
-            header(&mut b, b"##CN", 160, 8);
-            u64s(&mut b, &[next, 0, name, 0, 0, 0, unit, 0]);
-            b.push(if c.master { 2 } else { 0 }); // channel type
-            b.push(if c.master { 1 } else { 0 }); // sync type: time
-            b.push(c.data_type());
-            b.push(0); // bit offset
-            b.extend_from_slice(&c.byte_offset.to_le_bytes());
-            b.extend_from_slice(&c.bits().to_le_bytes());
-            b.extend_from_slice(&0u32.to_le_bytes()); // flags
-            b.extend_from_slice(&0u32.to_le_bytes()); // invalidation bit position
-            b.push(0xff); // precision: unrestricted
-            b.push(0);
-            b.extend_from_slice(&0u16.to_le_bytes()); // attachments
-            for _ in 0..6 {
-                b.extend_from_slice(&0f64.to_le_bytes()); // ranges and limits (not set)
-            }
-        }
-        debug_assert_eq!(b.len() as u64, dt);
+        debug_assert_eq!(b.len() as u64, dg);
+        let (dg, cycle_count_offset) = data_group(&mut b, 0, channels, None, 0);
+        let dt = b.len() as u64;
         header(&mut b, b"##DT", 24, 0);
         let mut file = BufWriter::with_capacity(1 << 20, File::create(path)?);
         file.write_all(&b)?;
         file.flush()?;
-        Ok(MdfWriter { file, record_size, records: 0, dt_offset: dt, cycle_count_offset, last_flush: Instant::now() })
+        Ok(MdfWriter {
+            file,
+            record_size,
+            records: 0,
+            dg_offset: dg,
+            dt_offset: dt,
+            cycle_count_offset,
+            last_flush: Instant::now(),
+        })
     }
 
     pub fn record_size(&self) -> usize {
@@ -263,10 +315,33 @@ impl MdfWriter {
 
     /// Patches the DT length, the cycle count and the identification; the
     /// file is then a finished MDF 4.1. Returns the number of records.
-    pub fn finish(mut self) -> io::Result<u64> {
+    pub fn finish(self) -> io::Result<u64> {
+        self.finish_with(None)
+    }
+
+    /// [`MdfWriter::finish`], with a second data group after the records.
+    pub fn finish_with(mut self, events: Option<&EventGroup>) -> io::Result<u64> {
         self.file.flush()?;
         let mut f = self.file.into_inner().map_err(|e| e.into_error())?;
         let dt_len = 24 + self.records * self.record_size as u64;
+        if let Some(g) = events {
+            check_master(&g.channels)?;
+            let size = record_size_of(&g.channels);
+            if let Some(r) = g.records.iter().find(|r| r.len() != size) {
+                let msg = format!("an event record of {} bytes, its group has {size}", r.len());
+                return Err(io::Error::new(io::ErrorKind::InvalidInput, msg));
+            }
+            let base = self.dt_offset + dt_len;
+            let mut b = Vec::new();
+            let (dg, _) = data_group(&mut b, base, &g.channels, Some(&g.name), g.records.len() as u64);
+            header(&mut b, b"##DT", 24 + (size * g.records.len()) as u64, 0);
+            g.records.iter().for_each(|r| b.extend_from_slice(r));
+            f.seek(SeekFrom::Start(base))?;
+            f.write_all(&b)?;
+            // the first data group's dg_next
+            f.seek(SeekFrom::Start(self.dg_offset + 24))?;
+            f.write_all(&dg.to_le_bytes())?;
+        }
         f.seek(SeekFrom::Start(self.dt_offset + 8))?;
         f.write_all(&dt_len.to_le_bytes())?;
         f.seek(SeekFrom::Start(self.cycle_count_offset))?;
@@ -280,161 +355,9 @@ impl MdfWriter {
     }
 }
 
-/// A file [`MdfWriter`] wrote (finished or not).
-#[derive(Debug, Clone)]
-pub struct MdfFile {
-    pub finished: bool,
-    /// The header's comment (XML).
-    pub comment: String,
-    pub channels: Vec<Channel>,
-    pub record_size: usize,
-    /// The records, back to back.
-    pub data: Vec<u8>,
-}
+mod read;
 
-/// Why a file could not be read: at which byte, what is wrong (the
-/// file's path is added by [`MdfReader::read`]).
-fn bad(at: usize, message: impl Into<String>) -> InputError {
-    InputError::new(Path::new(""), message).at_byte(at as u64)
-}
-
-/// Reads the files this module writes: one data group, one channel group,
-/// one DT block. Other MDF files are refused with a message saying why.
-#[derive(Debug)]
-pub struct MdfReader;
-
-fn u64_at(b: &[u8], at: usize) -> Result<u64, InputError> {
-    b.get(at..at + 8).map(|s| u64::from_le_bytes(s.try_into().unwrap_or([0; 8]))).ok_or_else(|| bad(at, "truncated"))
-}
-
-fn u32_at(b: &[u8], at: usize) -> Result<u32, InputError> {
-    b.get(at..at + 4).map(|s| u32::from_le_bytes(s.try_into().unwrap_or([0; 4]))).ok_or_else(|| bad(at, "truncated"))
-}
-
-fn block<'a>(b: &'a [u8], at: u64, id: &[u8; 4]) -> Result<&'a [u8], InputError> {
-    let at = at as usize;
-    let head = b.get(at..at + 24).ok_or_else(|| bad(at, "no block"))?;
-    if &head[..4] != id {
-        return Err(bad(
-            at,
-            format!(
-                "expected a {} block, found {:?}",
-                String::from_utf8_lossy(id),
-                String::from_utf8_lossy(&head[..4])
-            ),
-        ));
-    }
-    let len = u64_at(b, at + 8)? as usize;
-    Ok(&b[at..(at + len.max(24)).min(b.len())])
-}
-
-fn text(b: &[u8], at: u64) -> Result<String, InputError> {
-    if at == 0 {
-        return Ok(String::new());
-    }
-    let blk = block(b, at, b"##TX").or_else(|_| block(b, at, b"##MD"))?;
-    let body = &blk[24..];
-    let end = body.iter().position(|&c| c == 0).unwrap_or(body.len());
-    Ok(String::from_utf8_lossy(&body[..end]).into_owned())
-}
-
-impl MdfReader {
-    pub fn read(path: &Path) -> Result<MdfFile, InputError> {
-        let mut bytes = Vec::new();
-        File::open(path).and_then(|mut f| f.read_to_end(&mut bytes)).map_err(|e| InputError::io(path, &e))?;
-        MdfReader::parse(&bytes).map_err(|e| InputError { file: path.to_path_buf(), ..e })
-    }
-
-    fn parse(bytes: &[u8]) -> Result<MdfFile, InputError> {
-        let b = bytes;
-        if b.len() < 64 || !(&b[..8] == ID_FINISHED || &b[..8] == ID_UNFINISHED) {
-            return Err(bad(0, "not an MDF 4 file"));
-        }
-        let finished = &b[..8] == ID_FINISHED;
-        let hd = block(b, 64, b"##HD")?;
-        let dg_at = u64_at(hd, 24)?;
-        let comment = text(b, u64_at(hd, 24 + 5 * 8)?)?;
-        let dg = block(b, dg_at, b"##DG")?;
-        if u64_at(dg, 24)? != 0 {
-            return Err(bad(dg_at as usize, "more than one data group"));
-        }
-        let cg = block(b, u64_at(dg, 32)?, b"##CG")?;
-        let dt_at = u64_at(dg, 40)?;
-        if u64_at(cg, 24)? != 0 {
-            return Err(bad(dg_at as usize, "more than one channel group"));
-        }
-        let cycles = u64_at(cg, 24 + 6 * 8 + 8)?;
-        let record_size = u32_at(cg, 24 + 6 * 8 + 8 + 8 + 8)? as usize;
-        let mut channels = Vec::new();
-        let mut cn_at = u64_at(cg, 32)?;
-        while cn_at != 0 {
-            let cn = block(b, cn_at, b"##CN")?;
-            let links = |i: usize| u64_at(cn, 24 + 8 * i);
-            let d = 24 + 64;
-            let ty = cn.get(d).copied().unwrap_or(0);
-            let data_type = cn.get(d + 2).copied().unwrap_or(0);
-            let bits = u32_at(cn, d + 8)?;
-            let kind = match (data_type, bits) {
-                (4, 64) => FieldType::F64,
-                (0, 64) => FieldType::U64,
-                (0, 32) => FieldType::U32,
-                other => return Err(bad(cn_at as usize, format!("unsupported channel data type/bits {other:?}"))),
-            };
-            channels.push(Channel {
-                name: text(b, links(2)?)?,
-                unit: text(b, links(6)?)?,
-                kind,
-                byte_offset: u32_at(cn, d + 4)?,
-                master: ty == 2,
-            });
-            cn_at = links(0)?;
-        }
-        let dt = block(b, dt_at, b"##DT")?;
-        let start = dt_at as usize + 24;
-        let available = b.len().saturating_sub(start);
-        let mut n = if finished { (dt.len() - 24) / record_size.max(1) } else { available / record_size.max(1) };
-        if finished && cycles as usize != n {
-            return Err(bad(dt_at as usize, format!("cycle count {cycles} does not match the DT block's {n} records")));
-        }
-        n = n.min(available / record_size.max(1));
-        Ok(MdfFile { finished, comment, channels, record_size, data: b[start..start + n * record_size].to_vec() })
-    }
-}
-
-impl MdfFile {
-    pub fn records(&self) -> usize {
-        self.data.len() / self.record_size.max(1)
-    }
-
-    /// Record `i`'s bytes.
-    pub fn record(&self, i: usize) -> &[u8] {
-        &self.data[i * self.record_size..(i + 1) * self.record_size]
-    }
-
-    /// A `<common_properties>` entry of the header comment.
-    pub fn property(&self, name: &str) -> Option<String> {
-        let open = format!("<e name=\"{}\"", xml_escape(name));
-        let at = self.comment.find(&open)?;
-        let rest = &self.comment[at + open.len()..];
-        let body = &rest[rest.find('>')? + 1..];
-        Some(xml_unescape(&body[..body.find("</e>")?]))
-    }
-
-    pub fn channel(&self, name: &str) -> Option<&Channel> {
-        self.channels.iter().find(|c| c.name == name)
-    }
-
-    /// Channel `c`'s value in record `i`, as `f64`.
-    pub fn value(&self, c: &Channel, i: usize) -> f64 {
-        let r = self.record(i);
-        let at = c.byte_offset as usize;
-        match c.kind {
-            FieldType::F64 => f64::from_le_bytes(r[at..at + 8].try_into().unwrap_or([0; 8])),
-            FieldType::U64 => u64::from_le_bytes(r[at..at + 8].try_into().unwrap_or([0; 8])) as f64,
-            FieldType::U32 => u32::from_le_bytes(r[at..at + 4].try_into().unwrap_or([0; 4])) as f64,
-        }
-    }
-}
+pub use read::{MdfFile, MdfGroup, MdfReader};
 
 #[cfg(test)]
 mod tests {
@@ -487,6 +410,45 @@ mod tests {
         assert!(f.comment.contains("<TX>a &lt;test&gt; &amp; more</TX>"), "{}", f.comment);
         assert_eq!(f.property("run_context").as_deref(), Some("a = \"<b> & 'c'\"\nd = 1\n"));
         assert_eq!(f.property("nothing"), None);
+        let _ = std::fs::remove_file(&p);
+    }
+
+    #[test]
+    fn a_second_group_of_events_reads_back() {
+        let p = std::env::temp_dir().join(format!("mdf-test-ev-{}.mf4", std::process::id()));
+        let mut w = MdfWriter::create(&p, &channels(), &FileInfo::default()).unwrap();
+        for k in 0..100 {
+            w.append(&rec(k)).unwrap();
+        }
+        let ev = EventGroup {
+            name: "calibration".into(),
+            channels: vec![
+                Channel { name: "time".into(), unit: "s".into(), kind: FieldType::F64, byte_offset: 0, master: true },
+                Channel {
+                    name: "c.g_radps".into(),
+                    unit: "rad/s".into(),
+                    kind: FieldType::F64,
+                    byte_offset: 8,
+                    master: false,
+                },
+            ],
+            records: vec![[0.5f64.to_le_bytes(), 80f64.to_le_bytes()].concat()],
+        };
+        let bad = EventGroup { records: vec![vec![0u8; 3]], ..ev.clone() };
+        assert!(MdfWriter::create(&p, &channels(), &FileInfo::default()).unwrap().finish_with(Some(&bad)).is_err());
+        let mut w2 = MdfWriter::create(&p, &channels(), &FileInfo::default()).unwrap();
+        for k in 0..100 {
+            w2.append(&rec(k)).unwrap();
+        }
+        drop(w);
+        assert_eq!(w2.finish_with(Some(&ev)).unwrap(), 100);
+        let f = MdfReader::read(&p).unwrap();
+        assert_eq!(f.records(), 100);
+        assert_eq!(f.record(99), rec(99).as_slice());
+        let e = f.events.unwrap();
+        assert_eq!((e.name.as_str(), e.records()), ("calibration", 1));
+        assert_eq!(e.value("c.g_radps", 0), Some(80.0));
+        assert_eq!(e.value("time", 0), Some(0.5));
         let _ = std::fs::remove_file(&p);
     }
 
