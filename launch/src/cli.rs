@@ -60,6 +60,11 @@ pub enum Command {
         #[arg(short, long)]
         quiet: bool,
     },
+    /// Write the network's A2L (ASAM MCD-2 MC) for XCP masters such as
+    /// CANape, INCA or pyxcp: a MEASUREMENT per frame field, a
+    /// CHARACTERISTIC per unit parameter with its range, the XCP on
+    /// Ethernet IF_DATA (address, port, an event per raster: 1, 10, 100 ms).
+    A2l(A2lArgs),
     /// Benchmarks.
     #[command(subcommand)]
     Bench(Bench),
@@ -216,9 +221,39 @@ pub struct RunArgs {
     /// its calibration.toml, so a live-tuned run reruns bit for bit).
     #[arg(long, value_name = "FILE.toml")]
     pub calibration: Option<PathBuf>,
+    /// Serve XCP on Ethernet (UDP and TCP) from the plant, for CANape,
+    /// INCA or pyxcp: measure any frame field, calibrate any unit parameter
+    /// (`launch a2l` writes the A2L); 127.0.0.1 unless an address is given
+    /// (as `[xcp] address` in the network file).
+    #[arg(long, value_name = "[ADDR:]PORT", value_parser = parse_xcp_address)]
+    pub xcp: Option<String>,
+    /// With --xcp: hold tick 0 until a master has started its DAQ, at most
+    /// this long [default: 30 s].
+    #[arg(long, value_name = "SECONDS", num_args = 0..=1, default_missing_value = "30", value_parser = parse_duration)]
+    pub xcp_wait: Option<f64>,
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
+}
+
+fn parse_xcp_address(s: &str) -> Result<String, String> {
+    transport::xcp::parse_address(s).map(|a| a.to_string())
+}
+
+#[derive(Debug, Args)]
+pub struct A2lArgs {
+    /// The network file (e.g. networks/udds.toml).
+    pub network: PathBuf,
+    /// Where to write it [default: <network>.a2l in the current directory].
+    #[arg(long, value_name = "FILE.a2l")]
+    pub out: Option<PathBuf>,
+    /// The XCP slave's address the A2L gives [default: the network's
+    /// `[xcp] address`, else 127.0.0.1:5555].
+    #[arg(long, value_name = "[ADDR:]PORT", value_parser = parse_xcp_address)]
+    pub xcp: Option<String>,
+    /// Vehicle file, instead of the network's (the units' parameters follow from it).
+    #[arg(long, value_name = "PATH")]
+    pub vehicle: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]

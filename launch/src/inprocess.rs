@@ -137,6 +137,11 @@ pub fn run_in_process(spec: &RunSpec, out: &Output) -> Result<Summary, Failure> 
             "a real-time run paces the units' processes at 1 kHz; run it as a network (without --in-process)".into(),
         ));
     }
+    if spec.xcp.is_some() {
+        return Err(Failure::Input(
+            "XCP is served from the plant's process (where the simulator's measurement sits); run it as a network (without --in-process)".into(),
+        ));
+    }
     if let Some((u, b)) = spec.swapped().first() {
         return Err(Failure::Input(format!(
             "{} runs {}, another build: one process steps only this build's units; run it as a network (without --in-process)",

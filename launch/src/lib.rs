@@ -10,6 +10,7 @@
 //!   watch over them (start, announcements, restarts, swaps, stop).
 //! - [`compare`], [`replay`], [`latency`], [`bare`]: what the other commands run.
 
+pub mod a2l;
 pub mod bare;
 pub mod cleanup;
 pub mod cli;

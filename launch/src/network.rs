@@ -89,6 +89,16 @@ pub struct RealtimeSection {
     pub priority: Option<u8>,
 }
 
+/// `[xcp]`: the plant serves XCP on Ethernet (as `--xcp`).
+#[derive(Debug, Clone, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct XcpSection {
+    /// `[ADDR:]PORT`; the address defaults to 127.0.0.1.
+    pub address: Option<String>,
+    /// Hold tick 0 until a master has started its DAQ, at most this long (as `--xcp-wait`).
+    pub wait_s: Option<f64>,
+}
+
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct NetworkFile {
@@ -115,6 +125,7 @@ pub struct NetworkFile {
     pub timeouts: Timeouts,
     #[serde(default)]
     pub realtime: RealtimeSection,
+    pub xcp: Option<XcpSection>,
     #[serde(default)]
     pub units: BTreeMap<String, UnitEntry>,
 }

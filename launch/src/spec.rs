@@ -12,6 +12,7 @@ use input::calibration::CalEntry;
 use serde::Deserialize;
 use transport::calibration::{CalEvent, CalTable, Characteristic};
 use transport::run::{DEFAULT_ANNOUNCE_TIMEOUT_S, DEFAULT_STALL_TIMEOUT_S, WaitStrategy};
+use transport::xcp::XcpConfig;
 use vehicle::Vehicle;
 
 use crate::Failure;
@@ -57,6 +58,8 @@ pub struct RunSpec {
     pub characteristics: Vec<Characteristic>,
     /// Calibration events to apply at their ticks (`--calibration`).
     pub calibration: Vec<CalEntry>,
+    /// The plant serves XCP (`--xcp`, `[xcp]`).
+    pub xcp: Option<XcpConfig>,
 }
 
 /// Overrides from the command line.
@@ -83,6 +86,9 @@ pub struct Overrides {
     pub rt_priority: Option<u8>,
     /// `--calibration FILE`.
     pub calibration: Option<PathBuf>,
+    /// `--xcp [ADDR:]PORT`, `--xcp-wait SECONDS`.
+    pub xcp: Option<String>,
+    pub xcp_wait_s: Option<f64>,
 }
 
 /// Parses `UNIT.KEY=VALUE`, a fault a unit injects (see [`transport::run::FaultSpec`]).
@@ -121,6 +127,38 @@ fn with_fault(
     let mut t = toml::Table::try_from(f).map_err(|e| e.to_string())?;
     t.insert(key.to_string(), value.clone());
     transport::run::FaultSpec::deserialize(toml::Value::Table(t)).map_err(|e| input::one_line(e.message()))
+}
+
+/// The XCP slave of the command line and the network file's `[xcp]`; its
+/// GET_ID (the A2L's name) is the network file's stem.
+fn xcp_config(
+    network: &Path,
+    file: &Option<crate::network::XcpSection>,
+    o: &Overrides,
+) -> Result<Option<XcpConfig>, Failure> {
+    let address = o.xcp.clone().or_else(|| file.as_ref().map(|x| x.address.clone().unwrap_or_default()));
+    let Some(address) = address else {
+        if o.xcp_wait_s.is_some() {
+            return Err(Failure::Input("--xcp-wait: needs --xcp (or [xcp] in the network file)".into()));
+        }
+        return Ok(None);
+    };
+    let address = if address.is_empty() { transport::xcp::DEFAULT_PORT.to_string() } else { address };
+    let address = transport::xcp::parse_address(&address)
+        .map_err(|e| Failure::Input(format!("{}: [xcp] address {e}", network.display())))?
+        .to_string();
+    let wait_s = o.xcp_wait_s.or(file.as_ref().and_then(|x| x.wait_s));
+    if let Some(w) = wait_s
+        && !(w.is_finite() && w > 0.0)
+    {
+        return Err(Failure::Input(format!("{}: [xcp] wait_s = {w}: a positive number of seconds", network.display())));
+    }
+    Ok(Some(XcpConfig { address, wait_s, id: a2l_name(network) }))
+}
+
+/// The A2L's name (and XCP's GET_ID): the network file's stem.
+pub fn a2l_name(network: &Path) -> String {
+    network.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "network".into())
 }
 
 /// Parses `UNIT=BINARY` (a controller's name and a path).
@@ -247,6 +285,7 @@ impl RunSpec {
             initial_soc_frac,
             characteristics: Vec::new(),
             calibration: Vec::new(),
+            xcp: xcp_config(network, &net.file.xcp, o)?,
         };
         // the parameters are checked here, before anything starts; a unit of
         // another build checks its own (it may take other ones)

@@ -17,6 +17,7 @@ use record::summary::{ProcessInfo, RealtimeSummary, RunInfo, write_json};
 use transport::calibration::{CalEvent, CalTable, Schedule};
 use transport::run::RunFile;
 use transport::unit::{EXIT_INPUT, EXIT_RUNTIME, exit_code, identity, load_run};
+use transport::xcp::XcpServer;
 use transport::{NetError, NetSettings, PlantEnd, PlantExtras, run_plant_ext};
 
 const BUILD: &str = concat!(env!("CARGO_PKG_NAME"), " ", env!("CARGO_PKG_VERSION"));
@@ -60,7 +61,15 @@ fn go(run: &RunFile) -> Result<(), (u8, String)> {
     let table = CalTable::new(run.characteristics.clone());
     let planned: Vec<CalEvent> =
         run.calibration.iter().map(|e| table.event(e)).collect::<Result<_, _>>().map_err(input)?;
-    let extras = PlantExtras { schedule: Schedule::new(planned, None), tap: None };
+    let (mut xcp, live) = match &run.xcp {
+        Some(cfg) => {
+            let (server, rx) = XcpServer::start(cfg, run.characteristics.clone()).map_err(|e| input(e.to_string()))?;
+            (Some(server), Some(rx))
+        }
+        None => (None, None),
+    };
+    let tap = xcp.as_mut().map(|x| x as &mut dyn transport::Tap);
+    let extras = PlantExtras { schedule: Schedule::new(planned, live), tap };
     let mut rec = RunRecord::start(&setup, cycle, p.sensors()).map_err(runtime)?;
     let mut started: Option<Instant> = None;
     let ready = || {
@@ -77,6 +86,7 @@ fn go(run: &RunFile) -> Result<(), (u8, String)> {
         rec.observe(row).map_err(|e| NetError::Protocol(format!("recording: {e:#}")))
     });
     let ran = started.map(|t| t.elapsed().as_secs_f64()).unwrap_or(0.0);
+    let xcp = xcp.map(xcp_summary);
     // whatever happened, what was recorded is written out
     let (closed, summary) = rec.close();
     let end = end.map_err(|e| (exit_code(&e), e.to_string()))?;
@@ -96,6 +106,33 @@ fn go(run: &RunFile) -> Result<(), (u8, String)> {
     let info = RunInfo { mode: mode.into(), wait: run.wait.describe(), network: run.network.clone(), processes };
     let mut s = summary.finish(p.sensors(), p.audit(), &v, &info, wall);
     s.realtime = end.realtime.as_ref().map(RealtimeSummary::from_stats);
+    s.xcp = xcp;
     write_json(&run.out_dir, &s).map_err(runtime)?;
     Ok(())
+}
+
+/// Ends the XCP slave (what is queued goes out) and says what it did.
+fn xcp_summary(x: XcpServer) -> record::summary::XcpSummary {
+    let address = x.local_addr().to_string();
+    let (st, dropped) = x.finish();
+    let not_sampled = if dropped > 0 { format!(", {dropped} ticks not sampled (queue full)") } else { String::new() };
+    tracing::info!(
+        "XCP: {} sessions, {} commands ({} errors, {} refused, {} malformed frames), {} DAQ packets{not_sampled}",
+        st.sessions,
+        st.commands,
+        st.errors,
+        st.refused,
+        st.malformed,
+        st.dtos,
+    );
+    record::summary::XcpSummary {
+        address,
+        sessions_count: st.sessions,
+        commands_count: st.commands,
+        errors_count: st.errors,
+        refused_count: st.refused,
+        malformed_count: st.malformed,
+        dtos_count: st.dtos,
+        dropped_ticks: dropped,
+    }
 }

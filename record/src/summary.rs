@@ -252,6 +252,26 @@ pub struct Summary {
     /// Every calibration event applied, with its tick (as in `calibration.toml`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub calibration: Vec<input::calibration::CalEntry>,
+    /// What the XCP slave did, when the run served XCP (`--xcp`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub xcp: Option<XcpSummary>,
+}
+
+/// A run's XCP slave: where it listened and what it served.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct XcpSummary {
+    pub address: String,
+    pub sessions_count: u64,
+    pub commands_count: u64,
+    /// Commands answered with an XCP error.
+    pub errors_count: u64,
+    /// CONNECTs refused while another master had the session.
+    pub refused_count: u64,
+    /// Frames that were not XCP on Ethernet (dropped).
+    pub malformed_count: u64,
+    pub dtos_count: u64,
+    /// Real time: ticks not handed to the slave because its queue was full.
+    pub dropped_ticks: u64,
 }
 
 /// The FTP's fuel economy (40 CFR 600.113): bag 1 is the cold UDDS's first

@@ -138,7 +138,7 @@ pub fn run_controller<S: Service, C: Controller>(
     loop {
         // the bus frame of k; before tick 0, keep announcing until the plant starts
         let mut frame: Option<BusFrames> = None;
-        let stall = if k == 0 { net.announce_timeout + net.stall_timeout } else { net.stall_timeout };
+        let stall = if k == 0 { net.announce_timeout + net.stall_timeout + net.start_hold } else { net.stall_timeout };
         let woke = wait_until(
             &p.node,
             &p.tick,

@@ -22,6 +22,7 @@ mod settings;
 pub mod speaker;
 pub mod unit;
 pub mod wait;
+pub mod xcp;
 
 pub use controller::run_controller;
 /// The service type between processes.

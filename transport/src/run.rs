@@ -213,6 +213,9 @@ pub struct RunFile {
     /// Calibration events the plant applies at their ticks (`--calibration`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub calibration: Vec<CalEntry>,
+    /// The plant serves XCP on Ethernet (`--xcp`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub xcp: Option<crate::xcp::XcpConfig>,
 }
 
 /// The default of [`RunFile::stall_timeout_s`].
@@ -267,6 +270,7 @@ impl RunFile {
             units: BTreeMap::new(),
             characteristics: Vec::new(),
             calibration: Vec::new(),
+            xcp: None,
         }
     }
 

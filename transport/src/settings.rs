@@ -30,6 +30,9 @@ pub struct NetSettings {
     /// Real time: started during the run, this controller sends nothing
     /// until the launcher's [`Roster`] names it.
     pub wait_to_be_named: bool,
+    /// How long the plant may hold tick 0 after the roll call (an XCP
+    /// master's DAQ set-up): the units wait that much longer for it.
+    pub start_hold: Duration,
 }
 
 impl NetSettings {
@@ -46,6 +49,7 @@ impl NetSettings {
             lost_after_misses: r.lost_after_misses,
             fault: FaultSpec::default(),
             wait_to_be_named: false,
+            start_hold: Duration::from_secs_f64(r.xcp.as_ref().and_then(|x| x.wait_s).unwrap_or(0.0).max(0.0)),
         }
     }
 

@@ -2,6 +2,7 @@
 //! the library function behind it, print its result. [`main`] is the whole
 //! of `launch`'s `main`.
 
+mod a2l;
 mod bench;
 mod replay;
 mod report;
@@ -33,6 +34,7 @@ pub fn main() -> ExitCode {
         Command::Swap(a) => swap::swap(a),
         Command::Validate { network, vehicle, out, quiet } => validate::validate(network, vehicle, out, quiet),
         Command::Replay(a) => replay::replay(a),
+        Command::A2l(a) => a2l::a2l(a),
         Command::Bench(Bench::Network { network, o, runs }) => bench::network(network, o, runs),
         Command::Bench(Bench::Latency(a)) => bench::latency(a),
         Command::BareUnit { unit, run } => return crate::bare::main(&unit, &run),

@@ -16,6 +16,8 @@ pub fn run(a: RunArgs) -> Result<ExitCode, Failure> {
         lost_after_misses: a.lost_after,
         rt_priority: a.priority,
         calibration: a.calibration.clone(),
+        xcp: a.xcp.clone(),
+        xcp_wait_s: a.xcp_wait,
         ..overrides(&a.o, a.csv)
     };
     let o = if a.ftp { Overrides { cold_start: true, ..o } } else { o };

@@ -157,6 +157,7 @@ fn run_file(spec: &RunSpec, prefix: &str, root: &Path, out_dir: &Path, binaries:
     run.rt_priority = spec.rt_priority;
     run.characteristics = spec.characteristics.clone();
     run.calibration = spec.calibration.clone();
+    run.xcp = spec.xcp.clone();
     for b in binaries {
         let unit = UnitRun {
             binary: abs(&b.binary),

@@ -249,6 +249,7 @@ impl SummaryBuilder {
             realtime: None,
             ftp: None,
             calibration: std::mem::take(&mut self.calibration),
+            xcp: None,
         }
     }
 }

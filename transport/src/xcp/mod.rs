@@ -1,0 +1,198 @@
+//! XCP on Ethernet in the plant's process, where the simulator's
+//! measurement service sits: it sees every frame of every tick. A master
+//! (CANape, INCA, pyxcp) measures any frame field by upload or DAQ, and
+//! calibrates a unit parameter by writing it: the write becomes a
+//! calibration event the plant applies at the next tick boundary. In
+//! lockstep no DAQ sample is dropped (the plant waits for the transmit
+//! queue); in real time the plant never waits (a full queue drops rows, and
+//! says how many). The addresses are [`memory`]'s; the protocol is
+//! [`proto`]'s; the sockets and the session are [`server`]'s.
+
+pub mod memory;
+pub mod proto;
+mod server;
+
+use std::net::{SocketAddr, TcpListener, UdpSocket};
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use bus::BusFrames;
+use serde::{Deserialize, Serialize};
+
+pub use server::XcpStats;
+
+use crate::NetError;
+use crate::calibration::{CalEvent, Characteristic};
+use crate::plant::Tap;
+use server::{Shared, Worker};
+
+/// The default XCP port (XCP on Ethernet's registered port).
+pub const DEFAULT_PORT: u16 = 5555;
+/// Rows handed over at a time in lockstep.
+const BATCH: usize = 16;
+/// Batches the plant may be ahead of the slave's thread.
+const QUEUE: usize = 64;
+
+/// A run's XCP slave (the run file's `[xcp]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct XcpConfig {
+    /// `ADDR:PORT`, UDP and TCP alike.
+    pub address: String,
+    /// Hold tick 0 until a master has started its DAQ, at most this long.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wait_s: Option<f64>,
+    /// The GET_ID text: the A2L's name.
+    pub id: String,
+}
+
+/// `[ADDR:]PORT` (the address defaults to 127.0.0.1: only this machine).
+pub fn parse_address(s: &str) -> Result<SocketAddr, String> {
+    let s = s.trim();
+    let full = if s.contains(':') { s.to_string() } else { format!("127.0.0.1:{s}") };
+    full.parse::<SocketAddr>().map_err(|_| {
+        format!("`{s}`: expected [ADDR:]PORT, e.g. 5555 (127.0.0.1:5555) or 0.0.0.0:5555 to listen on every interface")
+    })
+}
+
+/// The slave: its thread, and the plant's side of the hand-over ([`Tap`]).
+pub struct XcpServer {
+    shared: Arc<Shared>,
+    tx: Option<SyncSender<Vec<BusFrames>>>,
+    batch: Vec<BusFrames>,
+    worker: Option<JoinHandle<XcpStats>>,
+    wait: Option<Duration>,
+    local: SocketAddr,
+    dropped_rows: u64,
+}
+
+impl std::fmt::Debug for XcpServer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("XcpServer").field("local", &self.local).finish_non_exhaustive()
+    }
+}
+
+impl XcpServer {
+    /// Binds UDP and TCP on the configured address and starts the thread.
+    /// Returns the server and the calibration events its writes become.
+    pub fn start(
+        cfg: &XcpConfig,
+        characteristics: Vec<Characteristic>,
+    ) -> Result<(XcpServer, Receiver<CalEvent>), NetError> {
+        let addr = parse_address(&cfg.address).map_err(|e| NetError::Setup { what: "XCP".into(), detail: e })?;
+        let bind = |what: &str, e: std::io::Error| NetError::Setup {
+            what: format!("XCP on {what} {addr}"),
+            detail: format!("{e} (is another run or tool on that port? give another with --xcp)"),
+        };
+        let udp = UdpSocket::bind(addr).map_err(|e| bind("UDP", e))?;
+        let local = udp.local_addr().map_err(|e| bind("UDP", e))?;
+        // TCP on the same port (the one UDP got, if it was 0)
+        let tcp = TcpListener::bind(local).map_err(|e| bind("TCP", e))?;
+        udp.set_nonblocking(true).map_err(|e| bind("UDP", e))?;
+        tcp.set_nonblocking(true).map_err(|e| bind("TCP", e))?;
+        let (cal_tx, cal_rx) = std::sync::mpsc::channel();
+        let mem = memory::NetMemory::new(&cfg.id, characteristics, cal_tx);
+        let slave = proto::Slave::new(memory::id_address(), mem.id_len(), memory::event_name_address);
+        let shared = Arc::new(Shared::default());
+        let (tx, rx) = sync_channel::<Vec<BusFrames>>(QUEUE);
+        let w = Worker::new(udp, tcp, slave, mem, shared.clone());
+        let worker = std::thread::Builder::new()
+            .name("xcp".into())
+            .spawn(move || w.serve(rx))
+            .map_err(|e| NetError::Setup { what: "the XCP thread".into(), detail: e.to_string() })?;
+        tracing::info!("XCP on Ethernet at {local} (UDP and TCP), GET_ID `{}`", cfg.id);
+        let wait = cfg.wait_s.map(|s| Duration::from_secs_f64(s.max(0.0)));
+        let server = XcpServer {
+            shared,
+            tx: Some(tx),
+            batch: Vec::with_capacity(BATCH),
+            worker: Some(worker),
+            wait,
+            local,
+            dropped_rows: 0,
+        };
+        Ok((server, cal_rx))
+    }
+
+    /// The address bound (the port, if 0 was asked for).
+    pub fn local_addr(&self) -> SocketAddr {
+        self.local
+    }
+
+    fn hand_over(&mut self, realtime: bool) {
+        let Some(tx) = &self.tx else { return };
+        let batch = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH));
+        let n = batch.len() as u64;
+        let sent = if realtime {
+            match tx.try_send(batch) {
+                Err(TrySendError::Full(_)) => {
+                    self.dropped_rows += n;
+                    Ok(())
+                }
+                r => r.map_err(|_| ()),
+            }
+        } else {
+            tx.send(batch).map_err(|_| ())
+        };
+        if sent.is_err() {
+            tracing::warn!("XCP: the slave's thread has stopped; the run goes on without it");
+            self.tx = None;
+        }
+    }
+
+    /// Ends the slave: sends what is queued, stops the thread. Returns what it did.
+    pub fn finish(mut self) -> (XcpStats, u64) {
+        self.stop()
+    }
+
+    fn stop(&mut self) -> (XcpStats, u64) {
+        if !self.batch.is_empty() {
+            self.hand_over(false);
+        }
+        self.tx = None;
+        let stats = self.worker.take().and_then(|h| h.join().ok()).unwrap_or_default();
+        (stats, self.dropped_rows)
+    }
+}
+
+impl Drop for XcpServer {
+    fn drop(&mut self) {
+        if self.worker.is_some() {
+            self.stop();
+        }
+    }
+}
+
+impl Tap for XcpServer {
+    fn before_start(&mut self, terminating: &dyn Fn() -> bool) -> Result<(), NetError> {
+        let Some(wait) = self.wait else { return Ok(()) };
+        tracing::info!("XCP: holding tick 0 until a master starts its DAQ (at most {:.0} s)", wait.as_secs_f64());
+        let t0 = Instant::now();
+        while !self.shared.daq_started.load(Ordering::Acquire) {
+            if terminating() {
+                return Err(NetError::Terminated);
+            }
+            if t0.elapsed() >= wait {
+                tracing::warn!("XCP: no master started a DAQ within {:.0} s; the run starts", wait.as_secs_f64());
+                return Ok(());
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        tracing::info!("XCP: DAQ started after {:.2} s; tick 0", t0.elapsed().as_secs_f64());
+        Ok(())
+    }
+
+    fn tick(&mut self, row: &BusFrames, realtime: bool) -> Result<(), NetError> {
+        if !self.shared.connected.load(Ordering::Acquire) && self.batch.is_empty() {
+            return Ok(());
+        }
+        self.batch.push(*row);
+        if realtime || self.batch.len() >= BATCH {
+            self.hand_over(realtime);
+        }
+        Ok(())
+    }
+}
