@@ -107,6 +107,11 @@ pub enum Bench {
         /// Runs of each (the minimum is reported).
         #[arg(long, default_value_t = 1)]
         runs: u32,
+        /// Also as six processes with the plant serving XCP on TCP and a
+        /// master sampling this many frame fields every tick (DAQ on the 1
+        /// ms event): what measuring a run costs.
+        #[arg(long, value_name = "SIGNALS", num_args = 0..=1, default_missing_value = "50", value_parser = clap::value_parser!(u32).range(1..=200))]
+        xcp: Option<u32>,
     },
     /// Inter-process latency on the network's own frames and services, with
     /// the baselines that bound it (atomics, bare iceoryx2, Unix socket

@@ -23,6 +23,7 @@ pub mod progress;
 pub mod replay;
 pub mod spec;
 pub mod supervise;
+pub mod xcp_master;
 
 use std::path::{Path, PathBuf};
 

@@ -15,7 +15,7 @@ fn network_file(network: Option<PathBuf>) -> PathBuf {
 
 /// Wall time and ticks/s: in one process, as six processes, and as the
 /// bare six-process tick loop.
-pub fn network(network: Option<PathBuf>, o: CommonArgs, runs: u32) -> Result<ExitCode, Failure> {
+pub fn network(network: Option<PathBuf>, o: CommonArgs, runs: u32, xcp: Option<u32>) -> Result<ExitCode, Failure> {
     let network = network_file(network);
     let spec = RunSpec::resolve(&network, &overrides(&o, false))?;
     let base = std::env::temp_dir().join(format!("launch-bench-{}", std::process::id()));
@@ -24,6 +24,7 @@ pub fn network(network: Option<PathBuf>, o: CommonArgs, runs: u32) -> Result<Exi
     let mut inproc = Vec::new();
     let mut net = Vec::new();
     let mut bare = Vec::new();
+    let mut with_xcp = Vec::new();
     for r in 0..runs {
         let out = |name: &str| Output { dir: base.join(format!("{name}-{r}")), progress: false };
         let o = out("in-process");
@@ -35,6 +36,11 @@ pub fn network(network: Option<PathBuf>, o: CommonArgs, runs: u32) -> Result<Exi
         let o = out("bare");
         std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
         bare.push(crate::supervise::run_bare(&spec, &o, &stop)?);
+        if let Some(n) = xcp {
+            let o = out("xcp");
+            std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
+            with_xcp.push(network_with_daq(&spec, &o, &stop, n as usize)?);
+        }
     }
     let _ = std::fs::remove_dir_all(&base);
     let min = |v: &[f64]| v.iter().cloned().fold(f64::INFINITY, f64::min);
@@ -52,8 +58,47 @@ pub fn network(network: Option<PathBuf>, o: CommonArgs, runs: u32) -> Result<Exi
         let t = min(v);
         println!("  {what:<26} {t:8.3} s  {:>9.0} ticks/s  {:>7.0}x real time", ticks / t, ticks / 1000.0 / t);
     }
+    if let Some(n) = xcp {
+        let t = min(&with_xcp);
+        let what = format!("6 processes + XCP DAQ of {n}");
+        println!("  {what:<26} {t:8.3} s  {:>9.0} ticks/s  {:>7.0}x real time", ticks / t, ticks / 1000.0 / t);
+    }
     println!("  network / bare loop        {:8.2}", min(&net) / min(&bare));
+    if xcp.is_some() {
+        let cost = 1.0 - min(&net) / min(&with_xcp);
+        println!("  XCP DAQ cost               {:8.1} % of the lockstep rate (every tick sampled)", 100.0 * cost);
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The network as processes with the plant serving XCP on TCP and a master
+/// sampling `n` signals every tick; its wall time from tick 0. `Err` if a
+/// tick's sample is missing.
+fn network_with_daq(
+    spec: &RunSpec,
+    out: &Output,
+    stop: &std::sync::Arc<std::sync::atomic::AtomicBool>,
+    n: usize,
+) -> Result<f64, Failure> {
+    let port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .map_err(|e| Failure::runtime(format!("finding a free port: {e}")))?
+        .port();
+    let address = format!("127.0.0.1:{port}");
+    let mut spec = spec.clone();
+    spec.xcp = Some(transport::xcp::XcpConfig { address: address.clone(), wait_s: Some(30.0), id: "bench".into() });
+    let signals = crate::xcp_master::signals(n);
+    let master = std::thread::spawn(move || {
+        // the master reads in the gaps, as the slave's thread sends in them
+        transport::clock::set_idle_priority();
+        crate::xcp_master::daq_count(&address, &signals, std::time::Duration::from_secs(30))
+    });
+    let summary = crate::supervise::run_network(&spec, out, stop)?;
+    let samples = master.join().map_err(|_| Failure::runtime("the XCP master panicked"))?.map_err(Failure::runtime)?;
+    if samples != spec.ticks {
+        return Err(Failure::runtime(format!("the XCP master got {samples} samples of {} ticks", spec.ticks)));
+    }
+    Ok(summary.wall_time_s)
 }
 
 /// Inter-process latency on the network's own frames, with its baselines.

@@ -32,9 +32,9 @@ use server::{Shared, Worker};
 /// The default XCP port (XCP on Ethernet's registered port).
 pub const DEFAULT_PORT: u16 = 5555;
 /// Rows handed over at a time in lockstep.
-const BATCH: usize = 16;
+const BATCH: usize = 64;
 /// Batches the plant may be ahead of the slave's thread.
-const QUEUE: usize = 64;
+const QUEUE: usize = 32;
 
 /// A run's XCP slave (the run file's `[xcp]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -62,11 +62,15 @@ pub fn parse_address(s: &str) -> Result<SocketAddr, String> {
 pub struct XcpServer {
     shared: Arc<Shared>,
     tx: Option<SyncSender<Vec<BusFrames>>>,
+    /// Emptied batches come back to be filled again (no allocation per batch).
+    recycled: Receiver<Vec<BusFrames>>,
     batch: Vec<BusFrames>,
     worker: Option<JoinHandle<XcpStats>>,
     wait: Option<Duration>,
     local: SocketAddr,
     dropped_rows: u64,
+    /// Lockstep: hand-overs that waited for the slave's thread.
+    waits: u64,
 }
 
 impl std::fmt::Debug for XcpServer {
@@ -98,21 +102,28 @@ impl XcpServer {
         let slave = proto::Slave::new(memory::id_address(), mem.id_len(), memory::event_name_address);
         let shared = Arc::new(Shared::default());
         let (tx, rx) = sync_channel::<Vec<BusFrames>>(QUEUE);
-        let w = Worker::new(udp, tcp, slave, mem, shared.clone());
+        let (back, recycled) = std::sync::mpsc::channel::<Vec<BusFrames>>();
+        let w = Worker::new(udp, tcp, slave, mem, shared.clone(), back);
         let worker = std::thread::Builder::new()
             .name("xcp".into())
-            .spawn(move || w.serve(rx))
+            .spawn(move || {
+                // it works in the units' gaps: never ahead of a unit that has a tick to finish
+                crate::clock::set_idle_priority();
+                w.serve(rx)
+            })
             .map_err(|e| NetError::Setup { what: "the XCP thread".into(), detail: e.to_string() })?;
         tracing::info!("XCP on Ethernet at {local} (UDP and TCP), GET_ID `{}`", cfg.id);
         let wait = cfg.wait_s.map(|s| Duration::from_secs_f64(s.max(0.0)));
         let server = XcpServer {
             shared,
             tx: Some(tx),
+            recycled,
             batch: Vec::with_capacity(BATCH),
             worker: Some(worker),
             wait,
             local,
             dropped_rows: 0,
+            waits: 0,
         };
         Ok((server, cal_rx))
     }
@@ -124,7 +135,8 @@ impl XcpServer {
 
     fn hand_over(&mut self, realtime: bool) {
         let Some(tx) = &self.tx else { return };
-        let batch = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH));
+        let next = self.recycled.try_recv().unwrap_or_else(|_| Vec::with_capacity(BATCH));
+        let batch = std::mem::replace(&mut self.batch, next);
         let n = batch.len() as u64;
         let sent = if realtime {
             match tx.try_send(batch) {
@@ -135,7 +147,13 @@ impl XcpServer {
                 r => r.map_err(|_| ()),
             }
         } else {
-            tx.send(batch).map_err(|_| ())
+            match tx.try_send(batch) {
+                Err(TrySendError::Full(b)) => {
+                    self.waits += 1;
+                    tx.send(b).map_err(|_| ())
+                }
+                r => r.map_err(|_| ()),
+            }
         };
         if sent.is_err() {
             tracing::warn!("XCP: the slave's thread has stopped; the run goes on without it");
@@ -154,6 +172,9 @@ impl XcpServer {
         }
         self.tx = None;
         let stats = self.worker.take().and_then(|h| h.join().ok()).unwrap_or_default();
+        if self.waits > 0 {
+            tracing::info!("XCP: the plant waited for the slave's queue {} times", self.waits);
+        }
         (stats, self.dropped_rows)
     }
 }

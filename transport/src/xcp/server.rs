@@ -7,7 +7,7 @@ use std::io::{ErrorKind, Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream, UdpSocket};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{Receiver, RecvTimeoutError};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender};
 use std::time::{Duration, Instant};
 
 use bus::BusFrames;
@@ -15,6 +15,8 @@ use bus::BusFrames;
 use super::memory::NetMemory;
 use super::proto::{ERR, MAX_CTO, Slave, cmd, err};
 
+/// How often the sockets are polled for commands.
+const POLL_EVERY: Duration = Duration::from_millis(1);
 /// Bytes of XCP frames per datagram (several DTOs share one).
 const DATAGRAM_MAX: usize = 8192;
 /// A client that takes no more data for this long is gone.
@@ -74,10 +76,19 @@ pub(crate) struct Worker {
     pub shared: Arc<Shared>,
     pub stats: XcpStats,
     scratch: Vec<u8>,
+    /// Where emptied batches go back to the plant's side.
+    recycle: Sender<Vec<BusFrames>>,
 }
 
 impl Worker {
-    pub fn new(udp: UdpSocket, tcp: TcpListener, slave: Slave, mem: NetMemory, shared: Arc<Shared>) -> Worker {
+    pub fn new(
+        udp: UdpSocket,
+        tcp: TcpListener,
+        slave: Slave,
+        mem: NetMemory,
+        shared: Arc<Shared>,
+        recycle: Sender<Vec<BusFrames>>,
+    ) -> Worker {
         Worker {
             udp,
             tcp,
@@ -92,20 +103,22 @@ impl Worker {
             shared,
             stats: XcpStats::default(),
             scratch: Vec::new(),
+            recycle,
         }
     }
 
     /// Serves until the plant's side closes `rows` (the run is over), then
     /// sends what is left.
     pub fn serve(mut self, rows: Receiver<Vec<BusFrames>>) -> XcpStats {
+        let mut polled = Instant::now();
         loop {
-            match rows.recv_timeout(Duration::from_millis(1)) {
+            match rows.recv_timeout(POLL_EVERY) {
                 Ok(batch) => {
-                    batch.iter().for_each(|r| self.row(r));
+                    self.rows(batch);
                     // a few more if they are there, then the commands
                     for _ in 0..8 {
                         match rows.try_recv() {
-                            Ok(b) => b.iter().for_each(|r| self.row(r)),
+                            Ok(b) => self.rows(b),
                             Err(_) => break,
                         }
                     }
@@ -113,13 +126,23 @@ impl Worker {
                 Err(RecvTimeoutError::Timeout) => {}
                 Err(RecvTimeoutError::Disconnected) => break,
             }
-            self.poll_udp();
-            self.poll_tcp();
+            // the sockets at most every POLL_EVERY while rows flow
+            if polled.elapsed() >= POLL_EVERY {
+                self.poll_udp();
+                self.poll_tcp();
+                polled = Instant::now();
+                self.shared.connected.store(self.slave.connected(), Ordering::Release);
+            }
             self.flush();
-            self.shared.connected.store(self.slave.connected(), Ordering::Release);
         }
         self.flush();
         self.stats
+    }
+
+    fn rows(&mut self, mut batch: Vec<BusFrames>) {
+        batch.iter().for_each(|r| self.row(r));
+        batch.clear();
+        let _ = self.recycle.send(batch);
     }
 
     /// A tick's frames: the latest for uploads, sampled by the running DAQ lists.
@@ -135,7 +158,7 @@ impl Worker {
             frame(out, ctr, dto);
             stats.dtos += 1;
         });
-        if self.out.len() >= 4 * DATAGRAM_MAX {
+        if self.out.len() >= 8 * DATAGRAM_MAX {
             self.flush();
         }
     }
