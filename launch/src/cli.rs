@@ -60,6 +60,14 @@ pub enum Command {
         #[arg(short, long)]
         quiet: bool,
     },
+    /// Watch a running network in the terminal: speed against the trace,
+    /// SOC, modes, engine and machine speeds and torques, each unit's answer
+    /// time and misses, the latest events (20 Hz). `q` quits; the run goes
+    /// on untouched.
+    Monitor {
+        /// The run's output directory (its `launch run --out`; it holds run.toml).
+        run: PathBuf,
+    },
     /// Write the network's A2L (ASAM MCD-2 MC) for XCP masters such as
     /// CANape, INCA or pyxcp: a MEASUREMENT per frame field, a
     /// CHARACTERISTIC per unit parameter with its range, the XCP on
@@ -232,6 +240,10 @@ pub struct RunArgs {
     /// (as `[xcp] address` in the network file).
     #[arg(long, value_name = "[ADDR:]PORT", value_parser = parse_xcp_address)]
     pub xcp: Option<String>,
+    /// Watch the run in the terminal while it goes (as `launch monitor`;
+    /// `q` closes the view, the run goes on); no progress bar then.
+    #[arg(long)]
+    pub monitor: bool,
     /// With --xcp: hold tick 0 until a master has started its DAQ, at most
     /// this long [default: 30 s].
     #[arg(long, value_name = "SECONDS", num_args = 0..=1, default_missing_value = "30", value_parser = parse_duration)]

@@ -18,6 +18,7 @@ pub mod commands;
 pub mod compare;
 pub mod inprocess;
 pub mod latency;
+pub mod monitor;
 pub mod network;
 pub mod progress;
 pub mod replay;

@@ -69,7 +69,7 @@ fn go(run: &RunFile) -> Result<(), (u8, String)> {
         None => (None, None),
     };
     let tap = xcp.as_mut().map(|x| x as &mut dyn transport::Tap);
-    let extras = PlantExtras { schedule: Schedule::new(planned, live), tap };
+    let extras = PlantExtras { schedule: Schedule::new(planned, live), tap, names: table.clone() };
     let mut rec = RunRecord::start(&setup, cycle, p.sensors()).map_err(runtime)?;
     let mut started: Option<Instant> = None;
     let ready = || {

@@ -25,6 +25,8 @@ pub const HISTORY: usize = 64;
 pub const BUFFER: usize = 64;
 /// The plant sends at most this many events a tick; more wait for the next.
 pub const MAX_PER_TICK: usize = 8;
+/// Live events taken in ahead of their tick.
+const MAX_WAITING: usize = 64;
 
 /// `unit`'s parameter `param` (named by `name_hash`) is `value` from tick `tick` on.
 #[repr(C)]
@@ -185,7 +187,11 @@ impl Schedule {
             }
         }
         if let Some(rx) = &self.live {
-            while let Ok(e) = rx.try_recv() {
+            // live ones wait in their channel (bounded: its sender is told
+            // to wait) until there is room
+            while self.waiting.len() < MAX_WAITING
+                && let Ok(e) = rx.try_recv()
+            {
                 self.waiting.push_back(e);
             }
         }

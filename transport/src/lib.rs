@@ -14,6 +14,7 @@ pub mod clock;
 mod controller;
 pub mod log;
 pub mod messages;
+pub mod monitor;
 mod plant;
 pub mod port;
 pub mod run;

@@ -17,12 +17,13 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
-use crate::calibration::{CalEvent, Schedule};
+use crate::calibration::{CalEvent, CalTable, Schedule};
 use crate::messages::{Progress, Roster, UnitDown};
+use crate::monitor::{Snapshot, Watcher};
 use crate::port::{Inbox, Outbox};
 use crate::service::{
-    ANNOUNCE, BUS, CALIBRATE, DOWN, END_EVENT, PROGRESS, ROSTER, TICK_EVENT, config, frame_topic, listener, node,
-    notifier, notify,
+    ANNOUNCE, BUS, CALIBRATE, DOWN, END_EVENT, MONITOR, PROGRESS, ROSTER, TICK_EVENT, config, frame_topic, listener,
+    node, notifier, notify,
 };
 use crate::settings::{NetSettings, PlantEnd, PlantProbe};
 use crate::wait::{sleep_until, terminating, wait_until, wait_until_deadline};
@@ -114,6 +115,7 @@ struct Ports<S: Service> {
     down: Inbox<S, UnitDown>,
     roster: Inbox<S, Roster>,
     calibrate: Outbox<S, CalEvent>,
+    monitor: Outbox<S, Snapshot>,
 }
 
 impl<S: Service> Ports<S> {
@@ -128,7 +130,8 @@ impl<S: Service> Ports<S> {
         let down = Inbox::create(&node, &DOWN, 8)?;
         let roster = Inbox::create(&node, &ROSTER, 2)?;
         let calibrate = Outbox::create(&node, &CALIBRATE)?;
-        Ok(Ports { node, announce, progress, bus, frames, tick, done, down, roster, calibrate })
+        let monitor = Outbox::create(&node, &MONITOR)?;
+        Ok(Ports { node, announce, progress, bus, frames, tick, done, down, roster, calibrate, monitor })
     }
 
     /// Before tick 0: every live unit announces itself ready, with this
@@ -312,7 +315,7 @@ pub fn run_plant_with<S: Service, P: PlantSide>(
     ready: impl FnOnce(),
     mut observe: impl FnMut(&BusFrames) -> Result<(), NetError>,
 ) -> Result<PlantEnd, NetError> {
-    let extras = PlantExtras { schedule: Schedule::default(), tap: None };
+    let extras = PlantExtras { schedule: Schedule::default(), tap: None, names: CalTable::default() };
     run_plant_ext::<S, P>(plant, net, ticks, live, extras, ready, |row, _| observe(row))
 }
 
@@ -344,15 +347,68 @@ fn out_of_time(net: &NetSettings, k: u64, t_start: Instant) -> bool {
     k.is_multiple_of(64) && net.max_wall.is_some_and(|limit| t_start.elapsed() > limit)
 }
 
-/// What a plant may do beyond the lockstep: calibration events and a tap.
+/// What a plant may do beyond the lockstep: calibration events (and their
+/// names, for the monitor's events) and a tap.
 pub struct PlantExtras<'a> {
     pub schedule: Schedule,
     pub tap: Option<&'a mut dyn Tap>,
+    pub names: CalTable,
+}
+
+/// The plant's side of `launch monitor`: a snapshot now and then.
+struct Monitoring {
+    watcher: Watcher,
+    names: CalTable,
+    /// Net events (real time) already told.
+    told: usize,
+    t_start: Instant,
+}
+
+impl Monitoring {
+    /// After tick `k`'s frames are recorded: its events, and (on a sampled
+    /// tick) the snapshot, with the units' answer times.
+    fn after<S: Service>(
+        &mut self,
+        ports: &Ports<S>,
+        row: &BusFrames,
+        due: &[CalEvent],
+        l: Option<&Liveness>,
+        arrived: [u32; 5],
+        sampled: bool,
+    ) {
+        self.watcher.look(row);
+        for e in due {
+            let c = self.names.entry(e);
+            self.watcher.event(format!("tick {}: {}.{} = {}", e.tick, c.unit, c.param, e.value));
+        }
+        if let Some(l) = l {
+            for e in &l.stats.events[self.told.min(l.stats.events.len())..] {
+                self.watcher.event(e.to_string());
+            }
+            self.told = l.stats.events.len();
+            self.watcher.snapshot.misses = l.stats.misses;
+        }
+        if sampled {
+            self.publish(ports, row, arrived, false);
+        }
+    }
+
+    fn publish<S: Service>(&mut self, ports: &Ports<S>, row: &BusFrames, arrived: [u32; 5], last: bool) {
+        let wall = self.t_start.elapsed().as_nanos() as u64;
+        let mut snap = self.watcher.take(row, wall, arrived);
+        snap.lost_bits = row.sensors.net_lost_units_bits;
+        snap.final_flag = last as u32;
+        // nobody watching, or a watcher gone: the run does not care
+        let _ = ports.monitor.send(snap);
+    }
 }
 
 impl std::fmt::Debug for PlantExtras<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("PlantExtras").field("schedule", &self.schedule).field("tap", &self.tap.is_some()).finish()
+        f.debug_struct("PlantExtras")
+            .field("schedule", &self.schedule)
+            .field("tap", &self.tap.is_some())
+            .finish_non_exhaustive()
     }
 }
 
@@ -368,7 +424,7 @@ pub fn run_plant_ext<S: Service, P: PlantSide>(
     ready: impl FnOnce(),
     mut observe: impl FnMut(&BusFrames, &[CalEvent]) -> Result<(), NetError>,
 ) -> Result<PlantEnd, NetError> {
-    let PlantExtras { mut schedule, tap } = extras;
+    let PlantExtras { mut schedule, tap, names } = extras;
     let mut no_tap = NoTap;
     let tap: &mut dyn Tap = match tap {
         Some(t) => t,
@@ -379,6 +435,7 @@ pub fn run_plant_ext<S: Service, P: PlantSide>(
     let probe_n = net.probe_ticks.min(ticks) as usize;
     let mut probe = PlantProbe::of(probe_n);
     let t_start = Instant::now();
+    let mut mon = Monitoring { watcher: Watcher::new(ticks, net.realtime), names, told: 0, t_start };
     // real time: tick k starts at t0 + k ms
     let t0 = Instant::now() + Duration::from_millis(2);
     let mut liveness =
@@ -396,7 +453,7 @@ pub fn run_plant_ext<S: Service, P: PlantSide>(
         if out_of_time(net, k, t_start) {
             break;
         }
-        let probing = (k as usize) < probe_n;
+        let (probing, sampled) = ((k as usize) < probe_n, mon.watcher.due(k));
         if let Some(l) = liveness.as_mut() {
             ports.pace(l, t0 + Duration::from_millis(k), &mut roster, k)?;
             log_events(&l.stats.events, &mut logged);
@@ -432,7 +489,7 @@ pub fn run_plant_ext<S: Service, P: PlantSide>(
             let all = complete(g, waived, rejoinable, realtime && Instant::now() >= nominal);
             if g != before {
                 let fresh = |i: usize| g[i] && !before[i];
-                if realtime {
+                if realtime || sampled {
                     let dt = sent.elapsed().as_nanos().min(u32::MAX as u128) as u32;
                     c.arrived_ns.set(std::array::from_fn(|i| if fresh(i) { dt } else { c.arrived_ns.get()[i] }));
                 }
@@ -462,6 +519,7 @@ pub fn run_plant_ext<S: Service, P: PlantSide>(
         }
         observe(&row, &due)?;
         tap.tick(&row, liveness.is_some())?;
+        mon.after(&ports, &row, &due, liveness.as_ref(), c.arrived_ns.get(), sampled);
         plant.step(&row);
         if (k + 1) % progress_every == 0 {
             let _ = ports.progress.send(Progress { tick: k + 1, ticks_total: ticks });
@@ -470,6 +528,7 @@ pub fn run_plant_ext<S: Service, P: PlantSide>(
             }
         }
     }
+    mon.publish(&ports, &row, [0; 5], true);
     let mut announcements = roll.announcements();
     let realtime = liveness.map(|l| finish_realtime(l, t0, &mut announcements));
     let _ = ports.progress.send(Progress { tick: ticks, ticks_total: ticks });

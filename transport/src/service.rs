@@ -27,6 +27,7 @@ use iceoryx2::service::port_factory::{event as event_factory, publish_subscribe 
 use crate::NetError;
 use crate::calibration::CalEvent;
 use crate::messages::{Progress, Roster, SwapReply, SwapRequest, UnitDown};
+use crate::monitor::Snapshot;
 
 /// Event id: `Sensors(k)` is out (on `tick`), a frame of `k` is out (on `done`).
 pub const TICK_EVENT: usize = 1;
@@ -69,6 +70,8 @@ pub const DOWN: Topic<UnitDown> = Topic::new("down", 0, "bus::UnitDown.v1");
 pub const ROSTER: Topic<Roster> = Topic::new("roster", 1, "bus::Roster.v1");
 pub const SWAP: Topic<SwapRequest> = Topic::new("swap", 0, "bus::SwapRequest.v1");
 pub const SWAP_REPLY: Topic<SwapReply> = Topic::new("swap_reply", 0, "bus::SwapReply.v1");
+/// History 1: a watcher that comes late reads the latest.
+pub const MONITOR: Topic<Snapshot> = Topic::new("monitor", 1, "transport::MonitorSnapshot.v1");
 /// The plant's calibration events (history: a unit started during a run
 /// catches up on the latest [`crate::calibration::HISTORY`]).
 pub const CALIBRATE: Topic<CalEvent> = Topic::new("calibrate", crate::calibration::HISTORY, "transport::CalEvent.v1")

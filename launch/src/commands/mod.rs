@@ -35,6 +35,7 @@ pub fn main() -> ExitCode {
         Command::Validate { network, vehicle, out, quiet } => validate::validate(network, vehicle, out, quiet),
         Command::Replay(a) => replay::replay(a),
         Command::A2l(a) => a2l::a2l(a),
+        Command::Monitor { run } => crate::monitor::run_tui(&run, None).map(|_| ExitCode::SUCCESS),
         Command::Bench(Bench::Network { network, o, runs, xcp }) => bench::network(network, o, runs, xcp),
         Command::Bench(Bench::Latency(a)) => bench::latency(a),
         Command::BareUnit { unit, run } => return crate::bare::main(&unit, &run),

@@ -27,12 +27,30 @@ pub fn run(a: RunArgs) -> Result<ExitCode, Failure> {
     }
     let dir = a.out.unwrap_or_else(|| default_out(&a.network, "", &spec));
     create_dir(&dir)?;
-    let out = Output { dir: dir.clone(), progress: show_progress(a.quiet) };
-    let mut summary = if a.in_process {
-        crate::inprocess::run_in_process(&spec, &out)?
+    let out = Output { dir: dir.clone(), progress: show_progress(a.quiet) && !a.monitor };
+    if a.monitor && a.in_process {
+        return Err(Failure::Input("--monitor watches a network of processes; leave out --in-process".into()));
+    }
+    // the view in a thread of its own, until the run's end or `q` (a
+    // run.toml left by an earlier run must not be what it watches)
+    let done = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let view = a.monitor.then(|| {
+        let _ = std::fs::remove_file(dir.join("run.toml"));
+        let (d, done) = (dir.clone(), done.clone());
+        std::thread::spawn(move || crate::monitor::run_tui(&d, Some(&done)))
+    });
+    let ran = if a.in_process {
+        crate::inprocess::run_in_process(&spec, &out)
     } else {
-        crate::supervise::run_network(&spec, &out, &stop_flag())?
+        crate::supervise::run_network(&spec, &out, &stop_flag())
     };
+    done.store(true, std::sync::atomic::Ordering::Relaxed);
+    if let Some(v) = view
+        && let Ok(Err(e)) = v.join()
+    {
+        eprintln!("launch: the monitor: {e}");
+    }
+    let mut summary = ran?;
     if a.ftp {
         let density = spec.vehicle.spec.engine.fuel_density_kg_per_l;
         summary.ftp = Some(ftp_bags(&a.network, &o, &dir, (&summary, density), a.quiet, a.in_process)?);

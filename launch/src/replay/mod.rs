@@ -268,7 +268,8 @@ fn drive(
     let mut held = 0u64;
     let bar = crate::progress::bar(ticks, o.progress);
     let mut started: Option<Instant> = None;
-    let extras = PlantExtras { schedule: Schedule::new(recorded_calibration(o, file)?, None), tap: None };
+    let schedule = Schedule::new(recorded_calibration(o, file)?, None);
+    let extras = PlantExtras { schedule, tap: None, names: Default::default() };
     let end = run_plant_ext::<Ipc, _>(
         &mut source,
         &NetSettings::from_run(run),

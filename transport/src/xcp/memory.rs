@@ -9,7 +9,7 @@
 //! | `0x0020_0000` | the GET_ID text (the A2L's name) |
 //! | `0x0020_1000 + 0x40 e` | event channel `e`'s name |
 
-use std::sync::mpsc::Sender;
+use std::sync::mpsc::{SyncSender, TrySendError};
 
 use bus::{BusFrames, FieldInfo, FieldType, Frame};
 
@@ -74,11 +74,11 @@ pub struct NetMemory {
     table: CalTable,
     values: Vec<f64>,
     id: Vec<u8>,
-    calibrations: Sender<CalEvent>,
+    calibrations: SyncSender<CalEvent>,
 }
 
 impl NetMemory {
-    pub fn new(id: &str, characteristics: Vec<Characteristic>, calibrations: Sender<CalEvent>) -> NetMemory {
+    pub fn new(id: &str, characteristics: Vec<Characteristic>, calibrations: SyncSender<CalEvent>) -> NetMemory {
         let values = characteristics.iter().map(|c| c.value).collect();
         NetMemory {
             row: BusFrames::default(),
@@ -172,7 +172,11 @@ impl Memory for NetMemory {
             err::OUT_OF_RANGE
         })?;
         // the plant stamps it with the tick it applies it at
-        self.calibrations.send(event).map_err(|_| err::WRITE_PROTECTED)?;
+        // a bounded queue: a master that writes faster than the ticks apply is told to wait
+        self.calibrations.try_send(event).map_err(|e| match e {
+            TrySendError::Full(_) => err::CMD_BUSY,
+            TrySendError::Disconnected(_) => err::WRITE_PROTECTED,
+        })?;
         tracing::info!("XCP: {} = {value} (from the next tick)", c.full_name());
         self.values[i] = value;
         Ok(())

@@ -33,6 +33,8 @@ use server::{Shared, Worker};
 pub const DEFAULT_PORT: u16 = 5555;
 /// Rows handed over at a time in lockstep.
 const BATCH: usize = 64;
+/// Calibration writes waiting for their tick boundary (more: ERR_CMD_BUSY).
+const CALIBRATIONS_QUEUED: usize = 256;
 /// Batches the plant may be ahead of the slave's thread.
 const QUEUE: usize = 32;
 
@@ -97,7 +99,7 @@ impl XcpServer {
         let tcp = TcpListener::bind(local).map_err(|e| bind("TCP", e))?;
         udp.set_nonblocking(true).map_err(|e| bind("UDP", e))?;
         tcp.set_nonblocking(true).map_err(|e| bind("TCP", e))?;
-        let (cal_tx, cal_rx) = std::sync::mpsc::channel();
+        let (cal_tx, cal_rx) = sync_channel(CALIBRATIONS_QUEUED);
         let mem = memory::NetMemory::new(&cfg.id, characteristics, cal_tx);
         let slave = proto::Slave::new(memory::id_address(), mem.id_len(), memory::event_name_address);
         let shared = Arc::new(Shared::default());

@@ -56,6 +56,7 @@ pub mod cmd {
 /// Error codes (a response `0xFE code`).
 pub mod err {
     pub const CMD_SYNCH: u8 = 0x00;
+    pub const CMD_BUSY: u8 = 0x10;
     pub const DAQ_ACTIVE: u8 = 0x11;
     pub const CMD_UNKNOWN: u8 = 0x20;
     pub const CMD_SYNTAX: u8 = 0x21;

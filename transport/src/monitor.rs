@@ -1,0 +1,165 @@
+//! What a watcher of a running network sees (`launch monitor`): the plant
+//! publishes a [`Snapshot`] on the `monitor` service now and then (every
+//! [`EVERY`] of wall time, and at the end): the latest tick's frames, each
+//! unit's answer time on that tick and its misses, and the latest events.
+//! A watcher only subscribes: nothing it does reaches the lockstep.
+
+// iceoryx2's `ZeroCopySend` derive emits an `unsafe impl`: `Snapshot` is
+// `#[repr(C)]` plain data, which is what the trait requires.
+#![allow(unsafe_code)]
+
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+
+use bus::BusFrames;
+use iceoryx2::prelude::ZeroCopySend;
+
+/// How often the plant publishes.
+pub const EVERY: Duration = Duration::from_millis(50);
+/// Events a snapshot holds, and the bytes of each one's text.
+pub const EVENTS: usize = 6;
+pub const EVENT_TEXT: usize = 96;
+
+/// The latest of a running network.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("transport::MonitorSnapshot.v1")]
+pub struct Snapshot {
+    /// The frames of the snapshot's tick (`row.sensors.tick`), as recorded.
+    pub row: BusFrames,
+    pub ticks_total: u64,
+    /// Wall time since tick 0.
+    pub wall_ns: u64,
+    /// Real time: each controller's deadline misses so far (frame order).
+    pub misses: [u64; 5],
+    /// Real time: the controllers lost now (bit i: frame order).
+    pub lost_bits: u32,
+    pub realtime_flag: u32,
+    /// Each controller's answer on this tick, ns after the bus frame (0: not in).
+    pub response_ns: [u32; 5],
+    /// Events so far (the newest [`EVENTS`] are in `events`).
+    pub events_count: u32,
+    /// The latest events, newest first, UTF-8, zero-padded.
+    pub events: [[u8; EVENT_TEXT]; EVENTS],
+    /// 1 on the run's last snapshot.
+    pub final_flag: u32,
+    pub reserved: u32,
+}
+
+impl Default for Snapshot {
+    fn default() -> Snapshot {
+        Snapshot {
+            row: BusFrames::default(),
+            ticks_total: 0,
+            wall_ns: 0,
+            misses: [0; 5],
+            lost_bits: 0,
+            realtime_flag: 0,
+            response_ns: [0; 5],
+            events_count: 0,
+            events: [[0; EVENT_TEXT]; EVENTS],
+            final_flag: 0,
+            reserved: 0,
+        }
+    }
+}
+
+impl Snapshot {
+    /// The events it holds, newest first.
+    pub fn events(&self) -> Vec<String> {
+        let n = (self.events_count as usize).min(EVENTS);
+        self.events[..n]
+            .iter()
+            .map(|e| {
+                let end = e.iter().position(|&b| b == 0).unwrap_or(EVENT_TEXT);
+                String::from_utf8_lossy(&e[..end]).into_owned()
+            })
+            .collect()
+    }
+}
+
+const HVC_STATES: [&str; 5] = ["EV, engine off", "engine starting", "engine idle", "hybrid", "engine stopping"];
+
+/// The name of an HVC state value.
+pub fn hvc_state_name(v: u32) -> &'static str {
+    HVC_STATES.get(v as usize).copied().unwrap_or("?")
+}
+
+/// The plant's side: when to publish, and the events since the start.
+#[derive(Debug)]
+pub struct Watcher {
+    last: Option<Instant>,
+    events: VecDeque<String>,
+    count: u32,
+    hvc_state: u32,
+    pub snapshot: Snapshot,
+}
+
+impl Watcher {
+    pub fn new(ticks_total: u64, realtime: bool) -> Watcher {
+        let snapshot = Snapshot { ticks_total, realtime_flag: realtime as u32, ..Snapshot::default() };
+        Watcher { last: None, events: VecDeque::new(), count: 0, hvc_state: 0, snapshot }
+    }
+
+    /// Whether tick `k` is one to publish (checked every 16 ticks).
+    pub fn due(&self, k: u64) -> bool {
+        k.is_multiple_of(16) && self.last.is_none_or(|t| t.elapsed() >= EVERY)
+    }
+
+    /// An event, now.
+    pub fn event(&mut self, text: String) {
+        self.events.push_front(text);
+        self.events.truncate(EVENTS);
+        self.count = self.count.saturating_add(1);
+    }
+
+    /// Looks at every tick's frames for what is worth an event (the HVC's state).
+    pub fn look(&mut self, row: &BusFrames) {
+        let s = row.hvc.hvc_state_enum;
+        if s != self.hvc_state {
+            self.hvc_state = s;
+            self.event(format!("tick {}: HVC {}", row.sensors.tick, hvc_state_name(s)));
+        }
+    }
+
+    /// The snapshot of tick `row`, to publish now.
+    pub fn take(&mut self, row: &BusFrames, wall_ns: u64, response_ns: [u32; 5]) -> Snapshot {
+        self.last = Some(Instant::now());
+        let s = &mut self.snapshot;
+        (s.row, s.wall_ns, s.response_ns, s.events_count) = (*row, wall_ns, response_ns, self.count);
+        for (slot, e) in s.events.iter_mut().zip(&self.events) {
+            *slot = [0; EVENT_TEXT];
+            let b = e.as_bytes();
+            // whole characters only
+            let mut n = b.len().min(EVENT_TEXT);
+            while !e.is_char_boundary(n) {
+                n -= 1;
+            }
+            slot[..n].copy_from_slice(&b[..n]);
+        }
+        self.snapshot
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn events_are_kept_newest_first_and_cut_at_a_character() {
+        let mut w = Watcher::new(10, false);
+        let mut row = BusFrames::default();
+        for s in [3, 3, 4, 0] {
+            row.hvc.hvc_state_enum = s;
+            w.look(&row);
+        }
+        w.event("é".repeat(60));
+        let snap = w.take(&row, 5, [1; 5]);
+        let ev = snap.events();
+        assert_eq!(ev.len(), 4);
+        assert_eq!(ev[0], "é".repeat(48));
+        assert_eq!(ev[1], "tick 0: HVC EV, engine off");
+        assert_eq!(ev[3], "tick 0: HVC hybrid");
+        assert!(!w.due(3) && w.due(16) == (w.last.is_none_or(|t| t.elapsed() >= EVERY)));
+    }
+}
