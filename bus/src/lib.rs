@@ -17,7 +17,7 @@ pub use announce::{Announce, check_announcement, differing_frames, frames_that_d
 pub use frames::*;
 pub use hash::{FRAME_HASHES, FRAME_NAMES, INTERFACE_HASH, frame_hash, layout_hash};
 pub use lockstep::ALL_LIVE;
-pub use params::{ParamSpec, check_calibration, name_hash, param_index};
+pub use params::{ParamSpec, check_calibration, in_range, name_hash, param_index, range_text};
 pub use units::unit_of;
 
 /// The fixed step of the network: 1 ms.

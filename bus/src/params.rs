@@ -20,14 +20,12 @@ pub struct ParamSpec {
 impl ParamSpec {
     /// Whether `v` is finite and in the allowed range.
     pub fn allows(&self, v: f64) -> bool {
-        let low_ok = if self.min_exclusive { v > self.min } else { v >= self.min };
-        v.is_finite() && low_ok && v <= self.max
+        in_range(v, self.min, self.max, self.min_exclusive)
     }
 
     /// "above 0 to 300" or "0 to 1".
     pub fn range(&self) -> String {
-        let above = if self.min_exclusive { "above " } else { "" };
-        format!("{above}{} to {}", self.min, self.max)
+        range_text(self.min, self.max, self.min_exclusive)
     }
 
     /// What a calibration event carries to check the name: [`name_hash`].
@@ -39,6 +37,18 @@ impl ParamSpec {
     pub fn unit(&self) -> &'static str {
         crate::unit_of(self.name).unwrap_or("?")
     }
+}
+
+/// Whether `v` is finite and from `min` (excluded when `min_exclusive`) to `max`.
+pub fn in_range(v: f64, min: f64, max: f64, min_exclusive: bool) -> bool {
+    let low_ok = if min_exclusive { v > min } else { v >= min };
+    v.is_finite() && low_ok && v <= max
+}
+
+/// A range as its messages say it: "above 0 to 300", "0 to 1".
+pub fn range_text(min: f64, max: f64, min_exclusive: bool) -> String {
+    let above = if min_exclusive { "above " } else { "" };
+    format!("{above}{min} to {max}")
 }
 
 /// FNV-1a of a parameter's name.

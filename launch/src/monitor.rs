@@ -171,7 +171,9 @@ pub fn run_tui(dir: &Path, done: Option<&AtomicBool>) -> Result<(), Failure> {
     use ratatui::crossterm::event::{self, Event, KeyCode, KeyModifiers};
     use std::io::IsTerminal;
     if !std::io::stdout().is_terminal() {
-        return Err(Failure::Input("launch monitor draws in a terminal; stdout is not one".into()));
+        return Err(Failure::Input(
+            "the monitor draws in a terminal, and stdout is not one: run it in a terminal".into(),
+        ));
     }
     let mut watch = Watch::attach(dir, Duration::from_secs(30))?;
     let mut terminal = ratatui::init();

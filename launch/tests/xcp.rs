@@ -427,6 +427,7 @@ fn hostile_packets_a_second_master_and_a_vanished_one_leave_the_run_untouched() 
     let o = finish(run);
     assert!(!text(&o).contains("panicked"));
     let x = common::summary(&dir).xcp.unwrap();
+    eprintln!("after the storm: {x:?}");
     assert!(x.malformed_count > 100 && x.errors_count > 1000 && x.refused_count >= 2, "{x:?}");
     assert!(record::calibration_events(&mdf(&dir)).is_empty(), "a hostile write was applied");
     // the record is the one without any traffic

@@ -90,13 +90,11 @@ impl Characteristic {
     }
 
     pub fn allows(&self, v: f64) -> bool {
-        let low_ok = if self.min_exclusive { v > self.min } else { v >= self.min };
-        v.is_finite() && low_ok && v <= self.max
+        bus::in_range(v, self.min, self.max, self.min_exclusive)
     }
 
     pub fn range(&self) -> String {
-        let above = if self.min_exclusive { "above " } else { "" };
-        format!("{above}{} to {}", self.min, self.max)
+        bus::range_text(self.min, self.max, self.min_exclusive)
     }
 
     fn unit_id(&self) -> Option<UnitId> {
