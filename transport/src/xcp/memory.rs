@@ -142,9 +142,14 @@ impl Memory for NetMemory {
             return Ok(());
         }
         if addr >= CHAR_BASE && addr < CHAR_BASE + 8 * self.values.len() as u32 {
-            let bytes: Vec<u8> = self.values.iter().flat_map(|v| v.to_le_bytes()).collect();
+            // the values back to back, read in place (a DAQ may sample them every tick)
             let at = (addr - CHAR_BASE) as usize;
-            out.copy_from_slice(bytes.get(at..at + out.len()).ok_or(err::OUT_OF_RANGE)?);
+            if at + out.len() > 8 * self.values.len() {
+                return Err(err::OUT_OF_RANGE);
+            }
+            for (i, b) in out.iter_mut().enumerate() {
+                *b = self.values[(at + i) / 8].to_le_bytes()[(at + i) % 8];
+            }
             return Ok(());
         }
         let text = self.text(addr).ok_or(err::OUT_OF_RANGE)?;
