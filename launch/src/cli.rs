@@ -76,6 +76,40 @@ pub enum Command {
     /// Benchmarks.
     #[command(subcommand)]
     Bench(Bench),
+    /// Take units of networks launched on another host (the network file's
+    /// `[units.UNIT] host`): listen on one zenoh endpoint, start the unit
+    /// binaries of DIR a launcher asks for (nothing else: no other file, no
+    /// unit it does not know, no launcher of another interface), forward
+    /// their services, stderr and exit status, and stop them when the run
+    /// ends or their launcher is gone. Needs a build with `--features
+    /// launch/remote`.
+    Agent {
+        /// The zenoh endpoint to listen on, and nowhere else: tcp/ADDRESS:PORT.
+        #[arg(long, value_name = "tcp/ADDR:PORT")]
+        listen: String,
+        /// The only directory it starts binaries from (e.g. target/release).
+        #[arg(long, value_name = "DIR")]
+        units_dir: PathBuf,
+        /// Where each unit's run file goes [default: a fresh directory under $TMPDIR, removed at the end].
+        #[arg(long, value_name = "DIR")]
+        work_dir: Option<PathBuf>,
+    },
+    /// (internal) a remote unit's stand-in on the plant's host.
+    #[command(hide = true)]
+    RemoteUnit {
+        #[arg(long)]
+        host: String,
+        #[arg(long)]
+        endpoint: String,
+        #[arg(long)]
+        unit: String,
+        #[arg(long)]
+        binary: String,
+        #[arg(long = "unit-arg", allow_hyphen_values = true)]
+        unit_args: Vec<String>,
+        #[arg(long)]
+        run: PathBuf,
+    },
     /// (internal) a unit of the bare tick loop the network benchmark runs.
     #[command(hide = true)]
     BareUnit {

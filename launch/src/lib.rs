@@ -21,12 +21,17 @@ pub mod latency;
 pub mod monitor;
 pub mod network;
 pub mod progress;
+#[cfg(feature = "remote")]
+pub mod remote;
 pub mod replay;
 pub mod spec;
 pub mod supervise;
 pub mod xcp_master;
 
 use std::path::{Path, PathBuf};
+
+/// What a launch built without remote units says when asked for one.
+pub const NO_REMOTE: &str = "this launch was built without remote units (zenoh): build it with `cargo build --release --workspace --features launch/remote`";
 
 /// A failure of the tool: bad input (exit 2) or a failure while running (exit 1).
 #[derive(Debug, thiserror::Error)]

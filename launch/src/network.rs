@@ -64,6 +64,16 @@ pub struct UnitEntry {
     /// CPUs the unit's process is pinned to (empty: unpinned).
     #[serde(default)]
     pub cpus: Vec<usize>,
+    /// The host it runs on (a `[hosts.NAME]`); absent: the launcher's.
+    pub host: Option<String>,
+}
+
+/// `[hosts.NAME]`: another host, where `launch agent` takes units.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct HostEntry {
+    /// The agent's zenoh endpoint, `tcp/ADDRESS:PORT`.
+    pub endpoint: String,
 }
 
 /// What the launcher does when a unit's process ends during a real-time run.
@@ -128,6 +138,8 @@ pub struct NetworkFile {
     pub xcp: Option<XcpSection>,
     #[serde(default)]
     pub units: BTreeMap<String, UnitEntry>,
+    #[serde(default)]
+    pub hosts: BTreeMap<String, HostEntry>,
 }
 
 /// How a network keeps time.
@@ -153,6 +165,17 @@ pub struct UnitConfig {
     pub restart_limit: u32,
     pub fault: FaultSpec,
     pub cpus: Vec<usize>,
+    /// Runs on another host.
+    pub remote: Option<RemoteUnit>,
+}
+
+/// A unit on another host: the host's name and endpoint, and the binary's
+/// name in its agent's units dir.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RemoteUnit {
+    pub host: String,
+    pub endpoint: String,
+    pub binary: String,
 }
 
 impl UnitConfig {
@@ -165,6 +188,7 @@ impl UnitConfig {
             restart_limit: DEFAULT_RESTART_LIMIT,
             fault: FaultSpec::default(),
             cpus: Vec::new(),
+            remote: None,
         }
     }
 }
@@ -189,10 +213,12 @@ impl Network {
         let mut units: BTreeMap<UnitId, UnitConfig> = UnitId::ALL.iter().map(|u| (*u, UnitConfig::new())).collect();
         for (name, entry) in &file.units {
             let u = entry.check(name).map_err(|why| InputError::new(path, why))?;
+            let remote = file.remote(u, entry).map_err(|why| InputError::new(path, why))?;
             units.insert(
                 u,
                 UnitConfig {
-                    binary: entry.binary.as_ref().map(|b| base.join(b)),
+                    binary: if remote.is_some() { None } else { entry.binary.as_ref().map(|b| base.join(b)) },
+                    remote,
                     args: entry.args.clone(),
                     params: entry.params.clone(),
                     restart: entry.restart,
@@ -249,6 +275,50 @@ impl NetworkFile {
     }
 }
 
+/// Checks a zenoh endpoint of ours: `tcp/ADDRESS:PORT`, an IP address (no
+/// names: an agent binds exactly there).
+pub fn check_endpoint(ep: &str) -> Result<std::net::SocketAddr, String> {
+    let hint = "a zenoh TCP endpoint, tcp/ADDRESS:PORT (e.g. tcp/10.231.0.2:7447)";
+    let Some(addr) = ep.strip_prefix("tcp/") else {
+        return Err(format!("`{ep}` is not {hint}"));
+    };
+    let a: std::net::SocketAddr = addr.parse().map_err(|_| format!("`{ep}` is not {hint}"))?;
+    if a.port() == 0 {
+        return Err(format!("`{ep}`: port 0; give the port ({hint})"));
+    }
+    Ok(a)
+}
+
+impl NetworkFile {
+    /// Where `[units.NAME]` runs: its host's entry, checked.
+    fn remote(&self, u: UnitId, entry: &UnitEntry) -> Result<Option<RemoteUnit>, String> {
+        let Some(host) = &entry.host else {
+            return Ok(None);
+        };
+        let name = u.name();
+        if u == UnitId::Plant {
+            return Err(format!(
+                "[units.plant] host = \"{host}\": the plant runs on the launcher's host (it holds the run's clock and record)"
+            ));
+        }
+        let Some(h) = self.hosts.get(host) else {
+            let known: Vec<&str> = self.hosts.keys().map(String::as_str).collect();
+            let known =
+                if known.is_empty() { "there is none".to_string() } else { format!("there are {}", known.join(", ")) };
+            return Err(format!("[units.{name}] host = \"{host}\": no [hosts.{host}] in this file ({known})"));
+        };
+        check_endpoint(&h.endpoint).map_err(|e| format!("[hosts.{host}] endpoint: {e}"))?;
+        let binary = entry.binary.clone().unwrap_or_else(|| name.to_string());
+        let p = Path::new(&binary);
+        if p.is_absolute() || !p.components().all(|c| matches!(c, std::path::Component::Normal(_))) {
+            return Err(format!(
+                "[units.{name}] binary = \"{binary}\": a unit on host `{host}` is a binary of its agent's units dir: give its name there (no absolute path, no `..`)"
+            ));
+        }
+        Ok(Some(RemoteUnit { host: host.clone(), endpoint: h.endpoint.clone(), binary }))
+    }
+}
+
 impl UnitEntry {
     /// The unit `[units.NAME]` configures, if its entry is usable.
     fn check(&self, name: &str) -> Result<UnitId, String> {
@@ -261,7 +331,10 @@ impl UnitEntry {
         }
         self.fault.validate().map_err(|e| format!("[units.{name}] fault: {e}"))?;
         let have = transport::clock::available_cpus();
-        if let Some(c) = self.cpus.iter().find(|c| !have.contains(c)) {
+        // a unit on another host is pinned there, to that host's CPUs
+        if self.host.is_none()
+            && let Some(c) = self.cpus.iter().find(|c| !have.contains(c))
+        {
             return Err(format!("[units.{name}] cpus: CPU {c} is not one this process may run on ({have:?})"));
         }
         if self.restart_limit == Some(0) {

@@ -25,8 +25,8 @@ fn ok(o: &Output) {
 
 #[test]
 fn the_second_host_shares_no_memory_and_talks_over_its_veth() {
-    ok(&two_hosts(&["up"]));
-    ok(&two_hosts(&["up"]));
+    ok(&two_hosts(&["up", "--no-agent"]));
+    ok(&two_hosts(&["up", "--no-agent"]));
     ok(&two_hosts(&["status"]));
     // shared memory and the iceoryx2 root: each side sees only its own
     let here = format!("/dev/shm/hev-two-hosts-test-{}", std::process::id());

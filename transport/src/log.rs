@@ -36,6 +36,14 @@ where
     N: for<'a> FormatFields<'a> + 'static,
 {
     fn format_event(&self, ctx: &FmtContext<'_, S, N>, mut w: Writer<'_>, event: &Event<'_>) -> fmt::Result {
+        // the libraries' chatter (zenoh's sessions) only when diagnosing
+        let m = event.metadata();
+        if *m.level() > Level::WARN && !m.target().starts_with(env!("CARGO_PKG_NAME")) && level() < Level::DEBUG {
+            let ours = ["launch", "plant", "driver", "hvc_ecu", "engine_ecu", "mg1_ecu", "mg2_ecu", "record", "report"];
+            if !ours.iter().any(|c| m.target().starts_with(c)) {
+                return Ok(());
+            }
+        }
         write!(w, "{}: ", self.process)?;
         match *event.metadata().level() {
             Level::ERROR => w.write_str("error: ")?,
@@ -66,6 +74,7 @@ pub fn init(process: &'static str) {
     let _ = tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
         .with_max_level(level())
+        .with_ansi(false)
         .event_format(Line { process })
         .try_init();
     // iceoryx2 logs to stderr at Info; the units report what matters themselves

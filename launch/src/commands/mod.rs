@@ -25,8 +25,13 @@ use crate::spec::{Overrides, RunSpec};
 /// exit status (0 done, 1 failed while running, 2 bad input, 130
 /// interrupted; `replay`: 1 when the unit's outputs differ).
 pub fn main() -> ExitCode {
-    transport::log::init("launch");
     let cli = Cli::parse();
+    transport::log::init(match &cli.command {
+        Command::Agent { .. } => "agent",
+        // its messages beside the remote unit's own, in the unit's log
+        Command::RemoteUnit { unit, host, .. } => Box::leak(format!("{unit}@{host}").into_boxed_str()),
+        _ => "launch",
+    });
     let result = match cli.command {
         Command::Run(a) => run::run(a),
         Command::Compare(a) => run::compare(a),
@@ -39,6 +44,10 @@ pub fn main() -> ExitCode {
         Command::Bench(Bench::Network { network, o, runs, xcp }) => bench::network(network, o, runs, xcp),
         Command::Bench(Bench::Latency(a)) => bench::latency(a),
         Command::BareUnit { unit, run } => return crate::bare::main(&unit, &run),
+        Command::Agent { listen, units_dir, work_dir } => agent(listen, units_dir, work_dir),
+        Command::RemoteUnit { host, endpoint, unit, binary, unit_args, run } => {
+            return remote_unit(host, endpoint, unit, binary, unit_args, run);
+        }
         Command::BenchPeer { kind, prefix, spin_us, busy_poll, dir, cpus } => {
             return bench::peer(&kind, prefix, spin_us, busy_poll, dir, &cpus);
         }
@@ -51,6 +60,34 @@ pub fn main() -> ExitCode {
             ExitCode::from(e.exit_code())
         }
     }
+}
+
+#[cfg(feature = "remote")]
+fn agent(listen: String, units_dir: PathBuf, work_dir: Option<PathBuf>) -> Result<ExitCode, Failure> {
+    crate::remote::agent::agent(&crate::remote::agent::AgentArgs { listen, units_dir, work_dir }, &stop_flag())
+}
+
+#[cfg(feature = "remote")]
+fn remote_unit(
+    host: String,
+    endpoint: String,
+    unit: String,
+    binary: String,
+    unit_args: Vec<String>,
+    run: PathBuf,
+) -> ExitCode {
+    crate::remote::proxy::main(&crate::remote::proxy::ProxyArgs { host, endpoint, unit, binary, unit_args, run })
+}
+
+#[cfg(not(feature = "remote"))]
+fn agent(_: String, _: PathBuf, _: Option<PathBuf>) -> Result<ExitCode, Failure> {
+    Err(Failure::Input(crate::NO_REMOTE.into()))
+}
+
+#[cfg(not(feature = "remote"))]
+fn remote_unit(_: String, _: String, _: String, _: String, _: Vec<String>, _: PathBuf) -> ExitCode {
+    eprintln!("launch: {}", crate::NO_REMOTE);
+    ExitCode::from(2)
 }
 
 /// The overrides every command that runs a network takes.

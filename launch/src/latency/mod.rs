@@ -48,6 +48,12 @@ pub struct Measurement {
     pub ratio_p50_to_bare_iceoryx2: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ratio_p99_to_bare_iceoryx2: Option<f64>,
+    /// For a remote unit's round trip: its p50 and p99 over the bare zenoh
+    /// ping-pong's to the same host, with the same wait.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ratio_p50_to_bare_zenoh: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ratio_p99_to_bare_zenoh: Option<f64>,
 }
 
 /// Percentiles of a set of nanosecond durations.
@@ -66,6 +72,8 @@ pub fn summarize(what: &str, layout: &str, wait: &str, values: impl IntoIterator
         max_ns: q.max(),
         ratio_p50_to_bare_iceoryx2: None,
         ratio_p99_to_bare_iceoryx2: None,
+        ratio_p50_to_bare_zenoh: None,
+        ratio_p99_to_bare_zenoh: None,
     }
 }
 
@@ -80,6 +88,10 @@ pub enum Layout {
     Unpinned,
     /// Every process restricted to the first two CPUs.
     Restricted,
+    /// The network's processes as its file pins them (`[units.X] cpus`),
+    /// the default for a network that pins any; the baselines unpinned but
+    /// the zenoh ping, which runs on the plant's CPUs (its host's).
+    AsNetwork,
 }
 
 impl Layout {
@@ -91,6 +103,7 @@ impl Layout {
             Layout::TwoCores => "two cores",
             Layout::Unpinned => "unpinned",
             Layout::Restricted => "restricted to 2 cores",
+            Layout::AsNetwork => "as the network pins",
         }
     }
 
@@ -112,7 +125,7 @@ impl Layout {
                 need(2)?;
                 (vec![cpus[0]], vec![cpus[1]])
             }
-            Layout::Unpinned => (Vec::new(), Vec::new()),
+            Layout::Unpinned | Layout::AsNetwork => (Vec::new(), Vec::new()),
             Layout::Restricted => {
                 need(2)?;
                 (cpus[..2].to_vec(), cpus[..2].to_vec())
@@ -127,11 +140,11 @@ pub(crate) fn wait_name(w: &WaitStrategy) -> String {
 
 /// Samples taken and dropped at the start (caches, connections, page
 /// faults) before the `samples` that count.
-pub(crate) const WARMUP: usize = 500;
+pub const WARMUP: usize = 500;
 
 /// How many of `n` samples to drop: the warm-up of a complete measurement
 /// (leaving exactly `samples`), or a fifth of one the time bound cut short.
-pub(crate) fn warmup(n: usize, samples: usize) -> usize {
+pub fn warmup(n: usize, samples: usize) -> usize {
     if n >= samples + WARMUP { n - samples } else { n / 5 }
 }
 
@@ -144,6 +157,28 @@ pub fn add_ratios(ms: &mut [Measurement]) {
             m.ratio_p99_to_bare_iceoryx2 = Some(m.p99_ns as f64 / b.p99_ns.max(1) as f64);
         }
     }
+    let zenoh: Vec<Measurement> =
+        ms.iter().filter(|m| m.what.starts_with("bare zenoh ping-pong to ")).cloned().collect();
+    for m in ms.iter_mut().filter(|m| m.what.starts_with("remote round trip")) {
+        let host = m.what.rsplit_once('@').and_then(|(_, h)| h.split_whitespace().next()).unwrap_or_default();
+        if let Some(b) = zenoh
+            .iter()
+            .find(|b| b.what == bare_zenoh(host) && b.layout == m.layout && b.wait == m.wait && b.samples > 0)
+        {
+            m.ratio_p50_to_bare_zenoh = Some(m.p50_ns as f64 / b.p50_ns.max(1) as f64);
+            m.ratio_p99_to_bare_zenoh = Some(m.p99_ns as f64 / b.p99_ns.max(1) as f64);
+        }
+    }
+}
+
+/// A remote unit's round trip, plant -> unit on `host` -> plant.
+pub fn remote_round_trip(unit: &str, host: &str) -> String {
+    format!("remote round trip plant -> {unit}@{host} -> plant")
+}
+
+/// The bare zenoh ping-pong to `host`'s agent.
+pub fn bare_zenoh(host: &str) -> String {
+    format!("bare zenoh ping-pong to {host} (round trip)")
 }
 
 pub const ROUND_TRIP: &str = "network round trip plant -> ECU -> plant";
@@ -169,7 +204,10 @@ pub fn table(ms: &[Measurement]) -> String {
         }
         let ratio = match (m.ratio_p50_to_bare_iceoryx2, m.ratio_p99_to_bare_iceoryx2) {
             (Some(a), Some(b)) => format!("p50 {a:.2}, p99 {b:.2}"),
-            _ => String::new(),
+            _ => match (m.ratio_p50_to_bare_zenoh, m.ratio_p99_to_bare_zenoh) {
+                (Some(a), Some(b)) => format!("p50 {a:.2}, p99 {b:.2} (zenoh)"),
+                _ => String::new(),
+            },
         };
         s.push_str(&format!(
             "{:<44} {:<22} {:<22} {:>8} {:>9} {:>9} {:>9} {:>9} {:>10}  {}\n",
@@ -244,7 +282,7 @@ pub fn measure(
     let (layouts, waits): (Vec<Layout>, Vec<WaitStrategy>) = if o.matrix {
         (Layout::ALL.to_vec(), vec![WaitStrategy::BLOCK, WaitStrategy::spin_then_block(spin), WaitStrategy::BUSY_POLL])
     } else {
-        (vec![Layout::Unpinned], vec![spec.wait])
+        (vec![if spec.cpus.is_empty() { Layout::Unpinned } else { Layout::AsNetwork }], vec![spec.wait])
     };
     let mut ms = Vec::new();
     for (li, layout) in layouts.iter().enumerate() {
@@ -256,6 +294,15 @@ pub fn measure(
             progress(&format!("iceoryx2 ping-pong, {tag}"));
             let v = iceoryx2(*layout, *wait, o.samples, o.budget)?;
             ms.push(summarize(BARE_IOX, layout.name(), &wait.describe(), v));
+            for (host, endpoint) in remote_hosts(spec) {
+                progress(&format!("zenoh ping-pong to host {host}, {tag}"));
+                let cpus = match layout {
+                    Layout::AsNetwork => spec.cpus.get(&bus::UnitId::Plant).cloned().unwrap_or_default(),
+                    l => l.ends(&transport::clock::available_cpus()).map_err(Failure::Input)?.0,
+                };
+                let v = zenoh_ping(&host, &endpoint, wait, &cpus, o.samples, o.budget)?;
+                ms.push(summarize(&bare_zenoh(&host), layout.name(), &wait.describe(), v));
+            }
         }
         progress(&format!("atomics and socket ping-pongs, {}", layout.name()));
         let v = atomics(*layout, o.samples, o.budget).map_err(Failure::Input)?;
@@ -266,6 +313,40 @@ pub fn measure(
     let _ = std::fs::remove_dir_all(&base);
     add_ratios(&mut ms);
     Ok(ms)
+}
+
+/// The hosts of the network's remote units: name and endpoint, once each.
+fn remote_hosts(spec: &RunSpec) -> Vec<(String, String)> {
+    let mut v: Vec<(String, String)> =
+        spec.units.values().filter_map(|u| u.remote.as_ref()).map(|r| (r.host.clone(), r.endpoint.clone())).collect();
+    v.sort();
+    v.dedup();
+    v
+}
+
+/// The bare zenoh ping-pong to `host`, its ping end on `cpus` (the plant's).
+#[cfg(feature = "remote")]
+fn zenoh_ping(
+    host: &str,
+    ep: &str,
+    wait: &WaitStrategy,
+    cpus: &[usize],
+    samples: usize,
+    budget: Duration,
+) -> Result<Vec<u64>, Failure> {
+    let (host, ep, wait, cpus) = (host.to_string(), ep.to_string(), *wait, cpus.to_vec());
+    std::thread::spawn(move || {
+        transport::clock::pin(&cpus)?;
+        crate::remote::pingpong::ping(&host, &ep, &wait, samples, budget)
+    })
+    .join()
+    .map_err(|_| Failure::runtime("the ping thread panicked"))?
+    .map_err(Failure::runtime)
+}
+
+#[cfg(not(feature = "remote"))]
+fn zenoh_ping(host: &str, _: &str, _: &WaitStrategy, _: &[usize], _: usize, _: Duration) -> Result<Vec<u64>, Failure> {
+    Err(Failure::Input(format!("host `{host}`: {}", crate::NO_REMOTE)))
 }
 
 #[cfg(test)]

@@ -12,12 +12,13 @@ use bus::UnitId;
 use transport::run::WaitStrategy;
 use transport::{ControllerProbe, PlantProbe};
 
-use super::{FIRST_ANSWER, Layout, Measurement, ROUND_TRIP, WARMUP, summarize, wait_name, warmup};
+use super::{FIRST_ANSWER, Layout, Measurement, ROUND_TRIP, WARMUP, remote_round_trip, summarize, wait_name, warmup};
 use crate::Failure;
 use crate::spec::{Output, RunSpec};
 
 /// The network's one-way, round-trip and full-tick latencies, from its own
-/// probes. Returns the measurements (the pooled round trip first).
+/// probes. Returns the measurements (the pooled round trip of the units on
+/// this host first; a remote unit's round trip from the plant's probe).
 pub fn network(
     spec: &RunSpec,
     layout: Layout,
@@ -34,10 +35,12 @@ pub fn network(
     s.ticks = (samples + WARMUP) as u64;
     s.latency_probe_ticks = s.ticks;
     s.max_wall_s = Some(budget.as_secs_f64());
-    s.cpus = BTreeMap::new();
-    s.cpus.insert(UnitId::Plant, plant_cpus);
-    for u in UnitId::CONTROLLERS {
-        s.cpus.insert(u, ecu_cpus.clone());
+    if layout != Layout::AsNetwork {
+        s.cpus = BTreeMap::new();
+        s.cpus.insert(UnitId::Plant, plant_cpus);
+        for u in UnitId::CONTROLLERS {
+            s.cpus.insert(u, ecu_cpus.clone());
+        }
     }
     let out = Output { dir: dir.to_path_buf(), progress: false };
     std::fs::create_dir_all(dir).context("creating the measurement directory")?;
@@ -55,7 +58,15 @@ pub fn network(
     let mut pooled = Vec::new();
     let mut first = vec![u64::MAX; n];
     let mut one_way = Vec::new();
+    let mut remote = Vec::new();
     for (i, u) in UnitId::CONTROLLERS.iter().enumerate() {
+        if let Some(r) = &spec.units[u].remote {
+            // its probe is on its host; the round trip is the plant's alone
+            let m = range.end.min(plant.in_ns[i].len());
+            let rt = (range.start.min(m)..m).map(|k| plant.in_ns[i][k].saturating_sub(plant.bus_out_ns[k]));
+            remote.push(summarize(&remote_round_trip(u.name(), &r.host), l, &w, rt));
+            continue;
+        }
         let e: ControllerProbe =
             serde_json::from_str(&read(*u)?).with_context(|| format!("parsing {}'s probe", u.name()))?;
         let m = range.end.min(e.bus_in_ns.len()).min(e.out_ns.len()).min(plant.in_ns[i].len());
@@ -74,6 +85,7 @@ pub fn network(
     out.push(summarize(FIRST_ANSWER, l, &w, first[range.clone()].iter().copied().filter(|v| *v != u64::MAX)));
     let full: Vec<u64> = range.map(|k| plant.all_in_ns[k].saturating_sub(plant.bus_out_ns[k])).collect();
     out.push(summarize("network full tick", l, &w, full));
+    out.extend(remote);
     out.extend(one_way);
     Ok(out)
 }

@@ -50,11 +50,12 @@ pub(crate) fn check_interface(u: &Unit, a: &Announce, when: &str) -> Result<(), 
     if a.interface_hash == INTERFACE_HASH {
         return Ok(());
     }
+    // the process started, or (a remote unit's stand-in, a wrapper) what it started
+    let binary = if a.pid == u.pid() { u.proc.binary().display().to_string() } else { a.binary() };
     Err(Failure::Input(format!(
-        "refusing {} (pid {}, {}, build {}){when}: its interface hash is {:016x}, this network's is {:016x}; {}; rebuild it against this workspace's `bus`",
+        "refusing {} (pid {}, {binary}, build {}){when}: its interface hash is {:016x}, this network's is {:016x}; {}; rebuild it against this workspace's `bus`",
         u.id.name(),
         a.pid,
-        u.proc.binary().display(),
         a.build(),
         a.interface_hash,
         INTERFACE_HASH,

@@ -115,6 +115,7 @@ fn binaries(spec: &RunSpec, kind: Kind) -> Result<Vec<UnitBinary>, Failure> {
     for unit in UnitId::ALL {
         let cfg = &spec.units[&unit];
         out.push(match kind {
+            Kind::Units if cfg.remote.is_some() => remote_unit(unit, cfg)?,
             Kind::Units => {
                 let (binary, default) = match &cfg.binary {
                     Some(b) => (b.clone(), false),
@@ -130,6 +131,31 @@ fn binaries(spec: &RunSpec, kind: Kind) -> Result<Vec<UnitBinary>, Failure> {
         });
     }
     Ok(out)
+}
+
+/// A unit on another host: this launch's `remote-unit`, which asks the
+/// host's agent to start it and stands in for it here.
+fn remote_unit(unit: UnitId, cfg: &crate::network::UnitConfig) -> Result<UnitBinary, Failure> {
+    let Some(r) = &cfg.remote else {
+        return Err(Failure::Input(format!("{}: not a remote unit", unit.name())));
+    };
+    if !cfg!(feature = "remote") {
+        return Err(Failure::Input(format!("{} runs on host `{}`: {}", unit.name(), r.host, crate::NO_REMOTE)));
+    }
+    let me = std::env::current_exe().context("finding the launcher's own executable")?;
+    let mut args = vec!["remote-unit".to_string()];
+    for (k, v) in [
+        ("--host", &r.host),
+        ("--endpoint", &r.endpoint),
+        ("--unit", &unit.name().to_string()),
+        ("--binary", &r.binary),
+    ] {
+        args.extend([k.to_string(), v.clone()]);
+    }
+    for a in &cfg.args {
+        args.extend(["--unit-arg".to_string(), a.clone()]);
+    }
+    Ok(UnitBinary { unit, binary: me, args })
 }
 
 /// The run file of a network run.
