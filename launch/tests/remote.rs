@@ -403,11 +403,15 @@ fn the_agent_starts_only_its_units_for_its_network_and_binds_only_where_told() {
 #[test]
 fn the_agent_refuses_bad_arguments_and_a_network_file_a_remote_binary_path() {
     let d = scratch(TAG, "args");
+    let work = d.join("work");
     for (args, want) in [
         (vec!["agent", "--listen", "10.0.0.1:7447", "--units-dir", "."], "tcp/ADDRESS:PORT"),
         (vec!["agent", "--listen", "tcp/127.0.0.1:7447", "--units-dir", "/no/such/dir"], "/no/such/dir"),
     ] {
+        let mut args = args.clone();
+        args.extend(["--work-dir", work.to_str().unwrap()]);
         let o = launch(&args);
+        assert!(!work.exists(), "a refused agent leaves no work dir");
         assert_eq!(o.status.code(), Some(2), "{}", text(&o));
         assert!(text(&o).contains(want), "{}", text(&o));
     }

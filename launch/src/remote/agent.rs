@@ -77,10 +77,10 @@ pub fn agent(a: &AgentArgs, stop: &Arc<AtomicBool>) -> Result<ExitCode, Failure>
     if !units_dir.is_dir() {
         return Err(Failure::Input(format!("--units-dir {}: not a directory", units_dir.display())));
     }
+    let session = agent_session(&a.listen).map_err(Failure::Input)?;
     let work_dir =
         a.work_dir.clone().unwrap_or_else(|| std::env::temp_dir().join(format!("hev-agent-{}", std::process::id())));
     std::fs::create_dir_all(&work_dir).map_err(|e| Failure::Input(format!("creating {}: {e}", work_dir.display())))?;
-    let session = agent_session(&a.listen).map_err(Failure::Input)?;
     let queryable = session.declare_queryable(START_KEY).wait().map_err(Failure::runtime)?;
     tracing::info!(
         "listening on {} and nowhere else; units from {}; interface {INTERFACE_HASH:016x}; Ctrl-C stops it and its units",
