@@ -36,13 +36,10 @@ where
     N: for<'a> FormatFields<'a> + 'static,
 {
     fn format_event(&self, ctx: &FmtContext<'_, S, N>, mut w: Writer<'_>, event: &Event<'_>) -> fmt::Result {
-        // the libraries' chatter (zenoh's sessions) only when diagnosing
+        // zenoh's chatter (its sessions opening and closing) only when diagnosing
         let m = event.metadata();
-        if *m.level() > Level::WARN && !m.target().starts_with(env!("CARGO_PKG_NAME")) && level() < Level::DEBUG {
-            let ours = ["launch", "plant", "driver", "hvc_ecu", "engine_ecu", "mg1_ecu", "mg2_ecu", "record", "report"];
-            if !ours.iter().any(|c| m.target().starts_with(c)) {
-                return Ok(());
-            }
+        if *m.level() > Level::WARN && m.target().starts_with("zenoh") && level() < Level::DEBUG {
+            return Ok(());
         }
         write!(w, "{}: ", self.process)?;
         match *event.metadata().level() {

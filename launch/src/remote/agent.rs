@@ -349,10 +349,8 @@ impl Agent {
         let log = child.stderr.take().map(|err| {
             let (up, tail) = (Arc::clone(up), Arc::clone(&tail));
             std::thread::spawn(move || {
-                let mut buf = Vec::new();
                 for line in BufReader::new(err).lines().map_while(Result::ok) {
-                    Up::<F0>::Log(line.clone()).encode(&mut buf);
-                    let _ = up.put(buf.clone()).wait();
+                    let _ = up.put(Up::<F0>::Log(line.clone()).to_bytes()).wait();
                     if let Ok(mut t) = tail.lock() {
                         t.push_back(line);
                         if t.len() > TAIL_LINES {
@@ -400,9 +398,7 @@ impl Agent {
         if let Some(h) = log {
             let _ = h.join();
         }
-        let mut buf = Vec::new();
-        Up::<F0>::Exit { code: status.code(), signal: status.signal() }.encode(&mut buf);
-        let _ = up.put(buf).wait();
+        let _ = up.put(Up::<F0>::Exit { code: status.code(), signal: status.signal() }.to_bytes()).wait();
         drop(token);
         Some(status)
     }
@@ -527,10 +523,8 @@ fn gate_up<F: Frame>(
         }
     };
     let wait = super::gate_wait(wait, *rt_priority);
-    let mut buf = Vec::with_capacity(512);
-    let mut put = |m: Up<F>| {
-        m.encode(&mut buf);
-        up.put(buf.clone()).wait().map_err(|e| transport::NetError::Protocol(format!("sending on the link: {e}")))
+    let put = |m: Up<F>| {
+        up.put(m.to_bytes()).wait().map_err(|e| transport::NetError::Protocol(format!("sending on the link: {e}")))
     };
     let _ = wait_until(
         &node,

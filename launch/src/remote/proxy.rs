@@ -212,7 +212,6 @@ fn proxy<F: Frame + Send + Sync>(unit: UnitId, a: &ProxyArgs, run: &RunFile) -> 
         .wait()
         .map_err(runtime)?;
     let mut stop_sent: Option<Instant> = None;
-    let mut buf = Vec::new();
     loop {
         if let Ok(e) = errors.try_recv() {
             return Err(runtime(format!("from host `{}`: {e}", a.host)));
@@ -242,8 +241,7 @@ fn proxy<F: Frame + Send + Sync>(unit: UnitId, a: &ProxyArgs, run: &RunFile) -> 
         }
         match stop_sent {
             None if terminating(&node) => {
-                Down::Stop.encode(&mut buf);
-                let _ = down.put(buf.clone()).wait();
+                let _ = down.put(Down::Stop.to_bytes()).wait();
                 stop_sent = Some(Instant::now());
             }
             Some(t) if t.elapsed() > STOP_GRACE + Duration::from_secs(2) => {
@@ -285,10 +283,8 @@ fn forward_down(
     let wait = super::gate_wait(&run.wait, run.rt_priority);
     let me = std::process::id();
     let i = unit.index();
-    let mut buf = Vec::with_capacity(1024);
-    let mut put = |m: Down| {
-        m.encode(&mut buf);
-        down.put(buf.clone()).wait().map_err(|e| transport::NetError::Protocol(format!("sending on the link: {e}")))
+    let put = |m: Down| {
+        down.put(m.to_bytes()).wait().map_err(|e| transport::NetError::Protocol(format!("sending on the link: {e}")))
     };
     loop {
         let woke = wait_until(

@@ -133,6 +133,13 @@ fn malformed(what: &str, b: &[u8]) -> String {
 }
 
 impl Down {
+    /// The message's bytes, in a buffer of their own (the link takes it).
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(1024);
+        self.encode(&mut out);
+        out
+    }
+
     pub fn encode(&self, out: &mut Vec<u8>) {
         out.clear();
         match self {
@@ -205,6 +212,13 @@ impl Down {
 }
 
 impl<F: Frame> Up<F> {
+    /// The message's bytes, in a buffer of their own (the link takes it).
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(512);
+        self.encode(&mut out);
+        out
+    }
+
     pub fn encode(&self, out: &mut Vec<u8>) {
         out.clear();
         match self {
