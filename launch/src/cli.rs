@@ -73,6 +73,16 @@ pub enum Command {
     /// CHARACTERISTIC per unit parameter with its range, the XCP on
     /// Ethernet IF_DATA (address, port, an event per raster: 1, 10, 100 ms).
     A2l(A2lArgs),
+    /// Run a sweep file: many runs of a base network over its axes
+    /// (vehicles, cycles, builds, unit parameters, initial SOC, seeds),
+    /// each into OUT/runs/<index>-<values>/; a run already complete is
+    /// skipped (so a stopped sweep resumes), a run that fails is reported
+    /// and the others go on. `--list` prints the runs, `--index N` runs one
+    /// (a job array's task: also from SLURM_ARRAY_TASK_ID or
+    /// JOB_COMPLETION_INDEX), else all of them here, `--jobs` at a time.
+    /// `launch sweep collect OUT` then tabulates them (CSV, Parquet,
+    /// figures, HTML).
+    Sweep(SweepArgs),
     /// Benchmarks.
     #[command(subcommand)]
     Bench(Bench),
@@ -181,6 +191,49 @@ pub struct LatencyArgs {
     /// The spin of "spin then block" [default: the network's, or 100].
     #[arg(long, value_name = "US")]
     pub spin_us: Option<u32>,
+}
+
+#[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+pub struct SweepArgs {
+    #[command(subcommand)]
+    pub collect: Option<SweepCommand>,
+    /// The sweep file (e.g. networks/sweep-ecms.toml).
+    #[arg(required = true)]
+    pub sweep: Option<PathBuf>,
+    /// Check every run and print them (index, values, name); run nothing.
+    #[arg(long)]
+    pub list: bool,
+    /// With --list: as JSON (the plan, for drivers such as contrib/dask_sweep.py).
+    #[arg(long, requires = "list")]
+    pub json: bool,
+    /// Run only this row (checking only it: check them all with --list
+    /// first) [default: $SLURM_ARRAY_TASK_ID or $JOB_COMPLETION_INDEX, if set].
+    #[arg(long, value_name = "N", conflicts_with_all = ["list", "jobs"])]
+    pub index: Option<usize>,
+    /// Runs at a time on this machine [default: the CPUs there are].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1024))]
+    pub jobs: Option<u64>,
+    /// Output directory [default: out/sweep-<file's stem>].
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(short, long)]
+    pub quiet: bool,
+    /// (internal) a run of `--jobs`: the parent checked the file, this process ends with it.
+    #[arg(long, hide = true, requires = "index")]
+    pub worker: bool,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum SweepCommand {
+    /// Tabulate a sweep's output directory: every complete run's values and
+    /// figures as DIR/sweep.csv and DIR/sweep.parquet, the headline metrics
+    /// against every axis in DIR/figures/, and DIR/sweep.html.
+    Collect {
+        /// The sweep's output directory (its `--out`).
+        dir: PathBuf,
+    },
 }
 
 #[derive(Debug, Args, Clone)]

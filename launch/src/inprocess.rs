@@ -34,6 +34,21 @@ pub fn unit_params(u: UnitId) -> &'static [bus::ParamSpec] {
     }
 }
 
+/// Alternate builds of this workspace's units that one process steps as
+/// well: the unit and the binary's name (next to `launch`).
+pub const IN_LAUNCH_BUILDS: &[(UnitId, &str)] = &[(UnitId::HvcEcu, "hvc_ecu_ecms")];
+
+/// The in-launch build a unit's binary is: one of [`IN_LAUNCH_BUILDS`],
+/// the very file next to this `launch` (another copy may be another build).
+pub fn in_launch_build(u: UnitId, binary: &std::path::Path) -> Option<&'static str> {
+    let real = std::fs::canonicalize(binary).ok()?;
+    let dir = crate::supervise::default_binary(u).parent()?.to_path_buf();
+    IN_LAUNCH_BUILDS
+        .iter()
+        .find(|(bu, name)| *bu == u && std::fs::canonicalize(dir.join(name)).is_ok_and(|p| p == real))
+        .map(|(_, name)| *name)
+}
+
 /// The six units of a network, in one process.
 #[derive(Debug)]
 pub struct InProcessNetwork {
@@ -69,13 +84,33 @@ impl InProcessNetwork {
         initial_soc_frac: f64,
         params: &BTreeMap<UnitId, toml::Table>,
     ) -> Result<InProcessNetwork, String> {
+        InProcessNetwork::with_builds(v, cycle, initial_soc_frac, params, &BTreeMap::new())
+    }
+
+    /// As [`InProcessNetwork::with_params`], with some units of another
+    /// build of [`IN_LAUNCH_BUILDS`] (by its binary's name).
+    pub fn with_builds(
+        v: &Vehicle,
+        cycle: Cycle,
+        initial_soc_frac: f64,
+        params: &BTreeMap<UnitId, toml::Table>,
+        builds: &BTreeMap<UnitId, &'static str>,
+    ) -> Result<InProcessNetwork, String> {
         let empty = toml::Table::new();
         let p = |u: UnitId| params.get(&u).unwrap_or(&empty);
         let tuning: plant::PlantTuning = input::params(UnitId::Plant.name(), p(UnitId::Plant))?;
+        let hvc = match builds.get(&UnitId::HvcEcu) {
+            Some(&"hvc_ecu_ecms") => HvcEcu::ecms_from_params(v, p(UnitId::HvcEcu))?,
+            Some(other) => return Err(format!("hvc_ecu: no build {other} in this process")),
+            None => HvcEcu::from_params(v, p(UnitId::HvcEcu))?,
+        };
+        if let Some((u, b)) = builds.iter().find(|(u, _)| **u != UnitId::HvcEcu) {
+            return Err(format!("{}: no build {b} in this process", u.name()));
+        }
         Ok(InProcessNetwork {
             plant: Plant::tuned(v, initial_soc_frac, &tuning),
             driver: Driver::from_params(v, cycle, p(UnitId::Driver))?,
-            hvc: HvcEcu::from_params(v, p(UnitId::HvcEcu))?,
+            hvc,
             engine: EngineEcu::from_params(v, p(UnitId::EngineEcu))?,
             mg1: Mg1Ecu::from_params(v, p(UnitId::Mg1Ecu))?,
             mg2: Mg2Ecu::from_params(v, p(UnitId::Mg2Ecu))?,
@@ -129,9 +164,9 @@ impl InProcessNetwork {
     }
 }
 
-/// Runs the network in one process and writes `summary.json` and
-/// `record.mf4` (and `signals.csv`) to the output directory.
-pub fn run_in_process(spec: &RunSpec, out: &Output) -> Result<Summary, Failure> {
+/// Whether one process can run this: lockstep, no XCP, and every swapped
+/// unit a build of [`IN_LAUNCH_BUILDS`].
+pub fn check_in_process(spec: &RunSpec) -> Result<(), Failure> {
     if spec.realtime {
         return Err(Failure::Input(
             "a real-time run paces the units' processes at 1 kHz; run it as a network (without --in-process)".into(),
@@ -142,13 +177,23 @@ pub fn run_in_process(spec: &RunSpec, out: &Output) -> Result<Summary, Failure> 
             "XCP is served from the plant's process (where the simulator's measurement sits); run it as a network (without --in-process)".into(),
         ));
     }
-    if let Some((u, b)) = spec.swapped().first() {
+    if let Some((u, b)) = spec.swapped().iter().find(|(u, b)| in_launch_build(*u, b).is_none()) {
+        let known: Vec<String> = IN_LAUNCH_BUILDS.iter().map(|(u, b)| format!("{}={b}", u.name())).collect();
         return Err(Failure::Input(format!(
-            "{} runs {}, another build: one process steps only this build's units; run it as a network (without --in-process)",
+            "{} runs {}, another build: one process steps only this workspace's builds ({} and the units' own, next to launch); run it as a network (without --in-process)",
             u.name(),
-            b.display()
+            b.display(),
+            known.join(", ")
         )));
     }
+    Ok(())
+}
+
+/// Runs the network in one process and writes `summary.json` and
+/// `record.mf4` (and `signals.csv`) to the output directory.
+pub fn run_in_process(spec: &RunSpec, out: &Output) -> Result<Summary, Failure> {
+    check_in_process(spec)?;
+    let builds = spec.in_launch_builds();
     let mut net = spec.network().map_err(Failure::Input)?;
     let mut rec = RunRecord::start(&record_setup(spec, out), spec.cycle.clone(), net.plant.sensors())?;
     let bar = crate::progress::bar(spec.ticks, out.progress);
@@ -177,7 +222,8 @@ pub fn run_in_process(spec: &RunSpec, out: &Output) -> Result<Summary, Failure> 
     let processes = UnitId::ALL
         .iter()
         .map(|u| {
-            let build = format!("{} {} (in launch)", u.name(), env!("CARGO_PKG_VERSION"));
+            let name = builds.get(u).copied().unwrap_or(u.name());
+            let build = format!("{name} {} (in launch)", env!("CARGO_PKG_VERSION"));
             ProcessInfo::of(*u, std::process::id(), &exe, &build, INTERFACE_HASH)
         })
         .collect();

@@ -8,6 +8,7 @@
 //! - [`inprocess`]: the whole network in this one process.
 //! - [`supervise`]: the network as one process per unit, and the launcher's
 //!   watch over them (start, announcements, restarts, swaps, stop).
+//! - [`sweep`]: many runs from one sweep file, here or as a cluster's tasks.
 //! - [`compare`], [`replay`], [`latency`], [`bare`]: what the other commands run.
 
 pub mod a2l;
@@ -26,6 +27,7 @@ pub mod remote;
 pub mod replay;
 pub mod spec;
 pub mod supervise;
+pub mod sweep;
 pub mod xcp_master;
 
 use std::path::{Path, PathBuf};

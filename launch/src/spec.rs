@@ -76,6 +76,9 @@ pub struct Overrides {
     pub csv: bool,
     /// `--swap UNIT=BINARY`: these units run these binaries.
     pub swaps: Vec<(UnitId, PathBuf)>,
+    /// A unit's parameter set (a sweep's `UNIT.PARAM` axis): over the
+    /// network file's.
+    pub params: Vec<(UnitId, String, toml::Value)>,
     /// `--realtime`.
     pub realtime: bool,
     /// `--fault UNIT.KEY=VALUE`.
@@ -214,6 +217,11 @@ impl RunSpec {
                 c.params.insert("cold_start".into(), toml::Value::Boolean(true));
             }
         }
+        for (u, key, value) in &o.params {
+            if let Some(c) = units.get_mut(u) {
+                c.params.insert(key.clone(), value.clone());
+            }
+        }
         let mut swapped = Vec::new();
         for (u, path) in &o.swaps {
             if swapped.contains(u) {
@@ -287,21 +295,29 @@ impl RunSpec {
             calibration: Vec::new(),
             xcp: xcp_config(network, &net.file.xcp, o)?,
         };
-        // the parameters are checked here, before anything starts; a unit of
-        // another build checks its own (it may take other ones)
-        let mut params = spec.params();
-        for (u, _) in spec.swapped() {
-            params.insert(u, toml::Table::new());
-        }
-        let built = InProcessNetwork::with_params(&spec.vehicle, spec.cycle.clone(), spec.initial_soc_frac, &params)
-            .map_err(|e| Failure::Input(format!("{}: {e}", network.display())))?;
-        let swapped: Vec<UnitId> = spec.swapped().iter().map(|(u, _)| *u).collect();
-        spec.characteristics =
-            built.characteristics().into_iter().filter(|c| !swapped.iter().any(|u| u.name() == c.unit)).collect();
+        spec.characteristics = spec.checked_characteristics()?;
         if let Some(path) = &o.calibration {
             spec.load_calibration(path)?;
         }
         Ok(spec)
+    }
+
+    /// The units' characteristics at tick 0, with every unit's parameters
+    /// checked here, before anything starts (a unit of another build checks
+    /// its own, as it may take other ones, unless this process builds it too).
+    fn checked_characteristics(&self) -> Result<Vec<Characteristic>, Failure> {
+        let mut params = self.params();
+        let builds = self.in_launch_builds();
+        for (u, _) in self.swapped() {
+            if !builds.contains_key(&u) {
+                params.insert(u, toml::Table::new());
+            }
+        }
+        let built =
+            InProcessNetwork::with_builds(&self.vehicle, self.cycle.clone(), self.initial_soc_frac, &params, &builds)
+                .map_err(|e| Failure::Input(format!("{}: {e}", self.network_path.display())))?;
+        let swapped: Vec<UnitId> = self.swapped().iter().map(|(u, _)| *u).collect();
+        Ok(built.characteristics().into_iter().filter(|c| !swapped.iter().any(|u| u.name() == c.unit)).collect())
     }
 
     /// Reads a calibration file's events and checks each against the run.
@@ -335,9 +351,20 @@ impl RunSpec {
         self.units.iter().map(|(u, c)| (*u, c.params.clone())).collect()
     }
 
-    /// The network built in this process, with the network file's parameters.
+    /// The swapped units whose binary is a build this process also steps
+    /// (see [`crate::inprocess::IN_LAUNCH_BUILDS`]), with its name.
+    pub fn in_launch_builds(&self) -> BTreeMap<UnitId, &'static str> {
+        self.swapped()
+            .iter()
+            .filter_map(|(u, b)| crate::inprocess::in_launch_build(*u, b).map(|name| (*u, name)))
+            .collect()
+    }
+
+    /// The network built in this process, with the network file's
+    /// parameters (and the in-launch builds of swapped units).
     pub fn network(&self) -> Result<InProcessNetwork, String> {
-        InProcessNetwork::with_params(&self.vehicle, self.cycle.clone(), self.initial_soc_frac, &self.params())
+        let (v, c, soc) = (&self.vehicle, self.cycle.clone(), self.initial_soc_frac);
+        InProcessNetwork::with_builds(v, c, soc, &self.params(), &self.in_launch_builds())
     }
 }
 

@@ -283,12 +283,19 @@ struct Substeps {
 }
 
 impl Substeps {
+    /// The sub-steps from the state at the start of a tick, in which a
+    /// subnormal current or integrator (below 2.2e-308 in magnitude, what a
+    /// machine at rest decays to) is 0: arithmetic on subnormals takes the
+    /// CPU's slow path, about a hundred times slower, and a machine at rest
+    /// lingers there for thousands of ticks (it made the whole UDDS 1.7
+    /// times slower; the record differs only in samples below 1e-304).
     fn new(s: &MotorState) -> Substeps {
+        let flush = |x: f64| if x.is_subnormal() { 0.0 } else { x };
         Substeps {
-            id: s.id_a,
-            iq: s.iq_a,
-            xd: s.vd_int_v,
-            xq: s.vq_int_v,
+            id: flush(s.id_a),
+            iq: flush(s.iq_a),
+            xd: flush(s.vd_int_v),
+            xq: flush(s.vq_int_v),
             p_el: 0.0,
             i2: 0.0,
             t_sum: 0.0,
@@ -404,6 +411,21 @@ mod tests {
             assert!((s.id_a + 50.0).abs() < 2.0, "id {} at {speed} rad/s", s.id_a);
         }
         let _ = s;
+    }
+
+    #[test]
+    fn a_machine_at_rest_reaches_zero_current_not_subnormals() {
+        let m = mg2();
+        let mut s = MotorState { id_a: -3.0, iq_a: 5.0, ..MotorState::default() };
+        let mut subnormal_ticks = 0;
+        for _ in 0..20_000 {
+            m.tick(&mut s, 0.0, 0.0, 0.0, 650.0, 0.001);
+            let state = [s.id_a, s.iq_a, s.vd_int_v, s.vq_int_v];
+            subnormal_ticks += usize::from(state.iter().any(|x| x.is_subnormal()));
+        }
+        // at most the tick on which each one passes through (then it is 0)
+        assert!(subnormal_ticks <= 4, "{subnormal_ticks} ticks with a subnormal state");
+        assert!([s.id_a, s.iq_a, s.vd_int_v, s.vq_int_v].iter().all(|x| x.abs() < 1e-250), "{s:?}");
     }
 
     #[test]

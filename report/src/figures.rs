@@ -26,6 +26,8 @@ pub enum Kind {
     /// A dashed reference (limits).
     Dashed,
     Points,
+    /// Points joined by a line (a sweep's values of one axis).
+    LinePoints,
 }
 
 #[derive(Debug, Clone)]

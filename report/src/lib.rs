@@ -83,7 +83,8 @@ pub fn render(dir: &Path, vs: Option<&Path>, format: Format) -> Result<Written> 
     Ok(Written { figures: written, html })
 }
 
-fn escape(s: &str) -> String {
+/// Text for HTML: `&`, `<` and `>` escaped.
+pub fn escape(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
 }
 

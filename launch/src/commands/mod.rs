@@ -8,6 +8,7 @@ mod replay;
 mod report;
 mod run;
 mod swap;
+mod sweep;
 mod validate;
 
 use std::path::{Path, PathBuf};
@@ -37,6 +38,7 @@ pub fn main() -> ExitCode {
         Command::Compare(a) => run::compare(a),
         Command::Report(a) => report::report(&a.dir, a.vs.as_deref(), a.format.into()),
         Command::Swap(a) => swap::swap(a),
+        Command::Sweep(a) => sweep::sweep(a),
         Command::Validate { network, vehicle, out, quiet } => validate::validate(network, vehicle, out, quiet),
         Command::Replay(a) => replay::replay(a),
         Command::A2l(a) => a2l::a2l(a),
