@@ -214,10 +214,11 @@ pub struct SweepArgs {
     /// Runs at a time on this machine [default: the CPUs there are].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1024))]
     pub jobs: Option<u64>,
-    /// Output directory [default: out/sweep-<file's stem>].
+    /// Output directory, shared by every task of a cluster's sweep
+    /// [default: out/<file's stem>, `sweep-` in front unless it starts so].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// No progress bar.
+    /// No progress bar, no line per run (failures are still said).
     #[arg(short, long)]
     pub quiet: bool,
     /// (internal) a run of `--jobs`: the parent checked the file, this process ends with it.

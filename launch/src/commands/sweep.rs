@@ -43,13 +43,17 @@ pub fn sweep(a: SweepArgs) -> Result<ExitCode, Failure> {
     let jobs =
         a.jobs.map(|j| j as usize).unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let how = if plan.in_process { "each in one process" } else { "each as the network's processes" };
-    eprintln!(
-        "sweep {}: {} runs of {}, {how}, {jobs} at a time",
-        plan.path.display(),
-        plan.rows.len(),
-        plan.network.display()
-    );
-    let report = jobs::run_all(&plan, &out, jobs, show_progress(a.quiet), &stop_flag())?;
+    if !a.quiet {
+        let (n, net) = (plan.rows.len(), plan.network.display());
+        eprintln!("sweep {}: {n} runs of {net}, {how}, {jobs} at a time", plan.path.display());
+    }
+    let progress = match (a.quiet, show_progress(a.quiet)) {
+        (true, _) => jobs::Progress::Quiet,
+        (false, true) => jobs::Progress::Bar,
+        // a log's line per run where no bar is drawn
+        (false, false) => jobs::Progress::Lines,
+    };
+    let report = jobs::run_all(&plan, &out, jobs, progress, &stop_flag())?;
     println!("sweep {}", plan.path.display());
     print!("{}", report.table(&out));
     Ok(if report.failed.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) })

@@ -64,16 +64,31 @@ struct Running<'a> {
     child: Child,
 }
 
+/// How loud a sweep is: a progress bar (on a terminal), else a line per
+/// finished run (in a log), or only failures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Progress {
+    Bar,
+    Lines,
+    Quiet,
+}
+
 /// Runs every incomplete row, `jobs` at a time; a failed run is reported
 /// and the others go on.
-pub fn run_all(plan: &Plan, out: &Path, jobs: usize, show: bool, stop: &Arc<AtomicBool>) -> Result<Report, Failure> {
+pub fn run_all(
+    plan: &Plan,
+    out: &Path,
+    jobs: usize,
+    progress: Progress,
+    stop: &Arc<AtomicBool>,
+) -> Result<Report, Failure> {
     let me = std::env::current_exe().map_err(|e| Failure::runtime(format!("finding launch's own executable: {e}")))?;
     let logs = out.join("logs");
     std::fs::create_dir_all(&logs).map_err(|e| Failure::Input(format!("cannot create {}: {e}", logs.display())))?;
     let todo: Vec<&Row> = plan.rows.iter().filter(|r| !is_complete(out, plan, r)).collect();
     let mut report =
         Report { total: plan.rows.len(), skipped: plan.rows.len() - todo.len(), jobs, ..Report::default() };
-    let bar = bar(todo.len() as u64, show);
+    let bar = bar(todo.len() as u64, progress == Progress::Bar);
     let started = Instant::now();
     let mut queue = todo.into_iter();
     let mut running: Vec<Running> = Vec::new();
@@ -120,8 +135,7 @@ pub fn run_all(plan: &Plan, out: &Path, jobs: usize, show: bool, stop: &Arc<Atom
             report.busy_s += r.child.age().as_secs_f64();
             if status.success() {
                 report.ran += 1;
-                if !show {
-                    // a log's line per run where no bar is drawn
+                if progress == Progress::Lines {
                     eprintln!("sweep: run {} done ({:.1} s)", r.row.name, r.child.age().as_secs_f64());
                 }
             } else {
