@@ -137,8 +137,6 @@ fn a_sweep_runs_every_row_resumes_after_a_kill_and_collects_the_same_table() {
     }
     child.kill().unwrap();
     child.wait().unwrap();
-    let done = complete(&b);
-    assert!(done < 12, "every run finished before the kill");
     // its run in progress ends with it (parent-death signal)
     let t0 = Instant::now();
     while !pids_with(b.to_str().unwrap()).is_empty() {
@@ -149,6 +147,8 @@ fn a_sweep_runs_every_row_resumes_after_a_kill_and_collects_the_same_table() {
         );
         std::thread::sleep(Duration::from_millis(20));
     }
+    let done = complete(&b);
+    assert!(done < 12, "every run finished before the kill");
     let t = ok(&sweep(&[f, "--jobs", "2", "--out", b.to_str().unwrap()]));
     let (ran, skipped) = counts(&t);
     assert_eq!((ran, skipped), (12 - done, done), "{t}");

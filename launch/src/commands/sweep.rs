@@ -66,6 +66,10 @@ fn one(plan: &Plan, index: usize, out: &std::path::Path, a: &SweepArgs) -> Resul
     let row = plan.row(index)?;
     if a.worker {
         let _ = nix::sys::prctl::set_pdeathsig(nix::sys::signal::Signal::SIGTERM);
+        // a parent gone before that took effect: this run is nobody's
+        if std::env::var(crate::sweep::jobs::PARENT_ENV).ok() != Some(std::os::unix::process::parent_id().to_string()) {
+            return Err(Failure::runtime("the sweep that started this run is gone"));
+        }
     } else {
         plan.spec(row)?;
         write_plan(out, plan)?;

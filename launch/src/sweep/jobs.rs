@@ -14,6 +14,10 @@ use super::{Plan, Row, is_complete};
 use crate::Failure;
 use crate::supervise::child::{Child, Spawn, describe};
 
+/// The sweep's PID, in each run's environment (a run whose parent is no
+/// longer it ends at once).
+pub const PARENT_ENV: &str = "HEV_SWEEP_PARENT";
+
 /// A run that failed: its row, why, and its log.
 #[derive(Debug, Clone)]
 pub struct Failed {
@@ -85,6 +89,7 @@ pub fn run_all(
     let me = std::env::current_exe().map_err(|e| Failure::runtime(format!("finding launch's own executable: {e}")))?;
     let logs = out.join("logs");
     std::fs::create_dir_all(&logs).map_err(|e| Failure::Input(format!("cannot create {}: {e}", logs.display())))?;
+    let parent: &'static str = Box::leak(std::process::id().to_string().into_boxed_str());
     let todo: Vec<&Row> = plan.rows.iter().filter(|r| !is_complete(out, plan, r)).collect();
     let mut report =
         Report { total: plan.rows.len(), skipped: plan.rows.len() - todo.len(), jobs, ..Report::default() };
@@ -118,7 +123,7 @@ pub fn run_all(
                 args,
                 log: Some(&log),
                 stdout: std::process::Stdio::null(),
-                env: Vec::new(),
+                env: vec![(PARENT_ENV, parent)],
             })?;
             running.push(Running { row, child });
         }
