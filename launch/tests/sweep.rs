@@ -287,7 +287,8 @@ fn bad_sweep_files_exit_2_naming_the_key_and_value_before_any_run() {
 }
 
 /// A run that fails while running is reported with its index and message;
-/// the others complete; a second call tries only it again.
+/// the others complete; a second call tries only it again. (The network's
+/// processes, summaries only.)
 #[test]
 fn a_failed_run_is_reported_and_the_others_go_on() {
     let d = scratch("sweep", "failed");
@@ -299,7 +300,7 @@ fn a_failed_run_is_reported_and_the_others_go_on() {
     std::fs::write(
         &path,
         format!(
-            "network = \"{}\"\nin_process = false\nduration_s = 2.0\n[axes]\n\"build.mg2_ecu\" = [\"mg2_ecu\", \"{}\"]\n",
+            "network = \"{}\"\nin_process = false\nrecord = false\nduration_s = 2.0\n[axes]\n\"build.mg2_ecu\" = [\"mg2_ecu\", \"{}\"]\n",
             net.display(),
             bad.display()
         ),
@@ -314,6 +315,8 @@ fn a_failed_run_is_reported_and_the_others_go_on() {
     assert!(t.contains("exited with status 3"), "{t}");
     assert_eq!(complete(&out), 1);
     assert!(common::summary(&out.join("runs/000-mg2_ecu")).ticks == 2000);
+    // `record = false`: the summary, no record
+    assert!(!out.join("runs/000-mg2_ecu/record.mf4").exists());
     let o = sweep(&[path.to_str().unwrap(), "--jobs", "2", "--out", out.to_str().unwrap()]);
     let t = text(&o);
     assert_eq!(o.status.code(), Some(1), "{t}");
@@ -321,7 +324,8 @@ fn a_failed_run_is_reported_and_the_others_go_on() {
 }
 
 /// The ECMS build stepped in one process records what its own process
-/// records in the network, bit for bit.
+/// records in the network, bit for bit (over the HWFET: a built-in cycle
+/// other than the network's reaches the units by its name).
 #[test]
 fn the_in_process_ecms_hvc_records_what_the_networks_does() {
     let d = scratch("sweep", "ecms-identical");
@@ -329,7 +333,21 @@ fn the_in_process_ecms_hvc_records_what_the_networks_does() {
     let swap = format!("hvc_ecu={}", ecms.display());
     let (net, one) = (d.join("net"), d.join("one"));
     for (dir, extra) in [(&net, None), (&one, Some("--in-process"))] {
-        let mut args = vec!["run", "networks/udds.toml", "--swap", &swap, "--duration", "60", "--raster-ms", "1", "-q"];
+        // over the HWFET, the engine running (a built-in cycle other than
+        // the network's, by its name in the units' run file)
+        let mut args = vec![
+            "run",
+            "networks/udds.toml",
+            "--cycle",
+            "hwfet",
+            "--swap",
+            &swap,
+            "--duration",
+            "60",
+            "--raster-ms",
+            "1",
+            "-q",
+        ];
         args.extend(["--out", dir.to_str().unwrap()]);
         args.extend(extra);
         let o = launch().args(&args).output().unwrap();

@@ -160,10 +160,10 @@ fn remote_unit(unit: UnitId, cfg: &crate::network::UnitConfig) -> Result<UnitBin
 
 /// The run file of a network run.
 fn run_file(spec: &RunSpec, prefix: &str, root: &Path, out_dir: &Path, binaries: &[UnitBinary]) -> RunFile {
-    let cycle = if spec.cycle_source == "udds" {
-        "udds".into()
-    } else {
-        abs(Path::new(&spec.cycle_source)).display().to_string()
+    // a built-in cycle by its name (`udds`, `hwfet`), a file by its absolute path
+    let cycle = match driver::cycle::built_in_name(&spec.cycle_source) {
+        Some(name) => name.to_string(),
+        None => abs(Path::new(&spec.cycle_source)).display().to_string(),
     };
     let mut run =
         RunFile::new(prefix, root, &abs(&spec.vehicle_path), &cycle, spec.initial_soc_frac, spec.ticks, &abs(out_dir));

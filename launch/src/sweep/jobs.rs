@@ -161,7 +161,8 @@ pub fn run_all(
                 report.failed.push(Failed { index: r.row.index, name: r.row.name.clone(), message, log });
             }
             bar.inc(1);
-            bar.set_message(format!("{} failed", report.failed.len()));
+            let per_s = bar.position() as f64 / started.elapsed().as_secs_f64().max(1e-3);
+            bar.set_message(format!("{per_s:.2} runs/s, {} failed", report.failed.len()));
         }
         std::thread::sleep(Duration::from_millis(2));
     }
@@ -174,7 +175,7 @@ pub fn run_all(
 fn bar(n: u64, show: bool) -> ProgressBar {
     let target = if show { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() };
     let bar = ProgressBar::with_draw_target(Some(n), target);
-    if let Ok(style) = ProgressStyle::with_template("{bar:40} {pos}/{len} runs, {per_sec}, ETA {eta}, {msg}") {
+    if let Ok(style) = ProgressStyle::with_template("{bar:40} {pos}/{len} runs, ETA {eta}, {msg}") {
         bar.set_style(style);
     }
     bar.set_message("0 failed");

@@ -9,6 +9,8 @@
 //! in_process = true                    # one process per run (the default), or the network's processes
 //! limit = 100                          # optional: the first N runs
 //! duration_s = 60.0                    # optional: every run this long (else the cycle's length)
+//! raster_ms = 100                      # optional: the records' raster (else the network's)
+//! record = false                       # optional: summaries only, no record.mf4 (default true)
 //!
 //! [axes]                               # in this order, the last varying fastest
 //! vehicle = ["../vehicles/seed-2013.toml", "../vehicles/prius-2010.toml"]
@@ -48,6 +50,8 @@ struct SweepFile {
     limit: Option<usize>,
     duration_s: Option<f64>,
     raster_ms: Option<u64>,
+    #[serde(default = "yes")]
+    record: bool,
     axes: BTreeMap<String, toml::Spanned<toml::Value>>,
     #[serde(default)]
     sample: BTreeMap<String, toml::Spanned<Draw>>,
@@ -215,6 +219,8 @@ pub struct Plan {
     pub rows: Vec<Row>,
     duration_s: Option<f64>,
     raster_ms: Option<u64>,
+    /// Each run writes record.mf4 (else only its summary).
+    record: bool,
 }
 
 /// An axis as the file gives it.
@@ -319,6 +325,7 @@ impl Plan {
             rows,
             duration_s: file.duration_s,
             raster_ms: file.raster_ms,
+            record: file.record,
         })
     }
 
@@ -378,7 +385,8 @@ impl Plan {
         let context = |e: String| {
             Failure::Input(format!("{}: run {} ({}): {e}", self.path.display(), row.index, self.describe(row)))
         };
-        let spec = RunSpec::resolve(&self.network, &self.overrides(row)).map_err(|e| context(e.to_string()))?;
+        let mut spec = RunSpec::resolve(&self.network, &self.overrides(row)).map_err(|e| context(e.to_string()))?;
+        spec.record = self.record;
         if self.in_process {
             crate::inprocess::check_in_process(&spec)
                 .map_err(|e| context(format!("{e} (or set in_process = false in the sweep file)")))?;
