@@ -433,3 +433,38 @@ print("parquet == csv", t.shape)
     let o = Command::new(&py).args(["-c", check, dask.to_str().unwrap()]).output().unwrap();
     assert!(o.status.success(), "{}", text(&o));
 }
+
+/// Monte Carlo: each seed's draws are the run's values (its SOC at tick 0
+/// is the drawn one), the same on every call.
+#[test]
+fn draws_per_seed_reach_the_runs() {
+    let d = scratch("sweep", "draws");
+    let net = root().canonicalize().unwrap().join("networks/udds.toml");
+    let path = d.join("mc.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "network = \"{}\"\nduration_s = 5.0\nrecord = false\n[axes]\nseed = {{ count = 4 }}\n[sample]\ninitial_soc_frac = {{ uniform = [0.6, 0.7] }}\n\"driver.speed_kp_per_s\" = {{ normal = [2.0, 0.2] }}\n",
+            net.display()
+        ),
+    )
+    .unwrap();
+    let f = path.to_str().unwrap();
+    assert_eq!(ok(&sweep(&[f, "--list", "--json"])), ok(&sweep(&[f, "--list", "--json"])));
+    let out = d.join("out");
+    ok(&sweep(&[f, "--jobs", "2", "--out", out.to_str().unwrap(), "-q"]));
+    ok(&sweep(&["collect", out.to_str().unwrap()]));
+    let table = csv(&out);
+    let mut lines = table.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (drawn, start) = (col("initial_soc_frac"), col("soc_start_frac"));
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 4);
+    for r in &rows {
+        let soc: f64 = r[drawn].parse().unwrap();
+        assert!((0.6..0.7).contains(&soc), "{r:?}");
+        assert_eq!(r[drawn], r[start], "the drawn SOC is not the run's");
+    }
+    assert_ne!(rows[0][drawn], rows[1][drawn]);
+}

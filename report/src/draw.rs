@@ -89,6 +89,7 @@ pub fn draw<DB: DrawingBackend>(f: &Figure, root: &DrawingArea<DB, Shift>) -> Re
             Kind::Line => chart.draw_series(LineSeries::new(s.points.iter().cloned(), c.stroke_width(1))),
             Kind::Dashed => chart.draw_series(DashedLineSeries::new(s.points.iter().cloned(), 8, 5, c.stroke_width(2))),
             Kind::Points => chart.draw_series(s.points.iter().map(|p| Circle::new(*p, 2, c.filled()))),
+            Kind::Markers => chart.draw_series(s.points.iter().map(|p| Circle::new(*p, 5, c.filled()))),
             Kind::LinePoints => {
                 chart.draw_series(s.points.iter().map(|p| Circle::new(*p, 5, c.filled()))).map_err(e(&f.file))?;
                 chart.draw_series(LineSeries::new(s.points.iter().cloned(), c.stroke_width(2)))

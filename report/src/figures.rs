@@ -28,6 +28,8 @@ pub enum Kind {
     Points,
     /// Points joined by a line (a sweep's values of one axis).
     LinePoints,
+    /// Large points, not joined (a sweep's draws).
+    Markers,
 }
 
 #[derive(Debug, Clone)]

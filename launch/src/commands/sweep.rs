@@ -109,11 +109,12 @@ fn list(plan: &Plan) -> String {
         crate::sweep::plan::Combine::Zip => "zip",
     };
     let mut s = format!(
-        "{}: {} runs of {} ({combine} of {} axes), {}\n",
+        "{}: {} runs of {} ({combine} of {} {}), {}\n",
         plan.path.display(),
         plan.rows.len(),
         plan.network.display(),
         plan.columns.iter().filter(|c| !c.sampled).count(),
+        if plan.columns.iter().filter(|c| !c.sampled).count() == 1 { "axis" } else { "axes" },
         if plan.in_process { "each in one process" } else { "each as the network's processes" }
     );
     let mut cells: Vec<Vec<String>> = vec![

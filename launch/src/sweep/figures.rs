@@ -51,6 +51,10 @@ pub fn figures(plan: &PlanRecord, t: &Table) -> Vec<Figure> {
     let mut out = Vec::new();
     let axes: Vec<&super::plan::Column> = plan.columns.iter().collect();
     for (a, axis) in axes.iter().enumerate() {
+        // a seed is a name, not a quantity (its draws are plotted)
+        if axis.kind == AxisKind::Seed {
+            continue;
+        }
         let Some(x) = t.column(&axis.key) else { continue };
         let distinct: std::collections::BTreeSet<String> = (0..t.rows).map(|i| x.data.text(i)).collect();
         if distinct.iter().filter(|s| !s.is_empty()).count() < 2 {
@@ -105,7 +109,7 @@ pub fn figures(plan: &PlanRecord, t: &Table) -> Vec<Figure> {
                 let label = if key.is_empty() { "all runs".to_string() } else { key.join(", ") };
                 pts.sort_by(|p, q| p.0.total_cmp(&q.0));
                 if !pts.is_empty() {
-                    let kind = if axis.sampled { Kind::Points } else { Kind::LinePoints };
+                    let kind = if axis.sampled { Kind::Markers } else { Kind::LinePoints };
                     let label = match present_as.get(&key) {
                         Some(w) if !w.is_empty() => format!("{label} ({w})"),
                         _ => label.clone(),
@@ -129,23 +133,7 @@ pub fn figures(plan: &PlanRecord, t: &Table) -> Vec<Figure> {
             let mut y_range = extent(series.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
             // room above the data for the legend (upper right)
             y_range.1 += (y_range.1 - y_range.0) * 0.06 * series.len() as f64;
-            let x_label = if numeric {
-                axis.key.clone()
-            } else {
-                let named: Vec<String> = categories
-                    .iter()
-                    .enumerate()
-                    .map(|(i, c)| {
-                        let c = if c.contains('/') {
-                            Path::new(c).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or(c.clone())
-                        } else {
-                            c.clone()
-                        };
-                        format!("{i} = {c}")
-                    })
-                    .collect();
-                format!("{}: {}", axis.key, named.join(", "))
-            };
+            let x_label = x_label(&axis.key, numeric, &categories);
             let file = format!("{metric}-vs-{}", axis.key.replace(['.', '/'], "_"));
             let title = format!("{y_label} against {}", axis.key);
             out.push(Figure {
@@ -164,6 +152,26 @@ pub fn figures(plan: &PlanRecord, t: &Table) -> Vec<Figure> {
         }
     }
     out
+}
+
+/// The x axis's name; for text values, which value each position is.
+fn x_label(key: &str, numeric: bool, categories: &[String]) -> String {
+    if numeric {
+        return key.to_string();
+    }
+    let named: Vec<String> = categories
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let c = if c.contains('/') {
+                Path::new(c).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or(c.clone())
+            } else {
+                c.clone()
+            };
+            format!("{i} = {c}")
+        })
+        .collect();
+    format!("{key}: {}", named.join(", "))
 }
 
 /// Renders every figure into `dir/figures/` as PNG.

@@ -21,7 +21,7 @@
 //! seed = { count = 10 }
 //!
 //! [sample]                             # drawn per seed (needs a `seed` axis)
-//! "driver.kp" = { uniform = [0.5, 1.5] }
+//! "driver.speed_kp_per_s" = { uniform = [1.5, 2.5] }
 //! ```
 
 use std::collections::BTreeMap;
