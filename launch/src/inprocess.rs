@@ -202,6 +202,8 @@ pub fn run_in_process(spec: &RunSpec, out: &Output) -> Result<Summary, Failure> 
     let table = CalTable::new(spec.characteristics.clone());
     let mut schedule = Schedule::new(spec.calibration_events().map_err(Failure::Input)?, None);
     let mut due = Vec::new();
+    let stop = crate::stop_flag();
+    let mut interrupted = false;
     for k in 0..spec.ticks {
         if !schedule.is_idle() {
             schedule.due(k, &mut due);
@@ -211,12 +213,20 @@ pub fn run_in_process(spec: &RunSpec, out: &Output) -> Result<Summary, Failure> 
         rec.observe(net.tick())?;
         if k % REPORT_EVERY == 0 {
             crate::progress::update(&bar, k, started);
+            if stop.load(std::sync::atomic::Ordering::Relaxed) {
+                interrupted = true;
+                break;
+            }
         }
     }
     let wall = started.elapsed().as_secs_f64();
     bar.finish_and_clear();
     let (closed, summary) = rec.close();
     closed?;
+    if interrupted {
+        // the record is closed, readable up to the tick it stopped at
+        return Err(Failure::Interrupted);
+    }
     let exe = std::env::current_exe().map(|p| p.display().to_string()).unwrap_or_else(|_| "launch".into());
     // every unit is this workspace's build of it, stepped inside `launch`
     let processes = UnitId::ALL

@@ -63,6 +63,24 @@ impl Failure {
     }
 }
 
+/// The flag SIGINT and SIGTERM set, registered on the first call (one for
+/// the process): a network of processes stops its units on it, the
+/// in-process loop stops at the next check (every 16,384 ticks) and closes
+/// its record.
+pub fn stop_flag() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
+    use std::sync::Arc;
+    use std::sync::atomic::AtomicBool;
+    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+    FLAG.get_or_init(|| {
+        let flag = Arc::new(AtomicBool::new(false));
+        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            let _ = signal_hook::flag::register(sig, Arc::clone(&flag));
+        }
+        flag
+    })
+    .clone()
+}
+
 /// A path made absolute (against the working directory), as the units get it.
 pub fn abs(p: &Path) -> PathBuf {
     std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf())

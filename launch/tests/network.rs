@@ -341,6 +341,34 @@ fn sigterm_stops_every_unit_within_2_s_and_leaves_nothing() {
     assert!(mdf(&d).records() > 100);
 }
 
+/// One process too: SIGINT and SIGTERM each end an in-process run within
+/// 2 s, with status 130 and its record closed, readable to the tick it
+/// stopped at.
+#[test]
+fn an_in_process_run_stops_on_sigint_and_sigterm_with_a_readable_record() {
+    for sig in [nix::sys::signal::Signal::SIGINT, nix::sys::signal::Signal::SIGTERM] {
+        let d = scratch(&format!("inprocess-{sig}"));
+        let mut child = launch()
+            .args(["run", "networks/udds.toml", "--in-process", "--duration", "100000", "-q"])
+            .args(["--out", d.to_str().unwrap()])
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let record = d.join("record.mf4");
+        wait_for("the record to grow", Duration::from_secs(60), || {
+            std::fs::metadata(&record).map(|m| m.len() > 1_000_000).unwrap_or(false)
+        });
+        let t0 = Instant::now();
+        kill(child.id(), sig);
+        let status = wait_child(&mut child, Duration::from_secs(10));
+        assert!(t0.elapsed() < Duration::from_secs(2), "{sig}: took {:?}", t0.elapsed());
+        assert_eq!(status.code(), Some(130), "{sig}");
+        let m = mdf(&d);
+        assert!(m.finished, "{sig}: the record was not closed");
+        assert!(m.records() > 1000, "{sig}: {} records", m.records());
+    }
+}
+
 /// A Python with asammdf: `HEV_PYTHON`, else `.venv/bin/python` (created if
 /// missing, which needs PyPI; `.ci/run` creates it first).
 fn python_with_asammdf() -> PathBuf {

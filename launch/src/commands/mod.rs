@@ -109,11 +109,7 @@ fn overrides(o: &CommonArgs, csv: bool) -> Overrides {
 
 /// Set by Ctrl-C or SIGTERM: the run stops its units and ends.
 fn stop_flag() -> Arc<AtomicBool> {
-    let flag = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        let _ = signal_hook::flag::register(sig, Arc::clone(&flag));
-    }
-    flag
+    crate::stop_flag()
 }
 
 /// `out/<prefix><network>-<vehicle>`.

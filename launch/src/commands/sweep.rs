@@ -74,9 +74,8 @@ fn one(plan: &Plan, index: usize, out: &std::path::Path, a: &SweepArgs) -> Resul
         plan.spec(row)?;
         write_plan(out, plan)?;
     }
-    // a network's units are stopped on SIGTERM; one process just ends
-    let stop = if plan.in_process { std::sync::Arc::default() } else { stop_flag() };
-    let outcome = run_row(plan, row, out, &stop)?;
+    // SIGINT or SIGTERM (the sweep's end) stops the run, its record closed
+    let outcome = run_row(plan, row, out, &stop_flag())?;
     if !a.quiet {
         match outcome {
             Outcome::Skipped => println!("run {} ({}): complete before, skipped", row.index, row.name),
