@@ -34,9 +34,12 @@ pub fn unit_params(u: UnitId) -> &'static [bus::ParamSpec] {
     }
 }
 
+/// The ECMS build of the HVC (`hvc_ecu/src/bin/hvc_ecu_ecms.rs`).
+pub const HVC_ECMS: &str = "hvc_ecu_ecms";
+
 /// Alternate builds of this workspace's units that one process steps as
 /// well: the unit and the binary's name (next to `launch`).
-pub const IN_LAUNCH_BUILDS: &[(UnitId, &str)] = &[(UnitId::HvcEcu, "hvc_ecu_ecms")];
+pub const IN_LAUNCH_BUILDS: &[(UnitId, &str)] = &[(UnitId::HvcEcu, HVC_ECMS)];
 
 /// The in-launch build a unit's binary is: one of [`IN_LAUNCH_BUILDS`],
 /// the very file next to this `launch` (another copy may be another build).
@@ -100,7 +103,7 @@ impl InProcessNetwork {
         let p = |u: UnitId| params.get(&u).unwrap_or(&empty);
         let tuning: plant::PlantTuning = input::params(UnitId::Plant.name(), p(UnitId::Plant))?;
         let hvc = match builds.get(&UnitId::HvcEcu) {
-            Some(&"hvc_ecu_ecms") => HvcEcu::ecms_from_params(v, p(UnitId::HvcEcu))?,
+            Some(&HVC_ECMS) => HvcEcu::ecms_from_params(v, p(UnitId::HvcEcu))?,
             Some(other) => return Err(format!("hvc_ecu: no build {other} in this process")),
             None => HvcEcu::from_params(v, p(UnitId::HvcEcu))?,
         };
@@ -194,7 +197,7 @@ pub fn check_in_process(spec: &RunSpec) -> Result<(), Failure> {
 pub fn run_in_process(spec: &RunSpec, out: &Output) -> Result<Summary, Failure> {
     check_in_process(spec)?;
     let builds = spec.in_launch_builds();
-    let mut net = spec.network().map_err(Failure::Input)?;
+    let mut net = spec.network(&builds).map_err(Failure::Input)?;
     let mut rec = RunRecord::start(&record_setup(spec, out), spec.cycle.clone(), net.plant.sensors())?;
     let bar = crate::progress::bar(spec.ticks, out.progress);
     let started = Instant::now();

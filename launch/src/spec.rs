@@ -361,10 +361,10 @@ impl RunSpec {
     }
 
     /// The network built in this process, with the network file's
-    /// parameters (and the in-launch builds of swapped units).
-    pub fn network(&self) -> Result<InProcessNetwork, String> {
-        let (v, c, soc) = (&self.vehicle, self.cycle.clone(), self.initial_soc_frac);
-        InProcessNetwork::with_builds(v, c, soc, &self.params(), &self.in_launch_builds())
+    /// parameters and the in-launch builds of swapped units
+    /// ([`RunSpec::in_launch_builds`]).
+    pub fn network(&self, builds: &BTreeMap<UnitId, &'static str>) -> Result<InProcessNetwork, String> {
+        InProcessNetwork::with_builds(&self.vehicle, self.cycle.clone(), self.initial_soc_frac, &self.params(), builds)
     }
 }
 

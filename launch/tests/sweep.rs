@@ -28,28 +28,30 @@ fn ok(o: &Output) -> String {
     text(o)
 }
 
+/// Writes `dir/name`, a sweep of networks/udds.toml (by absolute path)
+/// with `body` after the network line; returns its path.
+fn sweep_file(dir: &Path, name: &str, body: &str) -> PathBuf {
+    let path = dir.join(name);
+    let net = root().canonicalize().unwrap().join("networks/udds.toml");
+    std::fs::write(&path, format!("network = \"{}\"\n{body}", net.display())).unwrap();
+    path
+}
+
 /// A sweep of 12 short runs: both vehicles x UDDS and HWFET x (the
 /// rule-based HVC, the ECMS HVC at two equivalence factors).
 fn small_sweep(dir: &Path) -> PathBuf {
-    let path = dir.join("small.toml");
     let r = root().canonicalize().unwrap();
-    std::fs::write(
-        &path,
-        format!(
-            r#"network = "{net}"
-duration_s = 40.0
+    let body = format!(
+        r#"duration_s = 40.0
 [axes]
 vehicle = ["{r}/vehicles/seed-2013.toml", "{r}/vehicles/prius-2010.toml"]
 cycle = ["udds", "hwfet"]
 "build.hvc_ecu" = ["hvc_ecu", "hvc_ecu_ecms"]
 "hvc_ecu.equivalence_factor" = {{ values = [2.0, 3.5], when = {{ "build.hvc_ecu" = "hvc_ecu_ecms" }} }}
 "#,
-            net = r.join("networks/udds.toml").display(),
-            r = r.display()
-        ),
-    )
-    .unwrap();
-    path
+        r = r.display()
+    );
+    sweep_file(dir, "small.toml", &body)
 }
 
 fn complete(out: &Path) -> usize {
@@ -212,7 +214,6 @@ fn list_and_one_row_per_call_as_a_job_array_runs_it() {
 #[test]
 fn bad_sweep_files_exit_2_naming_the_key_and_value_before_any_run() {
     let d = scratch("sweep", "bad");
-    let net = root().canonicalize().unwrap().join("networks/udds.toml");
     let cases: &[(&str, &str, &[&str])] = &[
         ("unknown-axis", "wheels = [1, 2]", &["axes.wheels", "unknown axis"]),
         ("empty-axis", "cycle = []", &["axes.cycle", "= []", "empty"]),
@@ -251,8 +252,7 @@ fn bad_sweep_files_exit_2_naming_the_key_and_value_before_any_run() {
         ),
     ];
     for (name, axes, want) in cases {
-        let path = d.join(format!("{name}.toml"));
-        std::fs::write(&path, format!("network = \"{}\"\nduration_s = 5.0\n[axes]\n{axes}\n", net.display())).unwrap();
+        let path = sweep_file(&d, &format!("{name}.toml"), &format!("duration_s = 5.0\n[axes]\n{axes}\n"));
         let out = d.join(format!("out-{name}"));
         for args in [vec!["--jobs", "2"], vec!["--list"]] {
             let mut a = vec![path.to_str().unwrap(), "--out", out.to_str().unwrap()];
@@ -268,15 +268,11 @@ fn bad_sweep_files_exit_2_naming_the_key_and_value_before_any_run() {
         }
     }
     // zip: axes of one length
-    let path = d.join("zip.toml");
-    std::fs::write(
-        &path,
-        format!(
-            "network = \"{}\"\ncombine = \"zip\"\n[axes]\ncycle = [\"udds\", \"hwfet\"]\ninitial_soc_frac = [0.6]\n",
-            net.display()
-        ),
-    )
-    .unwrap();
+    let path = sweep_file(
+        &d,
+        "zip.toml",
+        "combine = \"zip\"\n[axes]\ncycle = [\"udds\", \"hwfet\"]\ninitial_soc_frac = [0.6]\n",
+    );
     let o = sweep(&[path.to_str().unwrap(), "--list"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(
@@ -295,17 +291,11 @@ fn a_failed_run_is_reported_and_the_others_go_on() {
     let bad = d.join("mg2_ecu_broken");
     std::fs::write(&bad, "#!/bin/sh\necho 'mg2_ecu_broken: cannot start: no calibration' >&2\nexit 3\n").unwrap();
     std::fs::set_permissions(&bad, std::os::unix::fs::PermissionsExt::from_mode(0o755)).unwrap();
-    let net = root().canonicalize().unwrap().join("networks/udds.toml");
-    let path = d.join("failing.toml");
-    std::fs::write(
-        &path,
-        format!(
-            "network = \"{}\"\nin_process = false\nrecord = false\nduration_s = 2.0\n[axes]\n\"build.mg2_ecu\" = [\"mg2_ecu\", \"{}\"]\n",
-            net.display(),
-            bad.display()
-        ),
-    )
-    .unwrap();
+    let body = format!(
+        "in_process = false\nrecord = false\nduration_s = 2.0\n[axes]\n\"build.mg2_ecu\" = [\"mg2_ecu\", \"{}\"]\n",
+        bad.display()
+    );
+    let path = sweep_file(&d, "failing.toml", &body);
     let out = d.join("out");
     let o = sweep(&[path.to_str().unwrap(), "--jobs", "2", "--out", out.to_str().unwrap()]);
     let t = text(&o);
@@ -439,16 +429,11 @@ print("parquet == csv", t.shape)
 #[test]
 fn draws_per_seed_reach_the_runs() {
     let d = scratch("sweep", "draws");
-    let net = root().canonicalize().unwrap().join("networks/udds.toml");
-    let path = d.join("mc.toml");
-    std::fs::write(
-        &path,
-        format!(
-            "network = \"{}\"\nduration_s = 5.0\nrecord = false\n[axes]\nseed = {{ count = 4 }}\n[sample]\ninitial_soc_frac = {{ uniform = [0.6, 0.7] }}\n\"driver.speed_kp_per_s\" = {{ normal = [2.0, 0.2] }}\n",
-            net.display()
-        ),
-    )
-    .unwrap();
+    let path = sweep_file(
+        &d,
+        "mc.toml",
+        "duration_s = 5.0\nrecord = false\n[axes]\nseed = { count = 4 }\n[sample]\ninitial_soc_frac = { uniform = [0.6, 0.7] }\n\"driver.speed_kp_per_s\" = { normal = [2.0, 0.2] }\n",
+    );
     let f = path.to_str().unwrap();
     assert_eq!(ok(&sweep(&[f, "--list", "--json"])), ok(&sweep(&[f, "--list", "--json"])));
     let out = d.join("out");

@@ -42,7 +42,7 @@ pub struct Spawn<'a> {
     /// Its stderr goes here (created); `None`: this process's stderr.
     pub log: Option<&'a Path>,
     pub stdout: Stdio,
-    pub env: Vec<(&'static str, &'static str)>,
+    pub env: Vec<(&'static str, String)>,
 }
 
 impl<'a> Spawn<'a> {
@@ -64,7 +64,7 @@ impl<'a> Spawn<'a> {
             args,
             log: Some(log),
             stdout: Stdio::null(),
-            env: vec![(transport::unit::RESTART_ENV, during)],
+            env: vec![(transport::unit::RESTART_ENV, during.to_string())],
         }
     }
 }
@@ -87,7 +87,7 @@ impl Child {
             None => Stdio::inherit(),
         };
         let child = Command::new(s.binary)
-            .envs(s.env.iter().copied())
+            .envs(s.env.iter().map(|(k, v)| (*k, v.as_str())))
             .process_group(0)
             .args(&s.args)
             .stdin(Stdio::null())

@@ -18,8 +18,8 @@ use parquet::file::writer::SerializedFileWriter;
 use parquet::schema::types::Type;
 use record::Summary;
 
+use super::PlanRecord;
 use super::plan::Value;
-use super::{PlanRecord, ROW_FILE, RowRecord};
 use crate::Failure;
 
 /// A column's cells (`None`: empty, e.g. an axis whose `when` did not hold).
@@ -126,16 +126,14 @@ pub fn table(dir: &Path, plan: &PlanRecord) -> Result<(Table, Vec<(usize, String
     let mut done: Vec<(usize, Summary)> = Vec::new();
     let mut missing = Vec::new();
     for (i, row) in plan.rows.iter().enumerate() {
-        let run = dir.join("runs").join(&row.name);
-        let r: Option<RowRecord> =
-            std::fs::read_to_string(run.join(ROW_FILE)).ok().and_then(|t| serde_json::from_str(&t).ok());
-        match r {
-            Some(r) if r.index == row.index => {
-                let s = record::summary::read_json(&run)
-                    .with_context(|| format!("run {} ({}) is marked complete", row.index, row.name))?;
-                done.push((i, s));
-            }
-            _ => missing.push((row.index, row.name.clone())),
+        // complete as a sweep judges it (the row's values in its row.json)
+        if super::is_complete(dir, &plan.columns, row) {
+            let run = super::row_dir(dir, row);
+            let s = record::summary::read_json(&run)
+                .with_context(|| format!("run {} ({}) is marked complete", row.index, row.name))?;
+            done.push((i, s));
+        } else {
+            missing.push((row.index, row.name.clone()));
         }
     }
     let n = done.len();

@@ -41,8 +41,15 @@ type Group = (Vec<(f64, f64)>, Vec<f64>);
 
 /// A cell's short form in a legend: a path's file stem, else the text.
 fn short(d: &Data, i: usize) -> String {
-    let t = d.text(i);
-    if t.contains('/') { Path::new(&t).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or(t) } else { t }
+    short_text(&d.text(i))
+}
+
+/// A path's file stem, else the text.
+fn short_text(t: &str) -> String {
+    match Path::new(t).file_stem() {
+        Some(stem) if t.contains('/') => stem.to_string_lossy().into_owned(),
+        _ => t.to_string(),
+    }
 }
 
 /// Every figure of the table: each headline metric against each axis with
@@ -159,18 +166,7 @@ fn x_label(key: &str, numeric: bool, categories: &[String]) -> String {
     if numeric {
         return key.to_string();
     }
-    let named: Vec<String> = categories
-        .iter()
-        .enumerate()
-        .map(|(i, c)| {
-            let c = if c.contains('/') {
-                Path::new(c).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or(c.clone())
-            } else {
-                c.clone()
-            };
-            format!("{i} = {c}")
-        })
-        .collect();
+    let named: Vec<String> = categories.iter().enumerate().map(|(i, c)| format!("{i} = {}", short_text(c))).collect();
     format!("{key}: {}", named.join(", "))
 }
 

@@ -89,8 +89,7 @@ pub fn run_all(
     let me = std::env::current_exe().map_err(|e| Failure::runtime(format!("finding launch's own executable: {e}")))?;
     let logs = out.join("logs");
     std::fs::create_dir_all(&logs).map_err(|e| Failure::Input(format!("cannot create {}: {e}", logs.display())))?;
-    let parent: &'static str = Box::leak(std::process::id().to_string().into_boxed_str());
-    let todo: Vec<&Row> = plan.rows.iter().filter(|r| !is_complete(out, plan, r)).collect();
+    let todo: Vec<&Row> = plan.rows.iter().filter(|r| !is_complete(out, &plan.columns, r)).collect();
     let mut report =
         Report { total: plan.rows.len(), skipped: plan.rows.len() - todo.len(), jobs, ..Report::default() };
     let bar = bar(todo.len() as u64, progress == Progress::Bar);
@@ -123,7 +122,7 @@ pub fn run_all(
                 args,
                 log: Some(&log),
                 stdout: std::process::Stdio::null(),
-                env: vec![(PARENT_ENV, parent)],
+                env: vec![(PARENT_ENV, std::process::id().to_string())],
             })?;
             running.push(Running { row, child });
         }

@@ -85,7 +85,7 @@ pub fn row_dir(out: &Path, row: &Row) -> PathBuf {
 
 /// Whether a row's run is complete: its `row.json` has this row's values
 /// (a sweep file changed since names another run) and its summary is there.
-pub fn is_complete(out: &Path, plan: &Plan, row: &Row) -> bool {
+pub fn is_complete(out: &Path, columns: &[plan::Column], row: &Row) -> bool {
     let dir = row_dir(out, row);
     let Ok(text) = std::fs::read_to_string(dir.join(ROW_FILE)) else {
         return false;
@@ -93,7 +93,7 @@ pub fn is_complete(out: &Path, plan: &Plan, row: &Row) -> bool {
     let Ok(r) = serde_json::from_str::<RowRecord>(&text) else {
         return false;
     };
-    r.index == row.index && r.values == plan.values(row) && dir.join("summary.json").is_file()
+    r.index == row.index && r.values == plan::values_of(columns, row) && dir.join("summary.json").is_file()
 }
 
 /// Writes a file whole or not at all (a temporary, then renamed).
@@ -121,7 +121,7 @@ pub enum Outcome {
 
 /// Runs one row into its directory, unless it is complete.
 pub fn run_row(plan: &Plan, row: &Row, out: &Path, stop: &Arc<AtomicBool>) -> Result<Outcome, Failure> {
-    if is_complete(out, plan, row) {
+    if is_complete(out, &plan.columns, row) {
         return Ok(Outcome::Skipped);
     }
     let spec = plan.spec(row)?;

@@ -416,8 +416,13 @@ impl Plan {
 
     /// Column key -> value of a row (`None`: does not apply).
     pub fn values(&self, row: &Row) -> BTreeMap<String, Option<Value>> {
-        self.columns.iter().zip(&row.values).map(|(c, v)| (c.key.clone(), v.clone())).collect()
+        values_of(&self.columns, row)
     }
+}
+
+/// Column key -> value of a row (`None`: does not apply).
+pub fn values_of(columns: &[Column], row: &Row) -> BTreeMap<String, Option<Value>> {
+    columns.iter().zip(&row.values).map(|(c, v)| (c.key.clone(), v.clone())).collect()
 }
 
 /// Every combination, the last axis fastest, at most `limit`; an axis
