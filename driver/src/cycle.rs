@@ -2,8 +2,10 @@
 //!
 //! A cycle CSV has a header line with `time_s` and exactly one speed column,
 //! `speed_mph`, `speed_kmh` or `speed_mps`, then one row per point. Times must
-//! be non-negative and strictly increasing, speeds finite and non-negative.
-//! Between points the speed is interpolated linearly (to the 1 ms tick).
+//! be non-negative, strictly increasing and below [`MAX_CYCLE_S`]; speeds
+//! non-negative and at most [`MAX_SPEED_MPS`]; the acceleration between two
+//! points at most [`MAX_ACCEL_MPS2`] either way. Between points the speed is
+//! interpolated linearly (to the 1 ms tick).
 
 use std::path::Path;
 
@@ -30,6 +32,16 @@ pub fn built_in_name(s: &str) -> Option<&'static str> {
 pub const TOLERANCE_MPS: f64 = 2.0 * MPH_TO_MPS;
 pub const TOLERANCE_WINDOW_S: f64 = 1.0;
 
+/// The highest speed a cycle may hold: 200 km/h. The fastest road cycles
+/// stay well below it (US06 129 km/h, WLTC class 3 131 km/h, Artemis
+/// motorway 150 km/h); above it is a unit mistake or a corrupt file.
+pub const MAX_SPEED_MPS: f64 = 200.0 / 3.6;
+/// The largest acceleration (or deceleration) between two points: 1.5 g,
+/// beyond what any road car's tyres give (the US06 asks 3.8 m/s^2).
+pub const MAX_ACCEL_MPS2: f64 = 1.5 * 9.81;
+/// The longest cycle: about 11.6 days of driving, far beyond any test.
+pub const MAX_CYCLE_S: f64 = 1e6;
+
 /// A speed trace.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Cycle {
@@ -44,6 +56,33 @@ pub struct Cycle {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Cursor {
     segment: usize,
+}
+
+/// A point's physical bounds: its time, its speed (`v` in the file's unit
+/// `col`, `scale` to m/s) and the acceleration from the point before.
+fn check_bounds(t: f64, v: f64, col: &str, scale: f64, before: Option<(&f64, &f64)>) -> Result<(), String> {
+    if t > MAX_CYCLE_S {
+        return Err(format!("time_s = {t} is beyond {MAX_CYCLE_S} s (11.6 days): not a drive cycle"));
+    }
+    let v_mps = v * scale;
+    if v_mps > MAX_SPEED_MPS {
+        return Err(format!(
+            "{col} = {v} ({} km/h) is above 200 km/h, more than any road cycle holds (US06 and WLTC stay \
+             below 132 km/h); is the column's unit right?",
+            if v_mps < 1e6 { format!("{:.1}", v_mps * 3.6) } else { format!("{:.2e}", v_mps * 3.6) }
+        ));
+    }
+    if let Some((&t0, &v0)) = before {
+        let a = (v_mps - v0) / (t - t0);
+        if a.abs() > MAX_ACCEL_MPS2 {
+            return Err(format!(
+                "{col} = {v} at time_s = {t} means {a:.1} m/s^2 from the row before ({:.2} m/s at {t0} s): \
+                 beyond what a car can do (at most {MAX_ACCEL_MPS2:.1} m/s^2, 1.5 g, either way)",
+                v0
+            ));
+        }
+    }
+    Ok(())
 }
 
 impl Cycle {
@@ -163,6 +202,8 @@ impl Cycle {
                     format!("{} = {v} is negative (no reversing in a drive cycle)", cols[speed_col]),
                 ));
             }
+            check_bounds(t, v, cols[speed_col], scale, times_s.last().zip(speeds_mps.last()))
+                .map_err(|m| fail(Some(n), m))?;
             times_s.push(t);
             speeds_mps.push(v * scale);
         }
@@ -337,6 +378,11 @@ mod tests {
             ("time_s,speed_mph\n0,0\n2,1\n2,3\n", Some(4), "does not increase"),
             ("time_s,speed_mph\n0,0\n3,1\n2,3\n", Some(4), "does not increase"),
             ("time_s,speed_mph\n0,0\n1,-3\n", Some(3), "negative"),
+            ("time_s,speed_mph\n0,0\n100,1e30\n", Some(3), "above 200 km/h"),
+            ("time_s,speed_kmh\n0,0\n100,201\n", Some(3), "above 200 km/h"),
+            ("time_s,speed_mps\n0,0\n1,15\n", Some(3), "beyond what a car can do"),
+            ("time_s,speed_mph\n0,60\n1,20\n", Some(3), "-17.9 m/s^2"),
+            ("time_s,speed_mph\n0,0\n2e6,1\n", Some(3), "not a drive cycle"),
             ("time_s,speed_mph\n0,0\n1\n", Some(3), "1 fields"),
         ];
         for (text, line, want) in cases {

@@ -59,14 +59,19 @@ fn resource_dirs(root: &Path) -> Vec<std::path::PathBuf> {
     dirs
 }
 
-/// Prefixes of runs whose launcher is gone.
+/// Prefixes of runs whose launcher is gone (and whose files are this
+/// user's: another user's leftovers in `/dev/shm` are theirs to clean, even
+/// for root).
 pub fn stale_prefixes(root: &Path) -> BTreeSet<String> {
+    use std::os::unix::fs::MetadataExt;
+    let uid = nix::unistd::geteuid().as_raw();
     let mut out = BTreeSet::new();
     for d in &resource_dirs(root) {
         for n in names_in(d) {
             if let Some((prefix, pid)) = parse_prefix(&n)
                 && pid != std::process::id()
                 && !alive(pid)
+                && std::fs::symlink_metadata(d.join(&n)).is_ok_and(|m| m.uid() == uid)
             {
                 out.insert(prefix);
             }

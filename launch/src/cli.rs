@@ -450,5 +450,10 @@ pub fn parse_unit(s: &str) -> Result<bus::UnitId, String> {
 
 pub fn parse_duration(s: &str) -> Result<f64, String> {
     let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number of seconds"))?;
-    if v.is_finite() && v > 0.0 { Ok(v) } else { Err(format!("`{s}`: must be a positive number of seconds")) }
+    let max = driver::cycle::MAX_CYCLE_S;
+    if v.is_finite() && v > 0.0 && v <= max {
+        Ok(v)
+    } else {
+        Err(format!("`{s}`: must be a positive number of seconds, at most {max} (11.6 days)"))
+    }
 }

@@ -18,6 +18,7 @@ pub mod cli;
 pub mod commands;
 pub mod compare;
 pub mod inprocess;
+pub mod iox_root;
 pub mod latency;
 pub mod monitor;
 pub mod network;

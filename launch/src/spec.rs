@@ -122,7 +122,7 @@ pub fn parse_fault(s: &str) -> Result<(UnitId, String, toml::Value), String> {
 }
 
 /// A unit's faults with `KEY = VALUE` set; `Err` names the key.
-fn with_fault(
+pub fn with_fault(
     f: &transport::run::FaultSpec,
     key: &str,
     value: &toml::Value,

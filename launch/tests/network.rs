@@ -6,13 +6,15 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Output, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use record::mdf::{MdfFile, MdfReader};
 
 mod common;
+
+use common::{kill, pids_with, wait_child, wait_for};
 
 /// Network tests run one at a time: a run cleans the leftovers of dead
 /// runs, which would race a test that looks at them.
@@ -63,38 +65,12 @@ fn shm_files(prefix: &str) -> Vec<String> {
     common::leftovers(prefix).into_iter().map(|p| p.display().to_string()).collect()
 }
 
-/// PIDs of the processes whose command line names `needle`.
-fn pids_with(needle: &str) -> Vec<(u32, String)> {
-    let mut out = Vec::new();
-    for e in std::fs::read_dir("/proc").unwrap().filter_map(|e| e.ok()) {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else { continue };
-        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else { continue };
-        let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
-        if cmd.contains(needle) {
-            out.push((pid, cmd));
-        }
-    }
-    out
-}
-
-fn wait_for(what: &str, timeout: Duration, mut f: impl FnMut() -> bool) {
-    let t0 = Instant::now();
-    while !f() {
-        assert!(t0.elapsed() < timeout, "timed out waiting for {what}");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
 /// Waits until the run in `dir` has all six units up and ticking.
 fn wait_running(dir: &Path) {
     let run = dir.join("run.toml").display().to_string();
     wait_for("six units running", Duration::from_secs(20), || {
         pids_with(&run).len() >= 6 && dir.join("record.mf4").metadata().map(|m| m.len() > 200_000).unwrap_or(false)
     });
-}
-
-fn kill(pid: u32, sig: nix::sys::signal::Signal) {
-    let _ = nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid as i32), sig);
 }
 
 #[test]
@@ -189,17 +165,6 @@ fn a_killed_unit_ends_the_run_naming_it() {
     assert!(shm_files(&prefix_of(&d)).is_empty());
     let r = mdf(&d);
     assert!(r.records() > 100, "{} records", r.records());
-}
-
-fn wait_child(child: &mut Child, timeout: Duration) -> std::process::ExitStatus {
-    let t0 = Instant::now();
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return s;
-        }
-        assert!(t0.elapsed() < timeout, "the launcher did not end within {timeout:?}");
-        std::thread::sleep(Duration::from_millis(10));
-    }
 }
 
 /// mg2_ecu built with a frame that has two more fields.

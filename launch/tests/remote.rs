@@ -62,7 +62,7 @@ fn signal(m: &MdfFile, name: &str) -> Vec<f64> {
 /// What the second host has of runs: hev_ files in its /dev/shm and
 /// iceoryx2 root, and processes other than its agent.
 fn on_second_host() -> String {
-    let o = two_hosts(&["run", "find", "/dev/shm", "/tmp/hev", "-name", "hev_*"]);
+    let o = two_hosts(&["run", "find", "/dev/shm", "/tmp/hev-b", "-name", "hev_*"]);
     let mut left = String::from_utf8_lossy(&o.stdout).trim().to_string();
     let pids = Command::new("ip").args(["netns", "pids", "hev-b"]).output().unwrap();
     for pid in String::from_utf8_lossy(&pids.stdout).split_whitespace() {

@@ -31,7 +31,7 @@ fn the_second_host_shares_no_memory_and_talks_over_its_veth() {
     // shared memory and the iceoryx2 root: each side sees only its own
     let here = format!("/dev/shm/hev-two-hosts-test-{}", std::process::id());
     std::fs::write(&here, "a").unwrap();
-    let o = two_hosts(&["run", "sh", "-c", "ls -a /dev/shm /tmp/hev; touch /dev/shm/hev-from-b"]);
+    let o = two_hosts(&["run", "sh", "-c", "ls -a /dev/shm /tmp/hev-b; touch /dev/shm/hev-from-b"]);
     ok(&o);
     let listing = String::from_utf8_lossy(&o.stdout).into_owned();
     assert!(!listing.contains("hev-two-hosts-test"), "the second host sees this one's /dev/shm: {listing}");

@@ -38,6 +38,9 @@ pub struct RunData {
     pub cycle: driver::Cycle,
     /// `summary.json`.
     pub summary: record::Summary,
+    /// Whether the record was closed: an unfinished one (its run stopped
+    /// or killed) holds the rows written up to then, and says so.
+    pub finished: bool,
     pub time_s: Vec<f64>,
     /// Every signal of [`SIGNALS`], one value per record row.
     pub signals: BTreeMap<String, Vec<f64>>,
@@ -56,6 +59,15 @@ impl RunData {
             anyhow!("{}: the record does not say which vehicle it ran (no run context); record it again", rec.display())
         })?;
         let ctx = RunContext::from_toml(&ctx_text).map_err(|e| anyhow!("{}: its run context: {e}", rec.display()))?;
+        let here = format!("{:016x}", bus::INTERFACE_HASH);
+        if ctx.interface_hash != here {
+            bail!(
+                "{}: written by a build of interface {}, this one is {here}: its channels may mean other things here; \
+                 report it with the build that wrote it",
+                rec.display(),
+                ctx.interface_hash
+            );
+        }
         let vehicle = Vehicle::from_toml_str(&ctx.vehicle_toml, Path::new(&ctx.vehicle_file))
             .map_err(|e| anyhow!("{}: its vehicle: {e}", rec.display()))?;
         let cycle = match &ctx.cycle_csv {
@@ -80,7 +92,7 @@ impl RunData {
             signals.insert(s.to_string(), v);
         }
         let label = label_of(&summary, &vehicle, &cycle);
-        Ok(RunData { label, vehicle, cycle, summary, time_s, signals })
+        Ok(RunData { label, vehicle, cycle, summary, finished: f.finished, time_s, signals })
     }
 
     /// A signal (every [`SIGNALS`] and [`OPTIONAL_SIGNALS`] entry is there).

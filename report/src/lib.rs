@@ -44,6 +44,9 @@ impl Format {
 pub struct Written {
     pub figures: Vec<PathBuf>,
     pub html: PathBuf,
+    /// The runs whose record is unfinished (stopped or killed): the page
+    /// says so; so should whoever shows it.
+    pub unfinished: Vec<String>,
 }
 
 /// Renders one figure to a file.
@@ -64,6 +67,11 @@ pub fn render_figure(f: &Figure, path: &Path, format: Format) -> Result<()> {
 
 /// Reads `dir` (and `vs`), writes `dir/figures/*` and `dir/report.html`.
 pub fn render(dir: &Path, vs: Option<&Path>, format: Format) -> Result<Written> {
+    // an older page must not stand for this run's if this one fails
+    let html = dir.join("report.html");
+    if html.exists() {
+        std::fs::remove_file(&html).with_context(|| format!("removing the old {}", html.display()))?;
+    }
     let run = RunData::load(dir)?;
     let other = vs.map(RunData::load).transpose()?;
     let mut runs = vec![&run];
@@ -78,9 +86,9 @@ pub fn render(dir: &Path, vs: Option<&Path>, format: Format) -> Result<Written> 
         render_figure(&f, &path, format).with_context(|| format!("writing {}", path.display()))?;
         written.push(path);
     }
-    let html = dir.join("report.html");
     std::fs::write(&html, page(&runs, &written, dir)?).with_context(|| format!("writing {}", html.display()))?;
-    Ok(Written { figures: written, html })
+    let unfinished = runs.iter().filter(|r| !r.finished).map(|r| r.label.clone()).collect();
+    Ok(Written { figures: written, html, unfinished })
 }
 
 /// Text for HTML: `&`, `<` and `>` escaped.
@@ -96,7 +104,15 @@ fn page(runs: &[&RunData], figures: &[PathBuf], dir: &Path) -> Result<String> {
     s.push_str("</title>\n<style>body{font-family:sans-serif;margin:2em;max-width:1700px}pre{background:#f4f4f4;padding:1em}img{width:100%;max-width:1600px;border:1px solid #ddd;margin:1em 0}</style></head><body>\n");
     s.push_str(&format!("<h1>{}</h1>\n", escape(&names.join(" vs "))));
     for r in runs {
-        s.push_str(&format!("<h2>{}</h2>\n<pre>{}</pre>\n", escape(&r.label), escape(&r.summary.table())));
+        s.push_str(&format!("<h2>{}</h2>\n", escape(&r.label)));
+        if !r.finished {
+            s.push_str(&format!(
+                "<p style=\"color:#b00\"><b>Unfinished record</b>: its run was stopped or killed; it holds {:.1} s, \
+                 what was written up to then.</p>\n",
+                r.time_s.last().copied().unwrap_or(0.0)
+            ));
+        }
+        s.push_str(&format!("<pre>{}</pre>\n", escape(&r.summary.table())));
     }
     for f in figures {
         let rel = f.strip_prefix(dir).unwrap_or(f);

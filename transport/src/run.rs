@@ -285,9 +285,16 @@ impl RunFile {
         input::load_toml(path, "a run file is written by `launch run`")
     }
 
+    /// Writes the run file, readable and writable by this user alone
+    /// (0600, also when it replaces an older one): it names the run's
+    /// iceoryx2 prefix and root.
     pub fn save(&self, path: &Path) -> std::io::Result<()> {
+        use std::io::Write;
+        use std::os::unix::fs::{OpenOptionsExt, PermissionsExt};
         let text = toml::to_string_pretty(self).map_err(std::io::Error::other)?;
-        std::fs::write(path, text)
+        let mut f = std::fs::OpenOptions::new().write(true).create(true).truncate(true).mode(0o600).open(path)?;
+        f.set_permissions(std::fs::Permissions::from_mode(0o600))?;
+        f.write_all(text.as_bytes())
     }
 
     /// A unit's CPUs (empty: unpinned).

@@ -117,12 +117,35 @@ pub fn outside_node<S: Service>(prefix: &str, root: &Path, name: &str) -> Result
 
 fn node_with<S: Service>(cfg: &Config, name: &str, mode: SignalHandlingMode) -> Result<Node<S>, NetError> {
     let n = NodeName::new(name).map_err(|e| setup(format!("node name `{name}`"), e))?;
-    NodeBuilder::new()
+    let node = NodeBuilder::new()
         .name(&n)
         .config(cfg)
         .signal_handling_mode(mode)
         .create::<S>()
-        .map_err(|e| setup(format!("the iceoryx2 node `{name}`"), e))
+        .map_err(|e| setup(format!("the iceoryx2 node `{name}`"), e))?;
+    close_global_segment(&cfg.global.prefix.to_string());
+    Ok(node)
+}
+
+/// iceoryx2 0.10 makes a prefix's global management segment (the node
+/// registry in `/dev/shm`) readable and writable by every user, by design
+/// (`GlobalManagementSegment::open_or_create`, global access): a run's
+/// processes are all one user's, so each one closes it to others (0600)
+/// as soon as its node is made, the first one within microseconds of its
+/// creation.
+fn close_global_segment(prefix: &str) {
+    use std::os::unix::fs::PermissionsExt;
+    let Ok(dir) = std::fs::read_dir("/dev/shm") else { return };
+    for e in dir.filter_map(|e| e.ok()) {
+        let n = e.file_name();
+        let n = n.to_string_lossy();
+        if n.starts_with(prefix)
+            && n.ends_with(".global_mgmt")
+            && e.metadata().is_ok_and(|m| m.permissions().mode() & 0o077 != 0)
+        {
+            let _ = std::fs::set_permissions(e.path(), std::fs::Permissions::from_mode(0o600));
+        }
+    }
 }
 
 fn service_name(name: &str) -> Result<ServiceName, NetError> {

@@ -159,7 +159,7 @@ fn every_rejected_value_names_key_and_value() {
             "engine",
             "full_load_speed_rpm",
             "[0.0, 1000.0, 1000.0, 2000.0, 2500.0, 3000.0, 3500.0, 4000.0, 4500.0, 5000.0, 5500.0, 6000.0, 6500.0]",
-            "engine.full_load_torque_nm",
+            "engine.full_load_speed_rpm",
         ),
         (
             "engine",
@@ -293,4 +293,86 @@ fn the_optimal_line_keeps_the_loaded_engine_above_its_floor() {
     // without a floor the line may start at idle
     let seed = Vehicle::load(&vehicles_dir().join("seed-2013.toml")).unwrap();
     assert_eq!(seed.optimal_line.min_speed_radps, seed.spec.engine.idle_speed_rpm * RPM_TO_RADPS);
+}
+
+/// Every number of both vehicle files, each in turn, replaced by an
+/// impossible one (1e30, -1e30, and 0 where it divides): the file is
+/// refused, and the message names the key (for a count that does not even
+/// fit its type, the line).
+#[test]
+fn every_value_of_a_vehicle_file_has_physical_bounds() {
+    fn leaves(prefix: &str, v: &toml::Value, out: &mut Vec<(String, Vec<usize>)>, at: &mut Vec<usize>) {
+        match v {
+            toml::Value::Table(t) => {
+                for (k, x) in t {
+                    let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                    leaves(&key, x, out, &mut Vec::new());
+                }
+            }
+            toml::Value::Array(a) => {
+                for (i, x) in a.iter().enumerate() {
+                    at.push(i);
+                    leaves(prefix, x, out, at);
+                    at.pop();
+                }
+            }
+            toml::Value::Float(_) | toml::Value::Integer(_) => out.push((prefix.to_string(), at.clone())),
+            _ => {}
+        }
+    }
+    fn set(root: &mut toml::Value, key: &str, at: &[usize], new: toml::Value) {
+        let mut v = root;
+        for k in key.split('.') {
+            v = v.get_mut(k).unwrap();
+        }
+        for &i in at {
+            v = v.get_mut(i).unwrap();
+        }
+        *v = new;
+    }
+    let mut tried = 0;
+    let mut wrong = Vec::new();
+    for f in ["seed-2013.toml", "prius-2010.toml"] {
+        let text = std::fs::read_to_string(vehicles_dir().join(f)).unwrap();
+        let root: toml::Value = toml::from_str(&text).unwrap();
+        let mut all = Vec::new();
+        leaves("", &root, &mut all, &mut Vec::new());
+        for (key, at) in &all {
+            let int = matches!(
+                {
+                    let mut v = &root;
+                    for k in key.split('.') {
+                        v = &v[k];
+                    }
+                    at.iter().fold(v, |v, &i| &v[i]).clone()
+                },
+                toml::Value::Integer(_)
+            );
+            let bad: Vec<toml::Value> = if int {
+                vec![toml::Value::Integer(1 << 40), toml::Value::Integer(-1), toml::Value::Integer(0)]
+            } else {
+                vec![toml::Value::Float(1e30), toml::Value::Float(-1e30)]
+            };
+            for b in bad {
+                let mut doc = root.clone();
+                set(&mut doc, key, at, b.clone());
+                let text = toml::to_string(&doc).unwrap();
+                let e = match Vehicle::from_toml_str(&text, Path::new(f)) {
+                    Ok(_) if int && matches!(b, toml::Value::Integer(0 | -1)) => continue,
+                    Ok(_) => {
+                        wrong.push(format!("{f}: {key}{at:?} = {b} was accepted"));
+                        continue;
+                    }
+                    Err(e) => e,
+                };
+                let shown = e.to_string();
+                if !(shown.contains(key.as_str()) || e.line().is_some()) {
+                    wrong.push(format!("{f}: {key}{at:?} = {b}: the message names neither key nor line: {shown}"));
+                }
+                tried += 1;
+            }
+        }
+    }
+    assert!(wrong.is_empty(), "{} of {tried}:\n{}", wrong.len(), wrong.join("\n"));
+    assert!(tried > 1000, "{tried} values tried");
 }

@@ -58,6 +58,18 @@ impl Check<'_> {
         Ok(())
     }
 
+    /// A map's axis: every point in `lo..=hi`, strictly increasing.
+    fn axis(&self, key: &str, v: &[f64], lo: f64, hi: f64) -> R {
+        self.each(key, v, |x| (lo..=hi).contains(&x), &format!("between {lo} and {hi}"))?;
+        if let Some(i) = (1..v.len()).find(|&i| v[i] <= v[i - 1]) {
+            return Err(self.fail(
+                key,
+                format!("must be strictly increasing: point {i} ({}) is not above the one before ({})", v[i], v[i - 1]),
+            ));
+        }
+        Ok(())
+    }
+
     fn each(&self, key: &str, v: &[f64], ok: impl Fn(f64) -> bool, what: &str) -> R {
         if let Some((i, x)) = v.iter().enumerate().find(|(_, x)| !x.is_finite() || !ok(**x)) {
             return Err(self.fail(key, format!("value {i} ({x}) must be {what}")));
@@ -229,6 +241,9 @@ fn check_engine(c: &Check<'_>, s: &VehicleSpec) -> R {
     c.range("engine.firing_speed_rpm", e.firing_speed_rpm, 50.0, 2000.0)?;
     c.below("engine.firing_speed_rpm", e.firing_speed_rpm, "engine.idle_speed_rpm", e.idle_speed_rpm)?;
     c.positive("engine.torque_time_constant_s", e.torque_time_constant_s, 5.0)?;
+    c.axis("engine.full_load_speed_rpm", &e.full_load_speed_rpm, 0.0, 20_000.0)?;
+    c.axis("engine.bsfc_speed_rpm", &e.bsfc_speed_rpm, 0.0, 20_000.0)?;
+    c.axis("engine.bsfc_torque_nm", &e.bsfc_torque_nm, f64::MIN_POSITIVE, 2000.0)?;
     c.same_len(
         "engine.full_load_torque_nm",
         &e.full_load_torque_nm,
@@ -253,7 +268,6 @@ fn check_engine(c: &Check<'_>, s: &VehicleSpec) -> R {
         |x| (-500.0..=0.0).contains(&x),
         "between -500 and 0 (a motored engine absorbs torque)",
     )?;
-    c.each("engine.bsfc_torque_nm", &e.bsfc_torque_nm, |x| x > 0.0, "above 0")?;
     c.same_len(
         "engine.zero_torque_fuel_rate_gps",
         &e.zero_torque_fuel_rate_gps,

@@ -16,6 +16,11 @@ pub fn report(dir: &Path, vs: Option<&Path>, format: report::Format) -> Result<E
             Failure::Runtime(e)
         }
     })?;
+    for label in &w.unfinished {
+        println!(
+            "  note: the record of {label} is unfinished (its run was stopped or killed): the figures end where it does"
+        );
+    }
     println!(
         "  {:<12} {} figures in {} and {} ({:.1} s)",
         "report",

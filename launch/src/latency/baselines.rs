@@ -3,7 +3,7 @@
 //! bare iceoryx2 ping-pong between two processes with the network's wait
 //! strategy, and a Unix datagram socket ping-pong between two processes.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Stdio;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -114,8 +114,7 @@ const PONG: Topic<u64> = Topic::new("pong", 0, "u64");
 pub fn iceoryx2(layout: Layout, wait: WaitStrategy, samples: usize, budget: Duration) -> Result<Vec<u64>, Failure> {
     let (a, b) = layout.ends(&transport::clock::available_cpus()).map_err(Failure::Input)?;
     let prefix = crate::supervise::run_prefix();
-    let root = PathBuf::from(crate::supervise::IOX_ROOT);
-    std::fs::create_dir_all(&root).context("creating the iceoryx2 root")?;
+    let root = crate::iox_root::get()?;
     let mut args =
         vec!["iox".to_string(), "--prefix".into(), prefix.clone(), "--spin-us".into(), wait.spin_us.to_string()];
     if wait.busy_poll {
@@ -186,7 +185,7 @@ fn iox_ping(
 
 /// The peer's side of the iceoryx2 ping-pong.
 pub fn iox_peer(prefix: &str, wait: WaitStrategy) -> Result<(), NetError> {
-    let root = PathBuf::from(crate::supervise::IOX_ROOT);
+    let root = crate::iox_root::path();
     let cfg = config(prefix, &root)?;
     let n = node::<Ipc>(&cfg, "pong")?;
     let ping = Inbox::create(&n, &PING, 2)?;

@@ -40,7 +40,6 @@ use zenoh::sample::SampleKind;
 
 use super::wire::{Down, Refusal, StartReply, StartRequest, Up, WIRE_VERSION, from_bytes, to_bytes};
 use super::{START_KEY, agent_session, key};
-use crate::supervise::IOX_ROOT;
 use crate::supervise::child::{STOP_GRACE, TAIL_LINES};
 use crate::{Failure, cleanup};
 
@@ -253,7 +252,7 @@ impl Agent {
             run.cycle = write("cycle.csv", csv)?.display().to_string();
         }
         run.iceoryx_prefix = prefix.to_string();
-        run.iceoryx_root = PathBuf::from(IOX_ROOT);
+        run.iceoryx_root = crate::iox_root::path();
         run.launcher_pid = Some(std::process::id());
         run.out_dir = dir.clone();
         run.xcp = None;
@@ -262,7 +261,7 @@ impl Agent {
         }
         let run_file = dir.join("run.toml");
         run.save(&run_file).map_err(|e| format!("writing {}: {e}", run_file.display()))?;
-        std::fs::create_dir_all(IOX_ROOT).map_err(|e| format!("creating {IOX_ROOT}: {e}"))?;
+        crate::iox_root::ensure(&run.iceoryx_root).map_err(|e| e.to_string())?;
         Ok(Session {
             unit,
             binary: binary.to_path_buf(),
@@ -296,7 +295,7 @@ impl Agent {
             Ok(t) => t,
             Err(e) => {
                 let _ = started.send(Err(e));
-                cleanup::run(&s.prefix, Path::new(IOX_ROOT));
+                cleanup::run(&s.prefix, &crate::iox_root::path());
                 let _ = std::fs::remove_dir_all(&s.dir);
                 return;
             }
@@ -305,7 +304,7 @@ impl Agent {
         finished.store(true, Ordering::Relaxed);
         drop(down);
         let _ = up_thread.join();
-        cleanup::run(&s.prefix, Path::new(IOX_ROOT));
+        cleanup::run(&s.prefix, &crate::iox_root::path());
         let _ = std::fs::remove_dir_all(&s.dir);
         if let Some(st) = status {
             tracing::info!("{name} of run {} ended ({st}); its resources are removed", s.link_prefix);
@@ -468,7 +467,7 @@ struct DownPorts {
 
 impl DownPorts {
     fn open(prefix: &str, name: &str) -> Result<DownPorts, transport::NetError> {
-        let node = outside_node::<Shared>(prefix, Path::new(IOX_ROOT), &format!("{name}_agent_down"))?;
+        let node = outside_node::<Shared>(prefix, &crate::iox_root::path(), &format!("{name}_agent_down"))?;
         Ok(DownPorts {
             bus: Outbox::create(&node, &BUS)?,
             cal: Outbox::create(&node, &CALIBRATE)?,
@@ -506,7 +505,7 @@ fn gate_up<F: Frame>(
     ready: std::sync::mpsc::Sender<Result<(), String>>,
 ) {
     let ports = (|| -> Result<_, transport::NetError> {
-        let node = outside_node::<Ipc>(prefix, Path::new(IOX_ROOT), &format!("{name}_agent_up"))?;
+        let node = outside_node::<Ipc>(prefix, &crate::iox_root::path(), &format!("{name}_agent_up"))?;
         let frames = Inbox::<Ipc, F>::create(&node, &frame_topic::<F>(), 8)?;
         let announce = Inbox::<Ipc, Announce>::create(&node, &ANNOUNCE, 8)?;
         let done = listener::<Ipc>(&node, "done")?;

@@ -31,7 +31,7 @@ pub use report::{FirstDiff, ReplayReport, SignalDiff};
 
 use self::compare::{Tally, compare_unit, unit_signals};
 use crate::supervise::child::{Child, Spawn, Start};
-use crate::supervise::{IOX_ROOT, check_binary, default_binary, run_prefix};
+use crate::supervise::{check_binary, default_binary, run_prefix};
 use crate::{Failure, abs};
 
 /// How long the unit may take to announce itself, and to answer a tick.
@@ -189,7 +189,9 @@ fn replay_in(
     let cycle = match &ctx.cycle_csv {
         None => "udds".to_string(),
         Some(text) => {
-            let p = abs(&dir.join(&ctx.cycle));
+            // its name only: a record's header does not choose where files go
+            let name = Path::new(&ctx.cycle).file_name().unwrap_or(std::ffi::OsStr::new("cycle.csv"));
+            let p = abs(&dir.join(name));
             std::fs::write(&p, text).map_err(|e| rt(format!("writing {}: {e}", p.display())))?;
             p.display().to_string()
         }
@@ -204,9 +206,8 @@ fn replay_in(
             )));
         }
     }
-    let root = PathBuf::from(IOX_ROOT);
+    let root = crate::iox_root::get()?;
     crate::cleanup::stale_runs(&root);
-    std::fs::create_dir_all(&root).map_err(|e| rt(format!("creating {}: {e}", root.display())))?;
     let prefix = run_prefix();
     let params = ctx.params.get(o.unit.name()).cloned().unwrap_or_default();
     let mut run = RunFile::new(&prefix, &root, &vehicle_path, &cycle, ctx.initial_soc_frac, ticks, &abs(dir))

@@ -31,9 +31,6 @@ mod swap;
 
 pub use swap::request as request_swap;
 
-/// Where iceoryx2 keeps node files and event sockets for this tool's runs
-/// (short: socket paths have a length limit).
-pub const IOX_ROOT: &str = "/tmp/hev/";
 /// The plant waits this much longer for announcements than the launcher.
 const PLANT_ANNOUNCE_MARGIN_S: f64 = 3.0;
 
@@ -197,9 +194,8 @@ fn run_file(spec: &RunSpec, prefix: &str, root: &Path, out_dir: &Path, binaries:
 }
 
 fn start(spec: &RunSpec, out: &Output, stop: &Arc<AtomicBool>, kind: Kind) -> Result<(), Failure> {
-    let root = PathBuf::from(IOX_ROOT);
+    let root = crate::iox_root::get()?;
     cleanup::stale_runs(&root);
-    std::fs::create_dir_all(&root).with_context(|| format!("creating {}", root.display()))?;
     let logs = out.dir.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
     let binaries = binaries(spec, kind)?;

@@ -3,8 +3,9 @@
 #![allow(dead_code, clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Child, Command, Output};
 use std::sync::Mutex;
+use std::time::{Duration, Instant};
 
 pub mod golden;
 
@@ -59,7 +60,7 @@ pub fn leftovers(prefix: &str) -> Vec<PathBuf> {
     }
     let mut out = Vec::new();
     walk(Path::new("/dev/shm"), prefix, &mut out);
-    walk(Path::new(launch::supervise::IOX_ROOT), prefix, &mut out);
+    walk(&launch::iox_root::path(), prefix, &mut out);
     out
 }
 
@@ -126,4 +127,68 @@ pub fn network_file(dir: &Path, name: &str, body: &str) -> PathBuf {
     let vehicle = root().join("vehicles/seed-2013.toml");
     std::fs::write(&path, format!("vehicle = \"{}\"\n{body}", vehicle.display())).unwrap();
     path
+}
+
+/// PIDs of the processes whose command line names `needle`.
+pub fn pids_with(needle: &str) -> Vec<(u32, String)> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().filter_map(|e| e.ok()) {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else { continue };
+        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else { continue };
+        let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+        if cmd.contains(needle) {
+            out.push((pid, cmd));
+        }
+    }
+    out
+}
+
+pub fn wait_for(what: &str, timeout: Duration, mut f: impl FnMut() -> bool) {
+    let t0 = Instant::now();
+    while !f() {
+        assert!(t0.elapsed() < timeout, "timed out waiting for {what}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+pub fn kill(pid: u32, sig: nix::sys::signal::Signal) {
+    let _ = nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid as i32), sig);
+}
+
+pub fn wait_child(child: &mut Child, timeout: Duration) -> std::process::ExitStatus {
+    let t0 = Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s;
+        }
+        assert!(t0.elapsed() < timeout, "the launcher did not end within {timeout:?}");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// A child that is killed (SIGKILL, by its PID) if the test ends before
+/// it does: a failed assertion leaves no run behind.
+#[derive(Debug)]
+pub struct Guard(pub Child);
+
+impl std::ops::Deref for Guard {
+    type Target = Child;
+    fn deref(&self) -> &Child {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for Guard {
+    fn deref_mut(&mut self) -> &mut Child {
+        &mut self.0
+    }
+}
+
+impl Drop for Guard {
+    fn drop(&mut self) {
+        if let Ok(None) = self.0.try_wait() {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
 }

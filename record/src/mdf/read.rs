@@ -78,11 +78,22 @@ fn group(b: &[u8], cg_at: u64) -> Result<(String, u64, usize, Vec<Channel>), Inp
             (0, 32) => FieldType::U32,
             other => return Err(bad(cn_at as usize, format!("unsupported channel data type/bits {other:?}"))),
         };
+        let byte_offset = u32_at(cn, d + 4)?;
+        let width = if kind == FieldType::U32 { 4 } else { 8 };
+        if byte_offset as u64 + width > record_size as u64 {
+            return Err(bad(
+                cn_at as usize,
+                format!(
+                    "a channel at bytes {byte_offset}..{} of a {record_size}-byte record",
+                    byte_offset as u64 + width
+                ),
+            ));
+        }
         channels.push(Channel {
             name: text(b, links(2)?)?,
             unit: text(b, links(6)?)?,
             kind,
-            byte_offset: u32_at(cn, d + 4)?,
+            byte_offset,
             master: ty == 2,
         });
         if channels.len() > 100_000 {
@@ -104,17 +115,24 @@ fn bad(at: usize, message: impl Into<String>) -> InputError {
 #[derive(Debug)]
 pub struct MdfReader;
 
+/// `b[at..at + n]`, if the file holds it (links are the file's, any value).
+fn slice(b: &[u8], at: usize, n: usize) -> Option<&[u8]> {
+    b.get(at..at.checked_add(n)?)
+}
+
 fn u64_at(b: &[u8], at: usize) -> Result<u64, InputError> {
-    b.get(at..at + 8).map(|s| u64::from_le_bytes(s.try_into().unwrap_or([0; 8]))).ok_or_else(|| bad(at, "truncated"))
+    slice(b, at, 8).map(|s| u64::from_le_bytes(s.try_into().unwrap_or([0; 8]))).ok_or_else(|| bad(at, "truncated"))
 }
 
 fn u32_at(b: &[u8], at: usize) -> Result<u32, InputError> {
-    b.get(at..at + 4).map(|s| u32::from_le_bytes(s.try_into().unwrap_or([0; 4]))).ok_or_else(|| bad(at, "truncated"))
+    slice(b, at, 4).map(|s| u32::from_le_bytes(s.try_into().unwrap_or([0; 4]))).ok_or_else(|| bad(at, "truncated"))
 }
 
 fn block<'a>(b: &'a [u8], at: u64, id: &[u8; 4]) -> Result<&'a [u8], InputError> {
-    let at = at as usize;
-    let head = b.get(at..at + 24).ok_or_else(|| bad(at, "no block"))?;
+    let at = usize::try_from(at).unwrap_or(usize::MAX);
+    let head = slice(b, at, 24).ok_or_else(|| {
+        bad(at, format!("no block: a link points here, past the end of the file ({} bytes)", b.len()))
+    })?;
     if &head[..4] != id {
         return Err(bad(
             at,
@@ -125,8 +143,8 @@ fn block<'a>(b: &'a [u8], at: u64, id: &[u8; 4]) -> Result<&'a [u8], InputError>
             ),
         ));
     }
-    let len = u64_at(b, at + 8)? as usize;
-    Ok(&b[at..(at + len.max(24)).min(b.len())])
+    let len = usize::try_from(u64_at(b, at + 8)?).unwrap_or(usize::MAX);
+    Ok(&b[at..at.saturating_add(len.max(24)).min(b.len())])
 }
 
 fn text(b: &[u8], at: u64) -> Result<String, InputError> {

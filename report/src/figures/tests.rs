@@ -44,7 +44,7 @@ fn synthetic() -> RunData {
     let summary = record::Summary { processes: vec![hvc], energy_audit, ..Default::default() };
     let cycle = driver::Cycle::udds().unwrap();
     let label = crate::data::label_of(&summary, &vehicle, &cycle);
-    RunData { label, vehicle, cycle, summary, time_s, signals }
+    RunData { label, vehicle, cycle, summary, finished: true, time_s, signals }
 }
 
 /// `range` holds `[lo, hi]` with at most 10 % of the span to spare on each side.
