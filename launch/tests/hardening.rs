@@ -366,3 +366,58 @@ fn corrupt_records_are_refused_by_replay_and_report_naming_file_and_fault() {
     assert!(t.contains("is unfinished"), "{t}");
     assert!(std::fs::read_to_string(dir.join("report.html")).unwrap().contains("Unfinished record"));
 }
+
+/// A full disk while recording (a 3 MB tmpfs in a mount namespace of its
+/// own): the run ends with status 1 and a message naming the record, the
+/// tick and how much it holds; asammdf reads exactly that much; every unit
+/// is stopped and nothing is left in shared memory. Both ways to run.
+#[test]
+fn a_full_disk_ends_the_run_naming_file_and_tick_and_keeps_what_was_written() {
+    if !nix::unistd::geteuid().is_root() {
+        eprintln!("skipped: a tmpfs in a mount namespace needs root (CI runs as root)");
+        return;
+    }
+    let _g = serial();
+    let d = scratch("hard", "full-disk");
+    let py = common::python_with_asammdf();
+    for (mode, extra) in [("network", ""), ("in-process", "--in-process")] {
+        let small = d.join(format!("small-{mode}"));
+        std::fs::create_dir_all(&small).unwrap();
+        let kept = d.join(format!("{mode}.mf4"));
+        let script = format!(
+            "mount -t tmpfs -o size=3m tmpfs {small} && {launch} run networks/udds.toml {extra} -q --out {small}/run; \
+             st=$?; cp {small}/run/record.mf4 {kept}; grep iceoryx_prefix {small}/run/run.toml; exit $st",
+            small = small.display(),
+            launch = env!("CARGO_BIN_EXE_launch"),
+            kept = kept.display(),
+        );
+        let o = Command::new("unshare")
+            .args(["--mount", "--propagation", "private", "sh", "-c", &script])
+            .current_dir(root())
+            .output()
+            .unwrap();
+        let t = text(&o);
+        assert_eq!(o.status.code(), Some(1), "{mode}: {t}");
+        let record = format!("{}/run/record.mf4", small.display());
+        assert!(t.contains(&record) && t.contains("No space left on device"), "{mode}: {t}");
+        let rows: usize = t
+            .split("holds its first ")
+            .nth(1)
+            .and_then(|r| r.split(' ').next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("{mode}: no row count in {t}"));
+        assert!(t.contains(&format!("to tick {}", (rows - 1) * 10)), "{mode}: {t}");
+        let read = Command::new(&py)
+            .args(["-c", "import sys, asammdf; print(len(asammdf.MDF(sys.argv[1]).get('time_s').samples))"])
+            .arg(&kept)
+            .output()
+            .unwrap();
+        assert_eq!(String::from_utf8_lossy(&read.stdout).trim(), rows.to_string(), "{mode}: {}", text(&read));
+        assert_eq!(MdfReader::read(&kept).unwrap().records(), rows);
+        if mode == "network" {
+            let prefix = t.split("iceoryx_prefix = \"").nth(1).and_then(|r| r.split('"').next()).unwrap();
+            assert!(leftovers(prefix).is_empty(), "{:?}", leftovers(prefix));
+            assert!(pids_with(&format!("{}/run/run.toml", small.display())).is_empty());
+        }
+    }
+}

@@ -14,7 +14,7 @@ use record::mdf::{MdfFile, MdfReader};
 
 mod common;
 
-use common::{kill, pids_with, wait_child, wait_for};
+use common::{kill, pids_with, python_with_asammdf, wait_child, wait_for};
 
 /// Network tests run one at a time: a run cleans the leftovers of dead
 /// runs, which would race a test that looks at them.
@@ -332,26 +332,6 @@ fn an_in_process_run_stops_on_sigint_and_sigterm_with_a_readable_record() {
         assert!(m.finished, "{sig}: the record was not closed");
         assert!(m.records() > 1000, "{sig}: {} records", m.records());
     }
-}
-
-/// A Python with asammdf: `HEV_PYTHON`, else `.venv/bin/python` (created if
-/// missing, which needs PyPI; `.ci/run` creates it first).
-fn python_with_asammdf() -> PathBuf {
-    if let Ok(p) = std::env::var("HEV_PYTHON") {
-        return PathBuf::from(p);
-    }
-    let venv = root().join(".venv");
-    let py = venv.join("bin/python");
-    let has = |py: &Path| {
-        Command::new(py).args(["-c", "import asammdf"]).output().map(|o| o.status.success()).unwrap_or(false)
-    };
-    if !has(&py) {
-        let st = Command::new("python3").arg("-m").arg("venv").arg(&venv).status().unwrap();
-        assert!(st.success(), "creating {}", venv.display());
-        let st = Command::new(venv.join("bin/pip")).args(["install", "-q", "asammdf>=8,<9"]).status().unwrap();
-        assert!(st.success(), "installing asammdf into {}", venv.display());
-    }
-    py
 }
 
 #[test]

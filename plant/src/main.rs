@@ -31,6 +31,8 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err((code, msg)) => {
             tracing::error!("{msg}");
+            // and to the launcher, which reads this pipe: the log may be on a full disk
+            let _ = writeln!(std::io::stdout(), "error: {msg}").and_then(|_| std::io::stdout().flush());
             ExitCode::from(code)
         }
     }

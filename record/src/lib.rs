@@ -25,6 +25,11 @@ pub trait RowWriter: Send {
     /// Completes the file (with the run's calibration events, where the
     /// format holds them); returns the number of rows.
     fn finish(self: Box<Self>, events: Option<&mdf::EventGroup>) -> Result<u64>;
+    /// After a write failed (a full disk): makes what the file holds whole
+    /// readable without one more byte, and says what that is.
+    fn salvage(self: Box<Self>) -> String {
+        String::from("what was written before it is in the file")
+    }
 }
 
 /// The MDF channels of a record row: the time master, then every field of
@@ -131,6 +136,19 @@ impl RowWriter for MdfRows {
     fn finish(self: Box<Self>, events: Option<&mdf::EventGroup>) -> Result<u64> {
         Ok(self.w.finish_with(events)?)
     }
+
+    fn salvage(self: Box<Self>) -> String {
+        match self.w.salvage() {
+            Ok((rows, last)) => {
+                let tick = last.as_deref().and_then(row_from_bytes).map(|r| r.sensors.tick);
+                match tick {
+                    Some(t) => format!("the record holds its first {rows} rows, to tick {t}, readable (unfinished)"),
+                    None => format!("the record holds {rows} rows"),
+                }
+            }
+            Err(e) => format!("the record could not be closed ({e}); readers see the rows up to its last flush"),
+        }
+    }
 }
 
 const BATCH: usize = 1024;
@@ -168,7 +186,10 @@ impl Threaded {
                     match m {
                         ToWriter::Rows(batch) => {
                             for f in &batch {
-                                w.write(f)?;
+                                if let Err(e) = w.write(f) {
+                                    let tick = f.sensors.tick;
+                                    return Err(e.context(format!("at tick {tick}; {}", w.salvage())));
+                                }
                             }
                         }
                         ToWriter::Events(g) => events = Some(g),

@@ -65,11 +65,30 @@ pub fn level() -> tracing_subscriber::filter::LevelFilter {
     }
 }
 
+/// Standard error that never fails: a unit's stderr is its log file, and a
+/// full disk must not end the unit (or hide why it ended) by a panic on a
+/// log line. What cannot be written is lost; the run goes on or reports
+/// its end another way (the plant: on its stdout pipe to the launcher).
+#[derive(Debug, Clone, Copy)]
+pub struct LossyStderr;
+
+impl std::io::Write for LossyStderr {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let _ = std::io::stderr().write_all(buf);
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        let _ = std::io::stderr().flush();
+        Ok(())
+    }
+}
+
 /// Sends this process's log lines to stderr, named `process`. Once per
 /// process; a second call changes nothing.
 pub fn init(process: &'static str) {
     let _ = tracing_subscriber::fmt()
-        .with_writer(std::io::stderr)
+        .with_writer(|| LossyStderr)
         .with_max_level(level())
         .with_ansi(false)
         .event_format(Line { process })

@@ -7,7 +7,7 @@ use std::io::{BufRead, BufReader};
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Stdio};
-use std::sync::mpsc;
+use std::sync::{Arc, Mutex, mpsc};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
@@ -78,6 +78,8 @@ pub struct Child {
     child: std::process::Child,
     status: Option<ExitStatus>,
     started: Instant,
+    /// What it said on stdout as `error: ...`.
+    said: Arc<Mutex<Vec<String>>>,
 }
 
 impl Child {
@@ -102,6 +104,7 @@ impl Child {
             child,
             status: None,
             started: Instant::now(),
+            said: Arc::default(),
         })
     }
 
@@ -144,15 +147,20 @@ impl Child {
         self.status
     }
 
-    /// Its stdout, line by line (when started with `Stdio::piped()`).
+    /// Its stdout, line by line (when started with `Stdio::piped()`); the
+    /// lines that say `error: ...` are kept for [`Child::failure`] too (a
+    /// unit whose log is on a full disk can still say why it ended).
     pub fn stdout_lines(&mut self) -> Option<mpsc::Receiver<String>> {
         let out = self.child.stdout.take()?;
         let (tx, rx) = mpsc::channel();
+        let said = Arc::clone(&self.said);
         std::thread::spawn(move || {
             for line in BufReader::new(out).lines().map_while(Result::ok) {
-                if tx.send(line).is_err() {
-                    break;
+                if let Some(e) = line.strip_prefix("error: ") {
+                    said.lock().unwrap_or_else(|e| e.into_inner()).push(e.to_string());
                 }
+                // (after `ready` nobody listens: the errors are still kept)
+                let _ = tx.send(line);
             }
         });
         Some(rx)
@@ -202,7 +210,9 @@ impl Child {
     /// "mg2_ecu (pid 7, /x/mg2_ecu) exited with status 1 WHEN; last lines of its stderr (...):".
     pub fn failure(&self, status: &ExitStatus, when: &str) -> String {
         let msg = format!("{} (pid {}, {}) {} {when}", self.name, self.pid(), self.binary.display(), describe(status));
+        let said = self.said.lock().unwrap_or_else(|e| e.into_inner()).join("; ");
         match (&self.log, self.stderr_tail()) {
+            (Some(_), t) if t.is_empty() && !said.is_empty() => format!("{msg}: {said}"),
             (Some(_), t) if t.is_empty() => msg + "; its stderr is empty",
             (_, t) => msg + &t,
         }

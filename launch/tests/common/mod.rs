@@ -192,3 +192,23 @@ impl Drop for Guard {
         }
     }
 }
+
+/// A Python with asammdf: `HEV_PYTHON`, else `.venv/bin/python` (created if
+/// missing, which needs PyPI; `.ci/run` creates it first).
+pub fn python_with_asammdf() -> PathBuf {
+    if let Ok(p) = std::env::var("HEV_PYTHON") {
+        return PathBuf::from(p);
+    }
+    let venv = root().join(".venv");
+    let py = venv.join("bin/python");
+    let has = |py: &Path| {
+        Command::new(py).args(["-c", "import asammdf"]).output().map(|o| o.status.success()).unwrap_or(false)
+    };
+    if !has(&py) {
+        let st = Command::new("python3").arg("-m").arg("venv").arg(&venv).status().unwrap();
+        assert!(st.success(), "creating {}", venv.display());
+        let st = Command::new(venv.join("bin/pip")).args(["install", "-q", "asammdf>=8,<9"]).status().unwrap();
+        assert!(st.success(), "installing asammdf into {}", venv.display());
+    }
+    py
+}

@@ -269,7 +269,9 @@ impl MdfWriter {
         let (dg, cycle_count_offset) = data_group(&mut b, 0, channels, None, 0);
         let dt = b.len() as u64;
         header(&mut b, b"##DT", 24, 0);
-        let mut file = BufWriter::with_capacity(1 << 20, File::create(path)?);
+        // read too: a salvage after a full disk reads the last whole record back
+        let f = std::fs::OpenOptions::new().read(true).write(true).create(true).truncate(true).open(path)?;
+        let mut file = BufWriter::with_capacity(1 << 20, f);
         file.write_all(&b)?;
         file.flush()?;
         Ok(MdfWriter {
@@ -306,6 +308,31 @@ impl MdfWriter {
             self.last_flush = Instant::now();
         }
         Ok(())
+    }
+
+    /// After a failed write (a full disk): the records the file holds
+    /// whole, with the DT block's length and the cycle count patched to
+    /// them in place (not one byte more on the disk: a part-written record
+    /// is cut off), the file still marked unfinished. Returns how many, and
+    /// the last one's bytes.
+    pub fn salvage(self) -> io::Result<(u64, Option<Vec<u8>>)> {
+        use std::os::unix::fs::FileExt;
+        // what the buffer still holds is dropped: the disk has no room for it
+        let (f, _) = self.file.into_parts();
+        let size = self.record_size as u64;
+        let start = self.dt_offset + 24;
+        let rows = f.metadata()?.len().saturating_sub(start) / size.max(1);
+        f.set_len(start + rows * size)?;
+        f.write_all_at(&(24 + rows * size).to_le_bytes(), self.dt_offset + 8)?;
+        f.write_all_at(&rows.to_le_bytes(), self.cycle_count_offset)?;
+        f.sync_all()?;
+        let mut last = None;
+        if rows > 0 {
+            let mut b = vec![0u8; self.record_size];
+            f.read_exact_at(&mut b, start + (rows - 1) * size)?;
+            last = Some(b);
+        }
+        Ok((rows, last))
     }
 
     /// Hands everything appended so far to the OS.
