@@ -421,3 +421,81 @@ fn a_full_disk_ends_the_run_naming_file_and_tick_and_keeps_what_was_written() {
         }
     }
 }
+
+/// Four networks started together on two cores, then 50 short runs back
+/// to back with the launcher SIGKILLed at pseudo-random points (some run
+/// to the end): every record, finished or cut short, is the solo run's
+/// (bit for bit, or its first rows), and after the last run nothing of any
+/// of them is left: no process, no file in shared memory or the root.
+#[test]
+fn many_runs_at_once_and_killed_ones_leave_only_what_a_solo_run_gives() {
+    let _g = serial();
+    let d = scratch("hard", "many");
+    let solo = d.join("solo");
+    let o = run(&["run", "networks/udds.toml", "--duration", "60", "-q", "--out", s(&solo)]);
+    assert!(o.status.success(), "{}", text(&o));
+    let reference = MdfReader::read(&solo.join("record.mf4")).unwrap().data;
+    let four: Vec<_> = (0..4)
+        .map(|i| {
+            let out = d.join(format!("four-{i}"));
+            let c = launch().args(["run", "networks/udds.toml", "--duration", "60", "-q", "--out"]).arg(&out).spawn();
+            (out, common::Guard(c.unwrap()))
+        })
+        .collect();
+    let mut prefixes = vec![prefix_of(&solo)];
+    for (out, mut c) in four {
+        let st = wait_child(&mut c, Duration::from_secs(300));
+        assert!(st.success(), "{}", out.display());
+        assert!(MdfReader::read(&out.join("record.mf4")).unwrap().data == reference, "{}", out.display());
+        prefixes.push(prefix_of(&out));
+    }
+    // 50 in a row, each 2 s simulated; the launcher killed after 0 to 1.3 times a solo run's wall time
+    let short = d.join("short-solo");
+    let t_solo = Instant::now();
+    let o = run(&["run", "networks/udds.toml", "--duration", "2", "-q", "--out", s(&short)]);
+    let t_solo = t_solo.elapsed();
+    assert!(o.status.success(), "{}", text(&o));
+    let short_ref = MdfReader::read(&short.join("record.mf4")).unwrap().data;
+    let mut lcg: u64 = 0x5eed;
+    let (mut killed, mut finished) = (0, 0);
+    for i in 0..50 {
+        lcg = lcg.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        let kill_after = t_solo.mul_f64(1.3 * ((lcg >> 33) % 1000) as f64 / 1000.0);
+        let out = d.join(format!("run-{i}"));
+        let mut c = common::Guard(
+            launch()
+                .args(["run", "networks/udds.toml", "--duration", "2", "-q", "--out"])
+                .arg(&out)
+                .stderr(Stdio::null())
+                .spawn()
+                .unwrap(),
+        );
+        let t0 = Instant::now();
+        let last = i == 49;
+        while !last && t0.elapsed() < kill_after && c.try_wait().unwrap().is_none() {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        if c.try_wait().unwrap().is_none() && !last {
+            kill(c.id(), Signal::SIGKILL);
+            killed += 1;
+        }
+        let st = wait_child(&mut c, Duration::from_secs(120));
+        finished += st.success() as usize;
+        if let Ok(run_file) = transport::run::RunFile::load(&out.join("run.toml")) {
+            prefixes.push(run_file.iceoryx_prefix);
+        }
+        if let Ok(f) = MdfReader::read(&out.join("record.mf4")) {
+            let n = f.data.len();
+            assert!(n <= short_ref.len() && f.data[..] == short_ref[..n], "run {i}: not the solo run's rows");
+            if st.success() {
+                assert!(f.data == short_ref, "run {i}: finished, but not the solo run's record");
+            }
+        }
+    }
+    eprintln!("50 short runs ({:.0} ms each alone): {killed} killed, {finished} finished", t_solo.as_secs_f64() * 1e3);
+    assert!(killed >= 10 && finished >= 5, "{killed} killed, {finished} finished: the kill points missed");
+    let needle = d.display().to_string();
+    wait_for("every process of every run to be gone", Duration::from_secs(10), || pids_with(&needle).is_empty());
+    let left: Vec<_> = prefixes.iter().flat_map(|p| leftovers(p)).collect();
+    assert!(left.is_empty(), "left behind: {left:?}");
+}
