@@ -167,6 +167,115 @@ impl fmt::Display for NetEvent {
     }
 }
 
+/// The distribution of a run's durations (ns), kept in a fixed number of
+/// log-linear buckets (256 per octave: within 0.4 %), so that a run of any
+/// length holds it in the same memory (about 117 KiB); the maximum and the
+/// latest value exactly.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Spread {
+    counts: Vec<u64>,
+    n: u64,
+    max: u64,
+    last: u64,
+}
+
+const SUB_BITS: u32 = 8;
+const SUB: u64 = 1 << SUB_BITS;
+
+impl Spread {
+    fn bucket(v: u64) -> usize {
+        if v < SUB {
+            return v as usize;
+        }
+        let e = 63 - v.leading_zeros();
+        let sub = (v >> (e - SUB_BITS)) & (SUB - 1);
+        (SUB + (e - SUB_BITS) as u64 * SUB + sub) as usize
+    }
+
+    /// The largest value of bucket `i`.
+    fn upper(i: usize) -> u64 {
+        let i = i as u64;
+        if i < SUB {
+            return i;
+        }
+        let (e, sub) = ((i - SUB) / SUB + SUB_BITS as u64, (i - SUB) % SUB);
+        let edge = ((SUB + sub + 1) as u128) << (e - SUB_BITS as u64);
+        u64::try_from(edge - 1).unwrap_or(u64::MAX)
+    }
+
+    pub fn record(&mut self, v: u64) {
+        if self.counts.is_empty() {
+            self.counts = vec![0; Spread::bucket(u64::MAX) + 1];
+        }
+        self.counts[Spread::bucket(v)] += 1;
+        self.n += 1;
+        self.max = self.max.max(v);
+        self.last = v;
+    }
+
+    /// How many values.
+    pub fn len(&self) -> u64 {
+        self.n
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    /// The latest value (0 before any).
+    pub fn last(&self) -> Option<u64> {
+        (self.n > 0).then_some(self.last)
+    }
+
+    /// The exact maximum (0 for none).
+    pub fn max(&self) -> u64 {
+        self.max
+    }
+
+    /// `n` more values `v`.
+    pub fn record_n(&mut self, v: u64, n: u64) {
+        if n == 0 {
+            return;
+        }
+        self.record(v);
+        self.counts[Spread::bucket(v)] += n - 1;
+        self.n += n - 1;
+    }
+
+    /// Every bucket that holds a value: (its upper edge, never above the
+    /// maximum; its count), in order.
+    pub fn buckets(&self) -> impl Iterator<Item = (u64, u64)> + '_ {
+        let max = self.max;
+        self.counts.iter().enumerate().filter(|(_, c)| **c > 0).map(move |(i, c)| (Spread::upper(i).min(max), *c))
+    }
+
+    /// The share of values above `v` (0 for none).
+    pub fn share_above(&self, v: u64) -> f64 {
+        if self.n == 0 {
+            return 0.0;
+        }
+        let at_most: u64 = self.counts.iter().take(Spread::bucket(v) + 1).sum();
+        (self.n - at_most) as f64 / self.n as f64
+    }
+
+    /// The `q` quantile (0..1): its bucket's upper edge, never above the
+    /// maximum; 0 for no values.
+    pub fn quantile(&self, q: f64) -> u64 {
+        if self.n == 0 {
+            return 0;
+        }
+        let rank = ((q.clamp(0.0, 1.0) * self.n as f64).ceil() as u64).max(1);
+        let mut seen = 0;
+        for (i, c) in self.counts.iter().enumerate() {
+            seen += c;
+            if seen >= rank {
+                return Spread::upper(i).min(self.max);
+            }
+        }
+        self.max
+    }
+}
+
 /// A real-time run's account, per controller (frame order): misses (ticks its frame was held) and their longest run,
 /// ticks lost, its frames' response after the bus frame; each tick's lateness; the events.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -179,8 +288,9 @@ pub struct RealtimeStats {
     /// Ticks each unit was lost (the plant applied its safe state).
     pub lost_ticks: [u64; 5],
     /// Per unit, per answered tick: its frame's arrival after the bus frame (ns).
-    pub response_ns: [Vec<u32>; 5],
-    pub lateness_ns: Vec<u64>,
+    pub response_ns: [Spread; 5],
+    /// Per tick: how late the plant woke at its deadline (ns).
+    pub lateness_ns: Spread,
     /// Wall time from tick 0's deadline to the end of the last tick's period.
     pub span_ns: u64,
     pub events: Vec<NetEvent>,
@@ -219,13 +329,8 @@ pub struct Liveness {
 
 impl Liveness {
     /// `heard`: the announcements of the roll call.
-    pub fn new(live: Live, lost_after: u64, heard: Vec<Announce>, ticks: usize) -> Liveness {
-        let stats = RealtimeStats {
-            lateness_ns: Vec::with_capacity(ticks),
-            response_ns: std::array::from_fn(|_| Vec::with_capacity(ticks)),
-            ..RealtimeStats::default()
-        };
-        Liveness { live, lost_after: lost_after.max(1), heard, stats, ..Liveness::default() }
+    pub fn new(live: Live, lost_after: u64, heard: Vec<Announce>) -> Liveness {
+        Liveness { live, lost_after: lost_after.max(1), heard, ..Liveness::default() }
     }
 
     /// Frames not waited for: controllers not live, and lost ones.
@@ -310,7 +415,7 @@ impl Liveness {
                 }
                 self.miss_run[i] = 0;
                 self.own_miss_run[i] = 0;
-                self.stats.response_ns[i].push(arrived_ns[i]);
+                self.stats.response_ns[i].record(arrived_ns[i] as u64);
                 continue;
             }
             held_bits |= 1 << i;

@@ -86,7 +86,7 @@ fn the_roll_call_waits_for_every_live_unit_ready_and_refuses_the_wrong_ones() {
 
 fn liveness(lost_after: u64) -> Liveness {
     let heard: Vec<Announce> = UnitId::CONTROLLERS.iter().enumerate().map(|(i, u)| ready(*u, 10 + i as u32)).collect();
-    Liveness::new(ALL_LIVE, lost_after, heard, 100)
+    Liveness::new(ALL_LIVE, lost_after, heard)
 }
 
 const ALL_IN: [bool; 5] = [true; 5];
@@ -114,6 +114,7 @@ fn a_unit_missing_its_own_deadlines_is_lost_and_rejoins_when_its_frames_are_back
     assert_eq!(kinds, vec![(3, NetEventKind::Lost), (5, NetEventKind::Rejoined)]);
     assert!(s.events[0].to_string().starts_with("mg2_ecu lost at tick 3: 3 consecutive"), "{}", s.events[0]);
     assert_eq!(s.response_ns[4].len(), 2, "answered on ticks 0 and 5");
+    assert_eq!((s.response_ns[4].max(), s.response_ns[4].quantile(0.5)), (7, 7));
 }
 
 #[test]
@@ -178,4 +179,24 @@ fn announcements_and_hand_overs_during_a_run_are_events_once() {
     assert_eq!((l.stats.events[1].tick, l.stats.events[1].kind), (300, NetEventKind::HandedOver));
     let (_, later) = l.finish();
     assert_eq!(later.len(), 1);
+}
+
+/// The spread of a run's durations: quantiles within 0.4 % of the exact
+/// ones, the maximum and the latest exact, the same memory for any length.
+#[test]
+fn a_spread_gives_quantiles_within_its_precision() {
+    let mut s = bus::lockstep::Spread::default();
+    assert_eq!((s.quantile(0.5), s.max(), s.last()), (0, 0, None));
+    for v in 1..=100_000u64 {
+        s.record(v * 37);
+    }
+    for q in [0.5, 0.9, 0.99, 0.999] {
+        let exact = (q * 100_000.0) as u64 * 37;
+        let got = s.quantile(q);
+        assert!(got >= exact && (got - exact) as f64 <= 0.004 * exact as f64, "q {q}: {got} vs {exact}");
+    }
+    assert_eq!((s.quantile(1.0), s.max(), s.last(), s.len()), (3_700_000, 3_700_000, Some(3_700_000), 100_000));
+    s.record(0);
+    s.record(u64::MAX);
+    assert_eq!((s.max(), s.quantile(1.0)), (u64::MAX, u64::MAX));
 }

@@ -169,6 +169,24 @@ pub enum Bench {
     /// the baselines that bound it (atomics, bare iceoryx2, Unix socket
     /// ping-pongs), as p50/p90/p99/p99.9/max.
     Latency(LatencyArgs),
+    /// Real-time lateness at the 1 ms deadline, the network against this
+    /// machine's own bare deadline loop (a thread sleeping to each deadline
+    /// as the plant does, at its priority, on its CPUs), interleaved in
+    /// rounds: p50/p99/p99.9/max, the share woken over 1 ms late, the
+    /// units' misses, and the ratio network / bare.
+    Realtime {
+        /// Network file [default: networks/udds-realtime.toml].
+        network: Option<PathBuf>,
+        /// Rounds of (bare loop, network).
+        #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100))]
+        rounds: u32,
+        /// Seconds of each segment.
+        #[arg(long, default_value_t = 20.0, value_parser = parse_duration)]
+        seconds: f64,
+        /// Write the measurements as JSON here.
+        #[arg(long, value_name = "FILE.json")]
+        json: Option<PathBuf>,
+    },
 }
 
 #[derive(Debug, Args)]

@@ -193,8 +193,11 @@ impl RunSpec {
         let cycle_name = o.cycle.clone().unwrap_or_else(|| net.cycle.clone());
         let cycle = Cycle::by_name_or_path(&cycle_name).map_err(|e| Failure::Input(e.to_string()))?;
         let duration_s = o.duration_s.or(net.file.duration_s).unwrap_or_else(|| cycle.duration_s());
-        if !(duration_s.is_finite() && duration_s > 0.0) {
-            return Err(Failure::Input(format!("--duration {duration_s}: must be a positive number of seconds")));
+        if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= driver::cycle::MAX_CYCLE_S) {
+            return Err(Failure::Input(format!(
+                "duration {duration_s} s: must be a positive number of seconds, at most {} (11.6 days)",
+                driver::cycle::MAX_CYCLE_S
+            )));
         }
         let raster_ms = o.raster_ms.or(net.file.raster_ms).unwrap_or(DEFAULT_RASTER_MS);
         if raster_ms == 0 {

@@ -499,3 +499,27 @@ fn many_runs_at_once_and_killed_ones_leave_only_what_a_solo_run_gives() {
     let left: Vec<_> = prefixes.iter().flat_map(|p| leftovers(p)).collect();
     assert!(left.is_empty(), "left behind: {left:?}");
 }
+
+/// A minute in real time (`scripts/soak --minutes 1`): no unit's open file
+/// descriptors grow, nor its resident memory beyond the script's slack,
+/// between 30 s and 55 s; the run ends well. (The README's 30 min figures
+/// come from the same script.)
+#[test]
+fn a_minute_in_real_time_grows_no_units_memory_or_descriptors() {
+    let _g = serial();
+    let d = scratch("hard", "soak");
+    let o = Command::new(root().join("scripts/soak"))
+        .args(["--minutes", "1", "--launch", env!("CARGO_BIN_EXE_launch"), "--out"])
+        .arg(d.join("run"))
+        .arg("--json")
+        .arg(d.join("soak.json"))
+        .current_dir(root())
+        .output()
+        .unwrap();
+    let t = text(&o);
+    eprintln!("{t}");
+    assert!(o.status.success(), "{t}");
+    let j = common::json(&d.join("soak.json"));
+    assert_eq!(j["verdict"], "ok");
+    assert_eq!(j["units"].as_array().unwrap().len(), 6, "{t}");
+}

@@ -8,7 +8,6 @@ pub use builder::{SummaryBuilder, fault_name};
 
 use std::collections::BTreeMap;
 
-use crate::quantiles::Quantiles;
 use serde::{Deserialize, Serialize};
 use vehicle::EnergyAudit;
 
@@ -376,6 +375,11 @@ pub struct RealtimeSummary {
     pub lateness_max_us: f64,
     #[serde(default)]
     pub events: Vec<NetEventInfo>,
+    /// The lateness's whole distribution: `[upper edge ns, count]` of each
+    /// bucket that holds a tick (within 0.4 %), so that runs can be pooled
+    /// (`launch bench realtime`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub lateness_buckets_ns: Vec<[u64; 2]>,
 }
 
 impl RealtimeSummary {
@@ -386,13 +390,13 @@ impl RealtimeSummary {
             .iter()
             .enumerate()
             .map(|(i, n)| {
-                let r = Quantiles::of(s.response_ns[i].iter().map(|&v| v as u64));
+                let r = &s.response_ns[i];
                 let m = UnitMisses {
                     miss_ticks: s.misses[i],
                     longest_miss_run_ticks: s.longest_miss_run[i],
                     lost_ticks: s.lost_ticks[i],
-                    response_p50_us: us(r.at(0.5)),
-                    response_p99_us: us(r.at(0.99)),
+                    response_p50_us: us(r.quantile(0.5)),
+                    response_p99_us: us(r.quantile(0.99)),
                     response_max_us: us(r.max()),
                 };
                 (n.to_string(), m)
@@ -409,16 +413,17 @@ impl RealtimeSummary {
                 detail: e.detail.clone(),
             })
             .collect();
-        let late = Quantiles::of(s.lateness_ns.iter().copied());
+        let late = &s.lateness_ns;
         RealtimeSummary {
             ticks: s.ticks,
             missed_tick_frac: if s.ticks > 0 { s.ticks_with_a_miss as f64 / s.ticks as f64 } else { 0.0 },
             units,
-            lateness_p50_us: us(late.at(0.5)),
-            lateness_p99_us: us(late.at(0.99)),
-            lateness_p999_us: us(late.at(0.999)),
+            lateness_p50_us: us(late.quantile(0.5)),
+            lateness_p99_us: us(late.quantile(0.99)),
+            lateness_p999_us: us(late.quantile(0.999)),
             lateness_max_us: us(late.max()),
             events,
+            lateness_buckets_ns: late.buckets().map(|(v, n)| [v, n]).collect(),
         }
     }
 }

@@ -200,7 +200,7 @@ impl<S: Service> Ports<S> {
     /// takes the news between ticks.
     fn pace(&self, l: &mut Liveness, deadline: Instant, roster: &mut Roster, k: u64) -> Result<(), NetError> {
         sleep_until(deadline);
-        l.stats.lateness_ns.push(Instant::now().saturating_duration_since(deadline).as_nanos() as u64);
+        l.stats.lateness_ns.record(Instant::now().saturating_duration_since(deadline).as_nanos() as u64);
         self.news(l, roster, k)
     }
 
@@ -240,7 +240,7 @@ impl Collection {
     /// Real time: the tick's account once its wait is over (a stall when
     /// no unit has answered for the stall timeout).
     fn end(&self, l: &mut Liveness, k: u64, waived: [bool; 5], net: &NetSettings) -> Result<TickEnd, NetError> {
-        let on_time = l.stats.lateness_ns.last().is_some_and(|&v| v <= MIN_ANSWER_WINDOW.as_nanos() as u64);
+        let on_time = l.stats.lateness_ns.last().is_some_and(|v| v <= MIN_ANSWER_WINDOW.as_nanos() as u64);
         let end = l.end_tick(k, self.got.get(), self.arrived_ns.get(), on_time);
         let stall = net.stall_timeout.as_secs_f64();
         if end.silent_ticks as f64 * 1e-3 > stall {
@@ -438,8 +438,7 @@ pub fn run_plant_ext<S: Service, P: PlantSide>(
     let mut mon = Monitoring { watcher: Watcher::new(ticks, net.realtime), names, told: 0, t_start };
     // real time: tick k starts at t0 + k ms
     let t0 = Instant::now() + Duration::from_millis(2);
-    let mut liveness =
-        net.realtime.then(|| Liveness::new(live, net.lost_after_misses, roll.announcements(), ticks as usize));
+    let mut liveness = net.realtime.then(|| Liveness::new(live, net.lost_after_misses, roll.announcements()));
     let progress_every = if net.realtime { PROGRESS_EVERY_REALTIME } else { PROGRESS_EVERY };
     let mut roster = Roster::default();
     let mut logged = 0;

@@ -13,6 +13,27 @@ fn network_file(network: Option<PathBuf>) -> PathBuf {
     network.unwrap_or_else(|| PathBuf::from("networks/udds.toml"))
 }
 
+/// `launch bench realtime`: the network's lateness against the bare
+/// deadline loop's, in rounds.
+pub fn realtime(
+    network: Option<PathBuf>,
+    rounds: u32,
+    seconds: f64,
+    json: Option<PathBuf>,
+) -> Result<ExitCode, Failure> {
+    let network = network.unwrap_or_else(|| PathBuf::from("networks/udds-realtime.toml"));
+    let o = Overrides { duration_s: Some(seconds), realtime: true, ..Overrides::default() };
+    let spec = RunSpec::resolve(&network, &o)?;
+    let b = crate::latency::realtime::run(&network, &spec, rounds, seconds)?;
+    crate::latency::realtime::print(&b);
+    if let Some(p) = json {
+        let text = serde_json::to_string_pretty(&b).map_err(|e| Failure::runtime(e.to_string()))?;
+        std::fs::write(&p, text).map_err(|e| Failure::runtime(format!("writing {}: {e}", p.display())))?;
+        println!("  written to {}", p.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 /// Wall time and ticks/s: in one process, as six processes, and as the
 /// bare six-process tick loop.
 pub fn network(network: Option<PathBuf>, o: CommonArgs, runs: u32, xcp: Option<u32>) -> Result<ExitCode, Failure> {

@@ -45,6 +45,9 @@ pub fn main() -> ExitCode {
         Command::Monitor { run } => crate::monitor::run_tui(&run, None).map(|_| ExitCode::SUCCESS),
         Command::Bench(Bench::Network { network, o, runs, xcp }) => bench::network(network, o, runs, xcp),
         Command::Bench(Bench::Latency(a)) => bench::latency(a),
+        Command::Bench(Bench::Realtime { network, rounds, seconds, json }) => {
+            bench::realtime(network, rounds, seconds, json)
+        }
         Command::BareUnit { unit, run } => return crate::bare::main(&unit, &run),
         Command::Agent { listen, units_dir, work_dir } => agent(listen, units_dir, work_dir),
         Command::RemoteUnit { host, endpoint, unit, binary, unit_args, run } => {

@@ -18,6 +18,7 @@
 
 pub mod baselines;
 mod network;
+pub mod realtime;
 
 use std::time::Duration;
 
