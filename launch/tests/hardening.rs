@@ -243,8 +243,17 @@ fn another_users_network_runs_beside_this_ones_and_neither_sees_the_other() {
         assert!(!theirs.join("planted/record.mf4").exists());
     }
     let mine = d.join("mine");
-    let mut a = common::Guard(launch().args(network).arg(&mine).stderr(Stdio::piped()).spawn().unwrap());
-    let mut b = common::Guard(as_other(&network).arg(theirs.join("run")).stderr(Stdio::piped()).spawn().unwrap());
+    let quiet = |mut c: Command| c.stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+    let mut a = common::Guard(quiet({
+        let mut c = launch();
+        c.args(network).arg(&mine);
+        c
+    }));
+    let mut b = common::Guard(quiet({
+        let mut c = as_other(&network);
+        c.arg(theirs.join("run"));
+        c
+    }));
     let their_dir = theirs.join("run");
     for dir in [&mine, &their_dir] {
         let needle = dir.join("run.toml").display().to_string();
@@ -438,7 +447,11 @@ fn many_runs_at_once_and_killed_ones_leave_only_what_a_solo_run_gives() {
     let four: Vec<_> = (0..4)
         .map(|i| {
             let out = d.join(format!("four-{i}"));
-            let c = launch().args(["run", "networks/udds.toml", "--duration", "60", "-q", "--out"]).arg(&out).spawn();
+            let c = launch()
+                .args(["run", "networks/udds.toml", "--duration", "60", "-q", "--out"])
+                .arg(&out)
+                .stdout(Stdio::null())
+                .spawn();
             (out, common::Guard(c.unwrap()))
         })
         .collect();
@@ -466,6 +479,7 @@ fn many_runs_at_once_and_killed_ones_leave_only_what_a_solo_run_gives() {
             launch()
                 .args(["run", "networks/udds.toml", "--duration", "2", "-q", "--out"])
                 .arg(&out)
+                .stdout(Stdio::null())
                 .stderr(Stdio::null())
                 .spawn()
                 .unwrap(),

@@ -11,7 +11,7 @@ pub mod run;
 pub mod summary;
 
 use std::path::{Path, PathBuf};
-use std::sync::mpsc::{SyncSender, sync_channel};
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
 
 use anyhow::{Context, Result, anyhow};
@@ -159,6 +159,9 @@ pub struct Threaded {
     what: PathBuf,
     batch: Vec<BusFrames>,
     tx: Option<SyncSender<ToWriter>>,
+    /// Batches the writer is done with, to fill again (a long run
+    /// allocates its batches once).
+    spare: Receiver<Vec<BusFrames>>,
     worker: Option<JoinHandle<Result<u64>>>,
 }
 
@@ -178,19 +181,22 @@ enum ToWriter {
 impl Threaded {
     pub fn start(what: &Path, mut w: Box<dyn RowWriter>) -> Result<Threaded> {
         let (tx, rx) = sync_channel::<ToWriter>(16);
+        let (spare_tx, spare) = sync_channel::<Vec<BusFrames>>(4);
         let worker = std::thread::Builder::new()
             .name("recorder".into())
             .spawn(move || -> Result<u64> {
                 let mut events = None;
                 for m in rx {
                     match m {
-                        ToWriter::Rows(batch) => {
+                        ToWriter::Rows(mut batch) => {
                             for f in &batch {
                                 if let Err(e) = w.write(f) {
                                     let tick = f.sensors.tick;
                                     return Err(e.context(format!("at tick {tick}; {}", w.salvage())));
                                 }
                             }
+                            batch.clear();
+                            let _ = spare_tx.try_send(batch);
                         }
                         ToWriter::Events(g) => events = Some(g),
                     }
@@ -198,7 +204,13 @@ impl Threaded {
                 w.finish(events.as_ref())
             })
             .with_context(|| format!("starting the recorder for {}", what.display()))?;
-        Ok(Threaded { what: what.to_path_buf(), batch: Vec::with_capacity(BATCH), tx: Some(tx), worker: Some(worker) })
+        Ok(Threaded {
+            what: what.to_path_buf(),
+            batch: Vec::with_capacity(BATCH),
+            tx: Some(tx),
+            spare,
+            worker: Some(worker),
+        })
     }
 
     #[inline]
@@ -211,7 +223,8 @@ impl Threaded {
     }
 
     fn send(&mut self) -> Result<()> {
-        let batch = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH));
+        let next = self.spare.try_recv().unwrap_or_else(|_| Vec::with_capacity(BATCH));
+        let batch = std::mem::replace(&mut self.batch, next);
         if let Some(tx) = &self.tx
             && tx.send(ToWriter::Rows(batch)).is_err()
         {

@@ -55,7 +55,7 @@ impl Lateness {
     fn row(&self) -> String {
         let misses = self.unit_miss_frac.map(|f| format!("{:>10.3}", 100.0 * f)).unwrap_or_else(|| "         -".into());
         format!(
-            "  {:<22} {:>8} {:>8.0} {:>8.0} {:>9.0} {:>8.0} {:>10.3} {misses}",
+            "  {:<22} {:>8} {:>8.1} {:>8.0} {:>9.0} {:>8.0} {:>10.3} {misses}",
             self.what,
             self.ticks,
             self.p50_us,
