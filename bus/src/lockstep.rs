@@ -242,6 +242,18 @@ impl Spread {
         self.n += n - 1;
     }
 
+    /// Adds every value of `other` (exactly: the same buckets).
+    pub fn merge(&mut self, other: &Spread) {
+        if other.n == 0 {
+            return;
+        }
+        if self.counts.is_empty() {
+            self.counts = vec![0; other.counts.len()];
+        }
+        self.counts.iter_mut().zip(&other.counts).for_each(|(a, b)| *a += b);
+        (self.n, self.max, self.last) = (self.n + other.n, self.max.max(other.max), other.last);
+    }
+
     /// Every bucket that holds a value: (its upper edge, never above the
     /// maximum; its count), in order.
     pub fn buckets(&self) -> impl Iterator<Item = (u64, u64)> + '_ {

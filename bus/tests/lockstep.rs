@@ -200,3 +200,24 @@ fn a_spread_gives_quantiles_within_its_precision() {
     s.record(u64::MAX);
     assert_eq!((s.max(), s.quantile(1.0)), (u64::MAX, u64::MAX));
 }
+
+/// Two spreads merged are the spread of all their values.
+#[test]
+fn merged_spreads_are_the_spread_of_both() {
+    let (mut a, mut b, mut all) =
+        (bus::lockstep::Spread::default(), bus::lockstep::Spread::default(), bus::lockstep::Spread::default());
+    for v in 0..5_000u64 {
+        let x = v * v % 100_003;
+        if v % 3 == 0 {
+            a.record(x)
+        } else {
+            b.record(x)
+        }
+        all.record(x);
+    }
+    let mut m = bus::lockstep::Spread::default();
+    m.merge(&a);
+    m.merge(&b);
+    assert_eq!((m.len(), m.max()), (all.len(), all.max()));
+    assert!(m.buckets().eq(all.buckets()));
+}

@@ -15,7 +15,11 @@ use record::mdf::MdfReader;
 
 mod common;
 
-use common::{kill, leftovers, pids_with, root, scratch, text, wait_child, wait_for};
+use common::{kill, leftovers, pids_with, prefix_of, root, scratch, text, wait_child, wait_for};
+
+fn run(args: &[&str]) -> Output {
+    common::launch(args)
+}
 
 /// One network at a time, unless the test is about several.
 static SERIAL: Mutex<()> = Mutex::new(());
@@ -30,16 +34,17 @@ fn launch() -> Command {
     c
 }
 
-fn run(args: &[&str]) -> Output {
-    launch().args(args).output().unwrap()
-}
-
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
-fn prefix_of(dir: &Path) -> String {
-    transport::run::RunFile::load(&dir.join("run.toml")).unwrap().iceoryx_prefix
+/// Whether this test can run here (root: CI is); says so when not.
+fn as_root(what: &str) -> bool {
+    let root = nix::unistd::geteuid().is_root();
+    if !root {
+        eprintln!("skipped: {what} needs root (CI runs as root)");
+    }
+    root
 }
 
 /// A cycle with an impossible point, or a vehicle with an impossible value:
@@ -215,8 +220,7 @@ const OTHER_UID: u32 = 65534;
 /// root directory planted for the other user is refused, not followed.
 #[test]
 fn another_users_network_runs_beside_this_ones_and_neither_sees_the_other() {
-    if !nix::unistd::geteuid().is_root() {
-        eprintln!("skipped: running a network as another uid needs root (CI runs as root)");
+    if !as_root("running a network as another uid") {
         return;
     }
     let _g = serial();
@@ -382,8 +386,7 @@ fn corrupt_records_are_refused_by_replay_and_report_naming_file_and_fault() {
 /// is stopped and nothing is left in shared memory. Both ways to run.
 #[test]
 fn a_full_disk_ends_the_run_naming_file_and_tick_and_keeps_what_was_written() {
-    if !nix::unistd::geteuid().is_root() {
-        eprintln!("skipped: a tmpfs in a mount namespace needs root (CI runs as root)");
+    if !as_root("a tmpfs in a mount namespace") {
         return;
     }
     let _g = serial();

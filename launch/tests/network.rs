@@ -14,7 +14,7 @@ use record::mdf::{MdfFile, MdfReader};
 
 mod common;
 
-use common::{kill, pids_with, python_with_asammdf, wait_child, wait_for};
+use common::{kill, pids_with, prefix_of, python_with_asammdf, wait_child, wait_for};
 
 /// Network tests run one at a time: a run cleans the leftovers of dead
 /// runs, which would race a test that looks at them.
@@ -53,11 +53,6 @@ fn ok(o: &Output) {
 
 fn mdf(dir: &Path) -> MdfFile {
     MdfReader::read(&dir.join("record.mf4")).unwrap()
-}
-
-fn prefix_of(dir: &Path) -> String {
-    let run: transport::run::RunFile = transport::run::RunFile::load(&dir.join("run.toml")).unwrap();
-    run.iceoryx_prefix
 }
 
 /// What a run left in /dev/shm or under the iceoryx2 root.

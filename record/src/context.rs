@@ -37,6 +37,14 @@ impl RunContext {
     /// The name of the header property that holds it.
     pub const PROPERTY: &'static str = "run_context";
 
+    /// `None` if a build of this interface wrote the record, else what
+    /// to say: `written by a build of interface X, this one is Y`.
+    pub fn other_interface(&self) -> Option<String> {
+        let here = format!("{:016x}", bus::INTERFACE_HASH);
+        (self.interface_hash != here)
+            .then(|| format!("written by a build of interface {}, this one is {here}", self.interface_hash))
+    }
+
     /// Reads the vehicle file and (unless built in) the cycle CSV.
     pub fn gather(
         vehicle: &Path,

@@ -59,13 +59,10 @@ impl RunData {
             anyhow!("{}: the record does not say which vehicle it ran (no run context); record it again", rec.display())
         })?;
         let ctx = RunContext::from_toml(&ctx_text).map_err(|e| anyhow!("{}: its run context: {e}", rec.display()))?;
-        let here = format!("{:016x}", bus::INTERFACE_HASH);
-        if ctx.interface_hash != here {
+        if let Some(other) = ctx.other_interface() {
             bail!(
-                "{}: written by a build of interface {}, this one is {here}: its channels may mean other things here; \
-                 report it with the build that wrote it",
-                rec.display(),
-                ctx.interface_hash
+                "{}: {other}: its channels may mean other things here; report it with the build that wrote it",
+                rec.display()
             );
         }
         let vehicle = Vehicle::from_toml_str(&ctx.vehicle_toml, Path::new(&ctx.vehicle_file))

@@ -301,7 +301,8 @@ fn the_optimal_line_keeps_the_loaded_engine_above_its_floor() {
 /// fit its type, the line).
 #[test]
 fn every_value_of_a_vehicle_file_has_physical_bounds() {
-    fn leaves(prefix: &str, v: &toml::Value, out: &mut Vec<(String, Vec<usize>)>, at: &mut Vec<usize>) {
+    /// Every number: its dotted key, its place in arrays, whether a count.
+    fn leaves(prefix: &str, v: &toml::Value, out: &mut Vec<(String, Vec<usize>, bool)>, at: &mut Vec<usize>) {
         match v {
             toml::Value::Table(t) => {
                 for (k, x) in t {
@@ -316,7 +317,8 @@ fn every_value_of_a_vehicle_file_has_physical_bounds() {
                     at.pop();
                 }
             }
-            toml::Value::Float(_) | toml::Value::Integer(_) => out.push((prefix.to_string(), at.clone())),
+            toml::Value::Float(_) => out.push((prefix.to_string(), at.clone(), false)),
+            toml::Value::Integer(_) => out.push((prefix.to_string(), at.clone(), true)),
             _ => {}
         }
     }
@@ -337,18 +339,8 @@ fn every_value_of_a_vehicle_file_has_physical_bounds() {
         let root: toml::Value = toml::from_str(&text).unwrap();
         let mut all = Vec::new();
         leaves("", &root, &mut all, &mut Vec::new());
-        for (key, at) in &all {
-            let int = matches!(
-                {
-                    let mut v = &root;
-                    for k in key.split('.') {
-                        v = &v[k];
-                    }
-                    at.iter().fold(v, |v, &i| &v[i]).clone()
-                },
-                toml::Value::Integer(_)
-            );
-            let bad: Vec<toml::Value> = if int {
+        for (key, at, int) in &all {
+            let bad: Vec<toml::Value> = if *int {
                 vec![toml::Value::Integer(1 << 40), toml::Value::Integer(-1), toml::Value::Integer(0)]
             } else {
                 vec![toml::Value::Float(1e30), toml::Value::Float(-1e30)]
@@ -358,7 +350,7 @@ fn every_value_of_a_vehicle_file_has_physical_bounds() {
                 set(&mut doc, key, at, b.clone());
                 let text = toml::to_string(&doc).unwrap();
                 let e = match Vehicle::from_toml_str(&text, Path::new(f)) {
-                    Ok(_) if int && matches!(b, toml::Value::Integer(0 | -1)) => continue,
+                    Ok(_) if *int && matches!(b, toml::Value::Integer(0 | -1)) => continue,
                     Ok(_) => {
                         wrong.push(format!("{f}: {key}{at:?} = {b} was accepted"));
                         continue;

@@ -24,7 +24,7 @@ pub fn realtime(
     let network = network.unwrap_or_else(|| PathBuf::from("networks/udds-realtime.toml"));
     let o = Overrides { duration_s: Some(seconds), realtime: true, ..Overrides::default() };
     let spec = RunSpec::resolve(&network, &o)?;
-    let b = crate::latency::realtime::run(&network, &spec, rounds, seconds)?;
+    let b = crate::latency::realtime::run(&network, &spec, rounds, seconds, &stop_flag())?;
     crate::latency::realtime::print(&b);
     if let Some(p) = json {
         let text = serde_json::to_string_pretty(&b).map_err(|e| Failure::runtime(e.to_string()))?;

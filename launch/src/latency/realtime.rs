@@ -11,6 +11,8 @@
 //! (wake-up minus deadline), pooled over the rounds; the network also its
 //! units' misses. The ratio network / bare says what the network adds.
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use bus::lockstep::Spread;
@@ -112,11 +114,7 @@ fn bare_loop(ticks: u64, cpus: &[usize], priority: Option<u8>) -> Result<Spread,
 
 /// The network in real time for the spec's ticks: its lateness (from its
 /// summary's buckets) and its units' miss share.
-fn network_segment(
-    spec: &RunSpec,
-    out: &Output,
-    stop: &std::sync::Arc<std::sync::atomic::AtomicBool>,
-) -> Result<(Spread, f64), Failure> {
+fn network_segment(spec: &RunSpec, out: &Output, stop: &Arc<AtomicBool>) -> Result<(Spread, f64), Failure> {
     let summary = crate::supervise::run_network(spec, out, stop)?;
     let rt = summary.realtime.ok_or_else(|| Failure::runtime("the real-time run has no real-time summary"))?;
     let mut s = Spread::default();
@@ -127,8 +125,13 @@ fn network_segment(
 }
 
 /// Runs `rounds` of (bare loop, network), `seconds` each.
-pub fn run(network: &std::path::Path, spec: &RunSpec, rounds: u32, seconds: f64) -> Result<RealtimeBench, Failure> {
-    let stop = crate::stop_flag();
+pub fn run(
+    network: &std::path::Path,
+    spec: &RunSpec,
+    rounds: u32,
+    seconds: f64,
+    stop: &Arc<AtomicBool>,
+) -> Result<RealtimeBench, Failure> {
     let plant_cpus = spec.cpus.get(&bus::UnitId::Plant).cloned().unwrap_or_default();
     let base = std::env::temp_dir().join(format!("launch-bench-rt-{}", std::process::id()));
     let (mut bare_all, mut net_all) = (Spread::default(), Spread::default());
@@ -138,19 +141,15 @@ pub fn run(network: &std::path::Path, spec: &RunSpec, rounds: u32, seconds: f64)
         for r in 1..=rounds {
             eprintln!("  round {r}/{rounds}: the bare deadline loop, {seconds} s");
             let b = bare_loop(spec.ticks, &plant_cpus, spec.rt_priority)?;
-            if stop.load(std::sync::atomic::Ordering::Relaxed) {
+            if stop.load(Ordering::Relaxed) {
                 return Err(Failure::Interrupted);
             }
             eprintln!("  round {r}/{rounds}: the network, {seconds} s");
             let out = Output { dir: base.join(format!("round-{r}")), progress: false };
             std::fs::create_dir_all(&out.dir).map_err(|e| Failure::runtime(format!("{}: {e}", out.dir.display())))?;
-            let (n, miss) = network_segment(spec, &out, &stop)?;
-            for (v, c) in b.buckets() {
-                bare_all.record_n(v, c);
-            }
-            for (v, c) in n.buckets() {
-                net_all.record_n(v, c);
-            }
+            let (n, miss) = network_segment(spec, &out, stop)?;
+            bare_all.merge(&b);
+            net_all.merge(&n);
             missed_ticks += miss * n.len() as f64;
             net_ticks += n.len();
             segments.push(Lateness::of(format!("round {r}: bare loop"), &b, None));

@@ -20,7 +20,7 @@ mod report;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use bus::{BusFrames, INTERFACE_HASH, PlantSide, Sensors, UnitId};
+use bus::{BusFrames, PlantSide, Sensors, UnitId};
 use record::context::RunContext;
 use record::mdf::{MdfFile, MdfReader};
 use transport::calibration::{CalEvent, Schedule};
@@ -86,13 +86,8 @@ fn open_record(path: &Path) -> Result<(MdfFile, RunContext), Failure> {
     };
     let ctx = RunContext::from_toml(&text)
         .map_err(|e| input(format!("{}: its `{}` header cannot be read: {e}", path.display(), RunContext::PROPERTY)))?;
-    let here = format!("{INTERFACE_HASH:016x}");
-    if ctx.interface_hash != here {
-        return Err(input(format!(
-            "{}: written by a build of interface {}, this one is {here}; replay it with the build that wrote it",
-            path.display(),
-            ctx.interface_hash
-        )));
+    if let Some(other) = ctx.other_interface() {
+        return Err(input(format!("{}: {other}; replay it with the build that wrote it", path.display())));
     }
     if ctx.raster_ms != 1 {
         return Err(input(format!(

@@ -212,3 +212,8 @@ pub fn python_with_asammdf() -> PathBuf {
     }
     py
 }
+
+/// The iceoryx2 prefix of the run in `dir` (its run file's).
+pub fn prefix_of(dir: &Path) -> String {
+    transport::run::RunFile::load(&dir.join("run.toml")).unwrap().iceoryx_prefix
+}
