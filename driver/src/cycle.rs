@@ -172,8 +172,12 @@ impl Cycle {
         };
         let mut times_s = Vec::new();
         let mut speeds_mps = Vec::new();
+        let mut first_row = 0;
         for (i, line) in lines {
             let n = i + 1;
+            if times_s.is_empty() {
+                first_row = n;
+            }
             let fields: Vec<&str> = line.split(',').map(str::trim).collect();
             if fields.len() != cols.len() {
                 return Err(fail(Some(n), format!("{} fields, the header has {}", fields.len(), cols.len())));
@@ -209,6 +213,19 @@ impl Cycle {
         }
         if times_s.len() < 2 {
             return Err(fail(None, format!("{} data rows; a cycle needs at least 2", times_s.len())));
+        }
+        // the vehicle starts at rest: a trace above the tolerance band at its
+        // first point would count every tick of the catch-up as a violation
+        if speeds_mps[0] > TOLERANCE_MPS {
+            return Err(fail(
+                Some(first_row),
+                format!(
+                    "the cycle starts at {:.1} mph (time_s = {}); the vehicle starts at rest, so a cycle starts \
+                     within 2 mph of 0: begin it with a row at speed 0 and the ramp up to this one",
+                    speeds_mps[0] / MPH_TO_MPS,
+                    times_s[0]
+                ),
+            ));
         }
         Ok(Cycle { name: name.to_string(), times_s, speeds_mps })
     }

@@ -130,7 +130,33 @@ pub fn parse_toml<T: serde::de::DeserializeOwned>(text: &str, path: &Path, empty
     if text.trim().is_empty() {
         return Err(InputError::new(path, format!("the file is empty; {empty_hint}")));
     }
-    toml::from_str(text).map_err(|e| InputError::toml(path, text, &e))
+    toml::from_str(text).map_err(|e| {
+        let err = InputError::toml(path, text, &e);
+        match other_format(text, path) {
+            Some(what) => {
+                let message = format!(
+                    "{}; this file looks like {what}, and these files are TOML (`key = value` lines under `[table]` \
+                     headers: see vehicles/ and networks/ for examples)",
+                    err.message
+                );
+                InputError { message, ..err }
+            }
+            None => err,
+        }
+    })
+}
+
+/// What a file that is not TOML looks like, by its name or its first
+/// character: JSON or YAML.
+fn other_format(text: &str, path: &Path) -> Option<&'static str> {
+    let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase());
+    let first = text.trim_start().chars().next();
+    match (ext.as_deref(), first) {
+        (Some("json"), _) | (_, Some('{')) => Some("JSON"),
+        (Some("yaml" | "yml"), _) => Some("YAML"),
+        _ if text.trim_start().starts_with("---") => Some("YAML"),
+        _ => None,
+    }
 }
 
 /// Parses a unit's parameter table (`[units.UNIT.params]` of a network
@@ -155,6 +181,27 @@ pub fn param_in(unit: &str, key: &str, v: f64, (lo, hi): (f64, f64), above_lo: b
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_json_or_yaml_file_is_told_these_files_are_toml() {
+        #[derive(Debug, serde::Deserialize)]
+        #[allow(dead_code)]
+        struct V {
+            body: toml::Table,
+        }
+        let json = "{\n  \"body\": { \"mass_kg\": 1500 }\n}\n";
+        for (text, name, what) in [
+            (json, "prius.json", "JSON"),
+            (json, "prius.toml", "JSON"),
+            ("body:\n  mass_kg: 1500\n", "prius.yaml", "YAML"),
+        ] {
+            let e = parse_toml::<V>(text, Path::new(name), "hint").unwrap_err().to_string();
+            assert!(e.contains(&format!("looks like {what}, and these files are TOML")), "{e}");
+        }
+        // a TOML file with a mistake gets no such word
+        let e = parse_toml::<V>("[body\nmass_kg = 1\n", Path::new("v.toml"), "hint").unwrap_err().to_string();
+        assert!(!e.contains("looks like"), "{e}");
+    }
 
     #[test]
     fn one_line_with_every_place() {

@@ -53,9 +53,13 @@ pub enum Command {
         /// Vehicle file, instead of the network's.
         #[arg(long, value_name = "PATH")]
         vehicle: Option<PathBuf>,
-        /// Where the runs and validate.json go [default: out/validate-<vehicle>].
+        /// Where the runs and validate.json go [default: out/validate-<vehicle>;
+        /// an earlier validation there is moved to its name with `.previous`].
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
+        /// Replace the validation in --out (without it, a directory that is not empty is refused).
+        #[arg(long)]
+        force: bool,
         /// No progress bars.
         #[arg(short, long)]
         quiet: bool,
@@ -83,7 +87,11 @@ pub enum Command {
     /// `launch sweep collect OUT` then tabulates them (CSV, Parquet,
     /// figures, HTML).
     Sweep(SweepArgs),
-    /// Benchmarks.
+    /// Measure the network on this machine, with percentiles: `network`,
+    /// its speed (wall time, ticks/s) in one process, as six processes and
+    /// as the bare tick loop; `latency`, the time a frame takes between
+    /// processes, with the baselines that bound it; `realtime`, the
+    /// lateness at the 1 ms deadline against the machine's own bare loop.
     #[command(subcommand)]
     Bench(Bench),
     /// Take units of networks launched on another host (the network file's
@@ -267,9 +275,18 @@ pub struct CommonArgs {
     /// Vehicle file, instead of the network's.
     #[arg(long, value_name = "PATH")]
     pub vehicle: Option<PathBuf>,
-    /// Simulate this long instead of the whole cycle.
+    /// Simulate this long instead of the whole cycle (at most the cycle's
+    /// length, unless --hold-end).
     #[arg(long, value_name = "SECONDS", value_parser = parse_duration, allow_negative_numbers = true)]
     pub duration: Option<f64>,
+    /// With a --duration past the cycle's end: hold the cycle's last speed
+    /// to it (the summary says where the cycle ended).
+    #[arg(long)]
+    pub hold_end: bool,
+    /// Refuse to start a run whose record would be larger than this
+    /// [default: 2; the whole UDDS is 0.09 GB, 0.87 GB with --raster-ms 1].
+    #[arg(long, value_name = "GB", value_parser = parse_gb)]
+    pub max_record_gb: Option<f64>,
     /// Initial battery SOC (0..1), instead of the network's.
     #[arg(long, value_name = "FRAC", allow_negative_numbers = true)]
     pub initial_soc: Option<f64>,
@@ -290,9 +307,13 @@ pub struct RunArgs {
     /// Step every unit in this one process instead of one process per unit.
     #[arg(long)]
     pub in_process: bool,
-    /// Output directory [default: out/<network>-<vehicle>].
+    /// Output directory [default: out/<network>-<vehicle>; an earlier run
+    /// there is moved to out/<network>-<vehicle>.previous].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Replace the run in --out (without it, a directory that is not empty is refused).
+    #[arg(long)]
+    pub force: bool,
     #[command(flatten)]
     pub o: CommonArgs,
     /// Run this unit's binary instead of the workspace's (repeatable), e.g.
@@ -387,9 +408,13 @@ pub struct CompareArgs {
     /// `--swap hvc_ecu=target/release/hvc_ecu_ecms`.
     #[arg(long, value_name = "UNIT=BINARY", value_parser = crate::spec::parse_swap, required = true)]
     pub swap: Vec<(bus::UnitId, PathBuf)>,
-    /// Output directory [default: out/compare-<network>-<vehicle>].
+    /// Output directory [default: out/compare-<network>-<vehicle>; an
+    /// earlier comparison there is moved to its name with `.previous`].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Replace the comparison in --out (without it, a directory that is not empty is refused).
+    #[arg(long)]
+    pub force: bool,
     #[command(flatten)]
     pub o: CommonArgs,
     /// No progress bars.
@@ -464,6 +489,13 @@ pub fn parse_unit(s: &str) -> Result<bus::UnitId, String> {
         let names: Vec<&str> = bus::UnitId::ALL[1..].iter().map(|u| u.name()).collect();
         format!("`{s}` is not a unit; replay one of {}", names.join(", "))
     })
+}
+
+fn parse_gb(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("`{s}` is not a positive number of gigabytes")),
+    }
 }
 
 pub fn parse_duration(s: &str) -> Result<f64, String> {

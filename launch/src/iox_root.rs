@@ -39,6 +39,71 @@ pub fn get() -> Result<PathBuf, Failure> {
     Ok(root)
 }
 
+/// This user's root, in use for as long as it lives: a shared lock on the
+/// directory, which every launcher, replay, benchmark and agent takes
+/// before its processes put anything there. The last one out (the one that
+/// then gets the lock alone) removes the directories iceoryx2 left empty
+/// and the root itself, so nothing of the tool's stays in `/tmp` between
+/// runs; one that finds the root removed under it makes it again.
+#[derive(Debug)]
+pub struct Held {
+    lock: nix::fcntl::Flock<std::fs::File>,
+    root: PathBuf,
+}
+
+impl Held {
+    pub fn path(&self) -> &Path {
+        &self.root
+    }
+}
+
+/// Takes this user's root (see [`Held`]).
+pub fn hold() -> Result<Held, Failure> {
+    hold_at(path())
+}
+
+fn hold_at(root: PathBuf) -> Result<Held, Failure> {
+    let failed = |what: &str, e: &dyn std::fmt::Display| Failure::runtime(format!("{what} {}: {e}", root.display()));
+    loop {
+        ensure(&root)?;
+        let dir = match std::fs::File::open(&root) {
+            Ok(d) => d,
+            // removed by the last run out between the two: make it again
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => continue,
+            Err(e) => return Err(failed("opening", &e)),
+        };
+        let lock =
+            nix::fcntl::Flock::lock(dir, nix::fcntl::FlockArg::LockShared).map_err(|(_, e)| failed("locking", &e))?;
+        // the directory locked is the one at the path, not one removed meanwhile
+        let held = lock.metadata().map_err(|e| failed("checking", &e))?;
+        match std::fs::symlink_metadata(&root) {
+            Ok(m) if m.ino() == held.ino() && m.dev() == held.dev() => return Ok(Held { lock, root }),
+            _ => continue,
+        }
+    }
+}
+
+impl Drop for Held {
+    fn drop(&mut self) {
+        if self.lock.relock(nix::fcntl::FlockArg::LockExclusiveNonblock).is_ok() {
+            remove_empty(&self.root);
+        }
+    }
+}
+
+/// Removes `dir` and the directories under it that hold nothing (no file
+/// of any kind), deepest first; a directory with a file stays, as does
+/// everything above it.
+fn remove_empty(dir: &Path) -> bool {
+    let Ok(entries) = std::fs::read_dir(dir) else { return false };
+    let mut empty = true;
+    for e in entries.filter_map(|e| e.ok()) {
+        let is_dir = e.file_type().map(|t| t.is_dir()).unwrap_or(false);
+        empty &= is_dir && remove_empty(&e.path());
+    }
+    empty && std::fs::remove_dir(dir).is_ok()
+}
+
 /// Makes `dir` (0700) or checks the one there: a directory of this user's,
 /// closed to others; refused otherwise, with what is wrong and what to do.
 pub fn ensure(dir: &Path) -> Result<(), Failure> {
@@ -76,6 +141,36 @@ pub fn ensure(dir: &Path) -> Result<(), Failure> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_last_holder_out_removes_the_root_unless_something_is_in_it() {
+        let base = std::env::temp_dir().join(format!("iox-root-held-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&base);
+        std::fs::create_dir_all(&base).unwrap();
+        let root = base.join("hev");
+        let a = hold_at(root.clone()).unwrap();
+        let b = hold_at(root.clone()).unwrap();
+        // what iceoryx2 leaves: empty node directories
+        std::fs::create_dir_all(root.join("nodes/123")).unwrap();
+        std::fs::create_dir_all(root.join("services")).unwrap();
+        drop(a);
+        assert!(root.join("nodes/123").exists(), "removed while another run holds it");
+        drop(b);
+        assert!(!root.exists(), "the last one out leaves it");
+        // a root with a file in it (a live node of another tool) stays, and so does the file
+        let c = hold_at(root.clone()).unwrap();
+        std::fs::create_dir_all(root.join("nodes/456")).unwrap();
+        std::fs::write(root.join("nodes/456/node"), b"x").unwrap();
+        std::fs::create_dir_all(root.join("services")).unwrap();
+        drop(c);
+        assert!(root.join("nodes/456/node").exists() && !root.join("services").exists());
+        // and one taken after the root was removed makes it again
+        std::fs::remove_dir_all(&root).unwrap();
+        let d = hold_at(root.clone()).unwrap();
+        assert!(root.is_dir());
+        drop(d);
+        std::fs::remove_dir_all(&base).unwrap();
+    }
 
     #[test]
     fn a_root_is_made_0700_and_a_planted_one_is_refused() {

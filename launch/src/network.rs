@@ -5,7 +5,8 @@
 //! vehicle = "../vehicles/seed-2013.toml"   # relative to this file
 //! cycle = "udds"                           # built in, or a CSV path relative to this file
 //! initial_soc_frac = 0.65
-//! duration_s = 1369.0                      # optional: default the cycle's length
+//! duration_s = 1369.0                      # optional: default the cycle's length, at most it
+//! hold_end = false                         # optional: a duration_s past the cycle's end holds its last speed
 //! raster_ms = 10                           # optional: record every 10th tick
 //! record_csv = false                       # optional: also write signals.csv
 //! mode = "lockstep"                        # optional: or "realtime" (1 kHz of wall clock)
@@ -119,6 +120,10 @@ pub struct NetworkFile {
     pub cycle: String,
     pub initial_soc_frac: f64,
     pub duration_s: Option<f64>,
+    /// A `duration_s` past the cycle's end holds the cycle's last speed
+    /// (else it is refused).
+    #[serde(default)]
+    pub hold_end: bool,
     pub raster_ms: Option<u64>,
     #[serde(default)]
     pub record_csv: bool,

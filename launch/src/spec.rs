@@ -22,6 +22,10 @@ use crate::network::{Network, UnitConfig};
 /// Default record raster.
 pub const DEFAULT_RASTER_MS: u64 = 10;
 
+/// The largest record a run writes unless told more (`--max-record-gb`):
+/// the whole UDDS at every tick is 0.87 GB, at the default raster 0.09 GB.
+pub const DEFAULT_MAX_RECORD_GB: f64 = 2.0;
+
 /// What to run, after the network file and the command line are combined.
 #[derive(Debug, Clone)]
 pub struct RunSpec {
@@ -68,6 +72,11 @@ pub struct Overrides {
     pub vehicle: Option<PathBuf>,
     pub cycle: Option<String>,
     pub duration_s: Option<f64>,
+    /// `--hold-end`: a duration past the cycle's end holds its last speed.
+    pub hold_end: bool,
+    /// `--max-record-gb`: the largest record a run may write (default
+    /// [`DEFAULT_MAX_RECORD_GB`]).
+    pub max_record_gb: Option<f64>,
     pub raster_ms: Option<u64>,
     pub initial_soc_frac: Option<f64>,
     pub spin_us: Option<u32>,
@@ -185,6 +194,81 @@ pub fn parse_swap(s: &str) -> Result<(UnitId, PathBuf), String> {
     Ok((u, PathBuf::from(binary.trim())))
 }
 
+/// A duration past the cycle's end is refused unless its last speed is to
+/// be held (`--hold-end`): a run longer than its cycle is a mistake more
+/// often than a wish.
+fn check_cycle_end(cycle: &Cycle, duration_s: f64, hold_end: bool) -> Result<(), Failure> {
+    let end_s = cycle.duration_s();
+    if duration_s > end_s + bus::TICK_S / 2.0 && !hold_end {
+        let last_mph = cycle.speed_mps(end_s) / vehicle::MPH_TO_MPS;
+        return Err(Failure::Input(format!(
+            "duration {duration_s} s is past the end of the cycle {} ({end_s:.1} s): give at most {end_s:.1} s, \
+             or --hold-end (`hold_end = true` in a network file) to hold its last speed ({last_mph:.1} mph) to {duration_s} s",
+            cycle.name
+        )));
+    }
+    Ok(())
+}
+
+/// The record's size: its rows times the bytes of a row (and of a CSV line).
+pub fn record_size_bytes(duration_s: f64, raster_ms: u64, csv: bool) -> f64 {
+    let rows = (duration_s * TICKS_PER_S as f64 / raster_ms.max(1) as f64).ceil() + 1.0;
+    let mdf_row: u32 = record::mdf_channels().iter().map(|c| c.kind.size() as u32).sum();
+    // a CSV value is about 12 characters with its comma
+    let csv_row = if csv { 12 * record::mdf_channels().len() } else { 0 };
+    rows * (mdf_row as f64 + csv_row as f64)
+}
+
+/// A record larger than the limit is refused before anything starts.
+fn check_record_size(duration_s: f64, raster_ms: u64, csv: bool, max_gb: Option<f64>) -> Result<(), Failure> {
+    let limit_gb = max_gb.unwrap_or(DEFAULT_MAX_RECORD_GB);
+    let gb = record_size_bytes(duration_s, raster_ms, csv) / 1e9;
+    if gb > limit_gb {
+        return Err(Failure::Input(format!(
+            "the record would take about {gb:.1} GB ({duration_s} s, a row every {raster_ms} ms{}), above the limit of \
+             {limit_gb} GB: give a coarser --raster-ms, a shorter --duration, or --max-record-gb {} to allow it",
+            if csv { ", and signals.csv" } else { "" },
+            gb.ceil()
+        )));
+    }
+    Ok(())
+}
+
+/// The command line's faults on the network's units, every fault checked,
+/// and what only a real-time run can do refused in lockstep.
+fn apply_faults(
+    units: &mut BTreeMap<UnitId, UnitConfig>,
+    faults: &[(UnitId, String, toml::Value)],
+    realtime: bool,
+) -> Result<(), Failure> {
+    for (u, key, value) in faults {
+        let c = units.get_mut(u).ok_or_else(|| Failure::Input(format!("no unit {}", u.name())))?;
+        c.fault =
+            with_fault(&c.fault, key, value).map_err(|e| Failure::Input(format!("--fault {}.{key}: {e}", u.name())))?;
+    }
+    for (u, c) in units.iter() {
+        c.fault.validate().map_err(|e| Failure::Input(format!("{}'s fault: {e}", u.name())))?;
+    }
+    for (u, c) in units.iter() {
+        if realtime {
+            break;
+        }
+        if c.fault.drop_frac > 0.0 {
+            return Err(Failure::Input(format!(
+                "{}: dropping frames needs a real-time run (mode = \"realtime\" or --realtime): in lockstep the plant waits for every frame",
+                u.name()
+            )));
+        }
+        if c.restart != crate::network::Restart::Never {
+            return Err(Failure::Input(format!(
+                "{}: restart = \"on-failure\" needs a real-time run (mode = \"realtime\" or --realtime): in lockstep a unit that ends ends the run",
+                u.name()
+            )));
+        }
+    }
+    Ok(())
+}
+
 impl RunSpec {
     pub fn resolve(network: &Path, o: &Overrides) -> Result<RunSpec, Failure> {
         let net = Network::load(network).map_err(|e| Failure::Input(e.to_string()))?;
@@ -199,10 +283,13 @@ impl RunSpec {
                 driver::cycle::MAX_CYCLE_S
             )));
         }
+        check_cycle_end(&cycle, duration_s, o.hold_end || net.file.hold_end)?;
         let raster_ms = o.raster_ms.or(net.file.raster_ms).unwrap_or(DEFAULT_RASTER_MS);
         if raster_ms == 0 {
             return Err(Failure::Input("--raster-ms 0: must be at least 1 (1 records every tick)".into()));
         }
+        let record_csv = o.csv || net.file.record_csv;
+        check_record_size(duration_s, raster_ms, record_csv, o.max_record_gb)?;
         let initial_soc_frac = o.initial_soc_frac.unwrap_or(net.file.initial_soc_frac);
         let b = &vehicle.spec.battery;
         if !(initial_soc_frac.is_finite() && initial_soc_frac > b.soc_min_frac && initial_soc_frac < b.soc_max_frac) {
@@ -237,31 +324,7 @@ impl RunSpec {
             }
         }
         let realtime = o.realtime || net.file.mode == crate::network::Mode::Realtime;
-        for (u, key, value) in &o.faults {
-            let c = units.get_mut(u).ok_or_else(|| Failure::Input(format!("no unit {}", u.name())))?;
-            c.fault = with_fault(&c.fault, key, value)
-                .map_err(|e| Failure::Input(format!("--fault {}.{key}: {e}", u.name())))?;
-        }
-        for (u, c) in &units {
-            c.fault.validate().map_err(|e| Failure::Input(format!("{}'s fault: {e}", u.name())))?;
-        }
-        for (u, c) in &units {
-            if realtime {
-                break;
-            }
-            if c.fault.drop_frac > 0.0 {
-                return Err(Failure::Input(format!(
-                    "{}: dropping frames needs a real-time run (mode = \"realtime\" or --realtime): in lockstep the plant waits for every frame",
-                    u.name()
-                )));
-            }
-            if c.restart != crate::network::Restart::Never {
-                return Err(Failure::Input(format!(
-                    "{}: restart = \"on-failure\" needs a real-time run (mode = \"realtime\" or --realtime): in lockstep a unit that ends ends the run",
-                    u.name()
-                )));
-            }
-        }
+        apply_faults(&mut units, &o.faults, realtime)?;
         if o.lost_after_misses == Some(0) {
             return Err(Failure::Input("--lost-after 0: at least 1".into()));
         }
@@ -274,7 +337,7 @@ impl RunSpec {
             network_path: network.to_path_buf(),
             ticks: (duration_s * TICKS_PER_S as f64).round() as u64,
             raster_ms,
-            record_csv: o.csv || net.file.record_csv,
+            record_csv,
             wait,
             stall_timeout_s: net.file.timeouts.stall_s.unwrap_or(DEFAULT_STALL_TIMEOUT_S),
             announce_timeout_s: net.file.timeouts.announce_s.unwrap_or(DEFAULT_ANNOUNCE_TIMEOUT_S),
@@ -292,7 +355,8 @@ impl RunSpec {
             vehicle,
             vehicle_path,
             cycle,
-            cycle_source: cycle_name,
+            // a built-in cycle by its own name, as every unit's loader spells it
+            cycle_source: driver::cycle::built_in_name(&cycle_name).map(str::to_string).unwrap_or(cycle_name),
             initial_soc_frac,
             characteristics: Vec::new(),
             calibration: Vec::new(),

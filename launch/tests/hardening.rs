@@ -115,10 +115,20 @@ fn modes(d: &Path, replay_of: &Path) -> Vec<Mode> {
         },
         Mode {
             name: "in-process",
-            args: strs(&["run", "networks/udds.toml", "--in-process", "--duration", "100000", "-q"])
-                .into_iter()
-                .chain(["--out".into(), s(&out("in-process")).into()])
-                .collect(),
+            args: strs(&[
+                "run",
+                "networks/udds.toml",
+                "--in-process",
+                "--duration",
+                "100000",
+                "--hold-end",
+                "--max-record-gb",
+                "10",
+                "-q",
+            ])
+            .into_iter()
+            .chain(["--out".into(), s(&out("in-process")).into()])
+            .collect(),
             record: Some(out("in-process").join("record.mf4")),
             procs: 1,
         },
@@ -296,10 +306,11 @@ fn another_users_network_runs_beside_this_ones_and_neither_sees_the_other() {
     assert_eq!(ra.records(), 3000);
     assert!(ra.data == rb.data, "the two users' records differ");
     assert!(leftovers(&my_prefix).is_empty() && leftovers(&their_prefix).is_empty());
-    assert!(std::fs::read_dir(&their_root).unwrap().all(|e| {
+    // their root: gone with their last run, or holding nothing of that run
+    assert!(std::fs::read_dir(&their_root).map_or(true, |mut d| d.all(|e| {
         let n = e.unwrap().file_name().to_string_lossy().into_owned();
         !n.starts_with(&their_prefix)
-    }));
+    })));
     let _ = std::fs::remove_dir_all(&their_root);
 }
 

@@ -255,7 +255,7 @@ fn cutting_the_link_in_lockstep_ends_the_run_naming_host_and_unit_and_leaves_not
     let d = scratch(TAG, "cut-lockstep");
     let net = realtime_remote(&d, "");
     let out = d.join("o");
-    let mut child = start_run(&net, &out, &["--duration", "600"]);
+    let mut child = start_run(&net, &out, &["--duration", "600", "--hold-end"]);
     wait_ticking(&out, Duration::from_secs(20));
     link(false);
     let cut = Instant::now();

@@ -2,9 +2,10 @@
 //! the record raster ([`SummaryBuilder`]).
 
 mod builder;
+mod table;
 
 use builder::L_PER_US_GALLON;
-pub use builder::{SummaryBuilder, fault_name};
+pub use builder::{SummaryBuilder, fault_name, recompute};
 
 use std::collections::BTreeMap;
 
@@ -254,6 +255,26 @@ pub struct Summary {
     /// What the XCP slave did, when the run served XCP (`--xcp`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub xcp: Option<XcpSummary>,
+    /// The run went on past the cycle's end (`--hold-end`): the cycle's
+    /// length, after which its last speed was held.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cycle_held_from_s: Option<f64>,
+    /// This summary was recomputed from the record of a run cut short (it
+    /// wrote none), not accumulated by the run at every tick.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recomputed: Option<Recomputed>,
+}
+
+/// How a summary was recomputed from a record (see [`Summary::recomputed`]).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Recomputed {
+    /// The record's raster: each row stood for this many ticks.
+    pub raster_ms: u64,
+    /// Ticks the run was to last, and the ticks the record holds.
+    pub planned_ticks: u64,
+    pub recorded_ticks: u64,
+    /// Whether the record was closed (a killed run's is not).
+    pub record_finished: bool,
 }
 
 /// A run's XCP slave: where it listened and what it served.
@@ -452,125 +473,4 @@ pub fn write_json(dir: &std::path::Path, s: &Summary) -> anyhow::Result<()> {
     let json = serde_json::to_string_pretty(s).context("serialising the summary")?;
     let path = dir.join("summary.json");
     std::fs::write(&path, json + "\n").with_context(|| format!("writing {}", path.display()))
-}
-
-impl Summary {
-    /// The human-readable table printed at the end of a run.
-    pub fn table(&self) -> String {
-        let opt = |v: Option<f64>, digits: usize| v.map(|x| format!("{x:.digits$}")).unwrap_or_else(|| "-".into());
-        let pct = |x: f64| format!("{:.1} %", 100.0 * x);
-        let t = &self.time_share;
-        let a = &self.energy_audit;
-        let mut s = String::new();
-        let mut row = |k: &str, v: String| {
-            s.push_str(&format!("  {k:<12} {v}\n"));
-        };
-        row("network", format!("{}  ({}, {})", self.network, self.mode, self.wait));
-        row("vehicle", self.vehicle.clone());
-        row(
-            "cycle",
-            format!(
-                "{}  {:.1} s, {:.2} km ({:.2} mi)",
-                self.cycle, self.sim_time_s, self.distance_km, self.distance_mi
-            ),
-        );
-        row(
-            "fuel",
-            format!(
-                "{:.1} g  {} L/100km  {} mpg  (SOC-corrected {} mpg)",
-                self.fuel_g,
-                opt(self.fuel_l_per_100km, 2),
-                opt(self.mpg, 1),
-                opt(self.soc_corrected_mpg, 1)
-            ),
-        );
-        row(
-            "SOC",
-            format!(
-                "start {}  end {}  min {}  max {}",
-                pct(self.soc_start_frac),
-                pct(self.soc_end_frac),
-                pct(self.soc_min_frac),
-                pct(self.soc_max_frac)
-            ),
-        );
-        row(
-            "tracking",
-            format!(
-                "max {:.2} mph  rms {:.3} mph  (EV max {:.2}, hybrid max {:.2})  violations {}",
-                self.speed_error_max_mph,
-                self.speed_error_rms_mph,
-                self.speed_error_ev_max_mph,
-                self.speed_error_hybrid_max_mph,
-                self.trace_violation_ticks
-            ),
-        );
-        row(
-            "modes",
-            format!(
-                "EV {}  hybrid {}  |  engine off {}  idle {}  power {}",
-                pct(t.ev_frac),
-                pct(t.hybrid_frac),
-                pct(t.engine_off_frac),
-                pct(t.engine_idle_frac),
-                pct(t.engine_power_frac)
-            ),
-        );
-        row("engine", format!("{} starts, {} clutch events", self.engine_start_count, self.clutch_event_count));
-        if let Some(f) = &self.ftp {
-            row(
-                "FTP",
-                format!(
-                    "{:.1} mpg bag-weighted, SOC-corrected  (cold UDDS {:.1}, hot UDDS {:.1} mpg; 40 CFR 600)",
-                    f.ftp_mpg, f.cold_udds_mpg, f.hot_udds_mpg
-                ),
-            );
-        }
-        row(
-            "energy",
-            format!(
-                "fuel {:.2} MJ, battery {:+.3} MJ, wheels {:.2} MJ, friction brakes {:.3} MJ; closure {:.3} % of fuel",
-                a.fuel_chemical_j / 1e6,
-                a.battery_chemical_j / 1e6,
-                a.wheel_work_positive_j / 1e6,
-                a.friction_brake_j / 1e6,
-                100.0 * a.closure_error_frac
-            ),
-        );
-        if !self.fault_ticks.is_empty() {
-            let f: Vec<String> = self.fault_ticks.iter().map(|(k, v)| format!("{k} {v}")).collect();
-            row("faults", format!("ticks with: {}", f.join(", ")));
-        }
-        row(
-            "run",
-            format!("{} ticks in {:.2} s ({:.0}x real time)", self.ticks, self.wall_time_s, self.realtime_ratio),
-        );
-        if let Some(rt) = &self.realtime {
-            let missed: Vec<String> = rt
-                .units
-                .iter()
-                .filter(|(_, m)| m.miss_ticks > 0 || m.lost_ticks > 0)
-                .map(|(u, m)| {
-                    let lost = if m.lost_ticks > 0 { format!(", lost {} ticks", m.lost_ticks) } else { String::new() };
-                    format!("{u} {} (longest run {}{lost})", m.miss_ticks, m.longest_miss_run_ticks)
-                })
-                .collect();
-            row(
-                "real time",
-                format!(
-                    "lateness p50 {:.0} us  p99 {:.0} us  p99.9 {:.0} us  max {:.0} us;  missed {:.3} % of ticks{}",
-                    rt.lateness_p50_us,
-                    rt.lateness_p99_us,
-                    rt.lateness_p999_us,
-                    rt.lateness_max_us,
-                    100.0 * rt.missed_tick_frac,
-                    if missed.is_empty() { String::new() } else { format!(": {}", missed.join(", ")) }
-                ),
-            );
-            for e in &rt.events {
-                row("  event", format!("{:>9.3} s  {} {}: {}", e.time_s, e.unit, e.event, e.detail));
-            }
-        }
-        s
-    }
 }

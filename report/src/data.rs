@@ -54,7 +54,6 @@ impl RunData {
         if f.records() == 0 {
             bail!("{}: the record holds no rows: nothing to plot", rec.display());
         }
-        let summary = record::summary::read_json(dir).context("a run directory has record.mf4 and summary.json")?;
         let ctx_text = f.property(RunContext::PROPERTY).ok_or_else(|| {
             anyhow!("{}: the record does not say which vehicle it ran (no run context); record it again", rec.display())
         })?;
@@ -75,6 +74,16 @@ impl RunData {
             }
         }
         .map_err(|e| anyhow!("{}: its cycle: {e}", rec.display()))?;
+        let summary = if dir.join("summary.json").exists() {
+            record::summary::read_json(dir).context("a run directory has record.mf4 and summary.json")?
+        } else {
+            // a run cut short writes no summary: the record's rows give one
+            let rows = (0..f.records()).filter_map(|i| record::row_from_bytes(f.record(i)));
+            let run = (ctx.raster_ms, ctx.ticks, f.finished);
+            record::summary::recompute(rows, run, cycle.clone(), &vehicle, &network_of(dir)).ok_or_else(|| {
+                anyhow!("{}: no summary.json, and no row of the record to recompute it from", rec.display())
+            })?
+        };
         let column = |name: &str| -> Result<Vec<f64>> {
             let c = f.channel(name).ok_or_else(|| anyhow!("{}: no channel `{name}`", rec.display()))?;
             Ok((0..f.records()).map(|i| f.value(c, i)).collect())
@@ -98,10 +107,42 @@ impl RunData {
     }
 }
 
-/// "seed-2013, udds, hvc_ecu_ecms 0.1.0".
+/// The network file a run directory's `run.toml` names ("" without one).
+fn network_of(dir: &Path) -> String {
+    let text = std::fs::read_to_string(dir.join("run.toml")).unwrap_or_default();
+    let table: toml::Table = toml::from_str(&text).unwrap_or_default();
+    table.get("network").and_then(|v| v.as_str()).unwrap_or_default().to_string()
+}
+
+/// "seed-2013, udds, hvc_ecu_ecms 0.1.0": the vehicle, the cycle and the
+/// HVC's build, then every other build that ran: every build of a unit
+/// that had more than one (a hot swap's hand-over: "hvc_ecu 0.1.0 then
+/// hvc_ecu_ecms 0.1.0"), and any unit's build other than the workspace's.
 pub fn label_of(summary: &record::Summary, vehicle: &Vehicle, cycle: &driver::Cycle) -> String {
-    let hvc = summary.processes.iter().find(|p| p.unit == "hvc_ecu").map(|p| p.build.as_str()).unwrap_or("hvc_ecu");
-    format!("{}, {}, {hvc}", vehicle.name(), cycle.name)
+    let builds = |unit: &str| {
+        let mut b: Vec<&str> = Vec::new();
+        for p in summary.processes.iter().filter(|p| p.unit == unit) {
+            if b.last() != Some(&p.build.as_str()) {
+                b.push(&p.build);
+            }
+        }
+        b
+    };
+    let hvc = builds("hvc_ecu");
+    let mut parts = vec![vehicle.name().to_string(), cycle.name.clone()];
+    parts.push(if hvc.is_empty() { "hvc_ecu".to_string() } else { hvc.join(" then ") });
+    for u in bus::UnitId::ALL.iter().map(|u| u.name()).filter(|u| *u != "hvc_ecu") {
+        let b = builds(u);
+        // the workspace's build says its unit's name and version, nothing more
+        let stock = |build: &str| {
+            let rest = build.strip_prefix(u).and_then(|r| r.strip_prefix(' ')).unwrap_or("x y");
+            !rest.contains(' ') || rest.ends_with(" (in launch)")
+        };
+        if b.len() > 1 || b.iter().any(|x| !stock(x)) {
+            parts.push(b.join(" then "));
+        }
+    }
+    parts.join(", ")
 }
 
 #[cfg(test)]

@@ -2,7 +2,6 @@
 //! Drawing ([`crate::draw`]) only renders these, so a test can check a
 //! figure's extents against the data without reading pixels.
 
-use record::summary::Losses;
 use vehicle::{MPH_TO_MPS, RPM_TO_RADPS};
 
 const MPS_TO_MPH: f64 = 1.0 / MPH_TO_MPS;
@@ -30,6 +29,9 @@ pub enum Kind {
     LinePoints,
     /// Large points, not joined (a sweep's draws).
     Markers,
+    /// Horizontal spans: the points in pairs, (start, lane) and (end, lane),
+    /// each pair drawn as a thick bar (a state held over a time).
+    Spans,
 }
 
 #[derive(Debug, Clone)]
@@ -59,18 +61,21 @@ pub struct Heat {
     /// `values[j][i]` at `(xs[i], ys[j])`; `NaN`: not a point of the map.
     pub values: Vec<Vec<f64>>,
     /// The colour scale: `range.0` dark, `range.1` light (values beyond
-    /// are clamped).
+    /// are clamped), shown as a colour bar beside the plot.
     pub range: (f64, f64),
+    /// The colour bar's ticks, inside `range`.
+    pub ticks: Vec<f64>,
 }
 
-/// One stacked bar: its segments from the bottom up.
+/// One horizontal bar of a bar chart, in its lane (see [`Figure::y_lanes`]):
+/// its value for each run, in the runs' order.
 #[derive(Debug, Clone)]
 pub struct Bar {
     pub label: String,
     pub segments: Vec<(String, f64)>,
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct Figure {
     /// File name without extension (`01_speed`).
     pub file: String,
@@ -82,10 +87,19 @@ pub struct Figure {
     pub series: Vec<Series>,
     pub bands: Vec<Band>,
     pub heat: Option<Heat>,
-    /// A stacked bar chart instead of x-y series (x is the bar index).
+    /// A horizontal bar chart instead of x-y series: x is the value, each
+    /// bar in its lane of [`Figure::y_lanes`].
     pub bars: Vec<Bar>,
     /// The legend names of the runs (bar charts).
     pub runs: Vec<String>,
+    /// Named lanes: the y axis shows these names at these values, and
+    /// nothing else (modes, units, bars).
+    pub y_lanes: Vec<(f64, String)>,
+    /// The legend beside the plot rather than over it (maps, whose every
+    /// corner holds data).
+    pub legend_outside: bool,
+    /// What the figure shows and what to look for in it (the page's caption).
+    pub caption: String,
 }
 
 /// At most this many points of a series are drawn (a pixel column holds a
@@ -128,6 +142,16 @@ pub fn extent(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// Ticks for a colour bar over `range`: about six round values inside it.
+pub fn colour_ticks(range: (f64, f64)) -> Vec<f64> {
+    let span = (range.1 - range.0).abs().max(1e-12);
+    let raw = span / 5.0;
+    let mag = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 2.5, 5.0, 10.0].iter().map(|m| m * mag).find(|s| *s >= raw).unwrap_or(10.0 * mag);
+    let first = (range.0 / step).ceil() * step;
+    (0..=7).map(|k| first + k as f64 * step).filter(|v| *v <= range.1 + 1e-9 * span).collect()
+}
+
 impl Figure {
     fn new(file: &str, title: &str, runs: &[&RunData], x_label: &str, y_label: &str) -> Figure {
         let names: Vec<String> = runs.iter().map(|r| r.label.clone()).collect();
@@ -138,12 +162,14 @@ impl Figure {
             y_label: y_label.to_string(),
             x_range: (0.0, 1.0),
             y_range: (0.0, 1.0),
-            series: Vec::new(),
-            bands: Vec::new(),
-            heat: None,
-            bars: Vec::new(),
             runs: names,
+            ..Figure::default()
         }
+    }
+
+    fn caption(mut self, text: &str) -> Figure {
+        self.caption = text.to_string();
+        self
     }
 
     /// Sets the extents from everything plotted.
@@ -214,9 +240,10 @@ pub fn all(runs: &[&RunData]) -> Vec<Figure> {
         bsfc(runs),
         machine_map(runs, true),
         machine_map(runs, false),
-        energy(runs),
     ]
     .into_iter()
+    // the audit is the plant's: a summary recomputed from a record has none
+    .chain(runs.iter().any(|r| r.summary.recomputed.is_none()).then(|| energy(runs)))
     .chain(network(runs))
     .collect()
 }
@@ -229,13 +256,10 @@ pub fn network(runs: &[&RunData]) -> Option<Figure> {
     if !runs.iter().any(|r| r.summary.mode == "realtime") {
         return None;
     }
-    let mut f = Figure::new(
-        "12_network",
-        "Real time: held frames, lost units and events",
-        runs,
-        "time (s)",
-        "unit: 1 driver, 2 hvc_ecu, 3 engine_ecu, 4 mg1_ecu, 5 mg2_ecu",
-    );
+    let mut f = Figure::new("12_network", "Real time: held frames, lost units and events", runs, "time (s)", "");
+    for (i, u) in bus::UnitId::CONTROLLERS.iter().enumerate() {
+        f.y_lanes.push((i as f64 + 1.0, u.name().to_string()));
+    }
     for (n, r) in runs.iter().enumerate() {
         // Sensors(k) tells of tick k - 1
         let bits = |name: &str, bit: u32, lane: f64| -> Vec<(f64, f64)> {
@@ -280,7 +304,11 @@ pub fn network(runs: &[&RunData]) -> Option<Figure> {
     let mut f = f.fit();
     f.x_range = (0.0, runs.iter().filter_map(|r| r.time_s.last()).fold(1.0, |a, b| a.max(*b)));
     f.y_range = (0.5, 5.9);
-    Some(f)
+    Some(f.caption(
+        "A real-time run's network, one lane per unit: the ticks on which its frame came too late and the last one \
+         was held, those on which the unit was lost and its safe state applied, and its events (lost, rejoined, \
+         announced, handed over). A healthy run has an empty figure; a swap shows one hand-over event.",
+    ))
 }
 
 /// Fig. 5.2: speed against the trace, the EPA band, the violations.
@@ -315,10 +343,22 @@ pub fn speed(runs: &[&RunData]) -> Figure {
             .cloned()
             .collect();
         f.line(named("vehicle speed", r, runs.len()), PALETTE[i][0], Kind::Line, v);
-        let n = out.len();
-        f.line(named(&format!("outside the band ({n} samples)"), r, runs.len()), PALETTE[i][1], Kind::Points, out);
+        // the time outside is the summary's, counted at every 1 ms tick; the
+        // points are the recorded rows among them
+        let label = format!(
+            "outside the band: {:.3} s ({} ticks; {} recorded rows shown)",
+            r.summary.trace_violation_s,
+            r.summary.trace_violation_ticks,
+            out.len()
+        );
+        f.line(named(&label, r, runs.len()), PALETTE[i][1], Kind::Points, out);
     }
-    f.fit()
+    f.fit().caption(
+        "The vehicle's speed against the cycle's reference (dashed), inside the EPA driver tolerance: 2 mph either \
+         side, within 1 s (grey). The points are recorded rows outside the band; the legend gives the time outside \
+         as the summary counts it, at every 1 ms tick. A driver that follows the cycle stays inside the band \
+         throughout (violations 0)",
+    )
 }
 
 fn thin_band(b: &[(f64, f64, f64)]) -> Vec<(f64, f64, f64)> {
@@ -333,7 +373,11 @@ pub fn engine_torque(runs: &[&RunData]) -> Figure {
         f.trace(("requested", r, runs.len()), PALETTE[i][1], Kind::Dashed, ("hvc.engine_torque_req_nm", 1.0));
         f.trace(("delivered", r, runs.len()), PALETTE[i][0], Kind::Line, ("sensors.engine_torque_nm", 1.0));
     }
-    f.fit()
+    f.fit().caption(
+        "The torque the HVC asks of the engine (dashed) and what the engine delivers at its crankshaft. While it \
+         runs the delivered torque should follow the request within a few ticks; it is zero while the engine is \
+         off and negative for the moment MG1 motors it to a start",
+    )
 }
 
 /// Fig. 5.4: SOC with the statechart's limits.
@@ -347,7 +391,11 @@ pub fn soc(runs: &[&RunData]) -> Figure {
     for (i, r) in runs.iter().enumerate() {
         f.trace(("SOC", r, runs.len()), PALETTE[i][0], Kind::Line, ("sensors.battery_soc_frac", 100.0));
     }
-    f.fit()
+    f.fit().caption(
+        "The battery's state of charge against the statechart's low and high limits (dashed). A charge-sustaining \
+         controller keeps it between them and ends the cycle near its start; the summary's SOC-corrected fuel \
+         economy charges the difference to the fuel",
+    )
 }
 
 /// Figs. 5.5, 5.6: a machine's speed.
@@ -356,30 +404,70 @@ pub fn machine_speed(runs: &[&RunData], file: &str, title: &str, signal: &str, n
     for (i, r) in runs.iter().enumerate() {
         f.trace((&format!("{name} speed"), r, runs.len()), PALETTE[i][0], Kind::Line, (signal, RADPS_TO_RPM));
     }
-    f.fit()
+    f.fit().caption(
+        "A machine's speed over the cycle. MG2 is geared to the wheels, so its speed is the vehicle's; MG1 sets the \
+         engine's speed through the planetary gear (with the clutch on carrier 1 it also drives in EV mode). Look \
+         for speeds inside the machine's limit and no oscillation after a mode change",
+    )
 }
 
-/// Figs. 5.7, 5.9: engine and vehicle mode with the vehicle speed.
-pub fn modes(runs: &[&RunData]) -> Figure {
-    let mut f = Figure::new(
-        "06_modes",
-        "Figs. 5.7/5.9 Engine and vehicle mode",
-        runs,
-        "time (s)",
-        "speed (mph); engine mode 0 off, 10 idle, 20 power; vehicle mode 30 EV, 40 hybrid",
-    );
-    for (i, r) in runs.iter().enumerate() {
-        f.trace(
-            ("vehicle speed (mph)", r, runs.len()),
-            PALETTE[i][0],
-            Kind::Line,
-            ("sensors.vehicle_speed_mps", MPS_TO_MPH),
-        );
-        f.trace(("engine mode", r, runs.len()), PALETTE[i][1], Kind::Line, ("hvc.engine_mode_enum", 10.0));
-        let vm = r.time_s.iter().zip(r.get("hvc.vehicle_mode_enum")).map(|(t, m)| (*t, 30.0 + 10.0 * m)).collect();
-        f.line(named("vehicle mode", r, runs.len()), PALETTE[i][2], Kind::Line, vm);
+/// The lanes of the modes figure: (signal, its value, the lane's name),
+/// top to bottom.
+const MODE_LANES: [(&str, f64, &str); 5] = [
+    ("hvc.vehicle_mode_enum", 1.0, "vehicle: hybrid"),
+    ("hvc.vehicle_mode_enum", 0.0, "vehicle: EV"),
+    ("hvc.engine_mode_enum", 2.0, "engine: power"),
+    ("hvc.engine_mode_enum", 1.0, "engine: idle"),
+    ("hvc.engine_mode_enum", 0.0, "engine: off"),
+];
+
+/// The spans (start, end) of the rows where `values` equal `v`: a state
+/// holds from its first row to the next row's time.
+fn spans(time_s: &[f64], values: &[f64], v: f64) -> Vec<(f64, f64)> {
+    let mut out = Vec::new();
+    let mut start = None;
+    for (i, (t, x)) in time_s.iter().zip(values).enumerate() {
+        let end = time_s.get(i + 1).copied().unwrap_or(*t);
+        match (start, (*x - v).abs() < 1e-9) {
+            (None, true) => start = Some((*t, end)),
+            (Some((s0, _)), true) => start = Some((s0, end)),
+            (Some(span), false) => {
+                out.push(span);
+                start = None;
+            }
+            (None, false) => {}
+        }
     }
-    f.fit()
+    out.extend(start);
+    out
+}
+
+/// Figs. 5.7, 5.9: the engine's and the vehicle's mode over time, each
+/// state a labelled lane.
+pub fn modes(runs: &[&RunData]) -> Figure {
+    let mut f = Figure::new("06_modes", "Figs. 5.7/5.9 Engine and vehicle mode", runs, "time (s)", "");
+    let n = MODE_LANES.len();
+    for (k, (_, _, name)) in MODE_LANES.iter().enumerate() {
+        f.y_lanes.push(((n - k) as f64, name.to_string()));
+    }
+    for (i, r) in runs.iter().enumerate() {
+        // a second run just below the first, in its own colours
+        let offset = -0.22 * i as f64;
+        for (k, (signal, v, name)) in MODE_LANES.iter().enumerate() {
+            let lane = (n - k) as f64 + offset;
+            let pts =
+                spans(&r.time_s, r.get(signal), *v).into_iter().flat_map(|(a, b)| [(a, lane), (b, lane)]).collect();
+            let colour = PALETTE[i][if signal.starts_with("hvc.vehicle") { 0 } else { 1 }];
+            f.series.push(Series { label: named(name, r, runs.len()), color: colour, kind: Kind::Spans, points: pts });
+        }
+    }
+    f.x_range = (0.0, runs.iter().filter_map(|r| r.time_s.last()).fold(1.0, |a, b| a.max(*b)));
+    f.y_range = (0.4 - 0.22 * (runs.len() - 1) as f64, n as f64 + 0.6);
+    f.caption(
+        "Each lane is a state, filled where it holds: the vehicle in EV or hybrid mode, the engine off, idling or \
+         delivering power. Look for the engine running only when the statechart's rules call for it (power demand, \
+         low SOC, speed, warm-up) and for few, not many short, engine-on episodes; the summary gives the shares.",
+    )
 }
 
 /// Fig. 5.8: engine speed with MG1 speed.
@@ -395,183 +483,17 @@ pub fn engine_vs_mg1(runs: &[&RunData]) -> Figure {
         );
         f.trace(("MG1 speed", r, runs.len()), PALETTE[i][1], Kind::Line, ("sensors.mg1_speed_radps", RADPS_TO_RPM));
     }
-    f.fit()
+    f.fit().caption(
+        "The engine's speed with MG1's: through the planetary gear MG1 holds the engine at the speed the HVC chose. \
+         At each start MG1 spins the engine up; in EV mode both are still or MG1 turns with the clutch engaged",
+    )
 }
 
-/// Fig. 5.10: engine operating points on the BSFC map, with the optimal line.
-pub fn bsfc(runs: &[&RunData]) -> Figure {
-    let mut f = Figure::new(
-        "08_engine_bsfc",
-        "Fig. 5.10 Engine operating points on the BSFC map",
-        runs,
-        "engine speed (rpm)",
-        "engine torque (N*m)",
-    );
-    let v = &runs[0].vehicle;
-    let e = &v.spec.engine;
-    // the map, masked above full load
-    let full = |rpm: f64| interp(&e.full_load_speed_rpm, &e.full_load_torque_nm, rpm);
-    let values: Vec<Vec<f64>> = e
-        .bsfc_torque_nm
-        .iter()
-        .enumerate()
-        .map(|(j, t)| {
-            e.bsfc_speed_rpm
-                .iter()
-                .enumerate()
-                .map(|(i, s)| if *t <= full(*s) + 1e-9 { e.bsfc_g_per_kwh[j][i] } else { f64::NAN })
-                .collect()
-        })
-        .collect();
-    // the best BSFC dark, twice it and above light (the low-torque corner runs to thousands)
-    let best = values.iter().flatten().cloned().filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
-    let range = (best, 2.0 * best);
-    f.heat = Some(Heat {
-        label: format!("BSFC {:.0} (dark) to {:.0}+ g/kWh (light)", range.0, range.1),
-        xs: e.bsfc_speed_rpm.clone(),
-        ys: e.bsfc_torque_nm.clone(),
-        values,
-        range,
-    });
-    f.line(
-        "full load".into(),
-        LIMIT,
-        Kind::Dashed,
-        e.full_load_speed_rpm.iter().cloned().zip(e.full_load_torque_nm.iter().cloned()).collect(),
-    );
-    let line = &v.optimal_line;
-    let opt: Vec<(f64, f64)> = (1..=60)
-        .map(|i| line.max_power_w * i as f64 / 60.0)
-        .map(|p| {
-            let w = line.speed_for_power_radps(p);
-            (w * RADPS_TO_RPM, p / w.max(1e-6))
-        })
-        .collect();
-    f.line("optimal operating line".into(), (0, 0, 0), Kind::Line, opt);
-    for (i, r) in runs.iter().enumerate() {
-        let pts: Vec<(f64, f64)> = r
-            .get("sensors.engine_speed_radps")
-            .iter()
-            .zip(r.get("sensors.engine_torque_nm"))
-            .zip(r.get("sensors.engine_fuel_rate_gps"))
-            .filter(|((_, t), fuel)| **fuel > 0.0 && **t > 0.0)
-            .map(|((w, t), _)| (w * RADPS_TO_RPM, *t))
-            .collect();
-        f.line(named("operating points (fuelled)", r, runs.len()), PALETTE[i][1], Kind::Points, sample(pts, 6000));
-    }
-    f.fit()
-}
+mod energy;
+mod maps;
 
-fn interp(xs: &[f64], ys: &[f64], x: f64) -> f64 {
-    if xs.is_empty() {
-        return 0.0;
-    }
-    let i = xs.partition_point(|v| *v < x);
-    if i == 0 {
-        return ys[0];
-    }
-    if i >= xs.len() {
-        return ys[ys.len() - 1];
-    }
-    let (x0, x1, y0, y1) = (xs[i - 1], xs[i], ys[i - 1], ys[i]);
-    y0 + (y1 - y0) * (x - x0) / (x1 - x0).max(1e-12)
-}
-
-/// Fig. 5.11: a machine's operating points on its efficiency map (from the
-/// machine's loss model: copper, inverter and iron losses).
-pub fn machine_map(runs: &[&RunData], mg2: bool) -> Figure {
-    let (name, file, title) = if mg2 {
-        ("MG2", "09_mg2_efficiency", "Fig. 5.11 MG2 operating points on its efficiency map")
-    } else {
-        ("MG1", "10_mg1_efficiency", "Fig. 5.11 MG1 operating points on its efficiency map")
-    };
-    let mut f = Figure::new(file, title, runs, &format!("{name} speed (rpm)"), &format!("{name} torque (N*m)"));
-    let m = if mg2 { &runs[0].vehicle.spec.mg2 } else { &runs[0].vehicle.spec.mg1 };
-    let model = vehicle::PowerModel::new(m);
-    const N: usize = 60;
-    let xs: Vec<f64> = (0..=N).map(|i| -m.max_speed_rpm + 2.0 * m.max_speed_rpm * i as f64 / N as f64).collect();
-    let ys: Vec<f64> = (0..=N).map(|j| -m.max_torque_nm + 2.0 * m.max_torque_nm * j as f64 / N as f64).collect();
-    let values = ys
-        .iter()
-        .map(|&t| {
-            xs.iter()
-                .map(|&rpm| {
-                    let w = rpm / RADPS_TO_RPM;
-                    let limit = m.max_torque_nm.min(m.max_power_w / w.abs().max(1e-6));
-                    let mech = t * w;
-                    if t.abs() > limit + 1e-9 || mech.abs() < 1.0 {
-                        return f64::NAN;
-                    }
-                    let el = model.electric_w(t, w);
-                    let eta = if mech > 0.0 { mech / el } else { el / mech };
-                    if eta.is_finite() && eta > 0.0 { 100.0 * eta.min(1.0) } else { f64::NAN }
-                })
-                .collect()
-        })
-        .collect();
-    f.heat =
-        Some(Heat { label: "efficiency 50 % (dark) to 100 % (light)".into(), xs, ys, values, range: (50.0, 100.0) });
-    let (speed, torque) = if mg2 {
-        ("sensors.mg2_speed_radps", "sensors.mg2_torque_nm")
-    } else {
-        ("sensors.mg1_speed_radps", "sensors.mg1_torque_nm")
-    };
-    for (i, r) in runs.iter().enumerate() {
-        let pts: Vec<(f64, f64)> = r
-            .get(speed)
-            .iter()
-            .zip(r.get(torque))
-            .filter(|(_, t)| t.abs() > 0.5)
-            .map(|(w, t)| (w * RADPS_TO_RPM, *t))
-            .collect();
-        f.line(named("operating points", r, runs.len()), PALETTE[i][1], Kind::Points, sample(pts, 6000));
-    }
-    f.fit()
-}
-
-/// The energy audit as stacked bars (MJ): for each run, the sources (fuel,
-/// battery discharged) and where the energy went (every loss, the battery
-/// charged, and what is left: kinetic and grade energy, closure error).
-pub fn energy(runs: &[&RunData]) -> Figure {
-    let mut f = Figure::new("11_energy", "Energy audit: sources and where they went", runs, "", "energy (MJ)");
-    type Loss = (&'static str, fn(&Losses) -> f64);
-    const LOSSES: [Loss; 14] = [
-        ("engine", |l| l.engine_j),
-        ("engine start fuel", |l| l.engine_start_fuel_j),
-        ("MG1", |l| l.mg1_j),
-        ("MG2", |l| l.mg2_j),
-        ("battery loss", |l| l.battery_j),
-        ("battery coulombic", |l| l.battery_coulombic_j),
-        ("boost converter", |l| l.boost_converter_j),
-        ("accessories", |l| l.accessories_j),
-        ("aerodynamic drag", |l| l.aerodynamic_j),
-        ("rolling resistance", |l| l.rolling_j),
-        ("friction brakes", |l| l.friction_brakes_j),
-        ("driveline", |l| l.driveline_j),
-        ("gear meshes", |l| l.gear_mesh_j),
-        ("clutch", |l| l.clutch_j),
-    ];
-    for (i, r) in runs.iter().enumerate() {
-        let a = &r.summary.energy_audit;
-        let fuel = a.fuel_chemical_j / 1e6;
-        let battery = a.battery_chemical_j / 1e6;
-        // runs in the title's order
-        let suffix = if runs.len() > 1 { format!(", run {} of the title", i + 1) } else { String::new() };
-        let sources = vec![("fuel".to_string(), fuel), ("battery discharged".to_string(), battery.max(0.0))];
-        let mut sinks: Vec<(String, f64)> =
-            LOSSES.iter().map(|(l, get)| (l.to_string(), get(&a.losses) / 1e6)).collect();
-        sinks.push(("battery charged".into(), (-battery).max(0.0)));
-        let listed: f64 = sinks.iter().map(|s| s.1).sum();
-        sinks.push(("kinetic, grade, closure".into(), fuel + battery.max(0.0) - listed));
-        f.bars.push(Bar { label: format!("sources{suffix}"), segments: sources });
-        f.bars.push(Bar { label: format!("where it went{suffix}"), segments: sinks });
-    }
-    f.x_range = (0.0, f.bars.len() as f64);
-    let tops = f.bars.iter().map(|b| b.segments.iter().map(|s| s.1.max(0.0)).sum::<f64>());
-    let bottoms = f.bars.iter().map(|b| b.segments.iter().map(|s| s.1.min(0.0)).sum::<f64>());
-    f.y_range = extent(tops.chain(bottoms).chain([0.0]));
-    f
-}
+pub use energy::energy;
+pub use maps::{bsfc, machine_map};
 
 #[cfg(test)]
 mod tests;

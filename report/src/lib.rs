@@ -47,6 +47,9 @@ pub struct Written {
     /// The runs whose record is unfinished (stopped or killed): the page
     /// says so; so should whoever shows it.
     pub unfinished: Vec<String>,
+    /// The runs cut short before writing their summary: theirs was
+    /// recomputed from the record.
+    pub recomputed: Vec<String>,
 }
 
 /// Renders one figure to a file.
@@ -84,11 +87,13 @@ pub fn render(dir: &Path, vs: Option<&Path>, format: Format) -> Result<Written> 
     for f in figures::all(&runs) {
         let path = out.join(format!("{}.{}", f.file, format.ext()));
         render_figure(&f, &path, format).with_context(|| format!("writing {}", path.display()))?;
-        written.push(path);
+        written.push((path, f.caption));
     }
     std::fs::write(&html, page(&runs, &written, dir)?).with_context(|| format!("writing {}", html.display()))?;
+    let written = written.into_iter().map(|w| w.0).collect();
     let unfinished = runs.iter().filter(|r| !r.finished).map(|r| r.label.clone()).collect();
-    Ok(Written { figures: written, html, unfinished })
+    let recomputed = runs.iter().filter(|r| r.summary.recomputed.is_some()).map(|r| r.label.clone()).collect();
+    Ok(Written { figures: written, html, unfinished, recomputed })
 }
 
 /// Text for HTML: `&`, `<` and `>` escaped.
@@ -97,11 +102,11 @@ pub fn escape(s: &str) -> String {
 }
 
 /// The static page: the summary table of each run, then every figure.
-fn page(runs: &[&RunData], figures: &[PathBuf], dir: &Path) -> Result<String> {
+fn page(runs: &[&RunData], figures: &[(PathBuf, String)], dir: &Path) -> Result<String> {
     let mut s = String::from("<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>");
     let names: Vec<String> = runs.iter().map(|r| r.label.clone()).collect();
     s.push_str(&escape(&names.join(" vs ")));
-    s.push_str("</title>\n<style>body{font-family:sans-serif;margin:2em;max-width:1700px}pre{background:#f4f4f4;padding:1em}img{width:100%;max-width:1600px;border:1px solid #ddd;margin:1em 0}</style></head><body>\n");
+    s.push_str("</title>\n<style>body{font-family:sans-serif;margin:2em;max-width:1700px}pre{background:#f4f4f4;padding:1em}img{width:100%;max-width:1600px;border:1px solid #ddd}figure{margin:1.5em 0}figcaption{max-width:1600px;color:#333;line-height:1.4}</style></head><body>\n");
     s.push_str(&format!("<h1>{}</h1>\n", escape(&names.join(" vs "))));
     for r in runs {
         s.push_str(&format!("<h2>{}</h2>\n", escape(&r.label)));
@@ -114,10 +119,15 @@ fn page(runs: &[&RunData], figures: &[PathBuf], dir: &Path) -> Result<String> {
         }
         s.push_str(&format!("<pre>{}</pre>\n", escape(&r.summary.table())));
     }
-    for f in figures {
+    for (f, caption) in figures {
         let rel = f.strip_prefix(dir).unwrap_or(f);
         let name = rel.display().to_string();
-        s.push_str(&format!("<img src=\"{}\" alt=\"{}\">\n", escape(&name), escape(&name)));
+        s.push_str(&format!(
+            "<figure><img src=\"{}\" alt=\"{}\"><figcaption>{}</figcaption></figure>\n",
+            escape(&name),
+            escape(&name),
+            escape(caption)
+        ));
     }
     s.push_str("</body></html>\n");
     Ok(s)

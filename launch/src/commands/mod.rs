@@ -39,7 +39,9 @@ pub fn main() -> ExitCode {
         Command::Report(a) => report::report(&a.dir, a.vs.as_deref(), a.format.into()),
         Command::Swap(a) => swap::swap(a),
         Command::Sweep(a) => sweep::sweep(a),
-        Command::Validate { network, vehicle, out, quiet } => validate::validate(network, vehicle, out, quiet),
+        Command::Validate { network, vehicle, out, force, quiet } => {
+            validate::validate(network, vehicle, out, force, quiet)
+        }
         Command::Replay(a) => replay::replay(a),
         Command::A2l(a) => a2l::a2l(a),
         Command::Monitor { run } => crate::monitor::run_tui(&run, None).map(|_| ExitCode::SUCCESS),
@@ -101,6 +103,8 @@ fn overrides(o: &CommonArgs, csv: bool) -> Overrides {
         vehicle: o.vehicle.clone(),
         cycle: o.cycle.clone(),
         duration_s: o.duration,
+        hold_end: o.hold_end,
+        max_record_gb: o.max_record_gb,
         raster_ms: o.raster_ms,
         initial_soc_frac: o.initial_soc,
         spin_us: o.spin_us,
@@ -124,6 +128,82 @@ fn default_out(network: &Path, prefix: &str, spec: &RunSpec) -> PathBuf {
 /// Creates an output directory the user named (or the default one).
 fn create_dir(dir: &Path) -> Result<(), Failure> {
     std::fs::create_dir_all(dir).map_err(|e| Failure::Input(format!("cannot create {}: {e}", dir.display())))
+}
+
+/// What runs, compares and validations write in their directory: all that
+/// `--force` removes.
+const RUN_OUTPUTS: &[&str] = &[
+    "record.mf4",
+    "summary.json",
+    "run.toml",
+    "logs",
+    "figures",
+    "report.html",
+    "signals.csv",
+    "calibration.toml",
+    "ftp-bag1-cold",
+    "ftp-bag3-hot",
+    "ftp-cold-udds",
+    "hwfet",
+    "compare.json",
+    "baseline",
+    "swapped",
+    "validate.json",
+];
+
+/// Where a command's results go, empty, so that they are never mixed with
+/// an earlier run's: the default directory (`given` false) is moved aside
+/// to `DIR.previous` (replacing the one there); a directory the user gave
+/// that holds anything is refused, unless `force`, which removes what runs
+/// wrote there (and refuses a directory holding anything else).
+fn fresh_dir(dir: &Path, given: bool, force: bool) -> Result<(), Failure> {
+    let entries: Vec<String> = match std::fs::read_dir(dir) {
+        Ok(rd) => rd.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().into_owned()).collect(),
+        Err(_) => Vec::new(),
+    };
+    if entries.is_empty() {
+        return create_dir(dir);
+    }
+    let shown = |names: &[String]| {
+        let mut v: Vec<&str> = names.iter().map(String::as_str).take(4).collect();
+        if names.len() > 4 {
+            v.push("...");
+        }
+        v.join(", ")
+    };
+    if !given && !force {
+        let mut aside = dir.as_os_str().to_owned();
+        aside.push(".previous");
+        let aside = std::path::PathBuf::from(aside);
+        let moved = std::fs::remove_dir_all(&aside)
+            .or_else(|e| if e.kind() == std::io::ErrorKind::NotFound { Ok(()) } else { Err(e) })
+            .and_then(|()| std::fs::rename(dir, &aside));
+        moved
+            .map_err(|e| Failure::Input(format!("cannot move {} aside to {}: {e}", dir.display(), aside.display())))?;
+        eprintln!("launch: {} held an earlier run: moved to {}", dir.display(), aside.display());
+        return create_dir(dir);
+    }
+    if !force {
+        return Err(Failure::Input(format!(
+            "{} is not empty (it holds {}): give another --out, or --force to replace the run in it",
+            dir.display(),
+            shown(&entries)
+        )));
+    }
+    let foreign: Vec<String> = entries.iter().filter(|n| !RUN_OUTPUTS.contains(&n.as_str())).cloned().collect();
+    if !foreign.is_empty() {
+        return Err(Failure::Input(format!(
+            "{}: --force removes only what a run writes, and it also holds {}: give another --out",
+            dir.display(),
+            shown(&foreign)
+        )));
+    }
+    for n in &entries {
+        let p = dir.join(n);
+        let gone = if p.is_dir() { std::fs::remove_dir_all(&p) } else { std::fs::remove_file(&p) };
+        gone.map_err(|e| Failure::Input(format!("--force: cannot remove {}: {e}", p.display())))?;
+    }
+    Ok(())
 }
 
 /// Whether to draw progress bars: asked for, and stderr is a terminal.

@@ -21,6 +21,12 @@ pub fn report(dir: &Path, vs: Option<&Path>, format: report::Format) -> Result<E
             "  note: the record of {label} is unfinished (its run was stopped or killed): the figures end where it does"
         );
     }
+    for label in &w.recomputed {
+        println!(
+            "  note: the run of {label} was cut short and wrote no summary.json: its summary is recomputed from the \
+             record (at the record's raster, without the energy audit)"
+        );
+    }
     println!(
         "  {:<12} {} figures in {} and {} ({:.1} s)",
         "report",

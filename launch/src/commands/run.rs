@@ -2,7 +2,7 @@
 
 use std::process::ExitCode;
 
-use super::{create_dir, default_out, overrides, show_progress, stop_flag};
+use super::{create_dir, default_out, fresh_dir, overrides, show_progress, stop_flag};
 use crate::Failure;
 use crate::cli::{CompareArgs, RunArgs};
 use crate::spec::{Output, Overrides, RunSpec};
@@ -25,8 +25,10 @@ pub fn run(a: RunArgs) -> Result<ExitCode, Failure> {
     if a.ftp {
         check_ftp(&spec)?;
     }
+    let given = a.out.is_some();
     let dir = a.out.unwrap_or_else(|| default_out(&a.network, "", &spec));
-    create_dir(&dir)?;
+    fresh_dir(&dir, given, a.force)?;
+    say_record_size(&spec);
     let out = Output { dir: dir.clone(), progress: show_progress(a.quiet) && !a.monitor };
     if a.monitor && a.in_process {
         return Err(Failure::Input("--monitor watches a network of processes; leave out --in-process".into()));
@@ -67,14 +69,25 @@ pub fn run(a: RunArgs) -> Result<ExitCode, Failure> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// A record of over a quarter gigabyte is said before it is written.
+fn say_record_size(spec: &RunSpec) {
+    let gb =
+        crate::spec::record_size_bytes(spec.ticks as f64 / bus::TICKS_PER_S as f64, spec.raster_ms, spec.record_csv)
+            / 1e9;
+    if spec.record && gb > 0.25 {
+        eprintln!("launch: the record will take about {gb:.2} GB (a row every {} ms)", spec.raster_ms);
+    }
+}
+
 /// Runs a network as it is and with units swapped; prints both side by side.
 pub fn compare(a: CompareArgs) -> Result<ExitCode, Failure> {
     let o = Overrides { swaps: a.swap.clone(), ..overrides(&a.o, false) };
+    let given = a.out.is_some();
     let dir = match a.out {
         Some(d) => d,
         None => default_out(&a.network, "compare-", &RunSpec::resolve(&a.network, &o)?),
     };
-    create_dir(&dir)?;
+    fresh_dir(&dir, given, a.force)?;
     let c = crate::compare::compare(&a.network, &o, &dir, show_progress(a.quiet), &stop_flag())?;
     print!("{}", c.table());
     println!("  written      {}", dir.join("compare.json").display());

@@ -46,13 +46,15 @@ pub fn validate(
     network: PathBuf,
     vehicle: Option<PathBuf>,
     out: Option<PathBuf>,
+    force: bool,
     quiet: bool,
 ) -> Result<ExitCode, Failure> {
     let base = Overrides { vehicle: vehicle.clone(), ..Overrides::default() };
     let v = RunSpec::resolve(&network, &base)?.vehicle;
     let (name, rho) = (v.name().to_string(), v.spec.engine.fuel_density_kg_per_l);
+    let given = out.is_some();
     let dir = out.unwrap_or_else(|| PathBuf::from("out").join(format!("validate-{name}")));
-    create_dir(&dir)?;
+    super::fresh_dir(&dir, given, force)?;
     let udds = |cold, duration| Overrides {
         cycle: Some("udds".into()),
         cold_start: cold,

@@ -114,7 +114,8 @@ const PONG: Topic<u64> = Topic::new("pong", 0, "u64");
 pub fn iceoryx2(layout: Layout, wait: WaitStrategy, samples: usize, budget: Duration) -> Result<Vec<u64>, Failure> {
     let (a, b) = layout.ends(&transport::clock::available_cpus()).map_err(Failure::Input)?;
     let prefix = crate::supervise::run_prefix();
-    let root = crate::iox_root::get()?;
+    let held = crate::iox_root::hold()?;
+    let root = held.path().to_path_buf();
     let mut args =
         vec!["iox".to_string(), "--prefix".into(), prefix.clone(), "--spin-us".into(), wait.spin_us.to_string()];
     if wait.busy_poll {

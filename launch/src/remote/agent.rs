@@ -77,6 +77,8 @@ pub fn agent(a: &AgentArgs, stop: &Arc<AtomicBool>) -> Result<ExitCode, Failure>
         return Err(Failure::Input(format!("--units-dir {}: not a directory", units_dir.display())));
     }
     let session = agent_session(&a.listen).map_err(Failure::Input)?;
+    // its units' iceoryx2 files live there for as long as it serves
+    let _root = crate::iox_root::hold()?;
     let work_dir =
         a.work_dir.clone().unwrap_or_else(|| std::env::temp_dir().join(format!("hev-agent-{}", std::process::id())));
     std::fs::create_dir_all(&work_dir).map_err(|e| Failure::Input(format!("creating {}: {e}", work_dir.display())))?;

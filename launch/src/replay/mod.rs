@@ -201,7 +201,9 @@ fn replay_in(
             )));
         }
     }
-    let root = crate::iox_root::get()?;
+    // held until the unit and its files are gone
+    let held = crate::iox_root::hold()?;
+    let root = held.path().to_path_buf();
     crate::cleanup::stale_runs(&root);
     let prefix = run_prefix();
     let params = ctx.params.get(o.unit.name()).cloned().unwrap_or_default();

@@ -194,7 +194,9 @@ fn run_file(spec: &RunSpec, prefix: &str, root: &Path, out_dir: &Path, binaries:
 }
 
 fn start(spec: &RunSpec, out: &Output, stop: &Arc<AtomicBool>, kind: Kind) -> Result<(), Failure> {
-    let root = crate::iox_root::get()?;
+    // held until the run's processes and files are gone
+    let held = crate::iox_root::hold()?;
+    let root = held.path().to_path_buf();
     cleanup::stale_runs(&root);
     let logs = out.dir.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;

@@ -151,10 +151,7 @@ pub fn figures(plan: &PlanRecord, t: &Table) -> Vec<Figure> {
                 x_range,
                 y_range,
                 series,
-                bands: Vec::new(),
-                heat: None,
-                bars: Vec::new(),
-                runs: Vec::new(),
+                ..Figure::default()
             });
         }
     }

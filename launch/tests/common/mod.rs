@@ -75,10 +75,15 @@ pub fn text(o: &Output) -> String {
 }
 
 /// A test's own directory, `<tmp>/launch-<tag>-<pid>-<name>`: made empty,
-/// and removed when the test is done with it (kept, and named, when the
-/// test fails, for a look at what it left).
+/// and removed when the test is done with it, failed or not; kept (and
+/// named) only when the test fails and `KEEP_SCRATCH=1` asks for a look.
 #[derive(Debug)]
 pub struct Scratch(PathBuf);
+
+/// Whether a scratch directory stays: its test failed and `KEEP_SCRATCH=1`.
+pub fn keeps_scratch(failed: bool, keep_scratch: Option<&str>) -> bool {
+    failed && keep_scratch == Some("1")
+}
 
 impl std::ops::Deref for Scratch {
     type Target = Path;
@@ -95,10 +100,14 @@ impl AsRef<Path> for Scratch {
 
 impl Drop for Scratch {
     fn drop(&mut self) {
-        if std::thread::panicking() {
-            eprintln!("kept {} (the test failed)", self.0.display());
-        } else {
-            let _ = std::fs::remove_dir_all(&self.0);
+        let failed = std::thread::panicking();
+        if keeps_scratch(failed, std::env::var("KEEP_SCRATCH").ok().as_deref()) {
+            eprintln!("kept {} (the test failed; KEEP_SCRATCH=1)", self.0.display());
+            return;
+        }
+        let _ = std::fs::remove_dir_all(&self.0);
+        if failed {
+            eprintln!("removed {} (KEEP_SCRATCH=1 keeps a failed test's scratch)", self.0.display());
         }
     }
 }

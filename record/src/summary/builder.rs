@@ -250,8 +250,39 @@ impl SummaryBuilder {
             ftp: None,
             calibration: std::mem::take(&mut self.calibration),
             xcp: None,
+            cycle_held_from_s: (sim_time_s > self.cycle.duration_s() + TICK_S / 2.0).then(|| self.cycle.duration_s()),
+            recomputed: None,
         }
     }
+}
+
+/// A summary from a record's rows alone, for a run cut short that wrote
+/// none: each row stands for the `raster_ms` ticks up to the next one (the
+/// fuel, the modes, the tracking so weighted), the engine starts and clutch
+/// events as the rows show them; no energy audit, processes or wall time.
+pub fn recompute(
+    rows: impl IntoIterator<Item = BusFrames>,
+    (raster_ms, planned_ticks, finished): (u64, u64, bool),
+    cycle: Cycle,
+    v: &Vehicle,
+    network: &str,
+) -> Option<Summary> {
+    let mut rows = rows.into_iter();
+    let first = rows.next()?;
+    let mut b = SummaryBuilder::new(cycle, &first.sensors);
+    let mut last = first;
+    for row in std::iter::once(first).chain(rows) {
+        for _ in 0..raster_ms.max(1) {
+            b.observe(&row);
+        }
+        last = row;
+    }
+    let run =
+        RunInfo { mode: "recomputed".into(), wait: String::new(), network: network.to_string(), processes: Vec::new() };
+    let mut s = b.finish(&last.sensors, &EnergyAudit::default(), v, &run, 0.0);
+    s.recomputed =
+        Some(super::Recomputed { raster_ms, planned_ticks, recorded_ticks: s.ticks, record_finished: finished });
+    Some(s)
 }
 
 /// The best brake efficiency on the engine's map.

@@ -66,7 +66,9 @@ fn every_figure_spans_its_data_and_names_the_run() {
         assert!(f.title.contains("seed-2013, udds, hvc_ecu 9.9"), "{}", f.title);
         // an x-y figure names its x axis; the bar chart names its bars
         assert!(!f.x_label.is_empty() || f.bars.iter().all(|b| !b.label.is_empty()), "{}", f.file);
-        assert!(f.y_label.contains('('), "{}: y label with a unit: {}", f.file, f.y_label);
+        // a y axis says its unit, or names its lanes
+        assert!(f.y_label.contains('(') || !f.y_lanes.is_empty(), "{}: y label with a unit: {}", f.file, f.y_label);
+        assert!(f.caption.len() > 100, "{}: a caption saying what to look for", f.file);
     }
     let by = |name: &str| figs.iter().find(|f| f.file == name).unwrap();
     let mph = 20.0 * MPS_TO_MPH;
@@ -96,19 +98,18 @@ fn every_figure_spans_its_data_and_names_the_run() {
     let h = m.heat.as_ref().unwrap();
     let eff: Vec<f64> = h.values.iter().flatten().cloned().filter(|v| v.is_finite()).collect();
     assert!(eff.iter().all(|v| *v > 0.0 && *v <= 100.0) && eff.iter().any(|v| *v > 85.0));
-    // the energy bars are the summary's, in MJ
+    // the energy bars are the summary's, in MJ, each in its named lane
     let en = by("11_energy");
-    let seg = |bar: &str, l: &str| {
-        en.bars.iter().find(|b| b.label == bar).unwrap().segments.iter().find(|s| s.0 == l).unwrap().1
-    };
-    assert_eq!(seg("sources", "fuel"), 2.5);
-    assert_eq!(seg("sources", "battery discharged"), 0.0);
-    assert_eq!(seg("where it went", "battery charged"), 0.1);
-    assert_eq!(seg("where it went", "engine"), 1.4);
-    // both bars stand as high as the sources
-    let height = |b: &Bar| b.segments.iter().map(|s| s.1).sum::<f64>();
-    assert!((height(&en.bars[0]) - 2.5).abs() < 1e-12 && (height(&en.bars[1]) - 2.5).abs() < 1e-12);
-    fits(en.y_range, 0.0, 2.5, "energy y");
+    let bar = |l: &str| en.bars.iter().find(|b| b.label == l).unwrap().segments[0].1;
+    assert_eq!(bar("source: fuel"), 2.5);
+    assert_eq!(bar("source: battery discharged"), 0.0);
+    assert_eq!(bar("stored: battery charged"), 0.1);
+    assert_eq!(bar("loss: engine (heat, friction)"), 1.4);
+    // what is not a loss is the rest: the sinks add up to the sources
+    let sinks: f64 = en.bars.iter().filter(|b| !b.label.starts_with("source")).map(|b| b.segments[0].1).sum();
+    assert!((sinks - 2.5).abs() < 1e-12, "{sinks}");
+    fits(en.x_range, 0.0, 2.5 * 1.25, "energy x");
+    assert_eq!(en.x_label, "energy (MJ)");
 }
 
 #[test]
@@ -132,4 +133,110 @@ fn thinning_keeps_every_extreme() {
     assert!(t.len() <= MAX_POINTS + 2);
     assert!(t.iter().any(|p| p.1 == 9.0) && t.iter().any(|p| p.1 == 0.0));
     assert!(t.windows(2).all(|w| w[0].0 < w[1].0));
+}
+
+#[test]
+fn the_speed_legend_gives_the_summarys_time_outside_the_band() {
+    let mut r = synthetic();
+    r.summary.trace_violation_ticks = 2373;
+    r.summary.trace_violation_s = 2.373;
+    let f = speed(&[&r]);
+    let out = f.series.iter().find(|s| s.label.starts_with("outside the band")).unwrap();
+    // the summary's count of 1 ms ticks, and the rows of the record shown
+    assert!(out.label.contains("2.373 s (2373 ticks;"), "{}", out.label);
+    assert!(out.label.contains(&format!("{} recorded rows shown", out.points.len())), "{}", out.label);
+}
+
+#[test]
+fn the_bsfc_map_ends_at_full_load_and_has_a_colour_bar() {
+    let r = synthetic();
+    let f = bsfc(&[&r]);
+    let e = &r.vehicle.spec.engine;
+    let h = f.heat.as_ref().unwrap();
+    let full = |rpm: f64| maps::interp(&e.full_load_speed_rpm, &e.full_load_torque_nm, rpm);
+    let dy = h.ys[1] - h.ys[0];
+    // fine: not the file's blocks
+    assert!(h.xs.len() > 100 && h.ys.len() > 100);
+    let mut top_row = 0;
+    for (j, row) in h.values.iter().enumerate() {
+        for (i, v) in row.iter().enumerate() {
+            let cell_top = h.ys[j] + 0.5 * dy;
+            if cell_top > full(h.xs[i]) + 1e-9 {
+                assert!(v.is_nan(), "a cell above full load at {} rpm, {} N*m", h.xs[i], h.ys[j]);
+            } else {
+                assert!(v.is_finite() && *v > 0.0);
+                top_row = top_row.max(j);
+            }
+        }
+    }
+    // and reaches it: within a row of the curve's peak
+    let peak = e.full_load_torque_nm.iter().cloned().fold(0.0, f64::max);
+    assert!(h.ys[top_row] + 1.5 * dy >= peak, "{} vs {peak}", h.ys[top_row]);
+    // a colour bar with round ticks inside its range; the legend beside the plot
+    assert!(h.ticks.len() >= 3 && h.ticks.iter().all(|t| *t >= h.range.0 && *t <= h.range.1), "{:?}", h.ticks);
+    assert!(h.label.contains("g/kWh"));
+    assert!(f.legend_outside);
+    let m = machine_map(&[&r], true);
+    assert!(m.legend_outside && m.heat.as_ref().unwrap().ticks.contains(&100.0));
+}
+
+#[test]
+fn modes_and_units_are_named_lanes_at_whole_numbers() {
+    let r = synthetic();
+    let f = modes(&[&r]);
+    let names: Vec<&str> = f.y_lanes.iter().map(|l| l.1.as_str()).collect();
+    assert_eq!(names, ["vehicle: hybrid", "vehicle: EV", "engine: power", "engine: idle", "engine: off"]);
+    assert!(f.y_lanes.iter().all(|l| l.0.fract() == 0.0 && l.0 > f.y_range.0 && l.0 < f.y_range.1));
+    // the synthetic engine is off for the first 501 rows, then in power
+    let lane = |name: &str| f.series.iter().find(|s| s.label == name).unwrap();
+    assert_eq!(lane("engine: off").points, [(0.0, 1.0), (5.01, 1.0)]);
+    let power = &lane("engine: power").points;
+    assert_eq!(power.len(), 2);
+    assert!((power[0].0 - 5.01).abs() < 1e-9 && (power[1].0 - 10.0).abs() < 1e-9 && power[0].1 == 3.0);
+    assert!(lane("engine: idle").points.is_empty());
+    assert!(f.series.iter().all(|s| s.kind == Kind::Spans));
+    // the real-time network figure: a lane per unit, named, at 1..5
+    let mut rt = synthetic();
+    rt.summary.mode = "realtime".into();
+    let n = network(&[&rt]).unwrap();
+    let units: Vec<(f64, &str)> = n.y_lanes.iter().map(|l| (l.0, l.1.as_str())).collect();
+    assert_eq!(units, [(1.0, "driver"), (2.0, "hvc_ecu"), (3.0, "engine_ecu"), (4.0, "mg1_ecu"), (5.0, "mg2_ecu")]);
+}
+
+#[test]
+fn a_title_names_every_build_that_ran() {
+    let r = synthetic();
+    let p = |unit: &str, build: &str| record::summary::ProcessInfo {
+        unit: unit.into(),
+        build: build.into(),
+        ..Default::default()
+    };
+    // a hot swap of the HVC, a swapped driver, stock units beside them
+    let processes = vec![
+        p("plant", "plant 0.1.0"),
+        p("driver", "driver 0.1.0 (alt-gain)"),
+        p("hvc_ecu", "hvc_ecu 0.1.0"),
+        p("mg1_ecu", "mg1_ecu 0.1.0"),
+        p("hvc_ecu", "hvc_ecu_ecms 0.1.0"),
+    ];
+    let s = record::Summary { processes, ..Default::default() };
+    let label = crate::data::label_of(&s, &r.vehicle, &r.cycle);
+    assert_eq!(label, "seed-2013, udds, hvc_ecu 0.1.0 then hvc_ecu_ecms 0.1.0, driver 0.1.0 (alt-gain)");
+    // in one process: the stock builds say so, and are not listed
+    let s = record::Summary {
+        processes: vec![p("hvc_ecu", "hvc_ecu 0.1.0 (in launch)"), p("mg2_ecu", "mg2_ecu 0.1.0 (in launch)")],
+        ..Default::default()
+    };
+    assert_eq!(crate::data::label_of(&s, &r.vehicle, &r.cycle), "seed-2013, udds, hvc_ecu 0.1.0 (in launch)");
+}
+
+#[test]
+fn a_run_without_an_audit_is_left_out_of_the_energy_figure_which_says_so() {
+    let a = synthetic();
+    let mut b = synthetic();
+    b.label = "cut short".into();
+    b.summary.recomputed = Some(record::summary::Recomputed { raster_ms: 10, ..Default::default() });
+    let f = energy(&[&a, &b]);
+    assert!(f.bars.iter().all(|bar| bar.segments.len() == 1));
+    assert!(f.caption.contains("Not shown: cut short"), "{}", f.caption);
 }

@@ -2,13 +2,17 @@
 
 use super::*;
 
+/// The plan of a sweep file with `body`, written to a directory of its own
+/// (removed after).
 fn plan(body: &str) -> Result<Plan, InputError> {
-    let dir = std::env::temp_dir().join(format!("plan-test-{}-{:x}", std::process::id(), body.len() * 7919));
+    static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let dir = std::env::temp_dir().join(format!("plan-test-{}-{n}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join(format!("s{}.toml", body.bytes().map(u64::from).sum::<u64>()));
     std::fs::write(&path, format!("network = \"udds.toml\"\n{body}")).unwrap();
     let p = Plan::load(&path);
-    let _ = std::fs::remove_file(&path);
+    let _ = std::fs::remove_dir_all(&dir);
     p
 }
 
