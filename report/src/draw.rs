@@ -127,14 +127,14 @@ pub fn draw<DB: DrawingBackend>(f: &Figure, root: &DrawingArea<DB, Shift>) -> Re
             ),
         }
         .map_err(e(&f.file))?;
-        // a lane chart's lanes are named on its axis: its legend is the runs' colours
-        if f.y_lanes.is_empty() || f.runs.len() > 1 && s.kind != Kind::Spans {
+        // a lane's spans are named on the axis: in the legend only to tell two runs apart
+        if !s.label.is_empty() && (s.kind != Kind::Spans || f.runs.len() > 1) {
             anno.label(&s.label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
         }
     }
     match side {
         Some(side) => draw_side(f, &side)?,
-        None if f.y_lanes.is_empty() || f.series.iter().any(|s| s.kind != Kind::Spans) => chart
+        None if f.bars.is_empty() && (f.series.iter().any(|s| s.kind != Kind::Spans) || f.runs.len() > 1) => chart
             .configure_series_labels()
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)

@@ -457,12 +457,22 @@ pub fn modes(runs: &[&RunData]) -> Figure {
             let lane = (n - k) as f64 + offset;
             let pts =
                 spans(&r.time_s, r.get(signal), *v).into_iter().flat_map(|(a, b)| [(a, lane), (b, lane)]).collect();
-            let colour = PALETTE[i][if signal.starts_with("hvc.vehicle") { 0 } else { 1 }];
-            f.series.push(Series { label: named(name, r, runs.len()), color: colour, kind: Kind::Spans, points: pts });
+            let vehicle = signal.starts_with("hvc.vehicle");
+            let colour = PALETTE[i][if vehicle { 0 } else { 1 }];
+            // two runs: the legend tells their colours apart, once per mode
+            let label = match (runs.len(), k) {
+                (1, _) => name.to_string(),
+                (_, 0) => named("vehicle mode", r, runs.len()),
+                (_, 2) => named("engine mode", r, runs.len()),
+                _ => String::new(),
+            };
+            f.series.push(Series { label, color: colour, kind: Kind::Spans, points: pts });
         }
     }
     f.x_range = (0.0, runs.iter().filter_map(|r| r.time_s.last()).fold(1.0, |a, b| a.max(*b)));
-    f.y_range = (0.4 - 0.22 * (runs.len() - 1) as f64, n as f64 + 0.6);
+    // room above the lanes for the legend of two runs
+    let top = if runs.len() > 1 { 1.5 } else { 0.6 };
+    f.y_range = (0.4 - 0.22 * (runs.len() - 1) as f64, n as f64 + top);
     f.caption(
         "Each lane is a state, filled where it holds: the vehicle in EV or hybrid mode, the engine off, idling or \
          delivering power. Look for the engine running only when the statechart's rules call for it (power demand, \
