@@ -115,20 +115,10 @@ fn modes(d: &Path, replay_of: &Path) -> Vec<Mode> {
         },
         Mode {
             name: "in-process",
-            args: strs(&[
-                "run",
-                "networks/udds.toml",
-                "--in-process",
-                "--duration",
-                "100000",
-                "--hold-end",
-                "--max-record-gb",
-                "10",
-                "-q",
-            ])
-            .into_iter()
-            .chain(["--out".into(), s(&out("in-process")).into()])
-            .collect(),
+            args: strs(&common::ENDLESS_IN_PROCESS)
+                .into_iter()
+                .chain(["--out".into(), s(&out("in-process")).into()])
+                .collect(),
             record: Some(out("in-process").join("record.mf4")),
             procs: 1,
         },

@@ -309,17 +309,7 @@ fn an_in_process_run_stops_on_sigint_and_sigterm_with_a_readable_record() {
     for sig in [nix::sys::signal::Signal::SIGINT, nix::sys::signal::Signal::SIGTERM] {
         let d = scratch(&format!("inprocess-{sig}"));
         let mut child = launch()
-            .args([
-                "run",
-                "networks/udds.toml",
-                "--in-process",
-                "--duration",
-                "100000",
-                "--hold-end",
-                "--max-record-gb",
-                "10",
-                "-q",
-            ])
+            .args(common::ENDLESS_IN_PROCESS)
             .args(["--out", d.to_str().unwrap()])
             .stderr(Stdio::piped())
             .spawn()

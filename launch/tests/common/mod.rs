@@ -64,6 +64,11 @@ pub fn leftovers(prefix: &str) -> Vec<PathBuf> {
     out
 }
 
+/// A run in this process that goes on until it is stopped: UDDS held at
+/// its end for a day of ticks (its record allowed to grow past the limit).
+pub const ENDLESS_IN_PROCESS: [&str; 9] =
+    ["run", "networks/udds.toml", "--in-process", "--duration", "100000", "--hold-end", "--max-record-gb", "10", "-q"];
+
 /// Runs this crate's `launch` in the workspace root.
 pub fn launch(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_launch")).current_dir(root()).args(args).output().unwrap()
