@@ -466,18 +466,22 @@ fn many_runs_at_once_and_killed_ones_leave_only_what_a_solo_run_gives() {
         assert!(MdfReader::read(&out.join("record.mf4")).unwrap().data == reference, "{}", out.display());
         prefixes.push(prefix_of(&out));
     }
-    // 50 in a row, each 2 s simulated; the launcher killed after 0 to 1.3 times a solo run's wall time
+    // 50 in a row, each 2 s simulated; the launcher killed after 0 to 2 times a solo run's wall
+    // time (the slowest of three: one quick solo run would leave too few to finish)
     let short = d.join("short-solo");
-    let t_solo = Instant::now();
-    let o = run(&["run", "networks/udds.toml", "--duration", "2", "-q", "--out", s(&short)]);
-    let t_solo = t_solo.elapsed();
-    assert!(o.status.success(), "{}", text(&o));
+    let mut t_solo = Duration::ZERO;
+    for _ in 0..3 {
+        let t0 = Instant::now();
+        let o = run(&["run", "networks/udds.toml", "--duration", "2", "-q", "--out", s(&short), "--force"]);
+        t_solo = t_solo.max(t0.elapsed());
+        assert!(o.status.success(), "{}", text(&o));
+    }
     let short_ref = MdfReader::read(&short.join("record.mf4")).unwrap().data;
     let mut lcg: u64 = 0x5eed;
     let (mut killed, mut finished) = (0, 0);
     for i in 0..50 {
         lcg = lcg.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        let kill_after = t_solo.mul_f64(1.3 * ((lcg >> 33) % 1000) as f64 / 1000.0);
+        let kill_after = t_solo.mul_f64(2.0 * ((lcg >> 33) % 1000) as f64 / 1000.0);
         let out = d.join(format!("run-{i}"));
         let mut c = common::Guard(
             launch()
