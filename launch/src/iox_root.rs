@@ -142,11 +142,17 @@ pub fn ensure(dir: &Path) -> Result<(), Failure> {
 mod tests {
     use super::*;
 
-    #[test]
-    fn the_last_holder_out_removes_the_root_unless_something_is_in_it() {
-        let base = std::env::temp_dir().join(format!("iox-root-held-{}", std::process::id()));
+    /// An empty directory of this test's own under the temporary directory.
+    fn base(tag: &str) -> PathBuf {
+        let base = std::env::temp_dir().join(format!("iox-root-{tag}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&base);
         std::fs::create_dir_all(&base).unwrap();
+        base
+    }
+
+    #[test]
+    fn the_last_holder_out_removes_the_root_unless_something_is_in_it() {
+        let base = base("held");
         let root = base.join("hev");
         let a = hold_at(root.clone()).unwrap();
         let b = hold_at(root.clone()).unwrap();
@@ -174,9 +180,7 @@ mod tests {
 
     #[test]
     fn a_root_is_made_0700_and_a_planted_one_is_refused() {
-        let base = std::env::temp_dir().join(format!("iox-root-test-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&base);
-        std::fs::create_dir_all(&base).unwrap();
+        let base = base("test");
         let fresh = base.join("fresh");
         ensure(&fresh).unwrap();
         assert_eq!(std::fs::metadata(&fresh).unwrap().mode() & 0o777, 0o700);

@@ -210,19 +210,21 @@ fn check_cycle_end(cycle: &Cycle, duration_s: f64, hold_end: bool) -> Result<(),
     Ok(())
 }
 
-/// The record's size: its rows times the bytes of a row (and of a CSV line).
-pub fn record_size_bytes(duration_s: f64, raster_ms: u64, csv: bool) -> f64 {
-    let rows = (duration_s * TICKS_PER_S as f64 / raster_ms.max(1) as f64).ceil() + 1.0;
-    let mdf_row: u32 = record::mdf_channels().iter().map(|c| c.kind.size() as u32).sum();
+/// The record's size for a run of `ticks`: its rows times the bytes of a
+/// row (and of a CSV line).
+pub fn record_size_bytes(ticks: u64, raster_ms: u64, csv: bool) -> f64 {
+    let rows = ticks.div_ceil(raster_ms.max(1)) + 1;
+    let channels = record::mdf_channels();
     // a CSV value is about 12 characters with its comma
-    let csv_row = if csv { 12 * record::mdf_channels().len() } else { 0 };
-    rows * (mdf_row as f64 + csv_row as f64)
+    let csv_row = if csv { 12 * channels.len() } else { 0 };
+    rows as f64 * (record::mdf::record_size_of(&channels) + csv_row) as f64
 }
 
 /// A record larger than the limit is refused before anything starts.
 fn check_record_size(duration_s: f64, raster_ms: u64, csv: bool, max_gb: Option<f64>) -> Result<(), Failure> {
     let limit_gb = max_gb.unwrap_or(DEFAULT_MAX_RECORD_GB);
-    let gb = record_size_bytes(duration_s, raster_ms, csv) / 1e9;
+    let ticks = (duration_s * TICKS_PER_S as f64).round() as u64;
+    let gb = record_size_bytes(ticks, raster_ms, csv) / 1e9;
     if gb > limit_gb {
         return Err(Failure::Input(format!(
             "the record would take about {gb:.1} GB ({duration_s} s, a row every {raster_ms} ms{}), above the limit of \
@@ -249,10 +251,7 @@ fn apply_faults(
     for (u, c) in units.iter() {
         c.fault.validate().map_err(|e| Failure::Input(format!("{}'s fault: {e}", u.name())))?;
     }
-    for (u, c) in units.iter() {
-        if realtime {
-            break;
-        }
+    for (u, c) in units.iter().filter(|_| !realtime) {
         if c.fault.drop_frac > 0.0 {
             return Err(Failure::Input(format!(
                 "{}: dropping frames needs a real-time run (mode = \"realtime\" or --realtime): in lockstep the plant waits for every frame",

@@ -97,7 +97,7 @@ fn a_record_over_the_limit_is_refused_before_anything_starts_and_the_estimate_is
     let o = launch_in(&d, &[&small[..], &["--max-record-gb", "0.07"]].concat());
     assert!(o.status.success(), "{}", text(&o));
     let written = std::fs::metadata(d.join("r/record.mf4")).unwrap().len() as f64;
-    let estimate = launch::spec::record_size_bytes(100.0, 1, false);
+    let estimate = launch::spec::record_size_bytes(100_000, 1, false);
     assert!((written / estimate - 1.0).abs() < 0.01, "written {written} B, estimated {estimate} B");
 }
 

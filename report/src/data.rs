@@ -135,8 +135,8 @@ pub fn label_of(summary: &record::Summary, vehicle: &Vehicle, cycle: &driver::Cy
         let b = builds(u);
         // the workspace's build says its unit's name and version, nothing more
         let stock = |build: &str| {
-            let rest = build.strip_prefix(u).and_then(|r| r.strip_prefix(' ')).unwrap_or("x y");
-            !rest.contains(' ') || rest.ends_with(" (in launch)")
+            let rest = build.strip_prefix(u).and_then(|r| r.strip_prefix(' '));
+            rest.is_some_and(|version| !version.trim_end_matches(" (in launch)").contains(' '))
         };
         if b.len() > 1 || b.iter().any(|x| !stock(x)) {
             parts.push(b.join(" then "));

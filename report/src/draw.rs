@@ -134,14 +134,9 @@ pub fn draw<DB: DrawingBackend>(f: &Figure, root: &DrawingArea<DB, Shift>) -> Re
     }
     match side {
         Some(side) => draw_side(f, &side)?,
-        None if f.bars.is_empty() && (f.series.iter().any(|s| s.kind != Kind::Spans) || f.runs.len() > 1) => chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 18))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(e(&f.file))?,
+        None if f.bars.is_empty() && (f.series.iter().any(|s| s.kind != Kind::Spans) || f.runs.len() > 1) => {
+            legend(f, &mut chart, 18, SeriesLabelPosition::UpperRight)?
+        }
         None => {}
     }
     root.present().map_err(e(&f.file))?;
@@ -215,14 +210,24 @@ fn draw_bars<'a, DB: DrawingBackend + 'a>(f: &Figure, chart: &mut ChartContext<'
         chart.draw_series(texts).map_err(e(&f.file))?;
     }
     if runs > 1 {
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 16))
-            .position(SeriesLabelPosition::LowerRight)
-            .draw()
-            .map_err(e(&f.file))?;
+        legend(f, chart, 16, SeriesLabelPosition::LowerRight)?;
     }
     Ok(())
+}
+
+/// The legend of the series labelled so far, boxed, over the plot at `at`.
+fn legend<'a, DB: DrawingBackend + 'a>(
+    f: &Figure,
+    chart: &mut ChartContext<'a, DB, Plane>,
+    font_px: u32,
+    at: SeriesLabelPosition,
+) -> Result<()> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", font_px))
+        .position(at)
+        .draw()
+        .map_err(e(&f.file))
 }

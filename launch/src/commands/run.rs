@@ -71,9 +71,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode, Failure> {
 
 /// A record of over a quarter gigabyte is said before it is written.
 fn say_record_size(spec: &RunSpec) {
-    let gb =
-        crate::spec::record_size_bytes(spec.ticks as f64 / bus::TICKS_PER_S as f64, spec.raster_ms, spec.record_csv)
-            / 1e9;
+    let gb = crate::spec::record_size_bytes(spec.ticks, spec.raster_ms, spec.record_csv) / 1e9;
     if spec.record && gb > 0.25 {
         eprintln!("launch: the record will take about {gb:.2} GB (a row every {} ms)", spec.raster_ms);
     }

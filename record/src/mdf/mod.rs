@@ -132,7 +132,8 @@ fn check_master(channels: &[Channel]) -> io::Result<()> {
     Ok(())
 }
 
-fn record_size_of(channels: &[Channel]) -> usize {
+/// The bytes of one record (row) of these channels.
+pub fn record_size_of(channels: &[Channel]) -> usize {
     channels.iter().map(|c| c.byte_offset as usize + c.kind.size()).max().unwrap_or(0)
 }
 
