@@ -7,17 +7,23 @@
 //! and publishes its frame of `k`; the plant applies the frames of `k` over `[k, k+1)` and publishes `Sensors(k + 1)`.
 
 mod announce;
+pub mod calibration;
 mod frames;
 mod hash;
 pub mod lockstep;
 mod params;
+mod per_unit;
+mod spread;
 mod units;
 
 pub use announce::{Announce, check_announcement, differing_frames, frames_that_differ, put_str};
+pub use calibration::{CalEvent, CalibrationError, check_calibration};
 pub use frames::*;
 pub use hash::{FRAME_HASHES, FRAME_NAMES, INTERFACE_HASH, frame_hash, layout_hash};
 pub use lockstep::ALL_LIVE;
-pub use params::{ParamSpec, check_calibration, in_range, name_hash, param_index, range_text};
+pub use params::{ParamSpec, in_range, name_hash, param_index, range_text};
+pub use per_unit::PerUnit;
+pub use spread::Spread;
 pub use units::unit_of;
 
 /// The fixed step of the network: 1 ms.
@@ -161,9 +167,9 @@ pub trait Controller {
         None
     }
     /// Sets `params()[index]` from the next step on (the caller has checked
-    /// the range with [`check_calibration`]); `Err` if the unit cannot.
-    fn calibrate(&mut self, index: usize, _value: f64) -> Result<(), String> {
-        Err(format!("{} has no calibratable parameter {index}", Self::UNIT.name()))
+    /// the range with [`check_calibration`]); an error if the unit cannot.
+    fn calibrate(&mut self, index: usize, _value: f64) -> Result<(), CalibrationError> {
+        Err(CalibrationError::NotSettable { unit: Self::UNIT.name(), index })
     }
 }
 
@@ -178,7 +184,7 @@ pub trait PlantSide {
     fn bus_frame(&mut self, row: &mut BusFrames) {
         row.sensors = self.sensors();
     }
-    /// Real time: puts the lost units' frames (frame order) in their safe state before they are recorded and applied
+    /// Real time: puts the lost units' frames in their safe state before they are recorded and applied
     /// (default: held as they are).
-    fn safe_state(&self, _row: &mut BusFrames, _lost: [bool; 5]) {}
+    fn safe_state(&self, _row: &mut BusFrames, _lost: &PerUnit<bool>) {}
 }

@@ -4,7 +4,7 @@
 
 use std::fmt;
 
-use crate::{Announce, BusFrames, UnitId, check_announcement};
+use crate::{Announce, BusFrames, PerUnit, Spread, UnitId, check_announcement};
 
 /// Why a unit is refused or a run cannot go on.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -26,14 +26,14 @@ impl fmt::Display for Breach {
 
 impl std::error::Error for Breach {}
 
-/// Which controllers (frame order) are live processes of a run.
-pub type Live = [bool; 5];
+/// Which controllers are live processes of a run.
+pub type Live = PerUnit<bool>;
 
 /// Every controller is a live process.
-pub const ALL_LIVE: Live = [true; 5];
+pub const ALL_LIVE: Live = PerUnit::new([true; 5]);
 
 fn is_live(live: &Live, u: UnitId) -> bool {
-    u != UnitId::Plant && live[u.index() - 1]
+    u != UnitId::Plant && live[u]
 }
 
 /// A controller's check of the bus frame it got for tick `k` (`n` of them since the last): in lockstep exactly one,
@@ -70,8 +70,9 @@ pub fn accept_frame(name: &str, tick: u64, k: u64, already: bool, realtime: bool
 
 /// Whether the frames of a tick are complete: every controller's is in or waived, and every lost one that may rejoin is
 /// in, unless the tick's deadline has passed.
-pub fn complete(got: [bool; 5], waived: [bool; 5], rejoinable: [bool; 5], past_deadline: bool) -> bool {
-    (0..5).all(|i| got[i] || waived[i]) && ((0..5).all(|i| got[i] || !rejoinable[i]) || past_deadline)
+pub fn complete(got: &PerUnit<bool>, waived: &PerUnit<bool>, rejoinable: &PerUnit<bool>, past_deadline: bool) -> bool {
+    let all = |f: &dyn Fn(UnitId) -> bool| UnitId::CONTROLLERS.into_iter().all(f);
+    all(&|u| got[u] || waived[u]) && (all(&|u| got[u] || !rejoinable[u]) || past_deadline)
 }
 
 /// The plant's roll call before tick 0: every live unit announces itself ready, with this network's interface, once per
@@ -79,12 +80,12 @@ pub fn complete(got: [bool; 5], waived: [bool; 5], rejoinable: [bool; 5], past_d
 #[derive(Debug, Clone)]
 pub struct RollCall {
     live: Live,
-    heard: [Option<Announce>; 6],
+    heard: PerUnit<Option<Announce>>,
 }
 
 impl RollCall {
     pub fn new(live: Live) -> RollCall {
-        RollCall { live, heard: [None; 6] }
+        RollCall { live, heard: PerUnit::default() }
     }
 
     /// Takes an announcement; `Err` refuses the run.
@@ -103,11 +104,11 @@ impl RollCall {
             );
             return Err(Breach::Refused(m));
         }
-        if let Some(prev) = self.heard[unit.index()].filter(|p| p.pid != pid) {
+        if let Some(prev) = self.heard[unit].filter(|p| p.pid != pid) {
             let (p, pbin) = (prev.pid, prev.binary());
             return Err(Breach::Refused(format!("two processes claim {name}: pid {p} ({pbin}) and pid {pid} ({bin})")));
         }
-        self.heard[unit.index()] = Some(*a);
+        self.heard[unit] = Some(*a);
         Ok(())
     }
 
@@ -115,14 +116,14 @@ impl RollCall {
     pub fn missing(&self) -> Vec<&'static str> {
         UnitId::CONTROLLERS
             .iter()
-            .filter(|u| is_live(&self.live, **u) && self.heard[u.index()].is_none_or(|a| a.state != Announce::READY))
+            .filter(|u| is_live(&self.live, **u) && self.heard[**u].is_none_or(|a| a.state != Announce::READY))
             .map(|u| u.name())
             .collect()
     }
 
     /// The announcements heard, in unit order.
     pub fn announcements(&self) -> Vec<Announce> {
-        self.heard.iter().flatten().copied().collect()
+        self.heard.values().flatten().copied().collect()
     }
 }
 
@@ -167,140 +168,19 @@ impl fmt::Display for NetEvent {
     }
 }
 
-/// The distribution of a run's durations (ns), kept in a fixed number of
-/// log-linear buckets (256 per octave: within 0.4 %), so that a run of any
-/// length holds it in the same memory (about 117 KiB); the maximum and the
-/// latest value exactly.
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
-pub struct Spread {
-    counts: Vec<u64>,
-    n: u64,
-    max: u64,
-    last: u64,
-}
-
-const SUB_BITS: u32 = 8;
-const SUB: u64 = 1 << SUB_BITS;
-
-impl Spread {
-    fn bucket(v: u64) -> usize {
-        if v < SUB {
-            return v as usize;
-        }
-        let e = 63 - v.leading_zeros();
-        let sub = (v >> (e - SUB_BITS)) & (SUB - 1);
-        (SUB + (e - SUB_BITS) as u64 * SUB + sub) as usize
-    }
-
-    /// The largest value of bucket `i`.
-    fn upper(i: usize) -> u64 {
-        let i = i as u64;
-        if i < SUB {
-            return i;
-        }
-        let (e, sub) = ((i - SUB) / SUB + SUB_BITS as u64, (i - SUB) % SUB);
-        let edge = ((SUB + sub + 1) as u128) << (e - SUB_BITS as u64);
-        u64::try_from(edge - 1).unwrap_or(u64::MAX)
-    }
-
-    pub fn record(&mut self, v: u64) {
-        if self.counts.is_empty() {
-            self.counts = vec![0; Spread::bucket(u64::MAX) + 1];
-        }
-        self.counts[Spread::bucket(v)] += 1;
-        self.n += 1;
-        self.max = self.max.max(v);
-        self.last = v;
-    }
-
-    /// How many values.
-    pub fn len(&self) -> u64 {
-        self.n
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.n == 0
-    }
-
-    /// The latest value (0 before any).
-    pub fn last(&self) -> Option<u64> {
-        (self.n > 0).then_some(self.last)
-    }
-
-    /// The exact maximum (0 for none).
-    pub fn max(&self) -> u64 {
-        self.max
-    }
-
-    /// `n` more values `v`.
-    pub fn record_n(&mut self, v: u64, n: u64) {
-        if n == 0 {
-            return;
-        }
-        self.record(v);
-        self.counts[Spread::bucket(v)] += n - 1;
-        self.n += n - 1;
-    }
-
-    /// Adds every value of `other` (exactly: the same buckets).
-    pub fn merge(&mut self, other: &Spread) {
-        if other.n == 0 {
-            return;
-        }
-        if self.counts.is_empty() {
-            self.counts = vec![0; other.counts.len()];
-        }
-        self.counts.iter_mut().zip(&other.counts).for_each(|(a, b)| *a += b);
-        (self.n, self.max, self.last) = (self.n + other.n, self.max.max(other.max), other.last);
-    }
-
-    /// Every bucket that holds a value: (its upper edge, never above the
-    /// maximum; its count), in order.
-    pub fn buckets(&self) -> impl Iterator<Item = (u64, u64)> + '_ {
-        let max = self.max;
-        self.counts.iter().enumerate().filter(|(_, c)| **c > 0).map(move |(i, c)| (Spread::upper(i).min(max), *c))
-    }
-
-    /// The share of values above `v` (0 for none).
-    pub fn share_above(&self, v: u64) -> f64 {
-        if self.n == 0 {
-            return 0.0;
-        }
-        let at_most: u64 = self.counts.iter().take(Spread::bucket(v) + 1).sum();
-        (self.n - at_most) as f64 / self.n as f64
-    }
-
-    /// The `q` quantile (0..1): its bucket's upper edge, never above the
-    /// maximum; 0 for no values.
-    pub fn quantile(&self, q: f64) -> u64 {
-        if self.n == 0 {
-            return 0;
-        }
-        let rank = ((q.clamp(0.0, 1.0) * self.n as f64).ceil() as u64).max(1);
-        let mut seen = 0;
-        for (i, c) in self.counts.iter().enumerate() {
-            seen += c;
-            if seen >= rank {
-                return Spread::upper(i).min(self.max);
-            }
-        }
-        self.max
-    }
-}
-
-/// A real-time run's account, per controller (frame order): misses (ticks its frame was held) and their longest run,
-/// ticks lost, its frames' response after the bus frame; each tick's lateness; the events.
+/// A real-time run's account, per controller: misses (ticks its frame was held) and their longest run, ticks lost, its
+/// frames' response after the bus frame; each tick's lateness; the events.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RealtimeStats {
     pub ticks: u64,
-    pub misses: [u64; 5],
-    pub longest_miss_run: [u64; 5],
+    pub misses: PerUnit<u64>,
+    pub longest_miss_run: PerUnit<u64>,
     /// Ticks on which at least one controller (not lost) missed.
     pub ticks_with_a_miss: u64,
     /// Ticks each unit was lost (the plant applied its safe state).
-    pub lost_ticks: [u64; 5],
+    pub lost_ticks: PerUnit<u64>,
     /// Per unit, per answered tick: its frame's arrival after the bus frame (ns).
-    pub response_ns: [Spread; 5],
+    pub response_ns: PerUnit<Spread>,
     /// Per tick: how late the plant woke at its deadline (ns).
     pub lateness_ns: Spread,
     /// Wall time from tick 0's deadline to the end of the last tick's period.
@@ -314,7 +194,7 @@ pub struct TickEnd {
     /// Controllers whose frame was held (bit i: frame order).
     pub held_bits: u32,
     /// Controllers lost now: the plant applies their safe state.
-    pub lost: [bool; 5],
+    pub lost: PerUnit<bool>,
     /// Ticks in a row on which no unit that is not lost answered.
     pub silent_ticks: u64,
 }
@@ -327,13 +207,13 @@ pub struct TickEnd {
 pub struct Liveness {
     live: Live,
     lost_after: u64,
-    miss_run: [u64; 5],
-    own_miss_run: [u64; 5],
+    miss_run: PerUnit<u64>,
+    own_miss_run: PerUnit<u64>,
     silent_run: u64,
     /// The tick each lost unit was lost at.
-    lost: [Option<u64>; 5],
+    lost: PerUnit<Option<u64>>,
     /// Per unit: the hand-over last reported (pid, tick).
-    handed: [(u32, u64); 6],
+    handed: PerUnit<(u32, u64)>,
     heard: Vec<Announce>,
     later: Vec<Announce>,
     pub stats: RealtimeStats,
@@ -346,13 +226,13 @@ impl Liveness {
     }
 
     /// Frames not waited for: controllers not live, and lost ones.
-    pub fn waived(&self) -> [bool; 5] {
-        std::array::from_fn(|i| !self.live[i] || self.lost[i].is_some())
+    pub fn waived(&self) -> PerUnit<bool> {
+        PerUnit::from_fn(|u| !self.live[u] || self.lost[u].is_some())
     }
 
     /// Lost controllers whose frames are still taken (and waited for until the deadline).
-    pub fn rejoinable(&self) -> [bool; 5] {
-        std::array::from_fn(|i| self.live[i] && self.lost[i].is_some())
+    pub fn rejoinable(&self) -> PerUnit<bool> {
+        PerUnit::from_fn(|u| self.live[u] && self.lost[u].is_some())
     }
 
     fn event(&mut self, tick: u64, unit: UnitId, kind: NetEventKind, detail: String) {
@@ -383,9 +263,8 @@ impl Liveness {
     /// On tick `k`, the roster hands unit `u` from process `prev` to `pid` from tick `since`: an event once that tick
     /// is reached.
     pub fn hand_over(&mut self, u: UnitId, prev: u32, pid: u32, since: u64, k: u64) {
-        let i = u.index();
-        if prev != 0 && pid != 0 && k >= since && self.handed[i] != (pid, since) {
-            self.handed[i] = (pid, since);
+        if prev != 0 && pid != 0 && k >= since && self.handed[u] != (pid, since) {
+            self.handed[u] = (pid, since);
             let detail = format!("from pid {prev} to pid {pid} from tick {since}");
             self.event(since, u, NetEventKind::HandedOver, detail);
         }
@@ -397,65 +276,64 @@ impl Liveness {
         let Some(u) = UnitId::ALL.get(unit as usize).copied().filter(|u| is_live(&self.live, *u)) else {
             return;
         };
-        let i = u.index() - 1;
         let current = self.later.iter().rev().chain(self.heard.iter()).find(|a| a.unit_id() == Some(u));
-        if self.lost[i].is_some() || current.is_some_and(|a| a.pid != pid) {
+        if self.lost[u].is_some() || current.is_some_and(|a| a.pid != pid) {
             return;
         }
         self.event(k, u, NetEventKind::Lost, format!("its process (pid {pid}) {how}"));
-        self.lost[i] = Some(k);
+        self.lost[u] = Some(k);
     }
 
     /// The end of tick `k`'s wait: which frames are in (`got`), when they came after the bus frame (`arrived_ns`), and
     /// whether the plant sent the bus frame on time.
-    pub fn end_tick(&mut self, k: u64, got: [bool; 5], arrived_ns: [u32; 5], on_time: bool) -> TickEnd {
+    pub fn end_tick(&mut self, k: u64, got: &PerUnit<bool>, arrived_ns: &PerUnit<u32>, on_time: bool) -> TickEnd {
         self.stats.ticks += 1;
         let lost_before = self.lost;
         let live = self.live;
-        let answered = |i: usize| {
-            let others = (0..5).filter(|&j| j != i && live[j] && lost_before[j].is_none());
-            let (n, yes) = others.fold((0, 0), |(n, y), j| (n + 1, y + got[j] as u32));
+        let answered = |u: UnitId| {
+            let others = UnitId::CONTROLLERS.into_iter().filter(|&o| o != u && live[o] && lost_before[o].is_none());
+            let (n, yes) = others.fold((0, 0), |(n, y), o| (n + 1, y + got[o] as u32));
             on_time && n > 0 && 2 * yes > n
         };
         let mut any_miss = false;
-        let mut held_bits = 0u32;
-        for (i, u) in UnitId::CONTROLLERS.into_iter().enumerate().filter(|(i, _)| live[*i]) {
-            if got[i] {
-                if let Some(at) = self.lost[i].take() {
+        let mut held = PerUnit::<bool>::default();
+        for u in UnitId::CONTROLLERS.into_iter().filter(|&u| live[u]) {
+            if got[u] {
+                if let Some(at) = self.lost[u].take() {
                     let detail = format!("its frames are back after {} ticks lost", k - at);
                     self.event(k, u, NetEventKind::Rejoined, detail);
                 }
-                self.miss_run[i] = 0;
-                self.own_miss_run[i] = 0;
-                self.stats.response_ns[i].record(arrived_ns[i] as u64);
+                self.miss_run[u] = 0;
+                self.own_miss_run[u] = 0;
+                self.stats.response_ns[u].record(arrived_ns[u] as u64);
                 continue;
             }
-            held_bits |= 1 << i;
-            if self.lost[i].is_some() {
-                self.stats.lost_ticks[i] += 1;
+            held[u] = true;
+            if self.lost[u].is_some() {
+                self.stats.lost_ticks[u] += 1;
                 continue;
             }
             any_miss = true;
-            self.stats.misses[i] += 1;
-            self.miss_run[i] += 1;
-            self.stats.longest_miss_run[i] = self.stats.longest_miss_run[i].max(self.miss_run[i]);
-            if answered(i) {
-                self.own_miss_run[i] += 1;
+            self.stats.misses[u] += 1;
+            self.miss_run[u] += 1;
+            self.stats.longest_miss_run[u] = self.stats.longest_miss_run[u].max(self.miss_run[u]);
+            if answered(u) {
+                self.own_miss_run[u] += 1;
             }
-            if self.own_miss_run[i] >= self.lost_after {
-                let n = self.own_miss_run[i];
+            if self.own_miss_run[u] >= self.lost_after {
+                let n = self.own_miss_run[u];
                 let detail =
                     format!("{n} consecutive deadlines missed while the plant was on time and most others answered");
                 self.event(k, u, NetEventKind::Lost, detail);
-                self.lost[i] = Some(k);
-                self.stats.lost_ticks[i] += 1;
+                self.lost[u] = Some(k);
+                self.stats.lost_ticks[u] += 1;
             }
         }
         self.stats.ticks_with_a_miss += any_miss as u64;
-        let alive = (0..5).any(|i| live[i] && self.lost[i].is_none());
-        let silent = (0..5).all(|i| !live[i] || self.lost[i].is_some() || !got[i]);
+        let alive = UnitId::CONTROLLERS.into_iter().any(|u| live[u] && self.lost[u].is_none());
+        let silent = UnitId::CONTROLLERS.into_iter().all(|u| !live[u] || self.lost[u].is_some() || !got[u]);
         self.silent_run = if alive && silent { self.silent_run + 1 } else { 0 };
-        TickEnd { held_bits, lost: std::array::from_fn(|i| self.lost[i].is_some()), silent_ticks: self.silent_run }
+        TickEnd { held_bits: held.bits(), lost: self.lost.map(|_, l| l.is_some()), silent_ticks: self.silent_run }
     }
 
     /// The account, and the processes that announced themselves during the run.

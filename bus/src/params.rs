@@ -69,30 +69,6 @@ pub fn param_index(params: &[ParamSpec], name: &str) -> Option<usize> {
     params.iter().position(|p| p.name == name)
 }
 
-/// Checks a calibration of `params[index]` (named by `name_hash`) to
-/// `value`: `Err` says what is wrong (unknown index, another name, out of range).
-pub fn check_calibration<'a>(
-    unit: &str,
-    params: &'a [ParamSpec],
-    index: usize,
-    name_hash: u64,
-    value: f64,
-) -> Result<&'a ParamSpec, String> {
-    let Some(p) = params.get(index) else {
-        return Err(format!("{unit} has {} calibratable parameters, not one numbered {index}", params.len()));
-    };
-    if p.name_hash() != name_hash {
-        return Err(format!(
-            "{unit}'s parameter {index} is {}, not the one the calibration names (another build?)",
-            p.name
-        ));
-    }
-    if !p.allows(value) {
-        return Err(format!("{unit}.{} = {value}: allowed {}", p.name, p.range()));
-    }
-    Ok(p)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -110,9 +86,5 @@ mod tests {
         assert_ne!(P[0].name_hash(), P[1].name_hash());
         assert_eq!(param_index(P, "share_frac"), Some(1));
         assert_eq!(P[0].unit(), "1/s");
-        assert!(check_calibration("u", P, 1, P[1].name_hash(), 0.5).is_ok());
-        assert!(check_calibration("u", P, 2, P[1].name_hash(), 0.5).unwrap_err().contains("numbered 2"));
-        assert!(check_calibration("u", P, 0, P[1].name_hash(), 0.5).unwrap_err().contains("another build"));
-        assert!(check_calibration("u", P, 1, P[1].name_hash(), 2.0).unwrap_err().contains("allowed 0 to 1"));
     }
 }

@@ -1,6 +1,9 @@
-//! The contract names no transport, in its dependency graph or in the
-//! controllers' and the physics' sources: a controller or the plant's
-//! physics is bound to the transport only by its unit's thin `main`.
+//! Cargo enforces the contract's invariants: the contract, the controllers,
+//! the physics and the in-process engine depend on no transport (no
+//! iceoryx2 beyond its marker-trait crate, no nix, no libc) and on none of
+//! the heavy crates of the tools around them (zenoh, a2lfile, ratatui,
+//! parquet, plotters). A controller or the plant is bound to the transport
+//! only by its unit binary, in `units`, where the transport is a dependency.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -19,7 +22,7 @@ fn tree(package: &str) -> Vec<String> {
         .args(["tree", "-p", package, "-e", "normal,build", "--prefix", "none", "--locked", "--offline"])
         .output()
         .unwrap();
-    assert!(o.status.success(), "cargo tree: {}", String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "cargo tree -p {package}: {}", String::from_utf8_lossy(&o.stderr));
     let mut names: Vec<String> = String::from_utf8_lossy(&o.stdout)
         .lines()
         .filter_map(|l| l.split_whitespace().next().map(str::to_string))
@@ -29,45 +32,52 @@ fn tree(package: &str) -> Vec<String> {
     names
 }
 
+/// The libraries a controller or the physics may use, and those built of them.
+const PURE: [&str; 12] = [
+    "bus",
+    "input",
+    "blocks",
+    "vehicle",
+    "plant",
+    "driver",
+    "hvc_ecu",
+    "engine_ecu",
+    "mg1_ecu",
+    "mg2_ecu",
+    "record",
+    "inprocess",
+];
+
+/// What none of them may depend on.
+const FORBIDDEN: [&str; 11] =
+    ["transport", "iceoryx2", "nix", "libc", "zenoh", "a2lfile", "ratatui", "parquet", "plotters", "tokio", "units"];
+
 #[test]
-fn the_contract_depends_on_no_transport() {
+fn no_controller_or_physics_library_depends_on_a_transport_or_a_tools_crate() {
+    let mut wrong = Vec::new();
+    for p in PURE {
+        let names = tree(p);
+        assert!(names.iter().any(|n| n == p), "cargo tree -p {p} lists {names:?}");
+        for f in FORBIDDEN.iter().filter(|f| names.iter().any(|n| n == *f)) {
+            wrong.push(format!("{p} depends on {f}"));
+        }
+    }
+    assert!(wrong.is_empty(), "{}", wrong.join("\n"));
+}
+
+#[test]
+fn the_contract_depends_on_iceoryx2s_marker_trait_crate_alone_of_the_transport() {
     let names = tree("bus");
-    // iceoryx2's marker-trait crate (no dependencies of its own) and nothing else
-    assert_eq!(names, ["bus", "iceoryx2-bb-elementary-traits"], "bus depends on {names:?}");
-    for forbidden in ["iceoryx2", "transport", "nix", "libc", "toml", "serde"] {
-        assert!(!names.iter().any(|n| n == forbidden), "bus depends on {forbidden}");
-    }
-}
-
-/// Every `.rs` file under `dir`, but a unit's binary (`main.rs`, `bin/`).
-fn library_sources(dir: &Path, out: &mut Vec<PathBuf>) {
-    for e in std::fs::read_dir(dir).unwrap().filter_map(|e| e.ok()) {
-        let p = e.path();
-        let name = e.file_name().to_string_lossy().into_owned();
-        if p.is_dir() && name != "bin" {
-            library_sources(&p, out);
-        } else if name.ends_with(".rs") && name != "main.rs" {
-            out.push(p);
-        }
-    }
+    assert!(names.iter().any(|n| n == "iceoryx2-bb-elementary-traits"), "{names:?}");
+    let iox: Vec<&String> = names.iter().filter(|n| n.starts_with("iceoryx2")).collect();
+    assert_eq!(iox, ["iceoryx2-bb-elementary-traits"], "bus depends on {names:?}");
 }
 
 #[test]
-fn controllers_and_physics_never_name_the_transport() {
-    let mut files = Vec::new();
-    for lib in ["driver", "hvc_ecu", "engine_ecu", "mg1_ecu", "mg2_ecu", "plant", "blocks", "vehicle", "bus"] {
-        library_sources(&root().join(lib).join("src"), &mut files);
+fn the_check_sees_a_transport_where_there_is_one() {
+    // the test is only as good as the tree it reads: the unit binaries do depend on the transport
+    let names = tree("units");
+    for want in ["transport", "iceoryx2", "nix", "libc"] {
+        assert!(names.iter().any(|n| n == want), "units should depend on {want}: {names:?}");
     }
-    assert!(files.len() > 20, "{files:?}");
-    let mut named = Vec::new();
-    for f in &files {
-        let text = std::fs::read_to_string(f).unwrap();
-        for (i, line) in text.lines().enumerate() {
-            let code = line.split("//").next().unwrap_or("");
-            if ["transport::", "iceoryx2::", "nix::", "libc::"].iter().any(|t| code.contains(t)) {
-                named.push(format!("{}:{}: {}", f.display(), i + 1, line.trim()));
-            }
-        }
-    }
-    assert!(named.is_empty(), "library code that names the transport:\n{}", named.join("\n"));
 }

@@ -5,7 +5,9 @@
 #![allow(clippy::unwrap_used)]
 
 use bus::lockstep::*;
-use bus::{Announce, BusFrames, INTERFACE_HASH, UnitId};
+use bus::{Announce, BusFrames, INTERFACE_HASH, PerUnit, UnitId};
+
+const MG2: UnitId = UnitId::Mg2Ecu;
 
 fn bus_frame(k: u64) -> BusFrames {
     let mut f = BusFrames::default();
@@ -41,14 +43,14 @@ fn the_plant_takes_each_frame_of_the_tick_once() {
 
 #[test]
 fn a_tick_is_complete_with_every_frame_not_waived() {
-    let none = [false; 5];
-    assert!(complete([true; 5], none, none, false));
-    assert!(!complete([true, true, true, true, false], none, none, false));
-    let mg2_waived = [false, false, false, false, true];
-    assert!(complete([true, true, true, true, false], mg2_waived, none, false));
+    let none = &NONE_IN;
+    assert!(complete(&ALL_IN, none, none, false));
+    assert!(!complete(&MG2_OUT, none, none, false));
+    let mg2_waived = &MG2_LOST;
+    assert!(complete(&MG2_OUT, mg2_waived, none, false));
     // a lost unit that may rejoin is waited for until the deadline
-    assert!(!complete([true, true, true, true, false], mg2_waived, mg2_waived, false));
-    assert!(complete([true, true, true, true, false], mg2_waived, mg2_waived, true));
+    assert!(!complete(&MG2_OUT, mg2_waived, mg2_waived, false));
+    assert!(complete(&MG2_OUT, mg2_waived, mg2_waived, true));
 }
 
 fn ready(unit: UnitId, pid: u32) -> Announce {
@@ -79,7 +81,7 @@ fn the_roll_call_waits_for_every_live_unit_ready_and_refuses_the_wrong_ones() {
     assert!(why.contains(&format!("{INTERFACE_HASH:016x}")) && why.contains("mg2_ecu"), "{why}");
     assert!(roll.hear(&ready(UnitId::Plant, 9)).unwrap_err().to_string().contains("second plant"));
     assert!(roll.hear(&ready(UnitId::HvcEcu, 999)).unwrap_err().to_string().contains("two processes claim hvc_ecu"));
-    let mut only_hvc = RollCall::new([false, true, false, false, false]);
+    let mut only_hvc = RollCall::new(PerUnit::new([false, true, false, false, false]));
     assert!(only_hvc.hear(&ready(UnitId::Mg1Ecu, 5)).unwrap_err().to_string().contains("expects only hvc_ecu"));
     assert_eq!(only_hvc.missing(), vec!["hvc_ecu"]);
 }
@@ -89,32 +91,39 @@ fn liveness(lost_after: u64) -> Liveness {
     Liveness::new(ALL_LIVE, lost_after, heard)
 }
 
-const ALL_IN: [bool; 5] = [true; 5];
-const MG2_OUT: [bool; 5] = [true, true, true, true, false];
+const ALL_IN: PerUnit<bool> = PerUnit::new([true; 5]);
+const MG2_OUT: PerUnit<bool> = PerUnit::new([true, true, true, true, false]);
+const NONE_IN: PerUnit<bool> = PerUnit::new([false; 5]);
+const AT_7: PerUnit<u32> = PerUnit::new([7; 5]);
+const AT_0: PerUnit<u32> = PerUnit::new([0; 5]);
+const MG2_LOST: PerUnit<bool> = PerUnit::new([false, false, false, false, true]);
 
 #[test]
 fn a_unit_missing_its_own_deadlines_is_lost_and_rejoins_when_its_frames_are_back() {
     let mut l = liveness(3);
-    let e = l.end_tick(0, ALL_IN, [7; 5], true);
-    assert_eq!((e.held_bits, e.lost), (0, [false; 5]));
+    let e = l.end_tick(0, &ALL_IN, &AT_7, true);
+    assert_eq!((e.held_bits, e.lost), (0, NONE_IN));
     for k in 1..3 {
-        let e = l.end_tick(k, MG2_OUT, [7; 5], true);
-        assert_eq!((e.held_bits, e.lost), (1 << 4, [false; 5]), "tick {k}");
+        let e = l.end_tick(k, &MG2_OUT, &AT_7, true);
+        assert_eq!((e.held_bits, e.lost), (1 << 4, NONE_IN), "tick {k}");
     }
-    let e = l.end_tick(3, MG2_OUT, [7; 5], true);
-    assert_eq!(e.lost, [false, false, false, false, true]);
-    assert_eq!(l.waived(), [false, false, false, false, true]);
-    assert_eq!(l.rejoinable(), [false, false, false, false, true]);
-    l.end_tick(4, MG2_OUT, [7; 5], true);
-    let e = l.end_tick(5, ALL_IN, [7; 5], true);
-    assert_eq!((e.held_bits, e.lost), (0, [false; 5]));
+    let e = l.end_tick(3, &MG2_OUT, &AT_7, true);
+    assert_eq!(e.lost, MG2_LOST);
+    assert_eq!(l.waived(), MG2_LOST);
+    assert_eq!(l.rejoinable(), MG2_LOST);
+    l.end_tick(4, &MG2_OUT, &AT_7, true);
+    let e = l.end_tick(5, &ALL_IN, &AT_7, true);
+    assert_eq!((e.held_bits, e.lost), (0, NONE_IN));
     let s = &l.stats;
-    assert_eq!((s.misses[4], s.longest_miss_run[4], s.lost_ticks[4], s.ticks_with_a_miss, s.ticks), (3, 3, 2, 3, 6));
+    assert_eq!(
+        (s.misses[MG2], s.longest_miss_run[MG2], s.lost_ticks[MG2], s.ticks_with_a_miss, s.ticks),
+        (3, 3, 2, 3, 6)
+    );
     let kinds: Vec<(u64, NetEventKind)> = s.events.iter().map(|e| (e.tick, e.kind)).collect();
     assert_eq!(kinds, vec![(3, NetEventKind::Lost), (5, NetEventKind::Rejoined)]);
     assert!(s.events[0].to_string().starts_with("mg2_ecu lost at tick 3: 3 consecutive"), "{}", s.events[0]);
-    assert_eq!(s.response_ns[4].len(), 2, "answered on ticks 0 and 5");
-    assert_eq!((s.response_ns[4].max(), s.response_ns[4].quantile(0.5)), (7, 7));
+    assert_eq!(s.response_ns[MG2].len(), 2, "answered on ticks 0 and 5");
+    assert_eq!((s.response_ns[MG2].max(), s.response_ns[MG2].quantile(0.5)), (7, 7));
 }
 
 #[test]
@@ -122,19 +131,19 @@ fn a_machine_stall_or_a_late_plant_is_nobodys_loss() {
     let mut l = liveness(2);
     for k in 0..10 {
         // most units miss together
-        let e = l.end_tick(k, [true, false, false, true, false], [0; 5], true);
-        assert!(!e.lost.iter().any(|x| *x), "tick {k}");
+        let e = l.end_tick(k, &PerUnit::new([true, false, false, true, false]), &AT_0, true);
+        assert!(!e.lost.any(), "tick {k}");
     }
     for k in 10..20 {
         // only mg2 misses, but the plant itself was late
-        assert!(!l.end_tick(k, MG2_OUT, [0; 5], false).lost[4]);
+        assert!(!l.end_tick(k, &MG2_OUT, &AT_0, false).lost[MG2]);
     }
-    assert_eq!(l.stats.misses[4], 20);
+    assert_eq!(l.stats.misses[MG2], 20);
     assert!(l.stats.events.is_empty());
     // no unit answers at all: silent ticks, for the stall timeout
-    assert_eq!(l.end_tick(20, [false; 5], [0; 5], true).silent_ticks, 1);
-    assert_eq!(l.end_tick(21, [false; 5], [0; 5], true).silent_ticks, 2);
-    assert_eq!(l.end_tick(22, ALL_IN, [0; 5], true).silent_ticks, 0);
+    assert_eq!(l.end_tick(20, &NONE_IN, &AT_0, true).silent_ticks, 1);
+    assert_eq!(l.end_tick(21, &NONE_IN, &AT_0, true).silent_ticks, 2);
+    assert_eq!(l.end_tick(22, &ALL_IN, &AT_0, true).silent_ticks, 0);
 }
 
 #[test]
@@ -143,7 +152,7 @@ fn the_launchers_notice_loses_a_unit_at_once_but_only_its_current_process() {
     l.down(UnitId::Mg1Ecu.index() as u32, 999, "exited with status 1", 4);
     assert!(l.stats.events.is_empty(), "not mg1's process");
     l.down(UnitId::Mg1Ecu.index() as u32, 13, "was killed by signal 9", 4);
-    assert!(l.waived()[3]);
+    assert!(l.waived()[UnitId::Mg1Ecu]);
     assert!(l.stats.events[0].to_string().contains("its process (pid 13) was killed by signal 9"));
     l.down(UnitId::Mg1Ecu.index() as u32, 13, "again", 5);
     l.down(UnitId::Plant.index() as u32, 1, "the plant is not a controller", 5);
@@ -152,7 +161,7 @@ fn the_launchers_notice_loses_a_unit_at_once_but_only_its_current_process() {
     // a restarted process announces itself, then its notice counts
     l.announced(&ready(UnitId::Mg1Ecu, 20), 30);
     assert_eq!(l.stats.events[1].kind, NetEventKind::Announced);
-    l.end_tick(31, ALL_IN, [0; 5], true);
+    l.end_tick(31, &ALL_IN, &AT_0, true);
     l.down(UnitId::Mg1Ecu.index() as u32, 13, "the old one again", 40);
     l.down(UnitId::Mg1Ecu.index() as u32, 20, "exited with status 1", 40);
     let kinds: Vec<NetEventKind> = l.stats.events.iter().map(|e| e.kind).collect();
@@ -185,7 +194,7 @@ fn announcements_and_hand_overs_during_a_run_are_events_once() {
 /// ones, the maximum and the latest exact, the same memory for any length.
 #[test]
 fn a_spread_gives_quantiles_within_its_precision() {
-    let mut s = bus::lockstep::Spread::default();
+    let mut s = bus::Spread::default();
     assert_eq!((s.quantile(0.5), s.max(), s.last()), (0, 0, None));
     for v in 1..=100_000u64 {
         s.record(v * 37);
@@ -204,8 +213,7 @@ fn a_spread_gives_quantiles_within_its_precision() {
 /// Two spreads merged are the spread of all their values.
 #[test]
 fn merged_spreads_are_the_spread_of_both() {
-    let (mut a, mut b, mut all) =
-        (bus::lockstep::Spread::default(), bus::lockstep::Spread::default(), bus::lockstep::Spread::default());
+    let (mut a, mut b, mut all) = (bus::Spread::default(), bus::Spread::default(), bus::Spread::default());
     for v in 0..5_000u64 {
         let x = v * v % 100_003;
         if v % 3 == 0 {
@@ -215,7 +223,7 @@ fn merged_spreads_are_the_spread_of_both() {
         }
         all.record(x);
     }
-    let mut m = bus::lockstep::Spread::default();
+    let mut m = bus::Spread::default();
     m.merge(&a);
     m.merge(&b);
     assert_eq!((m.len(), m.max()), (all.len(), all.max()));

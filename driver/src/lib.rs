@@ -118,7 +118,7 @@ impl DriverParams {
 
 impl Driver {
     /// The driver of a run: vehicle, cycle and `[units.driver.params]`.
-    pub fn from_params(v: &Vehicle, cycle: Cycle, params: &toml::Table) -> Result<Driver, String> {
+    pub fn from_params(v: &Vehicle, cycle: Cycle, params: &toml::Table) -> Result<Driver, input::ParamError> {
         let t: DriverTuning = input::params(UnitId::Driver.name(), params)?;
         for (i, p) in PARAMS.iter().enumerate() {
             input::param_in("driver", p.name, t.get(i).unwrap_or(f64::NAN), (p.min, p.max), p.min_exclusive)?;
@@ -161,14 +161,14 @@ impl Controller for Driver {
         self.p.tuning.get(index)
     }
 
-    fn calibrate(&mut self, index: usize, value: f64) -> Result<(), String> {
+    fn calibrate(&mut self, index: usize, value: f64) -> Result<(), bus::CalibrationError> {
         let mut t = self.p.tuning;
         match index {
             0 => t.preview_s = value,
             1 => t.speed_kp_per_s = value,
             2 => t.speed_ki_per_s2 = value,
             3 => t.hold_brake_frac = value,
-            _ => return Err(format!("driver has no parameter {index}")),
+            _ => return Err(bus::CalibrationError::NotSettable { unit: "driver", index }),
         }
         let p = DriverParams::tuned(&self.p.vehicle, &t);
         self.pi.set_gains(p.gains);

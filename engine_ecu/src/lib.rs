@@ -14,6 +14,9 @@ use blocks::{Pi, PiGains, Table1d};
 use bus::{Controller, EngineCmd, EngineMode, EngineState, Inputs, ParamSpec, TICK_S, UnitId};
 use vehicle::{RPM_TO_RADPS, Vehicle};
 
+/// The build label its unit binary announces.
+pub const BUILD: &str = concat!(env!("CARGO_PKG_NAME"), " ", env!("CARGO_PKG_VERSION"));
+
 /// The engine ECU's tunable parameters (`[units.engine_ecu.params]`).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -62,7 +65,7 @@ impl EngineEcu {
     }
 
     /// The engine ECU of a run, with `[units.engine_ecu.params]`.
-    pub fn from_params(v: &Vehicle, params: &toml::Table) -> Result<EngineEcu, String> {
+    pub fn from_params(v: &Vehicle, params: &toml::Table) -> Result<EngineEcu, input::ParamError> {
         let t: EngineTuning = input::params(UnitId::EngineEcu.name(), params)?;
         let p = &PARAMS[0];
         input::param_in("engine_ecu", p.name, t.idle_bandwidth_radps, (p.min, p.max), p.min_exclusive)?;
@@ -124,9 +127,9 @@ impl Controller for EngineEcu {
         (index == 0).then_some(self.tuning.idle_bandwidth_radps)
     }
 
-    fn calibrate(&mut self, index: usize, value: f64) -> Result<(), String> {
+    fn calibrate(&mut self, index: usize, value: f64) -> Result<(), bus::CalibrationError> {
         if index != 0 {
-            return Err(format!("engine_ecu has no parameter {index}"));
+            return Err(bus::CalibrationError::NotSettable { unit: "engine_ecu", index });
         }
         self.tuning.idle_bandwidth_radps = value;
         self.idle_pi.set_gains(idle_gains(self.idle_kp_per_bw, value));

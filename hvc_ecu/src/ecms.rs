@@ -33,6 +33,7 @@
 //! hold; ECMS replaces only its start/stop rules and the hybrid power split.
 
 use blocks::FirstOrderLag;
+use input::ParamError;
 
 use vehicle::PowerModel;
 use vehicle::{MPH_TO_MPS, Vehicle};
@@ -85,9 +86,9 @@ impl Default for EcmsTuning {
 }
 
 impl EcmsTuning {
-    /// Checks the values; `Err` names the parameter.
-    pub fn validate(&self) -> Result<(), String> {
-        let bad = |k: &str, v: f64, allowed: &str| Err(format!("[units.hvc_ecu.params] {k} = {v}: allowed {allowed}"));
+    /// Checks the values; the error names the parameter.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let bad = |k: &str, v: f64, allowed: &str| Err(ParamError::range("hvc_ecu", k, v, allowed));
         let t = self;
         input::param_in("hvc_ecu", "battery_limit_margin_frac", t.battery_limit_margin_frac, (0.0, 1.0), true)?;
         if let Some(s) = t.soc_target_frac
@@ -416,9 +417,9 @@ mod tests {
     #[test]
     fn bad_tuning_names_the_parameter() {
         let bad = EcmsTuning { equivalence_factor: -1.0, ..EcmsTuning::default() };
-        assert!(bad.validate().unwrap_err().contains("equivalence_factor = -1"));
+        assert!(bad.validate().unwrap_err().to_string().contains("equivalence_factor = -1"));
         let bad = EcmsTuning { soc_target_frac: Some(1.5), ..EcmsTuning::default() };
-        assert!(bad.validate().unwrap_err().contains("soc_target_frac"));
+        assert!(bad.validate().unwrap_err().to_string().contains("soc_target_frac"));
         assert!(EcmsTuning::default().validate().is_ok());
     }
 }

@@ -89,15 +89,102 @@ impl Default for HvcTuning {
     }
 }
 
-/// The hybrid vehicle controller.
-pub struct HvcEcu {
+/// The build label of the rule-based HVC binary.
+pub const BUILD: &str = concat!(env!("CARGO_PKG_NAME"), " ", env!("CARGO_PKG_VERSION"));
+/// The build label of the ECMS binary (`hvc_ecu_ecms`).
+pub const ECMS_BUILD: &str = concat!("hvc_ecu_ecms ", env!("CARGO_PKG_VERSION"));
+
+/// How the HVC decides when the engine runs and, in hybrid, at what power:
+/// one arm per strategy, each a near-pure function of the tick.
+#[derive(Debug)]
+pub enum Strategy {
+    /// The rule-based HVC of Fig. 4.2: the statechart's SOC and power rules
+    /// start and stop the engine; in hybrid the engine makes the driver's
+    /// wheel power plus a charge power looked up by SOC.
+    Rules,
+    /// ECMS ([`ecms`]): it prices engine on against engine off and picks
+    /// the hybrid power; the statechart stays the shell.
+    Ecms(Box<Ecms>),
+}
+
+impl Strategy {
+    /// Whether the strategy wants the engine on now (`None`: the
+    /// statechart's own rules decide).
+    fn wants_engine(&mut self, cfg: &HvcConfig, in_hybrid: bool, x: EngineCase<'_>) -> Option<bool> {
+        match self {
+            Strategy::Rules => None,
+            Strategy::Ecms(ecms) => Some(ecms.step(&cfg.ecms_inputs(in_hybrid, &x), TICK_S).engine_wanted),
+        }
+    }
+
+    /// The engine power in hybrid (`entered`: hybrid began this tick).
+    fn hybrid_power_w(&mut self, v: &Vehicle, s: &Sensors, entered: bool, power_req: f64, chg_lim: f64) -> f64 {
+        match self {
+            Strategy::Rules => power_req + v.charge_power.eval(s.battery_soc_frac).min(0.8 * chg_lim),
+            Strategy::Ecms(ecms) => {
+                if entered {
+                    ecms.reset_power(s.engine_torque_nm.max(0.0) * s.engine_speed_radps);
+                }
+                ecms.decision().engine_power_w
+            }
+        }
+    }
+}
+
+/// What the HVC is configured with for a run: the vehicle and what follows
+/// from it. Fixed once made.
+struct HvcConfig {
     v: Vehicle,
-    modes: StateMachine<ModeLogic>,
     mg1_limits: TorqueLimits,
     mg2_limits: TorqueLimits,
     mg1_power: PowerModel,
     mg2_power: PowerModel,
-    battery_margin: f64,
+    idle_radps: f64,
+    max_engine_radps: f64,
+    mg1_max_radps: f64,
+    /// MG1's rotor and sun gear inertia (kg*m^2): of MG1's torque, what
+    /// accelerates them does not reach the ring.
+    mg1_inertia_kgm2: f64,
+}
+
+/// What the strategy is told of a tick, to price the engine.
+struct EngineCase<'a> {
+    s: &'a Sensors,
+    torque_req: f64,
+    speeds: (f64, f64),
+    limits: (f64, f64),
+}
+
+impl HvcConfig {
+    fn ecms_inputs(&self, in_hybrid: bool, x: &EngineCase<'_>) -> EcmsInputs {
+        let (c, r, s) = (&self.v.spec.control, self.v.ratios, x.s);
+        let hybrid_speed = if in_hybrid { c.hybrid_exit_speed_mph } else { c.hybrid_min_speed_mph } * MPH_TO_MPS;
+        EcmsInputs {
+            soc_frac: s.battery_soc_frac,
+            wheel_torque_req_nm: x.torque_req,
+            q_req_nm: if x.torque_req > 0.0 { x.torque_req / r.wheel_per_mg2_torque() } else { 0.0 },
+            mg2_speed_radps: s.mg2_speed_radps,
+            mg1_limit_nm: self.mg1_limits.limit_nm(s.mg1_speed_radps, -1.0).0,
+            mg2_limit_nm: self.mg2_limits.limit_nm(s.mg2_speed_radps, -1.0).0,
+            hybrid_possible: s.vehicle_speed_mps > hybrid_speed,
+            engine_speed_lo_radps: x.speeds.0,
+            engine_speed_hi_radps: x.speeds.1,
+            discharge_limit_w: x.limits.0,
+            charge_limit_w: x.limits.1,
+        }
+    }
+
+    /// How much of regeneration's share of braking is taken at `speed` (it
+    /// fades out towards standstill).
+    fn regen_fade(&self, speed: f64) -> f64 {
+        let fade_speed = self.v.spec.control.regen_fade_speed_mps;
+        if fade_speed > 0.0 { (speed / fade_speed).clamp(0.0, 1.0) } else { 1.0 }
+    }
+}
+
+/// What the HVC remembers from one tick to the next.
+struct HvcMemory {
+    modes: StateMachine<ModeLogic>,
     engine_speed_target: RateLimiter,
     engine_speed_smooth: FirstOrderLag,
     braking_time_s: f64,
@@ -106,26 +193,26 @@ pub struct HvcEcu {
     warmed_up: bool,
     /// MG1 holds the engine speed in idle (see [`IDLE_HANDOVER_TORQUE_NM`]).
     mg1_holds_idle: bool,
-    idle_radps: f64,
-    max_engine_radps: f64,
-    mg1_max_radps: f64,
-    /// `Some`: the ECMS build (start/stop and the hybrid power from
-    /// [`ecms`]); `None`: the rule-based HVC of Fig. 4.2.
-    ecms: Option<Ecms>,
-    /// MG1's rotor and sun gear inertia (kg*m^2): of MG1's torque, what
-    /// accelerates them does not reach the ring.
-    mg1_inertia_kgm2: f64,
     mg1_last_speed_radps: Option<f64>,
     /// MG1's angular acceleration, from its speed, smoothed (rad/s^2).
     mg1_accel: FirstOrderLag,
+}
+
+/// The hybrid vehicle controller: its configuration, its calibratable
+/// tuning, its strategy, and what it remembers.
+pub struct HvcEcu {
+    cfg: HvcConfig,
+    tuning: HvcTuning,
+    strategy: Strategy,
+    st: HvcMemory,
 }
 
 impl std::fmt::Debug for HvcEcu {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("HvcEcu")
             .field("state", &self.state())
-            .field("braking_time_s", &self.braking_time_s)
-            .field("logic", self.modes.inner())
+            .field("braking_time_s", &self.st.braking_time_s)
+            .field("logic", self.st.modes.inner())
             .finish_non_exhaustive()
     }
 }
@@ -136,7 +223,7 @@ impl HvcEcu {
     }
 
     /// The HVC of a run, with `[units.hvc_ecu.params]`.
-    pub fn from_params(v: &Vehicle, params: &toml::Table) -> Result<HvcEcu, String> {
+    pub fn from_params(v: &Vehicle, params: &toml::Table) -> Result<HvcEcu, input::ParamError> {
         let t: HvcTuning = input::params(UnitId::HvcEcu.name(), params)?;
         let p = &PARAMS[0];
         input::param_in("hvc_ecu", p.name, t.battery_limit_margin_frac, (p.min, p.max), p.min_exclusive)?;
@@ -145,7 +232,7 @@ impl HvcEcu {
 
     /// The ECMS build's HVC (`hvc_ecu_ecms`), with `[units.hvc_ecu.params]`
     /// read as [`EcmsTuning`].
-    pub fn ecms_from_params(v: &Vehicle, params: &toml::Table) -> Result<HvcEcu, String> {
+    pub fn ecms_from_params(v: &Vehicle, params: &toml::Table) -> Result<HvcEcu, input::ParamError> {
         let t: EcmsTuning = input::params(UnitId::HvcEcu.name(), params)?;
         t.validate()?;
         Ok(HvcEcu::with_ecms(v, &t))
@@ -153,14 +240,21 @@ impl HvcEcu {
 
     /// The HVC with ECMS energy management.
     pub fn with_ecms(v: &Vehicle, t: &EcmsTuning) -> HvcEcu {
-        let mut h = HvcEcu::tuned(v, &HvcTuning { battery_limit_margin_frac: t.battery_limit_margin_frac });
-        h.ecms = Some(Ecms::new(v, t));
-        h
+        let h = HvcEcu::tuned(v, &HvcTuning { battery_limit_margin_frac: t.battery_limit_margin_frac });
+        HvcEcu { strategy: Strategy::Ecms(Box::new(Ecms::new(v, t))), ..h }
+    }
+
+    /// The strategy (and its state, for ECMS).
+    pub fn strategy(&self) -> &Strategy {
+        &self.strategy
     }
 
     /// The ECMS state, in the ECMS build.
     pub fn ecms(&self) -> Option<&Ecms> {
-        self.ecms.as_ref()
+        match &self.strategy {
+            Strategy::Ecms(e) => Some(e),
+            Strategy::Rules => None,
+        }
     }
 
     pub fn tuned(v: &Vehicle, t: &HvcTuning) -> HvcEcu {
@@ -182,33 +276,34 @@ impl HvcEcu {
         };
         let (_, mg1_limits) = v.spec.mg1.controller_params();
         let (_, mg2_limits) = v.spec.mg2.controller_params();
-        HvcEcu {
+        let cfg = HvcConfig {
             v: v.clone(),
-            modes: ModeLogic::new(p).state_machine(),
             mg1_limits,
             mg2_limits,
             mg1_power: PowerModel::new(&v.spec.mg1),
             mg2_power: PowerModel::new(&v.spec.mg2),
-            battery_margin: t.battery_limit_margin_frac,
+            idle_radps: idle,
+            max_engine_radps: e.max_speed_rpm * RPM_TO_RADPS,
+            mg1_max_radps: mg1_limits.max_speed_radps,
+            mg1_inertia_kgm2: v.spec.mg1.rotor_inertia_kgm2 + v.spec.gears.ps_sun_inertia_kgm2,
+        };
+        let st = HvcMemory {
+            modes: ModeLogic::new(p).state_machine(),
             engine_speed_target: RateLimiter::new(ENGINE_SPEED_RATE_RADPS2, ENGINE_SPEED_RATE_RADPS2, 0.0),
             engine_speed_smooth: FirstOrderLag::new(ENGINE_SPEED_SMOOTHING_S, 0.0),
             braking_time_s: 0.0,
             last_state: HvcState::EvEngineOff,
-            mg1_holds_idle: false,
             warmed_up: false,
-            mg1_inertia_kgm2: v.spec.mg1.rotor_inertia_kgm2 + v.spec.gears.ps_sun_inertia_kgm2,
+            mg1_holds_idle: false,
             mg1_last_speed_radps: None,
             mg1_accel: FirstOrderLag::new(MG1_ACCEL_SMOOTHING_S, 0.0),
-            idle_radps: idle,
-            max_engine_radps: e.max_speed_rpm * RPM_TO_RADPS,
-            mg1_max_radps: mg1_limits.max_speed_radps,
-            ecms: None,
-        }
+        };
+        HvcEcu { cfg, tuning: *t, strategy: Strategy::Rules, st }
     }
 
     /// The statechart's current leaf state.
     pub fn state(&self) -> HvcState {
-        self.modes.state().id()
+        self.st.modes.state().id()
     }
 }
 
@@ -237,21 +332,21 @@ impl Controller for HvcEcu {
     }
 
     fn param(&self, index: usize) -> Option<f64> {
-        (index == 0).then_some(self.battery_margin)
+        (index == 0).then_some(self.tuning.battery_limit_margin_frac)
     }
 
-    fn calibrate(&mut self, index: usize, value: f64) -> Result<(), String> {
+    fn calibrate(&mut self, index: usize, value: f64) -> Result<(), bus::CalibrationError> {
         if index != 0 {
-            return Err(format!("hvc_ecu has no parameter {index}"));
+            return Err(bus::CalibrationError::NotSettable { unit: "hvc_ecu", index });
         }
-        self.battery_margin = value;
+        self.tuning.battery_limit_margin_frac = value;
         Ok(())
     }
 
     fn step(&mut self, inputs: &Inputs<'_>) -> HvcCmd {
         let s = inputs.sensors;
         let d = inputs.driver;
-        let v = &self.v;
+        let v = &self.cfg.v;
         let r = v.ratios;
         let speed = s.vehicle_speed_mps;
         let wheel_w = s.wheel_speed_radps;
@@ -262,45 +357,48 @@ impl Controller for HvcEcu {
         let accel = d.accel_pedal_frac.clamp(0.0, 1.0);
         let brake = d.brake_pedal_frac.clamp(0.0, 1.0);
         let torque_req = if brake > 0.0 { -brake * brake_max } else { accel * drive_max };
-        self.braking_time_s = if torque_req < 0.0 { self.braking_time_s + TICK_S } else { 0.0 };
+        self.st.braking_time_s = if torque_req < 0.0 { self.st.braking_time_s + TICK_S } else { 0.0 };
         let power_req = (torque_req * wheel_w).max(0.0);
 
         // the engine speed range MG1's speed limit allows (Eq. 15)
-        let g_max = 0.95 * self.mg1_max_radps;
-        let w_lo = ((-g_max - r.k2 * s.mg2_speed_radps) / r.k1).max(self.idle_radps);
-        let w_hi = ((g_max - r.k2 * s.mg2_speed_radps) / r.k1).min(self.max_engine_radps).max(w_lo);
-        let dis_lim = self.battery_margin * s.battery_discharge_limit_w;
-        let chg_lim = self.battery_margin * s.battery_charge_limit_w;
+        let g_max = 0.95 * self.cfg.mg1_max_radps;
+        let w_lo = ((-g_max - r.k2 * s.mg2_speed_radps) / r.k1).max(self.cfg.idle_radps);
+        let w_hi = ((g_max - r.k2 * s.mg2_speed_radps) / r.k1).min(self.cfg.max_engine_radps).max(w_lo);
+        let margin = self.tuning.battery_limit_margin_frac;
+        let dis_lim = margin * s.battery_discharge_limit_w;
+        let chg_lim = margin * s.battery_charge_limit_w;
         let engine_cold = self.engine_cold(s);
-        let engine_wanted = self.ecms_wants_engine(s, torque_req, (w_lo, w_hi), (dis_lim, chg_lim));
-        self.modes.handle(&Conditions {
+        let case = EngineCase { s, torque_req, speeds: (w_lo, w_hi), limits: (dis_lim, chg_lim) };
+        let in_hybrid = self.st.last_state == HvcState::Hybrid;
+        let engine_wanted = self.strategy.wants_engine(&self.cfg, in_hybrid, case);
+        self.st.modes.handle(&Conditions {
             dt_s: TICK_S,
             soc_frac: s.battery_soc_frac,
             torque_req_nm: torque_req,
             power_req_w: power_req,
             speed_mps: speed,
-            braking_time_s: self.braking_time_s,
+            braking_time_s: self.st.braking_time_s,
             engine_running: inputs.engine.engine_state_enum == EngineState::Running as u32,
             engine_speed_radps: s.engine_speed_radps,
             engine_cold,
             engine_wanted,
         });
         let state = self.state();
-        let entered = state != self.last_state;
-        self.last_state = state;
+        let entered = state != self.st.last_state;
+        self.st.last_state = state;
 
         // machine limits now
         let w_m = s.mg2_speed_radps;
         let w_g = s.mg1_speed_radps;
         let wpm2 = r.wheel_per_mg2_torque(); // wheel torque per MG2 torque (< 0)
-        let lim_m = self.mg2_limits.limit_nm(w_m, -1.0).0;
-        let lim_g = self.mg1_limits.limit_nm(w_g, -1.0).0;
-        let fade = self.regen_fade(speed);
+        let lim_m = self.cfg.mg2_limits.limit_nm(w_m, -1.0).0;
+        let lim_g = self.cfg.mg1_limits.limit_nm(w_g, -1.0).0;
+        let fade = self.cfg.regen_fade(speed);
         let clutch = state == HvcState::EvEngineOff;
         // with the clutch released MG1's torque is set by its own loop; the
         // HVC budgets the battery around what it does now
         let t_g_actual = s.mg1_torque_nm;
-        let p_g_actual = if clutch { 0.0 } else { self.mg1_power.electric_w(t_g_actual, w_g) };
+        let p_g_actual = if clutch { 0.0 } else { self.cfg.mg1_power.electric_w(t_g_actual, w_g) };
         let t_g_to_gear = self.mg1_torque_to_gear(t_g_actual, w_g);
 
         // brake blending: regeneration first, friction for the rest
@@ -325,11 +423,11 @@ impl Controller for HvcEcu {
         let mut out = HvcCmd {
             tick: s.tick,
             wheel_torque_req_nm: torque_req,
-            braking_time_s: self.braking_time_s,
+            braking_time_s: self.st.braking_time_s,
             ..HvcCmd::default()
         };
         out.hvc_state_enum = state as u32;
-        out.start_reason_enum = self.modes.inner().start_reason;
+        out.start_reason_enum = self.st.modes.inner().start_reason;
         out.friction_brake_torque_req_nm = friction;
         out.regen_wheel_torque_nm = regen;
         out.clutch_engage_flag = clutch as u32;
@@ -338,10 +436,10 @@ impl Controller for HvcEcu {
         let now = Now { s, state, entered };
         let target = self.engine_speed_target(&now, power_req, chg_lim, (w_lo, w_hi), &mut out);
         if entered && matches!(state, HvcState::EngineStarting | HvcState::EngineStopping | HvcState::Hybrid) {
-            self.engine_speed_target.reset_to(s.engine_speed_radps);
-            self.engine_speed_smooth.reset_to(s.engine_speed_radps);
+            self.st.engine_speed_target.reset_to(s.engine_speed_radps);
+            self.st.engine_speed_smooth.reset_to(s.engine_speed_radps);
         }
-        let w_target = self.engine_speed_smooth.step(self.engine_speed_target.step(target, TICK_S), TICK_S);
+        let w_target = self.st.engine_speed_smooth.step(self.st.engine_speed_target.step(target, TICK_S), TICK_S);
         out.engine_speed_target_radps = w_target;
 
         match state {
@@ -350,7 +448,7 @@ impl Controller for HvcEcu {
                 out.engine_mode_enum = EngineMode::Off as u32;
                 let (mut t_m, mut t_g) = split_ev(q_req, r.k2, lim_m, lim_g);
                 // battery discharge limit
-                let p_el = self.mg2_power.electric_w(t_m, w_m) + self.mg1_power.electric_w(t_g, w_g);
+                let p_el = self.cfg.mg2_power.electric_w(t_m, w_m) + self.cfg.mg1_power.electric_w(t_g, w_g);
                 if p_el > dis_lim && p_el > 0.0 {
                     let k = (dis_lim / p_el).clamp(0.0, 1.0);
                     t_m *= k;
@@ -386,63 +484,28 @@ struct Budget {
 }
 
 impl HvcEcu {
-    /// How much of regeneration's share of braking is taken at `speed` (it
-    /// fades out towards standstill).
-    fn regen_fade(&self, speed: f64) -> f64 {
-        let fade_speed = self.v.spec.control.regen_fade_speed_mps;
-        if fade_speed > 0.0 { (speed / fade_speed).clamp(0.0, 1.0) } else { 1.0 }
-    }
-
     /// Of MG1's torque, what reaches the sun gear (and, by it, the ring):
     /// the rest spins MG1 up or down, which is most of it while MG1 pulls
     /// the engine to rest at speed, or cranks it.
     fn mg1_torque_to_gear(&mut self, t_g: f64, w_g: f64) -> f64 {
-        let a_g = match self.mg1_last_speed_radps.replace(w_g) {
-            Some(last) => self.mg1_accel.step((w_g - last) / TICK_S, TICK_S),
+        let a_g = match self.st.mg1_last_speed_radps.replace(w_g) {
+            Some(last) => self.st.mg1_accel.step((w_g - last) / TICK_S, TICK_S),
             None => 0.0,
         };
-        t_g - self.mg1_inertia_kgm2 * a_g
+        t_g - self.cfg.mg1_inertia_kgm2 * a_g
     }
 
     /// Whether the engine still warms up: until it first reaches the vehicle
     /// file's warm-up temperature (a warm engine cooling a little at a stop
     /// is not cold again).
     fn engine_cold(&mut self, s: &Sensors) -> bool {
-        let warmup_degc = self.v.spec.control.warmup_coolant_degc;
-        self.warmed_up |= warmup_degc.is_none_or(|t| s.engine_coolant_temperature_degc >= t);
-        !self.warmed_up
-    }
-
-    /// ECMS only: whether it wants the engine on now.
-    fn ecms_wants_engine(
-        &mut self,
-        s: &Sensors,
-        torque_req: f64,
-        (w_lo, w_hi): (f64, f64),
-        (dis_lim, chg_lim): (f64, f64),
-    ) -> Option<bool> {
-        let ecms = self.ecms.as_mut()?;
-        let (c, r) = (&self.v.spec.control, self.v.ratios);
-        let in_hybrid = self.last_state == HvcState::Hybrid;
-        let hybrid_speed = if in_hybrid { c.hybrid_exit_speed_mph } else { c.hybrid_min_speed_mph } * MPH_TO_MPS;
-        let x = EcmsInputs {
-            soc_frac: s.battery_soc_frac,
-            wheel_torque_req_nm: torque_req,
-            q_req_nm: if torque_req > 0.0 { torque_req / r.wheel_per_mg2_torque() } else { 0.0 },
-            mg2_speed_radps: s.mg2_speed_radps,
-            mg1_limit_nm: self.mg1_limits.limit_nm(s.mg1_speed_radps, -1.0).0,
-            mg2_limit_nm: self.mg2_limits.limit_nm(s.mg2_speed_radps, -1.0).0,
-            hybrid_possible: s.vehicle_speed_mps > hybrid_speed,
-            engine_speed_lo_radps: w_lo,
-            engine_speed_hi_radps: w_hi,
-            discharge_limit_w: dis_lim,
-            charge_limit_w: chg_lim,
-        };
-        Some(ecms.step(&x, TICK_S).engine_wanted)
+        let warmup_degc = self.cfg.v.spec.control.warmup_coolant_degc;
+        self.st.warmed_up |= warmup_degc.is_none_or(|t| s.engine_coolant_temperature_degc >= t);
+        !self.st.warmed_up
     }
 
     /// The engine speed the state asks for; in hybrid mode, from the engine
-    /// power (the rules' or ECMS's), which goes into `out`.
+    /// power (the strategy's), which goes into `out`.
     fn engine_speed_target(
         &mut self,
         &Now { s, state, entered }: &Now<'_>,
@@ -451,21 +514,13 @@ impl HvcEcu {
         (w_lo, w_hi): (f64, f64),
         out: &mut HvcCmd,
     ) -> f64 {
-        let v = &self.v;
         match state {
             HvcState::EvEngineOff => 0.0,
-            HvcState::EngineStarting | HvcState::EngineIdle => self.idle_radps,
+            HvcState::EngineStarting | HvcState::EngineIdle => self.cfg.idle_radps,
             HvcState::EngineStopping => 0.0,
             HvcState::Hybrid => {
-                let p_engine = match self.ecms.as_mut() {
-                    Some(ecms) => {
-                        if entered {
-                            ecms.reset_power(s.engine_torque_nm.max(0.0) * s.engine_speed_radps);
-                        }
-                        ecms.decision().engine_power_w
-                    }
-                    None => power_req + v.charge_power.eval(s.battery_soc_frac).min(0.8 * chg_lim),
-                };
+                let v = &self.cfg.v;
+                let p_engine = self.strategy.hybrid_power_w(v, s, entered, power_req, chg_lim);
                 let p_engine = p_engine.max(v.spec.control.engine_min_power_w).min(v.optimal_line.max_power_w);
                 out.engine_power_req_w = p_engine;
                 // Eq. 15 bounds the engine speed by MG1's speed limit
@@ -483,7 +538,7 @@ impl HvcEcu {
         t_g_to_gear: f64,
         b: &Budget,
     ) {
-        let (v, r) = (&self.v, self.v.ratios);
+        let (v, r) = (&self.cfg.v, self.cfg.v.ratios);
         let (w_m, lim_m, dis_lim, chg_lim, p_g_actual) = (b.w_m, b.lim_m, b.dis_lim, b.chg_lim, b.p_g);
         // clutch released: MG2 makes the wheel torque and cancels MG1's reaction
         out.vehicle_mode_enum = if state == HvcState::Hybrid { VehicleMode::Hybrid } else { VehicleMode::Ev } as u32;
@@ -494,17 +549,17 @@ impl HvcEcu {
         } as u32;
         if state == HvcState::EngineIdle {
             if entered {
-                self.mg1_holds_idle = true;
+                self.st.mg1_holds_idle = true;
             }
             if s.engine_torque_nm.abs() < IDLE_HANDOVER_TORQUE_NM {
-                self.mg1_holds_idle = false;
+                self.st.mg1_holds_idle = false;
             }
         }
-        out.mg1_speed_mode_flag = (state != HvcState::EngineIdle || self.mg1_holds_idle) as u32;
+        out.mg1_speed_mode_flag = (state != HvcState::EngineIdle || self.st.mg1_holds_idle) as u32;
         let mut t_m = (q_req - r.k2 * t_g_to_gear).clamp(-lim_m, lim_m);
         // battery limits: MG1's power is what it is; MG2 gives way
         let p_g = p_g_actual;
-        let p_m = self.mg2_power.electric_w(t_m, w_m);
+        let p_m = self.cfg.mg2_power.electric_w(t_m, w_m);
         if p_m + p_g > dis_lim && p_m > 0.0 {
             let k = ((dis_lim - p_g).max(0.0) / p_m).clamp(0.0, 1.0);
             t_m *= k;
@@ -523,7 +578,7 @@ impl HvcEcu {
         out.mg1_torque_req_nm = 0.0;
         if state == HvcState::Hybrid {
             // torque for the power at the engine's current speed, within its full load
-            let w_e = s.engine_speed_radps.max(self.idle_radps);
+            let w_e = s.engine_speed_radps.max(self.cfg.idle_radps);
             let full = v.engine_maps.full_load_nm.eval(w_e);
             out.engine_torque_req_nm = (out.engine_power_req_w / w_e).min(full);
         }

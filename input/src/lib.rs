@@ -159,23 +159,42 @@ fn other_format(text: &str, path: &Path) -> Option<&'static str> {
     }
 }
 
+/// A unit's parameters (`[units.UNIT.params]`) that cannot be used. Each
+/// displays as the one line a user sees, naming the table.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParamError {
+    /// The table does not parse: an unknown key, a value of the wrong type.
+    #[error("[units.{unit}.params]: {message}")]
+    Table { unit: String, message: String },
+    /// A value outside what the parameter allows.
+    #[error("[units.{unit}.params] {key} = {value}: allowed {allowed}")]
+    Range { unit: String, key: String, value: f64, allowed: String },
+}
+
+impl ParamError {
+    /// `unit`'s `key` = `value`, which allows only `allowed` ("0 to 1").
+    pub fn range(unit: &str, key: &str, value: f64, allowed: impl Into<String>) -> ParamError {
+        ParamError::Range { unit: unit.into(), key: key.into(), value, allowed: allowed.into() }
+    }
+}
+
 /// Parses a unit's parameter table (`[units.UNIT.params]` of a network
 /// file) into its typed parameters; unknown keys are errors, as everywhere.
-/// `Err` names the table.
-pub fn params<T: serde::de::DeserializeOwned>(unit: &str, table: &toml::Table) -> Result<T, String> {
+/// The error names the table.
+pub fn params<T: serde::de::DeserializeOwned>(unit: &str, table: &toml::Table) -> Result<T, ParamError> {
     T::deserialize(toml::Value::Table(table.clone()))
-        .map_err(|e| format!("[units.{unit}.params]: {}", one_line(e.message())))
+        .map_err(|e| ParamError::Table { unit: unit.into(), message: one_line(e.message()) })
 }
 
 /// Checks one parameter of `[units.UNIT.params]`: finite and within `lo`
-/// (excluded when `above_lo`) to `hi`; `Err` names it, its value and the range.
-pub fn param_in(unit: &str, key: &str, v: f64, (lo, hi): (f64, f64), above_lo: bool) -> Result<(), String> {
+/// (excluded when `above_lo`) to `hi`; the error names it, its value and the range.
+pub fn param_in(unit: &str, key: &str, v: f64, (lo, hi): (f64, f64), above_lo: bool) -> Result<(), ParamError> {
     let low_ok = if above_lo { v > lo } else { v >= lo };
     if v.is_finite() && low_ok && v <= hi {
         return Ok(());
     }
     let above = if above_lo { "above " } else { "" };
-    Err(format!("[units.{unit}.params] {key} = {v}: allowed {above}{lo} to {hi}"))
+    Err(ParamError::range(unit, key, v, format!("{above}{lo} to {hi}")))
 }
 
 #[cfg(test)]
@@ -230,11 +249,11 @@ mod tests {
         assert_eq!(e.to_string(), "s.toml: the file is empty; it needs `a`");
         let e = load_toml::<S>(Path::new("/no/such/s.toml"), "").unwrap_err();
         assert_eq!(e.to_string(), "/no/such/s.toml: no such file");
-        let bad: Result<S, String> = params("hvc_ecu", &toml::from_str("z = 1").unwrap());
-        assert!(bad.unwrap_err().starts_with("[units.hvc_ecu.params]: unknown field `z`"));
+        let bad: Result<S, ParamError> = params("hvc_ecu", &toml::from_str("z = 1").unwrap());
+        assert!(bad.unwrap_err().to_string().starts_with("[units.hvc_ecu.params]: unknown field `z`"));
         assert!(param_in("u", "k", 0.5, (0.0, 1.0), true).is_ok());
         assert_eq!(
-            param_in("u", "k", 0.0, (0.0, 1.0), true).unwrap_err(),
+            param_in("u", "k", 0.0, (0.0, 1.0), true).unwrap_err().to_string(),
             "[units.u.params] k = 0: allowed above 0 to 1"
         );
         assert!(param_in("u", "k", 0.0, (0.0, 1.0), false).is_ok());

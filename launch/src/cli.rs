@@ -99,8 +99,8 @@ pub enum Command {
     /// binaries of DIR a launcher asks for (nothing else: no other file, no
     /// unit it does not know, no launcher of another interface), forward
     /// their services, stderr and exit status, and stop them when the run
-    /// ends or their launcher is gone. Needs a build with `--features
-    /// launch/remote`.
+    /// ends or their launcher is gone. Runs the remote gateway's
+    /// `remote_agent` (built by `cargo build --release -p remote`).
     Agent {
         /// The zenoh endpoint to listen on, and nowhere else: tcp/ADDRESS:PORT.
         #[arg(long, value_name = "tcp/ADDR:PORT")]
@@ -111,22 +111,6 @@ pub enum Command {
         /// Where each unit's run file goes [default: a fresh directory under $TMPDIR, removed at the end].
         #[arg(long, value_name = "DIR")]
         work_dir: Option<PathBuf>,
-    },
-    /// (internal) a remote unit's stand-in on the plant's host.
-    #[command(hide = true)]
-    RemoteUnit {
-        #[arg(long)]
-        host: String,
-        #[arg(long)]
-        endpoint: String,
-        #[arg(long)]
-        unit: String,
-        #[arg(long)]
-        binary: String,
-        #[arg(long = "unit-arg", allow_hyphen_values = true)]
-        unit_args: Vec<String>,
-        #[arg(long)]
-        run: PathBuf,
     },
     /// (internal) a unit of the bare tick loop the network benchmark runs.
     #[command(hide = true)]
@@ -189,7 +173,7 @@ pub enum Bench {
         #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100))]
         rounds: u32,
         /// Seconds of each segment.
-        #[arg(long, default_value_t = 20.0, value_parser = parse_duration)]
+        #[arg(long, default_value_t = 20.0, value_parser = rig::spec::parse_duration)]
         seconds: f64,
         /// Write the measurements as JSON here.
         #[arg(long, value_name = "FILE.json")]
@@ -212,7 +196,7 @@ pub struct LatencyArgs {
     #[arg(long)]
     pub matrix: bool,
     /// Time bound of each measurement, seconds [default: 10, or 4 with --matrix].
-    #[arg(long, value_parser = parse_duration)]
+    #[arg(long, value_parser = rig::spec::parse_duration)]
     pub budget_s: Option<f64>,
     /// The spin of "spin then block" [default: the network's, or 100].
     #[arg(long, value_name = "US")]
@@ -277,7 +261,7 @@ pub struct CommonArgs {
     pub vehicle: Option<PathBuf>,
     /// Simulate this long instead of the whole cycle (at most the cycle's
     /// length, unless --hold-end).
-    #[arg(long, value_name = "SECONDS", value_parser = parse_duration, allow_negative_numbers = true)]
+    #[arg(long, value_name = "SECONDS", value_parser = rig::spec::parse_duration, allow_negative_numbers = true)]
     pub duration: Option<f64>,
     /// With a --duration past the cycle's end: hold the cycle's last speed
     /// to it (the summary says where the cycle ended).
@@ -319,7 +303,7 @@ pub struct RunArgs {
     /// Run this unit's binary instead of the workspace's (repeatable), e.g.
     /// `--swap hvc_ecu=target/release/hvc_ecu_ecms`; also settable in the
     /// network file as `[units.UNIT] binary`.
-    #[arg(long, value_name = "UNIT=BINARY", value_parser = crate::spec::parse_swap)]
+    #[arg(long, value_name = "UNIT=BINARY", value_parser = rig::spec::parse_swap)]
     pub swap: Vec<(bus::UnitId, PathBuf)>,
     /// Also write signals.csv.
     #[arg(long)]
@@ -346,7 +330,7 @@ pub struct RunArgs {
     /// (drop frames with probability P; seed=N picks which), freeze_at_tick=K
     /// with freeze_ms=T (stop answering for T ms), kill_at_tick=K (SIGKILL
     /// itself), e.g. `--fault mg2_ecu.kill_at_tick=5000`.
-    #[arg(long, value_name = "UNIT.KEY=VALUE", value_parser = crate::spec::parse_fault)]
+    #[arg(long, value_name = "UNIT.KEY=VALUE", value_parser = rig::spec::parse_fault)]
     pub fault: Vec<(bus::UnitId, String, toml::Value)>,
     /// Real time: a unit missing this many deadlines in a row (while the
     /// others answer) is lost [default: the network's, else 20].
@@ -373,7 +357,7 @@ pub struct RunArgs {
     pub monitor: bool,
     /// With --xcp: hold tick 0 until a master has started its DAQ, at most
     /// this long [default: 30 s].
-    #[arg(long, value_name = "SECONDS", num_args = 0..=1, default_missing_value = "30", value_parser = parse_duration)]
+    #[arg(long, value_name = "SECONDS", num_args = 0..=1, default_missing_value = "30", value_parser = rig::spec::parse_duration)]
     pub xcp_wait: Option<f64>,
     /// No progress bar.
     #[arg(long, short)]
@@ -381,7 +365,7 @@ pub struct RunArgs {
 }
 
 fn parse_xcp_address(s: &str) -> Result<String, String> {
-    transport::xcp::parse_address(s).map(|a| a.to_string())
+    xcp::parse_address(s).map(|a| a.to_string()).map_err(|e| e.to_string())
 }
 
 #[derive(Debug, Args)]
@@ -406,7 +390,7 @@ pub struct CompareArgs {
     pub network: PathBuf,
     /// The swapped run runs this unit's binary instead (repeatable), e.g.
     /// `--swap hvc_ecu=target/release/hvc_ecu_ecms`.
-    #[arg(long, value_name = "UNIT=BINARY", value_parser = crate::spec::parse_swap, required = true)]
+    #[arg(long, value_name = "UNIT=BINARY", value_parser = rig::spec::parse_swap, required = true)]
     pub swap: Vec<(bus::UnitId, PathBuf)>,
     /// Output directory [default: out/compare-<network>-<vehicle>; an
     /// earlier comparison there is moved to its name with `.previous`].
@@ -450,10 +434,10 @@ pub struct SwapArgs {
     /// The running run's output directory (its `launch run --out`; it holds run.toml).
     pub run: PathBuf,
     /// The unit and the binary to run for it, e.g. hvc_ecu=target/release/hvc_ecu_ecms.
-    #[arg(value_name = "UNIT=BINARY", value_parser = crate::spec::parse_swap)]
+    #[arg(value_name = "UNIT=BINARY", value_parser = rig::spec::parse_swap)]
     pub swap: (bus::UnitId, PathBuf),
     /// Give up waiting for the launcher's answers after this long.
-    #[arg(long, value_name = "SECONDS", default_value_t = 30.0, value_parser = parse_duration)]
+    #[arg(long, value_name = "SECONDS", default_value_t = 30.0, value_parser = rig::spec::parse_duration)]
     pub timeout: f64,
 }
 
@@ -495,15 +479,5 @@ fn parse_gb(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
         _ => Err(format!("`{s}` is not a positive number of gigabytes")),
-    }
-}
-
-pub fn parse_duration(s: &str) -> Result<f64, String> {
-    let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number of seconds"))?;
-    let max = driver::cycle::MAX_CYCLE_S;
-    if v.is_finite() && v > 0.0 && v <= max {
-        Ok(v)
-    } else {
-        Err(format!("`{s}`: must be a positive number of seconds, at most {max} (11.6 days)"))
     }
 }

@@ -10,6 +10,9 @@ use blocks::{Pi, PiGains};
 use bus::{Controller, Inputs, Mg1Cmd, MgControlMode, ParamSpec, TICK_S, UnitId, fault};
 use vehicle::{Ratios, Vehicle};
 
+/// The build label its unit binary announces.
+pub const BUILD: &str = concat!(env!("CARGO_PKG_NAME"), " ", env!("CARGO_PKG_VERSION"));
+
 /// MG1's tunable parameters (`[units.mg1_ecu.params]`).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -64,7 +67,7 @@ impl Mg1Ecu {
     }
 
     /// MG1's controller of a run, with `[units.mg1_ecu.params]`.
-    pub fn from_params(v: &Vehicle, params: &toml::Table) -> Result<Mg1Ecu, String> {
+    pub fn from_params(v: &Vehicle, params: &toml::Table) -> Result<Mg1Ecu, input::ParamError> {
         let t: Mg1Tuning = input::params(UnitId::Mg1Ecu.name(), params)?;
         let p = &PARAMS[0];
         input::param_in("mg1_ecu", p.name, t.speed_bandwidth_radps, (p.min, p.max), p.min_exclusive)?;
@@ -105,9 +108,9 @@ impl Controller for Mg1Ecu {
         (index == 0).then_some(self.tuning.speed_bandwidth_radps)
     }
 
-    fn calibrate(&mut self, index: usize, value: f64) -> Result<(), String> {
+    fn calibrate(&mut self, index: usize, value: f64) -> Result<(), bus::CalibrationError> {
         if index != 0 {
-            return Err(format!("mg1_ecu has no parameter {index}"));
+            return Err(bus::CalibrationError::NotSettable { unit: "mg1_ecu", index });
         }
         self.tuning.speed_bandwidth_radps = value;
         self.speed_pi.set_gains(speed_gains(self.inertia_kgm2, value));

@@ -8,6 +8,9 @@ use blocks::foc::{MachineSample, TorqueController};
 use bus::{Controller, Inputs, Mg2Cmd, MgControlMode, ParamSpec, TICK_S, UnitId, fault};
 use vehicle::Vehicle;
 
+/// The build label its unit binary announces.
+pub const BUILD: &str = concat!(env!("CARGO_PKG_NAME"), " ", env!("CARGO_PKG_VERSION"));
+
 /// MG2's tunable parameters (`[units.mg2_ecu.params]`).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -44,7 +47,7 @@ impl Mg2Ecu {
     }
 
     /// MG2's controller of a run, with `[units.mg2_ecu.params]`.
-    pub fn from_params(v: &Vehicle, params: &toml::Table) -> Result<Mg2Ecu, String> {
+    pub fn from_params(v: &Vehicle, params: &toml::Table) -> Result<Mg2Ecu, input::ParamError> {
         let t: Mg2Tuning = input::params(UnitId::Mg2Ecu.name(), params)?;
         let p = &PARAMS[0];
         input::param_in("mg2_ecu", p.name, t.torque_trim_gain_per_s, (p.min, p.max), p.min_exclusive)?;
@@ -69,9 +72,9 @@ impl Controller for Mg2Ecu {
         (index == 0).then_some(self.tuning.torque_trim_gain_per_s)
     }
 
-    fn calibrate(&mut self, index: usize, value: f64) -> Result<(), String> {
+    fn calibrate(&mut self, index: usize, value: f64) -> Result<(), bus::CalibrationError> {
         if index != 0 {
-            return Err(format!("mg2_ecu has no parameter {index}"));
+            return Err(bus::CalibrationError::NotSettable { unit: "mg2_ecu", index });
         }
         self.tuning.torque_trim_gain_per_s = value;
         self.ctl.set_trim_gain(value);

@@ -13,7 +13,7 @@ pub mod gear_train;
 pub mod motor;
 
 use blocks::FirstOrderLag;
-use bus::{EngineCmd, HvcCmd, Mg1Cmd, Mg2Cmd, Sensors, TICK_S, fault};
+use bus::{EngineCmd, HvcCmd, Mg1Cmd, Mg2Cmd, PerUnit, Sensors, TICK_S, UnitId, fault};
 use vehicle::{Ratios, Vehicle};
 
 use battery::{BatteryParams, BatteryTick};
@@ -21,6 +21,9 @@ use engine::{EngineParams, EngineState, EngineTick};
 use gear_train::{GearTrainInputs, GearTrainParams, GearTrainState, GearTrainStep};
 use motor::{MotorParams, MotorState, MotorTick};
 pub use vehicle::EnergyAudit;
+
+/// The build label the plant binary announces.
+pub const BUILD: &str = concat!(env!("CARGO_PKG_NAME"), " ", env!("CARGO_PKG_VERSION"));
 
 /// The plant's parameters (`[units.plant.params]`; the vehicle file holds
 /// its physics). Unknown keys are refused like everywhere.
@@ -407,14 +410,13 @@ pub const CONTROLLED_STOP_BRAKE_FRAC: f64 = 0.3;
 /// Which frames (frame order) the safe state rewrites when these units are
 /// lost: a lost unit's own, and, for a lost HVC, every actuator frame it
 /// commands (engine, MG1, MG2). A replay does not compare those.
-pub fn safe_state_covers(lost: [bool; 5]) -> [bool; 5] {
-    let [driver, hvc, engine, mg1, mg2] = lost;
-    [driver, hvc, engine || hvc, mg1 || hvc, mg2 || hvc]
+pub fn safe_state_covers(lost: &PerUnit<bool>) -> PerUnit<bool> {
+    let hvc = lost[UnitId::HvcEcu];
+    lost.map(|u, &l| l || (hvc && matches!(u, UnitId::EngineEcu | UnitId::Mg1Ecu | UnitId::Mg2Ecu)))
 }
 
 impl Plant {
-    /// Puts the frames of lost units (frame order: driver, hvc_ecu,
-    /// engine_ecu, mg1_ecu, mg2_ecu) in their safe state, in place:
+    /// Puts the frames of lost units in their safe state, in place:
     ///
     /// - a lost MG ECU: d/q current references and torque command zero (the
     ///   inverter brings the motor's current, and so its torque, to zero);
@@ -427,12 +429,13 @@ impl Plant {
     ///   pedal (pedal fraction times the vehicle's maximum brake torque),
     ///   and the clutch held as it is: engaging or releasing it at speed
     ///   with nobody coordinating the motors is what could hurt.
-    pub fn apply_safe_state(&self, row: &mut bus::BusFrames, lost: [bool; 5]) {
+    pub fn apply_safe_state(&self, row: &mut bus::BusFrames, lost: &PerUnit<bool>) {
         fn mg_zero(d: &mut f64, q: &mut f64, t: &mut f64) {
             (*d, *q, *t) = (0.0, 0.0, 0.0);
         }
-        let hvc = lost[1];
-        let [driver, _, engine, mg1, mg2] = safe_state_covers(lost);
+        let hvc = lost[UnitId::HvcEcu];
+        let covers = safe_state_covers(lost);
+        let [driver, _, engine, mg1, mg2] = covers.into_array();
         if driver {
             row.driver.accel_pedal_frac = 0.0;
             row.driver.brake_pedal_frac = CONTROLLED_STOP_BRAKE_FRAC;
@@ -473,7 +476,7 @@ impl bus::PlantSide for Plant {
         Plant::step(self, &PlantInputs { hvc: &f.hvc, engine: &f.engine, mg1: &f.mg1, mg2: &f.mg2 });
     }
 
-    fn safe_state(&self, row: &mut bus::BusFrames, lost: [bool; 5]) {
+    fn safe_state(&self, row: &mut bus::BusFrames, lost: &PerUnit<bool>) {
         self.apply_safe_state(row, lost);
     }
 }

@@ -221,7 +221,7 @@ fn the_safe_state_zeroes_what_a_lost_unit_commands_and_brakes_from_the_pedal() {
     live.mg2.torque_cmd_nm = 80.0;
     let safe = |lost: [bool; 5]| {
         let mut r = live;
-        plant.apply_safe_state(&mut r, lost);
+        plant.apply_safe_state(&mut r, &bus::PerUnit::new(lost));
         r
     };
     assert_eq!(safe([false; 5]), live);

@@ -6,7 +6,6 @@
 pub mod context;
 pub mod csv;
 pub mod mdf;
-pub mod quantiles;
 pub mod run;
 pub mod summary;
 

@@ -48,6 +48,18 @@ pub struct RunRecord {
     calibration_file: Option<std::fs::File>,
 }
 
+/// The calibration entries (unit and parameter by name) of `events`, as a
+/// record and `calibration.toml` keep them.
+pub fn entries(table: &bus::calibration::CalTable, events: &[bus::CalEvent]) -> Vec<CalEntry> {
+    events
+        .iter()
+        .map(|e| {
+            let (unit, param) = table.names(e);
+            CalEntry { tick: e.tick, unit: unit.into(), param, value: e.value }
+        })
+        .collect()
+}
+
 impl RunRecord {
     /// Opens the record files; `initial` is the plant's state before tick 0.
     pub fn start(s: &RecordSetup, cycle: Cycle, initial: &Sensors) -> Result<RunRecord> {

@@ -405,22 +405,20 @@ pub struct RealtimeSummary {
 
 impl RealtimeSummary {
     pub fn from_stats(s: &bus::lockstep::RealtimeStats) -> RealtimeSummary {
-        let names = bus::UnitId::CONTROLLERS.map(bus::UnitId::name);
         let us = |ns: u64| ns as f64 / 1000.0;
-        let units = names
+        let units = bus::UnitId::CONTROLLERS
             .iter()
-            .enumerate()
-            .map(|(i, n)| {
-                let r = &s.response_ns[i];
+            .map(|&u| {
+                let r = &s.response_ns[u];
                 let m = UnitMisses {
-                    miss_ticks: s.misses[i],
-                    longest_miss_run_ticks: s.longest_miss_run[i],
-                    lost_ticks: s.lost_ticks[i],
+                    miss_ticks: s.misses[u],
+                    longest_miss_run_ticks: s.longest_miss_run[u],
+                    lost_ticks: s.lost_ticks[u],
                     response_p50_us: us(r.quantile(0.5)),
                     response_p99_us: us(r.quantile(0.99)),
                     response_max_us: us(r.max()),
                 };
-                (n.to_string(), m)
+                (u.name().to_string(), m)
             })
             .collect();
         let events = s

@@ -11,27 +11,42 @@ pub fn monotonic_ns() -> u64 {
     }
 }
 
+/// Why a thread could not be pinned or given a priority.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ClockError {
+    #[error("CPU {cpu}: {detail}")]
+    NoSuchCpu { cpu: usize, detail: String },
+    #[error("pinning to CPUs {cpus:?}: {detail} (is there such a CPU?)")]
+    Pin { cpus: Vec<usize>, detail: String },
+    #[error("SCHED_FIFO priority {0}: must be 1 to 99")]
+    FifoRange(u8),
+    #[error(
+        "SCHED_FIFO priority {priority} is not allowed here ({os}; it needs CAP_SYS_NICE, e.g. root, or `ulimit -r` of at least {priority}, which is {rtprio}): running at normal priority"
+    )]
+    FifoNotAllowed { priority: u8, os: String, rtprio: String },
+}
+
 /// Restricts the calling thread (and the threads it starts afterwards) to
 /// these CPUs. Empty: no change.
-pub fn pin(cpus: &[usize]) -> Result<(), String> {
+pub fn pin(cpus: &[usize]) -> Result<(), ClockError> {
     if cpus.is_empty() {
         return Ok(());
     }
     let mut set = nix::sched::CpuSet::new();
     for &c in cpus {
-        set.set(c).map_err(|e| format!("CPU {c}: {e}"))?;
+        set.set(c).map_err(|e| ClockError::NoSuchCpu { cpu: c, detail: e.to_string() })?;
     }
     nix::sched::sched_setaffinity(nix::unistd::Pid::from_raw(0), &set)
-        .map_err(|e| format!("pinning to CPUs {cpus:?}: {e} (is there such a CPU?)"))
+        .map_err(|e| ClockError::Pin { cpus: cpus.to_vec(), detail: e.to_string() })
 }
 
 /// Puts the calling thread (and the threads it starts afterwards) under
 /// SCHED_FIFO at `priority` (1..99). `Err` says plainly why not (this
 /// needs CAP_SYS_NICE or an RLIMIT_RTPRIO of at least `priority`).
 #[allow(unsafe_code)]
-pub fn set_fifo_priority(priority: u8) -> Result<(), String> {
+pub fn set_fifo_priority(priority: u8) -> Result<(), ClockError> {
     if !(1..=99).contains(&priority) {
-        return Err(format!("SCHED_FIFO priority {priority}: must be 1 to 99"));
+        return Err(ClockError::FifoRange(priority));
     }
     let param = libc::sched_param { sched_priority: priority as libc::c_int };
     // SAFETY: plain system call on the calling thread with a valid parameter
@@ -47,9 +62,7 @@ pub fn set_fifo_priority(priority: u8) -> Result<(), String> {
     } else {
         "unknown".into()
     };
-    Err(format!(
-        "SCHED_FIFO priority {priority} is not allowed here ({e}; it needs CAP_SYS_NICE, e.g. root, or `ulimit -r` of at least {priority}, which is {rtprio}): running at normal priority"
-    ))
+    Err(ClockError::FifoNotAllowed { priority, os: e.to_string(), rtprio })
 }
 
 /// Puts the calling thread under SCHED_IDLE: it runs only when nothing

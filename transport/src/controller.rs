@@ -12,7 +12,9 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
-use crate::calibration::{self, CalEvent};
+use bus::CalEvent;
+use bus::calibration;
+
 use crate::messages::Roster;
 use crate::port::{Inbox, Outbox};
 use crate::run::FaultSpec;
@@ -21,7 +23,7 @@ use crate::service::{
 };
 use crate::settings::{ControllerEnd, ControllerProbe, NetSettings};
 use crate::speaker::{Speaker, Voice};
-use crate::wait::{Woke, sleep_until, terminating, wait_until};
+use crate::wait::{Waited, sleep_until, terminating, wait_until};
 use crate::{NetError, clock};
 
 /// How often a unit repeats its announcement until tick 0.
@@ -139,35 +141,33 @@ pub fn run_controller<S: Service, C: Controller>(
         // the bus frame of k; before tick 0, keep announcing until the plant starts
         let mut frame: Option<BusFrames> = None;
         let stall = if k == 0 { net.announce_timeout + net.stall_timeout + net.start_hold } else { net.stall_timeout };
-        let woke = wait_until(
-            &p.node,
-            &p.tick,
-            &net.wait,
-            stall,
-            || {
-                if k == 0 && last_announce.elapsed() >= ANNOUNCE_EVERY {
-                    let _ = p.announce.send(identity);
-                    last_announce = Instant::now();
+        let waited = wait_until(&p.node, &p.tick, &net.wait, stall, || {
+            if k == 0 && last_announce.elapsed() >= ANNOUNCE_EVERY {
+                let _ = p.announce.send(identity);
+                last_announce = Instant::now();
+            }
+            let (f, n) = p.bus.latest()?;
+            if let Some(f) = f {
+                if let Some(p) = probe.as_mut()
+                    && p.bus_in_ns.len() < probe_n
+                {
+                    p.bus_in_ns.push(clock::monotonic_ns());
                 }
-                let (f, n) = p.bus.latest()?;
-                if let Some(f) = f {
-                    if let Some(p) = probe.as_mut()
-                        && p.bus_in_ns.len() < probe_n
-                    {
-                        p.bus_in_ns.push(clock::monotonic_ns());
-                    }
-                    // real time: the newest bus frame (a late unit skips the ticks it missed)
-                    check_bus_frame(&f, k, n, net.realtime)?;
-                    frame = Some(f);
-                }
-                Ok(frame.is_some())
-            },
-            || format!("bus frame of tick {k} (after {:.1} s)", start.elapsed().as_secs_f64()),
-        )?;
+                // real time: the newest bus frame (a late unit skips the ticks it missed)
+                check_bus_frame(&f, k, n, net.realtime)?;
+                frame = Some(f);
+            }
+            Ok(frame.is_some())
+        })?;
         let Some(f) = frame else {
-            return match woke {
-                Woke::End => Ok(ControllerEnd { ticks: k, probe }),
-                Woke::Ready => Err(NetError::Protocol("woke without a frame".into())),
+            return match waited {
+                Waited::End => Ok(ControllerEnd { ticks: k, probe }),
+                Waited::Stalled(after) => Err(NetError::Stalled(format!(
+                    "no bus frame of tick {k} (after {:.1} s) for {:.1} s",
+                    start.elapsed().as_secs_f64(),
+                    after.as_secs_f64()
+                ))),
+                Waited::Ready => Err(NetError::Protocol("woke without a frame".into())),
             };
         };
         k = f.sensors.tick;

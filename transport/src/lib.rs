@@ -1,20 +1,22 @@
 //! The network's transport: how the units of a run reach each other over
-//! iceoryx2 shared memory, on one machine. It holds the services and their
-//! ports, the waits, the two runners (a controller's and the plant's
-//! barrier), what every unit binary's `main` does, the run file every unit
-//! reads, the clock, and the logs. What the frames mean and what the plant
-//! decides about them is the contract's (`bus`); a controller or the
-//! physics never names this crate, only a unit's thin `main` does.
+//! iceoryx2 shared memory, on one machine, and nothing else. It holds the
+//! services and their ports, the waits, the two runners (a controller's,
+//! and the plant's loop with its observers), what every unit binary's
+//! `main` does, the run file every unit reads, the clock, and the logs.
+//! What the frames mean and what the plant decides about them is the
+//! contract's (`bus`); a controller or the physics never depends on this
+//! crate, only the unit binaries (`units`) do.
 //!
 //! Generic over the iceoryx2 service type: `ipc::Service` between
 //! processes, `local::Service` between threads (the tests).
 
-pub mod calibration;
 pub mod clock;
 mod controller;
 pub mod log;
 pub mod messages;
 pub mod monitor;
+pub mod observe;
+mod pace;
 mod plant;
 pub mod port;
 pub mod run;
@@ -23,14 +25,14 @@ mod settings;
 pub mod speaker;
 pub mod unit;
 pub mod wait;
-pub mod xcp;
 
 pub use controller::run_controller;
 /// The service type between processes.
 pub type Ipc = iceoryx2::prelude::ipc::Service;
 /// The service type between threads of one process (tests).
 pub type Local = iceoryx2::prelude::local::Service;
-pub use plant::{MIN_ANSWER_WINDOW, PlantExtras, Tap, run_plant, run_plant_ext, run_plant_with};
+pub use observe::{Observer, Tick, Timing};
+pub use plant::{MIN_ANSWER_WINDOW, PlantRun, run_plant};
 pub use settings::{ControllerEnd, ControllerProbe, NetSettings, PlantEnd, PlantProbe};
 
 /// Why a run could not go on.

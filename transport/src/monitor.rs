@@ -2,7 +2,8 @@
 //! publishes a [`Snapshot`] on the `monitor` service now and then (every
 //! [`EVERY`] of wall time, and at the end): the latest tick's frames, each
 //! unit's answer time on that tick and its misses, and the latest events.
-//! A watcher only subscribes: nothing it does reaches the lockstep.
+//! The plant's side is an observer of its loop ([`Monitor`]) like the
+//! others; a watcher only subscribes: nothing it does reaches the lockstep.
 
 // iceoryx2's `ZeroCopySend` derive emits an `unsafe impl`: `Snapshot` is
 // `#[repr(C)]` plain data, which is what the trait requires.
@@ -11,8 +12,15 @@
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
-use bus::BusFrames;
-use iceoryx2::prelude::ZeroCopySend;
+use bus::calibration::CalTable;
+use bus::{BusFrames, PerUnit};
+use iceoryx2::node::Node;
+use iceoryx2::prelude::{Service, ZeroCopySend};
+
+use crate::NetError;
+use crate::observe::{Observer, Tick};
+use crate::port::Outbox;
+use crate::service::MONITOR;
 
 /// How often the plant publishes.
 pub const EVERY: Duration = Duration::from_millis(50);
@@ -138,6 +146,65 @@ impl Watcher {
             slot[..n].copy_from_slice(&b[..n]);
         }
         self.snapshot
+    }
+}
+
+/// The plant's side of `launch monitor`, an observer of its loop: every
+/// tick's frames are looked at (the HVC's state changes, calibrations and
+/// the real-time events become events), and now and then a snapshot goes
+/// out, with the units' answer times of that tick.
+pub(crate) struct Monitor<S: Service> {
+    out: Outbox<S, Snapshot>,
+    watcher: Watcher,
+    names: CalTable,
+    /// Net events (real time) already told.
+    told: usize,
+    t_start: Instant,
+}
+
+impl<S: Service> Monitor<S> {
+    pub fn open(node: &Node<S>, ticks: u64, realtime: bool, names: CalTable) -> Result<Monitor<S>, NetError> {
+        let out = Outbox::create(node, &MONITOR)?;
+        Ok(Monitor { out, watcher: Watcher::new(ticks, realtime), names, told: 0, t_start: Instant::now() })
+    }
+
+    fn publish(&mut self, row: &BusFrames, response_ns: [u32; 5], last: bool) {
+        let wall = self.t_start.elapsed().as_nanos() as u64;
+        let mut snap = self.watcher.take(row, wall, response_ns);
+        snap.lost_bits = row.sensors.net_lost_units_bits;
+        snap.final_flag = last as u32;
+        // nobody watching, or a watcher gone: the run does not care
+        let _ = self.out.send(snap);
+    }
+}
+
+impl<S: Service> Observer for Monitor<S> {
+    fn wants_timing(&self, k: u64) -> bool {
+        self.watcher.due(k)
+    }
+
+    fn tick(&mut self, t: &Tick<'_>) -> Result<(), NetError> {
+        self.watcher.look(t.row);
+        for e in t.calibrations {
+            let (unit, param) = self.names.names(e);
+            self.watcher.event(format!("tick {}: {unit}.{param} = {}", e.tick, e.value));
+        }
+        if let Some(a) = t.account {
+            for e in &a.events[self.told.min(a.events.len())..] {
+                self.watcher.event(e.to_string());
+            }
+            self.told = a.events.len();
+            self.watcher.snapshot.misses = a.misses.into_array();
+        }
+        if let Some(timing) = t.timing.filter(|_| self.watcher.due(t.k)) {
+            let response = PerUnit::from_fn(|u| timing.response_ns(u)).into_array();
+            self.publish(t.row, response, false);
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self, last: &BusFrames) {
+        self.publish(last, [0; 5], true);
     }
 }
 

@@ -1,32 +1,36 @@
 //! The plant's side of a run: the lockstep barrier. It holds the roll call
 //! before tick 0 ([`RollCall`]), then for every tick publishes the bus frame
 //! (`Sensors(k)` and the controller frames of `k - 1`), collects every
-//! controller's frame of `k`, hands the tick's frames to its observer (the
-//! recorder) and steps the plant. In real time it paces the ticks at 1 kHz
-//! of wall clock, holds what is late, and keeps the account of misses,
-//! losses and rejoins ([`Liveness`]).
+//! controller's frame of `k`, hands the tick to its observers (the
+//! recorder, XCP, the monitor, the probe) and steps the plant. How the
+//! ticks are paced, and what a frame that is not in means, is the pace's:
+//! lockstep waits for every frame; real time ([`crate::pace`]) keeps the
+//! deadlines and the account of misses, losses and rejoins.
 
-use std::cell::Cell;
 use std::time::{Duration, Instant};
 
-use bus::lockstep::{Live, Liveness, NetEvent, NetEventKind, RollCall, TickEnd, accept_frame, complete};
-use bus::{Announce, BusFrames, DriverCmd, EngineCmd, Frame, HvcCmd, Mg1Cmd, Mg2Cmd, PlantSide, UnitId};
+use bus::calibration::{CalTable, Schedule};
+use bus::lockstep::{Live, RollCall, accept_frame, complete};
+use bus::{
+    Announce, BusFrames, CalEvent, DriverCmd, EngineCmd, Frame, HvcCmd, Mg1Cmd, Mg2Cmd, PerUnit, PlantSide, UnitId,
+};
 use iceoryx2::node::Node;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
-use crate::calibration::{CalEvent, CalTable, Schedule};
 use crate::messages::{Progress, Roster, UnitDown};
-use crate::monitor::{Snapshot, Watcher};
+use crate::monitor::Monitor;
+use crate::observe::{Observer, Probe, Tick, Timing};
+use crate::pace::Realtime;
 use crate::port::{Inbox, Outbox};
 use crate::service::{
-    ANNOUNCE, BUS, CALIBRATE, DOWN, END_EVENT, MONITOR, PROGRESS, ROSTER, TICK_EVENT, config, frame_topic, listener,
-    node, notifier, notify,
+    ANNOUNCE, BUS, CALIBRATE, DOWN, END_EVENT, PROGRESS, ROSTER, TICK_EVENT, config, frame_topic, listener, node,
+    notifier, notify,
 };
-use crate::settings::{NetSettings, PlantEnd, PlantProbe};
-use crate::wait::{sleep_until, terminating, wait_until, wait_until_deadline};
+use crate::settings::{NetSettings, PlantEnd};
+use crate::wait::{Waited, terminating, wait_until};
 use crate::{NetError, clock};
 
 /// A real-time plant gives every unit at least this long after the bus frame
@@ -39,7 +43,7 @@ const PROGRESS_EVERY: u64 = 4096;
 const PROGRESS_EVERY_REALTIME: u64 = 100;
 
 /// The five controller frames' inboxes.
-struct Frames<S: Service> {
+pub(crate) struct Frames<S: Service> {
     driver: Inbox<S, DriverCmd>,
     hvc: Inbox<S, HvcCmd>,
     engine: Inbox<S, EngineCmd>,
@@ -74,22 +78,29 @@ impl<S: Service> Frames<S> {
         })
     }
 
+    /// Takes unit `u`'s frames of tick `k` that are in.
+    fn collect_unit(&self, u: UnitId, k: u64, row: &mut BusFrames, got: &mut bool, rt: bool) -> Result<(), NetError> {
+        match u {
+            UnitId::Plant => Ok(()),
+            UnitId::Driver => collect_one(&self.driver, k, &mut row.driver, got, rt),
+            UnitId::HvcEcu => collect_one(&self.hvc, k, &mut row.hvc, got, rt),
+            UnitId::EngineEcu => collect_one(&self.engine, k, &mut row.engine, got, rt),
+            UnitId::Mg1Ecu => collect_one(&self.mg1, k, &mut row.mg1, got, rt),
+            UnitId::Mg2Ecu => collect_one(&self.mg2, k, &mut row.mg2, got, rt),
+        }
+    }
+
     /// Takes the live controllers' frames of tick `k` that are in.
-    fn collect(&self, k: u64, row: &mut BusFrames, got: &mut [bool; 5], live: Live, rt: bool) -> Result<(), NetError> {
-        if live[0] {
-            collect_one(&self.driver, k, &mut row.driver, &mut got[0], rt)?;
-        }
-        if live[1] {
-            collect_one(&self.hvc, k, &mut row.hvc, &mut got[1], rt)?;
-        }
-        if live[2] {
-            collect_one(&self.engine, k, &mut row.engine, &mut got[2], rt)?;
-        }
-        if live[3] {
-            collect_one(&self.mg1, k, &mut row.mg1, &mut got[3], rt)?;
-        }
-        if live[4] {
-            collect_one(&self.mg2, k, &mut row.mg2, &mut got[4], rt)?;
+    pub(crate) fn collect(
+        &self,
+        k: u64,
+        row: &mut BusFrames,
+        got: &mut PerUnit<bool>,
+        live: &Live,
+        rt: bool,
+    ) -> Result<(), NetError> {
+        for u in UnitId::CONTROLLERS.into_iter().filter(|&u| live[u]) {
+            self.collect_unit(u, k, row, &mut got[u], rt)?;
         }
         Ok(())
     }
@@ -104,18 +115,17 @@ impl<S: Service> Frames<S> {
 }
 
 /// The plant's ports.
-struct Ports<S: Service> {
-    node: Node<S>,
-    announce: Inbox<S, Announce>,
+pub(crate) struct Ports<S: Service> {
+    pub node: Node<S>,
+    pub announce: Inbox<S, Announce>,
     progress: Outbox<S, Progress>,
     bus: Outbox<S, BusFrames>,
-    frames: Frames<S>,
+    pub frames: Frames<S>,
     tick: Notifier<S>,
-    done: Listener<S>,
-    down: Inbox<S, UnitDown>,
-    roster: Inbox<S, Roster>,
+    pub done: Listener<S>,
+    pub down: Inbox<S, UnitDown>,
+    pub roster: Inbox<S, Roster>,
     calibrate: Outbox<S, CalEvent>,
-    monitor: Outbox<S, Snapshot>,
 }
 
 impl<S: Service> Ports<S> {
@@ -130,8 +140,7 @@ impl<S: Service> Ports<S> {
         let down = Inbox::create(&node, &DOWN, 8)?;
         let roster = Inbox::create(&node, &ROSTER, 2)?;
         let calibrate = Outbox::create(&node, &CALIBRATE)?;
-        let monitor = Outbox::create(&node, &MONITOR)?;
-        Ok(Ports { node, announce, progress, bus, frames, tick, done, down, roster, calibrate, monitor })
+        Ok(Ports { node, announce, progress, bus, frames, tick, done, down, roster, calibrate })
     }
 
     /// Before tick 0: every live unit announces itself ready, with this
@@ -169,24 +178,6 @@ impl<S: Service> Ports<S> {
         self.frames.connect();
     }
 
-    /// Up to tick 0: the ports, the roll call, the tap's start (which may
-    /// wait for a client), then the launcher stops judging announcements.
-    fn start(
-        net: &NetSettings,
-        live: Live,
-        ticks: u64,
-        ready: impl FnOnce(),
-        tap: &mut dyn Tap,
-    ) -> Result<(Ports<S>, RollCall), NetError> {
-        let ports = Ports::<S>::open(net)?;
-        ready();
-        let roll = ports.roll_call(live, net)?;
-        ports.connect();
-        tap.before_start(&|| terminating(&ports.node))?;
-        let _ = ports.progress.send(Progress { tick: 0, ticks_total: ticks });
-        Ok((ports, roll))
-    }
-
     /// Tick `k`'s calibrations, sent so that they reach the units before its bus frame.
     fn calibrations(&self, schedule: &mut Schedule, k: u64, due: &mut Vec<CalEvent>) -> Result<(), NetError> {
         schedule.due(k, due);
@@ -196,149 +187,72 @@ impl<S: Service> Ports<S> {
         Ok(())
     }
 
-    /// Real time: sleeps to the tick's deadline, notes how late it woke, and
-    /// takes the news between ticks.
-    fn pace(&self, l: &mut Liveness, deadline: Instant, roster: &mut Roster, k: u64) -> Result<(), NetError> {
-        sleep_until(deadline);
-        l.stats.lateness_ns.record(Instant::now().saturating_duration_since(deadline).as_nanos() as u64);
-        self.news(l, roster, k)
-    }
-
-    /// Real time, between ticks: a unit restarted or swapped in says who it
-    /// is; the roster names another process from a tick on; the launcher
-    /// saw a unit's process end (lost now, not after its misses).
-    fn news(&self, liveness: &mut Liveness, roster: &mut Roster, k: u64) -> Result<(), NetError> {
-        while let Some(a) = self.announce.next()? {
-            liveness.announced(&a, k);
-        }
-        if let (Some(r), _) = self.roster.latest()? {
-            *roster = r;
-        }
-        for u in UnitId::CONTROLLERS {
-            let i = u.index();
-            liveness.hand_over(u, roster.prev_pid[i], roster.pid[i], roster.since_tick[i], k);
-        }
-        while let Some(d) = self.down.next()? {
-            let how = if d.signal != 0 {
-                format!("was killed by signal {}", d.signal)
-            } else {
-                format!("exited with status {}", d.exit_code)
-            };
-            liveness.down(d.unit, d.pid, &how, k);
-        }
-        Ok(())
+    /// Publishes the bus frame of tick `k` and wakes the units.
+    fn send_bus(&self, row: &BusFrames, k: u64) -> Result<(), NetError> {
+        self.bus.send(*row).map_err(|e| NetError::Protocol(format!("the bus frame of tick {k}: {e}")))?;
+        notify(&self.tick, TICK_EVENT, "tick")
     }
 }
 
-/// A tick's collection: which frames are in, and (real time) when.
-struct Collection {
-    got: Cell<[bool; 5]>,
-    arrived_ns: Cell<[u32; 5]>,
+/// What a tick's collection saw of the frames: which are in, and (when
+/// asked for) when each came.
+pub(crate) struct Arrivals<'t> {
+    pub got: PerUnit<bool>,
+    timing: Option<&'t mut Timing>,
 }
 
-impl Collection {
-    /// Real time: the tick's account once its wait is over (a stall when
-    /// no unit has answered for the stall timeout).
-    fn end(&self, l: &mut Liveness, k: u64, waived: [bool; 5], net: &NetSettings) -> Result<TickEnd, NetError> {
-        let on_time = l.stats.lateness_ns.last().is_some_and(|v| v <= MIN_ANSWER_WINDOW.as_nanos() as u64);
-        let end = l.end_tick(k, self.got.get(), self.arrived_ns.get(), on_time);
-        let stall = net.stall_timeout.as_secs_f64();
-        if end.silent_ticks as f64 * 1e-3 > stall {
-            return Err(NetError::Stalled(format!("no {} for {stall:.1} s", self.missing(waived, k))));
-        }
-        Ok(end)
+impl<'t> Arrivals<'t> {
+    pub(crate) fn new(timing: Option<&'t mut Timing>) -> Arrivals<'t> {
+        Arrivals { got: PerUnit::default(), timing }
     }
 
-    fn missing(&self, waived: [bool; 5], k: u64) -> String {
-        let g = self.got.get();
-        let names: Vec<&str> = (0..5).filter(|&i| !g[i] && !waived[i]).map(|i| UnitId::CONTROLLERS[i].name()).collect();
+    /// After a poll: the frames that are new since `before`, and whether the tick is complete.
+    pub(crate) fn note(&mut self, before: &PerUnit<bool>, complete: bool) {
+        let Some(t) = self.timing.as_deref_mut() else { return };
+        if self.got == *before {
+            return;
+        }
+        let now = clock::monotonic_ns();
+        for u in UnitId::CONTROLLERS.into_iter().filter(|&u| self.got[u] && !before[u]) {
+            t.in_ns[u] = now;
+        }
+        if complete && t.all_in_ns == 0 {
+            t.all_in_ns = now;
+        }
+    }
+
+    /// "frame of tick k from driver, mg2_ecu": what is neither in nor waived.
+    pub(crate) fn missing(&self, waived: &PerUnit<bool>, k: u64) -> String {
+        let names: Vec<&str> =
+            UnitId::CONTROLLERS.iter().filter(|&&u| !self.got[u] && !waived[u]).map(|u| u.name()).collect();
         format!("frame of tick {k} from {}", names.join(", "))
     }
 }
 
-impl PlantProbe {
-    /// Room for `n` ticks' timestamps (`None`: no probe).
-    fn of(n: usize) -> Option<PlantProbe> {
-        (n > 0).then(|| PlantProbe {
-            bus_out_ns: Vec::with_capacity(n),
-            in_ns: std::array::from_fn(|_| Vec::with_capacity(n)),
-            all_in_ns: Vec::with_capacity(n),
-        })
-    }
-}
-
-/// Logs the account's events from the `logged`-th on.
-fn log_events(events: &[NetEvent], logged: &mut usize) {
-    for e in &events[*logged..] {
-        match e.kind {
-            NetEventKind::Lost | NetEventKind::Refused => tracing::warn!("{e}"),
-            _ => tracing::info!("{e}"),
+/// Lockstep: waits for every live controller's frame of tick `k`.
+fn collect_lockstep<S: Service>(
+    ports: &Ports<S>,
+    net: &NetSettings,
+    live: &Live,
+    k: u64,
+    row: &mut BusFrames,
+    arrivals: &mut Arrivals<'_>,
+) -> Result<(), NetError> {
+    // not waited for: the controllers that are not live
+    let waived = live.map(|_, l| !l);
+    let none = PerUnit::default();
+    let poll = || -> Result<bool, NetError> {
+        let before = arrivals.got;
+        ports.frames.collect(k, row, &mut arrivals.got, live, false)?;
+        let all = complete(&arrivals.got, &waived, &none, false);
+        arrivals.note(&before, all);
+        Ok(all)
+    };
+    match wait_until(&ports.node, &ports.done, &net.wait, net.stall_timeout, poll)? {
+        Waited::Stalled(after) => {
+            Err(NetError::Stalled(format!("no {} for {:.1} s", arrivals.missing(&waived, k), after.as_secs_f64())))
         }
-    }
-    *logged = events.len();
-}
-
-/// Real time: the last tick lasts its full period too (n ticks take n ms
-/// from tick 0's deadline `t0`); the account, and who announced themselves.
-fn finish_realtime(l: Liveness, t0: Instant, announcements: &mut Vec<Announce>) -> bus::lockstep::RealtimeStats {
-    let (mut stats, later) = l.finish();
-    sleep_until(t0 + Duration::from_millis(stats.ticks));
-    stats.span_ns = Instant::now().saturating_duration_since(t0).as_nanos() as u64;
-    announcements.extend(later);
-    stats
-}
-
-/// Runs the plant's side: waits for every controller's announcement and
-/// checks its interface hash, then holds the lockstep barrier for `ticks`
-/// ticks, calling `observe` with every tick's frames (before stepping), and
-/// ends the run. `ready` is called once the plant's ports exist (before it
-/// waits for the announcements). Returns the announcements.
-pub fn run_plant<S: Service, P: PlantSide>(
-    plant: &mut P,
-    net: &NetSettings,
-    ticks: u64,
-    ready: impl FnOnce(),
-    observe: impl FnMut(&BusFrames) -> Result<(), NetError>,
-) -> Result<PlantEnd, NetError> {
-    run_plant_with::<S, P>(plant, net, ticks, bus::ALL_LIVE, ready, observe)
-}
-
-/// [`run_plant`] with only the controllers marked in `live` (frame order)
-/// as processes; the others' frames are whatever
-/// [`PlantSide::bus_frame`] puts in the row (a replay: the recorded ones),
-/// and a process that announces one of them is refused.
-pub fn run_plant_with<S: Service, P: PlantSide>(
-    plant: &mut P,
-    net: &NetSettings,
-    ticks: u64,
-    live: Live,
-    ready: impl FnOnce(),
-    mut observe: impl FnMut(&BusFrames) -> Result<(), NetError>,
-) -> Result<PlantEnd, NetError> {
-    let extras = PlantExtras { schedule: Schedule::default(), tap: None, names: CalTable::default() };
-    run_plant_ext::<S, P>(plant, net, ticks, live, extras, ready, |row, _| observe(row))
-}
-
-/// Watches every tick of a run from inside the plant (XCP): what it does
-/// must not change what the units see.
-pub trait Tap {
-    /// Before tick 0, once every unit is in: may hold the start (until a
-    /// client is ready). `terminating` says whether the run is being stopped.
-    fn before_start(&mut self, terminating: &dyn Fn() -> bool) -> Result<(), NetError>;
-    /// Tick `k`'s frames, once recorded. Lockstep: may wait (for a
-    /// transmit queue), never drop; real time: never waits.
-    fn tick(&mut self, row: &BusFrames, realtime: bool) -> Result<(), NetError>;
-}
-
-struct NoTap;
-
-impl Tap for NoTap {
-    fn before_start(&mut self, _terminating: &dyn Fn() -> bool) -> Result<(), NetError> {
-        Ok(())
-    }
-
-    fn tick(&mut self, _row: &BusFrames, _realtime: bool) -> Result<(), NetError> {
-        Ok(())
+        _ => Ok(()),
     }
 }
 
@@ -347,178 +261,119 @@ fn out_of_time(net: &NetSettings, k: u64, t_start: Instant) -> bool {
     k.is_multiple_of(64) && net.max_wall.is_some_and(|limit| t_start.elapsed() > limit)
 }
 
-/// What a plant may do beyond the lockstep: calibration events (and their
-/// names, for the monitor's events) and a tap.
-pub struct PlantExtras<'a> {
+/// What the plant's side of a run does: its ticks, which controllers run
+/// as processes, the calibration events, and who watches.
+pub struct PlantRun<'a> {
+    pub ticks: u64,
+    /// The controllers that run as processes; the others' frames are
+    /// whatever [`PlantSide::bus_frame`] puts in the row (a replay: the
+    /// recorded ones), and a process that announces one of them is refused.
+    pub live: Live,
+    /// Calibration events: planned ones at their ticks, live ones at the next boundary.
     pub schedule: Schedule,
-    pub tap: Option<&'a mut dyn Tap>,
+    /// The run's characteristics (the monitor names the events by them).
     pub names: CalTable,
+    /// Called in order with every tick, after the transport's own (the
+    /// probe, the monitor's snapshots).
+    pub observers: Vec<&'a mut dyn Observer>,
 }
 
-/// The plant's side of `launch monitor`: a snapshot now and then.
-struct Monitoring {
-    watcher: Watcher,
-    names: CalTable,
-    /// Net events (real time) already told.
-    told: usize,
-    t_start: Instant,
-}
-
-impl Monitoring {
-    /// After tick `k`'s frames are recorded: its events, and (on a sampled
-    /// tick) the snapshot, with the units' answer times.
-    fn after<S: Service>(
-        &mut self,
-        ports: &Ports<S>,
-        row: &BusFrames,
-        due: &[CalEvent],
-        l: Option<&Liveness>,
-        arrived: [u32; 5],
-        sampled: bool,
-    ) {
-        self.watcher.look(row);
-        for e in due {
-            let c = self.names.entry(e);
-            self.watcher.event(format!("tick {}: {}.{} = {}", e.tick, c.unit, c.param, e.value));
-        }
-        if let Some(l) = l {
-            for e in &l.stats.events[self.told.min(l.stats.events.len())..] {
-                self.watcher.event(e.to_string());
-            }
-            self.told = l.stats.events.len();
-            self.watcher.snapshot.misses = l.stats.misses;
-        }
-        if sampled {
-            self.publish(ports, row, arrived, false);
-        }
-    }
-
-    fn publish<S: Service>(&mut self, ports: &Ports<S>, row: &BusFrames, arrived: [u32; 5], last: bool) {
-        let wall = self.t_start.elapsed().as_nanos() as u64;
-        let mut snap = self.watcher.take(row, wall, arrived);
-        snap.lost_bits = row.sensors.net_lost_units_bits;
-        snap.final_flag = last as u32;
-        // nobody watching, or a watcher gone: the run does not care
-        let _ = ports.monitor.send(snap);
-    }
-}
-
-impl std::fmt::Debug for PlantExtras<'_> {
+impl std::fmt::Debug for PlantRun<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("PlantExtras")
-            .field("schedule", &self.schedule)
-            .field("tap", &self.tap.is_some())
+        f.debug_struct("PlantRun")
+            .field("ticks", &self.ticks)
+            .field("live", &self.live)
+            .field("observers", &self.observers.len())
             .finish_non_exhaustive()
     }
 }
 
-/// [`run_plant_with`] with calibration events (sent to the units before
-/// the bus frame of their tick, and handed to `observe` with that tick's
-/// frames) and a tap that sees every tick.
-pub fn run_plant_ext<S: Service, P: PlantSide>(
+impl<'a> PlantRun<'a> {
+    /// `ticks` with every controller live, no calibration, no observer.
+    pub fn new(ticks: u64) -> PlantRun<'a> {
+        PlantRun {
+            ticks,
+            live: bus::ALL_LIVE,
+            schedule: Schedule::default(),
+            names: CalTable::default(),
+            observers: Vec::new(),
+        }
+    }
+}
+
+/// Runs the plant's side: opens its ports (then calls `ready`), holds the
+/// roll call, lets the observers hold the start, then holds the barrier
+/// for every tick and ends the run. Returns the announcements, the probe
+/// and (real time) the account.
+pub fn run_plant<S: Service, P: PlantSide>(
     plant: &mut P,
     net: &NetSettings,
-    ticks: u64,
-    live: Live,
-    extras: PlantExtras<'_>,
+    run: PlantRun<'_>,
     ready: impl FnOnce(),
-    mut observe: impl FnMut(&BusFrames, &[CalEvent]) -> Result<(), NetError>,
 ) -> Result<PlantEnd, NetError> {
-    let PlantExtras { mut schedule, tap, names } = extras;
-    let mut no_tap = NoTap;
-    let tap: &mut dyn Tap = match tap {
-        Some(t) => t,
-        None => &mut no_tap,
-    };
-    let (ports, roll) = Ports::<S>::start(net, live, ticks, ready, tap)?;
-    let mut due: Vec<CalEvent> = Vec::new();
-    let probe_n = net.probe_ticks.min(ticks) as usize;
-    let mut probe = PlantProbe::of(probe_n);
-    let t_start = Instant::now();
-    let mut mon = Monitoring { watcher: Watcher::new(ticks, net.realtime), names, told: 0, t_start };
-    // real time: tick k starts at t0 + k ms
-    let t0 = Instant::now() + Duration::from_millis(2);
-    let mut liveness = net.realtime.then(|| Liveness::new(live, net.lost_after_misses, roll.announcements()));
+    let PlantRun { ticks, live, mut schedule, names, mut observers } = run;
+    let ports = Ports::<S>::open(net)?;
+    ready();
+    let roll = ports.roll_call(live, net)?;
+    ports.connect();
+    let mut monitor = Monitor::open(&ports.node, ticks, net.realtime, names)?;
+    let mut probe = (net.probe_ticks > 0).then(|| Probe::new(net.probe_ticks.min(ticks)));
+    let mut all: Vec<&mut dyn Observer> = Vec::with_capacity(observers.len() + 2);
+    for o in observers.iter_mut() {
+        all.push(&mut **o);
+    }
+    all.push(&mut monitor);
+    if let Some(p) = probe.as_mut() {
+        all.push(p);
+    }
+    for o in all.iter_mut() {
+        o.before_start(&|| terminating(&ports.node))?;
+    }
+    let _ = ports.progress.send(Progress { tick: 0, ticks_total: ticks });
+    let mut pace = net.realtime.then(|| Realtime::new(live, net, roll.announcements()));
     let progress_every = if net.realtime { PROGRESS_EVERY_REALTIME } else { PROGRESS_EVERY };
-    let mut roster = Roster::default();
-    let mut logged = 0;
-    // what Sensors(k) says about tick k - 1 (real time): frames held, units lost
-    let mut net_bits = (0u32, 0u32);
+    let t_start = Instant::now();
+    let mut due: Vec<CalEvent> = Vec::new();
     // row: the frames of tick k; before tick 0 the controller frames are the zero defaults
     let mut row = BusFrames::default();
-    // lockstep: the frames not waited for are the controllers that are not live
-    let not_live: [bool; 5] = std::array::from_fn(|i| !live[i]);
     for k in 0..ticks {
         if out_of_time(net, k, t_start) {
             break;
         }
-        let (probing, sampled) = ((k as usize) < probe_n, mon.watcher.due(k));
-        if let Some(l) = liveness.as_mut() {
-            ports.pace(l, t0 + Duration::from_millis(k), &mut roster, k)?;
-            log_events(&l.stats.events, &mut logged);
+        if let Some(rt) = pace.as_mut() {
+            rt.before_tick(&ports, k)?;
         }
         ports.calibrations(&mut schedule, k, &mut due)?;
         // the bus frame: Sensors(k) and the controller frames of k - 1 (still in `row`)
         plant.bus_frame(&mut row);
-        if liveness.is_some() {
-            (row.sensors.net_held_units_bits, row.sensors.net_lost_units_bits) = net_bits;
+        if let Some(rt) = pace.as_ref() {
+            rt.stamp(&mut row.sensors);
         }
-        if probing && let Some(p) = probe.as_mut() {
-            p.bus_out_ns.push(clock::monotonic_ns());
+        let mut timing = all.iter().any(|o| o.wants_timing(k)).then(Timing::default);
+        if let Some(t) = timing.as_mut() {
+            t.bus_out_ns = clock::monotonic_ns();
         }
-        ports.bus.send(row).map_err(|e| NetError::Protocol(format!("the bus frame of tick {k}: {e}")))?;
+        ports.send_bus(&row, k)?;
         let sent = Instant::now();
-        notify(&ports.tick, TICK_EVENT, "tick")?;
-        // which frames of k are in; not waited for: controllers that are not
-        // live, and (real time) lost ones, whose frames are still taken until the deadline
-        let (waived, rejoinable) = match &liveness {
-            Some(l) => (l.waived(), l.rejoinable()),
-            None => (not_live, [false; 5]),
-        };
-        let nominal = t0 + Duration::from_millis(k + 1);
-        let c = Collection { got: Cell::new([false; 5]), arrived_ns: Cell::new([0; 5]) };
-        let realtime = liveness.is_some();
-        let mut poll = || -> Result<bool, NetError> {
-            let before = c.got.get();
-            let mut g = before;
-            ports.frames.collect(k, &mut row, &mut g, live, realtime)?;
-            c.got.set(g);
-            // a lost unit may rejoin: its frame is waited for until the
-            // tick's deadline (no longer: a late plant catching up gives it nothing)
-            let all = complete(g, waived, rejoinable, realtime && Instant::now() >= nominal);
-            if g != before {
-                let fresh = |i: usize| g[i] && !before[i];
-                if realtime || sampled {
-                    let dt = sent.elapsed().as_nanos().min(u32::MAX as u128) as u32;
-                    c.arrived_ns.set(std::array::from_fn(|i| if fresh(i) { dt } else { c.arrived_ns.get()[i] }));
-                }
-                if probing && let Some(p) = probe.as_mut() {
-                    let now = clock::monotonic_ns();
-                    (0..5).filter(|&i| fresh(i)).for_each(|i| p.in_ns[i].push(now));
-                    if all {
-                        p.all_in_ns.push(now);
-                    }
-                }
-            }
-            Ok(all)
-        };
-        match liveness.as_mut() {
-            None => {
-                wait_until(&ports.node, &ports.done, &net.wait, net.stall_timeout, poll, || c.missing(waived, k))?;
-            }
-            Some(l) => {
-                // until the next tick's deadline (and at least the answer
-                // window); what is not in by then is held
-                wait_until_deadline(&ports.node, &ports.done, nominal.max(sent + MIN_ANSWER_WINDOW), &mut poll)?;
-                let end = c.end(l, k, waived, net)?;
-                log_events(&l.stats.events, &mut logged);
-                plant.safe_state(&mut row, end.lost);
-                net_bits = (end.held_bits, (0..5).filter(|&i| end.lost[i]).fold(0, |b, i| b | 1 << i));
+        let mut arrivals = Arrivals::new(timing.as_mut());
+        match pace.as_mut() {
+            None => collect_lockstep(&ports, net, &live, k, &mut row, &mut arrivals)?,
+            Some(rt) => {
+                let lost = rt.collect(&ports, k, sent, &mut row, &mut arrivals)?;
+                plant.safe_state(&mut row, &lost);
             }
         }
-        observe(&row, &due)?;
-        tap.tick(&row, liveness.is_some())?;
-        mon.after(&ports, &row, &due, liveness.as_ref(), c.arrived_ns.get(), sampled);
+        let t = Tick {
+            k,
+            row: &row,
+            calibrations: &due,
+            realtime: pace.is_some(),
+            account: pace.as_ref().map(|rt| rt.account()),
+            timing: timing.as_ref(),
+        };
+        for o in all.iter_mut() {
+            o.tick(&t)?;
+        }
         plant.step(&row);
         if (k + 1) % progress_every == 0 {
             let _ = ports.progress.send(Progress { tick: k + 1, ticks_total: ticks });
@@ -527,10 +382,13 @@ pub fn run_plant_ext<S: Service, P: PlantSide>(
             }
         }
     }
-    mon.publish(&ports, &row, [0; 5], true);
+    for o in all.iter_mut() {
+        o.finish(&row);
+    }
+    drop(all);
     let mut announcements = roll.announcements();
-    let realtime = liveness.map(|l| finish_realtime(l, t0, &mut announcements));
+    let realtime = pace.map(|rt| rt.finish(&mut announcements));
     let _ = ports.progress.send(Progress { tick: ticks, ticks_total: ticks });
     notify(&ports.tick, END_EVENT, "tick")?;
-    Ok(PlantEnd { announcements, probe, realtime })
+    Ok(PlantEnd { announcements, probe: probe.map(|p| p.probe), realtime })
 }

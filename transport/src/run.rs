@@ -11,7 +11,7 @@ use bus::UnitId;
 use input::calibration::CalEntry;
 use serde::{Deserialize, Serialize};
 
-use crate::calibration::Characteristic;
+use bus::calibration::Characteristic;
 
 /// How a unit waits for the next frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -90,22 +90,22 @@ impl FaultSpec {
         *self == FaultSpec::default()
     }
 
-    /// Checks the values; `Err` names the key (as `KEY = VALUE: why`).
-    pub fn validate(&self) -> Result<(), String> {
+    /// Checks the values; the error names the key (as `KEY = VALUE: why`).
+    pub fn validate(&self) -> Result<(), FaultError> {
         if !(self.drop_frac.is_finite() && (0.0..=1.0).contains(&self.drop_frac)) {
-            return Err(format!("drop_frac = {}: a probability, 0 to 1", self.drop_frac));
+            return Err(FaultError::DropFrac(self.drop_frac));
         }
         if self.delay_us > 10_000_000 {
-            return Err(format!("delay_us = {}: at most 10000000 (10 s)", self.delay_us));
+            return Err(FaultError::DelayUs(self.delay_us));
         }
         if self.freeze_ms > 0 && self.freeze_at_tick.is_none() {
-            return Err(format!("freeze_ms = {} needs freeze_at_tick (the tick it starts)", self.freeze_ms));
+            return Err(FaultError::FreezeWithoutTick(self.freeze_ms));
         }
         if self.freeze_at_tick.is_some() && self.freeze_ms == 0 {
-            return Err("freeze_at_tick needs freeze_ms (how long, ms, above 0)".into());
+            return Err(FaultError::FreezeWithoutMs);
         }
         if self.freeze_ms > 3_600_000 {
-            return Err(format!("freeze_ms = {}: at most 3600000 (1 h)", self.freeze_ms));
+            return Err(FaultError::FreezeMs(self.freeze_ms));
         }
         Ok(())
     }
@@ -140,6 +140,35 @@ impl FaultSpec {
         z ^= z >> 31;
         ((z >> 11) as f64 / (1u64 << 53) as f64) < self.drop_frac
     }
+}
+
+/// A fault setting that cannot be used, naming its key.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FaultError {
+    #[error("drop_frac = {0}: a probability, 0 to 1")]
+    DropFrac(f64),
+    #[error("delay_us = {0}: at most 10000000 (10 s)")]
+    DelayUs(u64),
+    #[error("freeze_ms = {0} needs freeze_at_tick (the tick it starts)")]
+    FreezeWithoutTick(u64),
+    #[error("freeze_at_tick needs freeze_ms (how long, ms, above 0)")]
+    FreezeWithoutMs,
+    #[error("freeze_ms = {0}: at most 3600000 (1 h)")]
+    FreezeMs(u64),
+}
+
+/// A run's XCP slave (the run file's `[xcp]`; the `xcp` crate serves it
+/// from the plant).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct XcpConfig {
+    /// `ADDR:PORT`, UDP and TCP alike.
+    pub address: String,
+    /// Hold tick 0 until a master has started its DAQ, at most this long.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wait_s: Option<f64>,
+    /// The GET_ID text: the A2L's name.
+    pub id: String,
 }
 
 /// One unit's part of the run.
@@ -215,7 +244,7 @@ pub struct RunFile {
     pub calibration: Vec<CalEntry>,
     /// The plant serves XCP on Ethernet (`--xcp`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub xcp: Option<crate::xcp::XcpConfig>,
+    pub xcp: Option<XcpConfig>,
 }
 
 /// The default of [`RunFile::stall_timeout_s`].
@@ -340,7 +369,7 @@ mod tests {
 
     #[test]
     fn bad_faults_name_their_key() {
-        let bad = |f: FaultSpec, key: &str| assert!(f.validate().unwrap_err().contains(key), "{f:?}");
+        let bad = |f: FaultSpec, key: &str| assert!(f.validate().unwrap_err().to_string().contains(key), "{f:?}");
         bad(FaultSpec { drop_frac: 1.5, ..FaultSpec::default() }, "drop_frac");
         bad(FaultSpec { drop_frac: f64::NAN, ..FaultSpec::default() }, "drop_frac");
         bad(FaultSpec { freeze_ms: 50, ..FaultSpec::default() }, "freeze_at_tick");

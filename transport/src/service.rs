@@ -16,7 +16,8 @@ use std::fmt::Debug;
 use std::marker::PhantomData;
 use std::path::Path;
 
-use bus::{Announce, BusFrames, Frame, INTERFACE_HASH};
+use bus::calibration::{BUFFER, HISTORY};
+use bus::{Announce, BusFrames, CalEvent, Frame, INTERFACE_HASH};
 use iceoryx2::node::Node;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -25,7 +26,6 @@ use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeOpenError, P
 use iceoryx2::service::port_factory::{event as event_factory, publish_subscribe as pubsub_factory};
 
 use crate::NetError;
-use crate::calibration::CalEvent;
 use crate::messages::{Progress, Roster, SwapReply, SwapRequest, UnitDown};
 use crate::monitor::Snapshot;
 
@@ -73,9 +73,8 @@ pub const SWAP_REPLY: Topic<SwapReply> = Topic::new("swap_reply", 0, "bus::SwapR
 /// History 1: a watcher that comes late reads the latest.
 pub const MONITOR: Topic<Snapshot> = Topic::new("monitor", 1, "transport::MonitorSnapshot.v1");
 /// The plant's calibration events (history: a unit started during a run
-/// catches up on the latest [`crate::calibration::HISTORY`]).
-pub const CALIBRATE: Topic<CalEvent> = Topic::new("calibrate", crate::calibration::HISTORY, "transport::CalEvent.v1")
-    .with_buffer(crate::calibration::BUFFER);
+/// catches up on the latest [`HISTORY`]).
+pub const CALIBRATE: Topic<CalEvent> = Topic::new("calibrate", HISTORY, "bus::CalEvent.v1").with_buffer(BUFFER);
 
 /// A controller frame's service: the frame's short name and type name.
 pub const fn frame_topic<F: Frame>() -> Topic<F> {

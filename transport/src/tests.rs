@@ -14,7 +14,7 @@ use iceoryx2::prelude::local;
 use crate::port::Outbox;
 use crate::run::WaitStrategy;
 use crate::service::{ANNOUNCE, config, node};
-use crate::{ControllerEnd, NetError, NetSettings, run_controller, run_plant};
+use crate::{ControllerEnd, NetError, NetSettings, Observer, PlantRun, Tick, run_controller, run_plant};
 
 /// A controller whose output mixes `Sensors(k)` with the other frames of
 /// `k - 1`, so any break of the tick contract changes the numbers.
@@ -148,6 +148,32 @@ fn spawn<C: Controller + Send + 'static>(
     })
 }
 
+/// An observer that keeps every tick's frames and asks for every 7th tick's timing.
+#[derive(Debug, Default)]
+struct Rows {
+    rows: Vec<BusFrames>,
+    timed: u64,
+}
+
+impl Observer for Rows {
+    fn wants_timing(&self, k: u64) -> bool {
+        k.is_multiple_of(7)
+    }
+
+    fn tick(&mut self, t: &Tick<'_>) -> Result<(), NetError> {
+        // (the monitor's snapshots ask for some ticks' timing too)
+        assert!(t.timing.is_some() || !t.k.is_multiple_of(7), "tick {}: no timing though asked", t.k);
+        if let Some(timing) = t.timing.filter(|_| t.k.is_multiple_of(7)) {
+            // every frame came after the bus frame went out, the last when all were in
+            let ins: Vec<u64> = timing.in_ns.values().copied().collect();
+            assert!(ins.iter().all(|&at| at >= timing.bus_out_ns && at <= timing.all_in_ns), "tick {}", t.k);
+            self.timed += 1;
+        }
+        self.rows.push(*t.row);
+        Ok(())
+    }
+}
+
 fn networked(net: &NetSettings) -> Vec<BusFrames> {
     let handles = vec![
         spawn(PDriver, net.clone()),
@@ -157,17 +183,14 @@ fn networked(net: &NetSettings) -> Vec<BusFrames> {
         spawn(PMg2, net.clone()),
     ];
     let mut p = PPlant::default();
-    let mut rows = Vec::new();
-    let result = run_plant::<local::Service, _>(
-        &mut p,
-        net,
-        TICKS,
-        || {},
-        |r| {
-            rows.push(*r);
-            Ok(())
-        },
-    );
+    let mut rows = Rows::default();
+    let mut run = PlantRun::new(TICKS);
+    run.observers.push(&mut rows);
+    let result = run_plant::<local::Service, _>(&mut p, net, run, || {});
+    let Rows { rows, timed } = rows;
+    // the observer saw every tick, in order, and the timing of every tick it asked for
+    assert!(rows.iter().enumerate().all(|(k, r)| r.sensors.tick == k as u64));
+    assert_eq!(timed, TICKS.div_ceil(7));
     let heard = match result {
         Ok(h) => h.announcements,
         Err(e) => {
@@ -212,7 +235,7 @@ fn a_unit_of_another_build_is_refused_before_tick_0() {
         }
     });
     let mut p = PPlant::default();
-    let err = run_plant::<local::Service, _>(&mut p, &net, 10, || {}, |_| Ok(())).unwrap_err();
+    let err = run_plant::<local::Service, _>(&mut p, &net, PlantRun::new(10), || {}).unwrap_err();
     let msg = err.to_string();
     assert!(matches!(err, NetError::Refused(_)), "{msg}");
     for want in [
@@ -240,7 +263,7 @@ fn a_silent_unit_is_named_when_the_plant_gives_up() {
         spawn(PMg1, net.clone()),
     ];
     let mut p = PPlant::default();
-    let err = run_plant::<local::Service, _>(&mut p, &net, 10, || {}, |_| Ok(())).unwrap_err();
+    let err = run_plant::<local::Service, _>(&mut p, &net, PlantRun::new(10), || {}).unwrap_err();
     assert!(err.to_string().contains("mg2_ecu did not announce itself ready"), "{err}");
     drop(handles); // they give up on their own stall timeout; not waited for
 }

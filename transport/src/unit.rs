@@ -122,13 +122,33 @@ pub fn load_run_from(unit: UnitId, path: &std::path::Path) -> Result<RunFile, Ex
     Ok(run)
 }
 
+/// A unit's input that cannot be used (status 2): its vehicle, its cycle,
+/// its parameters.
+#[derive(Debug, thiserror::Error)]
+pub enum BadInput {
+    #[error("{0}")]
+    File(#[from] input::InputError),
+    #[error("{0}")]
+    Params(#[from] input::ParamError),
+}
+
+/// Why a probe's timestamps could not be written.
+#[derive(Debug, thiserror::Error)]
+#[error("{what} {}: {source}", path.display())]
+pub struct WriteError {
+    what: &'static str,
+    path: std::path::PathBuf,
+    source: std::io::Error,
+}
+
 /// Writes a unit's latency probe to `<out_dir>/latency/<unit>.json`.
-pub fn write_probe<T: serde::Serialize>(run: &RunFile, unit: UnitId, probe: &T) -> Result<(), String> {
+pub fn write_probe<T: serde::Serialize>(run: &RunFile, unit: UnitId, probe: &T) -> Result<(), WriteError> {
     let dir = run.out_dir.join("latency");
-    std::fs::create_dir_all(&dir).map_err(|e| format!("creating {}: {e}", dir.display()))?;
     let path = dir.join(format!("{}.json", unit.name()));
-    let json = serde_json::to_string(probe).map_err(|e| e.to_string())?;
-    std::fs::write(&path, json).map_err(|e| format!("writing {}: {e}", path.display()))
+    let err = |what, path: &std::path::Path, source| WriteError { what, path: path.to_path_buf(), source };
+    std::fs::create_dir_all(&dir).map_err(|e| err("creating", &dir, e))?;
+    let json = serde_json::to_string(probe).map_err(|e| err("encoding", &path, std::io::Error::other(e)))?;
+    std::fs::write(&path, json).map_err(|e| err("writing", &path, e))
 }
 
 /// This process's announcement.
@@ -138,8 +158,8 @@ pub fn identity(unit: UnitId, build: &str) -> Announce {
 }
 
 /// The whole `main` of a controller binary: `make` builds the controller
-/// from the run file (an `Err` is bad input, exit 2).
-pub fn controller_main<C: Controller>(build: &str, make: impl FnOnce(&RunFile) -> Result<C, String>) -> ExitCode {
+/// from the run file (an error is bad input, exit 2).
+pub fn controller_main<C: Controller>(build: &str, make: impl FnOnce(&RunFile) -> Result<C, BadInput>) -> ExitCode {
     let unit = C::UNIT;
     let run = match load_run(unit, build) {
         Ok(r) => r,
@@ -172,45 +192,4 @@ pub fn controller_main<C: Controller>(build: &str, make: impl FnOnce(&RunFile) -
             ExitCode::from(exit_code(&e))
         }
     }
-}
-
-/// Checks a unit binary's command line the way every unit's own test does:
-/// help, missing or bad arguments, a missing or malformed run file, and bad
-/// parameters all give their exit status and a one-line reason.
-pub fn check_binary_cli(binary: &std::path::Path, unit: UnitId) -> Result<(), String> {
-    use std::process::Command;
-    let run = |args: &[&str]| -> Result<(Option<i32>, String), String> {
-        let o = Command::new(binary).args(args).output().map_err(|e| format!("running {}: {e}", binary.display()))?;
-        Ok((o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned() + &String::from_utf8_lossy(&o.stdout)))
-    };
-    let expect = |args: &[&str], code: i32, want: &str| -> Result<(), String> {
-        let (c, text) = run(args)?;
-        if c != Some(code) || !text.contains(want) || text.contains("panicked") {
-            return Err(format!("{} {args:?}: expected status {code} and {want:?}, got {c:?}: {text}", unit.name()));
-        }
-        Ok(())
-    };
-    expect(&["--help"], 0, "--run RUN.toml")?;
-    expect(&[], EXIT_INPUT as i32, "--run RUN.toml is required")?;
-    expect(&["--bogus"], EXIT_INPUT as i32, "unknown argument `--bogus`")?;
-    expect(&["--run"], EXIT_INPUT as i32, "--run needs a file")?;
-    expect(&["--run", "/no/such/run.toml"], EXIT_INPUT as i32, "/no/such/run.toml")?;
-    let stem = binary.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| unit.name().into());
-    let dir = std::env::temp_dir().join(format!("unit-cli-{stem}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
-    let bad = dir.join("bad.toml");
-    std::fs::write(&bad, "this is = not [a run file").map_err(|e| e.to_string())?;
-    expect(&["--run", bad.to_str().unwrap_or("")], EXIT_INPUT as i32, "bad.toml")?;
-    // a run file whose parameters for this unit are wrong
-    let vehicle = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../vehicles/seed-2013.toml");
-    let mut params = toml::Table::new();
-    params.insert("no_such_param".into(), toml::Value::Integer(1));
-    let prefix = format!("hevcli_{}_", std::process::id());
-    let mut rf = RunFile::new(&prefix, &dir, &vehicle, "udds", 0.65, 10, &dir).with_unit(unit, binary, params);
-    (rf.launcher_pid, rf.network, rf.stall_timeout_s, rf.announce_timeout_s) = (None, "test".into(), 1.0, 1.0);
-    let path = dir.join("run.toml");
-    rf.save(&path).map_err(|e| e.to_string())?;
-    expect(&["--run", path.to_str().unwrap_or("")], EXIT_INPUT as i32, "no_such_param")?;
-    let _ = std::fs::remove_dir_all(&dir);
-    Ok(())
 }

@@ -22,9 +22,12 @@ const WAIT_SLICE: Duration = Duration::from_millis(50);
 
 /// What a wait ended with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Woke {
+pub enum Waited {
     Ready,
+    /// The run is over (the plant's end event).
     End,
+    /// Nothing came for the stall timeout: this long.
+    Stalled(Duration),
 }
 
 /// Whether SIGINT or SIGTERM asked this process to end.
@@ -36,16 +39,16 @@ pub fn terminating<S: Service>(node: &Node<S>) -> bool {
 /// blocks on the listener in slices, checking for a termination request and
 /// the stall timeout between slices. With `busy_poll` it polls without
 /// yielding or blocking (and still checks both, every few thousand polls).
+/// A stall is the caller's to name (it knows what it waited for).
 pub fn wait_until<S: Service>(
     node: &Node<S>,
     listener: &Listener<S>,
     wait: &WaitStrategy,
     stall: Duration,
     mut ready: impl FnMut() -> Result<bool, NetError>,
-    what: impl Fn() -> String,
-) -> Result<Woke, NetError> {
+) -> Result<Waited, NetError> {
     if ready()? {
-        return Ok(Woke::Ready);
+        return Ok(Waited::Ready);
     }
     let start = Instant::now();
     if wait.busy_poll {
@@ -53,7 +56,7 @@ pub fn wait_until<S: Service>(
         loop {
             std::hint::spin_loop();
             if ready()? {
-                return Ok(Woke::Ready);
+                return Ok(Waited::Ready);
             }
             n = n.wrapping_add(1);
             if n.is_multiple_of(4096) {
@@ -64,13 +67,13 @@ pub fn wait_until<S: Service>(
                     }
                 });
                 if end {
-                    return if ready()? { Ok(Woke::Ready) } else { Ok(Woke::End) };
+                    return if ready()? { Ok(Waited::Ready) } else { Ok(Waited::End) };
                 }
                 if terminating(node) {
                     return Err(NetError::Terminated);
                 }
                 if start.elapsed() > stall {
-                    return Err(NetError::Stalled(format!("no {} for {:.1} s", what(), start.elapsed().as_secs_f64())));
+                    return Ok(Waited::Stalled(start.elapsed()));
                 }
             }
         }
@@ -80,7 +83,7 @@ pub fn wait_until<S: Service>(
         while start.elapsed() < spin {
             std::thread::yield_now();
             if ready()? {
-                return Ok(Woke::Ready);
+                return Ok(Waited::Ready);
             }
         }
     }
@@ -95,18 +98,18 @@ pub fn wait_until<S: Service>(
                 },
                 WAIT_SLICE,
             )
-            .map_err(|e| NetError::Protocol(format!("waiting for {}: {e:?}", what())))?;
+            .map_err(|e| NetError::Protocol(format!("waiting for the next frame: {e:?}")))?;
         if ready()? {
-            return Ok(Woke::Ready);
+            return Ok(Waited::Ready);
         }
         if end {
-            return Ok(Woke::End);
+            return Ok(Waited::End);
         }
         if terminating(node) {
             return Err(NetError::Terminated);
         }
         if start.elapsed() > stall {
-            return Err(NetError::Stalled(format!("no {} for {:.1} s", what(), start.elapsed().as_secs_f64())));
+            return Ok(Waited::Stalled(start.elapsed()));
         }
     }
 }

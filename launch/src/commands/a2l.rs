@@ -2,9 +2,9 @@
 
 use std::process::ExitCode;
 
-use crate::Failure;
 use crate::cli::A2lArgs;
-use crate::spec::{Overrides, RunSpec, a2l_name};
+use rig::Failure;
+use rig::spec::{Overrides, RunSpec, a2l_name};
 
 /// Writes the network's A2L and says what it holds.
 pub fn a2l(a: A2lArgs) -> Result<ExitCode, Failure> {
@@ -12,12 +12,12 @@ pub fn a2l(a: A2lArgs) -> Result<ExitCode, Failure> {
     let spec = RunSpec::resolve(&a.network, &o)?;
     let address = match &spec.xcp {
         Some(x) => x.address.clone(),
-        None => format!("127.0.0.1:{}", transport::xcp::DEFAULT_PORT),
+        None => format!("127.0.0.1:{}", xcp::DEFAULT_PORT),
     };
-    let addr = transport::xcp::parse_address(&address).map_err(Failure::Input)?;
+    let addr = xcp::parse_address(&address).map_err(Failure::input)?;
     let name = a2l_name(&a.network);
     let description = format!("{} with {}", a.network.display(), spec.vehicle.name());
-    let file = crate::a2l::a2l(&name, &description, &spec.characteristics, &addr.ip().to_string(), addr.port())
+    let file = xcp::a2l::a2l(&name, &description, &spec.characteristics, &addr.ip().to_string(), addr.port())
         .map_err(Failure::runtime)?;
     let out = a.out.unwrap_or_else(|| std::path::PathBuf::from(format!("{name}.a2l")));
     file.write(&out, Some(&format!("written by launch {} for {}", env!("CARGO_PKG_VERSION"), a.network.display())))

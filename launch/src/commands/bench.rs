@@ -4,10 +4,10 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use super::{overrides, show_progress, stop_flag};
-use crate::Failure;
+use super::shared::{overrides, show_progress, stop_flag};
 use crate::cli::{CommonArgs, LatencyArgs};
-use crate::spec::{Output, Overrides, RunSpec};
+use rig::Failure;
+use rig::spec::{Output, Overrides, RunSpec};
 
 fn network_file(network: Option<PathBuf>) -> PathBuf {
     network.unwrap_or_else(|| PathBuf::from("networks/udds.toml"))
@@ -24,8 +24,8 @@ pub fn realtime(
     let network = network.unwrap_or_else(|| PathBuf::from("networks/udds-realtime.toml"));
     let o = Overrides { duration_s: Some(seconds), realtime: true, ..Overrides::default() };
     let spec = RunSpec::resolve(&network, &o)?;
-    let b = crate::latency::realtime::run(&network, &spec, rounds, seconds, &stop_flag())?;
-    crate::latency::realtime::print(&b);
+    let b = rig::latency::realtime::run(&network, &spec, rounds, seconds, &stop_flag())?;
+    rig::latency::realtime::print(&b);
     if let Some(p) = json {
         let text = serde_json::to_string_pretty(&b).map_err(|e| Failure::runtime(e.to_string()))?;
         std::fs::write(&p, text).map_err(|e| Failure::runtime(format!("writing {}: {e}", p.display())))?;
@@ -50,13 +50,13 @@ pub fn network(network: Option<PathBuf>, o: CommonArgs, runs: u32, xcp: Option<u
         let out = |name: &str| Output { dir: base.join(format!("{name}-{r}")), progress: false };
         let o = out("in-process");
         std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
-        inproc.push(crate::inprocess::run_in_process(&spec, &o)?.wall_time_s);
+        inproc.push(rig::in_process::run_in_process(&spec, &o)?.wall_time_s);
         let o = out("network");
         std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
-        net.push(crate::supervise::run_network(&spec, &o, &stop)?.wall_time_s);
+        net.push(rig::supervise::run_network(&spec, &o, &stop)?.wall_time_s);
         let o = out("bare");
         std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
-        bare.push(crate::supervise::run_bare(&spec, &o, &stop)?);
+        bare.push(rig::supervise::run_bare(&spec, &o, &stop)?);
         if let Some(n) = xcp {
             let o = out("xcp");
             std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
@@ -107,14 +107,14 @@ fn network_with_daq(
         .port();
     let address = format!("127.0.0.1:{port}");
     let mut spec = spec.clone();
-    spec.xcp = Some(transport::xcp::XcpConfig { address: address.clone(), wait_s: Some(30.0), id: "bench".into() });
-    let signals = crate::xcp_master::signals(n);
+    spec.xcp = Some(transport::run::XcpConfig { address: address.clone(), wait_s: Some(30.0), id: "bench".into() });
+    let signals = xcp::master::signals(n);
     let master = std::thread::spawn(move || {
         // the master reads in the gaps, as the slave's thread sends in them
         transport::clock::set_idle_priority();
-        crate::xcp_master::daq_count(&address, &signals, std::time::Duration::from_secs(30))
+        xcp::master::daq_count(&address, &signals, std::time::Duration::from_secs(30))
     });
-    let summary = crate::supervise::run_network(&spec, out, stop)?;
+    let summary = rig::supervise::run_network(&spec, out, stop)?;
     let samples = master.join().map_err(|_| Failure::runtime("the XCP master panicked"))?.map_err(Failure::runtime)?;
     if samples != spec.ticks {
         return Err(Failure::runtime(format!("the XCP master got {samples} samples of {} ticks", spec.ticks)));
@@ -127,14 +127,14 @@ pub fn latency(a: LatencyArgs) -> Result<ExitCode, Failure> {
     let LatencyArgs { network, out, samples, matrix, budget_s, spin_us } = a;
     let network = network_file(network);
     let spec = RunSpec::resolve(&network, &Overrides { spin_us, ..Overrides::default() })?;
-    let opts = crate::latency::LatencyOptions {
+    let opts = rig::latency::LatencyOptions {
         samples: samples as usize,
         matrix,
         budget: std::time::Duration::from_secs_f64(budget_s.unwrap_or(if matrix { 4.0 } else { 10.0 })),
     };
     let t0 = std::time::Instant::now();
     let show = show_progress(false);
-    let ms = crate::latency::measure(&spec, &opts, &mut |what| {
+    let ms = rig::latency::measure(&spec, &opts, &mut |what| {
         if show {
             eprintln!("  measuring {what} ({:.0} s)", t0.elapsed().as_secs_f64());
         }
@@ -146,8 +146,8 @@ pub fn latency(a: LatencyArgs) -> Result<ExitCode, Failure> {
         samples,
         t0.elapsed().as_secs_f64()
     );
-    print!("{}", crate::latency::table(&ms));
-    print!("{}", crate::latency::explain(&ms));
+    print!("{}", rig::latency::table(&ms));
+    print!("{}", rig::latency::explain(&ms));
     if let Some(path) = out {
         let json = serde_json::to_string_pretty(&ms).map_err(|e| Failure::Runtime(e.into()))?;
         std::fs::write(&path, json + "\n")
@@ -173,10 +173,10 @@ pub fn peer(
     }
     let r = match (kind, prefix, dir) {
         ("iox", Some(p), _) => {
-            crate::latency::baselines::iox_peer(&p, transport::run::WaitStrategy { spin_us, busy_poll })
+            rig::latency::baselines::iox_peer(&p, transport::run::WaitStrategy { spin_us, busy_poll })
                 .map_err(|e| e.to_string())
         }
-        ("uds", _, Some(d)) => crate::latency::baselines::uds_peer(&d).map_err(|e| format!("{e:#}")),
+        ("uds", _, Some(d)) => rig::latency::baselines::uds_peer(&d).map_err(|e| format!("{e:#}")),
         _ => Err("usage: bench-peer iox --prefix P | bench-peer uds --dir D".to_string()),
     };
     match r {

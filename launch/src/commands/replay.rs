@@ -2,13 +2,13 @@
 
 use std::process::ExitCode;
 
-use super::show_progress;
-use crate::Failure;
+use super::shared::show_progress;
 use crate::cli::ReplayArgs;
+use rig::Failure;
 
 /// Replays one unit from a record; exit 0 if identical, 1 if not.
 pub fn replay(a: ReplayArgs) -> Result<ExitCode, Failure> {
-    let o = crate::replay::ReplayOptions {
+    let o = rig::replay::ReplayOptions {
         record: a.record,
         unit: a.unit,
         binary: a.bin,
@@ -16,7 +16,7 @@ pub fn replay(a: ReplayArgs) -> Result<ExitCode, Failure> {
         out: a.out.clone(),
         progress: show_progress(a.quiet),
     };
-    let r = crate::replay::replay(&o)?;
+    let r = rig::replay::replay(&o)?;
     print!("{}", r.text());
     if let Some(dir) = &a.out {
         let path = dir.join("replay.json");

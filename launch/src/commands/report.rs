@@ -3,7 +3,7 @@
 use std::path::Path;
 use std::process::ExitCode;
 
-use crate::Failure;
+use rig::Failure;
 
 /// Renders a run directory's figures and page, and says where they went.
 pub fn report(dir: &Path, vs: Option<&Path>, format: report::Format) -> Result<ExitCode, Failure> {

@@ -2,10 +2,10 @@
 
 use std::process::ExitCode;
 
-use super::{create_dir, default_out, fresh_dir, overrides, show_progress, stop_flag};
-use crate::Failure;
+use super::shared::{create_dir, default_out, fresh_dir, overrides, show_progress, stop_flag};
 use crate::cli::{CompareArgs, RunArgs};
-use crate::spec::{Output, Overrides, RunSpec};
+use rig::Failure;
+use rig::spec::{Output, Overrides, RunSpec};
 
 /// Runs a network (as processes, or in this one) and prints its summary.
 pub fn run(a: RunArgs) -> Result<ExitCode, Failure> {
@@ -39,12 +39,12 @@ pub fn run(a: RunArgs) -> Result<ExitCode, Failure> {
     let view = a.monitor.then(|| {
         let _ = std::fs::remove_file(dir.join("run.toml"));
         let (d, done) = (dir.clone(), done.clone());
-        std::thread::spawn(move || crate::monitor::run_tui(&d, Some(&done)))
+        std::thread::spawn(move || super::shared::watch(&d, Some(&done)))
     });
     let ran = if a.in_process {
-        crate::inprocess::run_in_process(&spec, &out)
+        rig::in_process::run_in_process(&spec, &out)
     } else {
-        crate::supervise::run_network(&spec, &out, &stop_flag())
+        rig::supervise::run_network(&spec, &out, &stop_flag())
     };
     done.store(true, std::sync::atomic::Ordering::Relaxed);
     if let Some(v) = view
@@ -71,7 +71,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode, Failure> {
 
 /// A record of over a quarter gigabyte is said before it is written.
 fn say_record_size(spec: &RunSpec) {
-    let gb = crate::spec::record_size_bytes(spec.ticks, spec.raster_ms, spec.record_csv) / 1e9;
+    let gb = rig::spec::record_size_bytes(spec.ticks, spec.raster_ms, spec.record_csv) / 1e9;
     if spec.record && gb > 0.25 {
         eprintln!("launch: the record will take about {gb:.2} GB (a row every {} ms)", spec.raster_ms);
     }
@@ -86,7 +86,7 @@ pub fn compare(a: CompareArgs) -> Result<ExitCode, Failure> {
         None => default_out(&a.network, "compare-", &RunSpec::resolve(&a.network, &o)?),
     };
     fresh_dir(&dir, given, a.force)?;
-    let c = crate::compare::compare(&a.network, &o, &dir, show_progress(a.quiet), &stop_flag())?;
+    let c = rig::compare::compare(&a.network, &o, &dir, show_progress(a.quiet), &stop_flag())?;
     print!("{}", c.table());
     println!("  written      {}", dir.join("compare.json").display());
     // both runs' figures, each with the other overlaid
@@ -141,9 +141,9 @@ pub fn ftp_bags(
         create_dir(&d)?;
         let out = Output { dir: d, progress: show_progress(quiet) };
         if in_process {
-            crate::inprocess::run_in_process(&spec, &out)
+            rig::in_process::run_in_process(&spec, &out)
         } else {
-            crate::supervise::run_network(&spec, &out, &stop_flag())
+            rig::supervise::run_network(&spec, &out, &stop_flag())
         }
     };
     let bag1 = bag(true, "ftp-bag1-cold")?;

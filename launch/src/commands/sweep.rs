@@ -2,10 +2,10 @@
 
 use std::process::ExitCode;
 
-use super::{show_progress, stop_flag};
-use crate::Failure;
+use super::shared::{show_progress, stop_flag};
 use crate::cli::{SweepArgs, SweepCommand};
-use crate::sweep::{Outcome, Plan, PlanRecord, collect, default_out, jobs, run_row, write_plan};
+use rig::Failure;
+use sweep::{Outcome, Plan, PlanRecord, collect, default_out, jobs, run_row, write_plan};
 
 /// The job arrays' variables that give a task its index, in the order read.
 pub const INDEX_ENV: [&str; 2] = ["SLURM_ARRAY_TASK_ID", "JOB_COMPLETION_INDEX"];
@@ -67,7 +67,7 @@ fn one(plan: &Plan, index: usize, out: &std::path::Path, a: &SweepArgs) -> Resul
     if a.worker {
         let _ = nix::sys::prctl::set_pdeathsig(nix::sys::signal::Signal::SIGTERM);
         // a parent gone before that took effect: this run is nobody's
-        if std::env::var(crate::sweep::jobs::PARENT_ENV).ok() != Some(std::os::unix::process::parent_id().to_string()) {
+        if std::env::var(sweep::jobs::PARENT_ENV).ok() != Some(std::os::unix::process::parent_id().to_string()) {
             return Err(Failure::runtime("the sweep that started this run is gone"));
         }
     } else {
@@ -82,7 +82,7 @@ fn one(plan: &Plan, index: usize, out: &std::path::Path, a: &SweepArgs) -> Resul
             Outcome::Ran(s) => {
                 println!("run {} ({}): {}", row.index, row.name, plan.describe(row));
                 print!("{}", s.table());
-                println!("  {:<12} {}", "written", crate::sweep::row_dir(out, row).display());
+                println!("  {:<12} {}", "written", sweep::row_dir(out, row).display());
             }
         }
     }
@@ -104,8 +104,8 @@ fn env_index() -> Result<Option<usize>, Failure> {
 /// The runs as a table: index, then every column (`-` where it does not apply).
 fn list(plan: &Plan) -> String {
     let combine = match plan.combine {
-        crate::sweep::plan::Combine::Product => "product",
-        crate::sweep::plan::Combine::Zip => "zip",
+        sweep::plan::Combine::Product => "product",
+        sweep::plan::Combine::Zip => "zip",
     };
     let mut s = format!(
         "{}: {} runs of {} ({combine} of {} {}), {}\n",

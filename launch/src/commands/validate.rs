@@ -10,10 +10,10 @@ use std::process::ExitCode;
 
 use serde::Serialize;
 
-use super::{create_dir, show_progress};
-use crate::Failure;
-use crate::spec::{Output, Overrides, RunSpec};
+use super::shared::{create_dir, show_progress};
 use record::Summary;
+use rig::Failure;
+use rig::spec::{Output, Overrides, RunSpec};
 
 use super::run::FTP_BAG_S;
 
@@ -39,7 +39,7 @@ fn run(network: &Path, o: &Overrides, dir: &Path, quiet: bool) -> Result<Summary
     let spec = RunSpec::resolve(network, o)?;
     create_dir(dir)?;
     let out = Output { dir: dir.to_path_buf(), progress: show_progress(quiet) };
-    crate::inprocess::run_in_process(&spec, &out)
+    rig::in_process::run_in_process(&spec, &out)
 }
 
 pub fn validate(
@@ -54,7 +54,7 @@ pub fn validate(
     let (name, rho) = (v.name().to_string(), v.spec.engine.fuel_density_kg_per_l);
     let given = out.is_some();
     let dir = out.unwrap_or_else(|| PathBuf::from("out").join(format!("validate-{name}")));
-    super::fresh_dir(&dir, given, force)?;
+    super::shared::fresh_dir(&dir, given, force)?;
     let udds = |cold, duration| Overrides {
         cycle: Some("udds".into()),
         cold_start: cold,

@@ -79,8 +79,8 @@ fn file_verdict<T>(path: &Path, r: Result<T, input::InputError>) -> Result<Verdi
 }
 
 /// A value's verdict: a refusal must say something.
-fn value_verdict<T>(r: Result<T, String>) -> Result<Verdict, String> {
-    match r {
+fn value_verdict<T, E: std::fmt::Display>(r: Result<T, E>) -> Result<Verdict, String> {
+    match r.map_err(|e| e.to_string()) {
         Ok(_) => Ok(Verdict::Accepted),
         Err(m) if m.trim().len() < 8 => Err(format!("a refusal without a message: `{m}`")),
         Err(m) => Ok(Verdict::Refused(m)),
@@ -124,7 +124,7 @@ fn network_seeds(_: &Path) -> Vec<Vec<u8>> {
 
 fn check_network(b: &[u8], dir: &Path) -> Result<Verdict, String> {
     let p = as_file(b, dir, "toml");
-    file_verdict(&p, launch::network::Network::load(&p))
+    file_verdict(&p, rig::network::Network::load(&p))
 }
 
 fn sweep_seeds(_: &Path) -> Vec<Vec<u8>> {
@@ -151,7 +151,7 @@ fn sweep_seeds(_: &Path) -> Vec<Vec<u8>> {
 
 fn check_sweep(b: &[u8], dir: &Path) -> Result<Verdict, String> {
     let p = as_file(b, dir, "toml");
-    file_verdict(&p, launch::sweep::plan::Plan::load(&p))
+    file_verdict(&p, sweep::plan::Plan::load(&p))
 }
 
 fn run_file_seeds(dir: &Path) -> Vec<Vec<u8>> {
@@ -248,9 +248,9 @@ fn fault_seeds(_: &Path) -> Vec<Vec<u8>> {
 /// faults, the result checked.
 fn check_fault(b: &[u8], _: &Path) -> Result<Verdict, String> {
     let s = String::from_utf8_lossy(b);
-    value_verdict(launch::spec::parse_fault(&s).and_then(|(_, key, value)| {
-        let f = launch::spec::with_fault(&Default::default(), &key, &value)?;
-        f.validate()
+    value_verdict(rig::spec::parse_fault(&s).map_err(|e| e.to_string()).and_then(|(_, key, value)| {
+        let f = rig::spec::with_fault(&Default::default(), &key, &value).map_err(|e| e.to_string())?;
+        f.validate().map_err(|e| e.to_string())
     }))
 }
 
@@ -259,7 +259,7 @@ fn swap_seeds(_: &Path) -> Vec<Vec<u8>> {
 }
 
 fn check_swap(b: &[u8], _: &Path) -> Result<Verdict, String> {
-    value_verdict(launch::spec::parse_swap(&String::from_utf8_lossy(b)))
+    value_verdict(rig::spec::parse_swap(&String::from_utf8_lossy(b)))
 }
 
 fn duration_seeds(_: &Path) -> Vec<Vec<u8>> {
@@ -268,7 +268,7 @@ fn duration_seeds(_: &Path) -> Vec<Vec<u8>> {
 
 fn check_duration(b: &[u8], _: &Path) -> Result<Verdict, String> {
     let s = String::from_utf8_lossy(b);
-    let r = launch::cli::parse_duration(&s);
+    let r = rig::spec::parse_duration(&s);
     if let Ok(v) = r
         && !(v.is_finite() && v > 0.0 && v <= driver::cycle::MAX_CYCLE_S)
     {

@@ -1,0 +1,358 @@
+//! Network files: which units run which binary with which parameters, and
+//! the vehicle, cycle and run settings.
+//!
+//! ```toml
+//! vehicle = "../vehicles/seed-2013.toml"   # relative to this file
+//! cycle = "udds"                           # built in, or a CSV path relative to this file
+//! initial_soc_frac = 0.65
+//! duration_s = 1369.0                      # optional: default the cycle's length, at most it
+//! hold_end = false                         # optional: a duration_s past the cycle's end holds its last speed
+//! raster_ms = 10                           # optional: record every 10th tick
+//! record_csv = false                       # optional: also write signals.csv
+//! mode = "lockstep"                        # optional: or "realtime" (1 kHz of wall clock)
+//!
+//! [wait]
+//! spin_us = 20                             # optional: poll (yielding) before blocking; 0 blocks at once
+//!
+//! [timeouts]
+//! stall_s = 10.0                           # optional: give up when no frame comes for this long
+//! announce_s = 10.0                        # optional: give up when a unit has not announced itself
+//!
+//! [realtime]                               # optional: only for mode = "realtime"
+//! lost_after_misses = 20                   # a unit missing this many deadlines in a row is lost
+//! priority = 50                            # SCHED_FIFO priority for every unit, where the OS allows
+//!
+//! [units.hvc_ecu]
+//! binary = "../target/release/hvc_ecu"     # optional: default the workspace's build next to `launch`
+//! args = []                                # optional: extra command-line arguments
+//! params = { battery_limit_margin_frac = 0.95 }
+//! restart = "on-failure"                   # optional (real time): or "never" (the default)
+//! restart_limit = 3                        # optional: restarts at most this often
+//! fault = { delay_us = 300 }               # optional: faults the unit injects, see `FaultSpec`
+//! cpus = [1]                               # optional: pin the unit's process to these CPUs
+//! ```
+//!
+//! Unknown keys are errors, at every level.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use bus::UnitId;
+use input::InputError;
+use serde::Deserialize;
+use transport::run::{FaultSpec, WaitStrategy};
+
+#[derive(Debug, Clone, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Timeouts {
+    pub stall_s: Option<f64>,
+    pub announce_s: Option<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct UnitEntry {
+    pub binary: Option<String>,
+    #[serde(default)]
+    pub args: Vec<String>,
+    #[serde(default)]
+    pub params: toml::Table,
+    #[serde(default)]
+    pub restart: Restart,
+    pub restart_limit: Option<u32>,
+    #[serde(default)]
+    pub fault: FaultSpec,
+    /// CPUs the unit's process is pinned to (empty: unpinned).
+    #[serde(default)]
+    pub cpus: Vec<usize>,
+    /// The host it runs on (a `[hosts.NAME]`); absent: the launcher's.
+    pub host: Option<String>,
+}
+
+/// `[hosts.NAME]`: another host, where `launch agent` takes units.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct HostEntry {
+    /// The agent's zenoh endpoint, `tcp/ADDRESS:PORT`.
+    pub endpoint: String,
+}
+
+/// What the launcher does when a unit's process ends during a real-time run.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Restart {
+    /// The unit stays lost (the plant holds its safe state).
+    #[default]
+    Never,
+    /// Started again (at most `restart_limit` times); it rejoins at a tick boundary.
+    OnFailure,
+}
+
+/// The default of `restart_limit`.
+pub const DEFAULT_RESTART_LIMIT: u32 = 3;
+
+/// `[realtime]`: settings of a real-time run.
+#[derive(Debug, Clone, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct RealtimeSection {
+    pub lost_after_misses: Option<u64>,
+    /// SCHED_FIFO priority (1..99) every unit asks for.
+    pub priority: Option<u8>,
+}
+
+/// `[xcp]`: the plant serves XCP on Ethernet (as `--xcp`).
+#[derive(Debug, Clone, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct XcpSection {
+    /// `[ADDR:]PORT`; the address defaults to 127.0.0.1.
+    pub address: Option<String>,
+    /// Hold tick 0 until a master has started its DAQ, at most this long (as `--xcp-wait`).
+    pub wait_s: Option<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct NetworkFile {
+    pub description: Option<String>,
+    /// Vehicle file, relative to the network file.
+    pub vehicle: String,
+    /// `udds`, or a cycle CSV relative to the network file.
+    pub cycle: String,
+    pub initial_soc_frac: f64,
+    pub duration_s: Option<f64>,
+    /// A `duration_s` past the cycle's end holds the cycle's last speed
+    /// (else it is refused).
+    #[serde(default)]
+    pub hold_end: bool,
+    pub raster_ms: Option<u64>,
+    #[serde(default)]
+    pub record_csv: bool,
+    /// The engine starts cold, at its ambient temperature (the FTP's cold
+    /// start; the vehicle needs an `[engine.thermal]` model for it to matter).
+    #[serde(default)]
+    pub cold_start: bool,
+    /// `lockstep` (the default: as fast as the units go) or `realtime`.
+    #[serde(default)]
+    pub mode: Mode,
+    #[serde(default)]
+    pub wait: WaitStrategy,
+    #[serde(default)]
+    pub timeouts: Timeouts,
+    #[serde(default)]
+    pub realtime: RealtimeSection,
+    pub xcp: Option<XcpSection>,
+    #[serde(default)]
+    pub units: BTreeMap<String, UnitEntry>,
+    #[serde(default)]
+    pub hosts: BTreeMap<String, HostEntry>,
+}
+
+/// How a network keeps time.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    /// Every unit's frame of tick k before tick k + 1, as fast as they go.
+    #[default]
+    Lockstep,
+    /// Tick k starts at t0 + k ms of wall clock; a frame late by the next
+    /// deadline is a miss, its unit's last frame held.
+    Realtime,
+}
+
+/// A unit as the network file configures it, with paths resolved.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UnitConfig {
+    /// `None`: the workspace's own build.
+    pub binary: Option<PathBuf>,
+    pub args: Vec<String>,
+    pub params: toml::Table,
+    pub restart: Restart,
+    pub restart_limit: u32,
+    pub fault: FaultSpec,
+    pub cpus: Vec<usize>,
+    /// Runs on another host.
+    pub remote: Option<RemoteUnit>,
+}
+
+/// A unit on another host: the host's name and endpoint, and the binary's
+/// name in its agent's units dir.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RemoteUnit {
+    pub host: String,
+    pub endpoint: String,
+    pub binary: String,
+}
+
+impl UnitConfig {
+    fn new() -> UnitConfig {
+        UnitConfig {
+            binary: None,
+            args: Vec::new(),
+            params: toml::Table::new(),
+            restart: Restart::Never,
+            restart_limit: DEFAULT_RESTART_LIMIT,
+            fault: FaultSpec::default(),
+            cpus: Vec::new(),
+            remote: None,
+        }
+    }
+}
+
+/// A loaded network: the file's values, with paths resolved.
+#[derive(Debug, Clone)]
+pub struct Network {
+    pub path: PathBuf,
+    pub file: NetworkFile,
+    pub vehicle_path: PathBuf,
+    /// `udds` or a resolved path.
+    pub cycle: String,
+    /// Every unit, configured or not.
+    pub units: BTreeMap<UnitId, UnitConfig>,
+}
+
+impl Network {
+    pub fn load(path: &Path) -> Result<Network, InputError> {
+        let file: NetworkFile = input::load_toml(path, "a network needs `vehicle`, `cycle` and `initial_soc_frac`")?;
+        file.check().map_err(|(key, value, why)| InputError::new(path, why).key(key).value(value))?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        let mut units: BTreeMap<UnitId, UnitConfig> = UnitId::ALL.iter().map(|u| (*u, UnitConfig::new())).collect();
+        for (name, entry) in &file.units {
+            let u = entry.check(name).map_err(|why| InputError::new(path, why))?;
+            let remote = file.remote(u, entry).map_err(|why| InputError::new(path, why))?;
+            units.insert(
+                u,
+                UnitConfig {
+                    binary: if remote.is_some() { None } else { entry.binary.as_ref().map(|b| base.join(b)) },
+                    remote,
+                    args: entry.args.clone(),
+                    params: entry.params.clone(),
+                    restart: entry.restart,
+                    restart_limit: entry.restart_limit.unwrap_or(DEFAULT_RESTART_LIMIT),
+                    fault: entry.fault,
+                    cpus: entry.cpus.clone(),
+                },
+            );
+        }
+        let vehicle_path = base.join(&file.vehicle);
+        let cycle = if let Some(name) = driver::cycle::built_in_name(&file.cycle) {
+            name.to_string()
+        } else {
+            base.join(&file.cycle).to_string_lossy().into_owned()
+        };
+        Ok(Network { path: path.to_path_buf(), file, vehicle_path, cycle, units })
+    }
+}
+
+impl NetworkFile {
+    /// The values a schema cannot check; `Err` is (key, value, what is wrong).
+    fn check(&self) -> Result<(), (&'static str, String, &'static str)> {
+        let bad = |key, value: &dyn std::fmt::Display, why| Err((key, value.to_string(), why));
+        if !(self.initial_soc_frac.is_finite() && (0.0..=1.0).contains(&self.initial_soc_frac)) {
+            return bad("initial_soc_frac", &self.initial_soc_frac, "must be between 0 and 1");
+        }
+        if let Some(d) = self.duration_s
+            && !(d.is_finite() && d > 0.0)
+        {
+            return bad("duration_s", &d, "must be a positive number of seconds");
+        }
+        if self.raster_ms == Some(0) {
+            return bad("raster_ms", &0, "must be at least 1 (1 records every tick)");
+        }
+        if self.wait.spin_us > 1_000_000 {
+            return bad("wait.spin_us", &self.wait.spin_us, "at most 1000000 (1 s)");
+        }
+        if self.realtime.lost_after_misses == Some(0) {
+            return bad("realtime.lost_after_misses", &0, "at least 1");
+        }
+        if let Some(p) = self.realtime.priority
+            && !(1..=99).contains(&p)
+        {
+            return bad("realtime.priority", &p, "a SCHED_FIFO priority, 1 to 99");
+        }
+        for (k, v) in [("timeouts.stall_s", self.timeouts.stall_s), ("timeouts.announce_s", self.timeouts.announce_s)] {
+            if let Some(v) = v
+                && !(v.is_finite() && v > 0.0 && v <= 3600.0)
+            {
+                return bad(k, &v, "allowed above 0 to 3600 seconds");
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A zenoh endpoint that is not one of ours.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum EndpointError {
+    #[error("`{0}` is not a zenoh TCP endpoint, tcp/ADDRESS:PORT (e.g. tcp/10.231.0.2:7447)")]
+    NotTcp(String),
+    #[error("`{0}`: port 0; give the port (a zenoh TCP endpoint, tcp/ADDRESS:PORT (e.g. tcp/10.231.0.2:7447))")]
+    PortZero(String),
+}
+
+/// Checks a zenoh endpoint of ours: `tcp/ADDRESS:PORT`, an IP address (no
+/// names: an agent binds exactly there).
+pub fn check_endpoint(ep: &str) -> Result<std::net::SocketAddr, EndpointError> {
+    let Some(addr) = ep.strip_prefix("tcp/") else {
+        return Err(EndpointError::NotTcp(ep.into()));
+    };
+    let a: std::net::SocketAddr = addr.parse().map_err(|_| EndpointError::NotTcp(ep.into()))?;
+    if a.port() == 0 {
+        return Err(EndpointError::PortZero(ep.into()));
+    }
+    Ok(a)
+}
+
+impl NetworkFile {
+    /// Where `[units.NAME]` runs: its host's entry, checked.
+    fn remote(&self, u: UnitId, entry: &UnitEntry) -> Result<Option<RemoteUnit>, String> {
+        let Some(host) = &entry.host else {
+            return Ok(None);
+        };
+        let name = u.name();
+        if u == UnitId::Plant {
+            return Err(format!(
+                "[units.plant] host = \"{host}\": the plant runs on the launcher's host (it holds the run's clock and record)"
+            ));
+        }
+        let Some(h) = self.hosts.get(host) else {
+            let known: Vec<&str> = self.hosts.keys().map(String::as_str).collect();
+            let known =
+                if known.is_empty() { "there is none".to_string() } else { format!("there are {}", known.join(", ")) };
+            return Err(format!("[units.{name}] host = \"{host}\": no [hosts.{host}] in this file ({known})"));
+        };
+        check_endpoint(&h.endpoint).map_err(|e| format!("[hosts.{host}] endpoint: {e}"))?;
+        let binary = entry.binary.clone().unwrap_or_else(|| name.to_string());
+        let p = Path::new(&binary);
+        if p.is_absolute() || !p.components().all(|c| matches!(c, std::path::Component::Normal(_))) {
+            return Err(format!(
+                "[units.{name}] binary = \"{binary}\": a unit on host `{host}` is a binary of its agent's units dir: give its name there (no absolute path, no `..`)"
+            ));
+        }
+        Ok(Some(RemoteUnit { host: host.clone(), endpoint: h.endpoint.clone(), binary }))
+    }
+}
+
+impl UnitEntry {
+    /// The unit `[units.NAME]` configures, if its entry is usable.
+    fn check(&self, name: &str) -> Result<UnitId, String> {
+        let Some(u) = UnitId::from_name(name) else {
+            let known: Vec<&str> = UnitId::ALL.iter().map(|u| u.name()).collect();
+            return Err(format!("unknown unit `[units.{name}]`; the units are {}", known.join(", ")));
+        };
+        if u == UnitId::Plant && (self.restart != Restart::Never || !self.fault.is_none()) {
+            return Err("[units.plant]: the plant holds the run's clock; it takes no `restart` or `fault`".into());
+        }
+        self.fault.validate().map_err(|e| format!("[units.{name}] fault: {e}"))?;
+        let have = transport::clock::available_cpus();
+        // a unit on another host is pinned there, to that host's CPUs
+        if self.host.is_none()
+            && let Some(c) = self.cpus.iter().find(|c| !have.contains(c))
+        {
+            return Err(format!("[units.{name}] cpus: CPU {c} is not one this process may run on ({have:?})"));
+        }
+        if self.restart_limit == Some(0) {
+            return Err(format!("[units.{name}] restart_limit = 0: at least 1 (or restart = \"never\")"));
+        }
+        Ok(u)
+    }
+}

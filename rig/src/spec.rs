@@ -1,0 +1,457 @@
+//! What to run: the network file and the command line's overrides,
+//! resolved and checked into a [`RunSpec`] before anything starts. It runs
+//! in one process (`in_process::run_in_process`) or as one process per unit
+//! (`supervise::run_network`).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use bus::calibration::{CalEvent, CalTable, CalibrationError, Characteristic};
+use bus::{TICKS_PER_S, UnitId};
+use driver::Cycle;
+use inprocess::{Alternate, InProcessNetwork};
+use input::ParamError;
+use input::calibration::CalEntry;
+use serde::Deserialize;
+use transport::run::{DEFAULT_ANNOUNCE_TIMEOUT_S, DEFAULT_STALL_TIMEOUT_S, FaultSpec, WaitStrategy, XcpConfig};
+use vehicle::Vehicle;
+
+use crate::builds::{check_binary, in_launch_build};
+use crate::failure::Failure;
+use crate::network::{Mode, Network, Restart, UnitConfig, XcpSection};
+
+/// Default record raster.
+pub const DEFAULT_RASTER_MS: u64 = 10;
+
+/// The largest record a run writes unless told more (`--max-record-gb`):
+/// the whole UDDS at every tick is 0.87 GB, at the default raster 0.09 GB.
+pub const DEFAULT_MAX_RECORD_GB: f64 = 2.0;
+
+/// What to run, after the network file and the command line are combined.
+#[derive(Debug, Clone)]
+pub struct RunSpec {
+    pub network_path: PathBuf,
+    pub vehicle: Vehicle,
+    pub vehicle_path: PathBuf,
+    pub cycle: Cycle,
+    /// `udds` or the cycle file's path, as the units load it.
+    pub cycle_source: String,
+    pub initial_soc_frac: f64,
+    pub ticks: u64,
+    pub raster_ms: u64,
+    pub record_csv: bool,
+    pub wait: WaitStrategy,
+    pub stall_timeout_s: f64,
+    pub announce_timeout_s: f64,
+    pub units: BTreeMap<UnitId, UnitConfig>,
+    /// Write record.mf4 (a latency measurement turns it off).
+    pub record: bool,
+    /// Units record timestamps of this many ticks (0: off).
+    pub latency_probe_ticks: u64,
+    /// CPUs each unit pins itself to (none: unpinned).
+    pub cpus: BTreeMap<UnitId, Vec<usize>>,
+    /// The plant ends the run early after this much wall time.
+    pub max_wall_s: Option<f64>,
+    /// Paced at 1 kHz of wall clock (`mode = "realtime"`, `--realtime`).
+    pub realtime: bool,
+    /// Real time: consecutive misses that make a unit lost.
+    pub lost_after_misses: u64,
+    /// Real time: the SCHED_FIFO priority every unit asks for.
+    pub rt_priority: Option<u8>,
+    /// The units' calibratable parameters (a swapped unit's are its own
+    /// build's business: not listed) with their values at tick 0.
+    pub characteristics: Vec<Characteristic>,
+    /// Calibration events to apply at their ticks (`--calibration`).
+    pub calibration: Vec<CalEntry>,
+    /// The plant serves XCP (`--xcp`, `[xcp]`).
+    pub xcp: Option<XcpConfig>,
+}
+
+/// Overrides from the command line.
+#[derive(Debug, Clone, Default)]
+pub struct Overrides {
+    pub vehicle: Option<PathBuf>,
+    pub cycle: Option<String>,
+    pub duration_s: Option<f64>,
+    /// `--hold-end`: a duration past the cycle's end holds its last speed.
+    pub hold_end: bool,
+    /// `--max-record-gb`: the largest record a run may write (default
+    /// [`DEFAULT_MAX_RECORD_GB`]).
+    pub max_record_gb: Option<f64>,
+    pub raster_ms: Option<u64>,
+    pub initial_soc_frac: Option<f64>,
+    pub spin_us: Option<u32>,
+    /// `--cold-start`.
+    pub cold_start: bool,
+    pub csv: bool,
+    /// `--swap UNIT=BINARY`: these units run these binaries.
+    pub swaps: Vec<(UnitId, PathBuf)>,
+    /// A unit's parameter set (a sweep's `UNIT.PARAM` axis): over the
+    /// network file's.
+    pub params: Vec<(UnitId, String, toml::Value)>,
+    /// `--realtime`.
+    pub realtime: bool,
+    /// `--fault UNIT.KEY=VALUE`.
+    pub faults: Vec<(UnitId, String, toml::Value)>,
+    /// `--lost-after N`.
+    pub lost_after_misses: Option<u64>,
+    /// `--priority N`.
+    pub rt_priority: Option<u8>,
+    /// `--calibration FILE`.
+    pub calibration: Option<PathBuf>,
+    /// `--xcp [ADDR:]PORT`, `--xcp-wait SECONDS`.
+    pub xcp: Option<String>,
+    pub xcp_wait_s: Option<f64>,
+}
+
+/// A command-line value that cannot be used: what is wrong and what is expected.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct BadArg(pub String);
+
+/// Parses `UNIT.KEY=VALUE`, a fault a unit injects (see [`FaultSpec`]).
+pub fn parse_fault(s: &str) -> Result<(UnitId, String, toml::Value), BadArg> {
+    parse_fault_text(s).map_err(BadArg)
+}
+
+fn parse_fault_text(s: &str) -> Result<(UnitId, String, toml::Value), String> {
+    let example = "e.g. mg2_ecu.kill_at_tick=5000, hvc_ecu.delay_us=300, mg1_ecu.drop_frac=0.01";
+    let Some((lhs, value)) = s.split_once('=') else {
+        return Err(format!("`{s}`: expected UNIT.KEY=VALUE, {example}"));
+    };
+    let Some((unit, key)) = lhs.trim().split_once('.') else {
+        return Err(format!("`{s}`: expected UNIT.KEY=VALUE, {example}"));
+    };
+    let Some(u) = UnitId::from_name(unit) else {
+        let known = UnitId::ALL[1..].iter().map(|u| u.name()).collect::<Vec<_>>().join(", ");
+        return Err(format!("`{unit}` is not a unit; faults go into one of {known}"));
+    };
+    if u == UnitId::Plant {
+        return Err("the plant holds the run's clock; faults go into a controller".into());
+    }
+    let v = value.trim();
+    let value = if let Ok(i) = v.parse::<i64>() {
+        toml::Value::Integer(i)
+    } else if let Ok(f) = v.parse::<f64>() {
+        toml::Value::Float(f)
+    } else {
+        return Err(format!("`{s}`: the value `{v}` is not a number"));
+    };
+    Ok((u, key.trim().to_string(), value))
+}
+
+/// A unit's faults with `KEY = VALUE` set; the error names the key.
+pub fn with_fault(f: &FaultSpec, key: &str, value: &toml::Value) -> Result<FaultSpec, BadArg> {
+    let mut t = toml::Table::try_from(f).map_err(|e| BadArg(e.to_string()))?;
+    t.insert(key.to_string(), value.clone());
+    FaultSpec::deserialize(toml::Value::Table(t)).map_err(|e| BadArg(input::one_line(e.message())))
+}
+
+/// The XCP slave of the command line and the network file's `[xcp]`; its
+/// GET_ID (the A2L's name) is the network file's stem.
+fn xcp_config(network: &Path, file: &Option<XcpSection>, o: &Overrides) -> Result<Option<XcpConfig>, Failure> {
+    let address = o.xcp.clone().or_else(|| file.as_ref().map(|x| x.address.clone().unwrap_or_default()));
+    let Some(address) = address else {
+        if o.xcp_wait_s.is_some() {
+            return Err(Failure::Input("--xcp-wait: needs --xcp (or [xcp] in the network file)".into()));
+        }
+        return Ok(None);
+    };
+    let address = if address.is_empty() { xcp::DEFAULT_PORT.to_string() } else { address };
+    let address = xcp::parse_address(&address)
+        .map_err(|e| Failure::Input(format!("{}: [xcp] address {e}", network.display())))?
+        .to_string();
+    let wait_s = o.xcp_wait_s.or(file.as_ref().and_then(|x| x.wait_s));
+    if let Some(w) = wait_s
+        && !(w.is_finite() && w > 0.0)
+    {
+        return Err(Failure::Input(format!("{}: [xcp] wait_s = {w}: a positive number of seconds", network.display())));
+    }
+    Ok(Some(XcpConfig { address, wait_s, id: a2l_name(network) }))
+}
+
+/// The A2L's name (and XCP's GET_ID): the network file's stem.
+pub fn a2l_name(network: &Path) -> String {
+    network.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "network".into())
+}
+
+/// Parses a number of seconds: positive, at most [`driver::cycle::MAX_CYCLE_S`].
+pub fn parse_duration(s: &str) -> Result<f64, BadArg> {
+    let v: f64 = s.parse().map_err(|_| BadArg(format!("`{s}` is not a number of seconds")))?;
+    let max = driver::cycle::MAX_CYCLE_S;
+    if v.is_finite() && v > 0.0 && v <= max {
+        Ok(v)
+    } else {
+        Err(BadArg(format!("`{s}`: must be a positive number of seconds, at most {max} (11.6 days)")))
+    }
+}
+
+/// Parses `UNIT=BINARY` (a controller's name and a path).
+pub fn parse_swap(s: &str) -> Result<(UnitId, PathBuf), BadArg> {
+    parse_swap_text(s).map_err(BadArg)
+}
+
+fn parse_swap_text(s: &str) -> Result<(UnitId, PathBuf), String> {
+    let known = || UnitId::ALL[1..].iter().map(|u| u.name()).collect::<Vec<_>>().join(", ");
+    let Some((unit, binary)) = s.split_once('=') else {
+        return Err(format!("`{s}`: expected UNIT=BINARY, e.g. hvc_ecu=target/release/hvc_ecu_ecms"));
+    };
+    let Some(u) = UnitId::from_name(unit.trim()) else {
+        return Err(format!("`{unit}` is not a unit; the units that can be swapped are {}", known()));
+    };
+    if u == UnitId::Plant {
+        return Err(format!(
+            "the plant cannot be swapped: it is the simulator every ECU is checked against; swap one of {}",
+            known()
+        ));
+    }
+    if binary.trim().is_empty() {
+        return Err(format!("`{s}`: no binary after `=`"));
+    }
+    Ok((u, PathBuf::from(binary.trim())))
+}
+
+/// A duration past the cycle's end is refused unless its last speed is to
+/// be held (`--hold-end`): a run longer than its cycle is a mistake more
+/// often than a wish.
+fn check_cycle_end(cycle: &Cycle, duration_s: f64, hold_end: bool) -> Result<(), Failure> {
+    let end_s = cycle.duration_s();
+    if duration_s > end_s + bus::TICK_S / 2.0 && !hold_end {
+        let last_mph = cycle.speed_mps(end_s) / vehicle::MPH_TO_MPS;
+        return Err(Failure::Input(format!(
+            "duration {duration_s} s is past the end of the cycle {} ({end_s:.1} s): give at most {end_s:.1} s, \
+             or --hold-end (`hold_end = true` in a network file) to hold its last speed ({last_mph:.1} mph) to {duration_s} s",
+            cycle.name
+        )));
+    }
+    Ok(())
+}
+
+/// The record's size for a run of `ticks`: its rows times the bytes of a
+/// row (and of a CSV line).
+pub fn record_size_bytes(ticks: u64, raster_ms: u64, csv: bool) -> f64 {
+    let rows = ticks.div_ceil(raster_ms.max(1)) + 1;
+    let channels = record::mdf_channels();
+    // a CSV value is about 12 characters with its comma
+    let csv_row = if csv { 12 * channels.len() } else { 0 };
+    rows as f64 * (record::mdf::record_size_of(&channels) + csv_row) as f64
+}
+
+/// A record larger than the limit is refused before anything starts.
+fn check_record_size(duration_s: f64, raster_ms: u64, csv: bool, max_gb: Option<f64>) -> Result<(), Failure> {
+    let limit_gb = max_gb.unwrap_or(DEFAULT_MAX_RECORD_GB);
+    let ticks = (duration_s * TICKS_PER_S as f64).round() as u64;
+    let gb = record_size_bytes(ticks, raster_ms, csv) / 1e9;
+    if gb > limit_gb {
+        return Err(Failure::Input(format!(
+            "the record would take about {gb:.1} GB ({duration_s} s, a row every {raster_ms} ms{}), above the limit of \
+             {limit_gb} GB: give a coarser --raster-ms, a shorter --duration, or --max-record-gb {} to allow it",
+            if csv { ", and signals.csv" } else { "" },
+            gb.ceil()
+        )));
+    }
+    Ok(())
+}
+
+/// The command line's faults on the network's units, every fault checked,
+/// and what only a real-time run can do refused in lockstep.
+fn apply_faults(
+    units: &mut BTreeMap<UnitId, UnitConfig>,
+    faults: &[(UnitId, String, toml::Value)],
+    realtime: bool,
+) -> Result<(), Failure> {
+    for (u, key, value) in faults {
+        let c = units.get_mut(u).ok_or_else(|| Failure::Input(format!("no unit {}", u.name())))?;
+        c.fault =
+            with_fault(&c.fault, key, value).map_err(|e| Failure::Input(format!("--fault {}.{key}: {e}", u.name())))?;
+    }
+    for (u, c) in units.iter() {
+        c.fault.validate().map_err(|e| Failure::Input(format!("{}'s fault: {e}", u.name())))?;
+    }
+    for (u, c) in units.iter().filter(|_| !realtime) {
+        if c.fault.drop_frac > 0.0 {
+            return Err(Failure::Input(format!(
+                "{}: dropping frames needs a real-time run (mode = \"realtime\" or --realtime): in lockstep the plant waits for every frame",
+                u.name()
+            )));
+        }
+        if c.restart != Restart::Never {
+            return Err(Failure::Input(format!(
+                "{}: restart = \"on-failure\" needs a real-time run (mode = \"realtime\" or --realtime): in lockstep a unit that ends ends the run",
+                u.name()
+            )));
+        }
+    }
+    Ok(())
+}
+
+impl RunSpec {
+    pub fn resolve(network: &Path, o: &Overrides) -> Result<RunSpec, Failure> {
+        let net = Network::load(network).map_err(|e| Failure::Input(e.to_string()))?;
+        let vehicle_path = o.vehicle.clone().unwrap_or_else(|| net.vehicle_path.clone());
+        let vehicle = Vehicle::load(&vehicle_path).map_err(|e| Failure::Input(e.to_string()))?;
+        let cycle_name = o.cycle.clone().unwrap_or_else(|| net.cycle.clone());
+        let cycle = Cycle::by_name_or_path(&cycle_name).map_err(|e| Failure::Input(e.to_string()))?;
+        let duration_s = o.duration_s.or(net.file.duration_s).unwrap_or_else(|| cycle.duration_s());
+        if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= driver::cycle::MAX_CYCLE_S) {
+            return Err(Failure::Input(format!(
+                "duration {duration_s} s: must be a positive number of seconds, at most {} (11.6 days)",
+                driver::cycle::MAX_CYCLE_S
+            )));
+        }
+        check_cycle_end(&cycle, duration_s, o.hold_end || net.file.hold_end)?;
+        let raster_ms = o.raster_ms.or(net.file.raster_ms).unwrap_or(DEFAULT_RASTER_MS);
+        if raster_ms == 0 {
+            return Err(Failure::Input("--raster-ms 0: must be at least 1 (1 records every tick)".into()));
+        }
+        let record_csv = o.csv || net.file.record_csv;
+        check_record_size(duration_s, raster_ms, record_csv, o.max_record_gb)?;
+        let initial_soc_frac = o.initial_soc_frac.unwrap_or(net.file.initial_soc_frac);
+        let b = &vehicle.spec.battery;
+        if !(initial_soc_frac.is_finite() && initial_soc_frac > b.soc_min_frac && initial_soc_frac < b.soc_max_frac) {
+            return Err(Failure::Input(format!(
+                "initial SOC {initial_soc_frac}: must be inside the battery's window of {} ({} to {})",
+                vehicle.source.display(),
+                b.soc_min_frac,
+                b.soc_max_frac
+            )));
+        }
+        let mut units = net.units.clone();
+        if o.cold_start || net.file.cold_start {
+            // the plant's parameter: every build of it reads it there
+            if let Some(c) = units.get_mut(&UnitId::Plant) {
+                c.params.insert("cold_start".into(), toml::Value::Boolean(true));
+            }
+        }
+        for (u, key, value) in &o.params {
+            if let Some(c) = units.get_mut(u) {
+                c.params.insert(key.clone(), value.clone());
+            }
+        }
+        let mut swapped = Vec::new();
+        for (u, path) in &o.swaps {
+            if swapped.contains(u) {
+                return Err(Failure::Input(format!("--swap {}: given twice", u.name())));
+            }
+            swapped.push(*u);
+            check_binary(*u, path, false)?;
+            if let Some(c) = units.get_mut(u) {
+                c.binary = Some(path.clone());
+            }
+        }
+        let realtime = o.realtime || net.file.mode == Mode::Realtime;
+        apply_faults(&mut units, &o.faults, realtime)?;
+        if o.lost_after_misses == Some(0) {
+            return Err(Failure::Input("--lost-after 0: at least 1".into()));
+        }
+        let cpus = units.iter().filter(|(_, c)| !c.cpus.is_empty()).map(|(u, c)| (*u, c.cpus.clone())).collect();
+        let mut wait = net.file.wait;
+        if let Some(s) = o.spin_us {
+            wait.spin_us = s;
+        }
+        let mut spec = RunSpec {
+            network_path: network.to_path_buf(),
+            ticks: (duration_s * TICKS_PER_S as f64).round() as u64,
+            raster_ms,
+            record_csv,
+            wait,
+            stall_timeout_s: net.file.timeouts.stall_s.unwrap_or(DEFAULT_STALL_TIMEOUT_S),
+            announce_timeout_s: net.file.timeouts.announce_s.unwrap_or(DEFAULT_ANNOUNCE_TIMEOUT_S),
+            units,
+            record: true,
+            latency_probe_ticks: 0,
+            cpus,
+            max_wall_s: None,
+            realtime,
+            lost_after_misses: o
+                .lost_after_misses
+                .or(net.file.realtime.lost_after_misses)
+                .unwrap_or(transport::run::DEFAULT_LOST_AFTER_MISSES),
+            rt_priority: o.rt_priority.or(net.file.realtime.priority),
+            vehicle,
+            vehicle_path,
+            cycle,
+            // a built-in cycle by its own name, as every unit's loader spells it
+            cycle_source: driver::cycle::built_in_name(&cycle_name).map(str::to_string).unwrap_or(cycle_name),
+            initial_soc_frac,
+            characteristics: Vec::new(),
+            calibration: Vec::new(),
+            xcp: xcp_config(network, &net.file.xcp, o)?,
+        };
+        spec.characteristics = spec.checked_characteristics()?;
+        if let Some(path) = &o.calibration {
+            spec.load_calibration(path)?;
+        }
+        Ok(spec)
+    }
+
+    /// The units' characteristics at tick 0, with every unit's parameters
+    /// checked here, before anything starts (a unit of another build checks
+    /// its own, as it may take other ones, unless this process builds it too).
+    fn checked_characteristics(&self) -> Result<Vec<Characteristic>, Failure> {
+        let mut params = self.params();
+        let builds = self.in_launch_builds();
+        for (u, _) in self.swapped() {
+            if !builds.contains_key(&u) {
+                params.insert(u, toml::Table::new());
+            }
+        }
+        let builds: Vec<Alternate> = builds.into_values().collect();
+        let built =
+            InProcessNetwork::with_builds(&self.vehicle, self.cycle.clone(), self.initial_soc_frac, &params, &builds)
+                .map_err(|e| Failure::Input(format!("{}: {e}", self.network_path.display())))?;
+        let swapped: Vec<UnitId> = self.swapped().iter().map(|(u, _)| *u).collect();
+        Ok(built.characteristics().into_iter().filter(|c| !swapped.iter().any(|u| u.name() == c.unit)).collect())
+    }
+
+    /// Reads a calibration file's events and checks each against the run.
+    fn load_calibration(&mut self, path: &Path) -> Result<(), Failure> {
+        self.calibration = input::calibration::load(path).map_err(|e| Failure::Input(e.to_string()))?;
+        if let Some(e) = self.calibration.iter().find(|e| e.tick >= self.ticks) {
+            return Err(Failure::Input(format!(
+                "{}: an event at tick {} is after the run's last tick ({})",
+                path.display(),
+                e.tick,
+                self.ticks.saturating_sub(1)
+            )));
+        }
+        self.calibration_events().map_err(|e| Failure::Input(format!("{}: {e}", path.display())))?;
+        Ok(())
+    }
+
+    /// The calibration events of `calibration`, checked against the characteristics.
+    pub fn calibration_events(&self) -> Result<Vec<CalEvent>, CalibrationError> {
+        let table = CalTable::new(self.characteristics.clone());
+        self.calibration.iter().map(|e| table.event(&e.unit, &e.param, e.value, e.tick)).collect()
+    }
+
+    /// The units that run another binary than the workspace's build.
+    pub fn swapped(&self) -> Vec<(UnitId, PathBuf)> {
+        self.units.iter().filter_map(|(u, c)| c.binary.clone().map(|b| (*u, b))).collect()
+    }
+
+    /// Every unit's parameters.
+    pub fn params(&self) -> BTreeMap<UnitId, toml::Table> {
+        self.units.iter().map(|(u, c)| (*u, c.params.clone())).collect()
+    }
+
+    /// The swapped units whose binary is a build this process also steps
+    /// (an [`Alternate`] next to `launch`).
+    pub fn in_launch_builds(&self) -> BTreeMap<UnitId, Alternate> {
+        self.swapped().iter().filter_map(|(u, b)| in_launch_build(*u, b).map(|a| (*u, a))).collect()
+    }
+
+    /// The network built in this process, with the network file's
+    /// parameters and the alternate builds of swapped units
+    /// ([`RunSpec::in_launch_builds`]).
+    pub fn network(&self, builds: &[Alternate]) -> Result<InProcessNetwork, ParamError> {
+        InProcessNetwork::with_builds(&self.vehicle, self.cycle.clone(), self.initial_soc_frac, &self.params(), builds)
+    }
+}
+
+/// Where a run writes, and how loud it is.
+#[derive(Debug, Clone)]
+pub struct Output {
+    pub dir: PathBuf,
+    pub progress: bool,
+}

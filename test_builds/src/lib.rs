@@ -1,0 +1,1 @@
+//! Test-only builds of units; see the package description.

@@ -1,0 +1,222 @@
+//! XCP on Ethernet for a running network. The slave lives in the plant's
+//! process, where the simulator's measurement service sits: an observer of
+//! its loop, it sees every frame of every tick. A master (CANape, INCA,
+//! pyxcp) measures any frame field by upload or DAQ, and calibrates a unit
+//! parameter by writing it: the write becomes a calibration event the plant
+//! applies at the next tick boundary. In lockstep no DAQ sample is dropped
+//! (the plant waits for the transmit queue); in real time the plant never
+//! waits (a full queue drops rows, and says how many).
+//!
+//! - [`memory`]: the one address map (frames, characteristics, texts), which
+//!   the slave serves, the A2L describes and the master reads;
+//! - [`proto`]: the protocol layer, pure and table-driven; `server`: the
+//!   slave's thread (UDP and TCP, the one session);
+//! - [`a2l`] (feature `a2l`): the network's A2L for masters;
+//! - [`master`]: the small master `launch bench network --xcp` measures with.
+
+#[cfg(feature = "a2l")]
+pub mod a2l;
+pub mod master;
+pub mod memory;
+pub mod proto;
+mod server;
+
+use std::net::{SocketAddr, TcpListener, UdpSocket};
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use bus::BusFrames;
+use bus::calibration::{CalEvent, Characteristic};
+use transport::run::XcpConfig;
+use transport::{NetError, Observer, Tick};
+
+pub use server::XcpStats;
+
+use server::{Shared, Worker};
+
+/// The default XCP port (XCP on Ethernet's registered port).
+pub const DEFAULT_PORT: u16 = 5555;
+/// Rows handed over at a time in lockstep.
+const BATCH: usize = 64;
+/// Calibration writes waiting for their tick boundary (more: ERR_CMD_BUSY).
+const CALIBRATIONS_QUEUED: usize = 256;
+/// Batches the plant may be ahead of the slave's thread.
+const QUEUE: usize = 32;
+
+/// An XCP address that is not `[ADDR:]PORT`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("`{0}`: expected [ADDR:]PORT, e.g. 5555 (127.0.0.1:5555) or 0.0.0.0:5555 to listen on every interface")]
+pub struct BadAddress(pub String);
+
+/// `[ADDR:]PORT` (the address defaults to 127.0.0.1: only this machine).
+pub fn parse_address(s: &str) -> Result<SocketAddr, BadAddress> {
+    let s = s.trim();
+    let full = if s.contains(':') { s.to_string() } else { format!("127.0.0.1:{s}") };
+    full.parse::<SocketAddr>().map_err(|_| BadAddress(s.to_string()))
+}
+
+/// The slave: its thread, and the plant's side of the hand-over (an
+/// [`Observer`] of the plant's loop).
+pub struct XcpServer {
+    shared: Arc<Shared>,
+    tx: Option<SyncSender<Vec<BusFrames>>>,
+    /// Emptied batches come back to be filled again (no allocation per batch).
+    recycled: Receiver<Vec<BusFrames>>,
+    batch: Vec<BusFrames>,
+    worker: Option<JoinHandle<XcpStats>>,
+    wait: Option<Duration>,
+    local: SocketAddr,
+    dropped_rows: u64,
+    /// Lockstep: hand-overs that waited for the slave's thread.
+    waits: u64,
+}
+
+impl std::fmt::Debug for XcpServer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("XcpServer").field("local", &self.local).finish_non_exhaustive()
+    }
+}
+
+impl XcpServer {
+    /// Binds UDP and TCP on the configured address and starts the thread.
+    /// Returns the server and the calibration events its writes become.
+    pub fn start(
+        cfg: &XcpConfig,
+        characteristics: Vec<Characteristic>,
+    ) -> Result<(XcpServer, Receiver<CalEvent>), NetError> {
+        let addr =
+            parse_address(&cfg.address).map_err(|e| NetError::Setup { what: "XCP".into(), detail: e.to_string() })?;
+        let bind = |what: &str, e: std::io::Error| NetError::Setup {
+            what: format!("XCP on {what} {addr}"),
+            detail: format!("{e} (is another run or tool on that port? give another with --xcp)"),
+        };
+        let udp = UdpSocket::bind(addr).map_err(|e| bind("UDP", e))?;
+        let local = udp.local_addr().map_err(|e| bind("UDP", e))?;
+        // TCP on the same port (the one UDP got, if it was 0)
+        let tcp = TcpListener::bind(local).map_err(|e| bind("TCP", e))?;
+        udp.set_nonblocking(true).map_err(|e| bind("UDP", e))?;
+        tcp.set_nonblocking(true).map_err(|e| bind("TCP", e))?;
+        let (cal_tx, cal_rx) = sync_channel(CALIBRATIONS_QUEUED);
+        let mem = memory::NetMemory::new(&cfg.id, characteristics, cal_tx);
+        let slave = proto::Slave::new(memory::id_address(), mem.id_len(), memory::event_name_address);
+        let shared = Arc::new(Shared::default());
+        let (tx, rx) = sync_channel::<Vec<BusFrames>>(QUEUE);
+        let (back, recycled) = std::sync::mpsc::channel::<Vec<BusFrames>>();
+        let w = Worker::new(udp, tcp, slave, mem, shared.clone(), back);
+        let worker = std::thread::Builder::new()
+            .name("xcp".into())
+            .spawn(move || {
+                // it works in the units' gaps: never ahead of a unit that has a tick to finish
+                transport::clock::set_idle_priority();
+                w.serve(rx)
+            })
+            .map_err(|e| NetError::Setup { what: "the XCP thread".into(), detail: e.to_string() })?;
+        tracing::info!("XCP on Ethernet at {local} (UDP and TCP), GET_ID `{}`", cfg.id);
+        let wait = cfg.wait_s.map(|s| Duration::from_secs_f64(s.max(0.0)));
+        let server = XcpServer {
+            shared,
+            tx: Some(tx),
+            recycled,
+            batch: Vec::with_capacity(BATCH),
+            worker: Some(worker),
+            wait,
+            local,
+            dropped_rows: 0,
+            waits: 0,
+        };
+        Ok((server, cal_rx))
+    }
+
+    /// The address bound (the port, if 0 was asked for).
+    pub fn local_addr(&self) -> SocketAddr {
+        self.local
+    }
+
+    fn hand_over(&mut self, realtime: bool) {
+        let Some(tx) = &self.tx else { return };
+        let next = self.recycled.try_recv().unwrap_or_else(|_| Vec::with_capacity(BATCH));
+        let batch = std::mem::replace(&mut self.batch, next);
+        let n = batch.len() as u64;
+        let sent = if realtime {
+            match tx.try_send(batch) {
+                Err(TrySendError::Full(_)) => {
+                    self.dropped_rows += n;
+                    Ok(())
+                }
+                r => r.map_err(|_| ()),
+            }
+        } else {
+            match tx.try_send(batch) {
+                Err(TrySendError::Full(b)) => {
+                    self.waits += 1;
+                    tx.send(b).map_err(|_| ())
+                }
+                r => r.map_err(|_| ()),
+            }
+        };
+        if sent.is_err() {
+            tracing::warn!("XCP: the slave's thread has stopped; the run goes on without it");
+            self.tx = None;
+        }
+    }
+
+    /// Ends the slave: sends what is queued, stops the thread. Returns what it did.
+    pub fn finish(mut self) -> (XcpStats, u64) {
+        self.stop()
+    }
+
+    fn stop(&mut self) -> (XcpStats, u64) {
+        if !self.batch.is_empty() {
+            self.hand_over(false);
+        }
+        self.tx = None;
+        let stats = self.worker.take().and_then(|h| h.join().ok()).unwrap_or_default();
+        if self.waits > 0 {
+            tracing::info!("XCP: the plant waited for the slave's queue {} times", self.waits);
+        }
+        (stats, self.dropped_rows)
+    }
+}
+
+impl Drop for XcpServer {
+    fn drop(&mut self) {
+        if self.worker.is_some() {
+            self.stop();
+        }
+    }
+}
+
+impl Observer for XcpServer {
+    fn before_start(&mut self, terminating: &dyn Fn() -> bool) -> Result<(), NetError> {
+        let Some(wait) = self.wait else { return Ok(()) };
+        tracing::info!("XCP: holding tick 0 until a master starts its DAQ (at most {:.0} s)", wait.as_secs_f64());
+        let t0 = Instant::now();
+        while !self.shared.daq_started.load(Ordering::Acquire) {
+            if terminating() {
+                return Err(NetError::Terminated);
+            }
+            if t0.elapsed() >= wait {
+                tracing::warn!("XCP: no master started a DAQ within {:.0} s; the run starts", wait.as_secs_f64());
+                return Ok(());
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        tracing::info!("XCP: DAQ started after {:.2} s; tick 0", t0.elapsed().as_secs_f64());
+        Ok(())
+    }
+
+    fn tick(&mut self, t: &Tick<'_>) -> Result<(), NetError> {
+        let realtime = t.realtime;
+        if !self.shared.connected.load(Ordering::Acquire) && self.batch.is_empty() {
+            return Ok(());
+        }
+        self.batch.push(*t.row);
+        if realtime || self.batch.len() >= BATCH {
+            self.hand_over(realtime);
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,190 @@
+//! The network as XCP memory: where each frame field, each characteristic
+//! and each text is (the A2L says the same, from the same functions), and
+//! the image a master reads, the latest tick's frames.
+//!
+//! | address | what |
+//! |---|---|
+//! | `0x0001_0000 * (1 + f) + offset` | frame `f` (sensors, driver, hvc, engine, mg1, mg2): its `#[repr(C)]` layout, little-endian |
+//! | `0x0010_0000 + 8 i` | characteristic `i` of the run file, an `f64` (writing it is a calibration request) |
+//! | `0x0020_0000` | the GET_ID text (the A2L's name) |
+//! | `0x0020_1000 + 0x40 e` | event channel `e`'s name |
+
+use std::sync::mpsc::{SyncSender, TrySendError};
+
+use bus::{BusFrames, FieldInfo, FieldType, Frame};
+
+use bus::calibration::{CalEvent, CalTable, Characteristic};
+
+use crate::proto::{EVENTS, Memory, err};
+
+const FRAME_STRIDE: u32 = 0x0001_0000;
+const CHAR_BASE: u32 = 0x0010_0000;
+const ID_BASE: u32 = 0x0020_0000;
+const EVENT_NAME_BASE: u32 = 0x0020_1000;
+
+/// The frames as XCP sees them: name, fields, size, in address order.
+pub const FRAMES: [(&str, &[FieldInfo], usize); 6] = [
+    (bus::Sensors::NAME, bus::Sensors::FIELDS, bus::Sensors::SIZE),
+    (bus::DriverCmd::NAME, bus::DriverCmd::FIELDS, bus::DriverCmd::SIZE),
+    (bus::HvcCmd::NAME, bus::HvcCmd::FIELDS, bus::HvcCmd::SIZE),
+    (bus::EngineCmd::NAME, bus::EngineCmd::FIELDS, bus::EngineCmd::SIZE),
+    (bus::Mg1Cmd::NAME, bus::Mg1Cmd::FIELDS, bus::Mg1Cmd::SIZE),
+    (bus::Mg2Cmd::NAME, bus::Mg2Cmd::FIELDS, bus::Mg2Cmd::SIZE),
+];
+
+/// The address of field `field` of frame `frame` (its index in [`FRAMES`]).
+pub fn measurement_address(frame: usize, field: &FieldInfo) -> u32 {
+    FRAME_STRIDE * (1 + frame as u32) + field.offset as u32
+}
+
+/// The address of the run's characteristic `i`.
+pub fn characteristic_address(i: usize) -> u32 {
+    CHAR_BASE + 8 * i as u32
+}
+
+/// Where the GET_ID text is.
+pub fn id_address() -> u32 {
+    ID_BASE
+}
+
+/// Where event channel `e`'s name is.
+pub fn event_name_address(e: usize) -> u32 {
+    EVENT_NAME_BASE + 0x40 * e as u32
+}
+
+fn encode<F: Frame>(f: &F, out: &mut [u8]) {
+    let mut v = [0.0; bus::MAX_FIELDS];
+    f.write_values(&mut v);
+    for (x, field) in v.iter().zip(F::FIELDS) {
+        let at = field.offset;
+        match field.ty {
+            FieldType::F64 => out[at..at + 8].copy_from_slice(&x.to_le_bytes()),
+            FieldType::U64 => out[at..at + 8].copy_from_slice(&(*x as u64).to_le_bytes()),
+            FieldType::U32 => out[at..at + 4].copy_from_slice(&(*x as u32).to_le_bytes()),
+        }
+    }
+}
+
+/// The slave's memory: the latest tick's frames, the characteristics'
+/// values (as last written), and the texts.
+#[derive(Debug)]
+pub struct NetMemory {
+    row: BusFrames,
+    image: [Vec<u8>; 6],
+    encoded: bool,
+    table: CalTable,
+    values: Vec<f64>,
+    id: Vec<u8>,
+    calibrations: SyncSender<CalEvent>,
+}
+
+impl NetMemory {
+    pub fn new(id: &str, characteristics: Vec<Characteristic>, calibrations: SyncSender<CalEvent>) -> NetMemory {
+        let values = characteristics.iter().map(|c| c.value).collect();
+        NetMemory {
+            row: BusFrames::default(),
+            image: std::array::from_fn(|i| vec![0; FRAMES[i].2]),
+            encoded: false,
+            table: CalTable::new(characteristics),
+            values,
+            id: id.as_bytes().to_vec(),
+            calibrations,
+        }
+    }
+
+    pub fn id_len(&self) -> u32 {
+        self.id.len() as u32
+    }
+
+    /// The frames of the latest tick.
+    pub fn set_row(&mut self, row: &BusFrames) {
+        self.row = *row;
+        self.encoded = false;
+    }
+
+    /// Brings the image up to the latest row (before reads).
+    pub fn prepare(&mut self) {
+        if self.encoded {
+            return;
+        }
+        let r = &self.row;
+        encode(&r.sensors, &mut self.image[0]);
+        encode(&r.driver, &mut self.image[1]);
+        encode(&r.hvc, &mut self.image[2]);
+        encode(&r.engine, &mut self.image[3]);
+        encode(&r.mg1, &mut self.image[4]);
+        encode(&r.mg2, &mut self.image[5]);
+        self.encoded = true;
+    }
+
+    fn text(&self, addr: u32) -> Option<&[u8]> {
+        if addr >= ID_BASE && addr < ID_BASE + self.id.len() as u32 {
+            return Some(&self.id[(addr - ID_BASE) as usize..]);
+        }
+        (0..EVENTS.len()).find_map(|e| {
+            let base = event_name_address(e);
+            let name = EVENTS[e].name.as_bytes();
+            (addr >= base && addr < base + name.len() as u32).then(|| &name[(addr - base) as usize..])
+        })
+    }
+}
+
+impl Memory for NetMemory {
+    fn read(&self, ext: u8, addr: u32, out: &mut [u8]) -> Result<(), u8> {
+        let n = out.len() as u32;
+        if ext != 0 {
+            return Err(err::OUT_OF_RANGE);
+        }
+        let frame = (addr / FRAME_STRIDE).wrapping_sub(1) as usize;
+        if let Some(img) = self.image.get(frame) {
+            let at = (addr % FRAME_STRIDE) as usize;
+            let src = img.get(at..at + out.len()).ok_or(err::OUT_OF_RANGE)?;
+            out.copy_from_slice(src);
+            return Ok(());
+        }
+        if addr >= CHAR_BASE && addr < CHAR_BASE + 8 * self.values.len() as u32 {
+            // the values back to back, read in place (a DAQ may sample them every tick)
+            let at = (addr - CHAR_BASE) as usize;
+            if at + out.len() > 8 * self.values.len() {
+                return Err(err::OUT_OF_RANGE);
+            }
+            for (i, b) in out.iter_mut().enumerate() {
+                *b = self.values[(at + i) / 8].to_le_bytes()[(at + i) % 8];
+            }
+            return Ok(());
+        }
+        let text = self.text(addr).ok_or(err::OUT_OF_RANGE)?;
+        out.copy_from_slice(text.get(..n as usize).ok_or(err::OUT_OF_RANGE)?);
+        Ok(())
+    }
+
+    /// Only a characteristic, whole: its new value, checked against its
+    /// range, becomes a calibration event for the next tick boundary.
+    fn write(&mut self, ext: u8, addr: u32, data: &[u8]) -> Result<(), u8> {
+        if ext != 0 || addr < CHAR_BASE || addr >= CHAR_BASE + 8 * self.values.len() as u32 {
+            return Err(err::WRITE_PROTECTED);
+        }
+        let Ok(bytes) = <[u8; 8]>::try_from(data) else {
+            return Err(err::OUT_OF_RANGE);
+        };
+        if !(addr - CHAR_BASE).is_multiple_of(8) {
+            return Err(err::OUT_OF_RANGE);
+        }
+        let i = ((addr - CHAR_BASE) / 8) as usize;
+        let value = f64::from_le_bytes(bytes);
+        let c = &self.table.items[i];
+        let event = self.table.checked(c, value, 0).map_err(|m| {
+            tracing::warn!("XCP: refused {m}");
+            err::OUT_OF_RANGE
+        })?;
+        // the plant stamps it with the tick it applies it at
+        // a bounded queue: a master that writes faster than the ticks apply is told to wait
+        self.calibrations.try_send(event).map_err(|e| match e {
+            TrySendError::Full(_) => err::CMD_BUSY,
+            TrySendError::Disconnected(_) => err::WRITE_PROTECTED,
+        })?;
+        tracing::info!("XCP: {} = {value} (from the next tick)", c.full_name());
+        self.values[i] = value;
+        Ok(())
+    }
+}

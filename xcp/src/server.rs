@@ -1,0 +1,424 @@
+//! The XCP slave's thread: a UDP socket and a TCP listener on one port,
+//! the one session (a second master is refused), the plant's rows in, the
+//! responses and DAQ packets out, in XCP on Ethernet frames (`LEN`, `CTR`,
+//! packet). Several frames share a datagram or a write.
+
+use std::io::{ErrorKind, Read, Write};
+use std::net::{SocketAddr, TcpListener, TcpStream, UdpSocket};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender};
+use std::time::{Duration, Instant};
+
+use bus::BusFrames;
+
+use crate::memory::NetMemory;
+use crate::proto::{ERR, MAX_CTO, Slave, cmd, err};
+
+/// How often the sockets are polled for commands.
+const POLL_EVERY: Duration = Duration::from_millis(1);
+/// Bytes of XCP frames per datagram (several DTOs share one).
+const DATAGRAM_MAX: usize = 8192;
+/// A client that takes no more data for this long is gone.
+const WRITE_TIMEOUT: Duration = Duration::from_secs(10);
+/// TCP connections at once (one session; the others are told it is taken).
+const MAX_CONNECTIONS: usize = 4;
+/// A UDP master that has sent nothing this long, with no DAQ running,
+/// loses its session to a new CONNECT (UDP has no close).
+const UDP_IDLE_TAKEOVER: Duration = Duration::from_secs(30);
+
+/// What the slave did, for the log.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct XcpStats {
+    pub commands: u64,
+    pub errors: u64,
+    pub dtos: u64,
+    /// Frames or datagrams that were not XCP on Ethernet (dropped).
+    pub malformed: u64,
+    /// CONNECTs refused because another master has the session.
+    pub refused: u64,
+    pub sessions: u64,
+}
+
+/// What the plant's side and the thread share.
+#[derive(Debug, Default)]
+pub(crate) struct Shared {
+    /// A master is connected: the plant hands over its rows.
+    pub connected: AtomicBool,
+    /// A DAQ list has been started (what `--xcp-wait` waits for).
+    pub daq_started: AtomicBool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Peer {
+    Udp(SocketAddr),
+    Tcp(u64),
+}
+
+#[derive(Debug)]
+struct Conn {
+    id: u64,
+    stream: TcpStream,
+    rbuf: Vec<u8>,
+}
+
+pub(crate) struct Worker {
+    pub udp: UdpSocket,
+    pub tcp: TcpListener,
+    conns: Vec<Conn>,
+    next_conn: u64,
+    pub slave: Slave,
+    pub mem: NetMemory,
+    owner: Option<Peer>,
+    last_heard: Instant,
+    out: Vec<u8>,
+    ctr: u16,
+    pub shared: Arc<Shared>,
+    pub stats: XcpStats,
+    scratch: Vec<u8>,
+    /// Where emptied batches go back to the plant's side.
+    recycle: Sender<Vec<BusFrames>>,
+}
+
+impl Worker {
+    pub fn new(
+        udp: UdpSocket,
+        tcp: TcpListener,
+        slave: Slave,
+        mem: NetMemory,
+        shared: Arc<Shared>,
+        recycle: Sender<Vec<BusFrames>>,
+    ) -> Worker {
+        Worker {
+            udp,
+            tcp,
+            conns: Vec::new(),
+            next_conn: 0,
+            slave,
+            mem,
+            owner: None,
+            last_heard: Instant::now(),
+            out: Vec::new(),
+            ctr: 0,
+            shared,
+            stats: XcpStats::default(),
+            scratch: Vec::new(),
+            recycle,
+        }
+    }
+
+    /// Serves until the plant's side closes `rows` (the run is over), then
+    /// sends what is left.
+    pub fn serve(mut self, rows: Receiver<Vec<BusFrames>>) -> XcpStats {
+        let mut polled = Instant::now();
+        loop {
+            match rows.recv_timeout(POLL_EVERY) {
+                Ok(batch) => {
+                    self.rows(batch);
+                    // a few more if they are there, then the commands
+                    for _ in 0..8 {
+                        match rows.try_recv() {
+                            Ok(b) => self.rows(b),
+                            Err(_) => break,
+                        }
+                    }
+                }
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => break,
+            }
+            // the sockets at most every POLL_EVERY while rows flow
+            if polled.elapsed() >= POLL_EVERY {
+                self.poll_udp();
+                self.poll_tcp();
+                polled = Instant::now();
+                self.shared.connected.store(self.slave.connected(), Ordering::Release);
+            }
+            self.flush();
+        }
+        self.flush();
+        self.stats
+    }
+
+    fn rows(&mut self, mut batch: Vec<BusFrames>) {
+        batch.iter().for_each(|r| self.row(r));
+        batch.clear();
+        let _ = self.recycle.send(batch);
+    }
+
+    /// A tick's frames: the latest for uploads, sampled by the running DAQ lists.
+    fn row(&mut self, row: &BusFrames) {
+        self.mem.set_row(row);
+        self.slave.tick = row.sensors.tick;
+        if !self.slave.daq_running() {
+            return;
+        }
+        self.mem.prepare();
+        let (out, ctr, stats) = (&mut self.out, &mut self.ctr, &mut self.stats);
+        self.slave.sample(row.sensors.tick, &self.mem, &mut self.scratch, &mut |dto| {
+            frame(out, ctr, dto);
+            stats.dtos += 1;
+        });
+        if self.out.len() >= 8 * DATAGRAM_MAX {
+            self.flush();
+        }
+    }
+
+    fn poll_udp(&mut self) {
+        let mut buf = [0u8; 2048];
+        loop {
+            match self.udp.recv_from(&mut buf) {
+                Ok((n, from)) => {
+                    let mut at = 0;
+                    while let Some((p, next)) = next_frame(&buf[..n], at) {
+                        self.handle(Peer::Udp(from), p);
+                        at = next;
+                    }
+                    if at != n {
+                        self.stats.malformed += 1;
+                    }
+                }
+                Err(e) if e.kind() == ErrorKind::WouldBlock => return,
+                // e.g. a port unreachable of an earlier send: the socket goes on
+                Err(_) => return,
+            }
+        }
+    }
+
+    fn poll_tcp(&mut self) {
+        while let Ok((stream, _)) = self.tcp.accept() {
+            if self.conns.len() >= MAX_CONNECTIONS || stream.set_nonblocking(true).is_err() {
+                self.stats.refused += 1;
+                continue;
+            }
+            let _ = stream.set_nodelay(true);
+            self.next_conn += 1;
+            self.conns.push(Conn { id: self.next_conn, stream, rbuf: Vec::new() });
+        }
+        let mut i = 0;
+        while i < self.conns.len() {
+            let mut buf = [0u8; 4096];
+            let read = self.conns[i].stream.read(&mut buf);
+            let alive = match read {
+                Ok(0) => false,
+                Ok(n) => {
+                    self.conns[i].rbuf.extend_from_slice(&buf[..n]);
+                    self.tcp_frames(i)
+                }
+                Err(e) => e.kind() == ErrorKind::WouldBlock || e.kind() == ErrorKind::Interrupted,
+            };
+            if alive {
+                i += 1;
+            } else {
+                let c = self.conns.remove(i);
+                self.gone(Peer::Tcp(c.id), "closed its connection");
+            }
+        }
+    }
+
+    /// Handles the complete frames of connection `i`; false if its stream
+    /// is not XCP on Ethernet (it is closed then).
+    fn tcp_frames(&mut self, i: usize) -> bool {
+        let id = self.conns[i].id;
+        let data = std::mem::take(&mut self.conns[i].rbuf);
+        let mut at = 0;
+        while let Some((p, next)) = next_frame(&data, at) {
+            self.handle(Peer::Tcp(id), p);
+            at = next;
+        }
+        let rest = &data[at..];
+        // a frame's header that announces more than a command can be
+        if rest.len() >= 4 && !(1..=MAX_CTO).contains(&(u16::from_le_bytes([rest[0], rest[1]]) as usize)) {
+            self.stats.malformed += 1;
+            return false;
+        }
+        if let Some(c) = self.conns.iter_mut().find(|c| c.id == id) {
+            c.rbuf = rest.to_vec();
+        }
+        true
+    }
+
+    /// The session's master is gone: its DAQ stops, the run goes on.
+    fn gone(&mut self, peer: Peer, why: &str) {
+        if self.owner == Some(peer) {
+            tracing::info!("XCP: the master {why}; its session ends (the run goes on)");
+            self.owner = None;
+            self.slave.reset();
+            self.out.clear();
+        }
+    }
+
+    fn handle(&mut self, peer: Peer, p: &[u8]) {
+        self.stats.commands += 1;
+        if let Some(o) = self.owner
+            && o != peer
+        {
+            let idle = self.last_heard.elapsed() >= UDP_IDLE_TAKEOVER && !self.slave.daq_running();
+            let udp_owner = matches!(o, Peer::Udp(_));
+            if p.first() != Some(&cmd::CONNECT) {
+                return;
+            }
+            if !(udp_owner && idle) {
+                self.stats.refused += 1;
+                self.stats.errors += 1;
+                let mut f = Vec::new();
+                frame(&mut f, &mut 0, &[ERR, err::ACCESS_LOCKED]);
+                self.send_to(peer, &f);
+                return;
+            }
+            tracing::info!("XCP: the silent master's session is taken over");
+            self.slave.reset();
+            self.owner = None;
+        }
+        self.mem.prepare();
+        let mut resp = Vec::new();
+        self.slave.command(p, &mut self.mem, &mut resp);
+        if self.slave.connected() && self.owner.is_none() {
+            self.owner = Some(peer);
+            self.stats.sessions += 1;
+        }
+        self.last_heard = Instant::now();
+        if resp.first() == Some(&ERR) {
+            self.stats.errors += 1;
+        }
+        if !resp.is_empty() {
+            frame(&mut self.out, &mut self.ctr, &resp);
+        }
+        if self.slave.daq_running() {
+            self.shared.daq_started.store(true, Ordering::Release);
+        }
+        if !self.slave.connected() && self.owner == Some(peer) {
+            // DISCONNECT: its answer goes out, then the session is over
+            self.flush();
+            self.owner = None;
+        }
+    }
+
+    /// Sends the queued frames to the session's master.
+    fn flush(&mut self) {
+        if self.out.is_empty() {
+            return;
+        }
+        let Some(peer) = self.owner else {
+            self.out.clear();
+            return;
+        };
+        let out = std::mem::take(&mut self.out);
+        if let Err(e) = self.send_frames(peer, &out) {
+            self.gone(peer, &format!("takes no more data ({e})"));
+        }
+        self.out = out;
+        self.out.clear();
+    }
+
+    fn send_to(&mut self, peer: Peer, frames: &[u8]) {
+        let _ = self.send_frames(peer, frames);
+    }
+
+    fn send_frames(&mut self, peer: Peer, frames: &[u8]) -> std::io::Result<()> {
+        match peer {
+            Peer::Udp(addr) => {
+                let mut at = 0;
+                while at < frames.len() {
+                    let end = datagram_end(frames, at);
+                    retry(|| self.udp.send_to(&frames[at..end], addr).map(|_| ()))?;
+                    at = end;
+                }
+                Ok(())
+            }
+            Peer::Tcp(id) => {
+                let Some(c) = self.conns.iter_mut().find(|c| c.id == id) else {
+                    return Err(ErrorKind::NotConnected.into());
+                };
+                let mut at = 0;
+                let t0 = Instant::now();
+                while at < frames.len() {
+                    match c.stream.write(&frames[at..]) {
+                        Ok(0) => return Err(ErrorKind::WriteZero.into()),
+                        Ok(n) => at += n,
+                        Err(e) if e.kind() == ErrorKind::WouldBlock && t0.elapsed() < WRITE_TIMEOUT => {
+                            // the master reads slower than DAQ comes: the plant waits (lockstep)
+                            std::thread::sleep(Duration::from_micros(50));
+                        }
+                        Err(e) if e.kind() == ErrorKind::Interrupted => {}
+                        Err(e) => return Err(e),
+                    }
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
+/// Appends an XCP on Ethernet frame: `LEN`, `CTR`, the packet.
+fn frame(out: &mut Vec<u8>, ctr: &mut u16, packet: &[u8]) {
+    out.extend_from_slice(&(packet.len() as u16).to_le_bytes());
+    out.extend_from_slice(&ctr.to_le_bytes());
+    out.extend_from_slice(packet);
+    *ctr = ctr.wrapping_add(1);
+}
+
+/// The packet of the frame at `at` and where the next starts; `None` when
+/// no complete, well-formed frame (1 to MAX_CTO bytes) is there.
+fn next_frame(b: &[u8], at: usize) -> Option<(&[u8], usize)> {
+    let h = b.get(at..at + 4)?;
+    let len = u16::from_le_bytes([h[0], h[1]]) as usize;
+    if len == 0 || len > MAX_CTO {
+        return None;
+    }
+    Some((b.get(at + 4..at + 4 + len)?, at + 4 + len))
+}
+
+/// Where the datagram that starts at frame `at` ends: whole frames, up to
+/// [`DATAGRAM_MAX`] bytes (at least one).
+fn datagram_end(frames: &[u8], at: usize) -> usize {
+    let mut end = at;
+    while end + 4 <= frames.len() {
+        let len = 4 + u16::from_le_bytes([frames[end], frames[end + 1]]) as usize;
+        if end > at && end + len - at > DATAGRAM_MAX {
+            break;
+        }
+        end = (end + len).min(frames.len());
+    }
+    end.max((at + 1).min(frames.len()))
+}
+
+/// A UDP send that meets a full socket buffer tries again for a moment.
+fn retry(mut f: impl FnMut() -> std::io::Result<()>) -> std::io::Result<()> {
+    let t0 = Instant::now();
+    loop {
+        match f() {
+            Err(e) if e.kind() == ErrorKind::WouldBlock && t0.elapsed() < WRITE_TIMEOUT => {
+                std::thread::sleep(Duration::from_micros(50));
+            }
+            r => return r,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frames_split_into_whole_datagrams() {
+        let mut out = Vec::new();
+        let mut ctr = 0;
+        for _ in 0..100 {
+            frame(&mut out, &mut ctr, &[0u8; 200]);
+        }
+        assert_eq!(ctr, 100);
+        let mut at = 0;
+        let mut n = 0;
+        while at < out.len() {
+            let end = datagram_end(&out, at);
+            assert!(end - at <= DATAGRAM_MAX && (end - at).is_multiple_of(204), "{at}..{end}");
+            at = end;
+            n += 1;
+        }
+        assert_eq!(n, 3);
+        assert_eq!(next_frame(&out, 0).map(|(p, next)| (p.len(), next)), Some((200, 204)));
+        assert_eq!(next_frame(&[0, 0, 0, 0, 1], 0), None);
+        assert_eq!(next_frame(&[5, 0, 0, 0, 1], 0), None);
+        assert_eq!(next_frame(&[0, 1, 0, 0], 0), None);
+    }
+}
