@@ -85,6 +85,41 @@ fn check_bounds(t: f64, v: f64, col: &str, scale: f64, before: Option<(&f64, &f6
     Ok(())
 }
 
+/// The columns of a cycle's header: time's, and the speed's with its scale
+/// to m/s; the error says what is wrong with them.
+fn header_columns(cols: &[&str]) -> Result<(usize, usize, f64), String> {
+    let mut time_col = None;
+    let mut speed_col = None;
+    for (i, c) in cols.iter().enumerate() {
+        let scale = match *c {
+            "time_s" => {
+                if time_col.replace(i).is_some() {
+                    return Err("column `time_s` appears twice".into());
+                }
+                continue;
+            }
+            "speed_mph" => MPH_TO_MPS,
+            "speed_kmh" => 1.0 / 3.6,
+            "speed_mps" => 1.0,
+            other => {
+                return Err(format!(
+                    "unknown column `{other}`; a cycle has `time_s` and one of `speed_mph`, `speed_kmh`, `speed_mps`"
+                ));
+            }
+        };
+        if speed_col.replace((i, scale)).is_some() {
+            return Err("more than one speed column; give exactly one of `speed_mph`, `speed_kmh`, `speed_mps`".into());
+        }
+    }
+    let Some(time_col) = time_col else {
+        return Err("no `time_s` column in the header".into());
+    };
+    let Some((speed_col, scale)) = speed_col else {
+        return Err("no speed column in the header; give one of `speed_mph`, `speed_kmh`, `speed_mps`".into());
+    };
+    Ok((time_col, speed_col, scale))
+}
+
 impl Cycle {
     /// The built-in UDDS (its text is part of the build; a test parses it).
     pub fn udds() -> Result<Cycle, InputError> {
@@ -132,44 +167,7 @@ impl Cycle {
             ));
         };
         let cols: Vec<&str> = header.split(',').map(str::trim).collect();
-        let mut time_col = None;
-        let mut speed_col = None;
-        for (i, c) in cols.iter().enumerate() {
-            let scale = match *c {
-                "time_s" => {
-                    if time_col.replace(i).is_some() {
-                        return Err(fail(Some(hline + 1), "column `time_s` appears twice".into()));
-                    }
-                    continue;
-                }
-                "speed_mph" => MPH_TO_MPS,
-                "speed_kmh" => 1.0 / 3.6,
-                "speed_mps" => 1.0,
-                other => {
-                    return Err(fail(
-                        Some(hline + 1),
-                        format!(
-                            "unknown column `{other}`; a cycle has `time_s` and one of `speed_mph`, `speed_kmh`, `speed_mps`"
-                        ),
-                    ));
-                }
-            };
-            if speed_col.replace((i, scale)).is_some() {
-                return Err(fail(
-                    Some(hline + 1),
-                    "more than one speed column; give exactly one of `speed_mph`, `speed_kmh`, `speed_mps`".into(),
-                ));
-            }
-        }
-        let Some(time_col) = time_col else {
-            return Err(fail(Some(hline + 1), "no `time_s` column in the header".into()));
-        };
-        let Some((speed_col, scale)) = speed_col else {
-            return Err(fail(
-                Some(hline + 1),
-                "no speed column in the header; give one of `speed_mph`, `speed_kmh`, `speed_mps`".into(),
-            ));
-        };
+        let (time_col, speed_col, scale) = header_columns(&cols).map_err(|m| fail(Some(hline + 1), m))?;
         let mut times_s = Vec::new();
         let mut speeds_mps = Vec::new();
         let mut first_row = 0;

@@ -182,6 +182,77 @@ impl HvcConfig {
     }
 }
 
+/// What braking can regenerate this tick: the clutch, the machines'
+/// torque limits, the wheel speed, the power the battery can absorb (its
+/// charge limit plus MG1's draw), the fade near standstill.
+struct Braking {
+    clutch: bool,
+    lim_m: f64,
+    lim_g: f64,
+    wheel_w: f64,
+    absorb_w: f64,
+    fade: f64,
+}
+
+impl HvcConfig {
+    /// The wheel torque the pedals ask for (braking negative).
+    fn torque_request_nm(&self, d: &bus::DriverCmd, speed: f64) -> f64 {
+        let v = &self.v;
+        let drive_max = v.max_drive_wheel_torque_nm(speed);
+        let brake_max = v.spec.brakes.max_wheel_torque_nm;
+        let accel = d.accel_pedal_frac.clamp(0.0, 1.0);
+        let brake = d.brake_pedal_frac.clamp(0.0, 1.0);
+        if brake > 0.0 { -brake * brake_max } else { accel * drive_max }
+    }
+
+    /// Brake blending: (the wheel torque the machines make, the friction
+    /// brakes' torque, the regenerated torque); regeneration first, up to
+    /// the machines' and the battery's capacity, friction for the rest.
+    fn blend(&self, torque_req: f64, b: &Braking) -> (f64, f64, f64) {
+        if torque_req < 0.0 {
+            let r = self.v.ratios;
+            let wpm2 = r.wheel_per_mg2_torque();
+            let want = -torque_req;
+            let machine_cap = if b.clutch {
+                b.lim_m * wpm2.abs() + b.lim_g * r.wheel_per_mg1_torque_ev().abs()
+            } else {
+                b.lim_m * wpm2.abs()
+            };
+            // what the battery can absorb, at the wheels (losses help: the
+            // machines' losses are paid from the braking power)
+            let battery_cap = if b.wheel_w > 1e-3 { b.absorb_w.max(0.0) / b.wheel_w } else { f64::INFINITY };
+            let regen = want.min(machine_cap).min(battery_cap).max(0.0) * b.fade;
+            (-regen, want - regen, regen)
+        } else {
+            (torque_req, 0.0, 0.0)
+        }
+    }
+
+    /// EV with the clutch engaged: MG2 and MG1 share the torque 1:1, within
+    /// the battery's discharge limit.
+    fn ev_torques(
+        &self,
+        out: &mut HvcCmd,
+        q_req: f64,
+        (w_m, w_g): (f64, f64),
+        (lim_m, lim_g): (f64, f64),
+        dis_lim: f64,
+    ) {
+        out.vehicle_mode_enum = VehicleMode::Ev as u32;
+        out.engine_mode_enum = EngineMode::Off as u32;
+        let (mut t_m, mut t_g) = split_ev(q_req, self.v.ratios.k2, lim_m, lim_g);
+        // battery discharge limit
+        let p_el = self.mg2_power.electric_w(t_m, w_m) + self.mg1_power.electric_w(t_g, w_g);
+        if p_el > dis_lim && p_el > 0.0 {
+            let k = (dis_lim / p_el).clamp(0.0, 1.0);
+            t_m *= k;
+            t_g *= k;
+        }
+        out.mg2_torque_req_nm = t_m;
+        out.mg1_torque_req_nm = t_g;
+    }
+}
+
 /// What the HVC remembers from one tick to the next.
 struct HvcMemory {
     modes: StateMachine<ModeLogic>,
@@ -352,11 +423,7 @@ impl Controller for HvcEcu {
         let wheel_w = s.wheel_speed_radps;
 
         // torque request from the pedals
-        let drive_max = v.max_drive_wheel_torque_nm(speed);
-        let brake_max = v.spec.brakes.max_wheel_torque_nm;
-        let accel = d.accel_pedal_frac.clamp(0.0, 1.0);
-        let brake = d.brake_pedal_frac.clamp(0.0, 1.0);
-        let torque_req = if brake > 0.0 { -brake * brake_max } else { accel * drive_max };
+        let torque_req = self.cfg.torque_request_nm(d, speed);
         self.st.braking_time_s = if torque_req < 0.0 { self.st.braking_time_s + TICK_S } else { 0.0 };
         let power_req = (torque_req * wheel_w).max(0.0);
 
@@ -402,21 +469,8 @@ impl Controller for HvcEcu {
         let t_g_to_gear = self.mg1_torque_to_gear(t_g_actual, w_g);
 
         // brake blending: regeneration first, friction for the rest
-        let (wheel_torque, friction, regen) = if torque_req < 0.0 {
-            let want = -torque_req;
-            let machine_cap = if clutch {
-                lim_m * wpm2.abs() + lim_g * r.wheel_per_mg1_torque_ev().abs()
-            } else {
-                lim_m * wpm2.abs()
-            };
-            // what the battery can absorb, at the wheels (losses help: the
-            // machines' losses are paid from the braking power)
-            let battery_cap = if wheel_w > 1e-3 { (chg_lim + p_g_actual).max(0.0) / wheel_w } else { f64::INFINITY };
-            let regen = want.min(machine_cap).min(battery_cap).max(0.0) * fade;
-            (-regen, want - regen, regen)
-        } else {
-            (torque_req, 0.0, 0.0)
-        };
+        let braking = Braking { clutch, lim_m, lim_g, wheel_w, absorb_w: chg_lim + p_g_actual, fade };
+        let (wheel_torque, friction, regen) = self.cfg.blend(torque_req, &braking);
         // wheel torque as a generalised force on the MG2 coordinate
         let q_req = wheel_torque / wpm2;
 
@@ -443,20 +497,7 @@ impl Controller for HvcEcu {
         out.engine_speed_target_radps = w_target;
 
         match state {
-            HvcState::EvEngineOff => {
-                out.vehicle_mode_enum = VehicleMode::Ev as u32;
-                out.engine_mode_enum = EngineMode::Off as u32;
-                let (mut t_m, mut t_g) = split_ev(q_req, r.k2, lim_m, lim_g);
-                // battery discharge limit
-                let p_el = self.cfg.mg2_power.electric_w(t_m, w_m) + self.cfg.mg1_power.electric_w(t_g, w_g);
-                if p_el > dis_lim && p_el > 0.0 {
-                    let k = (dis_lim / p_el).clamp(0.0, 1.0);
-                    t_m *= k;
-                    t_g *= k;
-                }
-                out.mg2_torque_req_nm = t_m;
-                out.mg1_torque_req_nm = t_g;
-            }
+            HvcState::EvEngineOff => self.cfg.ev_torques(&mut out, q_req, (w_m, w_g), (lim_m, lim_g), dis_lim),
             _ => {
                 let b = Budget { w_m, lim_m, dis_lim, chg_lim, p_g: p_g_actual };
                 self.engine_on_torques(&mut out, &now, q_req, t_g_to_gear, &b);

@@ -340,9 +340,28 @@ impl Plant {
 
         faults |= self.electrical_faults(&bat, &m1, &m2);
         self.book(&eng, &bat, (&m1, &m2), &gt, (w_g, w_m), boost_loss_w);
-        let p = &self.p;
+        self.sense(&eng, &bat, (&m1, &m2), &gt, faults);
+        self.audit.kinetic_energy_end_j = self.kinetic_energy_j();
+        self.audit.magnetic_energy_end_j = self.magnetic_energy_j();
+        &self.sensors
+    }
+}
 
-        // sensors
+impl Plant {
+    /// `Sensors(k+1)` of the state the step reached (and the converter's bus
+    /// voltage for the next tick): the machines' phase currents sampled at
+    /// the mid-step speed, the speeds, the battery and the faults.
+    fn sense(
+        &mut self,
+        eng: &EngineTick,
+        bat: &BatteryTick,
+        (m1, m2): (&MotorTick, &MotorTick),
+        gt: &GearTrainStep,
+        faults: u32,
+    ) {
+        let dt = TICK_S;
+        let mut faults = faults;
+        let p = &self.p;
         let mid_g = p.ratios.mg1_speed_radps(gt.mid_engine_speed_radps, gt.mid_mg2_speed_radps);
         let (ph1, th1) = p.mg1.sample(&mut self.mg1, mid_g, dt);
         let (ph2, th2) = p.mg2.sample(&mut self.mg2, gt.mid_mg2_speed_radps, dt);
@@ -398,9 +417,6 @@ impl Plant {
             net_held_units_bits: 0,
             net_lost_units_bits: 0,
         };
-        self.audit.kinetic_energy_end_j = self.kinetic_energy_j();
-        self.audit.magnetic_energy_end_j = self.magnetic_energy_j();
-        &self.sensors
     }
 }
 

@@ -81,8 +81,8 @@ impl RunContext {
         toml::to_string(self).context("serialising the run context")
     }
 
-    pub fn from_toml(text: &str) -> Result<RunContext, String> {
-        toml::from_str(text).map_err(|e| input::one_line(e.message()))
+    pub fn from_toml(text: &str) -> Result<RunContext, BadContext> {
+        toml::from_str(text).map_err(|e| BadContext(input::one_line(e.message())))
     }
 
     /// The header property of a record.
@@ -90,6 +90,18 @@ impl RunContext {
         Ok((RunContext::PROPERTY.to_string(), self.to_toml()?))
     }
 }
+
+/// A record's run context that does not parse: what is wrong, on one line.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BadContext(pub String);
+
+impl std::fmt::Display for BadContext {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for BadContext {}
 
 #[cfg(test)]
 mod tests {
@@ -113,6 +125,6 @@ mod tests {
             params,
         };
         assert_eq!(RunContext::from_toml(&c.to_toml().unwrap()).unwrap(), c);
-        assert!(RunContext::from_toml("raster_ms = 1").unwrap_err().contains("missing field"));
+        assert!(RunContext::from_toml("raster_ms = 1").unwrap_err().0.contains("missing field"));
     }
 }

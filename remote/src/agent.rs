@@ -31,8 +31,8 @@ use transport::run::RunFile;
 use transport::service::{
     ANNOUNCE, BUS, CALIBRATE, END_EVENT, ROSTER, TICK_EVENT, frame_topic, listener, notifier, notify, outside_node,
 };
-use transport::unit::RESTART_ENV;
 use transport::wait::wait_until;
+use units::RESTART_ENV;
 use zenoh::Wait;
 use zenoh::pubsub::Publisher;
 use zenoh::qos::CongestionControl;

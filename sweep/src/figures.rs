@@ -57,7 +57,7 @@ fn short_text(t: &str) -> String {
 /// more than one value.
 pub fn figures(plan: &PlanRecord, t: &Table) -> Vec<Figure> {
     let mut out = Vec::new();
-    let axes: Vec<&super::plan::Column> = plan.columns.iter().collect();
+    let axes: Vec<&crate::plan::Column> = plan.columns.iter().collect();
     for (a, axis) in axes.iter().enumerate() {
         // a seed is a name, not a quantity (its draws are plotted)
         if axis.kind == AxisKind::Seed {
@@ -77,86 +77,112 @@ pub fn figures(plan: &PlanRecord, t: &Table) -> Vec<Figure> {
             .filter(|(b, c)| *b != a && !c.sampled && c.kind != AxisKind::Seed && !axis.when.contains(&c.key))
             .filter_map(|(_, c)| t.column(&c.key))
             .collect();
-        let when_cols: Vec<&crate::table::Column> = axis.when.iter().filter_map(|k| t.column(k)).collect();
-        let numeric = matches!(x.data, Data::Float(_) | Data::Int(_));
-        let categories: Vec<String> = distinct.iter().filter(|s| !s.is_empty()).cloned().collect();
-        let xval = |i: usize| -> Option<f64> {
-            if numeric {
-                x.data.number(i)
-            } else {
-                categories.iter().position(|c| *c == x.data.text(i)).map(|p| p as f64)
-            }
+        let view = AxisView {
+            axis,
+            x,
+            group_cols,
+            when_cols: axis.when.iter().filter_map(|k| t.column(k)).collect(),
+            numeric: matches!(x.data, Data::Float(_) | Data::Int(_)),
+            categories: distinct.iter().filter(|s| !s.is_empty()).cloned().collect(),
         };
-        for (metric, y_label) in HEADLINE {
-            let Some(y) = t.column(metric) else { continue };
-            let mut groups: BTreeMap<Vec<String>, Group> = BTreeMap::new();
-            // what the `when` axes were, where this one applied and where not
-            let (mut present_as, mut absent_as) = (BTreeMap::new(), BTreeMap::new());
-            for i in 0..t.rows {
-                let Some(yv) = y.data.number(i) else { continue };
-                let key: Vec<String> = group_cols.iter().map(|c| short(&c.data, i)).filter(|s| !s.is_empty()).collect();
-                let g = groups.entry(key.clone()).or_default();
-                let what: Vec<String> =
-                    when_cols.iter().map(|c| format!("{} = {}", c.name, short(&c.data, i))).collect();
-                match xval(i) {
-                    Some(xv) => {
-                        g.0.push((xv, yv));
-                        present_as.entry(key).or_insert_with(|| what.join(", "));
-                    }
-                    None => {
-                        g.1.push(yv);
-                        absent_as.entry(key).or_insert_with(|| what.join(", "));
-                    }
-                }
-            }
-            let xs: Vec<f64> = (0..t.rows).filter_map(xval).collect();
-            let x_range = if numeric { extent(xs.iter().copied()) } else { (-0.5, categories.len() as f64 - 0.5) };
-            let mut series = Vec::new();
-            for (n, (key, (mut pts, flat))) in groups.into_iter().enumerate() {
-                let colour = COLOURS[n % COLOURS.len()];
-                let label = if key.is_empty() { "all runs".to_string() } else { key.join(", ") };
-                pts.sort_by(|p, q| p.0.total_cmp(&q.0));
-                if !pts.is_empty() {
-                    let kind = if axis.sampled { Kind::Markers } else { Kind::LinePoints };
-                    let label = match present_as.get(&key) {
-                        Some(w) if !w.is_empty() => format!("{label} ({w})"),
-                        _ => label.clone(),
-                    };
-                    series.push(Series { label, color: colour, kind, points: pts });
-                }
-                if !flat.is_empty() {
-                    let mean = flat.iter().sum::<f64>() / flat.len() as f64;
-                    let what: String = match absent_as.get(&key) {
-                        Some(w) if !w.is_empty() => w.clone(),
-                        _ => format!("no {}", axis.key),
-                    };
-                    series.push(Series {
-                        label: format!("{label} ({what})"),
-                        color: colour,
-                        kind: Kind::Dashed,
-                        points: vec![(x_range.0, mean), (x_range.1, mean)],
-                    });
-                }
-            }
-            let mut y_range = extent(series.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
-            // room above the data for the legend (upper right)
-            y_range.1 += (y_range.1 - y_range.0) * 0.06 * series.len() as f64;
-            let x_label = x_label(&axis.key, numeric, &categories);
-            let file = format!("{metric}-vs-{}", axis.key.replace(['.', '/'], "_"));
-            let title = format!("{y_label} against {}", axis.key);
-            out.push(Figure {
-                file,
-                title,
-                x_label,
-                y_label: y_label.to_string(),
-                x_range,
-                y_range,
-                series,
-                ..Figure::default()
-            });
-        }
+        out.extend(HEADLINE.iter().filter_map(|(metric, y_label)| view.figure(t, metric, y_label)));
     }
     out
+}
+
+/// One axis of the sweep as its figures plot it.
+struct AxisView<'a> {
+    axis: &'a crate::plan::Column,
+    x: &'a crate::table::Column,
+    /// The columns whose values make a series.
+    group_cols: Vec<&'a crate::table::Column>,
+    /// The axes the axis's `when` looks at.
+    when_cols: Vec<&'a crate::table::Column>,
+    numeric: bool,
+    /// The text values, in order (their positions are the x of a text axis).
+    categories: Vec<String>,
+}
+
+impl AxisView<'_> {
+    /// Row `i`'s x, where the axis applies.
+    fn xval(&self, i: usize) -> Option<f64> {
+        if self.numeric {
+            self.x.data.number(i)
+        } else {
+            self.categories.iter().position(|c| *c == self.x.data.text(i)).map(|p| p as f64)
+        }
+    }
+
+    /// `metric` (`y_label`) against this axis, a series per combination of
+    /// the other axes.
+    fn figure(&self, t: &Table, metric: &str, y_label: &str) -> Option<Figure> {
+        let y = t.column(metric)?;
+        let mut groups: BTreeMap<Vec<String>, Group> = BTreeMap::new();
+        // what the `when` axes were, where this one applied and where not
+        let (mut present_as, mut absent_as) = (BTreeMap::new(), BTreeMap::new());
+        for i in 0..t.rows {
+            let Some(yv) = y.data.number(i) else { continue };
+            let key: Vec<String> =
+                self.group_cols.iter().map(|c| short(&c.data, i)).filter(|s| !s.is_empty()).collect();
+            let g = groups.entry(key.clone()).or_default();
+            let what: Vec<String> =
+                self.when_cols.iter().map(|c| format!("{} = {}", c.name, short(&c.data, i))).collect();
+            match self.xval(i) {
+                Some(xv) => {
+                    g.0.push((xv, yv));
+                    present_as.entry(key).or_insert_with(|| what.join(", "));
+                }
+                None => {
+                    g.1.push(yv);
+                    absent_as.entry(key).or_insert_with(|| what.join(", "));
+                }
+            }
+        }
+        let xs: Vec<f64> = (0..t.rows).filter_map(|i| self.xval(i)).collect();
+        let x_range =
+            if self.numeric { extent(xs.iter().copied()) } else { (-0.5, self.categories.len() as f64 - 0.5) };
+        let mut series = Vec::new();
+        for (n, (key, (mut pts, flat))) in groups.into_iter().enumerate() {
+            let colour = COLOURS[n % COLOURS.len()];
+            let label = if key.is_empty() { "all runs".to_string() } else { key.join(", ") };
+            pts.sort_by(|p, q| p.0.total_cmp(&q.0));
+            if !pts.is_empty() {
+                let kind = if self.axis.sampled { Kind::Markers } else { Kind::LinePoints };
+                let label = match present_as.get(&key) {
+                    Some(w) if !w.is_empty() => format!("{label} ({w})"),
+                    _ => label.clone(),
+                };
+                series.push(Series { label, color: colour, kind, points: pts });
+            }
+            if !flat.is_empty() {
+                let mean = flat.iter().sum::<f64>() / flat.len() as f64;
+                let what: String = match absent_as.get(&key) {
+                    Some(w) if !w.is_empty() => w.clone(),
+                    _ => format!("no {}", self.axis.key),
+                };
+                series.push(Series {
+                    label: format!("{label} ({what})"),
+                    color: colour,
+                    kind: Kind::Dashed,
+                    points: vec![(x_range.0, mean), (x_range.1, mean)],
+                });
+            }
+        }
+        let mut y_range = extent(series.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
+        // room above the data for the legend (upper right)
+        y_range.1 += (y_range.1 - y_range.0) * 0.06 * series.len() as f64;
+        let key = &self.axis.key;
+        Some(Figure {
+            file: format!("{metric}-vs-{}", key.replace(['.', '/'], "_")),
+            title: format!("{y_label} against {key}"),
+            x_label: x_label(key, self.numeric, &self.categories),
+            y_label: y_label.to_string(),
+            x_range,
+            y_range,
+            series,
+            ..Figure::default()
+        })
+    }
 }
 
 /// The x axis's name; for text values, which value each position is.

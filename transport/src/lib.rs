@@ -1,8 +1,8 @@
 //! The network's transport: how the units of a run reach each other over
 //! iceoryx2 shared memory, on one machine, and nothing else. It holds the
 //! services and their ports, the waits, the two runners (a controller's,
-//! and the plant's loop with its observers), what every unit binary's
-//! `main` does, the run file every unit reads, the clock, and the logs.
+//! and the plant's loop with its observers), the run file every unit
+//! reads, the clock, and the logs.
 //! What the frames mean and what the plant decides about them is the
 //! contract's (`bus`); a controller or the physics never depends on this
 //! crate, only the unit binaries (`units`) do.
@@ -16,14 +16,12 @@ pub mod log;
 pub mod messages;
 pub mod monitor;
 pub mod observe;
-mod pace;
 mod plant;
 pub mod port;
 pub mod run;
 pub mod service;
 mod settings;
 pub mod speaker;
-pub mod unit;
 pub mod wait;
 
 pub use controller::run_controller;

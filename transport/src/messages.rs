@@ -1,12 +1,13 @@
-//! The transport's own messages between the launcher, the plant and `launch
-//! swap`: progress, a unit's process gone, swap requests and answers. None
-//! of them reaches a controller or the tick contract's frames.
+//! The transport's own messages between the launcher, the plant, `launch
+//! swap` and the watchers: progress, a unit's process gone, swap requests
+//! and answers, the roster, the monitor's snapshot. None of them reaches a
+//! controller or the tick contract's frames.
 
 // iceoryx2's `ZeroCopySend` derive emits an `unsafe impl`: these are
 // `#[repr(C)]` plain data, which is what the trait requires.
 #![allow(unsafe_code)]
 
-use bus::{UnitId, put_str};
+use bus::{BusFrames, UnitId, put_str};
 use iceoryx2::prelude::ZeroCopySend;
 
 /// The plant's progress, published now and then for whoever watches (the
@@ -127,5 +128,67 @@ impl Roster {
             }
             _ => 0,
         }
+    }
+}
+
+/// Events a snapshot holds, and the bytes of each one's text.
+pub const EVENTS: usize = 6;
+pub const EVENT_TEXT: usize = 96;
+
+/// The latest of a running network.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("transport::MonitorSnapshot.v1")]
+pub struct Snapshot {
+    /// The frames of the snapshot's tick (`row.sensors.tick`), as recorded.
+    pub row: BusFrames,
+    pub ticks_total: u64,
+    /// Wall time since tick 0.
+    pub wall_ns: u64,
+    /// Real time: each controller's deadline misses so far (frame order).
+    pub misses: [u64; 5],
+    /// Real time: the controllers lost now (bit i: frame order).
+    pub lost_bits: u32,
+    pub realtime_flag: u32,
+    /// Each controller's answer on this tick, ns after the bus frame (0: not in).
+    pub response_ns: [u32; 5],
+    /// Events so far (the newest [`EVENTS`] are in `events`).
+    pub events_count: u32,
+    /// The latest events, newest first, UTF-8, zero-padded.
+    pub events: [[u8; EVENT_TEXT]; EVENTS],
+    /// 1 on the run's last snapshot.
+    pub final_flag: u32,
+    pub reserved: u32,
+}
+
+impl Default for Snapshot {
+    fn default() -> Snapshot {
+        Snapshot {
+            row: BusFrames::default(),
+            ticks_total: 0,
+            wall_ns: 0,
+            misses: [0; 5],
+            lost_bits: 0,
+            realtime_flag: 0,
+            response_ns: [0; 5],
+            events_count: 0,
+            events: [[0; EVENT_TEXT]; EVENTS],
+            final_flag: 0,
+            reserved: 0,
+        }
+    }
+}
+
+impl Snapshot {
+    /// The events it holds, newest first.
+    pub fn events(&self) -> Vec<String> {
+        let n = (self.events_count as usize).min(EVENTS);
+        self.events[..n]
+            .iter()
+            .map(|e| {
+                let end = e.iter().position(|&b| b == 0).unwrap_or(EVENT_TEXT);
+                String::from_utf8_lossy(&e[..end]).into_owned()
+            })
+            .collect()
     }
 }

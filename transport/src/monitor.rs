@@ -5,87 +5,22 @@
 //! The plant's side is an observer of its loop ([`Monitor`]) like the
 //! others; a watcher only subscribes: nothing it does reaches the lockstep.
 
-// iceoryx2's `ZeroCopySend` derive emits an `unsafe impl`: `Snapshot` is
-// `#[repr(C)]` plain data, which is what the trait requires.
-#![allow(unsafe_code)]
-
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
 use bus::calibration::CalTable;
 use bus::{BusFrames, PerUnit};
 use iceoryx2::node::Node;
-use iceoryx2::prelude::{Service, ZeroCopySend};
+use iceoryx2::prelude::Service;
 
 use crate::NetError;
+pub use crate::messages::{EVENT_TEXT, EVENTS, Snapshot};
 use crate::observe::{Observer, Tick};
 use crate::port::Outbox;
 use crate::service::MONITOR;
 
 /// How often the plant publishes.
 pub const EVERY: Duration = Duration::from_millis(50);
-/// Events a snapshot holds, and the bytes of each one's text.
-pub const EVENTS: usize = 6;
-pub const EVENT_TEXT: usize = 96;
-
-/// The latest of a running network.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("transport::MonitorSnapshot.v1")]
-pub struct Snapshot {
-    /// The frames of the snapshot's tick (`row.sensors.tick`), as recorded.
-    pub row: BusFrames,
-    pub ticks_total: u64,
-    /// Wall time since tick 0.
-    pub wall_ns: u64,
-    /// Real time: each controller's deadline misses so far (frame order).
-    pub misses: [u64; 5],
-    /// Real time: the controllers lost now (bit i: frame order).
-    pub lost_bits: u32,
-    pub realtime_flag: u32,
-    /// Each controller's answer on this tick, ns after the bus frame (0: not in).
-    pub response_ns: [u32; 5],
-    /// Events so far (the newest [`EVENTS`] are in `events`).
-    pub events_count: u32,
-    /// The latest events, newest first, UTF-8, zero-padded.
-    pub events: [[u8; EVENT_TEXT]; EVENTS],
-    /// 1 on the run's last snapshot.
-    pub final_flag: u32,
-    pub reserved: u32,
-}
-
-impl Default for Snapshot {
-    fn default() -> Snapshot {
-        Snapshot {
-            row: BusFrames::default(),
-            ticks_total: 0,
-            wall_ns: 0,
-            misses: [0; 5],
-            lost_bits: 0,
-            realtime_flag: 0,
-            response_ns: [0; 5],
-            events_count: 0,
-            events: [[0; EVENT_TEXT]; EVENTS],
-            final_flag: 0,
-            reserved: 0,
-        }
-    }
-}
-
-impl Snapshot {
-    /// The events it holds, newest first.
-    pub fn events(&self) -> Vec<String> {
-        let n = (self.events_count as usize).min(EVENTS);
-        self.events[..n]
-            .iter()
-            .map(|e| {
-                let end = e.iter().position(|&b| b == 0).unwrap_or(EVENT_TEXT);
-                String::from_utf8_lossy(&e[..end]).into_owned()
-            })
-            .collect()
-    }
-}
-
 const HVC_STATES: [&str; 5] = ["EV, engine off", "engine starting", "engine idle", "hybrid", "engine stopping"];
 
 /// The name of an HVC state value.

@@ -26,8 +26,7 @@ use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeOpenError, P
 use iceoryx2::service::port_factory::{event as event_factory, publish_subscribe as pubsub_factory};
 
 use crate::NetError;
-use crate::messages::{Progress, Roster, SwapReply, SwapRequest, UnitDown};
-use crate::monitor::Snapshot;
+use crate::messages::{Progress, Roster, Snapshot, SwapReply, SwapRequest, UnitDown};
 
 /// Event id: `Sensors(k)` is out (on `tick`), a frame of `k` is out (on `done`).
 pub const TICK_EVENT: usize = 1;

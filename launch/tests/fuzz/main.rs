@@ -1,6 +1,7 @@
 //! Fuzzing every parser on stable Rust, as a test of its own (no libtest
 //! harness, so that its counts show in `cargo test`'s output): each target
-//! gets `HEV_FUZZ_CASES` inputs (default 100,000), each a seed of the
+//! gets `HEV_FUZZ_CASES` inputs (default 100,000 times `HEV_TEST_SCALE`,
+//! itself 0.1 by default: 10,000; `.ci/run` sets the scale to 1), each a seed of the
 //! target (a real file) put through 1 to 4 mutations drawn by proptest,
 //! byte-level (bit flips, bytes set, ranges cut, bytes inserted, a
 //! truncation) and structured (a number replaced by an extreme one, a
@@ -313,7 +314,9 @@ fn main() {
     }
     // a panic is a finding, reported with its message once shrunk: not a backtrace per try
     std::panic::set_hook(Box::new(|_| {}));
-    let cases = std::env::var("HEV_FUZZ_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(DEFAULT_CASES);
+    let scale = std::env::var("HEV_TEST_SCALE").ok().and_then(|s| s.parse::<f64>().ok()).filter(|s| *s > 0.0);
+    let scaled = (DEFAULT_CASES as f64 * scale.unwrap_or(0.1)).round().clamp(100.0, u32::MAX as f64) as u32;
+    let cases = std::env::var("HEV_FUZZ_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(scaled);
     let scratch = std::env::temp_dir().join(format!("launch-fuzz-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&scratch);
     let chosen: Vec<Target> =

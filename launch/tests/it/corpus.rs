@@ -9,6 +9,7 @@
 #[path = "../fuzz/targets.rs"]
 mod targets;
 
+use crate::common;
 use targets::{TARGETS, Verdict, corpus_dir};
 
 #[test]

@@ -293,7 +293,7 @@ fn the_docs_are_true_of_this_repo_and_every_command_says_what_it_is_for() {
     let first = readme.split("\n---\n").next().unwrap();
     assert!(first.lines().count() < 50, "the first screen is {} lines", first.lines().count());
     for w in [
-        "cargo build --release --workspace && ./target/release/launch run networks/udds.toml",
+        "cargo build --release && ./target/release/launch run networks/udds.toml",
         "scripts/test",
         "Linux",
         "min",
@@ -303,8 +303,12 @@ fn the_docs_are_true_of_this_repo_and_every_command_says_what_it_is_for() {
     ] {
         assert!(first.contains(w), "the first screen says {w:?}");
     }
+    // CI runs the README's test command last, with the long tiers at their full counts
     let ci = std::fs::read_to_string(root().join(".ci/run")).unwrap();
-    assert!(ci.lines().last().unwrap() == "scripts/test", ".ci/run runs the README's test command last");
+    assert!(
+        ci.lines().last().unwrap() == "HEV_TEST_SCALE=1 scripts/test",
+        ".ci/run runs the README's test command last"
+    );
     assert!(readme.contains("How to read it:") && readme.find("How to read it:").unwrap() < 4000);
 }
 

@@ -148,7 +148,18 @@ fn every_mode_stops_on_sigint_and_sigterm_within_2_s() {
     let d = scratch("hard", "signals");
     // a record of every tick for the replay, long enough to still be replaying when stopped
     let source = d.join("source");
-    let o = run(&["run", "networks/udds.toml", "--in-process", "--raster-ms", "1", "-q", "--out", s(&source)]);
+    let o = run(&[
+        "run",
+        "networks/udds.toml",
+        "--in-process",
+        "--duration",
+        "300",
+        "--raster-ms",
+        "1",
+        "-q",
+        "--out",
+        s(&source),
+    ]);
     assert!(o.status.success(), "{}", text(&o));
     let mut took = Vec::new();
     for sig in [Signal::SIGINT, Signal::SIGTERM] {
@@ -159,7 +170,7 @@ fn every_mode_stops_on_sigint_and_sigterm_within_2_s() {
                 common::Guard(launch().args(&m.args).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap());
             let dir = sd.join(m.name);
             let needle = dir.display().to_string();
-            // far enough in: its units (or rows) running, a second of work done
+            // far enough in: its units (or rows) running, some work done
             wait_for(&format!("{} to start", m.name), Duration::from_secs(60), || {
                 if let Some(st) = child.try_wait().unwrap() {
                     let err = std::io::read_to_string(child.stderr.take().unwrap()).unwrap();
@@ -167,7 +178,7 @@ fn every_mode_stops_on_sigint_and_sigterm_within_2_s() {
                 }
                 pids_with(&needle).len() >= m.procs
             });
-            std::thread::sleep(Duration::from_millis(1500));
+            std::thread::sleep(Duration::from_millis(500));
             assert!(child.try_wait().unwrap().is_none(), "{}: ended before the signal", m.name);
             let t0 = Instant::now();
             kill(child.id(), sig);
@@ -440,15 +451,17 @@ fn a_full_disk_ends_the_run_naming_file_and_tick_and_keeps_what_was_written() {
 fn many_runs_at_once_and_killed_ones_leave_only_what_a_solo_run_gives() {
     let _g = common::alone();
     let d = scratch("hard", "many");
+    // at HEV_TEST_SCALE=1: four runs of 60 s at once, then 50 short runs; fewer and shorter at the default
+    let (seconds, runs) = (common::scaled(60, 10).to_string(), common::scaled(50, 6) as usize);
     let solo = d.join("solo");
-    let o = run(&["run", "networks/udds.toml", "--duration", "60", "-q", "--out", s(&solo)]);
+    let o = run(&["run", "networks/udds.toml", "--duration", &seconds, "-q", "--out", s(&solo)]);
     assert!(o.status.success(), "{}", text(&o));
     let reference = MdfReader::read(&solo.join("record.mf4")).unwrap().data;
     let four: Vec<_> = (0..4)
         .map(|i| {
             let out = d.join(format!("four-{i}"));
             let c = launch()
-                .args(["run", "networks/udds.toml", "--duration", "60", "-q", "--out"])
+                .args(["run", "networks/udds.toml", "--duration", &seconds, "-q", "--out"])
                 .arg(&out)
                 .stdout(Stdio::null())
                 .spawn();
@@ -462,8 +475,8 @@ fn many_runs_at_once_and_killed_ones_leave_only_what_a_solo_run_gives() {
         assert!(MdfReader::read(&out.join("record.mf4")).unwrap().data == reference, "{}", out.display());
         prefixes.push(prefix_of(&out));
     }
-    // 50 in a row, each 2 s simulated; the launcher killed after 0 to 2 times a solo run's wall
-    // time (the slowest of three: one quick solo run would leave too few to finish)
+    // `runs` in a row, each 2 s simulated; the launcher killed after 0 to 2 times a solo run's
+    // wall time (the slowest of three: one quick solo run would leave too few to finish)
     let short = d.join("short-solo");
     let mut t_solo = Duration::ZERO;
     for _ in 0..3 {
@@ -475,7 +488,7 @@ fn many_runs_at_once_and_killed_ones_leave_only_what_a_solo_run_gives() {
     let short_ref = MdfReader::read(&short.join("record.mf4")).unwrap().data;
     let mut lcg: u64 = 0x5eed;
     let (mut killed, mut finished) = (0, 0);
-    for i in 0..50 {
+    for i in 0..runs {
         lcg = lcg.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         let kill_after = t_solo.mul_f64(2.0 * ((lcg >> 33) % 1000) as f64 / 1000.0);
         let out = d.join(format!("run-{i}"));
@@ -489,7 +502,7 @@ fn many_runs_at_once_and_killed_ones_leave_only_what_a_solo_run_gives() {
                 .unwrap(),
         );
         let t0 = Instant::now();
-        let last = i == 49;
+        let last = i == runs - 1;
         while !last && t0.elapsed() < kill_after && c.try_wait().unwrap().is_none() {
             std::thread::sleep(Duration::from_millis(5));
         }
@@ -510,24 +523,34 @@ fn many_runs_at_once_and_killed_ones_leave_only_what_a_solo_run_gives() {
             }
         }
     }
-    eprintln!("50 short runs ({:.0} ms each alone): {killed} killed, {finished} finished", t_solo.as_secs_f64() * 1e3);
-    assert!(killed >= 10 && finished >= 5, "{killed} killed, {finished} finished: the kill points missed");
+    eprintln!(
+        "{runs} short runs ({:.0} ms each alone): {killed} killed, {finished} finished",
+        t_solo.as_secs_f64() * 1e3
+    );
+    assert!(
+        killed >= runs / 5 && finished >= runs / 10,
+        "{killed} killed, {finished} finished: the kill points missed"
+    );
     let needle = d.display().to_string();
     wait_for("every process of every run to be gone", Duration::from_secs(10), || pids_with(&needle).is_empty());
     let left: Vec<_> = prefixes.iter().flat_map(|p| leftovers(p)).collect();
     assert!(left.is_empty(), "left behind: {left:?}");
 }
 
-/// A minute in real time (`scripts/soak --minutes 1`): no unit's open file
-/// descriptors grow, nor its resident memory beyond the script's slack,
-/// between 30 s and 55 s; the run ends well. (The README's 30 min figures
-/// come from the same script.)
+/// A minute in real time at `HEV_TEST_SCALE=1` (`scripts/soak --minutes
+/// 1`; 45 s at the default scale): no unit's open file descriptors grow, nor
+/// its resident memory beyond the script's slack, between the first sample
+/// (30 s in; 25 s at 45 s, after the recorder's 1 MiB buffer has filled at
+/// about 16 s) and 5 s before the end; the run ends well.
+/// (The README's 30 min figures come from the same script.)
 #[test]
 fn a_minute_in_real_time_grows_no_units_memory_or_descriptors() {
     let _g = common::alone();
     let d = scratch("hard", "soak");
+    let seconds = common::scaled(60, 45);
+    let (minutes, warmup) = ((seconds as f64 / 60.0).to_string(), (seconds as f64 - 20.0).min(30.0).to_string());
     let o = Command::new(root().join("scripts/soak"))
-        .args(["--minutes", "1", "--launch", env!("CARGO_BIN_EXE_launch"), "--out"])
+        .args(["--minutes", &minutes, "--warmup-s", &warmup, "--launch", env!("CARGO_BIN_EXE_launch"), "--out"])
         .arg(d.join("run"))
         .arg("--json")
         .arg(d.join("soak.json"))

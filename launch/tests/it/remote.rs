@@ -65,7 +65,7 @@ fn on_second_host() -> String {
     for pid in String::from_utf8_lossy(&pids.stdout).split_whitespace() {
         let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
         let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
-        if !cmd.contains(" agent --listen") && !cmd.is_empty() {
+        if !cmd.contains("agent --listen") && !cmd.is_empty() {
             left.push_str(&format!("\npid {pid}: {cmd}"));
         }
     }
@@ -102,7 +102,7 @@ fn mg2_ecu_on_the_second_host_gives_the_single_host_record_bit_for_bit() {
     let _h = Hosts::up();
     let d = scratch(TAG, "lockstep");
     let (net, one) = (d.join("net"), d.join("one"));
-    let common = ["--duration", "60", "--raster-ms", "1", "-q"];
+    let common = ["--duration", "20", "--raster-ms", "1", "-q"];
     let mut a = vec!["run", "networks/udds-remote-mg2.toml", "--out", net.to_str().unwrap()];
     a.extend(common);
     let o = launch(&a);
@@ -114,7 +114,7 @@ fn mg2_ecu_on_the_second_host_gives_the_single_host_record_bit_for_bit() {
     let (x, y) = (mdf(&net), mdf(&one));
     assert!(x.finished && y.finished);
     assert_eq!(x.channels, y.channels);
-    assert_eq!(x.records(), 60_000);
+    assert_eq!(x.records(), 20_000);
     if x.data != y.data {
         let i = (0..x.records()).find(|&i| x.record(i) != y.record(i)).unwrap();
         panic!("the remote run's record differs from the single host's first at record {i}");

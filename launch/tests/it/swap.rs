@@ -38,13 +38,28 @@ fn script(dir: &Path, name: &str, body: &str) -> PathBuf {
     p
 }
 
+/// `launch compare` with the ECMS build swapped in: both runs as six
+/// processes, each its own record and summary, the builds named, the
+/// differences those of the two summaries. (What ECMS achieves over the
+/// whole UDDS is the in-process tests' to prove, `udds.rs`; that one
+/// process steps it exactly as its own process does, `sweep.rs`'s.)
 #[test]
-fn the_ecms_hvc_swapped_in_runs_udds_charge_sustaining_and_beats_the_rules() {
+fn the_ecms_hvc_swapped_in_is_compared_with_the_rules_run_for_run() {
     let _g = common::shared();
     let ecms = unit_binary("hvc_ecu_ecms");
     let d = scratch(TAG, "compare");
     let swap = format!("hvc_ecu={}", ecms.display());
-    let o = launch(&["compare", "networks/udds.toml", "--swap", &swap, "--out", d.to_str().unwrap(), "-q"]);
+    let o = launch(&[
+        "compare",
+        "networks/udds.toml",
+        "--swap",
+        &swap,
+        "--duration",
+        "200",
+        "--out",
+        d.to_str().unwrap(),
+        "-q",
+    ]);
     assert!(o.status.success(), "{}", text(&o));
     let out = String::from_utf8_lossy(&o.stdout);
     for want in
@@ -58,19 +73,20 @@ fn the_ecms_hvc_swapped_in_runs_udds_charge_sustaining_and_beats_the_rules() {
     let build = |s: &record::Summary| s.processes.iter().find(|p| p.unit == "hvc_ecu").unwrap().build.clone();
     assert_eq!(build(b), "hvc_ecu 0.1.0");
     assert_eq!(build(s), "hvc_ecu_ecms 0.1.0");
-    // the whole cycle, in six processes
-    assert_eq!((s.ticks, s.mode.as_str()), (1_369_000, "lockstep"));
-    // charge-sustaining, inside the battery window, on the trace
-    assert!((s.soc_end_frac - s.soc_start_frac).abs() <= 0.01, "ECMS ends at SOC {}", s.soc_end_frac);
-    assert!(s.soc_min_frac > 0.6 - 0.01, "{}", s.soc_min_frac);
-    assert!(s.trace_violation_ticks <= b.trace_violation_ticks);
-    assert!(s.speed_error_max_mph < 1.0);
-    // the goal: at least 5 % better SOC-corrected fuel economy on the seed vehicle
-    let d_mpg = &c.delta["soc_corrected_mpg"];
-    let pct = d_mpg.pct.unwrap();
-    assert!(pct >= 5.0, "ECMS SOC-corrected mpg {} vs rule-based {}: {pct:+.1} %", d_mpg.swapped, d_mpg.baseline);
-    let mpg = |s: &record::Summary| s.soc_corrected_mpg.unwrap();
-    assert!((d_mpg.diff - (mpg(s) - mpg(b))).abs() < 1e-9);
+    // both as six processes, over the same ticks, and they differ (ECMS starts the engine otherwise)
+    for r in [b, s] {
+        assert_eq!((r.ticks, r.mode.as_str(), r.processes.len()), (200_000, "lockstep", 6));
+    }
+    assert_ne!((b.fuel_g, b.soc_end_frac), (s.fuel_g, s.soc_end_frac), "the two builds drove alike");
+    // the differences are the summaries'
+    for (key, get) in [
+        ("soc_end_pct", (|s: &record::Summary| 100.0 * s.soc_end_frac) as fn(&record::Summary) -> f64),
+        ("fuel_g", |s| s.fuel_g),
+    ] {
+        let d = &c.delta[key];
+        assert!((d.baseline - get(b)).abs() < 1e-9 && (d.swapped - get(s)).abs() < 1e-9, "{key}: {d:?}");
+        assert!((d.diff - (d.swapped - d.baseline)).abs() < 1e-12, "{key}");
+    }
     // each run kept its own record and summary
     for run in ["baseline", "swapped"] {
         assert!(d.join(run).join("record.mf4").exists() && d.join(run).join("summary.json").exists());

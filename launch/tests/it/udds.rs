@@ -3,6 +3,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+use crate::common;
 use std::path::{Path, PathBuf};
 
 use bus::{BusFrames, HvcState, VehicleMode};

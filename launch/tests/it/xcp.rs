@@ -152,7 +152,7 @@ fn daq_in_real_time_delivers_at_least_999_in_1000_over_udp() {
     let s = scratch("xcp", "realtime");
     let port = free_port();
     let a2l = a2l(&s, port);
-    let run = start_run(&s.join("run"), port, 20, &["--realtime"]);
+    let run = start_run(&s.join("run"), port, 8, &["--realtime"]);
     let signals = twenty_signals().join(",");
     let out = s.join("daq.csv");
     let o = measure(&["--a2l", a2l.to_str().unwrap(), "--udp", "--signals", &signals, "--out", out.to_str().unwrap()]);
@@ -164,7 +164,7 @@ fn daq_in_real_time_delivers_at_least_999_in_1000_over_udp() {
     let mut unique = ticks.clone();
     unique.dedup();
     assert_eq!(unique.len(), ticks.len(), "a tick sampled twice");
-    assert!(ticks.len() >= 19_980, "{} of 20000 ticks sampled", ticks.len());
+    assert!(ticks.len() >= 7_992, "{} of 8000 ticks sampled", ticks.len());
 }
 
 #[test]

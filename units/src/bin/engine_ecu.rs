@@ -4,7 +4,7 @@
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    transport::unit::controller_main(engine_ecu::BUILD, |run| {
+    units::controller_main(engine_ecu::BUILD, |run| {
         let v = vehicle::Vehicle::load(&run.vehicle)?;
         Ok(engine_ecu::EngineEcu::from_params(&v, &run.params(bus::UnitId::EngineEcu))?)
     })

@@ -4,7 +4,7 @@
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    transport::unit::controller_main(hvc_ecu::BUILD, |run| {
+    units::controller_main(hvc_ecu::BUILD, |run| {
         let v = vehicle::Vehicle::load(&run.vehicle)?;
         Ok(hvc_ecu::HvcEcu::from_params(&v, &run.params(bus::UnitId::HvcEcu))?)
     })

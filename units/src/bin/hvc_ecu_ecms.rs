@@ -7,7 +7,7 @@
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    transport::unit::controller_main(hvc_ecu::ECMS_BUILD, |run| {
+    units::controller_main(hvc_ecu::ECMS_BUILD, |run| {
         let v = vehicle::Vehicle::load(&run.vehicle)?;
         Ok(hvc_ecu::HvcEcu::ecms_from_params(&v, &run.params(bus::UnitId::HvcEcu))?)
     })

@@ -4,7 +4,7 @@
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    transport::unit::controller_main(mg1_ecu::BUILD, |run| {
+    units::controller_main(mg1_ecu::BUILD, |run| {
         let v = vehicle::Vehicle::load(&run.vehicle)?;
         Ok(mg1_ecu::Mg1Ecu::from_params(&v, &run.params(bus::UnitId::Mg1Ecu))?)
     })

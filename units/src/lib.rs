@@ -1,4 +1,5 @@
-//! What every unit binary does: read its command line (`--run FILE`), end
+//! What every unit binary does (the binaries are this crate's `src/bin/`):
+//! read its command line (`--run FILE`), end
 //! itself when the launcher is gone, load the run file, build its controller,
 //! run it in the network, and map the outcome to an exit status:
 //!
@@ -14,10 +15,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use bus::{Announce, Controller, UnitId};
-use iceoryx2::prelude::ipc;
 
-use crate::run::RunFile;
-use crate::{NetError, NetSettings, run_controller};
+use transport::run::RunFile;
+use transport::{NetError, NetSettings, run_controller};
 
 pub const EXIT_RUNTIME: u8 = 1;
 pub const EXIT_INPUT: u8 = 2;
@@ -102,19 +102,19 @@ pub fn load_run(unit: UnitId, build: &str) -> Result<RunFile, ExitCode> {
 /// Reads a run file (status 2 on bad input) and ties this process's life to
 /// the launcher's.
 pub fn load_run_from(unit: UnitId, path: &std::path::Path) -> Result<RunFile, ExitCode> {
-    crate::log::init(unit.name());
+    transport::log::init(unit.name());
     let run = RunFile::load(path).map_err(|e| {
         tracing::error!("{e}");
         ExitCode::from(EXIT_INPUT)
     })?;
     die_with_parent(run.launcher_pid);
-    if let Err(e) = crate::clock::pin(&run.cpus(unit)) {
+    if let Err(e) = transport::clock::pin(&run.cpus(unit)) {
         tracing::error!("{e}");
         return Err(ExitCode::from(EXIT_INPUT));
     }
     if run.realtime
         && let Some(p) = run.rt_priority
-        && let Err(e) = crate::clock::set_fifo_priority(p)
+        && let Err(e) = transport::clock::set_fifo_priority(p)
     {
         // where the OS does not allow it, the run goes on and says so
         tracing::warn!("{e}");
@@ -179,7 +179,7 @@ pub fn controller_main<C: Controller>(build: &str, make: impl FnOnce(&RunFile) -
         net.fault.freeze_at_tick = None;
         net.wait_to_be_named = true;
     }
-    match run_controller::<ipc::Service, C>(&mut ctl, &net, &identity(unit, build)) {
+    match run_controller::<transport::Ipc, C>(&mut ctl, &net, &identity(unit, build)) {
         Ok(end) => match end.probe.map(|p| write_probe(&run, unit, &p)) {
             Some(Err(e)) => {
                 tracing::error!("{e}");

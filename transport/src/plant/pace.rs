@@ -10,9 +10,9 @@ use bus::lockstep::{Live, Liveness, NetEvent, NetEventKind, RealtimeStats, compl
 use bus::{Announce, BusFrames, PerUnit, Sensors, UnitId};
 use iceoryx2::prelude::*;
 
+use super::ports::{Arrivals, MIN_ANSWER_WINDOW, Ports};
 use crate::NetError;
 use crate::messages::Roster;
-use crate::plant::{Arrivals, MIN_ANSWER_WINDOW, Ports};
 use crate::settings::NetSettings;
 use crate::wait::{sleep_until, wait_until_deadline};
 

@@ -1,0 +1,1 @@
+//! Nothing: see the package description (feature unification only).
