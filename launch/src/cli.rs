@@ -100,17 +100,14 @@ pub enum Command {
     /// unit it does not know, no launcher of another interface), forward
     /// their services, stderr and exit status, and stop them when the run
     /// ends or their launcher is gone. Runs the remote gateway's
-    /// `remote_agent` (built by `cargo build --release -p remote`).
+    /// `remote_agent` (built by `cargo build --release -p remote`), which
+    /// takes every option: `launch agent --help` gives them.
+    #[command(disable_help_flag = true)]
     Agent {
-        /// The zenoh endpoint to listen on, and nowhere else: tcp/ADDRESS:PORT.
-        #[arg(long, value_name = "tcp/ADDR:PORT")]
-        listen: String,
-        /// The only directory it starts binaries from (e.g. target/release).
-        #[arg(long, value_name = "DIR")]
-        units_dir: PathBuf,
-        /// Where each unit's run file goes [default: a fresh directory under $TMPDIR, removed at the end].
-        #[arg(long, value_name = "DIR")]
-        work_dir: Option<PathBuf>,
+        /// The agent's options (`--listen tcp/ADDR:PORT --units-dir DIR
+        /// [--work-dir DIR]`), given to `remote_agent` as they are.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true, value_name = "OPTIONS")]
+        args: Vec<std::ffi::OsString>,
     },
     /// (internal) a unit of the bare tick loop the network benchmark runs.
     #[command(hide = true)]

@@ -22,34 +22,71 @@ fn tree(args: &[&str]) -> Features {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let o = Command::new(cargo)
         .current_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join(".."))
-        .args(["tree", "-f", "{p} |{f}|", "--prefix", "depth", "--no-dedupe", "--locked", "--offline"])
+        .args(["tree", "-f", "{p} |{f}|", "--no-dedupe", "--locked", "--offline", "--charset", "ascii"])
         .args(args)
         .output()
         .unwrap();
     assert!(o.status.success(), "cargo tree {args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    parse(&String::from_utf8_lossy(&o.stdout))
+}
+
+/// `cargo tree`'s indented output (4 characters a level; a
+/// `[build-dependencies]` line before the build dependencies of the node
+/// above it) -> the features of each crate, built for the host (a build
+/// dependency or a proc-macro, and all under them) or for the target apart:
+/// cargo compiles the two apart.
+fn parse(text: &str) -> Features {
     let mut out = Features::new();
-    // (depth, host) of the ancestors: under a proc-macro everything is built for the host
-    let mut stack: Vec<(usize, bool)> = Vec::new();
-    for line in String::from_utf8_lossy(&o.stdout).lines() {
-        let digits = line.chars().take_while(char::is_ascii_digit).count();
-        let Ok(depth) = line[..digits].parse::<usize>() else { continue };
-        let rest = &line[digits..];
-        while stack.last().is_some_and(|(d, _)| *d >= depth) {
-            stack.pop();
-        }
-        let (Some(open), Some(close)) = (rest.find('|'), rest.rfind('|')) else { continue };
-        let mut words = rest[..open].split_whitespace();
-        let (Some(name), Some(version)) = (words.next(), words.next()) else { continue };
-        let host = stack.last().is_some_and(|(_, h)| *h) || rest[..open].contains("(proc-macro)");
-        stack.push((depth, host));
-        // a path dependency (`name v0.1.0 (/path/to/it)`) is the workspace's own
-        if rest[..open].contains("(/") {
+    // host[d]: the node at depth d is built for the host
+    let mut host: Vec<bool> = Vec::new();
+    // build[d]: the nodes now listed at depth d are build dependencies
+    let mut build: Vec<bool> = Vec::new();
+    for line in text.lines() {
+        let body = line.trim_start_matches(|c| "|`- ".contains(c));
+        let depth = (line.len() - body.len()) / 4;
+        if body.starts_with('[') {
+            // a section of the dependencies of the node at `depth`, listed at depth + 1
+            build.resize(depth + 2, false);
+            build[depth + 1] = body.starts_with("[build-dependencies]");
             continue;
         }
-        let feats = rest[open + 1..close].split(',').filter(|f| !f.is_empty()).map(String::from);
-        out.entry((name.to_string(), version.to_string(), host)).or_default().extend(feats);
+        let (Some(open), Some(close)) = (body.find('|'), body.rfind('|')) else { continue };
+        host.truncate(depth);
+        build.resize(depth + 1, false);
+        build.truncate(depth + 1);
+        let parent_host = depth > 0 && host.get(depth - 1).copied().unwrap_or(false);
+        let is_host = parent_host || build[depth] || body[..open].contains("(proc-macro)");
+        host.push(is_host);
+        let mut words = body[..open].split_whitespace();
+        let (Some(name), Some(version)) = (words.next(), words.next()) else { continue };
+        // a path dependency (`name v0.1.0 (/path/to/it)`) is the workspace's own
+        if body[..open].contains("(/") {
+            continue;
+        }
+        let feats = body[open + 1..close].split(',').filter(|f| !f.is_empty()).map(String::from);
+        out.entry((name.to_string(), version.to_string(), is_host)).or_default().extend(feats);
     }
     out
+}
+
+#[test]
+fn a_build_dependency_is_told_from_a_normal_one() {
+    let text = "\
+a v0.1.0 (/w/a) ||
+|-- libc v0.2.1 |std|
+`-- b v1.0.0 |x|
+    [build-dependencies]
+    `-- libc v0.2.1 |default|
+[build-dependencies]
+`-- cc v1.0.0 ||
+    `-- libc v0.2.1 |y|
+";
+    let f = parse(text);
+    let key = |n: &str, host| (n.to_string(), "v0.2.1".to_string(), host);
+    assert_eq!(f[&key("libc", false)], BTreeSet::from(["std".to_string()]));
+    assert_eq!(f[&key("libc", true)], BTreeSet::from(["default".to_string(), "y".to_string()]));
+    assert!(f.contains_key(&("b".to_string(), "v1.0.0".to_string(), false)));
+    assert!(f.contains_key(&("cc".to_string(), "v1.0.0".to_string(), true)));
 }
 
 /// Where `part` builds a crate `whole` builds too, with other features:

@@ -46,7 +46,7 @@ pub fn main() -> ExitCode {
             bench::realtime(network, rounds, seconds, json)
         }
         Command::BareUnit { unit, run } => return rig::bare::main(&unit, &run),
-        Command::Agent { listen, units_dir, work_dir } => agent(listen, units_dir, work_dir),
+        Command::Agent { args } => agent(args),
         Command::BenchPeer { kind, prefix, spin_us, busy_poll, dir, cpus } => {
             return bench::peer(&kind, prefix, spin_us, busy_poll, dir, &cpus);
         }
@@ -63,16 +63,13 @@ pub fn main() -> ExitCode {
 
 /// `launch agent`: the remote gateway's own agent (`remote_agent`, next to
 /// this `launch`), in this process's place.
-fn agent(listen: String, units_dir: PathBuf, work_dir: Option<PathBuf>) -> Result<ExitCode, Failure> {
+/// `launch agent`: the remote gateway's `remote_agent` in this process's
+/// place, with the options as given (it parses and checks them).
+fn agent(args: Vec<std::ffi::OsString>) -> Result<ExitCode, Failure> {
     use std::os::unix::process::CommandExt;
     let bin = rig::builds::remote_agent_binary()?;
-    let mut cmd = std::process::Command::new(&bin);
-    cmd.arg("--listen").arg(listen).arg("--units-dir").arg(units_dir);
-    if let Some(w) = work_dir {
-        cmd.arg("--work-dir").arg(w);
-    }
     // only returns if it could not run it
-    let e = cmd.exec();
+    let e = std::process::Command::new(&bin).args(args).exec();
     Err(Failure::runtime(format!("running {}: {e}", bin.display())))
 }
 
