@@ -1,4 +1,4 @@
-//! `launch remote-unit` (internal): a remote unit's stand-in on the plant's
+//! `remote_unit`: a remote unit's stand-in on the plant's
 //! host. The launcher starts it as it would the unit (`--run RUN.toml`, its
 //! stderr in the unit's log, SIGTERM to stop it); it asks the host's agent
 //! to start the unit, then forwards the unit's services both ways until the
@@ -39,7 +39,7 @@ type Ipc = ipc::Service;
 /// Ports used from zenoh's threads (the same shared memory as `ipc`).
 type Shared = ipc_threadsafe::Service;
 
-/// What `launch remote-unit` is given.
+/// What `remote_unit` is given.
 #[derive(Debug, Clone)]
 pub struct ProxyArgs {
     pub host: String,
@@ -54,10 +54,10 @@ pub struct ProxyArgs {
 /// An exit with a message.
 struct End(u8, String);
 
-/// The whole of `launch remote-unit`.
+/// The whole of `remote_unit`.
 pub fn main(a: &ProxyArgs) -> ExitCode {
     let Some(unit) = UnitId::from_name(&a.unit).filter(|u| *u != UnitId::Plant) else {
-        eprintln!("remote-unit: `{}` is not a controller of the network", a.unit);
+        eprintln!("remote_unit: `{}` is not a controller of the network", a.unit);
         return ExitCode::from(EXIT_INPUT);
     };
     let run = match RunFile::load(&a.run) {

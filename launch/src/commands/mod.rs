@@ -14,7 +14,6 @@ mod swap;
 mod sweep;
 mod validate;
 
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;

@@ -538,19 +538,23 @@ fn many_runs_at_once_and_killed_ones_leave_only_what_a_solo_run_gives() {
 }
 
 /// A minute in real time at `HEV_TEST_SCALE=1` (`scripts/soak --minutes
-/// 1`; 45 s at the default scale): no unit's open file descriptors grow, nor
-/// its resident memory beyond the script's slack, between the first sample
-/// (30 s in; 25 s at 45 s, after the recorder's 1 MiB buffer has filled at
-/// about 16 s) and 5 s before the end; the run ends well.
+/// 1`; 20 s at the default scale, recording every tick so that the
+/// recorder's 1 MiB buffer is full within 2 s, not 16): no unit's open file
+/// descriptors grow, nor its resident memory beyond the script's slack,
+/// between the first sample (30 s in; 8 s at 20 s) and 5 s before the end;
+/// the run ends well.
 /// (The README's 30 min figures come from the same script.)
 #[test]
 fn a_minute_in_real_time_grows_no_units_memory_or_descriptors() {
     let _g = common::alone();
     let d = scratch("hard", "soak");
-    let seconds = common::scaled(60, 45);
-    let (minutes, warmup) = ((seconds as f64 / 60.0).to_string(), (seconds as f64 - 20.0).min(30.0).to_string());
+    let seconds = common::scaled(60, 20);
+    let minutes = (seconds as f64 / 60.0).to_string();
+    // the full minute as the hardening asked; shorter, every tick recorded
+    let (warmup, raster) = if seconds >= 60 { ("30", "10") } else { ("8", "1") };
     let o = Command::new(root().join("scripts/soak"))
-        .args(["--minutes", &minutes, "--warmup-s", &warmup, "--launch", env!("CARGO_BIN_EXE_launch"), "--out"])
+        .args(["--minutes", &minutes, "--warmup-s", warmup, "--raster-ms", raster])
+        .args(["--launch", env!("CARGO_BIN_EXE_launch"), "--out"])
         .arg(d.join("run"))
         .arg("--json")
         .arg(d.join("soak.json"))
