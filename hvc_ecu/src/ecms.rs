@@ -250,7 +250,7 @@ impl Ecms {
         let (k1, k2) = (self.k1, self.k2);
         let w_m = x.mg2_speed_radps;
         // EV: the clutch grounds the carrier, MG1 turns at k2 w_m and shares the torque 1:1
-        let (t_m, t_g) = super::split_ev(x.q_req_nm, k2, x.mg2_limit_nm, x.mg1_limit_nm);
+        let (t_m, t_g) = crate::config::split_ev(x.q_req_nm, k2, x.mg2_limit_nm, x.mg1_limit_nm);
         let ev_terminal = self.machines_w(t_g, k2 * w_m, t_m, w_m);
         let met = (t_m + k2 * t_g - x.q_req_nm).abs() < 1e-6 * (1.0 + x.q_req_nm.abs());
         let ev = if ev_terminal > x.discharge_limit_w || !met { f64::INFINITY } else { batt_cost(ev_terminal) };

@@ -24,17 +24,18 @@
 //!   charge limit, faded out near standstill; the rest goes to the friction
 //!   brakes.
 
+mod config;
 pub mod ecms;
 pub mod modes;
 
-use blocks::foc::TorqueLimits;
 use blocks::{FirstOrderLag, RateLimiter};
 use bus::{Controller, EngineMode, EngineState, HvcCmd, HvcState, Inputs, Sensors, TICK_S, UnitId, VehicleMode};
 use statig::blocking::StateMachine;
 use statig::prelude::IntoStateMachineExt;
 use vehicle::{MPH_TO_MPS, PowerModel, RPM_TO_RADPS, Vehicle};
 
-use ecms::{Ecms, EcmsInputs, EcmsTuning};
+use config::{Braking, EngineCase, HvcConfig};
+use ecms::{Ecms, EcmsTuning};
 use modes::{Conditions, ModeLogic, ModeParams};
 
 /// Smoothing of MG1's acceleration estimate (s).
@@ -128,128 +129,6 @@ impl Strategy {
                 ecms.decision().engine_power_w
             }
         }
-    }
-}
-
-/// What the HVC is configured with for a run: the vehicle and what follows
-/// from it. Fixed once made.
-struct HvcConfig {
-    v: Vehicle,
-    mg1_limits: TorqueLimits,
-    mg2_limits: TorqueLimits,
-    mg1_power: PowerModel,
-    mg2_power: PowerModel,
-    idle_radps: f64,
-    max_engine_radps: f64,
-    mg1_max_radps: f64,
-    /// MG1's rotor and sun gear inertia (kg*m^2): of MG1's torque, what
-    /// accelerates them does not reach the ring.
-    mg1_inertia_kgm2: f64,
-}
-
-/// What the strategy is told of a tick, to price the engine.
-struct EngineCase<'a> {
-    s: &'a Sensors,
-    torque_req: f64,
-    speeds: (f64, f64),
-    limits: (f64, f64),
-}
-
-impl HvcConfig {
-    fn ecms_inputs(&self, in_hybrid: bool, x: &EngineCase<'_>) -> EcmsInputs {
-        let (c, r, s) = (&self.v.spec.control, self.v.ratios, x.s);
-        let hybrid_speed = if in_hybrid { c.hybrid_exit_speed_mph } else { c.hybrid_min_speed_mph } * MPH_TO_MPS;
-        EcmsInputs {
-            soc_frac: s.battery_soc_frac,
-            wheel_torque_req_nm: x.torque_req,
-            q_req_nm: if x.torque_req > 0.0 { x.torque_req / r.wheel_per_mg2_torque() } else { 0.0 },
-            mg2_speed_radps: s.mg2_speed_radps,
-            mg1_limit_nm: self.mg1_limits.limit_nm(s.mg1_speed_radps, -1.0).0,
-            mg2_limit_nm: self.mg2_limits.limit_nm(s.mg2_speed_radps, -1.0).0,
-            hybrid_possible: s.vehicle_speed_mps > hybrid_speed,
-            engine_speed_lo_radps: x.speeds.0,
-            engine_speed_hi_radps: x.speeds.1,
-            discharge_limit_w: x.limits.0,
-            charge_limit_w: x.limits.1,
-        }
-    }
-
-    /// How much of regeneration's share of braking is taken at `speed` (it
-    /// fades out towards standstill).
-    fn regen_fade(&self, speed: f64) -> f64 {
-        let fade_speed = self.v.spec.control.regen_fade_speed_mps;
-        if fade_speed > 0.0 { (speed / fade_speed).clamp(0.0, 1.0) } else { 1.0 }
-    }
-}
-
-/// What braking can regenerate this tick: the clutch, the machines'
-/// torque limits, the wheel speed, the power the battery can absorb (its
-/// charge limit plus MG1's draw), the fade near standstill.
-struct Braking {
-    clutch: bool,
-    lim_m: f64,
-    lim_g: f64,
-    wheel_w: f64,
-    absorb_w: f64,
-    fade: f64,
-}
-
-impl HvcConfig {
-    /// The wheel torque the pedals ask for (braking negative).
-    fn torque_request_nm(&self, d: &bus::DriverCmd, speed: f64) -> f64 {
-        let v = &self.v;
-        let drive_max = v.max_drive_wheel_torque_nm(speed);
-        let brake_max = v.spec.brakes.max_wheel_torque_nm;
-        let accel = d.accel_pedal_frac.clamp(0.0, 1.0);
-        let brake = d.brake_pedal_frac.clamp(0.0, 1.0);
-        if brake > 0.0 { -brake * brake_max } else { accel * drive_max }
-    }
-
-    /// Brake blending: (the wheel torque the machines make, the friction
-    /// brakes' torque, the regenerated torque); regeneration first, up to
-    /// the machines' and the battery's capacity, friction for the rest.
-    fn blend(&self, torque_req: f64, b: &Braking) -> (f64, f64, f64) {
-        if torque_req < 0.0 {
-            let r = self.v.ratios;
-            let wpm2 = r.wheel_per_mg2_torque();
-            let want = -torque_req;
-            let machine_cap = if b.clutch {
-                b.lim_m * wpm2.abs() + b.lim_g * r.wheel_per_mg1_torque_ev().abs()
-            } else {
-                b.lim_m * wpm2.abs()
-            };
-            // what the battery can absorb, at the wheels (losses help: the
-            // machines' losses are paid from the braking power)
-            let battery_cap = if b.wheel_w > 1e-3 { b.absorb_w.max(0.0) / b.wheel_w } else { f64::INFINITY };
-            let regen = want.min(machine_cap).min(battery_cap).max(0.0) * b.fade;
-            (-regen, want - regen, regen)
-        } else {
-            (torque_req, 0.0, 0.0)
-        }
-    }
-
-    /// EV with the clutch engaged: MG2 and MG1 share the torque 1:1, within
-    /// the battery's discharge limit.
-    fn ev_torques(
-        &self,
-        out: &mut HvcCmd,
-        q_req: f64,
-        (w_m, w_g): (f64, f64),
-        (lim_m, lim_g): (f64, f64),
-        dis_lim: f64,
-    ) {
-        out.vehicle_mode_enum = VehicleMode::Ev as u32;
-        out.engine_mode_enum = EngineMode::Off as u32;
-        let (mut t_m, mut t_g) = split_ev(q_req, self.v.ratios.k2, lim_m, lim_g);
-        // battery discharge limit
-        let p_el = self.mg2_power.electric_w(t_m, w_m) + self.mg1_power.electric_w(t_g, w_g);
-        if p_el > dis_lim && p_el > 0.0 {
-            let k = (dis_lim / p_el).clamp(0.0, 1.0);
-            t_m *= k;
-            t_g *= k;
-        }
-        out.mg2_torque_req_nm = t_m;
-        out.mg1_torque_req_nm = t_g;
     }
 }
 
@@ -376,22 +255,6 @@ impl HvcEcu {
     pub fn state(&self) -> HvcState {
         self.st.modes.state().id()
     }
-}
-
-/// Splits a generalised force `q` on the MG2 coordinate between MG2 (`t_m`)
-/// and MG1 (`k2 t_g`) 1:1, each within its limit, the other taking what one
-/// cannot.
-fn split_ev(q: f64, k2: f64, lim_m: f64, lim_g: f64) -> (f64, f64) {
-    let half = 0.5 * q;
-    let mut t_m = half.clamp(-lim_m, lim_m);
-    let mut t_g = (half / k2).clamp(-lim_g, lim_g);
-    let rest = q - t_m - k2 * t_g;
-    if rest != 0.0 {
-        t_m = (t_m + rest).clamp(-lim_m, lim_m);
-        let rest = q - t_m - k2 * t_g;
-        t_g = (t_g + rest / k2).clamp(-lim_g, lim_g);
-    }
-    (t_m, t_g)
 }
 
 impl Controller for HvcEcu {
