@@ -306,20 +306,20 @@ impl GearTrainParams {
         if moving {
             let f = fric_cap * wheel_speed.signum();
             let wheel_new = wheel_free + wheel_per_fric * f;
-            if wheel_new.signum() != wheel_speed.signum() {
-                // stops within the step
-                stick(free)
-            } else {
-                (free + unit * f, f)
+            if wheel_new.signum() == wheel_speed.signum() {
+                return (free + unit * f, f);
             }
+            // it reaches rest within the step: from there as from standstill
+            // (held if the friction can hold it, else through zero against
+            // the friction it has: never more than its capacity, which the
+            // energy books could not account for)
+        }
+        let needed = -wheel_free / wheel_per_fric;
+        if needed.abs() <= fric_cap {
+            stick(free)
         } else {
-            let needed = -wheel_free / wheel_per_fric;
-            if needed.abs() <= fric_cap {
-                stick(free)
-            } else {
-                let f = fric_cap * needed.signum();
-                (free + unit * f, f)
-            }
+            let f = fric_cap * needed.signum();
+            (free + unit * f, f)
         }
     }
 }
