@@ -59,6 +59,10 @@ pub const TARGETS: [Target; 10] = [
 /// The input as a file in `dir`, as the tool would be given it.
 fn as_file(bytes: &[u8], dir: &Path, ext: &str) -> PathBuf {
     let p = dir.join(format!("input.{ext}"));
+    // a new file each time: ext4 flushes a file truncated and written again
+    // to the disk on close (auto_da_alloc), which made the fuzzing wait on
+    // the disk for 60 % of its time
+    let _ = std::fs::remove_file(&p);
     std::fs::write(&p, bytes).unwrap();
     p
 }
