@@ -32,7 +32,7 @@ use transport::service::{
     ANNOUNCE, BUS, CALIBRATE, END_EVENT, ROSTER, TICK_EVENT, frame_topic, listener, notifier, notify, outside_node,
 };
 use transport::wait::wait_until;
-use units::RESTART_ENV;
+use unit_main::RESTART_ENV;
 use zenoh::Wait;
 use zenoh::pubsub::Publisher;
 use zenoh::qos::CongestionControl;

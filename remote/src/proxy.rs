@@ -26,7 +26,7 @@ use transport::service::{
     ANNOUNCE, BUS, CALIBRATE, ROSTER, TICK_EVENT, config, frame_topic, listener, node, notifier, notify,
 };
 use transport::wait::{Waited, terminating, wait_until};
-use units::{EXIT_INPUT, EXIT_REFUSED, EXIT_RUNTIME, EXIT_TERMINATED, RESTART_ENV};
+use unit_main::{EXIT_INPUT, EXIT_REFUSED, EXIT_RUNTIME, EXIT_TERMINATED, RESTART_ENV};
 use zenoh::Wait;
 use zenoh::qos::CongestionControl;
 use zenoh::sample::SampleKind;
@@ -67,7 +67,7 @@ pub fn main(a: &ProxyArgs) -> ExitCode {
             return ExitCode::from(EXIT_INPUT);
         }
     };
-    units::die_with_parent(run.launcher_pid);
+    unit_main::die_with_parent(run.launcher_pid);
     // it works for the plant's host: beside the plant
     if let Err(e) = transport::clock::pin(&run.cpus(UnitId::Plant)) {
         tracing::warn!("{e}");

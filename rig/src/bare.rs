@@ -9,7 +9,7 @@ use std::time::Instant;
 use bus::{BusFrames, Controller, DriverCmd, EngineCmd, HvcCmd, Inputs, Mg1Cmd, Mg2Cmd, PlantSide, Sensors, UnitId};
 use serde::{Deserialize, Serialize};
 use transport::{Ipc, NetError, NetSettings, Observer, PlantRun, Tick, run_controller, run_plant};
-use units::{EXIT_INPUT, exit_code, identity, load_run_from, write_probe};
+use unit_main::{EXIT_INPUT, exit_code, identity, load_run_from, write_probe};
 
 macro_rules! null {
     ($name:ident, $out:ident, $unit:expr) => {

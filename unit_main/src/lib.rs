@@ -1,4 +1,5 @@
-//! What every unit binary does (the binaries are this crate's `src/bin/`):
+//! What every unit binary does (the binaries are the `units` crate's, and
+//! the test-only builds'):
 //! read its command line (`--run FILE`), end
 //! itself when the launcher is gone, load the run file, build its controller,
 //! run it in the network, and map the outcome to an exit status:

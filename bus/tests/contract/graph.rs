@@ -49,8 +49,20 @@ const PURE: [&str; 12] = [
 ];
 
 /// What none of them may depend on.
-const FORBIDDEN: [&str; 11] =
-    ["transport", "iceoryx2", "nix", "libc", "zenoh", "a2lfile", "ratatui", "parquet", "plotters", "tokio", "units"];
+const FORBIDDEN: [&str; 12] = [
+    "transport",
+    "iceoryx2",
+    "nix",
+    "libc",
+    "zenoh",
+    "a2lfile",
+    "ratatui",
+    "parquet",
+    "plotters",
+    "tokio",
+    "units",
+    "unit_main",
+];
 
 #[test]
 fn no_controller_or_physics_library_depends_on_a_transport_or_a_tools_crate() {

@@ -64,7 +64,7 @@ impl<'a> Spawn<'a> {
             args,
             log: Some(log),
             stdout: Stdio::null(),
-            env: vec![(units::RESTART_ENV, during.to_string())],
+            env: vec![(unit_main::RESTART_ENV, during.to_string())],
         }
     }
 }

@@ -9,7 +9,7 @@
 //! Ctrl-C/SIGTERM. Stopping sends SIGTERM to every child it started (by
 //! PID), then SIGKILL to any still alive 2 s later, and removes the run's
 //! shared-memory resources. Children end themselves if the launcher dies
-//! (the kernel's parent-death signal; see `transport::unit`).
+//! (the kernel's parent-death signal; see `unit_main`).
 
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;

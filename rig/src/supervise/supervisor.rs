@@ -25,7 +25,7 @@ use transport::Ipc;
 use transport::messages::{Progress, UnitDown};
 use transport::port::{Endpoint, Inbox, Outbox};
 use transport::service::{ANNOUNCE, DOWN, PROGRESS};
-use units::{EXIT_INPUT, EXIT_REFUSED, EXIT_TERMINATED};
+use unit_main::{EXIT_INPUT, EXIT_REFUSED, EXIT_TERMINATED};
 
 use super::announce::{Unit, check_announcements};
 use super::child::{Child, Spawn, Start, describe, stop_all};

@@ -4,7 +4,7 @@
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    units::controller_main(driver::BUILD, |run| {
+    unit_main::controller_main(driver::BUILD, |run| {
         let v = vehicle::Vehicle::load(&run.vehicle)?;
         let cycle = driver::Cycle::by_name_or_path(&run.cycle)?;
         Ok(driver::Driver::from_params(&v, cycle, &run.params(bus::UnitId::Driver))?)

@@ -5,7 +5,7 @@
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    units::controller_main(mg2_ecu::BUILD, |run| {
+    unit_main::controller_main(mg2_ecu::BUILD, |run| {
         let v = vehicle::Vehicle::load(&run.vehicle)?;
         Ok(mg2_ecu::Mg2Ecu::from_params(&v, &run.params(bus::UnitId::Mg2Ecu))?)
     })

@@ -6,7 +6,7 @@
 //! observers of its loop.
 //!
 //! `plant --run RUN.toml`; prints `ready` on stdout once its ports exist;
-//! exit statuses in `transport::unit`.
+//! exit statuses in `unit_main`.
 
 use std::io::Write;
 use std::process::ExitCode;
@@ -18,7 +18,7 @@ use record::run::{RecordSetup, RunRecord};
 use record::summary::{ProcessInfo, RealtimeSummary, RunInfo, XcpSummary, write_json};
 use transport::run::RunFile;
 use transport::{NetError, NetSettings, Observer, PlantEnd, PlantRun, Tick, run_plant};
-use units::{EXIT_INPUT, EXIT_RUNTIME, exit_code, identity, load_run};
+use unit_main::{EXIT_INPUT, EXIT_RUNTIME, exit_code, identity, load_run};
 use xcp::XcpServer;
 
 fn main() -> ExitCode {
@@ -124,7 +124,7 @@ fn go(run: &RunFile) -> Result<(), (u8, String)> {
         _ => ran,
     };
     if let Some(probe) = &end.probe {
-        units::write_probe(run, UnitId::Plant, probe).map_err(|e| (EXIT_RUNTIME, e.to_string()))?;
+        unit_main::write_probe(run, UnitId::Plant, probe).map_err(|e| (EXIT_RUNTIME, e.to_string()))?;
     }
     let me = identity(UnitId::Plant, plant::BUILD);
     let mut processes = vec![ProcessInfo::of(UnitId::Plant, me.pid, &me.binary(), plant::BUILD, INTERFACE_HASH)];
