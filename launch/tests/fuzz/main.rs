@@ -1,7 +1,9 @@
 //! Fuzzing every parser on stable Rust, as a test of its own (no libtest
 //! harness, so that its counts show in `cargo test`'s output): each target
 //! gets `HEV_FUZZ_CASES` inputs (default 100,000 times `HEV_TEST_SCALE`,
-//! itself 0.1 by default: 10,000; `.ci/run` sets the scale to 1), each a seed of the
+//! itself 0.1 by default: 10,000; `.ci/run` sets the scale to 1; in the
+//! quick tier, a plain `cargo test` without `--include-ignored`, at most
+//! 1,000), each a seed of the
 //! target (a real file) put through 1 to 4 mutations drawn by proptest,
 //! byte-level (bit flips, bytes set, ranges cut, bytes inserted, a
 //! truncation) and structured (a number replaced by an extreme one, a
@@ -29,6 +31,8 @@ use proptest::test_runner::{Config, TestCaseError, TestError, TestRunner};
 use targets::{TARGETS, Target, Verdict};
 
 const DEFAULT_CASES: u32 = 100_000;
+/// Inputs a target in the quick tier (a plain `cargo test`).
+const QUICK_CASES: u32 = 1_000;
 /// One input taking this long is a hang (the slowest parse is a few ms).
 const HANG_S: u64 = 10;
 
@@ -316,7 +320,16 @@ fn main() {
     std::panic::set_hook(Box::new(|_| {}));
     let scale = std::env::var("HEV_TEST_SCALE").ok().and_then(|s| s.parse::<f64>().ok()).filter(|s| *s > 0.0);
     let scaled = (DEFAULT_CASES as f64 * scale.unwrap_or(0.1)).round().clamp(100.0, u32::MAX as f64) as u32;
-    let cases = std::env::var("HEV_FUZZ_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(scaled);
+    // the long tier (scripts/test passes --include-ignored): the scaled count;
+    // a plain `cargo test`, the quick tier: QUICK_CASES
+    let long = std::env::args().any(|a| a == "--include-ignored" || a == "--ignored");
+    let tiered = if long { scaled } else { scaled.min(QUICK_CASES) };
+    let cases = std::env::var("HEV_FUZZ_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(tiered);
+    if !long {
+        println!(
+            "fuzz: the quick tier, {cases} inputs a target (`-- --include-ignored`, as scripts/test passes, runs {scaled})"
+        );
+    }
     let scratch = std::env::temp_dir().join(format!("launch-fuzz-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&scratch);
     let chosen: Vec<Target> =

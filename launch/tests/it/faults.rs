@@ -33,6 +33,7 @@ fn signal(m: &MdfFile, name: &str) -> Vec<f64> {
 }
 
 #[test]
+#[ignore = "long tier, scripts/test runs it: real time, on the machine alone"]
 fn a_killed_mg2_ecu_is_lost_safe_restarted_and_the_trace_followed_again() {
     let _g = common::alone();
     let d = scratch(TAG, "kill");
@@ -87,6 +88,7 @@ fn prefix_of(out: &Path) -> String {
 }
 
 #[test]
+#[ignore = "long tier, scripts/test runs it: real time, on the machine alone"]
 fn freeze_drop_and_delay_each_do_what_they_say() {
     let _g = common::alone();
     let d = scratch(TAG, "ffd");
@@ -192,6 +194,7 @@ fn bad_faults_and_policies_are_refused_naming_what_is_wrong() {
 }
 
 #[test]
+#[ignore = "long tier, scripts/test runs it: real time, on the machine alone"]
 fn hvc_ecu_is_hot_swapped_during_a_real_time_run_with_no_tick_lost() {
     let _g = common::alone();
     let alt = common::alt_build("mg2_ecu_other_interface");
@@ -270,6 +273,7 @@ fn hvc_ecu_is_hot_swapped_during_a_real_time_run_with_no_tick_lost() {
 }
 
 #[test]
+#[ignore = "long tier, scripts/test runs it: real time, on the machine alone"]
 fn a_lost_driver_that_is_not_restarted_means_a_controlled_stop() {
     let _g = common::alone();
     let d = scratch(TAG, "stop");

@@ -309,6 +309,9 @@ fn the_docs_are_true_of_this_repo_and_every_command_says_what_it_is_for() {
         ci.lines().last().unwrap() == "HEV_TEST_SCALE=1 scripts/test",
         ".ci/run runs the README's test command last"
     );
+    // and that command runs every tier: the tests marked long (ignored by a plain `cargo test`) too
+    let test = std::fs::read_to_string(root().join("scripts/test")).unwrap();
+    assert!(test.contains("--include-ignored"), "scripts/test runs the long tier");
     assert!(readme.contains("How to read it:") && readme.find("How to read it:").unwrap() < 4000);
 }
 

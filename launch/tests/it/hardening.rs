@@ -143,6 +143,7 @@ fn modes(d: &Path, replay_of: &Path) -> Vec<Mode> {
 /// its record (where it keeps one) closed and readable, no process of the
 /// run and nothing of it in shared memory left.
 #[test]
+#[ignore = "long tier, scripts/test runs it: real time, on the machine alone"]
 fn every_mode_stops_on_sigint_and_sigterm_within_2_s() {
     let _g = common::alone();
     let d = scratch("hard", "signals");
@@ -223,6 +224,7 @@ const OTHER_UID: u32 = 65534;
 /// other's shared memory or root, each gives the record it gives alone; a
 /// root directory planted for the other user is refused, not followed.
 #[test]
+#[ignore = "long tier, scripts/test runs it: a second user's networks"]
 fn another_users_network_runs_beside_this_ones_and_neither_sees_the_other() {
     let _g = common::shared();
     if !as_root("running a network as another uid") {
@@ -448,6 +450,7 @@ fn a_full_disk_ends_the_run_naming_file_and_tick_and_keeps_what_was_written() {
 /// (bit for bit, or its first rows), and after the last run nothing of any
 /// of them is left: no process, no file in shared memory or the root.
 #[test]
+#[ignore = "long tier, scripts/test runs it: the killed runs, on the machine alone"]
 fn many_runs_at_once_and_killed_ones_leave_only_what_a_solo_run_gives() {
     let _g = common::alone();
     let d = scratch("hard", "many");
@@ -545,6 +548,7 @@ fn many_runs_at_once_and_killed_ones_leave_only_what_a_solo_run_gives() {
 /// the run ends well.
 /// (The README's 30 min figures come from the same script.)
 #[test]
+#[ignore = "long tier, scripts/test runs it: real time, on the machine alone"]
 fn a_minute_in_real_time_grows_no_units_memory_or_descriptors() {
     let _g = common::alone();
     let d = scratch("hard", "soak");

@@ -160,6 +160,7 @@ fn alt_interface_mg2() -> PathBuf {
 }
 
 #[test]
+#[ignore = "long tier, scripts/test runs it: a test-only build"]
 fn a_unit_of_another_interface_is_refused_before_tick_0() {
     let _g = common::shared();
     let alt = alt_interface_mg2();

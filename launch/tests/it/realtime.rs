@@ -9,6 +9,7 @@ use common::{launch, network_file, scratch, summary, text};
 const TAG: &str = "rt";
 
 #[test]
+#[ignore = "long tier, scripts/test runs it: real time, on the machine alone"]
 fn a_realtime_run_is_paced_and_reports_misses_and_lateness() {
     let _g = common::alone();
     let d = scratch(TAG, "paced");

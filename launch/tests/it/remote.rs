@@ -97,6 +97,7 @@ fn link(up: bool) {
 }
 
 #[test]
+#[ignore = "long tier, scripts/test runs it: a second host"]
 fn mg2_ecu_on_the_second_host_gives_the_single_host_record_bit_for_bit() {
     let _g = common::alone();
     let _h = Hosts::up();
@@ -132,6 +133,7 @@ fn mg2_ecu_on_the_second_host_gives_the_single_host_record_bit_for_bit() {
 }
 
 #[test]
+#[ignore = "long tier, scripts/test runs it: a second host"]
 fn a_remote_build_of_another_interface_is_refused_before_tick_0_and_named() {
     let _g = common::alone();
     let alt = common::alt_build("mg2_ecu_other_interface");
@@ -206,6 +208,7 @@ fn wait_ticking(out: &Path, limit: Duration) {
 }
 
 #[test]
+#[ignore = "long tier, scripts/test runs it: a second host"]
 fn cutting_the_link_in_real_time_loses_mg2_ecu_holds_its_safe_state_and_it_rejoins() {
     let _g = common::alone();
     let _h = Hosts::up();
@@ -253,6 +256,7 @@ fn cutting_the_link_in_real_time_loses_mg2_ecu_holds_its_safe_state_and_it_rejoi
 }
 
 #[test]
+#[ignore = "long tier, scripts/test runs it: a second host"]
 fn cutting_the_link_in_lockstep_ends_the_run_naming_host_and_unit_and_leaves_nothing() {
     let _g = common::alone();
     let _h = Hosts::up();
@@ -343,6 +347,7 @@ fn sockets_of(pid: u32) -> Vec<(String, String, String)> {
 }
 
 #[test]
+#[ignore = "long tier, scripts/test runs it: the remote gateway, on the machine alone"]
 fn the_agent_starts_only_its_units_for_its_network_and_binds_only_where_told() {
     let _g = common::alone();
     let d = scratch(TAG, "agent");
@@ -406,6 +411,7 @@ fn the_agent_starts_only_its_units_for_its_network_and_binds_only_where_told() {
 }
 
 #[test]
+#[ignore = "long tier, scripts/test runs it: the remote gateway, on the machine alone"]
 fn the_agent_refuses_bad_arguments_and_a_network_file_a_remote_binary_path() {
     let _g = common::alone();
     let d = scratch(TAG, "args");

@@ -44,6 +44,7 @@ fn script(dir: &Path, name: &str, body: &str) -> PathBuf {
 /// whole UDDS is the in-process tests' to prove, `udds.rs`; that one
 /// process steps it exactly as its own process does, `sweep.rs`'s.)
 #[test]
+#[ignore = "long tier, scripts/test runs it: two networks over 200 s of UDDS"]
 fn the_ecms_hvc_swapped_in_is_compared_with_the_rules_run_for_run() {
     let _g = common::shared();
     let ecms = unit_binary("hvc_ecu_ecms");
@@ -97,6 +98,7 @@ fn the_ecms_hvc_swapped_in_is_compared_with_the_rules_run_for_run() {
 }
 
 #[test]
+#[ignore = "long tier, scripts/test runs it: a test-only build"]
 fn every_bad_swap_gets_its_own_clear_error_before_tick_0_and_none_hangs() {
     let _g = common::shared();
     let alt = alt_build("mg2_ecu_other_interface");
@@ -238,6 +240,7 @@ fn replaying_each_unit_with_its_own_build_is_identical() {
 }
 
 #[test]
+#[ignore = "long tier, scripts/test runs it: a test-only build"]
 fn replaying_with_a_build_of_another_gain_reports_the_first_divergent_tick() {
     let _g = common::shared();
     let alt = alt_build("driver_other_gain");

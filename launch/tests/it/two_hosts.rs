@@ -24,6 +24,7 @@ fn ok(o: &Output) {
 }
 
 #[test]
+#[ignore = "long tier, scripts/test runs it: a second host"]
 fn the_second_host_shares_no_memory_and_talks_over_its_veth() {
     let _g = common::alone();
     ok(&two_hosts(&["up", "--no-agent"]));

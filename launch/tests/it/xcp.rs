@@ -147,6 +147,7 @@ fn daq_delivers_every_tick_in_lockstep_and_uploads_read_the_record() {
 }
 
 #[test]
+#[ignore = "long tier, scripts/test runs it: real time, on the machine alone"]
 fn daq_in_real_time_delivers_at_least_999_in_1000_over_udp() {
     let _g = common::alone();
     let s = scratch("xcp", "realtime");
@@ -346,6 +347,7 @@ fn ask(sock: &UdpSocket, packet: &[u8]) -> Vec<u8> {
 }
 
 #[test]
+#[ignore = "long tier, scripts/test runs it: a network under hostile packets for 20 s"]
 fn hostile_packets_a_second_master_and_a_vanished_one_leave_the_run_untouched() {
     let _g = common::shared();
     let s = scratch("xcp", "hostile");
