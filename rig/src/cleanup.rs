@@ -106,6 +106,15 @@ fn remove_named(prefix: &str, root: &Path) -> usize {
     removed
 }
 
+/// Marks `prefix` as a run of `root` from its start to its cleanup (a file
+/// named with it in the root), so that a run whose launcher is killed is
+/// found stale by [`stale_prefixes`] even when its units, ending on their
+/// launcher's death, removed every other file of theirs under the root:
+/// the prefix's node registry in `/dev/shm` would be no root's, and stay.
+pub fn mark(prefix: &str, root: &Path) -> std::io::Result<()> {
+    std::fs::write(root.join(format!("{prefix}run")), b"")
+}
+
 /// Cleans one run whose processes have all ended: every file that carries
 /// its prefix (shared memory, node and service records, event sockets).
 /// Not iceoryx2's own dead-node cleanup: a segment a killed process never
@@ -126,6 +135,23 @@ pub fn stale_runs(root: &Path) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_killed_run_with_only_its_mark_under_the_root_is_stale_and_cleaned() {
+        let root = std::env::temp_dir().join(format!("cleanup-mark-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        std::fs::create_dir_all(&root).unwrap();
+        // a launcher PID that is no process's: the kernel's pid_max is at most 2^22
+        let prefix = format!("{PREFIX_TAG}{}_{}_", (1u32 << 22) + 7, 12345);
+        let shm = Path::new(SHM).join(format!("{prefix}test.global_mgmt"));
+        std::fs::write(&shm, b"").unwrap();
+        assert!(stale_prefixes(&root).is_empty(), "a file in /dev/shm alone is no root's");
+        mark(&prefix, &root).unwrap();
+        assert_eq!(stale_prefixes(&root).into_iter().collect::<Vec<_>>(), [prefix.clone()]);
+        assert_eq!(stale_runs(&root), 1);
+        assert!(!shm.exists() && names_in(&root).is_empty());
+        std::fs::remove_dir_all(&root).unwrap();
+    }
 
     #[test]
     fn a_runs_files_go_with_the_node_directories_they_emptied() {

@@ -491,10 +491,17 @@ fn many_runs_at_once_and_killed_ones_leave_only_what_a_solo_run_gives() {
     let short_ref = MdfReader::read(&short.join("record.mf4")).unwrap().data;
     let mut lcg: u64 = 0x5eed;
     let (mut killed, mut finished) = (0, 0);
+    let needle = d.display().to_string();
     for i in 0..runs {
         lcg = lcg.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         let kill_after = t_solo.mul_f64(2.0 * ((lcg >> 33) % 1000) as f64 / 1000.0);
         let out = d.join(format!("run-{i}"));
+        if i == runs - 1 {
+            // a killed launcher's units end on its death (SIGTERM) a moment
+            // later; what their run leaves, a launcher's start clears once
+            // they are gone (one still ending may touch its run's files after)
+            wait_for("the killed runs' units to end", Duration::from_secs(10), || pids_with(&needle).is_empty());
+        }
         let mut c = common::Guard(
             launch()
                 .args(["run", "networks/udds.toml", "--duration", "2", "-q", "--out"])
@@ -534,7 +541,6 @@ fn many_runs_at_once_and_killed_ones_leave_only_what_a_solo_run_gives() {
         killed >= runs / 5 && finished >= runs / 10,
         "{killed} killed, {finished} finished: the kill points missed"
     );
-    let needle = d.display().to_string();
     wait_for("every process of every run to be gone", Duration::from_secs(10), || pids_with(&needle).is_empty());
     let left: Vec<_> = prefixes.iter().flat_map(|p| leftovers(p)).collect();
     assert!(left.is_empty(), "left behind: {left:?}");

@@ -120,6 +120,8 @@ pub fn iceoryx2(layout: Layout, wait: WaitStrategy, samples: usize, budget: Dura
     let prefix = crate::supervise::run_prefix();
     let held = crate::iox_root::hold()?;
     let root = held.path().to_path_buf();
+    crate::cleanup::mark(&prefix, &root)
+        .map_err(|e| Failure::runtime(format!("marking the run in {}: {e}", root.display())))?;
     let mut args =
         vec!["iox".to_string(), "--prefix".into(), prefix.clone(), "--spin-us".into(), wait.spin_us.to_string()];
     if wait.busy_poll {

@@ -208,6 +208,7 @@ fn replay_in(
     let root = held.path().to_path_buf();
     crate::cleanup::stale_runs(&root);
     let prefix = run_prefix();
+    crate::cleanup::mark(&prefix, &root).map_err(|e| rt(format!("marking the run in {}: {e}", root.display())))?;
     let params = ctx.params.get(o.unit.name()).cloned().unwrap_or_default();
     let mut run = RunFile::new(&prefix, &root, &vehicle_path, &cycle, ctx.initial_soc_frac, ticks, &abs(dir))
         .with_unit(o.unit, &abs(binary), params);

@@ -56,6 +56,7 @@ fn start(spec: &RunSpec, out: &Output, stop: &Arc<AtomicBool>, kind: Kind) -> Re
     std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
     let binaries = plan::binaries(spec, kind)?;
     let prefix = run_prefix();
+    cleanup::mark(&prefix, &root).with_context(|| format!("marking the run in {}", root.display()))?;
     let run_path = abs(&out.dir.join("run.toml"));
     plan::run_file(spec, &prefix, &root, &out.dir, &binaries)
         .save(&run_path)
