@@ -147,7 +147,7 @@ mod tests {
         std::fs::write(&shm, b"").unwrap();
         assert!(stale_prefixes(&root).is_empty(), "a file in /dev/shm alone is no root's");
         mark(&prefix, &root).unwrap();
-        assert_eq!(stale_prefixes(&root).into_iter().collect::<Vec<_>>(), [prefix.clone()]);
+        assert!(stale_prefixes(&root).iter().eq([&prefix]), "{:?}", stale_prefixes(&root));
         assert_eq!(stale_runs(&root), 1);
         assert!(!shm.exists() && names_in(&root).is_empty());
         std::fs::remove_dir_all(&root).unwrap();
