@@ -117,11 +117,9 @@ const PONG: Topic<u64> = Topic::new("pong", 0, "u64");
 /// a wait strategy.
 pub fn iceoryx2(layout: Layout, wait: WaitStrategy, samples: usize, budget: Duration) -> Result<Vec<u64>, Failure> {
     let (a, b) = layout.ends(&transport::clock::available_cpus()).map_err(Failure::input)?;
-    let prefix = crate::supervise::run_prefix();
     let held = crate::iox_root::hold()?;
     let root = held.path().to_path_buf();
-    crate::cleanup::mark(&prefix, &root)
-        .map_err(|e| Failure::runtime(format!("marking the run in {}: {e}", root.display())))?;
+    let prefix = crate::supervise::new_run(&root)?;
     let mut args =
         vec!["iox".to_string(), "--prefix".into(), prefix.clone(), "--spin-us".into(), wait.spin_us.to_string()];
     if wait.busy_poll {

@@ -34,7 +34,6 @@ use self::compare::{Tally, compare_unit, unit_signals};
 use crate::builds::{check_binary, default_binary};
 use crate::failure::{Failure, abs};
 use crate::supervise::child::{Child, Spawn, Start};
-use crate::supervise::run_prefix;
 
 /// How long the unit may take to announce itself, and to answer a tick.
 const ANNOUNCE_TIMEOUT_S: f64 = 5.0;
@@ -207,8 +206,7 @@ fn replay_in(
     let held = crate::iox_root::hold()?;
     let root = held.path().to_path_buf();
     crate::cleanup::stale_runs(&root);
-    let prefix = run_prefix();
-    crate::cleanup::mark(&prefix, &root).map_err(|e| rt(format!("marking the run in {}: {e}", root.display())))?;
+    let prefix = crate::supervise::new_run(&root)?;
     let params = ctx.params.get(o.unit.name()).cloned().unwrap_or_default();
     let mut run = RunFile::new(&prefix, &root, &vehicle_path, &cycle, ctx.initial_soc_frac, ticks, &abs(dir))
         .with_unit(o.unit, &abs(binary), params);

@@ -27,7 +27,7 @@ mod plan;
 mod supervisor;
 mod swap;
 
-pub use plan::{Kind, run_prefix};
+pub use plan::{Kind, new_run, run_prefix};
 pub use swap::request as request_swap;
 
 /// Runs the network as six processes; returns the summary the plant wrote.
@@ -55,8 +55,7 @@ fn start(spec: &RunSpec, out: &Output, stop: &Arc<AtomicBool>, kind: Kind) -> Re
     let logs = out.dir.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
     let binaries = plan::binaries(spec, kind)?;
-    let prefix = run_prefix();
-    cleanup::mark(&prefix, &root).with_context(|| format!("marking the run in {}", root.display()))?;
+    let prefix = new_run(&root)?;
     let run_path = abs(&out.dir.join("run.toml"));
     plan::run_file(spec, &prefix, &root, &out.dir, &binaries)
         .save(&run_path)

@@ -30,6 +30,16 @@ pub fn run_prefix() -> String {
     format!("{}{}_{}{:05}_", cleanup::PREFIX_TAG, std::process::id(), n, nanos)
 }
 
+/// A fresh prefix for a run of the iceoryx2 root `root`, marked there from
+/// now to its cleanup ([`cleanup::mark`]): every run that makes files in a
+/// root starts with this, so a killed launcher's run is always found stale.
+pub fn new_run(root: &std::path::Path) -> Result<String, crate::Failure> {
+    let prefix = run_prefix();
+    cleanup::mark(&prefix, root)
+        .map_err(|e| crate::Failure::runtime(format!("marking the run in {}: {e}", root.display())))?;
+    Ok(prefix)
+}
+
 /// What to start: the units of the network, or the bare tick loop (the
 /// launcher itself as every unit, no physics) for the benchmark.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
