@@ -77,6 +77,19 @@ pub enum Command {
     /// CHARACTERISTIC per unit parameter with its range, the XCP on
     /// Ethernet IF_DATA (address, port, an event per raster: 1, 10, 100 ms).
     A2l(A2lArgs),
+    /// Write what a controller from another toolchain builds against, from
+    /// this build's contract: `c`, a C header (every frame as a struct with
+    /// its layout asserted, a unit library's entry points, the interface
+    /// hash); `python`, a Python module (ctypes frames with the type names
+    /// iceoryx2 matches, the `Unit` base class a Python unit derives from).
+    Bindings {
+        /// `c` or `python`.
+        #[arg(value_enum)]
+        language: BindingLanguage,
+        /// The directory to write into (made if missing).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
     /// Run a sweep file: many runs of a base network over its axes
     /// (vehicles, cycles, builds, unit parameters, initial SOC, seeds),
     /// each into OUT/runs/<index>-<values>/; a run already complete is
@@ -363,6 +376,12 @@ pub struct RunArgs {
 
 fn parse_xcp_address(s: &str) -> Result<String, String> {
     xcp::parse_address(s).map(|a| a.to_string()).map_err(|e| e.to_string())
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BindingLanguage {
+    C,
+    Python,
 }
 
 #[derive(Debug, Args)]

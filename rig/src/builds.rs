@@ -74,3 +74,9 @@ pub fn remote_agent_binary() -> Result<PathBuf, Failure> {
     let p = launch_dir().join("remote_agent");
     if p.is_file() { Ok(p) } else { Err(Failure::Input(NO_REMOTE.into())) }
 }
+
+/// The unit host (`unit_host`, next to this `launch`): the binary every
+/// FMU and C-library unit runs in.
+pub fn unit_host_binary() -> PathBuf {
+    launch_dir().join("unit_host")
+}

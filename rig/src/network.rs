@@ -30,6 +30,13 @@
 //! restart_limit = 3                        # optional: restarts at most this often
 //! fault = { delay_us = 300 }               # optional: faults the unit injects, see `FaultSpec`
 //! cpus = [1]                               # optional: pin the unit's process to these CPUs
+//!
+//! [units.mg2_ecu]                          # a controller from another toolchain (one of):
+//! fmu = "mg2.fmu"                          #   an FMU (FMI 2.0 or 3.0 co-simulation)
+//! library = "libmg2.so"                    #   a C library (`launch bindings c`)
+//! python = "mg2.py"                        #   a Python unit (`launch bindings python`), or
+//!                                          #   python = { script = "mg2.py", interpreter = "/usr/bin/python3" }
+//! fmu_map = { w = "sensors.mg2_speed_radps" }  # optional: FMU variable -> frame field (else by name)
 //! ```
 //!
 //! Unknown keys are errors, at every level.
@@ -40,7 +47,7 @@ use std::path::{Path, PathBuf};
 use bus::UnitId;
 use input::InputError;
 use serde::Deserialize;
-use transport::run::{FaultSpec, WaitStrategy};
+use transport::run::{FaultSpec, ForeignKind, ForeignUnit, WaitStrategy};
 
 #[derive(Debug, Clone, Deserialize, PartialEq, Default)]
 #[serde(deny_unknown_fields)]
@@ -67,6 +74,23 @@ pub struct UnitEntry {
     pub cpus: Vec<usize>,
     /// The host it runs on (a `[hosts.NAME]`); absent: the launcher's.
     pub host: Option<String>,
+    /// An FMU the unit host runs as this unit.
+    pub fmu: Option<String>,
+    /// A C library the unit host runs as this unit.
+    pub library: Option<String>,
+    /// A Python unit: its script, or `{ script, interpreter }`.
+    pub python: Option<PythonEntry>,
+    /// An FMU's variables mapped to frame fields: `"VARIABLE" = "frame.field"`.
+    #[serde(default)]
+    pub fmu_map: BTreeMap<String, String>,
+}
+
+/// `python = "x.py"` or `python = { script = "x.py", interpreter = "..." }`.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum PythonEntry {
+    Script(String),
+    With { script: String, interpreter: Option<String> },
 }
 
 /// `[hosts.NAME]`: another host, where `launch agent` takes units.
@@ -172,6 +196,9 @@ pub struct UnitConfig {
     pub cpus: Vec<usize>,
     /// Runs on another host.
     pub remote: Option<RemoteUnit>,
+    /// A controller from another toolchain (then `binary` is the unit host
+    /// or the interpreter, set when the run is resolved).
+    pub foreign: Option<ForeignUnit>,
 }
 
 /// A unit on another host: the host's name and endpoint, and the binary's
@@ -194,6 +221,7 @@ impl UnitConfig {
             fault: FaultSpec::default(),
             cpus: Vec::new(),
             remote: None,
+            foreign: None,
         }
     }
 }
@@ -219,6 +247,7 @@ impl Network {
         for (name, entry) in &file.units {
             let u = entry.check(name).map_err(|why| InputError::new(path, why))?;
             let remote = file.remote(u, entry).map_err(|why| InputError::new(path, why))?;
+            let foreign = entry.foreign(name, base).map_err(|why| InputError::new(path, why))?;
             units.insert(
                 u,
                 UnitConfig {
@@ -230,6 +259,7 @@ impl Network {
                     restart_limit: entry.restart_limit.unwrap_or(DEFAULT_RESTART_LIMIT),
                     fault: entry.fault,
                     cpus: entry.cpus.clone(),
+                    foreign,
                 },
             );
         }
@@ -332,7 +362,63 @@ impl NetworkFile {
     }
 }
 
+/// The kind of foreign unit a file is, by its extension (`--swap`):
+/// `.fmu`, `.so` (a library) or `.py`; `None` for a binary.
+pub fn foreign_kind_of(path: &Path) -> Option<ForeignKind> {
+    match path.extension().and_then(|e| e.to_str()) {
+        Some("fmu") => Some(ForeignKind::Fmu),
+        Some("so") => Some(ForeignKind::Library),
+        Some("py") => Some(ForeignKind::Python),
+        _ => None,
+    }
+}
+
 impl UnitEntry {
+    /// The foreign controller `[units.NAME]` names (`fmu`, `library` or
+    /// `python`), paths resolved against `base`.
+    fn foreign(&self, name: &str, base: &Path) -> Result<Option<ForeignUnit>, String> {
+        let given: Vec<&str> =
+            [("fmu", self.fmu.is_some()), ("library", self.library.is_some()), ("python", self.python.is_some())]
+                .into_iter()
+                .filter(|(_, g)| *g)
+                .map(|(k, _)| k)
+                .collect();
+        if given.len() > 1 {
+            return Err(format!("[units.{name}]: `{}` and `{}`: a unit is one of them", given[0], given[1]));
+        }
+        let Some(kind) = given.first() else {
+            if !self.fmu_map.is_empty() {
+                return Err(format!("[units.{name}] fmu_map: the unit has no `fmu`"));
+            }
+            return Ok(None);
+        };
+        if name == "plant" {
+            return Err(format!(
+                "[units.plant] {kind}: the plant is the simulator every controller is checked against; a foreign controller stands in for one of the five controllers"
+            ));
+        }
+        for (k, set) in [("binary", self.binary.is_some()), ("host", self.host.is_some())] {
+            if set {
+                return Err(format!(
+                    "[units.{name}]: `{k}` and `{kind}`: the unit is the {kind} (run by the unit host), not a binary of its own"
+                ));
+            }
+        }
+        if !self.fmu_map.is_empty() && *kind != "fmu" {
+            return Err(format!("[units.{name}] fmu_map: only an `fmu` has variables to map"));
+        }
+        let (kind, path, python) = match (&self.fmu, &self.library, &self.python) {
+            (Some(f), _, _) => (ForeignKind::Fmu, f.clone(), None),
+            (_, Some(l), _) => (ForeignKind::Library, l.clone(), None),
+            (_, _, Some(PythonEntry::Script(s))) => (ForeignKind::Python, s.clone(), None),
+            (_, _, Some(PythonEntry::With { script, interpreter })) => {
+                (ForeignKind::Python, script.clone(), interpreter.as_ref().map(|i| base.join(i)))
+            }
+            _ => return Ok(None),
+        };
+        Ok(Some(ForeignUnit { kind, path: base.join(path), fmu_map: self.fmu_map.clone(), python }))
+    }
+
     /// The unit `[units.NAME]` configures, if its entry is usable.
     fn check(&self, name: &str) -> Result<UnitId, String> {
         let Some(u) = UnitId::from_name(name) else {

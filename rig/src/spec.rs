@@ -13,12 +13,14 @@ use inprocess::{Alternate, InProcessNetwork};
 use input::ParamError;
 use input::calibration::CalEntry;
 use serde::Deserialize;
-use transport::run::{DEFAULT_ANNOUNCE_TIMEOUT_S, DEFAULT_STALL_TIMEOUT_S, FaultSpec, WaitStrategy, XcpConfig};
+use transport::run::{
+    DEFAULT_ANNOUNCE_TIMEOUT_S, DEFAULT_STALL_TIMEOUT_S, FaultSpec, ForeignKind, ForeignUnit, WaitStrategy, XcpConfig,
+};
 use vehicle::Vehicle;
 
-use crate::builds::{check_binary, in_launch_build};
+use crate::builds::{check_binary, in_launch_build, unit_host_binary};
 use crate::failure::Failure;
-use crate::network::{Mode, Network, Restart, UnitConfig, XcpSection};
+use crate::network::{Mode, Network, Restart, UnitConfig, XcpSection, foreign_kind_of};
 
 /// Default record raster.
 pub const DEFAULT_RASTER_MS: u64 = 10;
@@ -285,6 +287,58 @@ fn apply_faults(
     Ok(())
 }
 
+/// The foreign units checked, before anything starts, as far as can be
+/// without running their code: an FMU's archive, description and binding
+/// to the unit's frames and parameters; a library's or script's file. Each
+/// runs in the unit host (its `binary`, with `--unit UNIT`). Returns the
+/// FMUs' tunable parameters as the run's characteristics.
+fn host_foreign_units(units: &mut BTreeMap<UnitId, UnitConfig>) -> Result<Vec<Characteristic>, Failure> {
+    let mut out = Vec::new();
+    for (u, c) in units.iter_mut() {
+        let Some(f) = &c.foreign else { continue };
+        let name = u.name();
+        let what = f.kind.name();
+        match std::fs::metadata(&f.path) {
+            Err(e) => return Err(Failure::Input(format!("{name}: {what} {}: {e}", f.path.display()))),
+            Ok(m) if !m.is_file() => {
+                return Err(Failure::Input(format!("{name}: {what} {} is not a file", f.path.display())));
+            }
+            Ok(_) => {}
+        }
+        match f.kind {
+            ForeignKind::Fmu => {
+                let file = foreign::FmuFile::open(&f.path).map_err(|e| Failure::Input(format!("{name}: {e}")))?;
+                let b = foreign::bind(&file.desc, *u, &f.fmu_map, &c.params)
+                    .map_err(|why| Failure::Input(format!("{name}: {}: {why}", f.path.display())))?;
+                for (i, t) in b.tunables.iter().enumerate() {
+                    out.push(Characteristic {
+                        unit: name.into(),
+                        param: t.name.clone(),
+                        index: i as u32,
+                        min: t.min,
+                        max: t.max,
+                        min_exclusive: false,
+                        value: t.value,
+                        doc: t.doc.clone(),
+                    });
+                }
+            }
+            ForeignKind::Library => {}
+            ForeignKind::Python => {
+                return Err(Failure::Input(format!(
+                    "{name}: python = {}: Python units are not in this build yet",
+                    f.path.display()
+                )));
+            }
+        }
+        let host = unit_host_binary();
+        check_binary(*u, &host, true)?;
+        c.binary = Some(host);
+        c.args.splice(0..0, ["--unit".to_string(), name.to_string()]);
+    }
+    Ok(out)
+}
+
 impl RunSpec {
     pub fn resolve(network: &Path, o: &Overrides) -> Result<RunSpec, Failure> {
         let net = Network::load(network).map_err(|e| Failure::Input(e.to_string()))?;
@@ -334,11 +388,21 @@ impl RunSpec {
                 return Err(Failure::Input(format!("--swap {}: given twice", u.name())));
             }
             swapped.push(*u);
-            check_binary(*u, path, false)?;
-            if let Some(c) = units.get_mut(u) {
+            let Some(c) = units.get_mut(u) else { continue };
+            if let Some(kind) = foreign_kind_of(path) {
+                // the network file's map stays for an FMU swapped in for an FMU
+                let fmu_map =
+                    c.foreign.take().map(|f| f.fmu_map).filter(|_| kind == ForeignKind::Fmu).unwrap_or_default();
+                c.foreign = Some(ForeignUnit { kind, path: path.clone(), fmu_map, python: None });
+                c.binary = None;
+                c.remote = None;
+            } else {
+                check_binary(*u, path, false)?;
                 c.binary = Some(path.clone());
+                c.foreign = None;
             }
         }
+        let foreign_characteristics = host_foreign_units(&mut units)?;
         let realtime = o.realtime || net.file.mode == Mode::Realtime;
         apply_faults(&mut units, &o.faults, realtime)?;
         if o.lost_after_misses == Some(0) {
@@ -379,6 +443,7 @@ impl RunSpec {
             xcp: xcp_config(network, &net.file.xcp, o)?,
         };
         spec.characteristics = spec.checked_characteristics()?;
+        spec.characteristics.extend(foreign_characteristics);
         if let Some(path) = &o.calibration {
             spec.load_calibration(path)?;
         }

@@ -185,6 +185,48 @@ pub struct UnitRun {
     /// Faults the unit injects (none by default).
     #[serde(default, skip_serializing_if = "FaultSpec::is_none")]
     pub fault: FaultSpec,
+    /// A controller from another toolchain, which `binary` (the unit
+    /// host) loads.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub foreign: Option<ForeignUnit>,
+}
+
+/// What a foreign unit is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ForeignKind {
+    /// An FMU (FMI 2.0 or 3.0 co-simulation).
+    Fmu,
+    /// A C shared library built against `launch bindings c`'s header.
+    Library,
+    /// A Python script with a `Unit` (`launch bindings python`'s module).
+    Python,
+}
+
+impl ForeignKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            ForeignKind::Fmu => "FMU",
+            ForeignKind::Library => "library",
+            ForeignKind::Python => "Python script",
+        }
+    }
+}
+
+/// A controller from another toolchain: its file, and how it is bound.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ForeignUnit {
+    pub kind: ForeignKind,
+    /// The FMU, library or script (absolute).
+    pub path: PathBuf,
+    /// An FMU's variables mapped to frame fields (`[units.UNIT.fmu_map]`).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub fmu_map: BTreeMap<String, String>,
+    /// The Python interpreter (a Python unit's, or the libpython an FMU
+    /// built by pythonfmu needs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub python: Option<PathBuf>,
 }
 
 /// The run file.
@@ -305,7 +347,13 @@ impl RunFile {
 
     /// Adds a unit: its binary and parameters (unpinned, no faults).
     pub fn with_unit(mut self, unit: UnitId, binary: &Path, params: toml::Table) -> RunFile {
-        let u = UnitRun { binary: binary.to_path_buf(), cpus: Vec::new(), params, fault: FaultSpec::default() };
+        let u = UnitRun {
+            binary: binary.to_path_buf(),
+            cpus: Vec::new(),
+            params,
+            fault: FaultSpec::default(),
+            foreign: None,
+        };
         self.units.insert(unit.name().to_string(), u);
         self
     }
@@ -337,6 +385,11 @@ impl RunFile {
     }
 
     /// A unit's parameters (empty when the network gives none).
+    /// A unit's foreign controller, if it has one.
+    pub fn foreign(&self, unit: UnitId) -> Option<&ForeignUnit> {
+        self.units.get(unit.name()).and_then(|u| u.foreign.as_ref())
+    }
+
     pub fn params(&self, unit: UnitId) -> toml::Table {
         self.units.get(unit.name()).map(|u| u.params.clone()).unwrap_or_default()
     }

@@ -173,15 +173,22 @@ pub fn controller_main<C: Controller>(build: &str, make: impl FnOnce(&RunFile) -
             return ExitCode::from(EXIT_INPUT);
         }
     };
-    let mut net = NetSettings::for_unit(&run, unit);
-    if std::env::var(RESTART_ENV).is_ok_and(|v| v == "1") {
+    run_unit(&run, &mut ctl, &identity(unit, build))
+}
+
+/// Runs a controller built from `run` in the network, as `identity`, and
+/// maps the outcome to the exit status.
+pub fn run_unit<C: Controller>(run: &RunFile, ctl: &mut C, identity: &Announce) -> ExitCode {
+    let unit = C::UNIT;
+    let mut net = NetSettings::for_unit(run, unit);
+    if restarted() {
         // one-shot faults are the first process's
         net.fault.kill_at_tick = None;
         net.fault.freeze_at_tick = None;
         net.wait_to_be_named = true;
     }
-    match run_controller::<transport::Ipc, C>(&mut ctl, &net, &identity(unit, build)) {
-        Ok(end) => match end.probe.map(|p| write_probe(&run, unit, &p)) {
+    match run_controller::<transport::Ipc, C>(ctl, &net, identity) {
+        Ok(end) => match end.probe.map(|p| write_probe(run, unit, &p)) {
             Some(Err(e)) => {
                 tracing::error!("{e}");
                 ExitCode::from(EXIT_RUNTIME)
@@ -193,4 +200,9 @@ pub fn controller_main<C: Controller>(build: &str, make: impl FnOnce(&RunFile) -
             ExitCode::from(exit_code(&e))
         }
     }
+}
+
+/// Whether the launcher started this process during a run ([`RESTART_ENV`]).
+pub fn restarted() -> bool {
+    std::env::var(RESTART_ENV).is_ok_and(|v| v == "1")
 }

@@ -5,6 +5,8 @@
 //! frame's ports) is compiled once for all of them, not once per binary;
 //! each `src/bin/` file is one call. The plant's `main` is its binary's.
 
+pub mod host;
+
 use std::process::ExitCode;
 
 use bus::UnitId;

@@ -38,6 +38,7 @@ pub fn main() -> ExitCode {
         }
         Command::Replay(a) => replay::replay(a),
         Command::A2l(a) => a2l(a),
+        Command::Bindings { language, out } => bindings(language, &out),
         Command::Monitor { run } => shared::watch(&run, None).map(|_| ExitCode::SUCCESS),
         Command::Bench(Bench::Network { network, o, runs, xcp }) => bench::network(network, o, runs, xcp),
         Command::Bench(Bench::Latency(a)) => bench::latency(a),
@@ -70,6 +71,17 @@ fn agent(args: Vec<std::ffi::OsString>) -> Result<ExitCode, Failure> {
     // only returns if it could not run it
     let e = std::process::Command::new(&bin).args(args).exec();
     Err(Failure::runtime(format!("running {}: {e}", bin.display())))
+}
+
+/// `launch bindings c|python --out DIR`.
+fn bindings(language: crate::cli::BindingLanguage, out: &std::path::Path) -> Result<ExitCode, Failure> {
+    let written = match language {
+        crate::cli::BindingLanguage::C => foreign::bindings::write_c(out),
+        crate::cli::BindingLanguage::Python => foreign::bindings::write_python(out),
+    }
+    .map_err(|e| Failure::Input(format!("writing the bindings into {}: {e}", out.display())))?;
+    println!("{}", written.display());
+    Ok(ExitCode::SUCCESS)
 }
 
 #[cfg(feature = "sweep")]

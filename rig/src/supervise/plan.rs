@@ -134,6 +134,10 @@ pub(super) fn run_file(spec: &RunSpec, prefix: &str, root: &Path, out_dir: &Path
             cpus: spec.cpus.get(&b.unit).cloned().unwrap_or_default(),
             params: spec.units[&b.unit].params.clone(),
             fault: spec.units[&b.unit].fault,
+            foreign: spec.units[&b.unit].foreign.clone().map(|mut f| {
+                f.path = abs(&f.path);
+                f
+            }),
         };
         run.units.insert(b.unit.name().to_string(), unit);
     }
