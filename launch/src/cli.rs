@@ -311,9 +311,11 @@ pub struct RunArgs {
     #[command(flatten)]
     pub o: CommonArgs,
     /// Run this unit's binary instead of the workspace's (repeatable), e.g.
-    /// `--swap hvc_ecu=target/release/hvc_ecu_ecms`; also settable in the
-    /// network file as `[units.UNIT] binary`.
-    #[arg(long, value_name = "UNIT=BINARY", value_parser = rig::spec::parse_swap)]
+    /// `--swap hvc_ecu=target/release/hvc_ecu_ecms`; or a controller from
+    /// another toolchain, by its extension: an FMU (`mg2_ecu=mg2.fmu`), a C
+    /// library (`mg1_ecu=libmg1.so`); also settable in the network file as
+    /// `[units.UNIT] binary`, `fmu` or `library`.
+    #[arg(long, value_name = "UNIT=BINARY|FMU|LIBRARY", value_parser = rig::spec::parse_swap)]
     pub swap: Vec<(bus::UnitId, PathBuf)>,
     /// Also write signals.csv.
     #[arg(long)]
@@ -405,8 +407,9 @@ pub struct CompareArgs {
     /// The network file (e.g. networks/udds.toml).
     pub network: PathBuf,
     /// The swapped run runs this unit's binary instead (repeatable), e.g.
-    /// `--swap hvc_ecu=target/release/hvc_ecu_ecms`.
-    #[arg(long, value_name = "UNIT=BINARY", value_parser = rig::spec::parse_swap, required = true)]
+    /// `--swap hvc_ecu=target/release/hvc_ecu_ecms`, or an FMU or C library
+    /// (`--swap mg2_ecu=mg2.fmu`, `mg1_ecu=libmg1.so`).
+    #[arg(long, value_name = "UNIT=BINARY|FMU|LIBRARY", value_parser = rig::spec::parse_swap, required = true)]
     pub swap: Vec<(bus::UnitId, PathBuf)>,
     /// Output directory [default: out/compare-<network>-<vehicle>; an
     /// earlier comparison there is moved to its name with `.previous`].

@@ -36,7 +36,8 @@
 //! library = "libmg2.so"                    #   a C library (`launch bindings c`)
 //! python = "mg2.py"                        #   a Python unit (`launch bindings python`), or
 //!                                          #   python = { script = "mg2.py", interpreter = "/usr/bin/python3" }
-//! fmu_map = { w = "sensors.mg2_speed_radps" }  # optional: FMU variable -> frame field (else by name)
+//! fmu_map = { w = "sensors.mg2_speed_radps" }  # optional: FMU variable -> frame field (else by name);
+//!                                          #   also for an FMU `--swap mg2_ecu=FILE.fmu` gives
 //! ```
 //!
 //! Unknown keys are errors, at every level.
@@ -199,6 +200,8 @@ pub struct UnitConfig {
     /// A controller from another toolchain (then `binary` is the unit host
     /// or the interpreter, set when the run is resolved).
     pub foreign: Option<ForeignUnit>,
+    /// `fmu_map`: for the unit's FMU, the file's or one `--swap` gives.
+    pub fmu_map: BTreeMap<String, String>,
 }
 
 /// A unit on another host: the host's name and endpoint, and the binary's
@@ -222,6 +225,7 @@ impl UnitConfig {
             cpus: Vec::new(),
             remote: None,
             foreign: None,
+            fmu_map: BTreeMap::new(),
         }
     }
 }
@@ -260,6 +264,7 @@ impl Network {
                     fault: entry.fault,
                     cpus: entry.cpus.clone(),
                     foreign,
+                    fmu_map: entry.fmu_map.clone(),
                 },
             );
         }
@@ -387,9 +392,7 @@ impl UnitEntry {
             return Err(format!("[units.{name}]: `{}` and `{}`: a unit is one of them", given[0], given[1]));
         }
         let Some(kind) = given.first() else {
-            if !self.fmu_map.is_empty() {
-                return Err(format!("[units.{name}] fmu_map: the unit has no `fmu`"));
-            }
+            // a map without an `fmu` is for one `--swap` gives
             return Ok(None);
         };
         if name == "plant" {

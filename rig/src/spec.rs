@@ -196,7 +196,9 @@ pub fn parse_swap(s: &str) -> Result<(UnitId, PathBuf), BadArg> {
 fn parse_swap_text(s: &str) -> Result<(UnitId, PathBuf), String> {
     let known = || UnitId::ALL[1..].iter().map(|u| u.name()).collect::<Vec<_>>().join(", ");
     let Some((unit, binary)) = s.split_once('=') else {
-        return Err(format!("`{s}`: expected UNIT=BINARY, e.g. hvc_ecu=target/release/hvc_ecu_ecms"));
+        return Err(format!(
+            "`{s}`: expected UNIT=BINARY (or UNIT=FILE.fmu, UNIT=FILE.so), e.g. hvc_ecu=target/release/hvc_ecu_ecms"
+        ));
     };
     let Some(u) = UnitId::from_name(unit.trim()) else {
         return Err(format!("`{unit}` is not a unit; the units that can be swapped are {}", known()));
@@ -390,9 +392,8 @@ impl RunSpec {
             swapped.push(*u);
             let Some(c) = units.get_mut(u) else { continue };
             if let Some(kind) = foreign_kind_of(path) {
-                // the network file's map stays for an FMU swapped in for an FMU
-                let fmu_map =
-                    c.foreign.take().map(|f| f.fmu_map).filter(|_| kind == ForeignKind::Fmu).unwrap_or_default();
+                // the network file's map is for the unit's FMU, whichever it is
+                let fmu_map = if kind == ForeignKind::Fmu { c.fmu_map.clone() } else { BTreeMap::new() };
                 c.foreign = Some(ForeignUnit { kind, path: path.clone(), fmu_map, python: None });
                 c.binary = None;
                 c.remote = None;

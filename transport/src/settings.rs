@@ -53,9 +53,14 @@ impl NetSettings {
         }
     }
 
-    /// A controller's settings: the run's, with the faults it injects.
+    /// A controller's settings: the run's, with the faults it injects. It
+    /// waits longer for a bus frame than the plant waits for the frames of
+    /// a tick (half as long again, at least a second more): when a unit
+    /// hangs, the plant, which knows whose frame is missing, says so first.
     pub fn for_unit(r: &RunFile, unit: UnitId) -> NetSettings {
-        NetSettings { fault: r.fault(unit), ..NetSettings::from_run(r) }
+        let plant = NetSettings::from_run(r);
+        let margin = (plant.stall_timeout / 2).max(Duration::from_secs(1));
+        NetSettings { fault: r.fault(unit), stall_timeout: plant.stall_timeout + margin, ..plant }
     }
 }
 

@@ -14,16 +14,22 @@ use unit_main::{EXIT_INPUT, EXIT_RUNTIME, load_run_from, restarted, run_unit};
 /// The unit host's build label (`--version`).
 pub const BUILD: &str = concat!("unit_host ", env!("CARGO_PKG_VERSION"));
 
-const USAGE: &str = "usage: unit_host --unit UNIT --run RUN.toml
+const USAGE: &str = "usage: unit_host --unit UNIT [--fmu FILE | --library FILE] --run RUN.toml
 
 Hosts a controller from another toolchain as the unit UNIT of a network
 (driver, hvc_ecu, engine_ecu, mg1_ecu or mg2_ecu), as `launch run` starts it
 for `[units.UNIT] fmu = ...` or `library = ...`: the run file names the FMU
-or library and how its variables map to the unit's frames.";
+or library and how its variables map to the unit's frames. --fmu or
+--library (a live swap, `launch swap`) name another one.";
 
-fn args() -> Result<(UnitId, PathBuf), ExitCode> {
+/// The command line: the unit, the run file, and an FMU or library that
+/// stands in for the run file's.
+type Args = (UnitId, PathBuf, Option<(ForeignKind, PathBuf)>);
+
+fn args() -> Result<Args, ExitCode> {
     let mut unit = None;
     let mut run = None;
+    let mut instead = None;
     let mut it = std::env::args().skip(1);
     let bad = |why: String| {
         eprintln!("unit_host: {why}\n{USAGE}");
@@ -47,11 +53,16 @@ fn args() -> Result<(UnitId, PathBuf), ExitCode> {
                 unit = Some(u);
             }
             "--run" => run = Some(PathBuf::from(it.next().ok_or_else(|| bad("--run needs a file".into()))?)),
+            "--fmu" | "--library" => {
+                let kind = if a == "--fmu" { ForeignKind::Fmu } else { ForeignKind::Library };
+                let p = it.next().ok_or_else(|| bad(format!("{a} needs a file")))?;
+                instead = Some((kind, PathBuf::from(p)));
+            }
             other => return Err(bad(format!("unknown argument `{other}`"))),
         }
     }
     match (unit, run) {
-        (Some(u), Some(r)) => Ok((u, r)),
+        (Some(u), Some(r)) => Ok((u, r, instead)),
         (None, _) => Err(bad("--unit UNIT is required".into())),
         (_, None) => Err(bad("--run RUN.toml is required".into())),
     }
@@ -66,7 +77,7 @@ fn fail(why: String) -> ! {
 
 /// The `unit_host` binary's `main`.
 pub fn unit_host() -> ExitCode {
-    let (unit, path) = match args() {
+    let (unit, path, instead) = match args() {
         Ok(a) => a,
         Err(code) => return code,
     };
@@ -74,9 +85,19 @@ pub fn unit_host() -> ExitCode {
         Ok(r) => r,
         Err(code) => return code,
     };
-    let Some(f) = run.foreign(unit).cloned() else {
-        tracing::error!("{}: the run file names no FMU or library for {}", path.display(), unit.name());
-        return ExitCode::from(EXIT_INPUT);
+    let f = match (instead, run.foreign(unit)) {
+        // the unit's map stays: the network file's, for its FMU
+        (Some((kind, p)), given) => ForeignUnit {
+            kind,
+            path: p,
+            fmu_map: given.map(|g| g.fmu_map.clone()).unwrap_or_default(),
+            python: given.and_then(|g| g.python.clone()),
+        },
+        (None, Some(f)) => f.clone(),
+        (None, None) => {
+            tracing::error!("{}: the run file names no FMU or library for {}", path.display(), unit.name());
+            return ExitCode::from(EXIT_INPUT);
+        }
     };
     match unit {
         UnitId::Driver => host::<DriverCmd>(&run, &f),

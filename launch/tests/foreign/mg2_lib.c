@@ -17,11 +17,13 @@ static const char *const NAMES[] = {"pole_pairs_count", "pm_flux_linkage_wb", "d
                                     "max_power_w",      "max_speed_rpm",      "torque_trim_gain_per_s"};
 #define N_NAMES (sizeof NAMES / sizeof NAMES[0])
 
+/* defaults: the seed-2013 vehicle's MG2 (vehicles/seed-2013.toml), the
+ * Rust unit's trim gain */
+static const double DEFAULTS[] = {4, 0.050, 0.00015, 0.00030, 520.0, 140.0, 43000.0, 8700.0, 30.0};
+
 void *hev_mg2_ecu_init(const hev_param *params, size_t n_params, char *error, size_t error_len) {
     double v[N_NAMES];
-    int given[N_NAMES] = {0};
-    v[N_NAMES - 1] = 30.0; /* the Rust unit's default trim gain */
-    given[N_NAMES - 1] = 1;
+    for (size_t j = 0; j < N_NAMES; j++) v[j] = DEFAULTS[j];
     for (size_t i = 0; i < n_params; i++) {
         size_t j = 0;
         while (j < N_NAMES && strcmp(params[i].name, NAMES[j]) != 0) j++;
@@ -29,14 +31,11 @@ void *hev_mg2_ecu_init(const hev_param *params, size_t n_params, char *error, si
             snprintf(error, error_len, "unknown parameter `%s`", params[i].name);
             return NULL;
         }
-        v[j] = params[i].value;
-        given[j] = 1;
-    }
-    for (size_t j = 0; j < N_NAMES; j++) {
-        if (!given[j]) {
-            snprintf(error, error_len, "parameter `%s` is missing", NAMES[j]);
+        if (!(params[i].value > 0.0)) {
+            snprintf(error, error_len, "parameter `%s` = %g: must be above 0", params[i].name, params[i].value);
             return NULL;
         }
+        v[j] = params[i].value;
     }
     mg2_ctl *c = malloc(sizeof *c);
     if (!c) {

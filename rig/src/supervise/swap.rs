@@ -69,6 +69,38 @@ pub(super) struct Swapper {
 /// How often the launcher publishes an unchanged roster again.
 const REPUBLISH_EVERY: Duration = Duration::from_millis(20);
 
+/// An FMU or a C library swapped in (by its extension): the unit host that
+/// runs it and its arguments, once the FMU's description binds to the unit
+/// (with the run's parameters and the unit's map); `None` for a binary.
+fn foreign_swap(unit: UnitId, file: &Path, run_file: &Path) -> Result<Option<(PathBuf, Vec<String>)>, String> {
+    use transport::run::ForeignKind;
+    let Some(kind) = crate::network::foreign_kind_of(file) else {
+        return Ok(None);
+    };
+    let flag = match kind {
+        ForeignKind::Fmu => "--fmu",
+        ForeignKind::Library => "--library",
+        ForeignKind::Python => {
+            return Err(format!(
+                "{}: a Python unit is swapped in at the start (launch run --swap), not live",
+                file.display()
+            ));
+        }
+    };
+    if !file.is_file() {
+        return Err(format!("{}: no such file", file.display()));
+    }
+    let abs = std::fs::canonicalize(file).map_err(|e| format!("{}: {e}", file.display()))?;
+    if kind == ForeignKind::Fmu {
+        let run = RunFile::load(run_file).map_err(|e| e.to_string())?;
+        let map = run.foreign(unit).map(|f| f.fmu_map.clone()).unwrap_or_default();
+        let fmu = foreign::FmuFile::open(&abs).map_err(|e| e.to_string())?;
+        foreign::bind(&fmu.desc, unit, &map, &run.params(unit)).map_err(|e| format!("{}: {e}", abs.display()))?;
+    }
+    let args = ["--unit", unit.name(), flag].iter().map(|s| s.to_string()).chain([abs.display().to_string()]).collect();
+    Ok(Some((crate::builds::unit_host_binary(), args)))
+}
+
 impl Swapper {
     /// Its ports, on the launcher's node of the run.
     pub(super) fn open(ep: &Endpoint<Ipc>) -> Option<Swapper> {
@@ -124,7 +156,15 @@ impl Swapper {
                 self.say(id, SwapReply::FAILED, &format!("swap refused: this run has no {}", unit.name()));
                 continue;
             };
-            let binary = PathBuf::from(r.binary());
+            let requested = PathBuf::from(r.binary());
+            let (binary, args) = match foreign_swap(unit, &requested, run_file) {
+                Ok(Some(host)) => host,
+                Ok(None) => (requested, Vec::new()),
+                Err(e) => {
+                    self.say(id, SwapReply::FAILED, &format!("swap refused: {e}"));
+                    continue;
+                }
+            };
             if let Err(e) = check_binary(unit, &binary, false) {
                 self.say(id, SwapReply::FAILED, &format!("swap refused: {e}"));
                 continue;
@@ -135,7 +175,7 @@ impl Swapper {
             self.publish();
             self.swaps += 1;
             let log = logs.join(format!("{}.swap{}.log", unit.name(), self.swaps));
-            match Child::spawn(Spawn::unit(unit.name(), &binary, &[], run_file, &log, Start::Swap)) {
+            match Child::spawn(Spawn::unit(unit.name(), &binary, &args, run_file, &log, Start::Swap)) {
                 Ok(new) => {
                     let new = Unit::new(unit, new);
                     self.say(
@@ -143,7 +183,7 @@ impl Swapper {
                         SwapReply::PROGRESS,
                         &format!(
                             "started {} as pid {} for {}; waiting for its announcement (log {})",
-                            binary.display(),
+                            r.binary(),
                             new.pid(),
                             unit.name(),
                             log.display()
