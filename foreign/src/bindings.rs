@@ -193,15 +193,39 @@ pub fn python_module() -> String {
         p,
         "\"\"\"{PYTHON_MODULE}: the network's contract for a controller written in Python.\n\n\
          Written by `launch bindings python` from the build it came with; do not edit.\n\"\"\"\n\n\
-         import ctypes\n\n\
+         import ctypes\nimport os\nimport sys\n\n\
          #: the interface hash of this contract (a unit announces it)\n\
          INTERFACE_HASH = {INTERFACE_HASH:#018x}\n\
          #: the network's step\n\
-         TICK_S = 0.001\n\n"
+         TICK_S = 0.001\n\
+         #: one hash per frame, in frame order (a unit announces them)\n\
+         FRAME_HASHES = [{}]\n\n",
+        bus::FRAME_HASHES.iter().map(|h| format!("{h:#018x}")).collect::<Vec<_>>().join(", ")
     );
     p.push_str(&python_frames());
+    p.push_str(PYTHON_RUNTIME);
+    let _ = writeln!(
+        p,
+        "\nassert ctypes.sizeof(BusFrames) == {}, \"BusFrames: not the network's layout\"\n\
+         assert ctypes.sizeof(Announce) == {}, \"Announce: not the network's layout\"\n\
+         assert ctypes.sizeof(Roster) == {}, \"Roster: not the network's layout\"\n\n",
+        std::mem::size_of::<bus::BusFrames>(),
+        std::mem::size_of::<bus::Announce>(),
+        ROSTER_SIZE
+    );
+    p.push_str(PYTHON_MAIN);
     p
 }
+
+/// `bus::Roster.v1` (the transport's): since_tick [u64; 6], pid and prev_pid [u32; 6].
+pub const ROSTER_SIZE: usize = 6 * 8 + 2 * 6 * 4;
+
+/// Running the module as a script: a Python unit's process.
+const PYTHON_MAIN: &str = include_str!("../py/main.py");
+
+/// The Python runtime: the bus row, the announcement, the roster, the
+/// `Unit` base class and the loop that runs one over iceoryx2's binding.
+const PYTHON_RUNTIME: &str = include_str!("../py/runtime.py");
 
 /// Writes the Python module into `dir` (made if missing); returns its path.
 pub fn write_python(dir: &Path) -> std::io::Result<PathBuf> {

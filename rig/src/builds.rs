@@ -80,3 +80,22 @@ pub fn remote_agent_binary() -> Result<PathBuf, Failure> {
 pub fn unit_host_binary() -> PathBuf {
     launch_dir().join("unit_host")
 }
+
+/// The interpreter a Python unit runs in unless the network file names one:
+/// the project's venv (`.venv/bin/python` of the workspace this `launch`
+/// was built in, which `scripts/test` makes), else `python3` on the PATH.
+pub fn default_python() -> Option<PathBuf> {
+    // target/<profile>/launch -> the workspace (not canonicalized: a venv's
+    // python is a symlink its path makes a venv)
+    let workspace = launch_dir().parent().and_then(Path::parent).map(Path::to_path_buf);
+    if let Some(venv) = workspace.map(|w| w.join(".venv/bin/python"))
+        && venv.is_file()
+    {
+        return Some(venv);
+    }
+    std::env::var_os("PATH")
+        .into_iter()
+        .flat_map(|p| std::env::split_paths(&p).collect::<Vec<_>>())
+        .map(|d| d.join("python3"))
+        .find(|p| p.is_file())
+}

@@ -289,6 +289,13 @@ fn apply_faults(
     Ok(())
 }
 
+/// How a Python unit's interpreter starts: the contract's module of this
+/// build, which the launcher writes beside the run file
+/// (`python/hev_contract.py`), runs the script's `Unit`.
+const PYTHON_BOOT: &str = "import os, sys; a = sys.argv; \
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(a[a.index('--run') + 1])), 'python')); \
+    import hev_contract; sys.exit(hev_contract.main(a[1:]))";
+
 /// The foreign units checked, before anything starts, as far as can be
 /// without running their code: an FMU's archive, description and binding
 /// to the unit's frames and parameters; a library's or script's file. Each
@@ -327,10 +334,21 @@ fn host_foreign_units(units: &mut BTreeMap<UnitId, UnitConfig>) -> Result<Vec<Ch
             }
             ForeignKind::Library => {}
             ForeignKind::Python => {
-                return Err(Failure::Input(format!(
-                    "{name}: python = {}: Python units are not in this build yet",
-                    f.path.display()
-                )));
+                let python = match &f.python {
+                    Some(p) => p.clone(),
+                    None => crate::builds::default_python().ok_or_else(|| {
+                        Failure::Input(format!(
+                            "{name}: python = {}: no interpreter: make the project's venv (scripts/test does), or give `python = {{ script, interpreter }}`",
+                            f.path.display()
+                        ))
+                    })?,
+                };
+                check_binary(*u, &python, false)?;
+                c.binary = Some(python);
+                let script = std::fs::canonicalize(&f.path).unwrap_or_else(|_| f.path.clone());
+                let args = ["-c", PYTHON_BOOT, "--unit", name, "--script"].map(str::to_string);
+                c.args.splice(0..0, args.into_iter().chain([script.display().to_string()]));
+                continue;
             }
         }
         let host = unit_host_binary();

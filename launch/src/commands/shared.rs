@@ -63,6 +63,10 @@ const RUN_OUTPUTS: &[&str] = &[
     "baseline",
     "swapped",
     "validate.json",
+    // a foreign unit's: FMUs unpacked, the Python units' contract module
+    "fmu",
+    "python",
+    "latency",
 ];
 
 /// Where a command's results go, empty, so that they are never mixed with

@@ -632,3 +632,59 @@ fn a_library_is_hot_swapped_for_the_rust_mg2_during_a_real_time_run() {
     assert_eq!(builds, ["mg2_ecu 0.1.0", "library libmg2.so"]);
     assert_eq!(mdf(&out).records(), 8000);
 }
+
+#[test]
+fn a_python_unit_over_iceoryx2_records_what_the_rust_unit_records_bit_for_bit() {
+    let _g = common::shared();
+    let s = scratch("foreign", "pyunit");
+    venv_bin("python");
+    let script = sources().join("mg2_unit.py");
+    let net = network(&s, "py.toml", 60, &format!("[units.mg2_ecu]\npython = \"{}\"\n", script.display()));
+    let o = run(&net, &s.join("py"), &[]);
+    assert!(o.status.success(), "{}", text(&o));
+    let sum = common::summary(&s.join("py"));
+    let p = sum.processes.iter().find(|p| p.unit == "mg2_ecu").unwrap();
+    assert_eq!(p.build, "mg2_unit.py (Python)");
+    assert_eq!(difference(&mdf(&s.join("py")), &rust_record(&s, 60, &[])), None);
+    // the module the unit imported is this build's: its frames' layout as the Rust side's
+    let m = std::fs::read_to_string(s.join("py/python/hev_contract.py")).unwrap();
+    assert!(m.contains(&format!("INTERFACE_HASH = {:#018x}", bus::INTERFACE_HASH)));
+    assert_eq!(foreign::bindings::ROSTER_SIZE, std::mem::size_of::<transport::messages::Roster>());
+}
+
+#[test]
+fn a_python_unit_that_does_not_import_or_raises_is_named_with_its_script() {
+    let _g = common::shared();
+    let s = scratch("foreign", "pybad");
+    venv_bin("python");
+    let broken = s.join("broken.py");
+    std::fs::write(&broken, "import hev_contract\nimport no_such_module_here\n").unwrap();
+    let net = network(&s, "b.toml", 5, &format!("[units.mg2_ecu]\npython = \"{}\"\n", broken.display()));
+    let (_, said) = refused(&net, &s.join("b"));
+    assert!(said.contains("exited with status 2 before it announced itself"), "{said}");
+    assert!(
+        said.contains("broken.py fails to import: ModuleNotFoundError: No module named 'no_such_module_here'"),
+        "{said}"
+    );
+    let wrong = s.join("wrong.py");
+    std::fs::write(&wrong, "from hev_contract import Unit\nclass D(Unit):\n    UNIT = 'driver'\n").unwrap();
+    let net = network(&s, "w.toml", 5, &format!("[units.mg2_ecu]\npython = \"{}\"\n", wrong.display()));
+    let (_, said) = refused(&net, &s.join("w"));
+    assert!(said.contains("has no Unit subclass with UNIT = 'mg2_ecu' (it has D (UNIT = 'driver'))"), "{said}");
+    // one that raises at a tick: the run ends, naming it and its traceback
+    let script = sources().join("mg2_unit.py");
+    let net = network(
+        &s,
+        "r.toml",
+        5,
+        &format!("[units.mg2_ecu]\npython = \"{}\"\nparams = {{ fail_at_tick_count = 1500 }}\n", script.display()),
+    );
+    let (code, said) = refused(&net, &s.join("r"));
+    assert_eq!(code, 1, "{said}");
+    for w in
+        ["mg2_unit.py raised at tick 1500", "ValueError: torque table lookup out of range at tick 1500 (test fault)"]
+    {
+        assert!(said.contains(w), "wanted `{w}` in: {said}");
+    }
+    assert!(mdf(&s.join("r")).records() >= 1500);
+}

@@ -62,6 +62,11 @@ fn start(spec: &RunSpec, out: &Output, stop: &Arc<AtomicBool>, kind: Kind) -> Re
         .with_context(|| format!("writing {}", run_path.display()))?;
     let _ = std::fs::remove_file(out.dir.join("summary.json"));
     let _ = std::fs::remove_file(out.dir.join("bare.json"));
+    if spec.units.values().any(|c| c.foreign.as_ref().is_some_and(|f| f.kind == transport::run::ForeignKind::Python)) {
+        // the contract of this build, which a Python unit's interpreter imports
+        let dir = out.dir.join("python");
+        foreign::bindings::write_python(&dir).with_context(|| format!("writing {}", dir.display()))?;
+    }
     if spec.realtime
         && let Some(p) = spec.rt_priority
     {
