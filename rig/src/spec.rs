@@ -509,6 +509,23 @@ impl RunSpec {
         self.calibration.iter().map(|e| table.event(&e.unit, &e.param, e.value, e.tick)).collect()
     }
 
+    /// This run with the workspace's own build of every foreign unit (an
+    /// FMU's, library's or script's unit), its parameters the defaults: what
+    /// a benchmark measures a foreign unit against.
+    pub fn without_foreign(&self) -> RunSpec {
+        let mut s = self.clone();
+        for c in s.units.values_mut().filter(|c| c.foreign.is_some()) {
+            c.foreign = None;
+            c.binary = None;
+            c.args.clear();
+            c.params = toml::Table::new();
+        }
+        let foreign: Vec<&str> =
+            self.units.iter().filter(|(_, c)| c.foreign.is_some()).map(|(u, _)| u.name()).collect();
+        s.characteristics.retain(|c| !foreign.contains(&c.unit.as_str()));
+        s
+    }
+
     /// The units that run another binary than the workspace's build.
     pub fn swapped(&self) -> Vec<(UnitId, PathBuf)> {
         self.units.iter().filter_map(|(u, c)| c.binary.clone().map(|b| (*u, b))).collect()

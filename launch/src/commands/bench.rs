@@ -40,20 +40,42 @@ pub fn network(network: Option<PathBuf>, o: CommonArgs, runs: u32, xcp: Option<u
     let network = network_file(network);
     let spec = RunSpec::resolve(&network, &overrides(&o, false))?;
     let base = std::env::temp_dir().join(format!("launch-bench-{}", std::process::id()));
+    // removed however the measurement ends
+    struct Scratch(PathBuf);
+    impl Drop for Scratch {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+    let _scratch = Scratch(base.clone());
     let stop = stop_flag();
     let runs = runs.max(1);
+    // a foreign unit (an FMU, a library, a script) is measured against the
+    // workspace's own build of it, in the same rounds
+    let foreign: Vec<String> = spec
+        .units
+        .iter()
+        .filter_map(|(u, c)| c.foreign.as_ref().map(|f| format!("{} = {} {}", u.name(), f.kind.name(), f.path.display())))
+        .collect();
+    let rust = (!foreign.is_empty()).then(|| spec.without_foreign());
     let mut inproc = Vec::new();
     let mut net = Vec::new();
+    let mut net_rust = Vec::new();
     let mut bare = Vec::new();
     let mut with_xcp = Vec::new();
     for r in 0..runs {
         let out = |name: &str| Output { dir: base.join(format!("{name}-{r}")), progress: false };
         let o = out("in-process");
         std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
-        inproc.push(rig::in_process::run_in_process(&spec, &o)?.wall_time_s);
+        inproc.push(rig::in_process::run_in_process(rust.as_ref().unwrap_or(&spec), &o)?.wall_time_s);
         let o = out("network");
         std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
         net.push(rig::supervise::run_network(&spec, &o, &stop)?.wall_time_s);
+        if let Some(rust) = &rust {
+            let o = out("network-rust");
+            std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
+            net_rust.push(rig::supervise::run_network(rust, &o, &stop)?.wall_time_s);
+        }
         let o = out("bare");
         std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
         bare.push(rig::supervise::run_bare(&spec, &o, &stop)?);
@@ -74,10 +96,21 @@ pub fn network(network: Option<PathBuf>, o: CommonArgs, runs: u32, xcp: Option<u
         spec.wait.describe(),
         runs
     );
-    for (what, v) in [("in one process", &inproc), ("6 processes, lockstep", &net), ("bare 6-process tick loop", &bare)]
-    {
+    for f in &foreign {
+        println!("  foreign: {f}");
+    }
+    let mut rows = vec![("in one process", &inproc), ("6 processes, lockstep", &net)];
+    if rust.is_some() {
+        rows[0].0 = "in one process (Rust units)";
+        rows.push(("6 processes, Rust units", &net_rust));
+    }
+    rows.push(("bare 6-process tick loop", &bare));
+    for (what, v) in rows {
         let t = min(v);
-        println!("  {what:<26} {t:8.3} s  {:>9.0} ticks/s  {:>7.0}x real time", ticks / t, ticks / 1000.0 / t);
+        println!("  {what:<28} {t:8.3} s  {:>9.0} ticks/s  {:>7.0}x real time", ticks / t, ticks / 1000.0 / t);
+    }
+    if rust.is_some() {
+        println!("  foreign / Rust units           {:8.2}  (lockstep wall time, 6 processes)", min(&net) / min(&net_rust));
     }
     if let Some(n) = xcp {
         let t = min(&with_xcp);
