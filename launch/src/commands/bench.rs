@@ -55,7 +55,9 @@ pub fn network(network: Option<PathBuf>, o: CommonArgs, runs: u32, xcp: Option<u
     let foreign: Vec<String> = spec
         .units
         .iter()
-        .filter_map(|(u, c)| c.foreign.as_ref().map(|f| format!("{} = {} {}", u.name(), f.kind.name(), f.path.display())))
+        .filter_map(|(u, c)| {
+            c.foreign.as_ref().map(|f| format!("{} = {} {}", u.name(), f.kind.name(), f.path.display()))
+        })
         .collect();
     let rust = (!foreign.is_empty()).then(|| spec.without_foreign());
     let mut inproc = Vec::new();
@@ -110,7 +112,10 @@ pub fn network(network: Option<PathBuf>, o: CommonArgs, runs: u32, xcp: Option<u
         println!("  {what:<28} {t:8.3} s  {:>9.0} ticks/s  {:>7.0}x real time", ticks / t, ticks / 1000.0 / t);
     }
     if rust.is_some() {
-        println!("  foreign / Rust units           {:8.2}  (lockstep wall time, 6 processes)", min(&net) / min(&net_rust));
+        println!(
+            "  foreign / Rust units           {:8.2}  (lockstep wall time, 6 processes)",
+            min(&net) / min(&net_rust)
+        );
     }
     if let Some(n) = xcp {
         let t = min(&with_xcp);
