@@ -304,6 +304,13 @@ const PYTHON_BOOT: &str = "import os, sys; a = sys.argv; \
 fn host_foreign_units(units: &mut BTreeMap<UnitId, UnitConfig>) -> Result<Vec<Characteristic>, Failure> {
     let mut out = Vec::new();
     for (u, c) in units.iter_mut() {
+        // an FMU that needs libpython (pythonfmu's) gets the project's venv's
+        if let Some(f) = c.foreign.as_mut()
+            && f.kind == ForeignKind::Fmu
+            && f.python.is_none()
+        {
+            f.python = crate::builds::default_python();
+        }
         let Some(f) = &c.foreign else { continue };
         let name = u.name();
         let what = f.kind.name();

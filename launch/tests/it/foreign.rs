@@ -135,6 +135,8 @@ fn pythonfmu_fmu() -> &'static Path {
             Command::new(venv_bin("pythonfmu"))
                 .args(["build", "-f"])
                 .arg(sources().join("mg2_pi.py"))
+                // its project file: the controller it wraps
+                .arg(sources().join("mg2_core.py"))
                 .arg("-d")
                 .arg(&d),
             "pythonfmu build",
