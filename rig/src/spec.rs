@@ -366,6 +366,32 @@ fn host_foreign_units(units: &mut BTreeMap<UnitId, UnitConfig>) -> Result<Vec<Ch
     Ok(out)
 }
 
+/// The command line's `--swap`s on the network's units: a binary, or by its
+/// extension an FMU, a library or a Python script (the network file's
+/// `fmu_map` stays for an FMU). A unit given twice is refused.
+fn apply_swaps(units: &mut BTreeMap<UnitId, UnitConfig>, swaps: &[(UnitId, PathBuf)]) -> Result<(), Failure> {
+    let mut swapped = Vec::new();
+    for (u, path) in swaps {
+        if swapped.contains(u) {
+            return Err(Failure::Input(format!("--swap {}: given twice", u.name())));
+        }
+        swapped.push(*u);
+        let Some(c) = units.get_mut(u) else { continue };
+        if let Some(kind) = foreign_kind_of(path) {
+            // the network file's map is for the unit's FMU, whichever it is
+            let fmu_map = if kind == ForeignKind::Fmu { c.fmu_map.clone() } else { BTreeMap::new() };
+            c.foreign = Some(ForeignUnit { kind, path: path.clone(), fmu_map, python: None });
+            c.binary = None;
+            c.remote = None;
+        } else {
+            check_binary(*u, path, false)?;
+            c.binary = Some(path.clone());
+            c.foreign = None;
+        }
+    }
+    Ok(())
+}
+
 impl RunSpec {
     pub fn resolve(network: &Path, o: &Overrides) -> Result<RunSpec, Failure> {
         let net = Network::load(network).map_err(|e| Failure::Input(e.to_string()))?;
@@ -409,25 +435,7 @@ impl RunSpec {
                 c.params.insert(key.clone(), value.clone());
             }
         }
-        let mut swapped = Vec::new();
-        for (u, path) in &o.swaps {
-            if swapped.contains(u) {
-                return Err(Failure::Input(format!("--swap {}: given twice", u.name())));
-            }
-            swapped.push(*u);
-            let Some(c) = units.get_mut(u) else { continue };
-            if let Some(kind) = foreign_kind_of(path) {
-                // the network file's map is for the unit's FMU, whichever it is
-                let fmu_map = if kind == ForeignKind::Fmu { c.fmu_map.clone() } else { BTreeMap::new() };
-                c.foreign = Some(ForeignUnit { kind, path: path.clone(), fmu_map, python: None });
-                c.binary = None;
-                c.remote = None;
-            } else {
-                check_binary(*u, path, false)?;
-                c.binary = Some(path.clone());
-                c.foreign = None;
-            }
-        }
+        apply_swaps(&mut units, &o.swaps)?;
         let foreign_characteristics = host_foreign_units(&mut units)?;
         let realtime = o.realtime || net.file.mode == Mode::Realtime;
         apply_faults(&mut units, &o.faults, realtime)?;
