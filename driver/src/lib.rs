@@ -177,11 +177,19 @@ impl Controller for Driver {
     }
 
     fn step(&mut self, inputs: &Inputs<'_>) -> DriverCmd {
-        let s = inputs.sensors;
-        let t = s.tick as f64 * TICK_S;
-        let v = s.vehicle_speed_mps;
+        let t = inputs.sensors.tick as f64 * TICK_S;
         let v_ref = self.cycle.speed_at(&mut self.now, t);
         let a_ref = self.cycle.accel_at(&mut self.ahead, t + self.p.preview_s);
+        self.step_toward(inputs.sensors, v_ref, a_ref)
+    }
+}
+
+impl Driver {
+    /// The pedals for tick `s.tick` toward a reference given from outside
+    /// (the whole-car FMU's target speed and acceleration) instead of the
+    /// cycle's: what [`Controller::step`] does with the cycle's.
+    pub fn step_toward(&mut self, s: &bus::Sensors, v_ref: f64, a_ref: f64) -> DriverCmd {
+        let v = s.vehicle_speed_mps;
         let veh = &self.p.vehicle;
         let r = veh.spec.body.wheel_radius_m;
         let max_drive_n = veh.max_drive_wheel_torque_nm(v) / r;

@@ -158,9 +158,20 @@ impl InProcessNetwork {
     /// step to `k + 1`. Returns the frames of tick `k` (with `Sensors(k)`).
     #[inline]
     pub fn tick(&mut self) -> &BusFrames {
+        self.tick_toward(None)
+    }
+
+    /// [`InProcessNetwork::tick`], the driver following `reference` (speed
+    /// in m/s, acceleration in m/s^2) instead of its cycle where one is
+    /// given (the whole-car FMU's target speed).
+    #[inline]
+    pub fn tick_toward(&mut self, reference: Option<(f64, f64)>) -> &BusFrames {
         let sensors = *self.plant.sensors();
         let inputs = self.prev.inputs(&sensors);
-        let driver = self.driver.step(&inputs);
+        let driver = match reference {
+            None => self.driver.step(&inputs),
+            Some((v_ref_mps, a_ref_mps2)) => self.driver.step_toward(&sensors, v_ref_mps, a_ref_mps2),
+        };
         let hvc = self.hvc.step(&inputs);
         let engine = self.engine.step(&inputs);
         let mg1 = self.mg1.step(&inputs);

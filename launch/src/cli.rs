@@ -90,6 +90,14 @@ pub enum Command {
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
     },
+    /// Our car in other tools, as an FMU: `launch fmu export --out
+    /// prius.fmu` writes the plant (or with --whole-car the plant with our
+    /// five controllers) as an FMI 2.0 (or --fmi 3) co-simulation FMU for
+    /// Linux x86-64, its variables named as the record's channels, the
+    /// vehicle file inside. Builds the FMU's binary (`cargo build --release
+    /// -p fmu_abi`) the first time.
+    #[command(subcommand)]
+    Fmu(FmuCommand),
     /// Run a sweep file: many runs of a base network over its axes
     /// (vehicles, cycles, builds, unit parameters, initial SOC, seeds),
     /// each into OUT/runs/<index>-<values>/; a run already complete is
@@ -378,6 +386,39 @@ pub struct RunArgs {
 
 fn parse_xcp_address(s: &str) -> Result<String, String> {
     xcp::parse_address(s).map(|a| a.to_string()).map_err(|e| e.to_string())
+}
+
+#[derive(Debug, Subcommand)]
+pub enum FmuCommand {
+    /// Write an FMU: inputs, the command fields the plant reads (throttle,
+    /// fuel enable, brake, clutch, MG1 and MG2 d/q current references);
+    /// outputs, every `Sensors` field; parameters, the initial SOC, the cold
+    /// start and its ambient temperature, and another vehicle file. With
+    /// --whole-car: the driver's cycle by name (or a target speed as
+    /// input), every frame field and the fuel used as outputs. The physics
+    /// steps at 1 ms inside; any communication step of whole milliseconds
+    /// works.
+    Export(FmuExportArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct FmuExportArgs {
+    /// The vehicle file it carries (a path, or a name of vehicles/: `prius-2010`, `seed-2013`).
+    #[arg(long, value_name = "VEHICLE", default_value = "vehicles/prius-2010.toml")]
+    pub vehicle: PathBuf,
+    /// The plant with the driver, HVC, engine ECU, MG1 and MG2 ECUs in one FMU.
+    #[arg(long)]
+    pub whole_car: bool,
+    /// FMI version: 2 (2.0) or 3 (3.0).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=3))]
+    pub fmi: u8,
+    /// Where the FMU goes (FILE.fmu).
+    #[arg(long, value_name = "FILE.fmu")]
+    pub out: PathBuf,
+    /// The FMU's binary to use (a `libfmu_abi.so` built by `cargo build --release -p fmu_abi`) instead of
+    /// building it.
+    #[arg(long, value_name = "LIB.so")]
+    pub binary: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]

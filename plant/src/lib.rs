@@ -35,6 +35,21 @@ pub struct PlantTuning {
     pub cold_start: bool,
 }
 
+/// The command-frame fields [`Plant::step`] reads, as `frame.field` (the
+/// record's channel names): the plant's inputs, what an FMU of it takes.
+/// Every other field of the command frames is the controllers' own (a test
+/// fills them with noise and sees nothing move).
+pub const COMMAND_INPUTS: [&str; 8] = [
+    "hvc.friction_brake_torque_req_nm",
+    "hvc.clutch_engage_flag",
+    "engine.throttle_frac",
+    "engine.fuel_enable_flag",
+    "mg1.d_current_ref_a",
+    "mg1.q_current_ref_a",
+    "mg2.d_current_ref_a",
+    "mg2.q_current_ref_a",
+];
+
 /// The actuator frames the plant applies over one tick.
 #[derive(Debug, Clone, Copy)]
 pub struct PlantInputs<'a> {

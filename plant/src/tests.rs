@@ -244,3 +244,39 @@ fn the_safe_state_zeroes_what_a_lost_unit_commands_and_brakes_from_the_pedal() {
     assert_eq!((r.driver.accel_pedal_frac, r.driver.brake_pedal_frac), (0.0, CONTROLLED_STOP_BRAKE_FRAC));
     assert_eq!(r.hvc, live.hvc);
 }
+
+/// Only [`COMMAND_INPUTS`] move the plant: over the manoeuvre, a second
+/// plant whose command frames carry noise in every other field (and the
+/// same listed fields) gives the same sensors, bit for bit.
+#[test]
+fn only_the_listed_command_fields_move_the_plant() {
+    use bus::Frame;
+    fn noisy<F: Frame>(f: &F, seed: &mut u64) -> F {
+        let mut v = [0.0; bus::MAX_FIELDS];
+        f.write_values(&mut v);
+        for (i, field) in F::FIELDS.iter().enumerate() {
+            if !COMMAND_INPUTS.contains(&format!("{}.{}", F::NAME, field.name).as_str()) {
+                *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                v[i] = ((*seed >> 40) % 1000) as f64 - 300.0;
+            }
+        }
+        F::from_values(&v[..F::FIELDS.len()]).unwrap()
+    }
+    for name in ["seed-2013", "prius-2010"] {
+        let v = vehicle(name);
+        let mut other = Plant::new(&v, 0.65);
+        let mut seed = 7;
+        let mut checked = 0;
+        manoeuvre(&mut Plant::new(&v, 0.65), |k, c, s| {
+            let n = Cmds {
+                hvc: noisy(&c.hvc, &mut seed),
+                engine: noisy(&c.engine, &mut seed),
+                mg1: noisy(&c.mg1, &mut seed),
+                mg2: noisy(&c.mg2, &mut seed),
+            };
+            assert_eq!(&n.step(&mut other), s, "{name}: tick {k}");
+            checked += 1;
+        });
+        assert!(checked > 30_000, "{name}: {checked} ticks");
+    }
+}

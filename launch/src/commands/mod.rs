@@ -5,6 +5,7 @@
 #[cfg(feature = "a2l")]
 mod a2l;
 mod bench;
+mod fmu;
 mod replay;
 mod report;
 mod run;
@@ -39,6 +40,7 @@ pub fn main() -> ExitCode {
         Command::Replay(a) => replay::replay(a),
         Command::A2l(a) => a2l(a),
         Command::Bindings { language, out } => bindings(language, &out),
+        Command::Fmu(crate::cli::FmuCommand::Export(a)) => fmu::export(a),
         Command::Monitor { run } => shared::watch(&run, None).map(|_| ExitCode::SUCCESS),
         Command::Bench(Bench::Network { network, o, runs, xcp }) => bench::network(network, o, runs, xcp),
         Command::Bench(Bench::Latency(a)) => bench::latency(a),

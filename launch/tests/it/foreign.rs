@@ -61,7 +61,7 @@ fn fixtures() -> PathBuf {
 
 /// The tests' venv's tool (pythonfmu, fmpy's cmake): `scripts/test` makes
 /// the venv with them; a plain `cargo test` adds them if missing (PyPI).
-fn venv_bin(name: &str) -> PathBuf {
+pub(crate) fn venv_bin(name: &str) -> PathBuf {
     static READY: OnceLock<PathBuf> = OnceLock::new();
     let py = READY.get_or_init(|| {
         let py = common::python_with_asammdf();

@@ -12,6 +12,7 @@ mod cli;
 mod corpus;
 mod faults;
 mod first_hour;
+mod fmu;
 mod foreign;
 mod hardening;
 mod monitor;
