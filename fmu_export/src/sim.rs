@@ -55,9 +55,9 @@ fn vehicle_for(setup: &Setup, embedded: &Vehicle) -> Result<(Vehicle, Option<Str
         Vehicle::load(Path::new(&setup.vehicle_file)).map_err(|e| format!("plant.vehicle_file: {e}"))?
     };
     let Some(thermal) = &v.spec.engine.thermal else {
-        let warning = setup
-            .cold_start
-            .then(|| format!("plant.cold_start: vehicle {} has no [engine.thermal]: its engine starts warm", v.name()));
+        let warning = setup.cold_start.then(|| {
+            format!("plant.cold_start_flag: vehicle {} has no [engine.thermal]: its engine starts warm", v.name())
+        });
         return Ok((v, warning));
     };
     if thermal.ambient_degc == setup.ambient_degc {
@@ -75,11 +75,18 @@ impl Sim {
     /// Builds the simulation at tick 0; the error says which parameter is wrong and why. A warning, if any, comes
     /// with it.
     pub fn build(kind: Kind, setup: &Setup, embedded: &Vehicle) -> Result<(Sim, Option<String>), String> {
-        let soc = setup.initial_soc_frac;
-        if !(soc > 0.0 && soc < 1.0) {
-            return Err(format!("plant.initial_soc_frac = {soc}: a state of charge is between 0 and 1"));
-        }
         let (v, warning) = vehicle_for(setup, embedded)?;
+        let soc = setup.initial_soc_frac;
+        let b = &v.spec.battery;
+        // as the launcher checks a run's
+        if !(soc > b.soc_min_frac && soc < b.soc_max_frac) {
+            return Err(format!(
+                "plant.initial_soc_frac = {soc}: outside the battery's window of {} ({} to {})",
+                v.name(),
+                b.soc_min_frac,
+                b.soc_max_frac
+            ));
+        }
         let tuning = PlantTuning { cold_start: setup.cold_start };
         let sim = match kind {
             Kind::Plant => Sim::Plant { plant: Box::new(Plant::tuned(&v, soc, &tuning)), cmds: BusFrames::default() },

@@ -254,10 +254,10 @@ fn plant_params(ambient_degc: f64) -> Vec<Variable> {
             Source::InitialSoc,
             Some("1"),
             Start::Real(crate::DEFAULT_SOC_FRAC),
-            "the battery's state of charge at time 0 (0 to 1)",
+            "the battery's state of charge at time 0 (inside the vehicle's window, battery.soc_min_frac to soc_max_frac)",
         ),
         param(
-            "plant.cold_start",
+            "plant.cold_start_flag",
             VarType::Boolean,
             Source::ColdStart,
             None,

@@ -211,7 +211,9 @@ fn readme_options(readme: &str) -> Vec<(String, String)> {
                 continue;
             };
             let sub = match (*cmd, words.get(1).copied()) {
-                ("bench", Some(w @ ("network" | "latency" | "realtime"))) | ("sweep", Some(w @ "collect")) => {
+                ("bench", Some(w @ ("network" | "latency" | "realtime")))
+                | ("sweep", Some(w @ "collect"))
+                | ("fmu", Some(w @ "export")) => {
                     format!("{cmd} {w}")
                 }
                 _ => cmd.to_string(),
@@ -268,7 +270,9 @@ fn the_docs_are_true_of_this_repo_and_every_command_says_what_it_is_for() {
     );
     // every command's help says what it is for, in more than a word
     let top = String::from_utf8_lossy(&launch_in(&root(), &["--help"]).stdout).into_owned();
-    for cmd in ["run", "compare", "replay", "report", "swap", "validate", "monitor", "a2l", "sweep", "bench", "agent"] {
+    for cmd in
+        ["run", "compare", "replay", "report", "swap", "validate", "monitor", "a2l", "sweep", "bench", "agent", "fmu"]
+    {
         let line = top.lines().find(|l| l.trim_start().starts_with(&format!("{cmd} "))).unwrap_or("");
         assert!(line.split_whitespace().count() > 5, "`launch --help` on {cmd}: {line:?}");
     }

@@ -41,6 +41,18 @@ fn prius() -> String {
     common::root().join(PRIUS).display().to_string()
 }
 
+/// `launch run networks/udds.toml --in-process --vehicle prius-2010 EXTRA --out OUT`; OUT.
+fn in_process_run(out: PathBuf, extra: &[&str]) -> PathBuf {
+    let network = common::root().join("networks/udds.toml");
+    let vehicle = prius();
+    let mut a = vec!["run", network.to_str().unwrap(), "--in-process", "--vehicle", &vehicle, "-q"];
+    a.extend_from_slice(extra);
+    a.extend_from_slice(&["--out", out.to_str().unwrap()]);
+    let o = launch(&a);
+    assert!(o.status.success(), "launch {a:?}: {}", text(&o));
+    out
+}
+
 #[test]
 fn every_exported_fmu_passes_fmpys_validation() {
     let _g = common::shared();
@@ -91,23 +103,8 @@ fn zip_entry(fmu: &Path, name: &str) -> String {
 fn the_plant_fmu_driven_by_a_records_commands_gives_the_records_sensors_bit_for_bit() {
     let _g = common::shared();
     let d = scratch("fmu", "replay");
-    let run = d.join("run");
-    let o = launch(&[
-        "run",
-        common::root().join("networks/udds.toml").to_str().unwrap(),
-        "--in-process",
-        "--vehicle",
-        &prius(),
-        // past the first engine start (about 20 s in), so the engine's and MG1's commands move too
-        "--duration",
-        "40",
-        "--raster-ms",
-        "1",
-        "-q",
-        "--out",
-        run.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", text(&o));
+    // past the first engine start (about 20 s in), so the engine's and MG1's commands move too
+    let run = in_process_run(d.join("run"), &["--duration", "40", "--raster-ms", "1"]);
     let record = run.join("record.mf4");
     for fmi in ["2", "3"] {
         let fmu = export(&d, &format!("plant{fmi}.fmu"), &["--vehicle", PRIUS, "--fmi", fmi]);
@@ -138,18 +135,7 @@ fn the_plant_fmu_driven_by_a_records_commands_gives_the_records_sensors_bit_for_
 fn the_whole_car_fmu_burns_the_fuel_of_an_in_process_run_to_the_last_digit() {
     let _g = common::shared();
     let d = scratch("fmu", "car");
-    let run = d.join("run");
-    let o = launch(&[
-        "run",
-        common::root().join("networks/udds.toml").to_str().unwrap(),
-        "--in-process",
-        "--vehicle",
-        &prius(),
-        "-q",
-        "--out",
-        run.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", text(&o));
+    let run = in_process_run(d.join("run"), &[]);
     let s = common::json(&run.join("summary.json"));
     let ticks = s["ticks"].as_u64().unwrap();
     let stop = format!("{:?}", ticks as f64 * 1e-3);
@@ -162,6 +148,20 @@ fn the_whole_car_fmu_burns_the_fuel_of_an_in_process_run_to_the_last_digit() {
         let soc: f64 = r["soc"].as_str().unwrap().parse().unwrap();
         assert_eq!(soc.to_bits(), s["soc_end_frac"].as_f64().unwrap().to_bits(), "FMI {fmi}: {r}");
     }
+    let fmu = d.join("car2.fmu");
+    // a cold start, set as a parameter: the run's `--cold-start`, to the last digit
+    let cold = in_process_run(d.join("cold"), &["--cold-start"]);
+    let c = common::json(&cold.join("summary.json"));
+    let r = py("whole_car.py", &[fmu.to_str().unwrap(), &stop, "10.0", r#"{"plant.cold_start_flag": true}"#]);
+    let fuel: f64 = r["fuel_g"].as_str().unwrap().parse().unwrap();
+    assert_eq!(fuel.to_bits(), c["fuel_g"].as_f64().unwrap().to_bits(), "cold: {r} against {}", c["fuel_g"]);
+    // cold: more fuel, from the ambient temperature
+    assert!(fuel > s["fuel_g"].as_f64().unwrap(), "cold {r} against warm {}", s["fuel_g"]);
+    assert!(r["coolant_start_degc"].as_f64().unwrap() < 40.0, "{r}");
+    // following a target speed given as an input (a traffic simulation's): 0 to 10 m/s in 10 s, then held
+    let r = py("whole_car.py", &[fmu.to_str().unwrap(), "30.0", "0.01", r#"{"driver.cycle": "input"}"#]);
+    let v = r["speed_mps"].as_f64().unwrap();
+    assert!((v - 10.0).abs() < 0.1, "following the input: {v} m/s at 30 s, not 10: {r}");
 }
 
 #[test]
@@ -204,7 +204,7 @@ fn bad_calls_into_the_fmu_are_errors_with_a_message_and_it_goes_on() {
         check("doStep after terminate", ERROR, "the instance is terminated");
         check("reset", 0, "");
         check("a vehicle file that fails its checks", ERROR, "planets do not fit");
-        check("a state of charge of 1.5", ERROR, "plant.initial_soc_frac = 1.5: a state of charge is between 0 and 1");
+        check("a state of charge of 1.5", ERROR, "plant.initial_soc_frac = 1.5: outside the battery's window");
         check("a good one after them", 0, "");
         check("terminate at the end", 0, "");
         check("a changed vehicle resource", -1, "the FMU was changed after export");
