@@ -28,6 +28,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 
 
 def run_row(launch, sweep, out, index):
@@ -73,14 +74,19 @@ def main():
         stem = os.path.splitext(os.path.basename(sweep))[0]
         out = os.path.abspath(os.path.join("out", stem if stem.startswith("sweep") else "sweep-" + stem))
 
+    import dask
     from dask.distributed import Client, LocalCluster, as_completed
 
     cluster = None
+    # the local workers' scratch (dask's dask-scratch-space), removed when done, not left in /tmp
+    scratch = None
     if a.scheduler:
         client = Client(a.scheduler)
     else:
+        scratch = tempfile.TemporaryDirectory(prefix="dask-sweep-")
+        dask.config.set({"temporary-directory": scratch.name})
         cluster = LocalCluster(n_workers=a.local or 2, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+                               dashboard_address=None, local_directory=scratch.name)
         client = Client(cluster)
     failed = []
     try:
@@ -99,6 +105,8 @@ def main():
         client.close()
         if cluster is not None:
             cluster.close()
+        if scratch is not None:
+            scratch.cleanup()
     collected = subprocess.run([launch, "sweep", "collect", out])
     if collected.returncode != 0:
         sys.exit(collected.returncode)
