@@ -324,3 +324,55 @@ pub mod fault {
     /// A command arrived that was not a finite number; it was replaced by 0.
     pub const BAD_COMMAND: u32 = 1 << 8;
 }
+
+/// The frames, in [`BusFrames`] order: each one's record prefix and fields. A controller's own frame is at its
+/// [`crate::UnitId::index`].
+pub const FRAMES: [(&str, &[FieldInfo]); 6] = [
+    (Sensors::NAME, Sensors::FIELDS),
+    (DriverCmd::NAME, DriverCmd::FIELDS),
+    (HvcCmd::NAME, HvcCmd::FIELDS),
+    (EngineCmd::NAME, EngineCmd::FIELDS),
+    (Mg1Cmd::NAME, Mg1Cmd::FIELDS),
+    (Mg2Cmd::NAME, Mg2Cmd::FIELDS),
+];
+
+/// A field of one of [`FRAMES`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FieldRef {
+    pub frame: usize,
+    pub field: usize,
+}
+
+impl FieldRef {
+    pub fn info(&self) -> &'static FieldInfo {
+        &FRAMES[self.frame].1[self.field]
+    }
+
+    /// `frame.field`, the record's channel name.
+    pub fn name(&self) -> String {
+        format!("{}.{}", FRAMES[self.frame].0, self.info().name)
+    }
+}
+
+/// `frame.field` → the field, if there is one.
+pub fn field_by_name(s: &str) -> Option<FieldRef> {
+    let (frame, field) = s.split_once('.')?;
+    let f = FRAMES.iter().position(|(n, _)| *n == frame)?;
+    let i = FRAMES[f].1.iter().position(|x| x.name == field)?;
+    Some(FieldRef { frame: f, field: i })
+}
+
+impl crate::Inputs<'_> {
+    /// Writes frame `frame`'s values (of [`FRAMES`] order) as [`Frame::write_values`] does.
+    #[inline]
+    pub fn write_frame_values(&self, frame: usize, out: &mut [f64]) {
+        match frame {
+            0 => self.sensors.write_values(out),
+            1 => self.driver.write_values(out),
+            2 => self.hvc.write_values(out),
+            3 => self.engine.write_values(out),
+            4 => self.mg1.write_values(out),
+            _ => self.mg2.write_values(out),
+        }
+    }
+}

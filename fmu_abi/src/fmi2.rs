@@ -3,12 +3,15 @@
 //! those a co-simulation FMU without FMU state does not have return
 //! `fmi2Error` with a message.
 
-use std::ffi::{CString, c_char, c_int, c_uint, c_void};
+use std::ffi::{c_char, c_int, c_uint, c_void};
 
 use fmu_export::model::{Model, Status};
 use fmu_export::vars::VarType;
 
-use crate::{c_text, free, instantiate_guarded, into_handle, slice, slice_mut, text, unsupported, with};
+use crate::{
+    c_text, free, get_numbers, get_strings, instantiate_guarded, into_handle, set_numbers, set_strings, text,
+    unsupported, with,
+};
 
 type Component = *mut c_void;
 type Fmi2String = *const c_char;
@@ -153,64 +156,12 @@ pub extern "C" fn fmi2DoStep(c: Component, t: f64, h: f64, _no_set_prior: Fmi2Bo
     with(c, |i| i.model.do_step(t, h))
 }
 
-const NULL_ARRAY: &str = "a NULL array with a non-zero count";
-
-/// Gets numbers of one type into `out`, converted by `conv`.
-///
-/// # Safety
-/// FMI's: `vr` holds `n` references, `out` room for `n` values.
-unsafe fn get<T>(
-    c: Component,
-    call: &str,
-    ty: VarType,
-    vr: *const Vr,
-    n: usize,
-    out: *mut T,
-    conv: impl Fn(f64) -> T,
-) -> c_int {
-    with(c, |i| {
-        // SAFETY: the caller's promise.
-        let (Some(vrs), Some(out)) = (unsafe { slice(vr, n) }, unsafe { slice_mut(out, n) }) else {
-            return i.model.refuse(&format!("{call}: {NULL_ARRAY}"));
-        };
-        let mut buf = vec![0.0; n];
-        let s = i.model.get_numbers(call, ty, vrs, &mut buf);
-        for (o, x) in out.iter_mut().zip(buf) {
-            *o = conv(x);
-        }
-        s
-    })
-}
-
-/// Sets numbers of one type from `values`, converted by `conv`.
-///
-/// # Safety
-/// FMI's: `vr` and `values` hold `n` elements each.
-unsafe fn set<T: Copy>(
-    c: Component,
-    call: &str,
-    ty: VarType,
-    vr: *const Vr,
-    n: usize,
-    values: *const T,
-    conv: impl Fn(T) -> f64,
-) -> c_int {
-    with(c, |i| {
-        // SAFETY: the caller's promise.
-        let (Some(vrs), Some(values)) = (unsafe { slice(vr, n) }, unsafe { slice(values, n) }) else {
-            return i.model.refuse(&format!("{call}: {NULL_ARRAY}"));
-        };
-        let buf: Vec<f64> = values.iter().map(|v| conv(*v)).collect();
-        i.model.set_numbers(call, ty, vrs, &buf)
-    })
-}
-
 /// # Safety
 /// FMI 2.0's: `vr` holds `n` references, `value` room for `n` values.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetReal(c: Component, vr: *const Vr, n: usize, value: *mut f64) -> c_int {
     // SAFETY: the importer's promise, passed on.
-    unsafe { get(c, "fmi2GetReal", VarType::Real, vr, n, value, |x| x) }
+    unsafe { get_numbers(c, "fmi2GetReal", VarType::Real, None, vr, n, value, n, |x| x) }
 }
 
 /// # Safety
@@ -218,7 +169,7 @@ pub unsafe extern "C" fn fmi2GetReal(c: Component, vr: *const Vr, n: usize, valu
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetInteger(c: Component, vr: *const Vr, n: usize, value: *mut c_int) -> c_int {
     // SAFETY: the importer's promise, passed on. Integers are whole numbers within i32 (ticks below 2^31 ms).
-    unsafe { get(c, "fmi2GetInteger", VarType::Integer, vr, n, value, |x| x as c_int) }
+    unsafe { get_numbers(c, "fmi2GetInteger", VarType::Integer, None, vr, n, value, n, |x| x as c_int) }
 }
 
 /// # Safety
@@ -226,29 +177,15 @@ pub unsafe extern "C" fn fmi2GetInteger(c: Component, vr: *const Vr, n: usize, v
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetBoolean(c: Component, vr: *const Vr, n: usize, value: *mut Fmi2Boolean) -> c_int {
     // SAFETY: the importer's promise, passed on.
-    unsafe { get(c, "fmi2GetBoolean", VarType::Boolean, vr, n, value, |x| c_int::from(x != 0.0)) }
+    unsafe { get_numbers(c, "fmi2GetBoolean", VarType::Boolean, None, vr, n, value, n, |x| c_int::from(x != 0.0)) }
 }
 
 /// # Safety
 /// As fmi2GetReal; the strings returned live until the next call on this instance.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetString(c: Component, vr: *const Vr, n: usize, value: *mut Fmi2String) -> c_int {
-    with(c, |i| {
-        // SAFETY: the importer's promise.
-        let (Some(vrs), Some(out)) = (unsafe { slice(vr, n) }, unsafe { slice_mut(value, n) }) else {
-            return i.model.refuse(&format!("fmi2GetString: {NULL_ARRAY}"));
-        };
-        match i.model.get_strings(vrs) {
-            Ok(s) => {
-                i.strings = s.iter().map(|s| c_text(s)).collect::<Vec<CString>>();
-                for (o, s) in out.iter_mut().zip(&i.strings) {
-                    *o = s.as_ptr();
-                }
-                Status::Ok
-            }
-            Err(s) => s,
-        }
-    })
+    // SAFETY: the importer's promise, passed on.
+    unsafe { get_strings(c, "fmi2GetString", vr, n, value, n) }
 }
 
 /// # Safety
@@ -256,7 +193,7 @@ pub unsafe extern "C" fn fmi2GetString(c: Component, vr: *const Vr, n: usize, va
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SetReal(c: Component, vr: *const Vr, n: usize, value: *const f64) -> c_int {
     // SAFETY: the importer's promise, passed on.
-    unsafe { set(c, "fmi2SetReal", VarType::Real, vr, n, value, |x| x) }
+    unsafe { set_numbers(c, "fmi2SetReal", VarType::Real, None, vr, n, value, n, |x| x) }
 }
 
 /// # Safety
@@ -264,7 +201,7 @@ pub unsafe extern "C" fn fmi2SetReal(c: Component, vr: *const Vr, n: usize, valu
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SetInteger(c: Component, vr: *const Vr, n: usize, value: *const c_int) -> c_int {
     // SAFETY: the importer's promise, passed on.
-    unsafe { set(c, "fmi2SetInteger", VarType::Integer, vr, n, value, f64::from) }
+    unsafe { set_numbers(c, "fmi2SetInteger", VarType::Integer, None, vr, n, value, n, f64::from) }
 }
 
 /// # Safety
@@ -272,28 +209,17 @@ pub unsafe extern "C" fn fmi2SetInteger(c: Component, vr: *const Vr, n: usize, v
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SetBoolean(c: Component, vr: *const Vr, n: usize, value: *const Fmi2Boolean) -> c_int {
     // SAFETY: the importer's promise, passed on.
-    unsafe { set(c, "fmi2SetBoolean", VarType::Boolean, vr, n, value, |b| f64::from(u8::from(b != 0))) }
+    unsafe {
+        set_numbers(c, "fmi2SetBoolean", VarType::Boolean, None, vr, n, value, n, |b| f64::from(u8::from(b != 0)))
+    }
 }
 
 /// # Safety
 /// As fmi2SetReal; every string NUL-terminated.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SetString(c: Component, vr: *const Vr, n: usize, value: *const Fmi2String) -> c_int {
-    with(c, |i| {
-        // SAFETY: the importer's promise.
-        let (Some(vrs), Some(ptrs)) = (unsafe { slice(vr, n) }, unsafe { slice(value, n) }) else {
-            return i.model.refuse(&format!("fmi2SetString: {NULL_ARRAY}"));
-        };
-        let mut texts = Vec::with_capacity(n);
-        for p in ptrs {
-            // SAFETY: the importer's promise: NUL-terminated strings.
-            match unsafe { text(*p) } {
-                Some(t) => texts.push(t),
-                None => return i.model.refuse("fmi2SetString: a NULL string, or one that is not UTF-8"),
-            }
-        }
-        i.model.set_strings(vrs, &texts)
-    })
+    // SAFETY: the importer's promise, passed on.
+    unsafe { set_strings(c, "fmi2SetString", vr, n, value, n) }
 }
 
 /// The functions a co-simulation FMU without FMU state, derivatives or

@@ -5,13 +5,16 @@
 //! scheduled execution, clocks, FMU state and derivatives return
 //! `fmi3Error` with a message.
 
-use std::ffi::{CString, c_char, c_int, c_void};
+use std::ffi::{c_char, c_int, c_void};
 
 use bus::FieldType;
 use fmu_export::model::{Model, Status};
 use fmu_export::vars::VarType;
 
-use crate::{c_text, free, instantiate_guarded, into_handle, slice, slice_mut, text, unsupported, with};
+use crate::{
+    c_text, free, get_numbers, get_strings, instantiate_guarded, into_handle, set_numbers, set_strings, text,
+    unsupported, with,
+};
 
 type Instance = *mut c_void;
 type Fmi3String = *const c_char;
@@ -193,94 +196,6 @@ pub unsafe extern "C" fn fmi3DoStep(
     })
 }
 
-const NULL_ARRAY: &str = "a NULL array with a non-zero count";
-
-/// The storage a 3.0 integer type reads or writes: UInt32 for `u32` fields, UInt64 for the ticks.
-fn integer_fits(m: &mut Model, call: &str, vrs: &[Vr], want: FieldType) -> Result<(), Status> {
-    for &vr in vrs {
-        if let Some(v) = m.variables().get(vr as usize)
-            && v.ty == VarType::Integer
-            && v.field_type != Some(want)
-        {
-            let text = format!("{call}: {} is not of this type (it is a {:?} field)", v.name, v.field_type);
-            return Err(m.refuse(&text));
-        }
-    }
-    Ok(())
-}
-
-/// Gets numbers of one type into `out`.
-///
-/// # Safety
-/// FMI's: `vr` holds `n` references, `out` room for `n_values` values.
-#[allow(clippy::too_many_arguments)]
-unsafe fn get<T>(
-    c: Instance,
-    call: &str,
-    ty: VarType,
-    int: Option<FieldType>,
-    vr: *const Vr,
-    n: usize,
-    out: *mut T,
-    n_values: usize,
-    conv: impl Fn(f64) -> T,
-) -> c_int {
-    with(c, |i| {
-        // SAFETY: the caller's promise.
-        let (Some(vrs), Some(out)) = (unsafe { slice(vr, n) }, unsafe { slice_mut(out, n_values) }) else {
-            return i.model.refuse(&format!("{call}: {NULL_ARRAY}"));
-        };
-        if n != n_values {
-            return i.model.refuse(&format!("{call}: {n} value references for {n_values} values (all are scalars)"));
-        }
-        if let Some(want) = int
-            && let Err(s) = integer_fits(&mut i.model, call, vrs, want)
-        {
-            return s;
-        }
-        let mut buf = vec![0.0; n];
-        let s = i.model.get_numbers(call, ty, vrs, &mut buf);
-        for (o, x) in out.iter_mut().zip(buf) {
-            *o = conv(x);
-        }
-        s
-    })
-}
-
-/// Sets numbers of one type from `values`.
-///
-/// # Safety
-/// FMI's: `vr` holds `n` references, `values` `n_values` values.
-#[allow(clippy::too_many_arguments)]
-unsafe fn set<T: Copy>(
-    c: Instance,
-    call: &str,
-    ty: VarType,
-    int: Option<FieldType>,
-    vr: *const Vr,
-    n: usize,
-    values: *const T,
-    n_values: usize,
-    conv: impl Fn(T) -> f64,
-) -> c_int {
-    with(c, |i| {
-        // SAFETY: the caller's promise.
-        let (Some(vrs), Some(values)) = (unsafe { slice(vr, n) }, unsafe { slice(values, n_values) }) else {
-            return i.model.refuse(&format!("{call}: {NULL_ARRAY}"));
-        };
-        if n != n_values {
-            return i.model.refuse(&format!("{call}: {n} value references for {n_values} values (all are scalars)"));
-        }
-        if let Some(want) = int
-            && let Err(s) = integer_fits(&mut i.model, call, vrs, want)
-        {
-            return s;
-        }
-        let buf: Vec<f64> = values.iter().map(|v| conv(*v)).collect();
-        i.model.set_numbers(call, ty, vrs, &buf)
-    })
-}
-
 /// The getters and setters of the types this FMU has.
 macro_rules! accessors {
     ($($get:ident, $set:ident, $t:ty, $ty:expr, $int:expr, $from:expr, $to:expr;)*) => { $(
@@ -289,7 +204,7 @@ macro_rules! accessors {
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn $get(c: Instance, vr: *const Vr, n: usize, values: *mut $t, n_values: usize) -> c_int {
             // SAFETY: the importer's promise, passed on.
-            unsafe { get(c, stringify!($get), $ty, $int, vr, n, values, n_values, $from) }
+            unsafe { get_numbers(c, stringify!($get), $ty, $int, vr, n, values, n_values, $from) }
         }
 
         /// # Safety
@@ -297,7 +212,7 @@ macro_rules! accessors {
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn $set(c: Instance, vr: *const Vr, n: usize, values: *const $t, n_values: usize) -> c_int {
             // SAFETY: the importer's promise, passed on.
-            unsafe { set(c, stringify!($set), $ty, $int, vr, n, values, n_values, $to) }
+            unsafe { set_numbers(c, stringify!($set), $ty, $int, vr, n, values, n_values, $to) }
         }
     )* };
 }
@@ -319,25 +234,8 @@ pub unsafe extern "C" fn fmi3GetString(
     values: *mut Fmi3String,
     n_values: usize,
 ) -> c_int {
-    with(c, |i| {
-        // SAFETY: the importer's promise.
-        let (Some(vrs), Some(out)) = (unsafe { slice(vr, n) }, unsafe { slice_mut(values, n_values) }) else {
-            return i.model.refuse(&format!("fmi3GetString: {NULL_ARRAY}"));
-        };
-        if n != n_values {
-            return i.model.refuse("fmi3GetString: as many values as value references (all are scalars)");
-        }
-        match i.model.get_strings(vrs) {
-            Ok(s) => {
-                i.strings = s.iter().map(|s| c_text(s)).collect::<Vec<CString>>();
-                for (o, s) in out.iter_mut().zip(&i.strings) {
-                    *o = s.as_ptr();
-                }
-                Status::Ok
-            }
-            Err(s) => s,
-        }
-    })
+    // SAFETY: the importer's promise, passed on.
+    unsafe { get_strings(c, "fmi3GetString", vr, n, values, n_values) }
 }
 
 /// # Safety
@@ -350,24 +248,8 @@ pub unsafe extern "C" fn fmi3SetString(
     values: *const Fmi3String,
     n_values: usize,
 ) -> c_int {
-    with(c, |i| {
-        // SAFETY: the importer's promise.
-        let (Some(vrs), Some(ptrs)) = (unsafe { slice(vr, n) }, unsafe { slice(values, n_values) }) else {
-            return i.model.refuse(&format!("fmi3SetString: {NULL_ARRAY}"));
-        };
-        if n != n_values {
-            return i.model.refuse("fmi3SetString: as many values as value references (all are scalars)");
-        }
-        let mut texts = Vec::with_capacity(n);
-        for p in ptrs {
-            // SAFETY: the importer's promise: NUL-terminated strings.
-            match unsafe { text(*p) } {
-                Some(t) => texts.push(t),
-                None => return i.model.refuse("fmi3SetString: a NULL string, or one that is not UTF-8"),
-            }
-        }
-        i.model.set_strings(vrs, &texts)
-    })
+    // SAFETY: the importer's promise, passed on.
+    unsafe { set_strings(c, "fmi3SetString", vr, n, values, n_values) }
 }
 
 /// Every other function of FMI 3.0: each refuses with a message.

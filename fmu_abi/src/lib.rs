@@ -14,7 +14,9 @@
 use std::ffi::{CStr, CString, c_char, c_void};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
+use bus::FieldType;
 use fmu_export::model::{Model, Status};
+use fmu_export::vars::VarType;
 
 mod fmi2;
 mod fmi3;
@@ -130,4 +132,157 @@ fn unsupported(c: *mut c_void, name: &str) -> i32 {
 /// Runs the body of an Instantiate, catching a panic.
 fn instantiate_guarded(f: impl FnOnce() -> *mut c_void) -> *mut c_void {
     catch_unwind(AssertUnwindSafe(f)).unwrap_or(std::ptr::null_mut())
+}
+
+const NULL_ARRAY: &str = "a NULL array with a non-zero count";
+
+/// The storage a 3.0 integer type reads or writes: UInt32 for `u32` fields, UInt64 for the ticks.
+fn integer_fits(m: &mut Model, call: &str, vrs: &[u32], want: FieldType) -> Result<(), Status> {
+    for &vr in vrs {
+        if let Some(v) = m.variables().get(vr as usize)
+            && v.ty == VarType::Integer
+            && v.field_type != Some(want)
+        {
+            let text = format!("{call}: {} is not of this type (it is a {:?} field)", v.name, v.field_type);
+            return Err(m.refuse(&text));
+        }
+    }
+    Ok(())
+}
+
+/// Gets numbers of one type into `out`.
+///
+/// # Safety
+/// FMI's: `vr` holds `n` references, `out` room for `n_values` values.
+#[allow(clippy::too_many_arguments)]
+pub(crate) unsafe fn get_numbers<T>(
+    c: *mut c_void,
+    call: &str,
+    ty: VarType,
+    int: Option<FieldType>,
+    vr: *const u32,
+    n: usize,
+    out: *mut T,
+    n_values: usize,
+    conv: impl Fn(f64) -> T,
+) -> i32 {
+    with(c, |i| {
+        // SAFETY: the caller's promise.
+        let (Some(vrs), Some(out)) = (unsafe { slice(vr, n) }, unsafe { slice_mut(out, n_values) }) else {
+            return i.model.refuse(&format!("{call}: {NULL_ARRAY}"));
+        };
+        if n != n_values {
+            return i.model.refuse(&format!("{call}: {n} value references for {n_values} values (all are scalars)"));
+        }
+        if let Some(want) = int
+            && let Err(s) = integer_fits(&mut i.model, call, vrs, want)
+        {
+            return s;
+        }
+        let mut buf = vec![0.0; n];
+        let s = i.model.get_numbers(call, ty, vrs, &mut buf);
+        for (o, x) in out.iter_mut().zip(buf) {
+            *o = conv(x);
+        }
+        s
+    })
+}
+
+/// Sets numbers of one type from `values`.
+///
+/// # Safety
+/// FMI's: `vr` holds `n` references, `values` `n_values` values.
+#[allow(clippy::too_many_arguments)]
+pub(crate) unsafe fn set_numbers<T: Copy>(
+    c: *mut c_void,
+    call: &str,
+    ty: VarType,
+    int: Option<FieldType>,
+    vr: *const u32,
+    n: usize,
+    values: *const T,
+    n_values: usize,
+    conv: impl Fn(T) -> f64,
+) -> i32 {
+    with(c, |i| {
+        // SAFETY: the caller's promise.
+        let (Some(vrs), Some(values)) = (unsafe { slice(vr, n) }, unsafe { slice(values, n_values) }) else {
+            return i.model.refuse(&format!("{call}: {NULL_ARRAY}"));
+        };
+        if n != n_values {
+            return i.model.refuse(&format!("{call}: {n} value references for {n_values} values (all are scalars)"));
+        }
+        if let Some(want) = int
+            && let Err(s) = integer_fits(&mut i.model, call, vrs, want)
+        {
+            return s;
+        }
+        let buf: Vec<f64> = values.iter().map(|v| conv(*v)).collect();
+        i.model.set_numbers(call, ty, vrs, &buf)
+    })
+}
+
+/// GetString: the strings returned live until the next call on this instance.
+///
+/// # Safety
+/// FMI's: `vr` holds `n` references, `values` room for `n_values` pointers.
+pub(crate) unsafe fn get_strings(
+    c: *mut c_void,
+    call: &str,
+    vr: *const u32,
+    n: usize,
+    values: *mut *const c_char,
+    n_values: usize,
+) -> i32 {
+    with(c, |i| {
+        // SAFETY: the caller's promise.
+        let (Some(vrs), Some(out)) = (unsafe { slice(vr, n) }, unsafe { slice_mut(values, n_values) }) else {
+            return i.model.refuse(&format!("{call}: {NULL_ARRAY}"));
+        };
+        if n != n_values {
+            return i.model.refuse(&format!("{call}: as many values as value references (all are scalars)"));
+        }
+        match i.model.get_strings(vrs) {
+            Ok(s) => {
+                i.strings = s.iter().map(|s| c_text(s)).collect::<Vec<CString>>();
+                for (o, s) in out.iter_mut().zip(&i.strings) {
+                    *o = s.as_ptr();
+                }
+                Status::Ok
+            }
+            Err(s) => s,
+        }
+    })
+}
+
+/// SetString.
+///
+/// # Safety
+/// FMI's: `vr` holds `n` references, `values` `n_values` NUL-terminated strings.
+pub(crate) unsafe fn set_strings(
+    c: *mut c_void,
+    call: &str,
+    vr: *const u32,
+    n: usize,
+    values: *const *const c_char,
+    n_values: usize,
+) -> i32 {
+    with(c, |i| {
+        // SAFETY: the caller's promise.
+        let (Some(vrs), Some(ptrs)) = (unsafe { slice(vr, n) }, unsafe { slice(values, n_values) }) else {
+            return i.model.refuse(&format!("{call}: {NULL_ARRAY}"));
+        };
+        if n != n_values {
+            return i.model.refuse(&format!("{call}: as many values as value references (all are scalars)"));
+        }
+        let mut texts = Vec::with_capacity(n);
+        for p in ptrs {
+            // SAFETY: the caller's promise: NUL-terminated strings.
+            match unsafe { text(*p) } {
+                Some(t) => texts.push(t),
+                None => return i.model.refuse(&format!("{call}: a NULL string, or one that is not UTF-8")),
+            }
+        }
+        i.model.set_strings(vrs, &texts)
+    })
 }

@@ -173,7 +173,7 @@ impl Model {
         Status::Ok
     }
 
-    fn expect(&mut self, call: &str, allowed: &[State]) -> Result<(), Status> {
+    fn require_state(&mut self, call: &str, allowed: &[State]) -> Result<(), Status> {
         if allowed.contains(&self.state) {
             return Ok(());
         }
@@ -188,7 +188,7 @@ impl Model {
 
     /// SetupExperiment (2.0) or the start time of EnterInitializationMode (3.0).
     pub fn setup_experiment(&mut self, start_time_s: f64) -> Status {
-        if let Err(s) = self.expect("SetupExperiment", &[State::Instantiated]) {
+        if let Err(s) = self.require_state("SetupExperiment", &[State::Instantiated]) {
             return s;
         }
         if !start_time_s.is_finite() {
@@ -199,7 +199,7 @@ impl Model {
     }
 
     pub fn enter_initialization(&mut self) -> Status {
-        if let Err(s) = self.expect("EnterInitializationMode", &[State::Instantiated]) {
+        if let Err(s) = self.require_state("EnterInitializationMode", &[State::Instantiated]) {
             return s;
         }
         self.state = State::Initialization;
@@ -207,7 +207,7 @@ impl Model {
     }
 
     pub fn exit_initialization(&mut self) -> Status {
-        if let Err(s) = self.expect("ExitInitializationMode", &[State::Initialization]) {
+        if let Err(s) = self.require_state("ExitInitializationMode", &[State::Initialization]) {
             return s;
         }
         if let Err(s) = self.build() {
@@ -394,7 +394,7 @@ impl Model {
 
     /// DoStep from `t_s` over `h_s`: a whole number of 1 ms ticks, from where the FMU is.
     pub fn do_step(&mut self, t_s: f64, h_s: f64) -> Status {
-        if let Err(s) = self.expect("DoStep", &[State::StepMode]) {
+        if let Err(s) = self.require_state("DoStep", &[State::StepMode]) {
             return s;
         }
         let now_s = self.start_time_s + self.ticks as f64 * TICK_S;
@@ -420,7 +420,7 @@ impl Model {
     }
 
     pub fn terminate(&mut self) -> Status {
-        if let Err(s) = self.expect("Terminate", &[State::StepMode, State::Initialization]) {
+        if let Err(s) = self.require_state("Terminate", &[State::StepMode, State::Initialization]) {
             return s;
         }
         self.state = State::Terminated;

@@ -5,13 +5,13 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use bus::{BusFrames, FieldType, Frame, TICK_S, UnitId};
+use bus::{BusFrames, FieldRef, FieldType, Frame, TICK_S, UnitId};
 use driver::Cycle;
 use inprocess::InProcessNetwork;
 use plant::{Plant, PlantInputs, PlantTuning};
 use vehicle::Vehicle;
 
-use crate::vars::{FrameId, Kind, Source, Variable};
+use crate::vars::{Kind, Source, Variable};
 
 /// The parameters a simulation is built from (checked when it is built).
 #[derive(Debug, Clone, PartialEq)]
@@ -112,8 +112,8 @@ impl Sim {
         match self {
             Sim::Plant { plant, cmds } => {
                 for (v, x) in vars.iter().zip(vals) {
-                    if let (crate::vars::Causality::Input, Source::Field(frame, i)) = (v.causality, v.source) {
-                        set_field(cmds, frame, i, *x);
+                    if let (crate::vars::Causality::Input, Source::Field(at)) = (v.causality, v.source) {
+                        set_field(cmds, at, *x);
                     }
                 }
                 let u = PlantInputs { hvc: &cmds.hvc, engine: &cmds.engine, mg1: &cmds.mg1, mg2: &cmds.mg2 };
@@ -142,18 +142,16 @@ impl Sim {
             }
         };
         let mut buf = [[0.0; bus::MAX_FIELDS]; 6];
-        frames.sensors.write_values(&mut buf[0]);
-        frames.driver.write_values(&mut buf[1]);
-        frames.hvc.write_values(&mut buf[2]);
-        frames.engine.write_values(&mut buf[3]);
-        frames.mg1.write_values(&mut buf[4]);
-        frames.mg2.write_values(&mut buf[5]);
+        let all = frames.inputs(&frames.sensors);
+        for (i, b) in buf.iter_mut().enumerate() {
+            all.write_frame_values(i, b);
+        }
         for (v, x) in vars.iter().zip(vals.iter_mut()) {
             if v.causality != crate::vars::Causality::Output {
                 continue;
             }
             match v.source {
-                Source::Field(frame, i) => *x = buf[frame as usize][i],
+                Source::Field(at) => *x = buf[at.frame][at.field],
                 Source::FuelUsed => *x = fuel,
                 _ => {}
             }
@@ -161,8 +159,8 @@ impl Sim {
     }
 }
 
-/// Sets field `i` of one of `frames`' frames to `x` (as its storage type holds it).
-fn set_field(frames: &mut BusFrames, frame: FrameId, i: usize, x: f64) {
+/// Sets one field of `frames` to `x` (as its storage type holds it).
+fn set_field(frames: &mut BusFrames, at: FieldRef, x: f64) {
     fn set<F: Frame>(f: &mut F, i: usize, x: f64) {
         let mut buf = [0.0; bus::MAX_FIELDS];
         f.write_values(&mut buf);
@@ -171,13 +169,13 @@ fn set_field(frames: &mut BusFrames, frame: FrameId, i: usize, x: f64) {
             *f = new;
         }
     }
-    match frame {
-        FrameId::Sensors => set(&mut frames.sensors, i, x),
-        FrameId::Driver => set(&mut frames.driver, i, x),
-        FrameId::Hvc => set(&mut frames.hvc, i, x),
-        FrameId::Engine => set(&mut frames.engine, i, x),
-        FrameId::Mg1 => set(&mut frames.mg1, i, x),
-        FrameId::Mg2 => set(&mut frames.mg2, i, x),
+    match at.frame {
+        0 => set(&mut frames.sensors, at.field, x),
+        1 => set(&mut frames.driver, at.field, x),
+        2 => set(&mut frames.hvc, at.field, x),
+        3 => set(&mut frames.engine, at.field, x),
+        4 => set(&mut frames.mg1, at.field, x),
+        _ => set(&mut frames.mg2, at.field, x),
     }
 }
 

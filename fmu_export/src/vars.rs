@@ -3,7 +3,7 @@
 //! (`frame.field`, as in `record.mf4` and the A2L), its unit the field's.
 //! The value reference is the position in the table.
 
-use bus::{DriverCmd, EngineCmd, FieldInfo, FieldType, Frame, HvcCmd, Mg1Cmd, Mg2Cmd, Sensors};
+use bus::{FRAMES, FieldRef, FieldType, Frame, Sensors};
 
 /// What an FMU holds: the plant alone, or the plant with our five controllers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -21,44 +21,6 @@ impl Kind {
         match self {
             Kind::Plant => "hev_plant",
             Kind::WholeCar => "hev_whole_car",
-        }
-    }
-}
-
-/// One of the six frames, by its record prefix.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum FrameId {
-    Sensors,
-    Driver,
-    Hvc,
-    Engine,
-    Mg1,
-    Mg2,
-}
-
-impl FrameId {
-    pub const ALL: [FrameId; 6] =
-        [FrameId::Sensors, FrameId::Driver, FrameId::Hvc, FrameId::Engine, FrameId::Mg1, FrameId::Mg2];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            FrameId::Sensors => Sensors::NAME,
-            FrameId::Driver => DriverCmd::NAME,
-            FrameId::Hvc => HvcCmd::NAME,
-            FrameId::Engine => EngineCmd::NAME,
-            FrameId::Mg1 => Mg1Cmd::NAME,
-            FrameId::Mg2 => Mg2Cmd::NAME,
-        }
-    }
-
-    pub fn fields(self) -> &'static [FieldInfo] {
-        match self {
-            FrameId::Sensors => Sensors::FIELDS,
-            FrameId::Driver => DriverCmd::FIELDS,
-            FrameId::Hvc => HvcCmd::FIELDS,
-            FrameId::Engine => EngineCmd::FIELDS,
-            FrameId::Mg1 => Mg1Cmd::FIELDS,
-            FrameId::Mg2 => Mg2Cmd::FIELDS,
         }
     }
 }
@@ -83,8 +45,8 @@ pub enum Causality {
 /// Where a variable's value lives in the model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Source {
-    /// Field `index` of a frame.
-    Field(FrameId, usize),
+    /// A frame's field.
+    Field(FieldRef),
     /// The start SOC, as a fraction.
     InitialSoc,
     /// The engine starts at ambient temperature.
@@ -201,7 +163,9 @@ fn display_of(unit: &str) -> Option<&'static str> {
     }
 }
 
-fn field_var(frame: FrameId, index: usize, f: &FieldInfo, causality: Causality) -> Variable {
+fn field_var(at: FieldRef, causality: Causality) -> Variable {
+    let f = at.info();
+    let frame = FRAMES[at.frame].0;
     let ty = match f.ty {
         FieldType::F64 => VarType::Real,
         FieldType::U32 | FieldType::U64 => VarType::Integer,
@@ -212,16 +176,16 @@ fn field_var(frame: FrameId, index: usize, f: &FieldInfo, causality: Causality) 
         (Causality::Input, _) => Some(Start::Integer(0)),
         _ => None,
     };
-    let description = match (frame, f.name) {
-        (_, "tick") if frame == FrameId::Sensors => "the tick of Sensors: the FMU's time in ms".to_string(),
-        (_, "tick") => format!("the tick of the {} frame (the one before the sensors' tick)", frame.name()),
-        _ => format!("{}.{} [{}]", frame.name(), f.name, f.unit()),
+    let description = match (at.frame, f.name) {
+        (0, "tick") => "the tick of Sensors: the FMU's time in ms".to_string(),
+        (_, "tick") => format!("the tick of the {frame} frame (the one before the sensors' tick)"),
+        _ => format!("{} [{}]", at.name(), f.unit()),
     };
     Variable {
-        name: format!("{}.{}", frame.name(), f.name),
+        name: at.name(),
         ty,
         causality,
-        source: Source::Field(frame, index),
+        source: Source::Field(at),
         unit,
         display_unit: unit.and_then(display_of),
         start,
@@ -288,16 +252,10 @@ pub fn variables(kind: Kind, ambient_degc: f64) -> Vec<Variable> {
     let mut v = plant_params(ambient_degc);
     match kind {
         Kind::Plant => {
-            for frame in &FrameId::ALL[1..] {
-                for (i, f) in frame.fields().iter().enumerate() {
-                    if plant::COMMAND_INPUTS.contains(&format!("{}.{}", frame.name(), f.name).as_str()) {
-                        v.push(field_var(*frame, i, f, Causality::Input));
-                    }
-                }
-            }
-            for (i, f) in FrameId::Sensors.fields().iter().enumerate() {
-                v.push(field_var(FrameId::Sensors, i, f, Causality::Output));
-            }
+            let inputs = plant::COMMAND_INPUTS.iter().filter_map(|name| bus::field_by_name(name));
+            v.extend(inputs.map(|at| field_var(at, Causality::Input)));
+            let sensors = (0..Sensors::FIELDS.len()).map(|field| FieldRef { frame: 0, field });
+            v.extend(sensors.map(|at| field_var(at, Causality::Output)));
         }
         Kind::WholeCar => {
             v.push(param(
@@ -324,10 +282,8 @@ pub fn variables(kind: Kind, ambient_degc: f64) -> Vec<Variable> {
                 Start::Real(0.0),
                 "the acceleration the driver's feed-forward uses when driver.cycle is `input` (0: none)",
             ));
-            for frame in FrameId::ALL {
-                for (i, f) in frame.fields().iter().enumerate() {
-                    v.push(field_var(frame, i, f, Causality::Output));
-                }
+            for (frame, (_, fields)) in FRAMES.iter().enumerate() {
+                v.extend((0..fields.len()).map(|field| field_var(FieldRef { frame, field }, Causality::Output)));
             }
             v.push(Variable {
                 name: "car.fuel_used_g".into(),

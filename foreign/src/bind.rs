@@ -13,47 +13,11 @@
 
 use std::collections::BTreeMap;
 
-use bus::{DriverCmd, EngineCmd, FieldInfo, FieldType, Frame, HvcCmd, Mg1Cmd, Mg2Cmd, Sensors, UnitId, unit_of};
+use bus::{FieldInfo, FieldType, UnitId, unit_of};
 
 use crate::desc::{Causality, ModelDescription, VarType, Variability, Variable};
 
-/// The frames a controller reads, in [`bus::BusFrames`] order: the name a
-/// variable uses and the fields. A controller's own frame is at its
-/// [`UnitId::index`].
-pub const FRAMES: [(&str, &[FieldInfo]); 6] = [
-    (Sensors::NAME, Sensors::FIELDS),
-    (DriverCmd::NAME, DriverCmd::FIELDS),
-    (HvcCmd::NAME, HvcCmd::FIELDS),
-    (EngineCmd::NAME, EngineCmd::FIELDS),
-    (Mg1Cmd::NAME, Mg1Cmd::FIELDS),
-    (Mg2Cmd::NAME, Mg2Cmd::FIELDS),
-];
-
-/// A field of one of [`FRAMES`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct FieldRef {
-    pub frame: usize,
-    pub field: usize,
-}
-
-impl FieldRef {
-    pub fn info(&self) -> &'static FieldInfo {
-        &FRAMES[self.frame].1[self.field]
-    }
-
-    /// `frame.field`.
-    pub fn name(&self) -> String {
-        format!("{}.{}", FRAMES[self.frame].0, self.info().name)
-    }
-}
-
-/// `frame.field` → the field, if there is one.
-pub fn field_by_name(s: &str) -> Option<FieldRef> {
-    let (frame, field) = s.split_once('.')?;
-    let f = FRAMES.iter().position(|(n, _)| *n == frame)?;
-    let i = FRAMES[f].1.iter().position(|x| x.name == field)?;
-    Some(FieldRef { frame: f, field: i })
-}
+pub use bus::{FRAMES, FieldRef, field_by_name};
 
 /// How a value crosses: the FMU's type for a field.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -383,6 +347,7 @@ fn io_names(desc: &ModelDescription) -> String {
 mod tests {
     use super::*;
     use crate::desc::FmiVersion;
+    use bus::{Frame, Mg2Cmd};
 
     fn var(name: &str, vr: u32, ty: VarType, causality: Causality, unit: Option<&str>) -> Variable {
         Variable {

@@ -320,14 +320,7 @@ impl FmuEngine {
         }
         let mut frames = [[0.0; MAX_FIELDS]; 6];
         for (i, buf) in frames.iter_mut().enumerate().filter(|(i, _)| self.reads[*i]) {
-            match i {
-                0 => inputs.sensors.write_values(buf),
-                1 => inputs.driver.write_values(buf),
-                2 => inputs.hvc.write_values(buf),
-                3 => inputs.engine.write_values(buf),
-                4 => inputs.mg1.write_values(buf),
-                _ => inputs.mg2.write_values(buf),
-            }
+            inputs.write_frame_values(i, buf);
         }
         for (kind, g) in KINDS.iter().zip(&self.inputs) {
             self.scratch.clear();

@@ -81,14 +81,60 @@ pub fn unit_host_binary() -> PathBuf {
     launch_dir().join("unit_host")
 }
 
+/// The workspace this `launch` was built in, if it is one: target/<profile>/launch -> the workspace (not
+/// canonicalized: a venv's python is a symlink its path makes a venv).
+pub fn workspace_dir() -> Option<PathBuf> {
+    launch_dir().parent().and_then(Path::parent).map(Path::to_path_buf)
+}
+
+/// The FMU's binary, built by cargo in the workspace this `launch` was built in (into its own target directory, a
+/// no-op when it is fresh); without that workspace, the one next to `launch`.
+pub fn fmu_binary() -> Result<PathBuf, Failure> {
+    let dir = launch_dir();
+    let lib = dir.join("libfmu_abi.so");
+    let target = dir.parent().map(Path::to_path_buf);
+    let workspace = target.as_deref().and_then(Path::parent).filter(|w| w.join("fmu_abi/Cargo.toml").is_file());
+    let profile = dir.file_name().and_then(|n| n.to_str()).unwrap_or("");
+    let (Some(workspace), Some(target), "release" | "debug") = (workspace, target.as_ref(), profile) else {
+        return if lib.is_file() {
+            Ok(lib)
+        } else {
+            Err(Failure::Input(format!(
+                "no FMU binary: {} is missing and this launch is not in its workspace; build it with `cargo build \
+                 --release -p fmu_abi` and give it with --binary",
+                lib.display()
+            )))
+        };
+    };
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let mut cmd = std::process::Command::new(&cargo);
+    cmd.current_dir(workspace).args(["build", "-p", "fmu_abi"]).env("CARGO_TARGET_DIR", target);
+    if profile == "release" {
+        cmd.arg("--release");
+    }
+    eprintln!(
+        "launch: building the FMU's binary (cargo build{} -p fmu_abi)",
+        if profile == "release" { " --release" } else { "" }
+    );
+    let status = cmd.status().map_err(|e| {
+        Failure::runtime(format!(
+            "running {}: {e} (or build fmu_abi yourself and give --binary)",
+            cargo.to_string_lossy()
+        ))
+    })?;
+    if !status.success() || !lib.is_file() {
+        return Err(Failure::runtime(format!(
+            "building the FMU's binary failed ({status}); see cargo's messages above"
+        )));
+    }
+    Ok(lib)
+}
+
 /// The interpreter a Python unit runs in unless the network file names one:
 /// the project's venv (`.venv/bin/python` of the workspace this `launch`
 /// was built in, which `scripts/test` makes), else `python3` on the PATH.
 pub fn default_python() -> Option<PathBuf> {
-    // target/<profile>/launch -> the workspace (not canonicalized: a venv's
-    // python is a symlink its path makes a venv)
-    let workspace = launch_dir().parent().and_then(Path::parent).map(Path::to_path_buf);
-    if let Some(venv) = workspace.map(|w| w.join(".venv/bin/python"))
+    if let Some(venv) = workspace_dir().map(|w| w.join(".venv/bin/python"))
         && venv.is_file()
     {
         return Some(venv);

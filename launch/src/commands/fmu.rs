@@ -8,9 +8,6 @@ use rig::Failure;
 
 use crate::cli::FmuExportArgs;
 
-/// The FMU's binary as cargo names it.
-const LIBRARY: &str = "libfmu_abi.so";
-
 pub fn export(a: FmuExportArgs) -> Result<ExitCode, Failure> {
     let vehicle = vehicle_path(&a.vehicle)?;
     if a.out.extension().is_none_or(|e| e != "fmu") {
@@ -19,7 +16,7 @@ pub fn export(a: FmuExportArgs) -> Result<ExitCode, Failure> {
     let binary = match a.binary {
         Some(b) if b.is_file() => b,
         Some(b) => return Err(Failure::Input(format!("--binary {}: no such file", b.display()))),
-        None => build_binary()?,
+        None => rig::builds::fmu_binary()?,
     };
     let kind = if a.whole_car { Kind::WholeCar } else { Kind::Plant };
     let fmi = if a.fmi == 3 { Fmi::V3 } else { Fmi::V2 };
@@ -53,7 +50,7 @@ fn vehicle_path(v: &Path) -> Result<PathBuf, Failure> {
         return Ok(v.to_path_buf());
     }
     let name = format!("{}.toml", v.display());
-    let workspace = rig::builds::launch_dir().parent().and_then(Path::parent).map(Path::to_path_buf);
+    let workspace = rig::builds::workspace_dir();
     let candidates = [Some(PathBuf::from("vehicles").join(&name)), workspace.map(|w| w.join("vehicles").join(&name))];
     candidates.into_iter().flatten().find(|p| p.is_file()).ok_or_else(|| {
         Failure::Input(format!(
@@ -61,47 +58,4 @@ fn vehicle_path(v: &Path) -> Result<PathBuf, Failure> {
             v.display()
         ))
     })
-}
-
-/// The FMU's binary, built by cargo in the workspace this `launch` was built in (into its own target directory, a
-/// no-op when it is fresh); without that workspace, the one next to `launch`.
-fn build_binary() -> Result<PathBuf, Failure> {
-    let dir = rig::builds::launch_dir();
-    let lib = dir.join(LIBRARY);
-    let target = dir.parent().map(Path::to_path_buf);
-    let workspace = target.as_deref().and_then(Path::parent).filter(|w| w.join("fmu_abi/Cargo.toml").is_file());
-    let profile = dir.file_name().and_then(|n| n.to_str()).unwrap_or("");
-    let (Some(workspace), Some(target), "release" | "debug") = (workspace, target.as_ref(), profile) else {
-        return if lib.is_file() {
-            Ok(lib)
-        } else {
-            Err(Failure::Input(format!(
-                "no FMU binary: {} is missing and this launch is not in its workspace; build it with `cargo build \
-                 --release -p fmu_abi` and give it with --binary",
-                lib.display()
-            )))
-        };
-    };
-    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
-    let mut cmd = std::process::Command::new(&cargo);
-    cmd.current_dir(workspace).args(["build", "-p", "fmu_abi"]).env("CARGO_TARGET_DIR", target);
-    if profile == "release" {
-        cmd.arg("--release");
-    }
-    eprintln!(
-        "launch: building the FMU's binary (cargo build{} -p fmu_abi)",
-        if profile == "release" { " --release" } else { "" }
-    );
-    let status = cmd.status().map_err(|e| {
-        Failure::runtime(format!(
-            "running {}: {e} (or build fmu_abi yourself and give --binary)",
-            cargo.to_string_lossy()
-        ))
-    })?;
-    if !status.success() || !lib.is_file() {
-        return Err(Failure::runtime(format!(
-            "building the FMU's binary failed ({status}); see cargo's messages above"
-        )));
-    }
-    Ok(lib)
 }
