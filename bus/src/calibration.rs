@@ -34,7 +34,7 @@ pub enum CalibrationError {
     NoSuchIndex { unit: String, count: usize, index: usize },
     /// The unit's parameter of that number has another name (another build).
     #[error("{unit}'s parameter {index} is {name}, not the one the calibration names (another build?)")]
-    OtherName { unit: String, index: usize, name: &'static str },
+    OtherName { unit: String, index: usize, name: String },
     /// The value is outside the parameter's range.
     #[error("{unit}.{param} = {value}: allowed {range}")]
     OutOfRange { unit: String, param: String, value: f64, range: String },
@@ -77,7 +77,7 @@ pub fn check_calibration<'a>(
         return Err(CalibrationError::NoSuchIndex { unit: unit.into(), count: params.len(), index });
     };
     if p.name_hash() != name_hash {
-        return Err(CalibrationError::OtherName { unit: unit.into(), index, name: p.name });
+        return Err(CalibrationError::OtherName { unit: unit.into(), index, name: p.name.into() });
     }
     if !p.allows(value) {
         return Err(CalibrationError::OutOfRange { unit: unit.into(), param: p.name.into(), value, range: p.range() });
@@ -185,6 +185,26 @@ impl CalTable {
         Ok(CalEvent { tick, name_hash: crate::name_hash(&c.param), value, unit: unit.index() as u32, param: c.index })
     }
 
+    /// An event that came from outside (a view's calibration): it must name
+    /// one of the table's characteristics, by unit, index and name, with a
+    /// value in its range.
+    pub fn check_event(&self, e: &CalEvent) -> Result<&Characteristic, CalibrationError> {
+        let unit = UnitId::ALL.get(e.unit as usize).map(|u| u.name()).unwrap_or("?");
+        let Some(c) = self.items.iter().find(|c| c.unit == unit && c.index == e.param) else {
+            return Err(CalibrationError::NoSuchIndex {
+                unit: unit.into(),
+                count: self.items.iter().filter(|c| c.unit == unit).count(),
+                index: e.param as usize,
+            });
+        };
+        if crate::name_hash(&c.param) != e.name_hash {
+            let (index, name) = (e.param as usize, c.param.clone());
+            return Err(CalibrationError::OtherName { unit: unit.into(), index, name });
+        }
+        self.checked(c, e.value, e.tick)?;
+        Ok(c)
+    }
+
     /// The unit and parameter an event names (from the table).
     pub fn names(&self, e: &CalEvent) -> (&'static str, String) {
         let unit = UnitId::ALL.get(e.unit as usize).map(|u| u.name()).unwrap_or("?");
@@ -217,6 +237,17 @@ impl Schedule {
     /// Nothing planned, nothing can come.
     pub fn is_idle(&self) -> bool {
         self.planned.is_empty() && self.live.is_none() && self.waiting.is_empty()
+    }
+
+    /// A live event that came another way (a view's, through the
+    /// transport), to apply at the next boundary; `false` (and dropped)
+    /// when [`MAX_WAITING`] are already waiting.
+    pub fn push_live(&mut self, e: CalEvent) -> bool {
+        if self.waiting.len() >= MAX_WAITING {
+            return false;
+        }
+        self.waiting.push_back(e);
+        true
     }
 
     /// The events to apply at tick `k` (at most [`MAX_PER_TICK`], each

@@ -72,6 +72,13 @@ pub enum Command {
         /// The run's output directory (its `launch run --out`; it holds run.toml).
         run: PathBuf,
     },
+    /// The control desk in the browser, on a running network or a finished
+    /// run: a page of plotters (per-pixel min/max envelopes of every tick),
+    /// displays, sliders and input fields for the units' parameters (each
+    /// change a calibration event at the next tick boundary, recorded as
+    /// XCP's), and the run's state, from a layout; a finished run's page
+    /// plots its record.mf4. Serves until Ctrl-C.
+    Web(WebArgs),
     /// Write the network's A2L (ASAM MCD-2 MC) for XCP masters such as
     /// CANape, INCA or pyxcp: a MEASUREMENT per frame field, a
     /// CHARACTERISTIC per unit parameter with its range, the XCP on
@@ -375,6 +382,16 @@ pub struct RunArgs {
     /// `q` closes the view, the run goes on); no progress bar then.
     #[arg(long)]
     pub monitor: bool,
+    /// Serve the control desk in the browser while the run goes (as
+    /// `launch web`): plotters, displays, sliders for the units'
+    /// parameters, from a layout (--layout); on 127.0.0.1 unless an address
+    /// is given (then with a token, printed). The desk closes with the run;
+    /// `launch web DIR` opens the finished run.
+    #[arg(long, value_name = "[ADDR:]PORT", num_args = 0..=1, default_missing_value = "8765", value_parser = parse_web_address)]
+    pub web: Option<String>,
+    /// The desk's layout (TOML) [default: the shipped layouts/default.toml].
+    #[arg(long, value_name = "FILE.toml", requires = "web")]
+    pub layout: Option<PathBuf>,
     /// With --xcp: hold tick 0 until a master has started its DAQ, at most
     /// this long [default: 30 s].
     #[arg(long, value_name = "SECONDS", num_args = 0..=1, default_missing_value = "30", value_parser = rig::spec::parse_duration)]
@@ -386,6 +403,33 @@ pub struct RunArgs {
 
 fn parse_xcp_address(s: &str) -> Result<String, String> {
     xcp::parse_address(s).map(|a| a.to_string()).map_err(|e| e.to_string())
+}
+
+/// `[ADDR:]PORT`, the address 127.0.0.1 unless given.
+pub fn parse_web_address(s: &str) -> Result<String, String> {
+    let s = s.trim();
+    let full = if s.contains(':') { s.to_string() } else { format!("127.0.0.1:{s}") };
+    full.parse::<std::net::SocketAddr>().map(|a| a.to_string()).map_err(|_| {
+        format!("`{s}`: expected [ADDR:]PORT, e.g. 8765 (127.0.0.1:8765) or 0.0.0.0:8765 for every interface")
+    })
+}
+
+#[derive(Debug, Args)]
+pub struct WebArgs {
+    /// The run's output directory (its `launch run --out`): a running
+    /// network (it holds run.toml), or a finished run (record.mf4).
+    pub run: PathBuf,
+    /// Where to serve: 127.0.0.1 unless an address is given (then every
+    /// request needs the token it prints).
+    #[arg(long, value_name = "[ADDR:]PORT", default_value = "8765", value_parser = parse_web_address)]
+    pub web: String,
+    /// The layout (TOML) [default: the shipped layouts/default.toml].
+    #[arg(long, value_name = "FILE.toml")]
+    pub layout: Option<PathBuf>,
+    /// Stop serving once the run is over and this long has passed
+    /// [default: serve until Ctrl-C].
+    #[arg(long, value_name = "SECONDS", value_parser = rig::spec::parse_duration)]
+    pub linger: Option<f64>,
 }
 
 #[derive(Debug, Subcommand)]

@@ -7,34 +7,22 @@
 
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout};
 use ratatui::style::{Modifier, Style};
 use ratatui::text::Line;
 use ratatui::widgets::{Block, Borders, Paragraph};
-use transport::Ipc;
-use transport::monitor::{Snapshot, hvc_state_name};
-use transport::port::{Endpoint, Inbox};
-use transport::run::RunFile;
-use transport::service::MONITOR;
+pub use transport::monitor::Watch;
+use transport::monitor::{Snapshot, engine_mode_name, hvc_state_name};
 
-/// Why a view could not be shown.
-#[derive(Debug, thiserror::Error)]
-pub enum Failure {
-    /// Not a run's directory, or no terminal to draw on (exit 2).
-    #[error("{0}")]
-    Input(String),
-    /// Watching failed while it went.
-    #[error("{0}")]
-    Runtime(String),
-}
+/// Why a view could not be shown (not a run's directory, or no terminal
+/// to draw on: exit 2; watching failed while it went).
+pub use transport::monitor::WatchFailure as Failure;
 
-impl Failure {
-    fn runtime(m: impl Into<String>) -> Failure {
-        Failure::Runtime(m.into())
-    }
+fn runtime(m: impl Into<String>) -> Failure {
+    Failure::Runtime(m.into())
 }
 
 /// How often the view is drawn.
@@ -42,66 +30,6 @@ pub const REFRESH: Duration = Duration::from_millis(50);
 
 const MPS_TO_MPH: f64 = 2.236_936_292;
 const RADPS_TO_RPM: f64 = 60.0 / std::f64::consts::TAU;
-
-/// A subscription to a run's snapshots.
-pub struct Watch {
-    inbox: Inbox<Ipc, Snapshot>,
-    // the node of this watcher in the run (dropped last)
-    _endpoint: Endpoint<Ipc>,
-    pub network: String,
-    pub latest: Option<Snapshot>,
-    /// When the last new snapshot came.
-    pub heard: Option<Instant>,
-}
-
-impl std::fmt::Debug for Watch {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Watch").field("network", &self.network).finish_non_exhaustive()
-    }
-}
-
-impl Watch {
-    /// Subscribes to the run in `dir` (its run.toml says where it is),
-    /// waiting up to `timeout` for the run to have started.
-    pub fn attach(dir: &Path, timeout: Duration) -> Result<Watch, Failure> {
-        let path = dir.join("run.toml");
-        let t0 = Instant::now();
-        while !path.exists() {
-            if t0.elapsed() > timeout {
-                return Err(Failure::Input(format!(
-                    "{}: no run.toml: not the output directory of a run (`launch run --out DIR`), or it has not started",
-                    dir.display()
-                )));
-            }
-            std::thread::sleep(Duration::from_millis(50));
-        }
-        let run = RunFile::load(&path).map_err(|e| Failure::Input(e.to_string()))?;
-        let name = format!("monitor_{}", std::process::id());
-        let endpoint = Endpoint::<Ipc>::open(&run.iceoryx_prefix, &run.iceoryx_root, &name)
-            .map_err(|e| Failure::runtime(format!("watching {}: {e}", dir.display())))?;
-        let inbox =
-            endpoint.inbox(&MONITOR).map_err(|e| Failure::runtime(format!("watching {}: {e}", dir.display())))?;
-        Ok(Watch { inbox, _endpoint: endpoint, network: run.network, latest: None, heard: None })
-    }
-
-    /// Takes the newest snapshot, if one came.
-    pub fn poll(&mut self) -> Option<&Snapshot> {
-        if let Ok((Some(s), _)) = self.inbox.latest() {
-            self.latest = Some(s);
-            self.heard = Some(Instant::now());
-        }
-        self.latest.as_ref()
-    }
-
-    /// The run has published its last snapshot.
-    pub fn over(&self) -> bool {
-        self.latest.is_some_and(|s| s.final_flag != 0)
-    }
-}
-
-fn engine_mode(v: u32) -> &'static str {
-    ["off", "idle", "power"].get(v as usize).copied().unwrap_or("?")
-}
 
 /// The lines of the view (also what a test reads).
 pub fn lines(network: &str, s: Option<&Snapshot>) -> Vec<Line<'static>> {
@@ -139,7 +67,7 @@ pub fn lines(network: &str, s: Option<&Snapshot>) -> Vec<Line<'static>> {
         Line::from(format!(
             "HVC    {}   engine {}   vehicle {}   clutch {}",
             hvc_state_name(h.hvc_state_enum),
-            engine_mode(h.engine_mode_enum),
+            engine_mode_name(h.engine_mode_enum),
             if h.vehicle_mode_enum == 1 { "hybrid" } else { "EV" },
             if x.clutch_engaged_flag != 0 { "engaged" } else { "released" }
         )),
@@ -196,14 +124,12 @@ pub fn run_tui(dir: &Path, done: Option<&AtomicBool>) -> Result<(), Failure> {
         loop {
             watch.poll();
             let network = watch.network.clone();
-            terminal
-                .draw(|f| render(f, &network, watch.latest.as_ref()))
-                .map_err(|e| Failure::runtime(e.to_string()))?;
+            terminal.draw(|f| render(f, &network, watch.latest.as_ref())).map_err(|e| runtime(e.to_string()))?;
             if exit_when_over && (watch.over() || done.is_some_and(|d| d.load(Ordering::Relaxed))) {
                 return Ok(());
             }
-            if event::poll(REFRESH).map_err(|e| Failure::runtime(e.to_string()))?
-                && let Event::Key(k) = event::read().map_err(|e| Failure::runtime(e.to_string()))?
+            if event::poll(REFRESH).map_err(|e| runtime(e.to_string()))?
+                && let Event::Key(k) = event::read().map_err(|e| runtime(e.to_string()))?
             {
                 let ctrl_c = k.code == KeyCode::Char('c') && k.modifiers.contains(KeyModifiers::CONTROL);
                 if matches!(k.code, KeyCode::Char('q') | KeyCode::Esc) || ctrl_c {

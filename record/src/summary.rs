@@ -255,6 +255,9 @@ pub struct Summary {
     /// What the XCP slave did, when the run served XCP (`--xcp`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub xcp: Option<XcpSummary>,
+    /// What the browser desk served, when the run had one (`--web`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub web: Option<WebSummary>,
     /// The run went on past the cycle's end (`--hold-end`): the cycle's
     /// length, after which its last speed was held.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -292,6 +295,26 @@ pub struct XcpSummary {
     pub dtos_count: u64,
     /// Real time: ticks not handed to the slave because its queue was full.
     pub dropped_ticks: u64,
+}
+
+/// A run's browser desk: where it listened and what it served.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct WebSummary {
+    pub address: String,
+    /// Pages (WebSocket sessions) that watched.
+    pub sessions_count: u64,
+    /// Frames sent to the pages, and frames due that a page too slow to
+    /// take them did not get (its connection's queue was full).
+    pub frames_sent: u64,
+    pub frames_dropped: u64,
+    /// Ticks the desk did not get from the plant's rows (the desk itself too
+    /// slow: the service dropped them; the record has every one).
+    pub rows_missed: u64,
+    /// Calibrations the pages asked for that went to the plant, and those refused.
+    pub calibrations_count: u64,
+    pub refused_count: u64,
+    /// Requests refused for a missing or wrong token, or a foreign Origin.
+    pub unauthorized_count: u64,
 }
 
 /// The FTP's fuel economy (40 CFR 600.113): bag 1 is the cold UDDS's first

@@ -22,6 +22,7 @@ pub mod run;
 pub mod service;
 mod settings;
 pub mod speaker;
+mod stream;
 pub mod wait;
 
 pub use controller::run_controller;

@@ -192,3 +192,55 @@ impl Snapshot {
             .collect()
     }
 }
+
+/// Rows a [`Rows`] batch holds.
+pub const ROWS: usize = 32;
+/// Calibration events a [`Rows`] batch holds (the most a tick applies
+/// is [`bus::calibration::MAX_PER_TICK`]; more in a batch are counted).
+pub const ROWS_CALIBRATIONS: usize = 16;
+
+/// Every tick's frames, in batches, for a view that plots them at full
+/// rate (the browser desk): ticks `first_tick ..first_tick + rows_count`,
+/// and the calibration events applied in them. Published by the plant on
+/// the `rows` service; a reader too slow for it loses batches (the
+/// service overwrites the oldest), never the run's time.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("transport::Rows.v1")]
+pub struct Rows {
+    pub first_tick: u64,
+    pub rows_count: u32,
+    /// 1 on the run's last batch.
+    pub final_flag: u32,
+    /// Events applied in these ticks (the first [`ROWS_CALIBRATIONS`] are in `calibrations`).
+    pub calibrations_count: u32,
+    pub realtime_flag: u32,
+    pub calibrations: [bus::CalEvent; ROWS_CALIBRATIONS],
+    pub rows: [BusFrames; ROWS],
+}
+
+impl Default for Rows {
+    fn default() -> Rows {
+        Rows {
+            first_tick: 0,
+            rows_count: 0,
+            final_flag: 0,
+            calibrations_count: 0,
+            realtime_flag: 0,
+            calibrations: [bus::CalEvent::default(); ROWS_CALIBRATIONS],
+            rows: [BusFrames::default(); ROWS],
+        }
+    }
+}
+
+impl Rows {
+    /// The rows it holds.
+    pub fn rows(&self) -> &[BusFrames] {
+        &self.rows[..(self.rows_count as usize).min(ROWS)]
+    }
+
+    /// The calibration events it holds.
+    pub fn calibrations(&self) -> &[bus::CalEvent] {
+        &self.calibrations[..(self.calibrations_count as usize).min(ROWS_CALIBRATIONS)]
+    }
+}

@@ -3,9 +3,11 @@
 //! [`EVERY`] of wall time, and at the end): the latest tick's frames, each
 //! unit's answer time on that tick and its misses, and the latest events.
 //! The plant's side is an observer of its loop ([`Monitor`]) like the
-//! others; a watcher only subscribes: nothing it does reaches the lockstep.
+//! others; a watcher ([`Watch`]: the terminal monitor's and the browser
+//! desk's) only subscribes: nothing it does reaches the lockstep.
 
 use std::collections::VecDeque;
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 use bus::calibration::CalTable;
@@ -13,10 +15,12 @@ use bus::{BusFrames, PerUnit};
 use iceoryx2::node::Node;
 use iceoryx2::prelude::Service;
 
+use crate::Ipc;
 use crate::NetError;
 pub use crate::messages::{EVENT_TEXT, EVENTS, Snapshot};
 use crate::observe::{Observer, Tick};
-use crate::port::Outbox;
+use crate::port::{Endpoint, Inbox, Outbox};
+use crate::run::RunFile;
 use crate::service::MONITOR;
 
 /// How often the plant publishes.
@@ -26,6 +30,84 @@ const HVC_STATES: [&str; 5] = ["EV, engine off", "engine starting", "engine idle
 /// The name of an HVC state value.
 pub fn hvc_state_name(v: u32) -> &'static str {
     HVC_STATES.get(v as usize).copied().unwrap_or("?")
+}
+
+/// The name of an engine mode value.
+pub fn engine_mode_name(v: u32) -> &'static str {
+    ["off", "idle", "power"].get(v as usize).copied().unwrap_or("?")
+}
+
+/// Why a run could not be watched.
+#[derive(Debug, thiserror::Error)]
+pub enum WatchFailure {
+    /// Not a run's directory (exit 2).
+    #[error("{0}")]
+    Input(String),
+    /// Watching failed while it went.
+    #[error("{0}")]
+    Runtime(String),
+}
+
+impl WatchFailure {
+    fn runtime(m: impl Into<String>) -> WatchFailure {
+        WatchFailure::Runtime(m.into())
+    }
+}
+
+/// A subscription to a run's snapshots.
+pub struct Watch {
+    inbox: Inbox<Ipc, Snapshot>,
+    // the node of this watcher in the run (dropped last)
+    _endpoint: Endpoint<Ipc>,
+    pub network: String,
+    pub latest: Option<Snapshot>,
+    /// When the last new snapshot came.
+    pub heard: Option<Instant>,
+}
+
+impl std::fmt::Debug for Watch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Watch").field("network", &self.network).finish_non_exhaustive()
+    }
+}
+
+impl Watch {
+    /// Subscribes to the run in `dir` (its run.toml says where it is),
+    /// waiting up to `timeout` for the run to have started.
+    pub fn attach(dir: &Path, timeout: Duration) -> Result<Watch, WatchFailure> {
+        let path = dir.join("run.toml");
+        let t0 = Instant::now();
+        while !path.exists() {
+            if t0.elapsed() > timeout {
+                return Err(WatchFailure::Input(format!(
+                    "{}: no run.toml: not the output directory of a run (`launch run --out DIR`), or it has not started",
+                    dir.display()
+                )));
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let run = RunFile::load(&path).map_err(|e| WatchFailure::Input(e.to_string()))?;
+        let name = format!("monitor_{}", std::process::id());
+        let endpoint = Endpoint::<Ipc>::open(&run.iceoryx_prefix, &run.iceoryx_root, &name)
+            .map_err(|e| WatchFailure::runtime(format!("watching {}: {e}", dir.display())))?;
+        let inbox =
+            endpoint.inbox(&MONITOR).map_err(|e| WatchFailure::runtime(format!("watching {}: {e}", dir.display())))?;
+        Ok(Watch { inbox, _endpoint: endpoint, network: run.network, latest: None, heard: None })
+    }
+
+    /// Takes the newest snapshot, if one came.
+    pub fn poll(&mut self) -> Option<&Snapshot> {
+        if let Ok((Some(s), _)) = self.inbox.latest() {
+            self.latest = Some(s);
+            self.heard = Some(Instant::now());
+        }
+        self.latest.as_ref()
+    }
+
+    /// The run has published its last snapshot.
+    pub fn over(&self) -> bool {
+        self.latest.is_some_and(|s| s.final_flag != 0)
+    }
 }
 
 /// The plant's side: when to publish, and the events since the start.

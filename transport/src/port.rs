@@ -124,6 +124,14 @@ impl<S: Service> Endpoint<S> {
         Inbox::create(&self.node, topic, 8)
     }
 
+    /// An inbox holding up to the topic's most samples (a reader that takes them in bursts).
+    pub fn inbox_buffered<T: Debug + ZeroCopySend + Copy + 'static>(
+        &self,
+        topic: &Topic<T>,
+    ) -> Result<Inbox<S, T>, NetError> {
+        Inbox::create(&self.node, topic, topic.max_buffer)
+    }
+
     pub fn outbox<T: Debug + ZeroCopySend + Copy + 'static>(&self, topic: &Topic<T>) -> Result<Outbox<S, T>, NetError> {
         Outbox::create(&self.node, topic)
     }

@@ -8,9 +8,11 @@
 //! tick 0, and a restarted one's during a run), `progress` (the plant's,
 //! for the launcher), real time only: `down` (launcher -> plant: a unit's
 //! process ended), `roster` (launcher -> units: who speaks), `swap` and
-//! `swap_reply` (`launch swap` <-> launcher); and two events: `tick` (the
-//! bus frame of `k` is out, or the run has ended) and `done` (a controller's
-//! frame of `k` is out).
+//! `swap_reply` (`launch swap` <-> launcher); for the views: `monitor`
+//! (the plant's snapshots), `rows` (every tick's frames, in batches) and
+//! `calibrate_in` (a view's calibrations, to the plant); and two events:
+//! `tick` (the bus frame of `k` is out, or the run has ended) and `done` (a
+//! controller's frame of `k` is out).
 
 use std::fmt::Debug;
 use std::marker::PhantomData;
@@ -26,7 +28,7 @@ use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeOpenError, P
 use iceoryx2::service::port_factory::{event as event_factory, publish_subscribe as pubsub_factory};
 
 use crate::NetError;
-use crate::messages::{Progress, Roster, Snapshot, SwapReply, SwapRequest, UnitDown};
+use crate::messages::{Progress, Roster, Rows, Snapshot, SwapReply, SwapRequest, UnitDown};
 
 /// Event id: `Sensors(k)` is out (on `tick`), a frame of `k` is out (on `done`).
 pub const TICK_EVENT: usize = 1;
@@ -46,17 +48,24 @@ pub struct Topic<T> {
     pub type_name: &'static str,
     /// The most samples a subscriber may hold (and so the most history).
     pub max_buffer: usize,
+    /// The most subscribers.
+    pub max_subscribers: usize,
     payload: PhantomData<fn() -> T>,
 }
 
 impl<T> Topic<T> {
     pub const fn new(name: &'static str, history: usize, type_name: &'static str) -> Topic<T> {
-        Topic { name, history, type_name, max_buffer: 8, payload: PhantomData }
+        Topic { name, history, type_name, max_buffer: 8, max_subscribers: 8, payload: PhantomData }
     }
 
     /// The topic with subscribers holding up to `max_buffer` samples.
     pub const fn with_buffer(self, max_buffer: usize) -> Topic<T> {
         Topic { max_buffer, ..self }
+    }
+
+    /// The topic with at most `max_subscribers` subscribers (a large payload's).
+    pub const fn with_subscribers(self, max_subscribers: usize) -> Topic<T> {
+        Topic { max_subscribers, ..self }
     }
 }
 
@@ -74,6 +83,17 @@ pub const MONITOR: Topic<Snapshot> = Topic::new("monitor", 1, "transport::Monito
 /// The plant's calibration events (history: a unit started during a run
 /// catches up on the latest [`HISTORY`]).
 pub const CALIBRATE: Topic<CalEvent> = Topic::new("calibrate", HISTORY, "bus::CalEvent.v1").with_buffer(BUFFER);
+
+/// Every tick's frames in batches (the browser desk). Subscribers hold
+/// 64 batches (2 s of real time, 2048 ticks); at most 4 of them.
+pub const ROWS: Topic<Rows> = Topic::new("rows", 0, "transport::Rows.v1").with_buffer(ROWS_BUFFER).with_subscribers(4);
+/// The batches a [`ROWS`] subscriber holds.
+pub const ROWS_BUFFER: usize = 64;
+/// Calibration events a view outside the plant asks for (the browser
+/// desk's sliders), to the plant, which checks them against the run's
+/// characteristics and applies them at the next tick boundary, as XCP's.
+pub const CALIBRATE_IN: Topic<CalEvent> =
+    Topic::new("calibrate_in", 0, "bus::CalEvent.v1").with_buffer(bus::calibration::BUFFER);
 
 /// A controller frame's service: the frame's short name and type name.
 pub const fn frame_topic<F: Frame>() -> Topic<F> {
@@ -158,7 +178,7 @@ pub fn pubsub<S: Service, T: Debug + ZeroCopySend + Copy + 'static>(
     node.service_builder(&service_name(topic.name)?)
         .publish_subscribe::<T>()
         .max_publishers(8)
-        .max_subscribers(8)
+        .max_subscribers(topic.max_subscribers)
         .max_nodes(16)
         .history_size(topic.history)
         .subscriber_max_buffer_size(topic.max_buffer)

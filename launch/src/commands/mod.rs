@@ -14,6 +14,8 @@ mod swap;
 #[cfg(feature = "sweep")]
 mod sweep;
 mod validate;
+#[cfg(feature = "web")]
+mod web;
 
 use std::process::ExitCode;
 
@@ -42,6 +44,7 @@ pub fn main() -> ExitCode {
         Command::Bindings { language, out } => bindings(language, &out),
         Command::Fmu(crate::cli::FmuCommand::Export(a)) => fmu::export(a),
         Command::Monitor { run } => shared::watch(&run, None).map(|_| ExitCode::SUCCESS),
+        Command::Web(a) => web_command(a),
         Command::Bench(Bench::Network { network, o, runs, xcp }) => bench::network(network, o, runs, xcp),
         Command::Bench(Bench::Latency(a)) => bench::latency(a),
         Command::Bench(Bench::Realtime { network, rounds, seconds, json }) => {
@@ -94,6 +97,16 @@ fn sweep(a: crate::cli::SweepArgs) -> Result<ExitCode, Failure> {
 #[cfg(not(feature = "sweep"))]
 fn sweep(_: crate::cli::SweepArgs) -> Result<ExitCode, Failure> {
     Err(Failure::Input(shared::without("sweeps")))
+}
+
+#[cfg(feature = "web")]
+fn web_command(a: crate::cli::WebArgs) -> Result<ExitCode, Failure> {
+    web::web(a)
+}
+
+#[cfg(not(feature = "web"))]
+fn web_command(_: crate::cli::WebArgs) -> Result<ExitCode, Failure> {
+    Err(Failure::Input(shared::without("the browser desk")))
 }
 
 #[cfg(feature = "a2l")]

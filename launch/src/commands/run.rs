@@ -33,11 +33,19 @@ pub fn run(a: RunArgs) -> Result<ExitCode, Failure> {
     if a.monitor && a.in_process {
         return Err(Failure::Input("--monitor watches a network of processes; leave out --in-process".into()));
     }
+    if a.web.is_some() && a.in_process {
+        return Err(Failure::Input("--web watches a network of processes; leave out --in-process".into()));
+    }
+    // the desk: its layout checked and its port bound before the run starts
+    let _ = std::fs::remove_file(dir.join("run.toml"));
+    let desk = match &a.web {
+        Some(addr) => Some(web_desk(addr, a.layout.as_deref(), &spec, &dir)?),
+        None => None,
+    };
     // the view in a thread of its own, until the run's end or `q` (a
     // run.toml left by an earlier run must not be what it watches)
     let done = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let view = a.monitor.then(|| {
-        let _ = std::fs::remove_file(dir.join("run.toml"));
         let (d, done) = (dir.clone(), done.clone());
         std::thread::spawn(move || super::shared::watch(&d, Some(&done)))
     });
@@ -53,6 +61,9 @@ pub fn run(a: RunArgs) -> Result<ExitCode, Failure> {
         eprintln!("launch: the monitor: {e}");
     }
     let mut summary = ran?;
+    if let Some(d) = desk {
+        finish_desk(d, &dir, &mut summary)?;
+    }
     if a.ftp {
         let density = spec.vehicle.spec.engine.fuel_density_kg_per_l;
         summary.ftp = Some(ftp_bags(&a.network, &o, &dir, (&summary, density), a.quiet, a.in_process)?);
@@ -67,6 +78,36 @@ pub fn run(a: RunArgs) -> Result<ExitCode, Failure> {
         super::report::report(&dir, None, report::Format::Png)?;
     }
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(feature = "web")]
+type Desk = super::web::RunDesk;
+#[cfg(not(feature = "web"))]
+type Desk = ();
+
+#[cfg(feature = "web")]
+fn web_desk(
+    addr: &str,
+    layout: Option<&std::path::Path>,
+    spec: &RunSpec,
+    dir: &std::path::Path,
+) -> Result<Desk, Failure> {
+    super::web::RunDesk::start(addr, layout, spec, dir)
+}
+
+#[cfg(not(feature = "web"))]
+fn web_desk(_: &str, _: Option<&std::path::Path>, _: &RunSpec, _: &std::path::Path) -> Result<Desk, Failure> {
+    Err(Failure::Input(super::shared::without("the browser desk")))
+}
+
+#[cfg(feature = "web")]
+fn finish_desk(d: Desk, dir: &std::path::Path, summary: &mut record::Summary) -> Result<(), Failure> {
+    d.finish(dir, summary)
+}
+
+#[cfg(not(feature = "web"))]
+fn finish_desk(_: Desk, _: &std::path::Path, _: &mut record::Summary) -> Result<(), Failure> {
+    Ok(())
 }
 
 /// A record of over a quarter gigabyte is said before it is written.

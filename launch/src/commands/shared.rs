@@ -145,7 +145,7 @@ pub fn watch(_: &Path, _: Option<&AtomicBool>) -> Result<(), Failure> {
 }
 
 /// What a launch built without one of its default features says.
-#[cfg(not(all(feature = "sweep", feature = "a2l", feature = "monitor")))]
+#[cfg(not(all(feature = "sweep", feature = "a2l", feature = "monitor", feature = "web")))]
 pub fn without(what: &str) -> String {
     format!(
         "this launch was built without {what}: build it with its default features (`cargo build --release -p launch`)"

@@ -24,4 +24,5 @@ mod swap;
 mod sweep;
 mod two_hosts;
 mod udds;
+mod web;
 mod xcp;

@@ -250,6 +250,7 @@ impl SummaryBuilder {
             ftp: None,
             calibration: std::mem::take(&mut self.calibration),
             xcp: None,
+            web: None,
             cycle_held_from_s: (sim_time_s > self.cycle.duration_s() + TICK_S / 2.0).then(|| self.cycle.duration_s()),
             recomputed: None,
         }

@@ -2,7 +2,8 @@
 //! before tick 0 ([`RollCall`]), then for every tick publishes the bus frame
 //! (`Sensors(k)` and the controller frames of `k - 1`), collects every
 //! controller's frame of `k`, hands the tick to its observers (the
-//! recorder, XCP, the monitor, the probe) and steps the plant. How the
+//! recorder, XCP, the monitor's snapshots, the rows for the desk, the
+//! probe) and steps the plant. How the
 //! ticks are paced, and what a frame that is not in means, is the pace's:
 //! lockstep waits for every frame; real time (`pace`) keeps the deadlines
 //! and the account of misses, losses and rejoins. The ports are `ports`'.
@@ -22,6 +23,7 @@ use crate::monitor::Monitor;
 use crate::observe::{Observer, Probe, Tick, Timing};
 use crate::service::{END_EVENT, notify};
 use crate::settings::{NetSettings, PlantEnd};
+use crate::stream::Streamer;
 use crate::wait::{Waited, terminating, wait_until};
 use crate::{NetError, clock};
 use pace::Realtime;
@@ -120,13 +122,15 @@ pub fn run_plant<S: Service, P: PlantSide>(
     ready();
     let roll = ports.roll_call(live, net)?;
     ports.connect();
-    let mut monitor = Monitor::open(&ports.node, ticks, net.realtime, names)?;
+    let mut streamer = Streamer::open(&ports.node, net.realtime)?;
+    let mut monitor = Monitor::open(&ports.node, ticks, net.realtime, names.clone())?;
     let mut probe = (net.probe_ticks > 0).then(|| Probe::new(net.probe_ticks.min(ticks)));
     let mut all: Vec<&mut dyn Observer> = Vec::with_capacity(observers.len() + 2);
     for o in observers.iter_mut() {
         all.push(&mut **o);
     }
     all.push(&mut monitor);
+    all.push(&mut streamer);
     if let Some(p) = probe.as_mut() {
         all.push(p);
     }
@@ -147,7 +151,7 @@ pub fn run_plant<S: Service, P: PlantSide>(
         if let Some(rt) = pace.as_mut() {
             rt.before_tick(&ports, k)?;
         }
-        ports.calibrations(&mut schedule, k, &mut due)?;
+        ports.calibrations(&mut schedule, &names, k, &mut due)?;
         // the bus frame: Sensors(k) and the controller frames of k - 1 (still in `row`)
         plant.bus_frame(&mut row);
         if let Some(rt) = pace.as_ref() {

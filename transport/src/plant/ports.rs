@@ -3,7 +3,7 @@
 
 use std::time::{Duration, Instant};
 
-use bus::calibration::Schedule;
+use bus::calibration::{CalTable, Schedule};
 use bus::lockstep::{Live, RollCall, accept_frame};
 use bus::{Announce, BusFrames, CalEvent, DriverCmd, EngineCmd, Frame, HvcCmd, Mg1Cmd, Mg2Cmd, PerUnit, UnitId};
 use iceoryx2::node::Node;
@@ -16,7 +16,8 @@ use crate::messages::{Progress, Roster, UnitDown};
 use crate::observe::Timing;
 use crate::port::{Inbox, Outbox};
 use crate::service::{
-    ANNOUNCE, BUS, CALIBRATE, DOWN, PROGRESS, ROSTER, TICK_EVENT, config, frame_topic, listener, node, notifier, notify,
+    ANNOUNCE, BUS, CALIBRATE, CALIBRATE_IN, DOWN, PROGRESS, ROSTER, TICK_EVENT, config, frame_topic, listener, node,
+    notifier, notify,
 };
 use crate::settings::NetSettings;
 use crate::wait::terminating;
@@ -110,6 +111,8 @@ pub(crate) struct Ports<S: Service> {
     pub down: Inbox<S, UnitDown>,
     pub roster: Inbox<S, Roster>,
     calibrate: Outbox<S, CalEvent>,
+    /// The views' calibrations (the desk's), checked and scheduled here.
+    calibrate_in: Inbox<S, CalEvent>,
 }
 
 impl<S: Service> Ports<S> {
@@ -124,7 +127,8 @@ impl<S: Service> Ports<S> {
         let down = Inbox::create(&node, &DOWN, 8)?;
         let roster = Inbox::create(&node, &ROSTER, 2)?;
         let calibrate = Outbox::create(&node, &CALIBRATE)?;
-        Ok(Ports { node, announce, progress, bus, frames, tick, done, down, roster, calibrate })
+        let calibrate_in = Inbox::create(&node, &CALIBRATE_IN, bus::calibration::BUFFER)?;
+        Ok(Ports { node, announce, progress, bus, frames, tick, done, down, roster, calibrate, calibrate_in })
     }
 
     /// Before tick 0: every live unit announces itself ready, with this
@@ -162,8 +166,24 @@ impl<S: Service> Ports<S> {
         self.frames.connect();
     }
 
-    /// Tick `k`'s calibrations, sent so that they reach the units before its bus frame.
-    pub fn calibrations(&self, schedule: &mut Schedule, k: u64, due: &mut Vec<CalEvent>) -> Result<(), NetError> {
+    /// Tick `k`'s calibrations, sent so that they reach the units before
+    /// its bus frame: the schedule's, and those a view asked for since the
+    /// last tick (checked against the run's characteristics: one that does
+    /// not fit them is dropped and logged, the run goes on).
+    pub fn calibrations(
+        &self,
+        schedule: &mut Schedule,
+        table: &CalTable,
+        k: u64,
+        due: &mut Vec<CalEvent>,
+    ) -> Result<(), NetError> {
+        while let Some(e) = self.calibrate_in.next()? {
+            match table.check_event(&e) {
+                Ok(_) if schedule.push_live(e) => {}
+                Ok(c) => tracing::warn!("a view's calibration of {} dropped: too many waiting", c.full_name()),
+                Err(why) => tracing::warn!("a view's calibration refused: {why}"),
+            }
+        }
         schedule.due(k, due);
         for e in due.iter() {
             self.calibrate.send(*e).map_err(|e| NetError::Protocol(format!("a calibration of tick {k}: {e}")))?;

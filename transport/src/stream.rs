@@ -1,0 +1,70 @@
+//! The plant's side of the full-rate views (the browser desk): every
+//! tick's frames go out in batches of [`ROWS`] on the `rows` service, with
+//! the calibration events applied in them. An observer of the plant's loop
+//! like the others; nobody reading, or a reader too slow, costs the run a
+//! copy of each row and nothing else (the service overwrites the oldest
+//! batch a subscriber has not taken).
+
+use iceoryx2::node::Node;
+use iceoryx2::prelude::Service;
+
+use crate::NetError;
+use crate::messages::{ROWS, ROWS_CALIBRATIONS, Rows};
+use crate::observe::{Observer, Tick};
+use crate::port::Outbox;
+use crate::service;
+
+/// Real time: a batch goes out every this many ticks (a view sees a tick
+/// within 16 ms), a full one in lockstep.
+const REALTIME_BATCH: usize = ROWS / 2;
+
+pub(crate) struct Streamer<S: Service> {
+    out: Outbox<S, Rows>,
+    batch: Box<Rows>,
+    realtime: bool,
+}
+
+impl<S: Service> Streamer<S> {
+    pub fn open(node: &Node<S>, realtime: bool) -> Result<Streamer<S>, NetError> {
+        let out = Outbox::create(node, &service::ROWS)?;
+        let batch = Box::new(Rows { realtime_flag: realtime as u32, ..Rows::default() });
+        Ok(Streamer { out, batch, realtime })
+    }
+
+    fn send(&mut self) {
+        // nobody reading, or a reader gone: the run does not care
+        let _ = self.out.send(*self.batch);
+        let b = &mut self.batch;
+        (b.rows_count, b.calibrations_count) = (0, 0);
+    }
+}
+
+impl<S: Service> Observer for Streamer<S> {
+    fn tick(&mut self, t: &Tick<'_>) -> Result<(), NetError> {
+        let b = &mut self.batch;
+        let n = b.rows_count as usize;
+        if n == 0 {
+            b.first_tick = t.k;
+        }
+        b.rows[n] = *t.row;
+        b.rows_count += 1;
+        for e in t.calibrations {
+            if let Some(slot) = b.calibrations.get_mut(b.calibrations_count as usize) {
+                *slot = *e;
+            }
+            b.calibrations_count = b.calibrations_count.saturating_add(1);
+        }
+        let full = if self.realtime { REALTIME_BATCH } else { ROWS };
+        // out before another tick's events could overflow it
+        let crowded = b.calibrations_count as usize > ROWS_CALIBRATIONS - bus::calibration::MAX_PER_TICK;
+        if n + 1 >= full || crowded {
+            self.send();
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self, _last: &bus::BusFrames) {
+        self.batch.final_flag = 1;
+        self.send();
+    }
+}
