@@ -125,6 +125,8 @@ function drawPlot(inst, plot, frame) {
   const pad = 16, ph = h - 2 * pad;
   const y = (v) => pad + ph * (1 - (v - lo) / (hi - lo));
   const x = (i) => (i + 0.5) * w / plot.columns;
+  // a column's bar fills its pixels (zoomed in, a column is several)
+  const bar = Math.max(1, w / plot.columns);
   g.strokeStyle = "#e4e7eb";
   g.fillStyle = "#7b8794";
   g.font = "11px monospace";
@@ -145,7 +147,7 @@ function drawPlot(inst, plot, frame) {
       // a column's whole min..max: a one-tick spike shows
       if (s.min[i] === null) continue;
       const top = y(s.max[i]), bottom = y(s.min[i]);
-      g.fillRect(x(i) - 0.5, top, 1, Math.max(1, bottom - top));
+      g.fillRect(x(i) - bar / 2, top, bar, Math.max(1, bottom - top));
     }
   });
 }
@@ -182,7 +184,7 @@ function showFrame(f) {
   scroll.min = f.range[0];
   scroll.max = f.range[1];
   if (desk.view.live) scroll.value = f.range[1];
-  for (const p of f.plots) drawPlot(instruments[p.index], p, f);
+  for (const p of f.plots) if (instruments[p.index] && instruments[p.index].kind === "plotter") drawPlot(instruments[p.index], p, f);
   for (const d of f.displays) {
     const inst = instruments[d.index];
     const v = d.value;
@@ -202,12 +204,29 @@ function showFrame(f) {
   }
 }
 
+// a frame's envelopes (the binary message after it) into its plots' series
+function envelopes(f, buffer) {
+  const all = new Float64Array(buffer);
+  let at = 0;
+  const take = (n) => Array.from(all.subarray(at, (at += n)), (v) => (Number.isNaN(v) ? null : v));
+  for (const p of f.plots) {
+    p.series = [];
+    for (let s = 0; s < p.series_count; s++) p.series.push({ min: take(p.columns), max: take(p.columns) });
+  }
+  showFrame(f);
+}
+
+let waiting = null;
+
 function answered(a) {
+  if (a.type === "frame") {
+    // its envelopes come next, as binary
+    waiting = a;
+    return;
+  }
   desk.answers.push(a);
   if (a.type === "hello") {
     build(a.layout);
-  } else if (a.type === "frame") {
-    showFrame(a);
   } else if (a.type === "calibration") {
     for (const inst of instruments) {
       if (inst.pending !== a.id) continue;
@@ -220,7 +239,9 @@ function answered(a) {
     e.textContent = a.ok ? "" : a.reason;
     if (a.ok) build(a.layout);
   } else if (a.type === "error") {
-    $("status").textContent = a.reason;
+    const e = $("layout-error");
+    e.hidden = false;
+    e.textContent = a.reason;
   }
 }
 
@@ -228,7 +249,11 @@ function connect() {
   const q = token ? `?token=${encodeURIComponent(token)}` : "";
   ws = new WebSocket(`ws://${location.host}/ws${q}`);
   ws.onopen = () => { $("status").textContent = "connected"; };
-  ws.onmessage = (m) => answered(JSON.parse(m.data));
+  ws.binaryType = "arraybuffer";
+  ws.onmessage = (m) => {
+    if (typeof m.data === "string") answered(JSON.parse(m.data));
+    else if (waiting) { envelopes(waiting, m.data); waiting = null; }
+  };
   ws.onclose = () => {
     $("status").textContent = "disconnected (the desk has stopped, or the run is over)";
     desk.closed = true;

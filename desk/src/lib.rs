@@ -9,6 +9,7 @@
 //! ([`session`]) on plain `std::net` threads ([`http`]): 127.0.0.1 unless
 //! an address is given, and off loopback only with the token it makes.
 
+pub mod client;
 pub mod http;
 pub mod layout;
 pub mod session;
@@ -213,7 +214,7 @@ fn accept_loop(listener: TcpListener, desk: Arc<Mutex<Desk>>, stop: Arc<AtomicBo
                 }
                 pages.retain(|h| !h.is_finished());
             }
-            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => std::thread::sleep(Duration::from_millis(20)),
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => std::thread::sleep(Duration::from_millis(50)),
             Err(e) => {
                 tracing::warn!("the desk: accepting a connection: {e}");
                 std::thread::sleep(Duration::from_millis(100));

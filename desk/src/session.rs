@@ -37,8 +37,9 @@ enum Ask {
         end_tick: u64,
         #[serde(default = "one")]
         zoom: f64,
+        /// (keys are texts: JSON's; an internally tagged enum cannot read them as numbers)
         #[serde(default)]
-        widths: std::collections::BTreeMap<usize, usize>,
+        widths: std::collections::BTreeMap<String, usize>,
     },
     Calibrate {
         id: u64,
@@ -80,7 +81,7 @@ fn answer(desk: &Mutex<Desk>, view: &mut View, text: &str) -> Option<serde_json:
             view.live = live;
             view.end_tick = end_tick;
             view.zoom = if zoom.is_finite() { zoom.clamp(1.0, 1e5) } else { 1.0 };
-            view.widths = widths;
+            view.widths = widths.into_iter().filter_map(|(k, w)| Some((k.parse::<usize>().ok()?, w))).collect();
             None
         }
         Ask::Calibrate { id, name, value } => {
@@ -111,7 +112,7 @@ fn send(ws: &mut WebSocket<TcpStream>, v: &serde_json::Value) -> Result<(), tung
 
 /// Serves one page until it goes or `stop` is set.
 pub fn serve(stream: TcpStream, desk: Arc<Mutex<Desk>>, stop: Arc<AtomicBool>) {
-    let _ = stream.set_read_timeout(Some(Duration::from_millis(10)));
+    let _ = stream.set_read_timeout(Some(Duration::from_millis(25)));
     let _ = stream.set_write_timeout(Some(Duration::from_millis(50)));
     let _ = stream.set_nodelay(true);
     let cfg = WebSocketConfig::default().max_write_buffer_size(WRITE_BUFFER).max_message_size(Some(1 << 20));
@@ -157,12 +158,10 @@ pub fn serve(stream: TcpStream, desk: Arc<Mutex<Desk>>, stop: Arc<AtomicBool>) {
             lock(&desk).stats.frames_dropped += 1;
             continue;
         }
-        let frame = {
-            let d = lock(&desk);
-            serde_json::to_string(&d.frame(&view))
-        };
-        let Ok(frame) = frame else { break };
-        match ws.send(Message::text(frame)) {
+        let frame = lock(&desk).frame(&view);
+        let Ok(head) = serde_json::to_string(&frame) else { break };
+        let sent = ws.write(Message::text(head)).and_then(|_| ws.send(Message::binary(frame.envelopes())));
+        match sent {
             Ok(()) => last_taken = Instant::now(),
             Err(e) if is_timeout(&e) => pending = true,
             Err(_) => break,

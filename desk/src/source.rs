@@ -23,8 +23,8 @@ use crate::state::{Desk, Mode};
 use crate::store::Series;
 
 /// How often the live source looks for rows (they wait in their service:
-/// 64 batches, 2048 ticks).
-const POLL: Duration = Duration::from_millis(4);
+/// 64 batches, 2048 ticks, 64 ms of the lockstep at its fastest here).
+const POLL: Duration = Duration::from_millis(15);
 
 /// Locks the desk (a page's thread that panicked holding it leaves it usable).
 pub fn lock(d: &Mutex<Desk>) -> MutexGuard<'_, Desk> {
@@ -79,9 +79,7 @@ impl Live {
             {
                 d.stats.rows_missed += first.sensors.tick - next;
             }
-            for r in rows {
-                d.push_row(r);
-            }
+            d.push_rows(rows);
             for e in b.calibrations() {
                 d.applied(e);
             }
@@ -232,6 +230,10 @@ pub fn feed_live(
     then_record: bool,
 ) -> Result<std::thread::JoinHandle<()>, Failure> {
     let go = move || {
+        // at normal priority, not SCHED_IDLE: a lockstep unit that spins
+        // yields and never wakes, so it cannot take back a core an idle-class
+        // thread got (measured: the desk cost 24 % of the lockstep so, 11 % not)
+
         while !dir.join("run.toml").exists() {
             if stop.load(Ordering::Relaxed) {
                 return;

@@ -170,21 +170,25 @@ impl Desk {
         self.requests = None;
     }
 
-    /// Tick `row.sensors.tick`'s frames (live).
-    pub fn push_row(&mut self, row: &BusFrames) {
-        let tick = row.sensors.tick;
-        let inputs = row.inputs(&row.sensors);
-        let mut values = [[0.0f64; MAX_FIELDS]; 6];
-        let mut written = [false; 6];
-        for k in self.signals.values_mut() {
-            let f = k.field.frame;
-            if !written[f] {
-                inputs.write_frame_values(f, &mut values[f]);
-                written[f] = true;
-            }
-            k.series.push(tick, values[f][k.field.field]);
+    /// Ticks' frames, in tick order (live).
+    pub fn push_rows(&mut self, rows: &[BusFrames]) {
+        let mut used = [false; 6];
+        for k in self.signals.values() {
+            used[k.field.frame] = true;
         }
-        self.last_tick = Some(self.last_tick.map_or(tick, |t| t.max(tick)));
+        // each frame's values once a row, into a buffer written before it is read
+        let mut values = [[0.0f64; MAX_FIELDS]; 6];
+        for row in rows {
+            let tick = row.sensors.tick;
+            let inputs = row.inputs(&row.sensors);
+            for (f, v) in values.iter_mut().enumerate().filter(|(f, _)| used[*f]) {
+                inputs.write_frame_values(f, v);
+            }
+            for k in self.signals.values_mut() {
+                k.series.push(tick, values[k.field.frame][k.field.field]);
+            }
+            self.last_tick = Some(self.last_tick.map_or(tick, |t| t.max(tick)));
+        }
     }
 
     /// A calibration the plant applied (live: from its rows).
@@ -247,7 +251,7 @@ impl Desk {
                             None => Envelope { min: vec![f64::NAN; columns], max: vec![f64::NAN; columns] },
                         })
                         .collect();
-                    plots.push(Plot { index: i, t0, t1, columns, series });
+                    plots.push(Plot { index: i, t0, t1, columns, series_count: signals.len(), series });
                 }
                 Instrument::Display { signal, .. } => {
                     let k = self.signals.get(&signal.name);
@@ -294,12 +298,16 @@ impl View {
     }
 }
 
+/// A plotter's columns; its envelopes go in the frame's binary part.
 #[derive(Debug, Serialize)]
 pub struct Plot {
     pub index: usize,
     pub t0: u64,
     pub t1: u64,
     pub columns: usize,
+    /// The signals it plots (their envelopes are in the binary part).
+    pub series_count: usize,
+    #[serde(skip)]
     pub series: Vec<Envelope>,
 }
 
@@ -310,7 +318,11 @@ pub struct DisplayValue {
     pub value: Option<f64>,
 }
 
-/// What a page is sent, 10 times a second.
+/// What a page is sent, 10 times a second: this as JSON, then (a binary
+/// message) every plotter's envelopes, in plotter and signal order, each
+/// its minima then its maxima, `columns` little-endian f64 each (NaN: a
+/// column without a value). Binary, because formatting and parsing
+/// 40,000 numbers ten times a second is what would cost the run.
 #[derive(Debug, Serialize)]
 pub struct Frame {
     #[serde(rename = "type")]
@@ -327,4 +339,18 @@ pub struct Frame {
     pub settings: BTreeMap<String, f64>,
     pub calibrations: Vec<Applied>,
     pub stats: Stats,
+}
+
+impl Frame {
+    /// The envelopes, as the binary message after the frame.
+    pub fn envelopes(&self) -> Vec<u8> {
+        let n: usize = self.plots.iter().map(|p| p.columns * p.series.len() * 2).sum();
+        let mut out = Vec::with_capacity(n * 8);
+        for e in self.plots.iter().flat_map(|p| &p.series) {
+            for v in e.min.iter().chain(&e.max) {
+                out.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        out
+    }
 }

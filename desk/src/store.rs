@@ -41,6 +41,10 @@ impl Series {
     /// The value of tick `tick` (ticks in order; a gap fills with NaN, an
     /// earlier tick than the last is ignored).
     pub fn push(&mut self, tick: u64, v: f64) {
+        if tick == self.end_tick() && self.values.len() < self.capacity && !self.values.is_empty() {
+            self.values.push_back(v);
+            return;
+        }
         if self.values.is_empty() {
             self.first_tick = tick;
             self.values.push_back(v);

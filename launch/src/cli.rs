@@ -181,6 +181,11 @@ pub enum Bench {
         /// ms event): what measuring a run costs.
         #[arg(long, value_name = "SIGNALS", num_args = 0..=1, default_missing_value = "50", value_parser = clap::value_parser!(u32).range(1..=200))]
         xcp: Option<u32>,
+        /// Also as six processes with the browser desk serving a page
+        /// (a client as a browser is, 1000 pixels a plotter) that plots
+        /// this many signals: what watching a run from the desk costs.
+        #[arg(long, value_name = "SIGNALS", num_args = 0..=1, default_missing_value = "20", value_parser = clap::value_parser!(u32).range(1..=36))]
+        web: Option<u32>,
     },
     /// Inter-process latency on the network's own frames and services, with
     /// the baselines that bound it (atomics, bare iceoryx2, Unix socket
@@ -203,6 +208,10 @@ pub enum Bench {
         /// Write the measurements as JSON here.
         #[arg(long, value_name = "FILE.json")]
         json: Option<PathBuf>,
+        /// Each round also runs the network with the browser desk serving
+        /// a page (a client as a browser is) that plots 20 signals.
+        #[arg(long)]
+        web: bool,
     },
 }
 

@@ -17,14 +17,18 @@ fn network_file(network: Option<PathBuf>) -> PathBuf {
 /// deadline loop's, in rounds.
 pub fn realtime(
     network: Option<PathBuf>,
-    rounds: u32,
-    seconds: f64,
+    (rounds, seconds): (u32, f64),
     json: Option<PathBuf>,
+    web: bool,
 ) -> Result<ExitCode, Failure> {
     let network = network.unwrap_or_else(|| PathBuf::from("networks/udds-realtime.toml"));
     let o = Overrides { duration_s: Some(seconds), realtime: true, ..Overrides::default() };
     let spec = RunSpec::resolve(&network, &o)?;
-    let b = rig::latency::realtime::run(&network, &spec, rounds, seconds, &stop_flag())?;
+    let watched = |spec: &RunSpec, out: &Output, stop: &std::sync::Arc<std::sync::atomic::AtomicBool>| {
+        watched_network(spec, out, stop, 20).map(|w| w.summary)
+    };
+    let watched: Option<rig::latency::realtime::Runner<'_>> = if web { Some(&watched) } else { None };
+    let b = rig::latency::realtime::run(&network, &spec, (rounds, seconds), &stop_flag(), watched)?;
     rig::latency::realtime::print(&b);
     if let Some(p) = json {
         let text = serde_json::to_string_pretty(&b).map_err(|e| Failure::runtime(e.to_string()))?;
@@ -36,7 +40,12 @@ pub fn realtime(
 
 /// Wall time and ticks/s: in one process, as six processes, and as the
 /// bare six-process tick loop.
-pub fn network(network: Option<PathBuf>, o: CommonArgs, runs: u32, xcp: Option<u32>) -> Result<ExitCode, Failure> {
+pub fn network(
+    network: Option<PathBuf>,
+    o: CommonArgs,
+    runs: u32,
+    (xcp, web): (Option<u32>, Option<u32>),
+) -> Result<ExitCode, Failure> {
     let network = network_file(network);
     let spec = RunSpec::resolve(&network, &overrides(&o, false))?;
     let base = std::env::temp_dir().join(format!("launch-bench-{}", std::process::id()));
@@ -65,6 +74,8 @@ pub fn network(network: Option<PathBuf>, o: CommonArgs, runs: u32, xcp: Option<u
     let mut net_rust = Vec::new();
     let mut bare = Vec::new();
     let mut with_xcp = Vec::new();
+    let mut with_web = Vec::new();
+    let mut pages = Vec::new();
     for r in 0..runs {
         let out = |name: &str| Output { dir: base.join(format!("{name}-{r}")), progress: false };
         let o = out("in-process");
@@ -85,6 +96,13 @@ pub fn network(network: Option<PathBuf>, o: CommonArgs, runs: u32, xcp: Option<u
             let o = out("xcp");
             std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
             with_xcp.push(network_with_daq(&spec, &o, &stop, n as usize)?);
+        }
+        if let Some(n) = web {
+            let o = out("web");
+            std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
+            let w = watched_network(&spec, &o, &stop, n as usize)?;
+            with_web.push(w.summary.wall_time_s);
+            pages.push(w.page);
         }
     }
     let _ = std::fs::remove_dir_all(&base);
@@ -122,10 +140,30 @@ pub fn network(network: Option<PathBuf>, o: CommonArgs, runs: u32, xcp: Option<u
         let what = format!("6 processes + XCP DAQ of {n}");
         println!("  {what:<26} {t:8.3} s  {:>9.0} ticks/s  {:>7.0}x real time", ticks / t, ticks / 1000.0 / t);
     }
+    if let Some(n) = web {
+        let t = min(&with_web);
+        let what = format!("6 processes + desk, {n} signals");
+        println!("  {what:<26} {t:8.3} s  {:>9.0} ticks/s  {:>7.0}x real time", ticks / t, ticks / 1000.0 / t);
+    }
     println!("  network / bare loop        {:8.2}", min(&net) / min(&bare));
     if xcp.is_some() {
         let cost = 1.0 - min(&net) / min(&with_xcp);
         println!("  XCP DAQ cost               {:8.1} % of the lockstep rate (every tick sampled)", 100.0 * cost);
+    }
+    if web.is_some() {
+        let cost = 1.0 - min(&net) / min(&with_web);
+        println!(
+            "  desk cost                  {:8.1} % of the lockstep rate (a page, every tick plotted)",
+            100.0 * cost
+        );
+        // each run's pair measured back to back: less of the machine's drift
+        let mut paired: Vec<f64> = net.iter().zip(&with_web).map(|(n, w)| 100.0 * (1.0 - n / w)).collect();
+        paired.sort_by(f64::total_cmp);
+        let shown: Vec<String> = paired.iter().map(|c| format!("{c:.1}")).collect();
+        println!("  desk cost, run by run      {:8.1} % median of [{}]", paired[paired.len() / 2], shown.join(", "));
+        for p in &pages {
+            println!("  {p}");
+        }
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -158,6 +196,34 @@ fn network_with_daq(
         return Err(Failure::runtime(format!("the XCP master got {samples} samples of {} ticks", spec.ticks)));
     }
     Ok(summary.wall_time_s)
+}
+
+/// A network run with the desk serving a page that plots `n` signals.
+struct Watched {
+    summary: record::Summary,
+    /// What the page took and the desk dropped, for the table.
+    page: String,
+}
+
+#[cfg(feature = "web")]
+fn watched_network(
+    spec: &RunSpec,
+    out: &Output,
+    stop: &std::sync::Arc<std::sync::atomic::AtomicBool>,
+    n: usize,
+) -> Result<Watched, Failure> {
+    let (summary, page) = super::web::watched_network(spec, out, stop, n)?;
+    Ok(Watched { summary, page })
+}
+
+#[cfg(not(feature = "web"))]
+fn watched_network(
+    _: &RunSpec,
+    _: &Output,
+    _: &std::sync::Arc<std::sync::atomic::AtomicBool>,
+    _: usize,
+) -> Result<Watched, Failure> {
+    Err(Failure::Input(super::shared::without("the browser desk")))
 }
 
 /// Inter-process latency on the network's own frames, with its baselines.

@@ -45,10 +45,10 @@ pub fn main() -> ExitCode {
         Command::Fmu(crate::cli::FmuCommand::Export(a)) => fmu::export(a),
         Command::Monitor { run } => shared::watch(&run, None).map(|_| ExitCode::SUCCESS),
         Command::Web(a) => web_command(a),
-        Command::Bench(Bench::Network { network, o, runs, xcp }) => bench::network(network, o, runs, xcp),
+        Command::Bench(Bench::Network { network, o, runs, xcp, web }) => bench::network(network, o, runs, (xcp, web)),
         Command::Bench(Bench::Latency(a)) => bench::latency(a),
-        Command::Bench(Bench::Realtime { network, rounds, seconds, json }) => {
-            bench::realtime(network, rounds, seconds, json)
+        Command::Bench(Bench::Realtime { network, rounds, seconds, json, web }) => {
+            bench::realtime(network, (rounds, seconds), json, web)
         }
         Command::BareUnit { unit, run } => return rig::bare::main(&unit, &run),
         Command::Agent { args } => agent(args),

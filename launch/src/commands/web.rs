@@ -129,3 +129,35 @@ pub fn web(a: WebArgs) -> Result<ExitCode, Failure> {
     );
     Ok(ExitCode::SUCCESS)
 }
+
+/// The network as processes with the desk serving a page (a client as a
+/// browser is) that plots `n` signals: its summary, and what the page took.
+pub fn watched_network(
+    spec: &RunSpec,
+    out: &rig::spec::Output,
+    stop: &std::sync::Arc<std::sync::atomic::AtomicBool>,
+    n: usize,
+) -> Result<(record::Summary, String), Failure> {
+    let layout = desk::client::bench_layout(n).map_err(|e| Failure::runtime(e.to_string()))?;
+    let addr = address("127.0.0.1:0")?;
+    let server =
+        desk::DeskServer::live(addr, layout, spec.characteristics.clone(), &out.dir, false).map_err(failure)?;
+    let at = server.local_addr();
+    let page_stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let ps = page_stop.clone();
+    let page = std::thread::spawn(move || desk::client::watch(at, 1000, &ps));
+    let ran = rig::supervise::run_network(spec, out, stop);
+    page_stop.store(true, Ordering::Relaxed);
+    let taken = page.join().map_err(|_| Failure::runtime("the bench's page panicked"))?;
+    let stats = server.stop();
+    let summary = ran?;
+    let taken = taken.map_err(Failure::runtime)?;
+    let line = format!(
+        "desk: {} frames ({:.1} MB) to the page, {} dropped, {} ticks of rows missed",
+        taken.frames,
+        taken.bytes as f64 / 1e6,
+        stats.frames_dropped,
+        stats.rows_missed
+    );
+    Ok((summary, line))
+}

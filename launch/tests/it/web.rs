@@ -87,6 +87,8 @@ fn a_browser_watches_plots_and_calibrates_a_live_run() {
         assert!(kinds.contains(&k), "{kinds:?}");
     }
     assert!(r["columns_compared"].as_u64().unwrap() >= 300, "{r}");
+    assert_eq!(r["plot_ticks"][2], r["canvas_width"], "a column a pixel: {r}");
+    assert_eq!(r["errors"], serde_json::json!([]), "what the desk did not understand");
     assert_eq!(r["displays_checked"].as_array().unwrap().len(), 3, "{r}");
     let moving = r["displays_checked"][0][3].as_f64().unwrap();
     assert!(moving > 1.0, "the speed shown is a moving car's: {r}");
@@ -124,6 +126,24 @@ fn a_browser_watches_plots_and_calibrates_a_live_run() {
     let web = s.web.expect("the summary's web");
     assert!(web.sessions_count >= 2 && web.frames_sent > 0, "{web:?}");
     assert_eq!((web.calibrations_count, web.refused_count, web.rows_missed), (1, 1, 0), "{web:?}");
+    // after the run, `launch web` plots its record, scrollable, from the same page
+    let mut web = launch_cmd();
+    web.args(["web", a_dir.to_str().unwrap(), "--web", "0"]);
+    let mut server = Guard(web.stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap());
+    let (url, _rest) = desk_url(&mut server);
+    let o = Command::new(crate::foreign::venv_bin("python"))
+        .arg(script("desk.py"))
+        .args(["--recorded", url.as_str(), a_dir.to_str().unwrap()])
+        .output()
+        .unwrap();
+    common::kill(server.id(), nix::sys::signal::Signal::SIGTERM);
+    assert!(common::wait_child(&mut server, Duration::from_secs(20)).success());
+    assert!(o.status.success(), "desk.py --recorded: {}", text(&o));
+    let rec: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&o.stdout).lines().last().unwrap()).unwrap();
+    assert_eq!(rec["range"], serde_json::json!([0, a.records() - 1]), "{rec}");
+    assert!(rec["columns_compared"].as_u64().unwrap() >= 300, "{rec}");
+    assert_eq!(rec["calibrations"], r["applied"], "{rec}");
     // the run differs from an untouched one from the event's tick on, and its calibration.toml reproduces it
     let b = launch(&[&RUN[..], &["--out", b_dir.to_str().unwrap()]].concat());
     assert!(b.status.success(), "{}", text(&b));

@@ -3,6 +3,7 @@ selenium): against a live `launch run ... --web`, then against the run's
 record (asammdf, a reader no one here wrote).
 
 desk.py URL RUN_DIR OUT.json [SCREENSHOT.png]
+desk.py --recorded URL RUN_DIR (the page of `launch web RUN_DIR` on the finished run)
 
 While the run goes: the page loads with the default layout; its speed
 plotter's data and its displays are taken from the page (`window.desk`,
@@ -66,7 +67,8 @@ def main():
     a = browser(os.path.join(tmp, "a"))
     try:
         a.get(url)
-        f = wait("frames past tick 8000", lambda: (lambda f: f if f and f["tick"] > 8000 else None)(frame(a)))
+        after = int(os.environ.get("DESK_AFTER_TICK", "8000"))
+        f = wait(f"frames past tick {after}", lambda: (lambda f: f if f and f["tick"] > after else None)(frame(a)))
         layout = a.execute_script("return window.desk.layout")
         result["layout_title"] = layout["title"]
         result["kinds"] = [i["kind"] for i in layout["instruments"]]
@@ -79,6 +81,8 @@ def main():
         shown = json.loads(shown)
         result["frame"] = shown["f"]
         result["display_text"] = shown["d"]
+        # the page asked for a column a pixel; the desk understood all it was sent
+        result["canvas_width"] = a.execute_script("return document.querySelector('canvas').clientWidth")
         # drag the slider a fifth of its width to the right of its middle
         slider = a.find_element(By.CSS_SELECTOR, "section[data-kind=slider] input")
         before = float(slider.get_attribute("value"))
@@ -101,6 +105,9 @@ def main():
         time.sleep(0.5)
         result["applied_after_refusal"] = frame(a)["calibrations"]
         if shot:
+            a.set_window_size(1500, 1320)
+            a.execute_script("window.scrollTo(0, 0)")
+            time.sleep(0.6)
             a.save_screenshot(shot)
         # a layout naming a signal and a characteristic that do not exist
         bad = os.path.join(tmp, "bad-layout.toml")
@@ -117,6 +124,7 @@ def main():
             b.get(url)
             fb = wait("the second browser's frames", lambda: frame(b))
             result["second"] = {"tick": fb["tick"], "calibrations": fb["calibrations"]}
+            result["errors"] = [x for x in a.execute_script("return window.desk.answers") if x.get("type") == "error"]
             a.quit()
             a = None
             t_closed = frame(b)["tick"]
@@ -133,6 +141,33 @@ def main():
     with open(out, "w") as fh:
         fh.write(line)
     print(line)
+
+
+def recorded(url, run_dir):
+    """The finished run's page: the record's whole range, scrolled back to
+    its middle, its envelopes the record's; the calibration listed."""
+    from asammdf import MDF
+
+    tmp = tempfile.mkdtemp(prefix="desk-test-")
+    d = browser(os.path.join(tmp, "r"))
+    try:
+        d.get(url)
+        f = wait("the record's frame", lambda: frame(d))
+        n = len(MDF(os.path.join(run_dir, "record.mf4")).get("sensors.tick").samples)
+        assert f["mode"] == "recorded" and f["state"]["over"], f["mode"]
+        assert f["range"] == [0, n - 1], (f["range"], n)
+        mid = n // 2
+        d.execute_script("const s = document.getElementById('scroll'); s.value = arguments[0];"
+                         "s.dispatchEvent(new Event('input'));", mid)
+        f = wait("the page scrolled to the middle", lambda: (lambda f: f if f["end_tick"] == mid and not f["live"] else None)(frame(d)))
+        layout = d.execute_script("return window.desk.layout")
+        result = {"plotted": [s["name"] for s in layout["instruments"][0]["signals"]], "frame": f, "display_text": [], "displayed": []}
+    finally:
+        d.quit()
+    check_against_record(run_dir, result)
+    out = {"range": f["range"], "end_tick": f["end_tick"], "columns_compared": result["columns_compared"],
+           "plot_ticks": result["plot_ticks"], "calibrations": f["calibrations"]}
+    print(json.dumps(out))
 
 
 def check_against_record(run_dir, result):
@@ -175,4 +210,7 @@ def check_against_record(run_dir, result):
 
 
 if __name__ == "__main__":
-    main()
+    if sys.argv[1] == "--recorded":
+        recorded(sys.argv[2], sys.argv[3])
+    else:
+        main()

@@ -80,6 +80,9 @@ pub struct RealtimeBench {
     pub segments: Vec<Lateness>,
     pub bare: Lateness,
     pub net: Lateness,
+    /// The network with a view's page open (the browser desk), when asked.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub net_watched: Option<Lateness>,
     /// network / bare, of p50, p99, p99.9 and max.
     pub ratio_p50: f64,
     pub ratio_p99: f64,
@@ -114,8 +117,13 @@ fn bare_loop(ticks: u64, cpus: &[usize], priority: Option<u8>) -> Result<Spread,
 
 /// The network in real time for the spec's ticks: its lateness (from its
 /// summary's buckets) and its units' miss share.
-fn network_segment(spec: &RunSpec, out: &Output, stop: &Arc<AtomicBool>) -> Result<(Spread, f64), Failure> {
-    let summary = crate::supervise::run_network(spec, out, stop)?;
+fn network_segment(
+    spec: &RunSpec,
+    out: &Output,
+    stop: &Arc<AtomicBool>,
+    runner: Runner<'_>,
+) -> Result<(Spread, f64), Failure> {
+    let summary = runner(spec, out, stop)?;
     let rt = summary.realtime.ok_or_else(|| Failure::runtime("the real-time run has no real-time summary"))?;
     let mut s = Spread::default();
     for [v, n] in &rt.lateness_buckets_ns {
@@ -124,18 +132,24 @@ fn network_segment(spec: &RunSpec, out: &Output, stop: &Arc<AtomicBool>) -> Resu
     Ok((s, rt.missed_tick_frac))
 }
 
-/// Runs `rounds` of (bare loop, network), `seconds` each.
+/// How a segment runs the network (as `supervise::run_network` does, or with a view watching it).
+pub type Runner<'a> = &'a dyn Fn(&RunSpec, &Output, &Arc<AtomicBool>) -> Result<record::Summary, Failure>;
+
+/// Runs `rounds` of (bare loop, network), `seconds` each; with `watched`,
+/// each round also runs the network that way (a view watching it).
 pub fn run(
     network: &std::path::Path,
     spec: &RunSpec,
-    rounds: u32,
-    seconds: f64,
+    (rounds, seconds): (u32, f64),
     stop: &Arc<AtomicBool>,
+    watched: Option<Runner<'_>>,
 ) -> Result<RealtimeBench, Failure> {
     let plant_cpus = spec.cpus.get(&bus::UnitId::Plant).cloned().unwrap_or_default();
     let base = std::env::temp_dir().join(format!("launch-bench-rt-{}", std::process::id()));
-    let (mut bare_all, mut net_all) = (Spread::default(), Spread::default());
+    let (mut bare_all, mut net_all, mut watched_all) = (Spread::default(), Spread::default(), Spread::default());
     let (mut missed_ticks, mut net_ticks) = (0.0, 0u64);
+    let (mut watched_missed, mut watched_ticks) = (0.0, 0u64);
+    let plain: Runner<'_> = &|spec, out, stop| crate::supervise::run_network(spec, out, stop);
     let mut segments = Vec::new();
     let result = (|| -> Result<(), Failure> {
         for r in 1..=rounds {
@@ -147,13 +161,24 @@ pub fn run(
             eprintln!("  round {r}/{rounds}: the network, {seconds} s");
             let out = Output { dir: base.join(format!("round-{r}")), progress: false };
             std::fs::create_dir_all(&out.dir).map_err(|e| Failure::runtime(format!("{}: {e}", out.dir.display())))?;
-            let (n, miss) = network_segment(spec, &out, stop)?;
+            let (n, miss) = network_segment(spec, &out, stop, plain)?;
             bare_all.merge(&b);
             net_all.merge(&n);
             missed_ticks += miss * n.len() as f64;
             net_ticks += n.len();
             segments.push(Lateness::of(format!("round {r}: bare loop"), &b, None));
             segments.push(Lateness::of(format!("round {r}: network"), &n, Some(miss)));
+            if let Some(w) = watched {
+                eprintln!("  round {r}/{rounds}: the network with a page open, {seconds} s");
+                let out = Output { dir: base.join(format!("round-{r}-watched")), progress: false };
+                std::fs::create_dir_all(&out.dir)
+                    .map_err(|e| Failure::runtime(format!("{}: {e}", out.dir.display())))?;
+                let (nw, mw) = network_segment(spec, &out, stop, w)?;
+                watched_all.merge(&nw);
+                watched_missed += mw * nw.len() as f64;
+                watched_ticks += nw.len();
+                segments.push(Lateness::of(format!("round {r}: watched"), &nw, Some(mw)));
+            }
         }
         Ok(())
     })();
@@ -162,7 +187,12 @@ pub fn run(
     let bare = Lateness::of("all rounds: bare loop".into(), &bare_all, None);
     let net = Lateness::of("all rounds: network".into(), &net_all, Some(missed_ticks / net_ticks.max(1) as f64));
     let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { f64::NAN };
+    let net_watched = watched.map(|_| {
+        let miss = watched_missed / watched_ticks.max(1) as f64;
+        Lateness::of("all rounds: watched".into(), &watched_all, Some(miss))
+    });
     Ok(RealtimeBench {
+        net_watched,
         network: network.display().to_string(),
         rounds,
         seconds_per_segment: seconds,
@@ -190,13 +220,24 @@ pub fn print(b: &RealtimeBench) {
         "  {:<22} {:>8} {:>8} {:>8} {:>9} {:>8} {:>10} {:>10}",
         "", "ticks", "p50 us", "p99 us", "p99.9 us", "max us", "late>1ms %", "misses %"
     );
-    for s in b.segments.iter().chain([&b.bare, &b.net]) {
+    for s in b.segments.iter().chain([&b.bare, &b.net]).chain(b.net_watched.as_ref()) {
         println!("{}", s.row());
     }
     println!(
         "  network / bare loop    p50 {:.2}x, p99 {:.2}x, p99.9 {:.2}x, max {:.2}x",
         b.ratio_p50, b.ratio_p99, b.ratio_p999, b.ratio_max
     );
+    if let Some(w) = &b.net_watched {
+        println!(
+            "  watched / network      p50 {:.2}x, p99 {:.2}x, p99.9 {:.2}x, max {:.2}x; misses {:.4} % against {:.4} %",
+            w.p50_us / b.net.p50_us,
+            w.p99_us / b.net.p99_us,
+            w.p999_us / b.net.p999_us,
+            w.max_us / b.net.max_us,
+            100.0 * w.unit_miss_frac.unwrap_or(0.0),
+            100.0 * b.net.unit_miss_frac.unwrap_or(0.0)
+        );
+    }
 }
 
 #[cfg(test)]
