@@ -2,7 +2,7 @@
 //! the physics and the in-process engine depend on no transport (no
 //! iceoryx2 beyond its marker-trait crate, no nix, no libc) and on none of
 //! the heavy crates of the tools around them (zenoh, a2lfile, ratatui,
-//! parquet, plotters). A controller or the plant is bound to the transport
+//! tungstenite, parquet, plotters). A controller or the plant is bound to the transport
 //! only by its unit binary, in `units`, where the transport is a dependency.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -49,7 +49,7 @@ const PURE: [&str; 12] = [
 ];
 
 /// What none of them may depend on.
-const FORBIDDEN: [&str; 12] = [
+const FORBIDDEN: [&str; 14] = [
     "transport",
     "iceoryx2",
     "nix",
@@ -59,6 +59,8 @@ const FORBIDDEN: [&str; 12] = [
     "ratatui",
     "parquet",
     "plotters",
+    "tungstenite",
+    "desk",
     "tokio",
     "units",
     "unit_main",
