@@ -81,6 +81,7 @@ fn a_browser_watches_plots_and_calibrates_a_live_run() {
     assert!(o.status.success(), "desk.py: {}\nlaunch: {stderr}", text(&o));
     assert!(status.success(), "launch: {stderr}");
     let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert!(!Path::new(r["profiles"].as_str().unwrap()).exists(), "the browsers' profiles are removed");
     // the default layout, its speed plotter equal to the record column by column
     let kinds: Vec<&str> = r["kinds"].as_array().unwrap().iter().map(|k| k.as_str().unwrap()).collect();
     for k in ["plotter", "display", "slider", "input", "state"] {

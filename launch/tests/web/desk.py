@@ -17,8 +17,8 @@ line (also written to OUT.json) for the Rust test to check the rest.
 """
 
 import json
-import math
 import os
+import shutil
 import sys
 import tempfile
 import time
@@ -63,7 +63,7 @@ def main():
     url, run_dir, out = sys.argv[1], sys.argv[2], sys.argv[3]
     shot = sys.argv[4] if len(sys.argv) > 4 else None
     tmp = tempfile.mkdtemp(prefix="desk-test-")
-    result = {}
+    result = {"profiles": tmp}
     a = browser(os.path.join(tmp, "a"))
     try:
         a.get(url)
@@ -136,6 +136,8 @@ def main():
     finally:
         if a is not None:
             a.quit()
+        # the browsers' profiles: nothing left in /tmp
+        shutil.rmtree(tmp, ignore_errors=True)
     check_against_record(run_dir, result)
     line = json.dumps(result)
     with open(out, "w") as fh:
@@ -164,6 +166,7 @@ def recorded(url, run_dir):
         result = {"plotted": [s["name"] for s in layout["instruments"][0]["signals"]], "frame": f, "display_text": [], "displayed": []}
     finally:
         d.quit()
+        shutil.rmtree(tmp, ignore_errors=True)
     check_against_record(run_dir, result)
     out = {"range": f["range"], "end_tick": f["end_tick"], "columns_compared": result["columns_compared"],
            "plot_ticks": result["plot_ticks"], "calibrations": f["calibrations"]}
