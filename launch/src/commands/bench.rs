@@ -38,6 +38,19 @@ pub fn realtime(
     Ok(ExitCode::SUCCESS)
 }
 
+/// Each layout's wall times, one a run.
+#[derive(Default)]
+struct Walls {
+    inproc: Vec<f64>,
+    net: Vec<f64>,
+    net_rust: Vec<f64>,
+    bare: Vec<f64>,
+    with_xcp: Vec<f64>,
+    with_web: Vec<f64>,
+    /// What each run's page took (with --web).
+    pages: Vec<String>,
+}
+
 /// Wall time and ticks/s: in one process, as six processes, and as the
 /// bare six-process tick loop.
 pub fn network(
@@ -57,7 +70,6 @@ pub fn network(
         }
     }
     let _scratch = Scratch(base.clone());
-    let stop = stop_flag();
     let runs = runs.max(1);
     // a foreign unit (an FMU, a library, a script) is measured against the
     // workspace's own build of it, in the same rounds
@@ -69,45 +81,8 @@ pub fn network(
         })
         .collect();
     let rust = (!foreign.is_empty()).then(|| spec.without_foreign());
-    let mut inproc = Vec::new();
-    let mut net = Vec::new();
-    let mut net_rust = Vec::new();
-    let mut bare = Vec::new();
-    let mut with_xcp = Vec::new();
-    let mut with_web = Vec::new();
-    let mut pages = Vec::new();
-    for r in 0..runs {
-        let out = |name: &str| Output { dir: base.join(format!("{name}-{r}")), progress: false };
-        let o = out("in-process");
-        std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
-        inproc.push(rig::in_process::run_in_process(rust.as_ref().unwrap_or(&spec), &o)?.wall_time_s);
-        let o = out("network");
-        std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
-        net.push(rig::supervise::run_network(&spec, &o, &stop)?.wall_time_s);
-        if let Some(rust) = &rust {
-            let o = out("network-rust");
-            std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
-            net_rust.push(rig::supervise::run_network(rust, &o, &stop)?.wall_time_s);
-        }
-        let o = out("bare");
-        std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
-        bare.push(rig::supervise::run_bare(&spec, &o, &stop)?);
-        if let Some(n) = xcp {
-            let o = out("xcp");
-            std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
-            with_xcp.push(network_with_daq(&spec, &o, &stop, n as usize)?);
-        }
-        if let Some(n) = web {
-            let o = out("web");
-            std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
-            let w = watched_network(&spec, &o, &stop, n as usize)?;
-            with_web.push(w.summary.wall_time_s);
-            pages.push(w.page);
-        }
-    }
+    let w = measure(&spec, rust.as_ref(), &base, runs, (xcp, web))?;
     let _ = std::fs::remove_dir_all(&base);
-    let min = |v: &[f64]| v.iter().cloned().fold(f64::INFINITY, f64::min);
-    let ticks = spec.ticks as f64;
     println!(
         "network {} ({}, {} ticks), wait: {}, {} run(s), minimum wall time from tick 0",
         network.display(),
@@ -119,53 +94,88 @@ pub fn network(
     for f in &foreign {
         println!("  foreign: {f}");
     }
-    let mut rows = vec![("in one process", &inproc), ("6 processes, lockstep", &net)];
-    if rust.is_some() {
-        rows[0].0 = "in one process (Rust units)";
-        rows.push(("6 processes, Rust units", &net_rust));
+    print_walls(&w, spec.ticks as f64, rust.is_some(), (xcp, web));
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `runs` rounds of each layout, interleaved, into `base`.
+fn measure(
+    spec: &RunSpec,
+    rust: Option<&RunSpec>,
+    base: &std::path::Path,
+    runs: u32,
+    (xcp, web): (Option<u32>, Option<u32>),
+) -> Result<Walls, Failure> {
+    let stop = stop_flag();
+    let mut w = Walls::default();
+    for r in 0..runs {
+        let out = |name: &str| -> Result<Output, Failure> {
+            let o = Output { dir: base.join(format!("{name}-{r}")), progress: false };
+            std::fs::create_dir_all(&o.dir).map_err(|e| Failure::Runtime(e.into()))?;
+            Ok(o)
+        };
+        w.inproc.push(rig::in_process::run_in_process(rust.unwrap_or(spec), &out("in-process")?)?.wall_time_s);
+        w.net.push(rig::supervise::run_network(spec, &out("network")?, &stop)?.wall_time_s);
+        if let Some(rust) = rust {
+            w.net_rust.push(rig::supervise::run_network(rust, &out("network-rust")?, &stop)?.wall_time_s);
+        }
+        w.bare.push(rig::supervise::run_bare(spec, &out("bare")?, &stop)?);
+        if let Some(n) = xcp {
+            w.with_xcp.push(network_with_daq(spec, &out("xcp")?, &stop, n as usize)?);
+        }
+        if let Some(n) = web {
+            let watched = watched_network(spec, &out("web")?, &stop, n as usize)?;
+            w.with_web.push(watched.summary.wall_time_s);
+            w.pages.push(watched.page);
+        }
     }
-    rows.push(("bare 6-process tick loop", &bare));
-    for (what, v) in rows {
-        let t = min(v);
+    Ok(w)
+}
+
+/// The table: each layout's minimum wall time, and the ratios and costs.
+fn print_walls(w: &Walls, ticks: f64, rust: bool, (xcp, web): (Option<u32>, Option<u32>)) {
+    let min = |v: &[f64]| v.iter().cloned().fold(f64::INFINITY, f64::min);
+    let row = |what: &str, t: f64| {
         println!("  {what:<28} {t:8.3} s  {:>9.0} ticks/s  {:>7.0}x real time", ticks / t, ticks / 1000.0 / t);
+    };
+    row(if rust { "in one process (Rust units)" } else { "in one process" }, min(&w.inproc));
+    row("6 processes, lockstep", min(&w.net));
+    if rust {
+        row("6 processes, Rust units", min(&w.net_rust));
     }
-    if rust.is_some() {
+    row("bare 6-process tick loop", min(&w.bare));
+    if rust {
         println!(
             "  foreign / Rust units           {:8.2}  (lockstep wall time, 6 processes)",
-            min(&net) / min(&net_rust)
+            min(&w.net) / min(&w.net_rust)
         );
     }
     if let Some(n) = xcp {
-        let t = min(&with_xcp);
-        let what = format!("6 processes + XCP DAQ of {n}");
-        println!("  {what:<26} {t:8.3} s  {:>9.0} ticks/s  {:>7.0}x real time", ticks / t, ticks / 1000.0 / t);
+        row(&format!("6 processes + XCP DAQ of {n}"), min(&w.with_xcp));
     }
     if let Some(n) = web {
-        let t = min(&with_web);
-        let what = format!("6 processes + desk, {n} signals");
-        println!("  {what:<26} {t:8.3} s  {:>9.0} ticks/s  {:>7.0}x real time", ticks / t, ticks / 1000.0 / t);
+        row(&format!("6 processes + desk, {n} signals"), min(&w.with_web));
     }
-    println!("  network / bare loop        {:8.2}", min(&net) / min(&bare));
+    println!("  network / bare loop        {:8.2}", min(&w.net) / min(&w.bare));
     if xcp.is_some() {
-        let cost = 1.0 - min(&net) / min(&with_xcp);
+        let cost = 1.0 - min(&w.net) / min(&w.with_xcp);
         println!("  XCP DAQ cost               {:8.1} % of the lockstep rate (every tick sampled)", 100.0 * cost);
     }
     if web.is_some() {
-        let cost = 1.0 - min(&net) / min(&with_web);
+        let cost = 1.0 - min(&w.net) / min(&w.with_web);
         println!(
             "  desk cost                  {:8.1} % of the lockstep rate (a page, every tick plotted)",
             100.0 * cost
         );
         // each run's pair measured back to back: less of the machine's drift
-        let mut paired: Vec<f64> = net.iter().zip(&with_web).map(|(n, w)| 100.0 * (1.0 - n / w)).collect();
+        let mut paired: Vec<f64> = w.net.iter().zip(&w.with_web).map(|(n, v)| 100.0 * (1.0 - n / v)).collect();
         paired.sort_by(f64::total_cmp);
         let shown: Vec<String> = paired.iter().map(|c| format!("{c:.1}")).collect();
         println!("  desk cost, run by run      {:8.1} % median of [{}]", paired[paired.len() / 2], shown.join(", "));
-        for p in &pages {
+        for p in &w.pages {
             println!("  {p}");
         }
     }
-    Ok(ExitCode::SUCCESS)
 }
 
 /// The network as processes with the plant serving XCP on TCP and a master
