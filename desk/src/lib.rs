@@ -50,9 +50,8 @@ pub enum Failure {
 
 /// `[ADDR:]PORT`, the address 127.0.0.1 unless given.
 pub fn parse_address(s: &str) -> Result<SocketAddr, String> {
-    let s = s.trim();
-    let full = if s.contains(':') { s.to_string() } else { format!("127.0.0.1:{s}") };
-    full.parse::<SocketAddr>().map_err(|_| {
+    transport::run::listen_address(s).ok_or_else(|| {
+        let s = s.trim();
         format!("`{s}`: expected [ADDR:]PORT, e.g. {DEFAULT_PORT} (127.0.0.1:{DEFAULT_PORT}) or 0.0.0.0:{DEFAULT_PORT} for every interface")
     })
 }

@@ -416,9 +416,8 @@ fn parse_xcp_address(s: &str) -> Result<String, String> {
 
 /// `[ADDR:]PORT`, the address 127.0.0.1 unless given.
 pub fn parse_web_address(s: &str) -> Result<String, String> {
-    let s = s.trim();
-    let full = if s.contains(':') { s.to_string() } else { format!("127.0.0.1:{s}") };
-    full.parse::<std::net::SocketAddr>().map(|a| a.to_string()).map_err(|_| {
+    transport::run::listen_address(s).map(|a| a.to_string()).ok_or_else(|| {
+        let s = s.trim();
         format!("`{s}`: expected [ADDR:]PORT, e.g. 8765 (127.0.0.1:8765) or 0.0.0.0:8765 for every interface")
     })
 }

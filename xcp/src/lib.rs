@@ -53,9 +53,7 @@ pub struct BadAddress(pub String);
 
 /// `[ADDR:]PORT` (the address defaults to 127.0.0.1: only this machine).
 pub fn parse_address(s: &str) -> Result<SocketAddr, BadAddress> {
-    let s = s.trim();
-    let full = if s.contains(':') { s.to_string() } else { format!("127.0.0.1:{s}") };
-    full.parse::<SocketAddr>().map_err(|_| BadAddress(s.to_string()))
+    transport::run::listen_address(s).ok_or_else(|| BadAddress(s.trim().to_string()))
 }
 
 /// The slave: its thread, and the plant's side of the hand-over (an
