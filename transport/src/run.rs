@@ -403,6 +403,14 @@ impl RunFile {
     }
 }
 
+/// A listening address given as `[ADDR:]PORT`: the address is 127.0.0.1
+/// (only this machine) unless given (XCP's, the desk's).
+pub fn listen_address(s: &str) -> Option<std::net::SocketAddr> {
+    let s = s.trim();
+    let full = if s.contains(':') { s.to_string() } else { format!("127.0.0.1:{s}") };
+    full.parse().ok()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -433,12 +441,4 @@ mod tests {
             "delay 300 us, kill at tick 5000"
         );
     }
-}
-
-/// A listening address given as `[ADDR:]PORT`: the address is 127.0.0.1
-/// (only this machine) unless given (XCP's, the desk's).
-pub fn listen_address(s: &str) -> Option<std::net::SocketAddr> {
-    let s = s.trim();
-    let full = if s.contains(':') { s.to_string() } else { format!("127.0.0.1:{s}") };
-    full.parse().ok()
 }
