@@ -64,6 +64,13 @@ pub enum Command {
         #[arg(short, long)]
         quiet: bool,
     },
+    /// The least fuel any strategy could burn over a cycle, charge
+    /// sustaining (final SOC at least the start's): dynamic programming over
+    /// time and SOC on the vehicle file's own maps and losses,
+    /// quasi-statically, solved again on grids of half the step to show the
+    /// grid is fine enough. Writes DIR/optimum.json: the fuel, the SOC
+    /// trajectory, the engine's schedule and operating points.
+    Optimize(OptimizeArgs),
     /// Watch a running network in the terminal: speed against the trace,
     /// SOC, modes, engine and machine speeds and torques, each unit's answer
     /// time and misses, the latest events (20 Hz). `q` quits; the run goes
@@ -592,4 +599,39 @@ fn parse_gb(s: &str) -> Result<f64, String> {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
         _ => Err(format!("`{s}` is not a positive number of gigabytes")),
     }
+}
+
+#[derive(Debug, Args)]
+pub struct OptimizeArgs {
+    /// The network whose vehicle, cycle and start SOC are used [default: networks/udds.toml].
+    #[arg(long, default_value = "networks/udds.toml")]
+    pub network: PathBuf,
+    /// Vehicle file, instead of the network's.
+    #[arg(long, value_name = "PATH")]
+    pub vehicle: Option<PathBuf>,
+    /// Drive cycle: `udds`, `hwfet` or a CSV file, instead of the network's.
+    #[arg(long, value_name = "NAME|PATH")]
+    pub cycle: Option<String>,
+    /// Start SOC (fraction), instead of the network's `initial_soc_frac`;
+    /// the run ends at least there.
+    #[arg(long, value_name = "F")]
+    pub soc_start: Option<f64>,
+    /// Time step (s): 1 or finer.
+    #[arg(long, default_value_t = 1.0, value_name = "S")]
+    pub dt_s: f64,
+    /// SOC grid step (fraction).
+    #[arg(long, default_value_t = 0.001, value_name = "F")]
+    pub soc_step: f64,
+    /// Skip solving again on grids of half the step (the check that the grid is fine enough).
+    #[arg(long)]
+    pub no_check: bool,
+    /// Where optimum.json goes [default: out/optimum-<vehicle>-<cycle>].
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Replace what --out holds.
+    #[arg(long)]
+    pub force: bool,
+    /// No progress bar.
+    #[arg(short, long)]
+    pub quiet: bool,
 }

@@ -33,7 +33,7 @@ fn tree(package: &str) -> Vec<String> {
 }
 
 /// The libraries a controller or the physics may use, and those built of them.
-const PURE: [&str; 12] = [
+const PURE: [&str; 13] = [
     "bus",
     "input",
     "blocks",
@@ -46,6 +46,7 @@ const PURE: [&str; 12] = [
     "mg2_ecu",
     "record",
     "inprocess",
+    "optimum",
 ];
 
 /// What none of them may depend on.

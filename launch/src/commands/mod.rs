@@ -6,6 +6,7 @@
 mod a2l;
 mod bench;
 mod fmu;
+mod optimize;
 mod replay;
 mod report;
 mod run;
@@ -40,6 +41,7 @@ pub fn main() -> ExitCode {
             validate::validate(network, vehicle, out, force, quiet)
         }
         Command::Replay(a) => replay::replay(a),
+        Command::Optimize(a) => optimize::optimize(a),
         Command::A2l(a) => a2l(a),
         Command::Bindings { language, out } => bindings(language, &out),
         Command::Fmu(crate::cli::FmuCommand::Export(a)) => fmu::export(a),

@@ -63,6 +63,8 @@ const RUN_OUTPUTS: &[&str] = &[
     "baseline",
     "swapped",
     "validate.json",
+    "optimum.json",
+    "schedule.csv",
     // a foreign unit's: FMUs unpacked, the Python units' contract module
     "fmu",
     "python",

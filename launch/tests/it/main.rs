@@ -17,6 +17,7 @@ mod foreign;
 mod hardening;
 mod monitor;
 mod network;
+mod optimize;
 mod realtime;
 mod remote;
 mod report;

@@ -1,0 +1,76 @@
+//! `launch optimize`: the optimum of a cycle is at most what any strategy
+//! we ship burns on it, its grid is fine enough (halving it moves the fuel
+//! by under 0.5 %), and bad values are refused.
+
+use crate::common::{self, launch, scratch, text};
+
+#[test]
+fn the_optimum_burns_at_most_what_every_shipped_strategy_does_and_its_grid_is_fine_enough() {
+    let _g = common::shared();
+    let s = scratch("optimize", "hwfet");
+    let out = s.join("opt");
+    let o = launch(&[
+        "optimize",
+        "--vehicle",
+        "vehicles/prius-2010.toml",
+        "--cycle",
+        "hwfet",
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("within 0.5 %"), "{}", text(&o));
+    let j = common::json(&out.join("optimum.json"));
+    let fuel = j["fuel_g"].as_f64().unwrap();
+    let change = j["halved_grids_change_frac"].as_f64().unwrap();
+    assert!(change.abs() < 0.005, "halving the grids moves the optimum by {:.2} %", 100.0 * change);
+    assert!(j["soc_end_frac"].as_f64().unwrap() >= j["soc_start_frac"].as_f64().unwrap(), "charge sustaining");
+    let points = j["points"].as_array().unwrap();
+    assert_eq!(points.len(), 765, "one point a second of the HWFET");
+    let fuel_sum: f64 = points.iter().map(|p| p["fuel_g"].as_f64().unwrap()).sum();
+    assert!((fuel_sum - fuel).abs() < 1e-6 * fuel, "the points add up to the fuel: {fuel_sum} vs {fuel}");
+    let corrected = j["soc_corrected_fuel_g"].as_f64().unwrap();
+    for network in ["networks/udds.toml", "networks/udds-ecms.toml"] {
+        let dir = s.join(network.replace(['/', '.'], "_"));
+        let o = launch(&[
+            "run",
+            network,
+            "--vehicle",
+            "vehicles/prius-2010.toml",
+            "--cycle",
+            "hwfet",
+            "--in-process",
+            "-q",
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", text(&o));
+        let run = common::summary(&dir);
+        assert!(
+            corrected <= run.soc_corrected_fuel_g,
+            "{network}: the optimum {corrected:.1} g is above the strategy's {:.1} g (SOC-corrected)",
+            run.soc_corrected_fuel_g
+        );
+    }
+}
+
+#[test]
+fn bad_optimize_values_are_refused_with_what_is_wrong() {
+    let _g = common::shared();
+    let s = scratch("optimize", "bad");
+    let dir = s.join("o");
+    let d = dir.to_str().unwrap();
+    for (args, says) in [
+        (vec!["--soc-start", "0.95"], "initial SOC 0.95"),
+        (vec!["--dt-s", "2"], "--dt-s 2 is not in (0, 1]"),
+        (vec!["--soc-step", "0"], "SOC grid step 0"),
+        (vec!["--cycle", "nonesuch.csv"], "nonesuch.csv"),
+    ] {
+        let mut all = vec!["optimize", "--no-check", "-q", "--out", d, "--force"];
+        all.extend(args.iter().copied());
+        let o = launch(&all);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o));
+        assert!(text(&o).contains(says), "{args:?}: {}", text(&o));
+    }
+}
