@@ -189,7 +189,13 @@ impl<O: CmdFrame> Hosted<O> {
                 unsafe { std::env::set_var("PYTHONPATH", &module_path) };
                 fmi::preload_global(&lib)
                     .map_err(|why| py_err(format!("the FMU needs libpython; loading {}: {why}", lib.display())))?;
-                make()?
+                let mut inst = make()?;
+                // this thread steps the FMU: a Python state that lasts spares each call making one
+                match fmi::PythonThread::hold(&lib) {
+                    Ok(t) => inst.keep_python(t),
+                    Err(why) => tracing::debug!("no lasting Python thread state ({why}): each call makes one"),
+                }
+                inst
             }
             r => r?,
         };

@@ -118,6 +118,80 @@ pub trait Instance: std::fmt::Debug {
     fn initialize(&mut self, start_s: f64) -> Result<(), CallError>;
     fn do_step(&mut self, t_s: f64, h_s: f64) -> Result<(), CallError>;
     fn log(&self) -> &Log;
+    /// Keeps a Python thread state for this thread until the instance is
+    /// freed (pythonfmu's FMUs, [`PythonThread`]); an FMU without Python
+    /// has no use for it.
+    fn keep_python(&mut self, _t: PythonThread) {}
+}
+
+/// A Python thread state for this thread, kept (not holding the GIL) from
+/// [`PythonThread::hold`] to its drop.
+///
+/// pythonfmu's binary takes and releases the GIL around every call
+/// (`PyGILState_Ensure`/`Release`). On a thread Python has no state for,
+/// each such pair makes and destroys a thread state, with its 16 KB frame
+/// stack mapped and unmapped: about 40 us a call here, five calls a tick.
+/// While this thread has a state that lasts, each pair is a plain lock and
+/// unlock of the GIL.
+pub struct PythonThread {
+    gstate: c_int,
+    saved: *mut c_void,
+    restore: unsafe extern "C" fn(*mut c_void),
+    release: unsafe extern "C" fn(c_int),
+    _lib: Library,
+}
+
+impl std::fmt::Debug for PythonThread {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PythonThread").finish_non_exhaustive()
+    }
+}
+
+impl PythonThread {
+    /// Gives this thread a lasting Python thread state, from the libpython
+    /// at `lib` (loaded already, and initialised by an FMU).
+    pub fn hold(lib: &Path) -> Result<PythonThread, String> {
+        type Ensure = unsafe extern "C" fn() -> c_int;
+        type Save = unsafe extern "C" fn() -> *mut c_void;
+        // SAFETY: the library is already loaded (preload_global): opening it
+        // again only counts a reference and runs no initialiser
+        let l = unsafe { Library::open(Some(lib), RTLD_NOW | RTLD_GLOBAL) }.map_err(|e| e.to_string())?;
+        // SAFETY: these are the C API's functions of these signatures
+        // (Python 3's `Python.h`: PyGILState_STATE is a C enum, an int)
+        let (is_init, ensure, save, restore, release) = unsafe {
+            (
+                *l.get::<Ensure>(b"Py_IsInitialized\0").map_err(|e| e.to_string())?,
+                *l.get::<Ensure>(b"PyGILState_Ensure\0").map_err(|e| e.to_string())?,
+                *l.get::<Save>(b"PyEval_SaveThread\0").map_err(|e| e.to_string())?,
+                *l.get::<unsafe extern "C" fn(*mut c_void)>(b"PyEval_RestoreThread\0").map_err(|e| e.to_string())?,
+                *l.get::<unsafe extern "C" fn(c_int)>(b"PyGILState_Release\0").map_err(|e| e.to_string())?,
+            )
+        };
+        // SAFETY: Py_IsInitialized may be called at any time; Ensure (which
+        // takes the GIL, making this thread a state if it has none) and
+        // SaveThread (which releases it, keeping the state) are called on
+        // an initialised interpreter, as a pair; Drop undoes them on this
+        // thread (the type is not Send: it holds a raw pointer)
+        unsafe {
+            if is_init() == 0 {
+                return Err("Python is not initialised".into());
+            }
+            let gstate = ensure();
+            let saved = save();
+            Ok(PythonThread { gstate, saved, restore, release, _lib: l })
+        }
+    }
+}
+
+impl Drop for PythonThread {
+    fn drop(&mut self) {
+        // SAFETY: the pair of `hold`, undone in reverse on the same thread
+        // (not Send), before the FMU that initialised Python is freed
+        unsafe {
+            (self.restore)(self.saved);
+            (self.release)(self.gstate);
+        }
+    }
 }
 
 /// Loads libpython into the process, for FMUs that need it and do not

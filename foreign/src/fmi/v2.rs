@@ -68,6 +68,8 @@ pub(super) struct Fmi2 {
     do_step: unsafe extern "C" fn(Comp, f64, f64, c_int) -> c_int,
     ints: Vec<c_int>,
     initialized: bool,
+    /// Released before the instance is freed (see [`PythonThread`]).
+    python: Option<PythonThread>,
     // kept alive for the instance, dropped after it (fields drop in order)
     _callbacks: Box<Callbacks>,
     log: Box<Log>,
@@ -164,6 +166,7 @@ impl Fmi2 {
             do_step,
             ints: Vec::new(),
             initialized: false,
+            python: None,
             _callbacks: callbacks,
             log,
             _strings: strings,
@@ -173,6 +176,10 @@ impl Fmi2 {
 }
 
 impl Instance for Fmi2 {
+    fn keep_python(&mut self, t: PythonThread) {
+        self.python = Some(t);
+    }
+
     fn set(&mut self, kind: Kind, vrs: &[u32], values: &[f64]) -> Result<(), CallError> {
         let n = vrs.len().min(values.len());
         if n == 0 {
@@ -246,6 +253,8 @@ impl Instance for Fmi2 {
 
 impl Drop for Fmi2 {
     fn drop(&mut self) {
+        // this thread's Python state goes first: freeing the instance may end Python
+        drop(self.python.take());
         // SAFETY: the instance is freed once, before its library and
         // callbacks (dropped after this)
         unsafe {
