@@ -307,9 +307,27 @@ fn fnv(b: &[u8]) -> u64 {
     b.iter().fold(0xcbf29ce484222325u64, |h, c| (h ^ *c as u64).wrapping_mul(0x100000001b3))
 }
 
+/// libtest's arguments as `cargo test` passes them: the filters (a target's
+/// name picks targets) and the `--skip` patterns; every other flag, and
+/// the values of those that take one, are not filters.
+fn filters_and_skips() -> (Vec<String>, Vec<String>) {
+    const WITH_VALUE: [&str; 6] = ["--test-threads", "--format", "--logfile", "--color", "-Z", "--shuffle-seed"];
+    let (mut filters, mut skips) = (Vec::new(), Vec::new());
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        if a == "--skip" {
+            skips.extend(args.next());
+        } else if WITH_VALUE.contains(&a.as_str()) {
+            args.next();
+        } else if !a.starts_with('-') {
+            filters.push(a);
+        }
+    }
+    (filters, skips)
+}
+
 fn main() {
-    // `cargo test` passes libtest's flags; a filter (a target's name) picks targets
-    let args: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
+    let (args, skips) = filters_and_skips();
     if std::env::args().any(|a| a == "--list") {
         for t in TARGETS {
             println!("fuzz_{}: test", t.name);
@@ -332,8 +350,11 @@ fn main() {
     }
     let scratch = std::env::temp_dir().join(format!("launch-fuzz-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&scratch);
-    let chosen: Vec<Target> =
-        TARGETS.into_iter().filter(|t| args.iter().all(|a| t.name.contains(a.as_str()))).collect();
+    let chosen: Vec<Target> = TARGETS
+        .into_iter()
+        .filter(|t| args.iter().all(|a| t.name.contains(a.as_str())))
+        .filter(|t| !skips.iter().any(|s| t.name.contains(s.as_str())))
+        .collect();
     let t0 = Instant::now();
     // two at a time: this machine's cores
     let queue = Arc::new(Mutex::new(chosen.clone()));
