@@ -77,12 +77,7 @@ pub struct Optimum {
     pub points: Vec<Point>,
 }
 
-impl Optimum {
-    /// The mean brake efficiency of the engine over the run.
-    pub fn engine_efficiency(&self, lhv_j_per_g: f64) -> f64 {
-        if self.fuel_g > 0.0 { self.engine_work_j / (self.fuel_g * lhv_j_per_g) } else { 0.0 }
-    }
-}
+impl Optimum {}
 
 /// Why there is no optimum.
 #[derive(Debug, thiserror::Error, PartialEq)]

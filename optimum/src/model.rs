@@ -92,13 +92,8 @@ impl Machine {
     fn new(m: &vehicle::Motor) -> Machine {
         Machine {
             power: PowerModel::new(m),
-            limits: TorqueLimits {
-                max_torque_nm: m.max_torque_nm,
-                max_power_w: m.max_power_w,
-                max_speed_radps: m.max_speed_rpm * RPM_TO_RADPS,
-                speed_derate_start_frac: 1.0,
-                slew_nm_per_s: f64::INFINITY,
-            },
+            // the controllers' torque/power curve, without their derating near the top speed
+            limits: TorqueLimits { speed_derate_start_frac: 1.0, ..m.controller_params().1 },
             emf_v_per_radps_wb: 3f64.sqrt() * m.pole_pairs_count as f64,
             psi_wb: m.pm_flux_linkage_wb,
             lq_h: m.q_inductance_h,

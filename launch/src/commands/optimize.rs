@@ -64,10 +64,13 @@ pub fn optimize(a: OptimizeArgs) -> Result<ExitCode, Failure> {
     let (opt, solve_s) = solve(&st, "solving (backward over the cycle)")?;
     let check = if a.no_check { None } else { Some(solve(&st.halved(), "solving again on halved grids")?) };
     let e = &v.spec.engine;
-    let lhv_j_per_g = e.fuel_lhv_j_per_kg / 1000.0;
-    let eff = if opt.fuel_g > 0.0 { opt.engine_efficiency(lhv_j_per_g).clamp(0.05, 0.5) } else { 0.35 };
-    let corrected_g =
-        opt.fuel_g + opt.battery_chemical_j / (lhv_j_per_g * eff * record::summary::CHARGE_PATH_EFFICIENCY);
+    let fuel_chemical_j = opt.fuel_g * e.fuel_lhv_j_per_kg / 1000.0;
+    let corrected_g = record::summary::soc_corrected_fuel_g(
+        v,
+        opt.fuel_g,
+        opt.battery_chemical_j,
+        (opt.engine_work_j, fuel_chemical_j),
+    );
     let mi = opt.distance_m / 1609.344;
     let mpg = |g: f64| record::summary::us_mpg(g, mi, e.fuel_density_kg_per_l);
     let change = check.as_ref().map(|(h, _)| (h.fuel_g - opt.fuel_g) / opt.fuel_g.max(1e-9));

@@ -183,14 +183,12 @@ impl SummaryBuilder {
         let mpg = |l: f64| {
             if l > 0.0 && mi > 0.0 { Some(mi / (l / L_PER_US_GALLON)) } else { None }
         };
-        // SOC correction: net battery energy as fuel at the run's engine efficiency
-        let lhv_j_per_g = e.fuel_lhv_j_per_kg / 1000.0;
-        let engine_eff = if audit.fuel_chemical_j > 0.0 {
-            (audit.engine_work_j / audit.fuel_chemical_j).clamp(0.05, 0.5)
-        } else {
-            best_engine_efficiency(v)
-        };
-        let corrected_g = self.fuel_g + audit.battery_chemical_j / (lhv_j_per_g * engine_eff * CHARGE_PATH_EFFICIENCY);
+        let corrected_g = soc_corrected_fuel_g(
+            v,
+            self.fuel_g,
+            audit.battery_chemical_j,
+            (audit.engine_work_j, audit.fuel_chemical_j),
+        );
         let corrected_l = corrected_g / 1000.0 / e.fuel_density_kg_per_l;
         let rms = |i: usize| {
             if self.err_n[i] > 0 { (self.err_sq[i] / self.err_n[i] as f64).sqrt() / MPH_TO_MPS } else { 0.0 }
@@ -284,6 +282,25 @@ pub fn recompute(
     s.recomputed =
         Some(super::Recomputed { raster_ms, planned_ticks, recorded_ticks: s.ticks, record_finished: finished });
     Some(s)
+}
+
+/// SOC correction: the fuel (g) plus the net chemical energy taken from the
+/// battery (J; negative: charged) as fuel, at the run's mean engine
+/// efficiency (`engine_work_j / fuel_chemical_j`, the map's best if no fuel
+/// burnt) and [`CHARGE_PATH_EFFICIENCY`]. Runs and `launch optimize` alike.
+pub fn soc_corrected_fuel_g(
+    v: &Vehicle,
+    fuel_g: f64,
+    battery_chemical_j: f64,
+    (engine_work_j, fuel_chemical_j): (f64, f64),
+) -> f64 {
+    let lhv_j_per_g = v.spec.engine.fuel_lhv_j_per_kg / 1000.0;
+    let engine_eff = if fuel_chemical_j > 0.0 {
+        (engine_work_j / fuel_chemical_j).clamp(0.05, 0.5)
+    } else {
+        best_engine_efficiency(v)
+    };
+    fuel_g + battery_chemical_j / (lhv_j_per_g * engine_eff * CHARGE_PATH_EFFICIENCY)
 }
 
 /// The best brake efficiency on the engine's map.
