@@ -26,7 +26,9 @@
 
 mod config;
 pub mod ecms;
+pub mod follow;
 pub mod modes;
+pub mod pmp;
 
 use blocks::{FirstOrderLag, RateLimiter};
 use bus::{Controller, EngineMode, EngineState, HvcCmd, HvcState, Inputs, Sensors, TICK_S, UnitId, VehicleMode};
@@ -36,7 +38,10 @@ use vehicle::{MPH_TO_MPS, PowerModel, RPM_TO_RADPS, Vehicle};
 
 use config::{Braking, EngineCase, HvcConfig};
 use ecms::{Ecms, EcmsTuning};
+use follow::{FollowTuning, Follower};
+use input::ParamError;
 use modes::{Conditions, ModeLogic, ModeParams};
+use pmp::{Pmp, PmpInputs, PmpTuning};
 
 /// Smoothing of MG1's acceleration estimate (s).
 const MG1_ACCEL_SMOOTHING_S: f64 = 0.005;
@@ -94,6 +99,10 @@ impl Default for HvcTuning {
 pub const BUILD: &str = concat!(env!("CARGO_PKG_NAME"), " ", env!("CARGO_PKG_VERSION"));
 /// The build label of the ECMS binary (`hvc_ecu_ecms`).
 pub const ECMS_BUILD: &str = concat!("hvc_ecu_ecms ", env!("CARGO_PKG_VERSION"));
+/// The build label of the follower binary (`hvc_ecu_follow`).
+pub const FOLLOW_BUILD: &str = concat!("hvc_ecu_follow ", env!("CARGO_PKG_VERSION"));
+/// The build label of the adaptive binary (`hvc_ecu_adaptive`).
+pub const ADAPTIVE_BUILD: &str = concat!("hvc_ecu_adaptive ", env!("CARGO_PKG_VERSION"));
 
 /// How the HVC decides when the engine runs and, in hybrid, at what power:
 /// one arm per strategy, each a near-pure function of the tick.
@@ -106,6 +115,12 @@ pub enum Strategy {
     /// ECMS ([`ecms`]): it prices engine on against engine off and picks
     /// the hybrid power; the statechart stays the shell.
     Ecms(Box<Ecms>),
+    /// The follower ([`follow`]): it plays `launch optimize`'s schedule by
+    /// the clock (it knows the cycle, which a car does not).
+    Follow(Box<Follower>),
+    /// Pontryagin's minimum principle with SOC feedback ([`pmp`]): the
+    /// optimum's own controls and prices, its co-state adapted from the SOC.
+    Adaptive(Box<Pmp>),
 }
 
 impl Strategy {
@@ -115,6 +130,31 @@ impl Strategy {
         match self {
             Strategy::Rules => None,
             Strategy::Ecms(ecms) => Some(ecms.step(&cfg.ecms_inputs(in_hybrid, &x), TICK_S).engine_wanted),
+            Strategy::Follow(f) => Some(f.engine_wanted(x.s.tick as f64 * TICK_S)),
+            Strategy::Adaptive(p) => {
+                let hybrid_possible = cfg.ecms_inputs(in_hybrid, &x).hybrid_possible;
+                let s = x.s;
+                let i = PmpInputs {
+                    soc_frac: s.battery_soc_frac,
+                    speed_mps: s.vehicle_speed_mps,
+                    wheel_torque_req_nm: x.torque_req,
+                    hybrid_possible,
+                    engine_running: s.engine_speed_radps > 0.5 * cfg.idle_radps,
+                };
+                Some(p.step(&i, TICK_S).engine_wanted)
+            }
+        }
+    }
+
+    /// The engine speed in hybrid, where the strategy sets it (`None`: the
+    /// optimal line's for the power).
+    fn hybrid_speed_radps(&self, s: &Sensors) -> Option<f64> {
+        match self {
+            Strategy::Follow(f) => {
+                Some(f.engine_point(s.tick as f64 * TICK_S, s.battery_soc_frac).1).filter(|w| *w > 0.0)
+            }
+            Strategy::Adaptive(p) => Some(p.decision().engine_speed_radps).filter(|w| *w > 0.0),
+            Strategy::Rules | Strategy::Ecms(_) => None,
         }
     }
 
@@ -127,6 +167,13 @@ impl Strategy {
                     ecms.reset_power(s.engine_torque_nm.max(0.0) * s.engine_speed_radps);
                 }
                 ecms.decision().engine_power_w
+            }
+            Strategy::Follow(f) => f.engine_point(s.tick as f64 * TICK_S, s.battery_soc_frac).0,
+            Strategy::Adaptive(p) => {
+                if entered {
+                    p.reset_power(s.engine_torque_nm.max(0.0) * s.engine_speed_radps);
+                }
+                p.decision().engine_power_w
             }
         }
     }
@@ -173,7 +220,7 @@ impl HvcEcu {
     }
 
     /// The HVC of a run, with `[units.hvc_ecu.params]`.
-    pub fn from_params(v: &Vehicle, params: &toml::Table) -> Result<HvcEcu, input::ParamError> {
+    pub fn from_params(v: &Vehicle, params: &toml::Table) -> Result<HvcEcu, ParamError> {
         let t: HvcTuning = input::params(UnitId::HvcEcu.name(), params)?;
         let p = &PARAMS[0];
         input::param_in("hvc_ecu", p.name, t.battery_limit_margin_frac, (p.min, p.max), p.min_exclusive)?;
@@ -182,10 +229,29 @@ impl HvcEcu {
 
     /// The ECMS build's HVC (`hvc_ecu_ecms`), with `[units.hvc_ecu.params]`
     /// read as [`EcmsTuning`].
-    pub fn ecms_from_params(v: &Vehicle, params: &toml::Table) -> Result<HvcEcu, input::ParamError> {
+    pub fn ecms_from_params(v: &Vehicle, params: &toml::Table) -> Result<HvcEcu, ParamError> {
         let t: EcmsTuning = input::params(UnitId::HvcEcu.name(), params)?;
         t.validate()?;
         Ok(HvcEcu::with_ecms(v, &t))
+    }
+
+    /// The follower build's HVC (`hvc_ecu_follow`), with
+    /// `[units.hvc_ecu.params]` read as [`FollowTuning`]; its schedule must
+    /// be the optimum of this vehicle (by name) over `cycle`.
+    pub fn follow_from_params(v: &Vehicle, cycle: &str, params: &toml::Table) -> Result<HvcEcu, ParamError> {
+        let t: FollowTuning = input::params(UnitId::HvcEcu.name(), params)?;
+        let f = Follower::new(&t, v.name(), cycle)?;
+        let h = HvcEcu::tuned(v, &HvcTuning { battery_limit_margin_frac: t.battery_limit_margin_frac });
+        Ok(HvcEcu { strategy: Strategy::Follow(Box::new(f)), ..h })
+    }
+
+    /// The adaptive build's HVC (`hvc_ecu_adaptive`), with
+    /// `[units.hvc_ecu.params]` read as [`PmpTuning`].
+    pub fn adaptive_from_params(v: &Vehicle, params: &toml::Table) -> Result<HvcEcu, ParamError> {
+        let t: PmpTuning = input::params(UnitId::HvcEcu.name(), params)?;
+        t.validate()?;
+        let h = HvcEcu::tuned(v, &HvcTuning { battery_limit_margin_frac: t.battery_limit_margin_frac });
+        Ok(HvcEcu { strategy: Strategy::Adaptive(Box::new(Pmp::new(v, &t))), ..h })
     }
 
     /// The HVC with ECMS energy management.
@@ -203,7 +269,7 @@ impl HvcEcu {
     pub fn ecms(&self) -> Option<&Ecms> {
         match &self.strategy {
             Strategy::Ecms(e) => Some(e),
-            Strategy::Rules => None,
+            Strategy::Rules | Strategy::Follow(_) | Strategy::Adaptive(_) => None,
         }
     }
 
@@ -428,7 +494,8 @@ impl HvcEcu {
                 let p_engine = p_engine.max(v.spec.control.engine_min_power_w).min(v.optimal_line.max_power_w);
                 out.engine_power_req_w = p_engine;
                 // Eq. 15 bounds the engine speed by MG1's speed limit
-                v.optimal_line.speed_for_power_radps(p_engine).clamp(w_lo, w_hi)
+                let w = self.strategy.hybrid_speed_radps(s);
+                w.unwrap_or_else(|| v.optimal_line.speed_for_power_radps(p_engine)).clamp(w_lo, w_hi)
             }
         }
     }

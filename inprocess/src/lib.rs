@@ -40,15 +40,19 @@ pub fn unit_params(u: UnitId) -> &'static [bus::ParamSpec] {
 pub enum Alternate {
     /// The HVC with ECMS energy management (the `hvc_ecu_ecms` binary).
     HvcEcms,
+    /// The HVC that plays `launch optimize`'s schedule (`hvc_ecu_follow`).
+    HvcFollow,
+    /// The HVC with the minimum principle's energy management (`hvc_ecu_adaptive`).
+    HvcAdaptive,
 }
 
 impl Alternate {
-    pub const ALL: [Alternate; 1] = [Alternate::HvcEcms];
+    pub const ALL: [Alternate; 3] = [Alternate::HvcEcms, Alternate::HvcFollow, Alternate::HvcAdaptive];
 
     /// The unit it is a build of.
     pub fn unit(self) -> UnitId {
         match self {
-            Alternate::HvcEcms => UnitId::HvcEcu,
+            Alternate::HvcEcms | Alternate::HvcFollow | Alternate::HvcAdaptive => UnitId::HvcEcu,
         }
     }
 
@@ -56,6 +60,8 @@ impl Alternate {
     pub fn binary(self) -> &'static str {
         match self {
             Alternate::HvcEcms => "hvc_ecu_ecms",
+            Alternate::HvcFollow => "hvc_ecu_follow",
+            Alternate::HvcAdaptive => "hvc_ecu_adaptive",
         }
     }
 }
@@ -112,6 +118,10 @@ impl InProcessNetwork {
         let tuning: plant::PlantTuning = input::params(UnitId::Plant.name(), p(UnitId::Plant))?;
         let hvc = if builds.contains(&Alternate::HvcEcms) {
             HvcEcu::ecms_from_params(v, p(UnitId::HvcEcu))?
+        } else if builds.contains(&Alternate::HvcAdaptive) {
+            HvcEcu::adaptive_from_params(v, p(UnitId::HvcEcu))?
+        } else if builds.contains(&Alternate::HvcFollow) {
+            HvcEcu::follow_from_params(v, &cycle.name, p(UnitId::HvcEcu))?
         } else {
             HvcEcu::from_params(v, p(UnitId::HvcEcu))?
         };

@@ -108,7 +108,7 @@ pub fn best_choice(
         }
     }
     let (start_g, start_w) = if was_on { (0.0, 0.0) } else { (m.start_fuel_g, m.start_energy_j / s.dt_s) };
-    for c in &cs.on {
+    for c in cs.on.iter().filter(|c| m.shell.allows(s, c, was_on, soc)) {
         if let Some(soc1) = m.battery_step(soc, ocv_v, c, start_w, s.dt_s) {
             consider(c.fuel_g + start_g + grid.interpolate(next.1, soc1), c, soc1);
         }
@@ -193,6 +193,17 @@ pub fn forward(
         on = c.engine_on;
     }
     Some((total, out))
+}
+
+/// The co-state of step `k` at `soc` (engine `on` before it): what a unit
+/// of SOC is worth in fuel (g), `-dJ/dSOC`, over ten grid steps either
+/// side; `None` where the cost to go is not finite around it.
+pub fn costate_g_per_frac(j: &CostToGo, k: usize, on: bool, soc: f64) -> Option<f64> {
+    let h = 10.0 * j.grid.step;
+    let v = j.at(k, on);
+    let (lo, hi) = (j.grid.interpolate(v, soc - h), j.grid.interpolate(v, soc + h));
+    let c = (lo - hi) / (2.0 * h);
+    c.is_finite().then_some(c)
 }
 
 /// The optimum's cost from the start state (the backward pass's value).

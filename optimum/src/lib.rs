@@ -10,7 +10,7 @@ pub mod dp;
 pub mod model;
 
 pub use dp::SocGrid;
-pub use model::{Choice, ControlGrid, Model, Step};
+pub use model::{Choice, ControlGrid, Model, Shell, Step};
 
 use vehicle::Vehicle;
 
@@ -49,6 +49,9 @@ pub struct Point {
     pub bus_w: f64,
     /// Fuel over the step, a start's included (g).
     pub fuel_g: f64,
+    /// What a unit of SOC is worth in fuel at the step's start (g), `-dJ/dSOC`
+    /// of the cost to go: the co-state of Pontryagin's minimum principle.
+    pub costate_g_per_frac: Option<f64>,
 }
 
 /// The optimum of a cycle.
@@ -77,7 +80,27 @@ pub struct Optimum {
     pub points: Vec<Point>,
 }
 
-impl Optimum {}
+/// The header line of `schedule.csv` (after its `# vehicle = V, cycle = C` line).
+pub const SCHEDULE_HEADER: &str = "time_s,engine_on,engine_power_w,engine_speed_rpm,soc_frac";
+
+impl Optimum {
+    /// The engine's schedule as `hvc_ecu_follow` reads it (`schedule.csv`):
+    /// a comment naming the vehicle and the cycle, the header, one row a step.
+    pub fn schedule_csv(&self) -> String {
+        use std::fmt::Write;
+        let mut s = format!("# vehicle = {}, cycle = {}\n", self.vehicle, self.cycle);
+        s.push_str(SCHEDULE_HEADER);
+        s.push('\n');
+        for p in &self.points {
+            let _ = writeln!(
+                s,
+                "{},{},{:.1},{:.1},{:.6}",
+                p.t_s, p.engine_on as u8, p.engine_power_w, p.engine_speed_rpm, p.soc_frac
+            );
+        }
+        s
+    }
+}
 
 /// Why there is no optimum.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -135,7 +158,13 @@ pub fn optimize(
     let j = dp::backward(&m, &steps, &choices, grid, st.soc_start_frac, &|k| progress(k, total));
     let cost = dp::value_at(&j, st.soc_start_frac);
     let (_, run) = dp::forward(&m, &steps, &choices, &j, st.soc_start_frac).ok_or_else(infeasible)?;
-    Ok(summarise(&m, v, cycle_name, st, &steps, &run, cost))
+    let mut o = summarise(&m, v, cycle_name, st, &steps, &run, cost);
+    let mut was_on = false;
+    for (k, p) in o.points.iter_mut().enumerate() {
+        p.costate_g_per_frac = dp::costate_g_per_frac(&j, k, was_on, p.soc_frac);
+        was_on = p.engine_on;
+    }
+    Ok(o)
 }
 
 fn summarise(
@@ -193,6 +222,7 @@ fn summarise(
             mg2_torque_nm: c.mg2_torque_nm,
             bus_w: c.bus_w,
             fuel_g: c.fuel_g + start_g,
+            costate_g_per_frac: None,
         });
     }
     let t = steps.len() as f64 * st.dt_s;

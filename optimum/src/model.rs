@@ -125,6 +125,51 @@ pub struct Model {
     /// Energy to spin the engine up to idle at a start (J, from the battery).
     pub start_energy_j: f64,
     pub start_fuel_g: f64,
+    /// What the HVC's statechart allows every strategy (its shell).
+    pub shell: Shell,
+}
+
+/// The rules of the HVC's statechart that bind every strategy it hosts
+/// (the vehicle file's `[control]`): a strategy starts the engine only to
+/// drive and below `soc_high_frac`, the engine drives only above the
+/// hybrid speed (and stays in hybrid down to the exit speed), and
+/// regeneration fades out towards standstill.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shell {
+    pub start_soc_max_frac: f64,
+    pub hybrid_min_speed_mps: f64,
+    pub hybrid_exit_speed_mps: f64,
+    pub regen_fade_speed_mps: f64,
+}
+
+impl Shell {
+    fn of(v: &Vehicle) -> Shell {
+        let c = &v.spec.control;
+        Shell {
+            start_soc_max_frac: c.soc_high_frac,
+            hybrid_min_speed_mps: c.hybrid_min_speed_mph * vehicle::MPH_TO_MPS,
+            hybrid_exit_speed_mps: c.hybrid_exit_speed_mph * vehicle::MPH_TO_MPS,
+            regen_fade_speed_mps: c.regen_fade_speed_mps,
+        }
+    }
+
+    /// Whether the statechart lets a strategy take `c` in step `s` from
+    /// `soc`, the engine running before it or not.
+    #[inline]
+    pub fn allows(&self, s: &Step, c: &Choice, was_on: bool, soc: f64) -> bool {
+        if !c.engine_on {
+            return true;
+        }
+        let start_ok = was_on || (s.wheel_torque_nm > 0.0 && soc < self.start_soc_max_frac);
+        let hybrid_speed = if was_on { self.hybrid_exit_speed_mps } else { self.hybrid_min_speed_mps };
+        start_ok && (c.engine_torque_nm == 0.0 || s.speed_mps > hybrid_speed)
+    }
+
+    /// The share of braking that regenerates at `speed_mps`.
+    fn regen_share(&self, speed_mps: f64) -> f64 {
+        let f = self.regen_fade_speed_mps;
+        if f > 0.0 { (speed_mps / f).clamp(0.0, 1.0) } else { 1.0 }
+    }
 }
 
 impl Model {
@@ -143,6 +188,7 @@ impl Model {
             wheel_inertia_kgm2: m[1][1] / (wheel_per_mg2 * wheel_per_mg2),
             start_energy_j: 0.5 * m[0][0] * idle * idle,
             start_fuel_g: s.engine.start_fuel_g,
+            shell: Shell::of(v),
         }
     }
 
@@ -208,8 +254,10 @@ impl Model {
             on.push(c);
         }
         let lo = e.min_loaded_rpm();
-        let n_w = ((e.max_speed_rpm - lo) / grid.engine_speed_step_rpm).floor() as usize;
-        for i in 0..=n_w {
+        // below the hybrid exit speed the engine can only idle
+        let drives = s.speed_mps > self.shell.hybrid_exit_speed_mps;
+        let n_w = if drives { ((e.max_speed_rpm - lo) / grid.engine_speed_step_rpm).floor() as usize + 1 } else { 0 };
+        for i in 0..n_w {
             let w_e = (lo + i as f64 * grid.engine_speed_step_rpm) * RPM_TO_RADPS;
             let t_max = v.engine_maps.full_load_nm.eval(w_e);
             let n_t = (t_max / grid.engine_torque_step_nm).floor() as usize;
@@ -248,8 +296,10 @@ impl Model {
         let (t_g, t_m) = self.with_meshes(s, |q| mg1_share * q / k2, 0.0);
         let braking = s.wheel_torque_nm < 0.0;
         let (t_g, t_m) = if braking {
-            // regenerate what the machines can; the friction brakes take the rest
-            (self.clamp(&self.mg1, t_g, w_g), self.clamp(&self.mg2, t_m, w_m))
+            // regenerate what the machines can (fading out towards
+            // standstill, as the HVC does); the friction brakes take the rest
+            let share = self.shell.regen_share(s.speed_mps);
+            (share * self.clamp(&self.mg1, t_g, w_g), share * self.clamp(&self.mg2, t_m, w_m))
         } else {
             (t_g, t_m)
         };
@@ -280,7 +330,7 @@ impl Model {
         let (t_g, mut t_m) = self.with_meshes(s, |_| t_g, 0.0);
         let braking = s.wheel_torque_nm < 0.0 && t_e == 0.0;
         if braking {
-            t_m = self.clamp(&self.mg2, t_m, w_m);
+            t_m = self.shell.regen_share(s.speed_mps) * self.clamp(&self.mg2, t_m, w_m);
         }
         if !(self.mg1.fits(t_g, w_g) && self.mg2.fits(t_m, w_m)) {
             return None;

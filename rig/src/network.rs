@@ -258,7 +258,7 @@ impl Network {
                     binary: if remote.is_some() { None } else { entry.binary.as_ref().map(|b| base.join(b)) },
                     remote,
                     args: entry.args.clone(),
-                    params: entry.params.clone(),
+                    params: with_file_paths(&entry.params, base),
                     restart: entry.restart,
                     restart_limit: entry.restart_limit.unwrap_or(DEFAULT_RESTART_LIMIT),
                     fault: entry.fault,
@@ -276,6 +276,21 @@ impl Network {
         };
         Ok(Network { path: path.to_path_buf(), file, vehicle_path, cycle, units })
     }
+}
+
+/// A unit's parameters with every `*_file` parameter's path (a string)
+/// made relative to the network file, as its other paths are.
+fn with_file_paths(params: &toml::Table, base: &Path) -> toml::Table {
+    let mut p = params.clone();
+    for (key, value) in p.iter_mut() {
+        if let toml::Value::String(path) = value
+            && key.ends_with("_file")
+            && !path.is_empty()
+        {
+            *path = base.join(&*path).to_string_lossy().into_owned();
+        }
+    }
+    p
 }
 
 impl NetworkFile {

@@ -39,6 +39,27 @@ pub fn hvc_ecu_ecms() -> ExitCode {
     })
 }
 
+/// `hvc_ecu_follow`: the hybrid vehicle controller that plays `launch
+/// optimize`'s schedule of the run's cycle, an alternate build of the
+/// `hvc_ecu` unit.
+pub fn hvc_ecu_follow() -> ExitCode {
+    controller_main(hvc_ecu::FOLLOW_BUILD, |run| {
+        let v = vehicle::Vehicle::load(&run.vehicle)?;
+        let cycle = driver::Cycle::by_name_or_path(&run.cycle)?;
+        Ok(hvc_ecu::HvcEcu::follow_from_params(&v, &cycle.name, &run.params(UnitId::HvcEcu))?)
+    })
+}
+
+/// `hvc_ecu_adaptive`: the hybrid vehicle controller with the minimum
+/// principle's energy management, its co-state adapted from the SOC
+/// (`hvc_ecu::pmp`), an alternate build of the `hvc_ecu` unit.
+pub fn hvc_ecu_adaptive() -> ExitCode {
+    controller_main(hvc_ecu::ADAPTIVE_BUILD, |run| {
+        let v = vehicle::Vehicle::load(&run.vehicle)?;
+        Ok(hvc_ecu::HvcEcu::adaptive_from_params(&v, &run.params(UnitId::HvcEcu))?)
+    })
+}
+
 /// The `engine_ecu` unit: the engine controller.
 pub fn engine_ecu() -> ExitCode {
     controller_main(engine_ecu::BUILD, |run| {

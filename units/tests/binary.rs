@@ -55,6 +55,8 @@ fn every_unit_binary_says_what_is_wrong_with_its_command_line_and_input() {
         (env!("CARGO_BIN_EXE_driver"), UnitId::Driver),
         (env!("CARGO_BIN_EXE_hvc_ecu"), UnitId::HvcEcu),
         (env!("CARGO_BIN_EXE_hvc_ecu_ecms"), UnitId::HvcEcu),
+        (env!("CARGO_BIN_EXE_hvc_ecu_follow"), UnitId::HvcEcu),
+        (env!("CARGO_BIN_EXE_hvc_ecu_adaptive"), UnitId::HvcEcu),
         (env!("CARGO_BIN_EXE_engine_ecu"), UnitId::EngineEcu),
         (env!("CARGO_BIN_EXE_mg1_ecu"), UnitId::Mg1Ecu),
         (env!("CARGO_BIN_EXE_mg2_ecu"), UnitId::Mg2Ecu),

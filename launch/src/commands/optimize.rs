@@ -86,8 +86,11 @@ pub fn optimize(a: OptimizeArgs) -> Result<ExitCode, Failure> {
     let path = dir.join("optimum.json");
     let text = serde_json::to_string_pretty(&w).map_err(Failure::runtime)?;
     std::fs::write(&path, text).map_err(|e| Failure::runtime(format!("writing {}: {e}", path.display())))?;
+    let schedule = dir.join("schedule.csv");
+    std::fs::write(&schedule, opt.schedule_csv())
+        .map_err(|e| Failure::runtime(format!("writing {}: {e}", schedule.display())))?;
     print_result(&w, &st, check.as_ref().map(|c| c.1));
-    println!("  wrote {}", path.display());
+    println!("  wrote {} and {} (the follower's, hvc_ecu_follow)", path.display(), schedule.display());
     Ok(ExitCode::SUCCESS)
 }
 

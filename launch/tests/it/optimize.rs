@@ -1,6 +1,7 @@
 //! `launch optimize`: the optimum of a cycle is at most what any strategy
 //! we ship burns on it, its grid is fine enough (halving it moves the fuel
-//! by under 0.5 %), and bad values are refused.
+//! by under 0.5 %), the follower build plays its schedule through the
+//! plant, and bad values are refused.
 
 use crate::common::{self, launch, scratch, text};
 
@@ -53,6 +54,47 @@ fn the_optimum_burns_at_most_what_every_shipped_strategy_does_and_its_grid_is_fi
             run.soc_corrected_fuel_g
         );
     }
+    follower_plays_the_schedule(&s, &out, &j);
+}
+
+/// The follower build plays `schedule.csv` through the full plant: it
+/// starts the engine as often as the optimum does, keeps most of its fuel
+/// economy, and refuses another cycle's schedule.
+fn follower_plays_the_schedule(s: &std::path::Path, opt: &std::path::Path, j: &serde_json::Value) {
+    let root = common::root();
+    let body = |cycle: &str| {
+        format!(
+            "vehicle = \"{}\"\ncycle = \"{cycle}\"\ninitial_soc_frac = 0.65\n[units.hvc_ecu]\nbinary = \"{}\"\n\
+             params = {{ schedule_file = \"{}\" }}\n",
+            root.join("vehicles/prius-2010.toml").display(),
+            common::unit_binary("hvc_ecu_follow").display(),
+            opt.join("schedule.csv").display()
+        )
+    };
+    let net = s.join("follow.toml");
+    std::fs::write(&net, body("hwfet")).unwrap();
+    let dir = s.join("follow");
+    let o = launch(&["run", net.to_str().unwrap(), "--in-process", "-q", "--out", dir.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let run = common::summary(&dir);
+    let starts = j["starts"].as_u64().unwrap();
+    assert!(
+        run.engine_start_count.abs_diff(starts) <= 1,
+        "the follower started the engine {} times, the optimum {starts}",
+        run.engine_start_count
+    );
+    let corrected = j["soc_corrected_fuel_g"].as_f64().unwrap();
+    let gap = run.soc_corrected_fuel_g / corrected - 1.0;
+    assert!(
+        (-0.01..0.06).contains(&gap),
+        "the follower burns {:.1} g (SOC-corrected), the optimum {corrected:.1} g: {:+.1} %",
+        run.soc_corrected_fuel_g,
+        100.0 * gap
+    );
+    std::fs::write(&net, body("udds")).unwrap();
+    let o = launch(&["run", net.to_str().unwrap(), "--in-process", "-q", "--out", s.join("wrong").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("is the optimum of prius-2010 over hwfet"), "{}", text(&o));
 }
 
 #[test]
