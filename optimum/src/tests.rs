@@ -5,8 +5,8 @@ fn prius() -> Vehicle {
     Vehicle::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../vehicles/prius-2010.toml")).unwrap()
 }
 
-/// Every sequence of choices, the SOC continuous: the least fuel that ends
-/// at or above the start SOC, and its engine states.
+/// Every sequence of choices the statechart allows, the SOC continuous: the
+/// least fuel that ends at or above the start SOC, and its engine states.
 fn brute_force(m: &Model, steps: &[Step], choices: &[dp::StepChoices], soc0: f64) -> Option<(f64, Vec<bool>)> {
     let all: Vec<Vec<&Choice>> = choices.iter().map(|c| c.ev.iter().chain(&c.on).collect()).collect();
     let n: usize = all.iter().map(Vec::len).product();
@@ -18,6 +18,10 @@ fn brute_force(m: &Model, steps: &[Step], choices: &[dp::StepChoices], soc0: f64
         for (s, cs) in steps.iter().zip(&all) {
             let c = cs[idx % cs.len()];
             idx /= cs.len();
+            // the statechart's rules bind it as they bind the recursion
+            if !m.shell.allows(s, c, on, soc) {
+                continue 'sequences;
+            }
             let start = c.engine_on && !on;
             let extra = if start { m.start_energy_j / s.dt_s } else { 0.0 };
             let ocv = m.battery.ocv.eval(soc);
@@ -57,7 +61,7 @@ fn on_a_small_problem_it_equals_a_brute_force_search() {
     let (steps, choices) = small_problem(&m);
     let n: usize = choices.iter().map(|c| c.ev.len() + c.on.len()).product();
     assert!(n > 1000, "a search worth the name: {n} sequences");
-    for soc0 in [0.45, 0.6, 0.75] {
+    for soc0 in [0.45, 0.6, 0.68] {
         let (bf, bf_path) = brute_force(&m, &steps, &choices, soc0).expect("a feasible run");
         let grid = SocGrid::around(soc0, 1e-6, m.battery.soc_min, m.battery.soc_max);
         let j = dp::backward(&m, &steps, &choices, grid, soc0, &|_| ());

@@ -32,7 +32,7 @@ fn the_optimum_burns_at_most_what_every_shipped_strategy_does_and_its_grid_is_fi
     let fuel_sum: f64 = points.iter().map(|p| p["fuel_g"].as_f64().unwrap()).sum();
     assert!((fuel_sum - fuel).abs() < 1e-6 * fuel, "the points add up to the fuel: {fuel_sum} vs {fuel}");
     let corrected = j["soc_corrected_fuel_g"].as_f64().unwrap();
-    for network in ["networks/udds.toml", "networks/udds-ecms.toml"] {
+    for network in ["networks/udds.toml", "networks/udds-ecms.toml", "networks/udds-adaptive.toml"] {
         let dir = s.join(network.replace(['/', '.'], "_"));
         let o = launch(&[
             "run",
