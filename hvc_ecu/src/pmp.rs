@@ -81,8 +81,8 @@ impl Default for PmpTuning {
         PmpTuning {
             battery_limit_margin_frac: 0.95,
             soc_target_frac: None,
-            costate_g_per_frac: 325.0,
-            soc_feedback_per_frac: 10.0,
+            costate_g_per_frac: 290.0,
+            soc_feedback_per_frac: 3.0,
             soc_feedback_per_frac_s: 0.02,
             start_cost_g: 0.05,
             stop_cost_g: 0.1,
