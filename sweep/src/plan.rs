@@ -223,13 +223,58 @@ impl Plan {
         parts.join(", ")
     }
 
+    /// The row's `vehicle.SECTION.KEY` values.
+    fn vehicle_edits(&self, row: &Row) -> Vec<(String, Value)> {
+        let edits = self.columns.iter().zip(&row.values);
+        edits
+            .filter_map(|(c, v)| match (&c.kind, v) {
+                (Kind::VehicleKey(k), Some(v)) => Some((k.clone(), v.clone())),
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// The row's vehicle with its `vehicle.SECTION.KEY` values set (`None`:
+    /// it sets none), checked as every vehicle file is.
+    fn derived_vehicle(&self, row: &Row, o: &Overrides) -> Result<Option<String>, String> {
+        let edits = self.vehicle_edits(row);
+        if edits.is_empty() {
+            return Ok(None);
+        }
+        let base = match &o.vehicle {
+            Some(p) => p.clone(),
+            None => rig::network::Network::load(&self.network).map_err(|e| e.to_string())?.vehicle_path,
+        };
+        let text = vehicle_keys::derive(&base, &edits)?;
+        vehicle::Vehicle::from_toml_str(&text, &base).map_err(|e| format!("with its vehicle keys set: {e}"))?;
+        Ok(Some(text))
+    }
+
     /// A row's run, resolved and checked as `launch run` would (every
-    /// value in range, every parameter one its unit's build takes).
+    /// value in range, every parameter one its unit's build takes; a row
+    /// that sets vehicle keys has its vehicle checked with them, and is
+    /// resolved on the base vehicle: [`Plan::spec_into`] runs it).
     pub fn spec(&self, row: &Row) -> Result<RunSpec, Failure> {
+        self.resolve(row, None)
+    }
+
+    /// A row's run as [`Plan::spec`], its derived vehicle (if it sets
+    /// vehicle keys) written into `dir` as `vehicle.toml`.
+    pub fn spec_into(&self, row: &Row, dir: &Path) -> Result<RunSpec, Failure> {
+        self.resolve(row, Some(dir))
+    }
+
+    fn resolve(&self, row: &Row, dir: Option<&Path>) -> Result<RunSpec, Failure> {
         let context = |e: String| {
             Failure::Input(format!("{}: run {} ({}): {e}", self.path.display(), row.index, self.describe(row)))
         };
-        let mut spec = RunSpec::resolve(&self.network, &self.overrides(row)).map_err(|e| context(e.to_string()))?;
+        let mut o = self.overrides(row);
+        if let (Some(text), Some(dir)) = (self.derived_vehicle(row, &o).map_err(context)?, dir) {
+            let path = dir.join(vehicle_keys::VEHICLE_FILE);
+            std::fs::write(&path, text).map_err(|e| context(format!("writing {}: {e}", path.display())))?;
+            o.vehicle = Some(path);
+        }
+        let mut spec = RunSpec::resolve(&self.network, &o).map_err(|e| context(e.to_string()))?;
         spec.record = self.record;
         if self.in_process {
             rig::in_process::check_in_process(&spec)
@@ -358,6 +403,7 @@ fn row_name(index: usize, width: usize, columns: &[Column], values: &[Option<Val
                 Path::new(p).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| p.clone())
             }
             (Kind::Param(_, p), v) => format!("{p}={v}"),
+            (Kind::VehicleKey(k), v) => format!("{}={v}", k.rsplit('.').next().unwrap_or(k)),
             (Kind::InitialSoc, v) => format!("soc={v}"),
             (Kind::Duration, v) => format!("{v}s"),
             (Kind::Seed, v) => format!("seed={v}"),
@@ -378,6 +424,7 @@ mod axis;
 #[cfg(test)]
 mod tests;
 mod values;
+mod vehicle_keys;
 
 use values::{Axis, KINDS};
 pub use values::{Column, Combine, Draw, Kind, MAX_RUNS, Row, Value};

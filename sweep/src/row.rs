@@ -119,12 +119,12 @@ pub fn run_row(plan: &Plan, row: &Row, out: &Path, stop: &Arc<AtomicBool>) -> Re
     if is_complete(out, &plan.columns, row) {
         return Ok(Outcome::Skipped);
     }
-    let spec = plan.spec(row)?;
     let dir = row_dir(out, row);
     if dir.exists() {
         std::fs::remove_dir_all(&dir).with_context(|| format!("removing the incomplete {}", dir.display()))?;
     }
     std::fs::create_dir_all(&dir).map_err(|e| Failure::Input(format!("cannot create {}: {e}", dir.display())))?;
+    let spec = plan.spec_into(row, &dir)?;
     let o = Output { dir: dir.clone(), progress: false };
     let summary = if plan.in_process {
         rig::in_process::run_in_process(&spec, &o)?

@@ -249,6 +249,17 @@ fn bad_sweep_files_exit_2_naming_the_key_and_value_before_any_run() {
             &["vehicle = /no/such/vehicle.toml", "no such file"],
         ),
         (
+            "unknown-vehicle-key",
+            "\"vehicle.gears.final_drive_ratio\" = [3.3]",
+            &["vehicle.gears.final_drive_ratio = 3.3", "its numbers are", "final_driven_teeth"],
+        ),
+        (
+            "vehicle-key-out-of-bounds",
+            "\"vehicle.gears.final_driven_teeth\" = [77, 400]",
+            &["run 1", "final_driven_teeth = 400", "gears.final_driven_teeth", "400"],
+        ),
+        ("vehicle-key-not-a-number", "\"vehicle.gears.final_driven_teeth\" = [\"many\"]", &["a number"]),
+        (
             "sample-without-seed",
             "cycle = [\"udds\"]\n[sample]\ninitial_soc_frac = { uniform = [0.6, 0.7] }",
             &["sample.initial_soc_frac", "seed"],
@@ -459,4 +470,35 @@ fn draws_per_seed_reach_the_runs() {
         assert_eq!(r[drawn], r[start], "the drawn SOC is not the run's");
     }
     assert_ne!(rows[0][drawn], rows[1][drawn]);
+}
+
+/// A vehicle key's values reach the runs: each run's vehicle.toml has the
+/// key set (and keeps the base vehicle's name), each run completes, and
+/// the collected table has the key's column.
+#[test]
+fn vehicle_keys_reach_the_runs() {
+    let _g = common::shared();
+    let d = scratch("sweep", "vehicle-keys");
+    let path = sweep_file(
+        &d,
+        "fd.toml",
+        "duration_s = 40.0\nrecord = false\n[axes]\n\"vehicle.gears.final_driven_teeth\" = { from = 65, to = 89, step = 24 }\n",
+    );
+    let f = path.to_str().unwrap();
+    let out = d.join("out");
+    ok(&sweep(&[f, "--jobs", "2", "--out", out.to_str().unwrap(), "-q"]));
+    let mut teeth = Vec::new();
+    for e in std::fs::read_dir(out.join("runs")).unwrap() {
+        let dir = e.unwrap().path();
+        let v = vehicle::Vehicle::load(&dir.join("vehicle.toml")).unwrap();
+        assert_eq!(v.name(), "seed-2013", "the base vehicle, one key changed");
+        let s = common::summary(&dir);
+        assert!(s.distance_km > 0.02, "{}: the car moved", dir.display());
+        teeth.push(v.spec.gears.final_driven_teeth);
+    }
+    teeth.sort();
+    assert_eq!(teeth, [65, 89]);
+    ok(&sweep(&["collect", out.to_str().unwrap()]));
+    let table = csv(&out);
+    assert!(table.lines().next().unwrap().contains("vehicle.gears.final_driven_teeth"), "{table}");
 }

@@ -73,7 +73,8 @@ fn values(kind: &Kind, a: &[toml::Value]) -> Result<Vec<Value>, AxisError> {
                 (Kind::Seed, toml::Value::Integer(i)) if *i >= 0 => Ok(Value::Int(*i)),
                 (Kind::Seed, _) => bad("a seed is a whole number, 0 or more"),
                 (k, toml::Value::Integer(i)) if k.numeric() => Ok(Value::Num(*i as f64)),
-                (k, toml::Value::Float(x)) if k.numeric() || matches!(k, Kind::Param(..)) => {
+                (Kind::VehicleKey(_), toml::Value::Integer(i)) => Ok(Value::Int(*i)),
+                (k, toml::Value::Float(x)) if k.numeric() || k.keeps_integers() => {
                     if x.is_finite() {
                         Ok(Value::Num(*x))
                     } else {
@@ -83,6 +84,7 @@ fn values(kind: &Kind, a: &[toml::Value]) -> Result<Vec<Value>, AxisError> {
                 (Kind::Param(..), toml::Value::Integer(i)) => Ok(Value::Int(*i)),
                 (Kind::Param(..), toml::Value::Boolean(b)) => Ok(Value::Bool(*b)),
                 (Kind::Param(..), _) => bad("a parameter's value is a number or a boolean"),
+                (Kind::VehicleKey(_), _) => bad("a vehicle key's value is a number"),
                 _ => bad("a number"),
             }
         })
@@ -111,7 +113,7 @@ fn range(kind: &Kind, t: &toml::Table) -> Result<Vec<Value>, AxisError> {
             _ => Err(("a seed axis is a list of whole numbers or { count = N } (seeds 0 to N - 1)".into(), None)),
         };
     }
-    if !(kind.numeric() || matches!(kind, Kind::Param(..))) {
+    if !(kind.numeric() || kind.keeps_integers()) {
         return Err(("this axis takes a list of values (a range is for numbers)".into(), None));
     }
     let (Some(from), Some(to)) = (num("from")?, num("to")?) else {

@@ -82,9 +82,13 @@ pub enum Kind {
     Build(String),
     /// A unit's parameter (`UNIT.PARAM`).
     Param(String, String),
+    /// A numeric key of the vehicle file (`vehicle.SECTION.KEY`, e.g.
+    /// `vehicle.gears.final_driven_teeth`): each run gets the vehicle with
+    /// that key set, checked with the vehicle file's own bounds.
+    VehicleKey(String),
 }
 
-pub(super) const KINDS: &str = "vehicle, cycle, initial_soc_frac, duration_s, seed, build.UNIT (a unit's build) or UNIT.PARAM (a unit's parameter)";
+pub(super) const KINDS: &str = "vehicle, cycle, initial_soc_frac, duration_s, seed, build.UNIT (a unit's build), UNIT.PARAM (a unit's parameter) or vehicle.SECTION.KEY (a number of the vehicle file)";
 
 impl Kind {
     pub(super) fn of(key: &str) -> Result<Kind, String> {
@@ -98,6 +102,14 @@ impl Kind {
                 let Some((unit, rest)) = key.split_once('.') else {
                     return Err(format!("unknown axis; an axis is one of {KINDS}"));
                 };
+                if unit == "vehicle" {
+                    if rest.split('.').count() < 2 || rest.split('.').any(str::is_empty) {
+                        return Err(
+                            "a vehicle key is vehicle.SECTION.KEY, e.g. vehicle.gears.final_driven_teeth".into()
+                        );
+                    }
+                    return Ok(Kind::VehicleKey(rest.to_string()));
+                }
                 if unit == "build" {
                     let u = unit_of(rest)?;
                     if u == UnitId::Plant {
@@ -120,6 +132,12 @@ impl Kind {
     /// Numbers only (or a unit's parameter: numbers or booleans).
     pub(super) fn numeric(&self) -> bool {
         matches!(self, Kind::InitialSoc | Kind::Duration)
+    }
+
+    /// A number that keeps a whole number whole (a unit's parameter, a
+    /// vehicle key: the file's type decides).
+    pub(super) fn keeps_integers(&self) -> bool {
+        matches!(self, Kind::Param(..) | Kind::VehicleKey(_))
     }
 }
 
