@@ -4,7 +4,7 @@
 
 use blocks::foc::TorqueLimits;
 use bus::{EngineMode, HvcCmd, Sensors, VehicleMode};
-use vehicle::{MPH_TO_MPS, PowerModel, Vehicle};
+use vehicle::{PowerModel, Vehicle};
 
 use crate::ecms::EcmsInputs;
 
@@ -34,8 +34,7 @@ pub(crate) struct EngineCase<'a> {
 
 impl HvcConfig {
     pub(crate) fn ecms_inputs(&self, in_hybrid: bool, x: &EngineCase<'_>) -> EcmsInputs {
-        let (c, r, s) = (&self.v.spec.control, self.v.ratios, x.s);
-        let hybrid_speed = if in_hybrid { c.hybrid_exit_speed_mph } else { c.hybrid_min_speed_mph } * MPH_TO_MPS;
+        let (r, s) = (self.v.ratios, x.s);
         EcmsInputs {
             soc_frac: s.battery_soc_frac,
             wheel_torque_req_nm: x.torque_req,
@@ -43,7 +42,7 @@ impl HvcConfig {
             mg2_speed_radps: s.mg2_speed_radps,
             mg1_limit_nm: self.mg1_limits.limit_nm(s.mg1_speed_radps, -1.0).0,
             mg2_limit_nm: self.mg2_limits.limit_nm(s.mg2_speed_radps, -1.0).0,
-            hybrid_possible: s.vehicle_speed_mps > hybrid_speed,
+            hybrid_possible: self.hybrid_possible(in_hybrid, s.vehicle_speed_mps),
             engine_speed_lo_radps: x.speeds.0,
             engine_speed_hi_radps: x.speeds.1,
             discharge_limit_w: x.limits.0,
@@ -51,11 +50,16 @@ impl HvcConfig {
         }
     }
 
+    /// The engine can drive at `speed_mps` (the statechart's hybrid speed,
+    /// or its exit speed once in hybrid).
+    pub(crate) fn hybrid_possible(&self, in_hybrid: bool, speed_mps: f64) -> bool {
+        speed_mps > self.v.spec.control.hybrid_speed_mps(in_hybrid)
+    }
+
     /// How much of regeneration's share of braking is taken at `speed` (it
     /// fades out towards standstill).
     pub(crate) fn regen_fade(&self, speed: f64) -> f64 {
-        let fade_speed = self.v.spec.control.regen_fade_speed_mps;
-        if fade_speed > 0.0 { (speed / fade_speed).clamp(0.0, 1.0) } else { 1.0 }
+        self.v.spec.control.regen_share(speed)
     }
 }
 

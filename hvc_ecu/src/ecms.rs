@@ -36,7 +36,7 @@ use blocks::FirstOrderLag;
 use input::ParamError;
 
 use vehicle::PowerModel;
-use vehicle::{MPH_TO_MPS, Vehicle};
+use vehicle::Vehicle;
 
 /// The strategy re-prices the options every 10 ms.
 pub const EVAL_EVERY_TICKS: u64 = 10;
@@ -332,12 +332,13 @@ impl Ecms {
 
 /// The hybrid speed thresholds in m/s (for [`EcmsInputs::hybrid_possible`]).
 pub fn hybrid_speeds_mps(v: &Vehicle) -> (f64, f64) {
-    (v.spec.control.hybrid_min_speed_mph * MPH_TO_MPS, v.spec.control.hybrid_exit_speed_mph * MPH_TO_MPS)
+    (v.spec.control.hybrid_speed_mps(false), v.spec.control.hybrid_speed_mps(true))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use vehicle::MPH_TO_MPS;
 
     fn seed() -> Vehicle {
         Vehicle::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../vehicles/seed-2013.toml")).unwrap()

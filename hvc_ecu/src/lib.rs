@@ -132,13 +132,12 @@ impl Strategy {
             Strategy::Ecms(ecms) => Some(ecms.step(&cfg.ecms_inputs(in_hybrid, &x), TICK_S).engine_wanted),
             Strategy::Follow(f) => Some(f.engine_wanted(x.s.tick as f64 * TICK_S)),
             Strategy::Adaptive(p) => {
-                let hybrid_possible = cfg.ecms_inputs(in_hybrid, &x).hybrid_possible;
                 let s = x.s;
                 let i = PmpInputs {
                     soc_frac: s.battery_soc_frac,
                     speed_mps: s.vehicle_speed_mps,
                     wheel_torque_req_nm: x.torque_req,
-                    hybrid_possible,
+                    hybrid_possible: cfg.hybrid_possible(in_hybrid, s.vehicle_speed_mps),
                     engine_running: s.engine_speed_radps > 0.5 * cfg.idle_radps,
                 };
                 Some(p.step(&i, TICK_S).engine_wanted)
@@ -146,34 +145,37 @@ impl Strategy {
         }
     }
 
-    /// The engine speed in hybrid, where the strategy sets it (`None`: the
-    /// optimal line's for the power).
-    fn hybrid_speed_radps(&self, s: &Sensors) -> Option<f64> {
+    /// The engine power in hybrid (`entered`: hybrid began this tick), and
+    /// its speed where the strategy sets one (`None`: the optimal line's
+    /// for the power).
+    fn hybrid_point(
+        &mut self,
+        v: &Vehicle,
+        s: &Sensors,
+        entered: bool,
+        power_req: f64,
+        chg_lim: f64,
+    ) -> (f64, Option<f64>) {
+        let engine_power_now = s.engine_torque_nm.max(0.0) * s.engine_speed_radps;
+        let speed = |w: f64| Some(w).filter(|w| *w > 0.0);
         match self {
-            Strategy::Follow(f) => {
-                Some(f.engine_point(s.tick as f64 * TICK_S, s.battery_soc_frac).1).filter(|w| *w > 0.0)
-            }
-            Strategy::Adaptive(p) => Some(p.decision().engine_speed_radps).filter(|w| *w > 0.0),
-            Strategy::Rules | Strategy::Ecms(_) => None,
-        }
-    }
-
-    /// The engine power in hybrid (`entered`: hybrid began this tick).
-    fn hybrid_power_w(&mut self, v: &Vehicle, s: &Sensors, entered: bool, power_req: f64, chg_lim: f64) -> f64 {
-        match self {
-            Strategy::Rules => power_req + v.charge_power.eval(s.battery_soc_frac).min(0.8 * chg_lim),
+            Strategy::Rules => (power_req + v.charge_power.eval(s.battery_soc_frac).min(0.8 * chg_lim), None),
             Strategy::Ecms(ecms) => {
                 if entered {
-                    ecms.reset_power(s.engine_torque_nm.max(0.0) * s.engine_speed_radps);
+                    ecms.reset_power(engine_power_now);
                 }
-                ecms.decision().engine_power_w
+                (ecms.decision().engine_power_w, None)
             }
-            Strategy::Follow(f) => f.engine_point(s.tick as f64 * TICK_S, s.battery_soc_frac).0,
+            Strategy::Follow(f) => {
+                let (p, w) = f.engine_point(s.tick as f64 * TICK_S, s.battery_soc_frac);
+                (p, speed(w))
+            }
             Strategy::Adaptive(p) => {
                 if entered {
-                    p.reset_power(s.engine_torque_nm.max(0.0) * s.engine_speed_radps);
+                    p.reset_power(engine_power_now);
                 }
-                p.decision().engine_power_w
+                let d = p.decision();
+                (d.engine_power_w, speed(d.engine_speed_radps))
             }
         }
     }
@@ -490,11 +492,10 @@ impl HvcEcu {
             HvcState::EngineStopping => 0.0,
             HvcState::Hybrid => {
                 let v = &self.cfg.v;
-                let p_engine = self.strategy.hybrid_power_w(v, s, entered, power_req, chg_lim);
+                let (p_engine, w) = self.strategy.hybrid_point(v, s, entered, power_req, chg_lim);
                 let p_engine = p_engine.max(v.spec.control.engine_min_power_w).min(v.optimal_line.max_power_w);
                 out.engine_power_req_w = p_engine;
                 // Eq. 15 bounds the engine speed by MG1's speed limit
-                let w = self.strategy.hybrid_speed_radps(s);
                 w.unwrap_or_else(|| v.optimal_line.speed_for_power_radps(p_engine)).clamp(w_lo, w_hi)
             }
         }

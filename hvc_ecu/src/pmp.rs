@@ -203,17 +203,16 @@ impl Pmp {
         let step =
             Step { t_s: 0.0, dt_s: 1.0, speed_mps: x.speed_mps.max(0.0), wheel_torque_nm: x.wheel_torque_req_nm };
         let ocv = m.battery.ocv.eval(x.soc_frac);
-        let (ev, on) = m.choices(&step, &self.grid, ocv);
         let h = |c: &Choice| {
             m.battery_step(x.soc_frac, ocv, c, 0.0, 1.0).map(|soc1| c.fuel_g + costate * (x.soc_frac - soc1))
         };
-        let ev_h = ev.iter().filter_map(h).fold(f64::INFINITY, f64::min);
+        let ev_h = m.ev_choices(&step, &self.grid, ocv).iter().filter_map(h).fold(f64::INFINITY, f64::min);
         if !x.hybrid_possible || x.wheel_torque_req_nm <= 0.0 {
             // the engine could only idle next to EV
             return (ev_h, None);
         }
         let mut best: Option<(f64, Choice)> = None;
-        for c in on.iter().filter(|c| c.engine_torque_nm > 0.0) {
+        for c in m.engine_choices(&step, &self.grid, ocv).iter().filter(|c| c.engine_torque_nm > 0.0) {
             if let Some(j) = h(c)
                 && best.is_none_or(|(b, _)| j < b)
             {

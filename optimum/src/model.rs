@@ -139,7 +139,6 @@ pub struct Shell {
     pub start_soc_max_frac: f64,
     pub hybrid_min_speed_mps: f64,
     pub hybrid_exit_speed_mps: f64,
-    pub regen_fade_speed_mps: f64,
 }
 
 impl Shell {
@@ -147,9 +146,8 @@ impl Shell {
         let c = &v.spec.control;
         Shell {
             start_soc_max_frac: c.soc_high_frac,
-            hybrid_min_speed_mps: c.hybrid_min_speed_mph * vehicle::MPH_TO_MPS,
-            hybrid_exit_speed_mps: c.hybrid_exit_speed_mph * vehicle::MPH_TO_MPS,
-            regen_fade_speed_mps: c.regen_fade_speed_mps,
+            hybrid_min_speed_mps: c.hybrid_speed_mps(false),
+            hybrid_exit_speed_mps: c.hybrid_speed_mps(true),
         }
     }
 
@@ -163,12 +161,6 @@ impl Shell {
         let start_ok = was_on || (s.wheel_torque_nm > 0.0 && soc < self.start_soc_max_frac);
         let hybrid_speed = if was_on { self.hybrid_exit_speed_mps } else { self.hybrid_min_speed_mps };
         start_ok && (c.engine_torque_nm == 0.0 || s.speed_mps > hybrid_speed)
-    }
-
-    /// The share of braking that regenerates at `speed_mps`.
-    fn regen_share(&self, speed_mps: f64) -> f64 {
-        let f = self.regen_fade_speed_mps;
-        if f > 0.0 { (speed_mps / f).clamp(0.0, 1.0) } else { 1.0 }
     }
 }
 
@@ -239,9 +231,18 @@ impl Model {
     /// engine too. Those never worth it (more fuel and more terminal power
     /// than another, at the open-circuit voltage `ocv_ref_v`) are left out.
     pub fn choices(&self, s: &Step, grid: &ControlGrid, ocv_ref_v: f64) -> (Vec<Choice>, Vec<Choice>) {
+        (self.ev_choices(s, grid, ocv_ref_v), self.engine_choices(s, grid, ocv_ref_v))
+    }
+
+    /// MG2's speed at a step's speed.
+    fn mg2_speed_radps(&self, s: &Step) -> f64 {
         let v = &self.vehicle;
-        let e = &v.spec.engine;
-        let w_m = v.ratios.mg2_speed_from_wheel(s.speed_mps / v.spec.body.wheel_radius_m);
+        v.ratios.mg2_speed_from_wheel(s.speed_mps / v.spec.body.wheel_radius_m)
+    }
+
+    /// The EV half of [`Model::choices`].
+    pub fn ev_choices(&self, s: &Step, grid: &ControlGrid, ocv_ref_v: f64) -> Vec<Choice> {
+        let w_m = self.mg2_speed_radps(s);
         let mut ev = Vec::new();
         let splits = grid.ev_splits.max(1);
         for i in 0..=splits {
@@ -249,6 +250,14 @@ impl Model {
                 ev.push(c);
             }
         }
+        pareto(self, ev, ocv_ref_v)
+    }
+
+    /// The engine-on half of [`Model::choices`].
+    pub fn engine_choices(&self, s: &Step, grid: &ControlGrid, ocv_ref_v: f64) -> Vec<Choice> {
+        let v = &self.vehicle;
+        let e = &v.spec.engine;
+        let w_m = self.mg2_speed_radps(s);
         let mut on = Vec::new();
         if let Some(c) = self.engine_choice(s, w_m, e.idle_speed_rpm * RPM_TO_RADPS, 0.0) {
             on.push(c);
@@ -267,7 +276,7 @@ impl Model {
                 }
             }
         }
-        (pareto(self, ev, ocv_ref_v), pareto(self, on, ocv_ref_v))
+        pareto(self, on, ocv_ref_v)
     }
 
     /// The generalised force on the MG2 coordinate that makes a wheel torque.
@@ -298,7 +307,7 @@ impl Model {
         let (t_g, t_m) = if braking {
             // regenerate what the machines can (fading out towards
             // standstill, as the HVC does); the friction brakes take the rest
-            let share = self.shell.regen_share(s.speed_mps);
+            let share = self.vehicle.spec.control.regen_share(s.speed_mps);
             (share * self.clamp(&self.mg1, t_g, w_g), share * self.clamp(&self.mg2, t_m, w_m))
         } else {
             (t_g, t_m)
@@ -330,7 +339,7 @@ impl Model {
         let (t_g, mut t_m) = self.with_meshes(s, |_| t_g, 0.0);
         let braking = s.wheel_torque_nm < 0.0 && t_e == 0.0;
         if braking {
-            t_m = self.shell.regen_share(s.speed_mps) * self.clamp(&self.mg2, t_m, w_m);
+            t_m = self.vehicle.spec.control.regen_share(s.speed_mps) * self.clamp(&self.mg2, t_m, w_m);
         }
         if !(self.mg1.fits(t_g, w_g) && self.mg2.fits(t_m, w_m)) {
             return None;

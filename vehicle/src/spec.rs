@@ -272,6 +272,22 @@ pub struct Control {
     pub regen_fade_speed_mps: f64,
 }
 
+impl Control {
+    /// The speed above which the engine may drive (m/s): the hybrid speed,
+    /// or, once in hybrid, the lower speed at which hybrid ends.
+    pub fn hybrid_speed_mps(&self, in_hybrid: bool) -> f64 {
+        let mph = if in_hybrid { self.hybrid_exit_speed_mph } else { self.hybrid_min_speed_mph };
+        mph * crate::MPH_TO_MPS
+    }
+
+    /// The share of braking that regenerates at `speed_mps`: all of it above
+    /// `regen_fade_speed_mps`, fading out towards standstill.
+    pub fn regen_share(&self, speed_mps: f64) -> f64 {
+        let fade = self.regen_fade_speed_mps;
+        if fade > 0.0 { (speed_mps / fade).clamp(0.0, 1.0) } else { 1.0 }
+    }
+}
+
 impl Motor {
     /// The machine as its controller sees it: field-oriented control
     /// parameters and torque limits.
