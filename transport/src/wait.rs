@@ -9,7 +9,7 @@
 use std::time::{Duration, Instant};
 
 use iceoryx2::node::Node;
-use iceoryx2::port::listener::Listener;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::prelude::*;
 
 use crate::NetError;
@@ -89,16 +89,21 @@ pub fn wait_until<S: Service>(
     }
     loop {
         let mut end = false;
-        listener
-            .timed_wait(
-                |a| {
-                    if a.id.as_value() == END_EVENT {
-                        end = true;
-                    }
-                },
-                WAIT_SLICE,
-            )
-            .map_err(|e| NetError::Protocol(format!("waiting for the next frame: {e:?}")))?;
+        let waited = listener.timed_wait(
+            |a| {
+                if a.id.as_value() == END_EVENT {
+                    end = true;
+                }
+            },
+            WAIT_SLICE,
+        );
+        match waited {
+            Ok(_) => {}
+            // a signal cut the wait short: SIGINT or SIGTERM is a termination
+            // request (checked below), any other (SIGCHLD, say) is nothing
+            Err(ListenerWaitError::InterruptSignal) => {}
+            Err(e) => return Err(NetError::Protocol(format!("waiting for the next frame: {e:?}"))),
+        }
         if ready()? {
             return Ok(Waited::Ready);
         }

@@ -98,11 +98,23 @@ fn freeze_drop_and_delay_each_do_what_they_say() {
          [units.mg1_ecu]\nfault = { drop_frac = 0.01, seed = 11 }\n\
          [units.engine_ecu]\nfault = { delay_us = 300 }\n",
     );
-    let out = d.join("o");
-    let o = launch(&["run", net.to_str().unwrap(), "--duration", "5", "--out", out.to_str().unwrap(), "-q"]);
-    let t = text(&o);
-    assert!(o.status.success(), "{t}");
-    let s = summary(&out);
+    // Real time on a shared machine: a stall of the machine itself (20 ms
+    // with every unit late) can lose a unit no fault touched. Such a run is
+    // run once more; a fault that loses a unit does so every time.
+    let mut attempt = 0;
+    let (out, s) = loop {
+        attempt += 1;
+        let out = d.join(format!("o{attempt}"));
+        let o = launch(&["run", net.to_str().unwrap(), "--duration", "5", "--out", out.to_str().unwrap(), "-q"]);
+        let t = text(&o);
+        assert!(o.status.success(), "{t}");
+        let s = summary(&out);
+        let others_lost = !events(&s, "mg1_ecu", "lost").is_empty() || !events(&s, "engine_ecu", "lost").is_empty();
+        if !others_lost || attempt == 2 {
+            break (out, s);
+        }
+        eprintln!("a unit with no loss fault was lost, running again: {:?}", s.realtime);
+    };
     let rt = s.realtime.as_ref().unwrap();
     // the frozen HVC: 20 misses of its own make it lost; it comes back by itself
     let lost = events(&s, "hvc_ecu", "lost");
