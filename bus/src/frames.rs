@@ -103,6 +103,9 @@ frame! {
         dc_bus_voltage_v: f64,
         /// Friction brake torque applied at the wheels (positive number).
         friction_brake_torque_nm: f64,
+        /// The carrier-1 clutch's torque (positive against the engine's forward turning).
+        clutch_torque_nm: f64,
+        /// The clutch holds carrier 1 (a friction clutch: locked, at full pressure).
         clutch_engaged_flag: u32,
         /// See [`fault`].
         fault_bits: u32,

@@ -291,6 +291,7 @@ impl HvcEcu {
             ev_max_speed_mps: ev_max_speed_mps(v),
             engine_started_radps: 0.9 * idle,
             engine_stopped_radps: ENGINE_STOPPED_RPM * RPM_TO_RADPS,
+            clutch_waits_for_lock: v.spec.clutch.is_some(),
         };
         let (_, mg1_limits) = v.spec.mg1.controller_params();
         let (_, mg2_limits) = v.spec.mg2.controller_params();
@@ -369,7 +370,7 @@ impl Controller for HvcEcu {
         let case = EngineCase { s, torque_req, speeds: (w_lo, w_hi), limits: (dis_lim, chg_lim) };
         let in_hybrid = self.st.last_state == HvcState::Hybrid;
         let engine_wanted = self.strategy.wants_engine(&self.cfg, in_hybrid, case);
-        self.st.modes.handle(&Conditions {
+        let cond = Conditions {
             dt_s: TICK_S,
             soc_frac: s.battery_soc_frac,
             torque_req_nm: torque_req,
@@ -380,7 +381,9 @@ impl Controller for HvcEcu {
             engine_speed_radps: s.engine_speed_radps,
             engine_cold,
             engine_wanted,
-        });
+            clutch_engaged: s.clutch_engaged_flag != 0,
+        };
+        self.st.modes.handle(&cond);
         let state = self.state();
         let entered = state != self.st.last_state;
         self.st.last_state = state;
@@ -392,7 +395,10 @@ impl Controller for HvcEcu {
         let lim_m = self.cfg.mg2_limits.limit_nm(w_m, -1.0).0;
         let lim_g = self.cfg.mg1_limits.limit_nm(w_g, -1.0).0;
         let fade = self.cfg.regen_fade(speed);
-        let clutch = state == HvcState::EvEngineOff;
+        let modes = self.st.modes.inner();
+        let engaging =
+            modes.p.clutch_waits_for_lock && state == HvcState::EngineStopping && modes.engine_at_rest(&cond);
+        let clutch = state == HvcState::EvEngineOff || engaging;
         // with the clutch released MG1's torque is set by its own loop; the
         // HVC budgets the battery around what it does now
         let t_g_actual = s.mg1_torque_nm;

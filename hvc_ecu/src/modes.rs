@@ -55,6 +55,10 @@ pub struct ModeParams {
     pub engine_started_radps: f64,
     /// The clutch may engage below this engine speed.
     pub engine_stopped_radps: f64,
+    /// A friction clutch: `engine_stopping` tells it to engage once the
+    /// engine is at rest and waits for the plant to report it locked (an
+    /// ideal clutch locks in the tick it is told: EV at once).
+    pub clutch_waits_for_lock: bool,
 }
 
 /// The event of each tick: what the statechart's guards look at.
@@ -79,6 +83,8 @@ pub struct Conditions {
     /// runs, in place of the SOC rules; the emergency SOC, the high SOC,
     /// the braking rule and the hybrid speeds still hold.
     pub engine_wanted: Option<bool>,
+    /// The plant reports the clutch holding carrier 1.
+    pub clutch_engaged: bool,
 }
 
 /// Shared storage of the statechart.
@@ -120,6 +126,12 @@ impl ModeLogic {
         } else {
             None
         }
+    }
+
+    /// In `engine_stopping`: the engine is at rest (or the stop timed out),
+    /// so the clutch is told to engage.
+    pub fn engine_at_rest(&self, c: &Conditions) -> bool {
+        c.engine_speed_radps <= self.p.engine_stopped_radps || self.time_in_state_s > STOP_TIMEOUT_S
     }
 
     fn after_transition(&mut self, _source: &State, _target: &State, _context: &mut ()) {
@@ -213,15 +225,13 @@ impl ModeLogic {
         }
     }
 
-    /// Fuel cut; MG1 pulls the engine to rest, then the clutch engages.
+    /// Fuel cut; MG1 pulls the engine to rest, then the clutch engages (a
+    /// friction clutch: EV once the plant reports it locked).
     #[state]
     fn engine_stopping(&mut self, event: &Conditions) -> Outcome<State> {
         self.time_in_state_s += event.dt_s;
-        if event.engine_speed_radps <= self.p.engine_stopped_radps || self.time_in_state_s > STOP_TIMEOUT_S {
-            Transition(State::ev_engine_off())
-        } else {
-            Handled
-        }
+        let locked = !self.p.clutch_waits_for_lock || event.clutch_engaged;
+        if self.engine_at_rest(event) && locked { Transition(State::ev_engine_off()) } else { Handled }
     }
 }
 

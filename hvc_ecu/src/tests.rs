@@ -20,6 +20,7 @@ fn params() -> ModeParams {
         ev_max_speed_mps: 40.0,
         engine_started_radps: 75.0,
         engine_stopped_radps: 3.0,
+        clutch_waits_for_lock: false,
     }
 }
 
@@ -36,6 +37,7 @@ fn calm() -> Conditions {
         engine_speed_radps: 0.0,
         engine_cold: false,
         engine_wanted: None,
+        clutch_engaged: true,
     }
 }
 
@@ -49,7 +51,11 @@ fn state(sm: &StateMachine<ModeLogic>) -> HvcState {
 
 /// Drives the machine to `target` by the normal path.
 fn reach(target: HvcState) -> StateMachine<ModeLogic> {
-    let mut sm = machine(params());
+    reach_with(params(), target)
+}
+
+fn reach_with(p: ModeParams, target: HvcState) -> StateMachine<ModeLogic> {
+    let mut sm = machine(p);
     sm.handle(&calm());
     assert_eq!(state(&sm), HvcState::EvEngineOff);
     if target == HvcState::EvEngineOff {
@@ -266,6 +272,19 @@ fn stopping_engages_the_clutch_once_the_engine_is_at_rest() {
     for _ in 0..(STOP_TIMEOUT_S * 1000.0) as usize + 2 {
         sm.handle(&Conditions { engine_speed_radps: 30.0, ..calm() });
     }
+    assert_eq!(state(&sm), HvcState::EvEngineOff);
+}
+
+#[test]
+fn with_a_friction_clutch_stopping_waits_for_the_plant_to_report_it_locked() {
+    let mut sm = reach_with(ModeParams { clutch_waits_for_lock: true, ..params() }, HvcState::EngineStopping);
+    let at_rest = Conditions { engine_speed_radps: 0.0, clutch_engaged: false, ..calm() };
+    for _ in 0..(STOP_TIMEOUT_S * 1000.0) as usize + 2 {
+        sm.handle(&at_rest);
+        assert_eq!(state(&sm), HvcState::EngineStopping, "EV needs the clutch locked");
+    }
+    assert!(sm.inner().engine_at_rest(&at_rest), "so the clutch is told to engage");
+    sm.handle(&Conditions { clutch_engaged: true, ..at_rest });
     assert_eq!(state(&sm), HvcState::EvEngineOff);
 }
 

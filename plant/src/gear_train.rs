@@ -57,7 +57,9 @@
 //! `M_mm` (EV mode, the report's Eq. 11 with consistent signs), and because `λ`
 //! acts on the engine coordinate only, engaging at a non-zero engine speed
 //! conserves the generalised momentum `M_me ω_e + M_mm ω_m` of the rest of the
-//! train: the energy it costs is the clutch's loss.
+//! train: the energy it costs is the clutch's loss. A friction clutch of
+//! capacity `C` is the same force bounded: `λ = -C` while carrier 1 turns,
+//! holding (`ω_e = 0`) when that takes `λ >= -C`.
 //!
 //! # Integration
 //!
@@ -145,10 +147,19 @@ impl GearTrainParams {
 pub struct GearTrainState {
     pub engine_speed_radps: f64,
     pub mg2_speed_radps: f64,
+    /// What the clutch was last told (engage or release).
     pub clutch_engaged: bool,
+    /// The torque on carrier 1 the clutch can hold now: infinite or zero for
+    /// an ideal clutch, its actuator's for a friction clutch.
+    pub clutch_capacity_nm: f64,
 }
 
 impl GearTrainState {
+    /// An ideal clutch's capacity: it holds anything, or nothing.
+    pub fn ideal_capacity_nm(engaged: bool) -> f64 {
+        if engaged { f64::INFINITY } else { 0.0 }
+    }
+
     pub fn q(&self) -> Vector2<f64> {
         Vector2::new(self.engine_speed_radps, self.mg2_speed_radps)
     }
@@ -197,6 +208,10 @@ pub struct GearTrainStep {
     pub mid_mg2_speed_radps: f64,
     /// Friction brake torque actually applied at the wheels (positive).
     pub brake_torque_nm: f64,
+    /// The clutch's torque on carrier 1 over the step (positive opposes the
+    /// engine's forward turning); what the engine's one-way resistance
+    /// holds beyond the capacity is not the clutch's.
+    pub clutch_torque_nm: f64,
 }
 
 impl GearTrainParams {
@@ -219,12 +234,20 @@ impl GearTrainParams {
         let mesh_cap = self.mesh_friction_nm(u.mg1_torque_nm, u.mg2_torque_nm);
         let fric_cap = roll_cap + brake_cap + mesh_cap;
 
-        let engine_locked = s.clutch_engaged;
-        let (mut q_new, mut fric) = self.solve(q, forces, wheel_speed, fric_cap, engine_locked, dt_s);
-        if !engine_locked && q_new[0] < 0.0 {
-            // the engine does not turn backwards: hold it at rest
-            (q_new, fric) = self.solve(q, forces, wheel_speed, fric_cap, true, dt_s);
-        }
+        let cap = s.clutch_capacity_nm;
+        let (q_new, fric) = if cap == f64::INFINITY {
+            self.solve(q, forces, wheel_speed, fric_cap, true, dt_s)
+        } else if cap > 0.0 {
+            self.slip_or_hold(q, forces, (wheel_speed, fric_cap), cap, dt_s)
+        } else {
+            let (q_new, fric) = self.solve(q, forces, wheel_speed, fric_cap, false, dt_s);
+            if q_new[0] < 0.0 {
+                // the engine does not turn backwards: hold it at rest
+                self.solve(q, forces, wheel_speed, fric_cap, true, dt_s)
+            } else {
+                (q_new, fric)
+            }
+        };
         // the constraint force on the engine coordinate, from the first row of M Δq/dt = Q + λ e0 + f e1
         let dq = q_new - q;
         let lambda = (self.mass.row(0).transpose().dot(&dq)) / dt_s - q_e;
@@ -261,12 +284,43 @@ impl GearTrainParams {
                 engine_speed_radps: q_new[0],
                 mg2_speed_radps: q_new[1],
                 clutch_engaged: s.clutch_engaged,
+                clutch_capacity_nm: cap,
             },
             energy,
+            clutch_torque_nm: (-lambda).clamp(-cap, cap),
             mid_engine_speed_radps: mid_e,
             mid_mg2_speed_radps: mid_m,
             brake_torque_nm: brake_t,
         }
+    }
+
+    /// A friction clutch of capacity `cap` on carrier 1: turning forward it
+    /// slips against `cap`; at rest (or reaching rest within the step) it
+    /// holds when holding takes no more than `cap` against forward turning
+    /// (any force pushing the engine backwards the engine's one-way
+    /// resistance holds), else it slips forward against `cap`.
+    fn slip_or_hold(
+        &self,
+        q: Vector2<f64>,
+        forces: Vector2<f64>,
+        (wheel_speed, fric_cap): (f64, f64),
+        cap: f64,
+        dt_s: f64,
+    ) -> (Vector2<f64>, f64) {
+        let slipping = forces - Vector2::new(cap, 0.0);
+        if q[0] > 0.0 {
+            let (q_new, fric) = self.solve(q, slipping, wheel_speed, fric_cap, false, dt_s);
+            if q_new[0] > 0.0 {
+                return (q_new, fric);
+            }
+        }
+        let (held, fric) = self.solve(q, forces, wheel_speed, fric_cap, true, dt_s);
+        let lambda = self.mass.row(0).transpose().dot(&(held - q)) / dt_s - forces[0];
+        if lambda >= -cap {
+            return (held, fric);
+        }
+        let (q_new, fric) = self.solve(q, slipping, wheel_speed, fric_cap, false, dt_s);
+        if q_new[0] >= 0.0 { (q_new, fric) } else { (held, fric) }
     }
 
     /// Integrates with the wheel friction resolved (slipping at capacity, or
@@ -367,7 +421,7 @@ mod tests {
             clutch in proptest::bool::ANY,
         ) {
             let p = lossless(params().0);
-            let s = GearTrainState { engine_speed_radps: if clutch { 0.0 } else { we }, mg2_speed_radps: wm, clutch_engaged: clutch };
+            let s = GearTrainState { engine_speed_radps: if clutch { 0.0 } else { we }, mg2_speed_radps: wm, clutch_engaged: clutch, clutch_capacity_nm: GearTrainState::ideal_capacity_nm(clutch) };
             let u = GearTrainInputs { engine_torque_nm: te, mg1_torque_nm: tg, mg2_torque_nm: tm, brake_torque_nm: 0.0 };
             let out = p.step(&s, &u, 0.001);
             let e = out.energy;
@@ -383,12 +437,39 @@ mod tests {
             prop_assert!(e.clutch_loss_j >= -step_scale - 1e-9, "{} vs {}", e.clutch_loss_j, step_scale);
         }
 
+        /// A friction clutch of any capacity: the energy still balances with
+        /// its slip booked as loss (never negative), it carries no more than
+        /// its capacity, and the engine never turns backwards.
+        #[test]
+        fn a_slipping_clutch_books_its_loss_within_its_capacity(
+            we in 0.0f64..300.0, wm in -900.0f64..0.0, cap in 1.0f64..800.0,
+            te in -50.0f64..200.0, tg in -100.0f64..100.0, tm in -140.0f64..140.0,
+        ) {
+            let p = lossless(params().0);
+            let s = GearTrainState { engine_speed_radps: we, mg2_speed_radps: wm, clutch_engaged: true, clutch_capacity_nm: cap };
+            let u = GearTrainInputs { engine_torque_nm: te, mg1_torque_nm: tg, mg2_torque_nm: tm, brake_torque_nm: 0.0 };
+            let out = p.step(&s, &u, 0.001);
+            let e = out.energy;
+            let dke = p.kinetic_energy_j(out.state.q()) - p.kinetic_energy_j(s.q());
+            let power_in = e.engine_work_j + e.mg1_work_j + e.mg2_work_j - e.clutch_loss_j;
+            prop_assert!((dke - power_in).abs() < 1e-9 * (1.0 + dke.abs()), "dKE {dke} vs work {power_in}");
+            prop_assert!(out.state.engine_speed_radps >= 0.0);
+            prop_assert!(out.clutch_torque_nm.abs() <= cap * (1.0 + 1e-9));
+            let step_scale = (te + p.k1 * tg).abs() * we * 0.001;
+            prop_assert!(e.clutch_loss_j >= -step_scale - 1e-9, "{} vs {}", e.clutch_loss_j, step_scale);
+            if out.state.engine_speed_radps > 0.0 {
+                // slipping: at its capacity, the loss its torque times the slip
+                prop_assert!((out.clutch_torque_nm - cap).abs() < 1e-6 * cap, "{} vs {cap}", out.clutch_torque_nm);
+                prop_assert!((e.clutch_loss_j - cap * out.mid_engine_speed_radps * 0.001).abs() < 1e-9 * (1.0 + e.clutch_loss_j));
+            }
+        }
+
         /// Clutch engaged: the engine stays at rest, MG1, MG2 and the ring turn in their ratios.
         #[test]
         fn clutch_engaged_ties_mg1_mg2_ring(wm in -900.0f64..0.0, tg in -100.0f64..100.0, tm in -140.0f64..140.0, te in -50.0f64..200.0) {
             let (p, v) = params();
             let r = v.ratios;
-            let mut s = GearTrainState { engine_speed_radps: 0.0, mg2_speed_radps: wm, clutch_engaged: true };
+            let mut s = GearTrainState { engine_speed_radps: 0.0, mg2_speed_radps: wm, clutch_engaged: true, clutch_capacity_nm: GearTrainState::ideal_capacity_nm(true) };
             for _ in 0..50 {
                 let u = GearTrainInputs { engine_torque_nm: te, mg1_torque_nm: tg, mg2_torque_nm: tm, brake_torque_nm: 0.0 };
                 s = p.step(&s, &u, 0.001).state;
@@ -404,7 +485,12 @@ mod tests {
     #[test]
     fn engaging_conserves_momentum_of_the_rest_of_the_train() {
         let p = lossless(params().0);
-        let s = GearTrainState { engine_speed_radps: 100.0, mg2_speed_radps: -300.0, clutch_engaged: true };
+        let s = GearTrainState {
+            engine_speed_radps: 100.0,
+            mg2_speed_radps: -300.0,
+            clutch_engaged: true,
+            clutch_capacity_nm: GearTrainState::ideal_capacity_nm(true),
+        };
         let out = p.step(&s, &GearTrainInputs::default(), 0.001);
         assert_eq!(out.state.engine_speed_radps, 0.0);
         let p_before = p.mass[(1, 0)] * 100.0 + p.mass[(1, 1)] * -300.0;
@@ -419,7 +505,12 @@ mod tests {
     #[test]
     fn brakes_stop_the_vehicle_and_hold_it() {
         let (p, _) = params();
-        let mut s = GearTrainState { engine_speed_radps: 0.0, mg2_speed_radps: -50.0, clutch_engaged: true };
+        let mut s = GearTrainState {
+            engine_speed_radps: 0.0,
+            mg2_speed_radps: -50.0,
+            clutch_engaged: true,
+            clutch_capacity_nm: GearTrainState::ideal_capacity_nm(true),
+        };
         let u = GearTrainInputs { brake_torque_nm: 3000.0, ..Default::default() };
         for _ in 0..2000 {
             s = p.step(&s, &u, 0.001).state;
@@ -439,7 +530,12 @@ mod tests {
         assert_eq!(v.spec.gears.mesh_efficiency_frac, 0.985);
         let mut only_mesh = lossless(p.clone());
         only_mesh.mesh_efficiency = p.mesh_efficiency;
-        let s = GearTrainState { engine_speed_radps: 0.0, mg2_speed_radps: -400.0, clutch_engaged: true };
+        let s = GearTrainState {
+            engine_speed_radps: 0.0,
+            mg2_speed_radps: -400.0,
+            clutch_engaged: true,
+            clutch_capacity_nm: GearTrainState::ideal_capacity_nm(true),
+        };
         let u = GearTrainInputs { mg2_torque_nm: -100.0, ..Default::default() };
         let out = only_mesh.step(&s, &u, 0.001);
         let share = out.energy.mesh_loss_j / out.energy.mg2_work_j;
@@ -459,7 +555,12 @@ mod tests {
     #[test]
     fn engine_does_not_turn_backwards() {
         let (p, _) = params();
-        let s = GearTrainState { engine_speed_radps: 0.0, mg2_speed_radps: -200.0, clutch_engaged: false };
+        let s = GearTrainState {
+            engine_speed_radps: 0.0,
+            mg2_speed_radps: -200.0,
+            clutch_engaged: false,
+            clutch_capacity_nm: GearTrainState::ideal_capacity_nm(false),
+        };
         // MG1 pulls the carrier backwards
         let u = GearTrainInputs { mg1_torque_nm: -50.0, ..Default::default() };
         let out = p.step(&s, &u, 0.001);
@@ -474,7 +575,12 @@ mod tests {
         let p = lossless(p);
         let r = v.ratios;
         let te = 100.0;
-        let s = GearTrainState { engine_speed_radps: 200.0, mg2_speed_radps: -300.0, clutch_engaged: false };
+        let s = GearTrainState {
+            engine_speed_radps: 200.0,
+            mg2_speed_radps: -300.0,
+            clutch_engaged: false,
+            clutch_capacity_nm: GearTrainState::ideal_capacity_nm(false),
+        };
         let u = GearTrainInputs { engine_torque_nm: te, mg1_torque_nm: -te / r.k1, ..Default::default() };
         let out = p.step(&s, &u, 0.001);
         let wheel_accel = -(p.wheel_per_mg2) * (out.state.mg2_speed_radps - s.mg2_speed_radps) / 0.001;

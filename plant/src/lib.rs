@@ -71,6 +71,48 @@ struct Params {
     electrical: vehicle::Electrical,
     aux_w: f64,
     wheel_radius_m: f64,
+    /// A friction clutch's actuator; `None`: the ideal clutch.
+    clutch: Option<ClutchActuator>,
+}
+
+/// The friction clutch's capacity follows its actuator's pressure, first
+/// order: up towards the full capacity while told to engage, down to zero
+/// while told to release. It counts as engaged (the flag the HVC waits for)
+/// once carrier 1 is held at rest with the pressure at [`CLUTCH_LOCKED_FRAC`].
+#[derive(Debug, Clone, Copy)]
+struct ClutchActuator {
+    capacity_nm: f64,
+    /// The share of the gap to the target closed each tick.
+    engage_per_tick: f64,
+    release_per_tick: f64,
+}
+
+/// The pressure (of its full) at which the clutch counts as engaged: where
+/// the vehicle file's engagement time ends.
+pub const CLUTCH_LOCKED_FRAC: f64 = 0.95;
+
+impl ClutchActuator {
+    fn new(c: &vehicle::Clutch) -> ClutchActuator {
+        let per_tick = |engaging| 1.0 - (-TICK_S / c.time_constant_s(engaging)).exp();
+        ClutchActuator {
+            capacity_nm: c.capacity_nm,
+            engage_per_tick: per_tick(true),
+            release_per_tick: per_tick(false),
+        }
+    }
+
+    /// The capacity after one tick from `now`, told to engage or release.
+    fn step(&self, now_nm: f64, engage: bool) -> f64 {
+        if engage {
+            now_nm + (self.capacity_nm - now_nm) * self.engage_per_tick
+        } else {
+            now_nm - now_nm * self.release_per_tick
+        }
+    }
+
+    fn locked(&self, g: &GearTrainState) -> bool {
+        g.clutch_engaged && g.clutch_capacity_nm >= CLUTCH_LOCKED_FRAC * self.capacity_nm && g.engine_speed_radps == 0.0
+    }
 }
 
 /// The plant: parameters, state, the last sensor frame and the energy audit.
@@ -121,8 +163,14 @@ impl Plant {
             electrical: s.electrical.clone(),
             aux_w: s.electrical.aux_load_w,
             wheel_radius_m: s.body.wheel_radius_m,
+            clutch: s.clutch.as_ref().map(ClutchActuator::new),
         };
-        let gear = GearTrainState { engine_speed_radps: 0.0, mg2_speed_radps: 0.0, clutch_engaged: true };
+        let gear = GearTrainState {
+            engine_speed_radps: 0.0,
+            mg2_speed_radps: 0.0,
+            clutch_engaged: true,
+            clutch_capacity_nm: s.clutch.as_ref().map_or(f64::INFINITY, |c| c.capacity_nm),
+        };
         let dc_bus_v = p.electrical.bus_voltage_v(0.0, ocv);
         let mut plant = Plant {
             engine: p.engine.initial_state(t.cold_start),
@@ -161,6 +209,15 @@ impl Plant {
             dc_bus_voltage_v: self.dc_bus_v,
             clutch_engaged_flag: 1,
             ..Sensors::default()
+        }
+    }
+
+    /// Whether the clutch holds carrier 1: the ideal one as it was told, a
+    /// friction clutch once it has locked.
+    pub fn clutch_engaged(&self) -> bool {
+        match &self.p.clutch {
+            None => self.gear.clutch_engaged,
+            Some(c) => c.locked(&self.gear),
         }
     }
 
@@ -311,7 +368,12 @@ impl Plant {
         let iq1 = finite(u.mg1.q_current_ref_a, &mut faults);
         let id2 = finite(u.mg2.d_current_ref_a, &mut faults);
         let iq2 = finite(u.mg2.q_current_ref_a, &mut faults);
-        self.gear.clutch_engaged = u.hvc.clutch_engage_flag != 0;
+        let engage = u.hvc.clutch_engage_flag != 0;
+        self.gear.clutch_engaged = engage;
+        self.gear.clutch_capacity_nm = match &p.clutch {
+            None => GearTrainState::ideal_capacity_nm(engage),
+            Some(c) => c.step(self.gear.clutch_capacity_nm, engage),
+        };
 
         let w_e = self.gear.engine_speed_radps;
         let w_m = self.gear.mg2_speed_radps;
@@ -427,7 +489,8 @@ impl Plant {
             engine_coolant_temperature_degc: self.engine.coolant_degc,
             dc_bus_voltage_v: self.dc_bus_v,
             friction_brake_torque_nm: gt.brake_torque_nm,
-            clutch_engaged_flag: self.gear.clutch_engaged as u32,
+            clutch_torque_nm: gt.clutch_torque_nm,
+            clutch_engaged_flag: self.clutch_engaged() as u32,
             fault_bits: faults,
             net_held_units_bits: 0,
             net_lost_units_bits: 0,

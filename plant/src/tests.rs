@@ -280,3 +280,48 @@ fn only_the_listed_command_fields_move_the_plant() {
         assert!(checked > 30_000, "{name}: {checked} ticks");
     }
 }
+
+/// The friction clutch, told to engage with the engine turning at 50 rad/s
+/// and nothing driving it: it slips, its capacity rising, the loss booked,
+/// until the engine is at rest; it counts as engaged only once its pressure
+/// has built up (the vehicle file's engagement time), and releasing frees
+/// it at once.
+#[test]
+fn the_friction_clutch_slips_locks_and_counts_as_engaged_after_its_engagement_time() {
+    let v = vehicle("prius-2010");
+    let c = v.spec.clutch.clone().expect("prius-2010 has a friction clutch");
+    let mut plant = Plant::new(&v, 0.6);
+    // release, spin the engine up with MG1 (speed mode) to about 50 rad/s
+    let mut cmd = Cmds::default();
+    cmd.hvc.clutch_engage_flag = 0;
+    let mut k = 0u64;
+    while plant.sensors().engine_speed_radps < 50.0 {
+        cmd.mg1.q_current_ref_a = 40.0;
+        cmd.step(&mut plant);
+        k += 1;
+        assert!(k < 5000, "the engine did not spin up: {:?}", plant.sensors());
+    }
+    assert_eq!(plant.sensors().clutch_engaged_flag, 0);
+    let before = plant.audit().clutch_loss_j;
+    cmd.mg1.q_current_ref_a = 0.0;
+    cmd.hvc.clutch_engage_flag = 1;
+    let (mut stopped_at, mut engaged_at) = (None, None);
+    for k in 1..=1000u64 {
+        let s = cmd.step(&mut plant);
+        assert!(s.clutch_torque_nm <= c.capacity_nm + 1e-9);
+        if stopped_at.is_none() && s.engine_speed_radps == 0.0 {
+            stopped_at = Some(k);
+        }
+        if engaged_at.is_none() && s.clutch_engaged_flag == 1 {
+            engaged_at = Some(k);
+        }
+    }
+    let (stopped, engaged) = (stopped_at.unwrap(), engaged_at.unwrap());
+    assert!(stopped > 3 && stopped < engaged, "at rest after {stopped} ticks, engaged after {engaged}");
+    let want = (c.engagement_time_s * 1000.0) as u64;
+    assert!(engaged.abs_diff(want) <= 2, "engaged after {engaged} ticks, the vehicle file says {want}");
+    // the slip's loss: at least the engine's kinetic energy at 50 rad/s less what MG1's free spin took
+    assert!(plant.audit().clutch_loss_j - before > 0.5 * 0.5 * v.spec.engine.inertia_kgm2 * 50.0 * 50.0);
+    cmd.hvc.clutch_engage_flag = 0;
+    assert_eq!(cmd.step(&mut plant).clutch_engaged_flag, 0, "released, it frees carrier 1 at once");
+}

@@ -266,7 +266,34 @@ pub struct Summary {
     /// wrote none), not accumulated by the run at every tick.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub recomputed: Option<Recomputed>,
+    /// The jerk at the vehicle, tick to tick (none in a summary recomputed
+    /// from a record's rows at a raster above 1 ms).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub jerk: Option<JerkSummary>,
 }
+
+/// The jerk at the vehicle: the change of its acceleration from one 1 ms
+/// tick to the next (m/s^3), unfiltered.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct JerkSummary {
+    /// The largest while the vehicle moves (above [`JERK_MOVING_MPS`] on
+    /// both ticks), and when.
+    pub moving_max_mps3: f64,
+    pub moving_max_time_s: f64,
+    /// The largest within [`JERK_CLUTCH_WINDOW_S`] of the clutch being told
+    /// to engage or release, or of it locking or freeing.
+    pub clutch_max_mps3: f64,
+    pub clutch_max_time_s: f64,
+    /// The largest at all: a stop's is the rigid car's, whose wheels stick
+    /// at rest and end its deceleration within a tick.
+    pub max_mps3: f64,
+    pub max_time_s: f64,
+}
+
+/// Below this the vehicle counts as stopping, for [`JerkSummary`].
+pub const JERK_MOVING_MPS: f64 = 0.05;
+/// How long after a clutch event its jerk counts as the clutch's.
+pub const JERK_CLUTCH_WINDOW_S: f64 = 0.5;
 
 /// How a summary was recomputed from a record (see [`Summary::recomputed`]).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]

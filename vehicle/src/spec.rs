@@ -17,6 +17,10 @@ pub struct VehicleSpec {
     pub battery: Battery,
     pub electrical: Electrical,
     pub brakes: Brakes,
+    /// The carrier-1 clutch's actuator; absent, an ideal clutch (locks and
+    /// frees in the tick it is told, as the report's model).
+    #[serde(default)]
+    pub clutch: Option<Clutch>,
     pub control: Control,
 }
 
@@ -226,6 +230,28 @@ pub struct Brakes {
     pub max_wheel_torque_nm: f64,
     /// Response of the friction brakes.
     pub time_constant_s: f64,
+}
+
+/// The carrier-1 clutch as a wet friction clutch: a torque capacity that
+/// follows its actuator's pressure (first order), slipping (at capacity,
+/// the loss booked) until carrier 1 is at rest, then holding.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Clutch {
+    /// Torque on carrier 1 it holds at full pressure.
+    pub capacity_nm: f64,
+    /// From released to 95 % of the capacity (three time constants).
+    pub engagement_time_s: f64,
+    /// From full capacity to 5 % of it.
+    pub release_time_s: f64,
+}
+
+impl Clutch {
+    /// Time constant of the pressure build-up (engaging) or decay.
+    pub fn time_constant_s(&self, engaging: bool) -> f64 {
+        let t = if engaging { self.engagement_time_s } else { self.release_time_s };
+        t / 20f64.ln()
+    }
 }
 
 /// Calibration of the controllers that depends on the vehicle (Fig. 4.2).

@@ -227,6 +227,20 @@ fn every_rejected_value_names_key_and_value() {
 }
 
 #[test]
+fn a_friction_clutch_must_hold_mg1_and_engage_in_a_sane_time() {
+    let text = std::fs::read_to_string(vehicles_dir().join("prius-2010.toml")).unwrap();
+    let e = err(&with(&text, "clutch", "capacity_nm", "300.0"));
+    assert_eq!(e.key.as_deref(), Some("clutch.capacity_nm"), "{e}");
+    assert!(e.to_string().contains("cannot hold MG1's full torque") && e.to_string().contains("360"), "{e}");
+    let e = err(&with(&text, "clutch", "engagement_time_s", "0.0"));
+    assert_eq!(e.key.as_deref(), Some("clutch.engagement_time_s"), "{e}");
+    let e = err(&with(&text, "clutch", "release_time_s", "10.0"));
+    assert_eq!(e.key.as_deref(), Some("clutch.release_time_s"), "{e}");
+    // the seed vehicle keeps the ideal clutch
+    assert!(Vehicle::load(&vehicles_dir().join("seed-2013.toml")).unwrap().spec.clutch.is_none());
+}
+
+#[test]
 fn boost_voltage_must_step_up() {
     let text = std::fs::read_to_string(vehicles_dir().join("prius-2010.toml")).unwrap();
     let e = err(&with(&text, "electrical", "boost_voltage_v", "150.0"));

@@ -198,7 +198,34 @@ pub(crate) fn validate(s: &VehicleSpec, path: &Path) -> R {
     check_motor(&c, "mg1", &s.mg1)?;
     check_motor(&c, "mg2", &s.mg2)?;
     check_battery_and_electrical(&c, s)?;
+    check_clutch(&c, s)?;
     check_control(&c, s)
+}
+
+/// The friction clutch: enough capacity to hold MG1's full torque in EV
+/// (its reaction on carrier 1 is `k1` times it), a time in milliseconds to
+/// seconds.
+fn check_clutch(c: &Check<'_>, s: &VehicleSpec) -> R {
+    let Some(cl) = &s.clutch else {
+        return Ok(());
+    };
+    c.positive("clutch.capacity_nm", cl.capacity_nm, 100_000.0)?;
+    c.range("clutch.engagement_time_s", cl.engagement_time_s, 0.005, 5.0)?;
+    c.range("clutch.release_time_s", cl.release_time_s, 0.005, 5.0)?;
+    let g = &s.gears;
+    let k1 = (g.ps_sun_teeth + g.ps_ring_teeth) as f64 / g.ps_sun_teeth as f64;
+    let needed = k1 * s.mg1.max_torque_nm;
+    if cl.capacity_nm < needed {
+        return Err(c.fail(
+            "clutch.capacity_nm",
+            format!(
+                "{} cannot hold MG1's full torque in EV: its reaction on carrier 1 is {needed:.0} N*m \
+                 (k1 = {k1:.3} times mg1.max_torque_nm); give at least that",
+                cl.capacity_nm
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// The body and the gear train.

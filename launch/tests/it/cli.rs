@@ -156,9 +156,9 @@ fn read_summary(dir: &Path) -> record::Summary {
 
 /// Every number in summary.json is named with its unit (or counts something).
 fn numbers_carry_units(v: &serde_json::Value, key: &str, bad: &mut Vec<String>) {
-    const UNITS: [&str; 16] = [
+    const UNITS: [&str; 17] = [
         "_s", "_us", "_j", "_g", "_l", "_km", "_mi", "_mph", "_nm", "_frac", "_ratio", "_count", "_ticks", "_mpg",
-        "_100km", "_pct",
+        "_100km", "_pct", "_mps3",
     ];
     const NAMES: [&str; 5] = ["ticks", "tick", "mpg", "pid", "interface_hash"];
     match v {

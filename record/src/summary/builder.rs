@@ -6,7 +6,10 @@ use bus::{BusFrames, EngineMode, HvcState, Sensors, TICK_S, VehicleMode, fault, 
 use driver::Cycle;
 use vehicle::{EnergyAudit, MPH_TO_MPS, Vehicle};
 
-use super::{CHARGE_PATH_EFFICIENCY, EnergyAuditSummary, RunInfo, StartEvent, Summary, TimeShare};
+use super::{
+    CHARGE_PATH_EFFICIENCY, EnergyAuditSummary, JERK_CLUTCH_WINDOW_S, JERK_MOVING_MPS, JerkSummary, RunInfo,
+    StartEvent, Summary, TimeShare,
+};
 
 const M_PER_MILE: f64 = 1609.344;
 pub(crate) const L_PER_US_GALLON: f64 = 3.785_411_784;
@@ -37,6 +40,44 @@ pub struct SummaryBuilder {
     last_state: Option<u32>,
     last_clutch: Option<u32>,
     faults: [u64; 16],
+    jerk: JerkTracker,
+}
+
+/// The jerk's maxima, tick by tick (see [`JerkSummary`]).
+#[derive(Debug, Clone, Default)]
+struct JerkTracker {
+    last: Option<(f64, f64)>, // speed, acceleration
+    last_command: Option<u32>,
+    /// The tick of the last clutch command change or lock/free.
+    clutch_event_tick: Option<u64>,
+    out: JerkSummary,
+}
+
+impl JerkTracker {
+    fn observe(&mut self, s: &Sensors, clutch_command: u32) {
+        let changed = self.last_command.is_some_and(|c| c != clutch_command);
+        self.last_command = Some(clutch_command);
+        if changed {
+            self.clutch_event_tick = Some(s.tick);
+        }
+        let (v, a) = (s.vehicle_speed_mps, s.vehicle_accel_mps2);
+        if let Some((v0, a0)) = self.last.replace((v, a)) {
+            let j = (a - a0).abs() / TICK_S;
+            let t = s.tick as f64 * TICK_S;
+            let o = &mut self.out;
+            if j > o.max_mps3 {
+                (o.max_mps3, o.max_time_s) = (j, t);
+            }
+            if v0.abs().min(v.abs()) > JERK_MOVING_MPS && j > o.moving_max_mps3 {
+                (o.moving_max_mps3, o.moving_max_time_s) = (j, t);
+            }
+            let near_clutch =
+                self.clutch_event_tick.is_some_and(|k| (s.tick - k) as f64 * TICK_S <= JERK_CLUTCH_WINDOW_S);
+            if near_clutch && j > o.clutch_max_mps3 {
+                (o.clutch_max_mps3, o.clutch_max_time_s) = (j, t);
+            }
+        }
+    }
 }
 
 fn reason_name(r: u32) -> &'static str {
@@ -92,6 +133,7 @@ impl SummaryBuilder {
             last_state: None,
             last_clutch: None,
             faults: [0; 16],
+            jerk: JerkTracker::default(),
         }
     }
 
@@ -106,6 +148,7 @@ impl SummaryBuilder {
         let h = &f.hvc;
         self.ticks += 1;
         self.observe_sensors(s);
+        self.jerk.observe(s, h.clutch_engage_flag);
         let t = s.tick as f64 * TICK_S;
         let v = s.vehicle_speed_mps;
         let err = (v - self.cycle.speed_at(&mut self.now, t)).abs();
@@ -151,6 +194,7 @@ impl SummaryBuilder {
             && c != s.clutch_engaged_flag
         {
             self.clutch_events += 1;
+            self.jerk.clutch_event_tick = Some(s.tick);
         }
         self.last_clutch = Some(s.clutch_engaged_flag);
         let mut bits = s.fault_bits;
@@ -251,6 +295,7 @@ impl SummaryBuilder {
             web: None,
             cycle_held_from_s: (sim_time_s > self.cycle.duration_s() + TICK_S / 2.0).then(|| self.cycle.duration_s()),
             recomputed: None,
+            jerk: Some(self.jerk.out),
         }
     }
 }
@@ -279,6 +324,9 @@ pub fn recompute(
     let run =
         RunInfo { mode: "recomputed".into(), wait: String::new(), network: network.to_string(), processes: Vec::new() };
     let mut s = b.finish(&last.sensors, &EnergyAudit::default(), v, &run, 0.0);
+    if raster_ms > 1 {
+        s.jerk = None;
+    }
     s.recomputed =
         Some(super::Recomputed { raster_ms, planned_ticks, recorded_ticks: s.ticks, record_finished: finished });
     Some(s)

@@ -135,6 +135,15 @@ impl Summary {
             ),
         );
         r.row("engine", format!("{} starts, {} clutch events", self.engine_start_count, self.clutch_event_count));
+        if let Some(j) = &self.jerk {
+            r.row(
+                "jerk",
+                format!(
+                    "{:.0} m/s^3 moving (at {:.2} s), {:.0} at the clutch's events (at {:.2} s), {:.0} with the stops",
+                    j.moving_max_mps3, j.moving_max_time_s, j.clutch_max_mps3, j.clutch_max_time_s, j.max_mps3
+                ),
+            );
+        }
         if let Some(f) = &self.ftp {
             r.row(
                 "FTP",
