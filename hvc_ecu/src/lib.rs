@@ -58,6 +58,21 @@ const ENGINE_SPEED_SMOOTHING_S: f64 = 0.05;
 /// The clutch engages once the engine has come down to this speed: the
 /// slip it then takes up in one tick is a jolt at the wheels.
 pub const ENGINE_STOPPED_RPM: f64 = 3.0;
+/// A friction clutch engages once the engine has come down to this speed:
+/// the lock then ends the engine's deceleration (its own friction's, and
+/// the clutch's as its pressure builds), which MG1's inertia couples to
+/// the ring, at a few tens of rad/s².
+pub const CLUTCH_ENGAGE_RADPS: f64 = 0.02;
+/// With a friction clutch, MG1's speed loop lets the stopping engine go
+/// below this speed (it would land it at its ramp's deceleration, about
+/// 300 rad/s², which coming to rest ends in a tick): MG1 then pulls the
+/// engine with [`LANDING_PULL_NM`] on carrier 1, and the engine comes to
+/// rest at a few rad/s² before the clutch engages.
+pub const ENGINE_LANDING_RADPS: f64 = 5.0;
+/// MG1's pull on carrier 1 while the engine lands (N*m): more than the
+/// ring's drag through MG1's inertia as the car accelerates, which would
+/// otherwise hold the engine turning slowly against its own friction.
+pub const LANDING_PULL_NM: f64 = 4.0;
 /// EV runs up to this share of the speed at which MG1 (turning with the
 /// ring while the engine stands) reaches its limit.
 const EV_MAX_SPEED_SHARE: f64 = 0.9;
@@ -290,7 +305,10 @@ impl HvcEcu {
             engine_stop_power_w: c.engine_stop_power_w,
             ev_max_speed_mps: ev_max_speed_mps(v),
             engine_started_radps: 0.9 * idle,
-            engine_stopped_radps: ENGINE_STOPPED_RPM * RPM_TO_RADPS,
+            engine_stopped_radps: match v.spec.clutch {
+                Some(_) => CLUTCH_ENGAGE_RADPS,
+                None => ENGINE_STOPPED_RPM * RPM_TO_RADPS,
+            },
             clutch_waits_for_lock: v.spec.clutch.is_some(),
         };
         let (_, mg1_limits) = v.spec.mg1.controller_params();
@@ -395,10 +413,8 @@ impl Controller for HvcEcu {
         let lim_m = self.cfg.mg2_limits.limit_nm(w_m, -1.0).0;
         let lim_g = self.cfg.mg1_limits.limit_nm(w_g, -1.0).0;
         let fade = self.cfg.regen_fade(speed);
-        let modes = self.st.modes.inner();
-        let engaging =
-            modes.p.clutch_waits_for_lock && state == HvcState::EngineStopping && modes.engine_at_rest(&cond);
-        let clutch = state == HvcState::EvEngineOff || engaging;
+        // EV with both machines: the clutch holds carrier 1
+        let clutch = state == HvcState::EvEngineOff;
         // with the clutch released MG1's torque is set by its own loop; the
         // HVC budgets the battery around what it does now
         let t_g_actual = s.mg1_torque_nm;
@@ -421,7 +437,12 @@ impl Controller for HvcEcu {
         out.start_reason_enum = self.st.modes.inner().start_reason;
         out.friction_brake_torque_req_nm = friction;
         out.regen_wheel_torque_nm = regen;
-        out.clutch_engage_flag = clutch as u32;
+        // a friction clutch is told to engage once the engine is at rest,
+        // and EV waits for it to lock
+        let modes = self.st.modes.inner();
+        let friction_clutch = modes.p.clutch_waits_for_lock;
+        let engaging = friction_clutch && state == HvcState::EngineStopping && modes.engine_at_rest(&cond);
+        out.clutch_engage_flag = (clutch || engaging) as u32;
 
         // the engine speed target and its rate limit
         let now = Now { s, state, entered };
@@ -533,7 +554,15 @@ impl HvcEcu {
                 self.st.mg1_holds_idle = false;
             }
         }
-        out.mg1_speed_mode_flag = (state != HvcState::EngineIdle || self.st.mg1_holds_idle) as u32;
+        let landing = state == HvcState::EngineStopping
+            && self.st.modes.inner().p.clutch_waits_for_lock
+            && s.engine_speed_radps <= ENGINE_LANDING_RADPS;
+        let mg1_speed_mode = match state {
+            HvcState::EngineIdle => self.st.mg1_holds_idle,
+            HvcState::EngineStopping => !landing,
+            _ => true,
+        };
+        out.mg1_speed_mode_flag = mg1_speed_mode as u32;
         let mut t_m = (q_req - r.k2 * t_g_to_gear).clamp(-lim_m, lim_m);
         // battery limits: MG1's power is what it is; MG2 gives way
         let p_g = p_g_actual;
@@ -553,7 +582,9 @@ impl HvcEcu {
             }
         }
         out.mg2_torque_req_nm = t_m;
-        out.mg1_torque_req_nm = 0.0;
+        // landing: a gentle pull, so the engine comes to rest (its one-way
+        // resistance then holds it) instead of hovering on the ring's drag
+        out.mg1_torque_req_nm = if landing { -LANDING_PULL_NM / r.k1 } else { 0.0 };
         if state == HvcState::Hybrid {
             // torque for the power at the engine's current speed, within its full load
             let w_e = s.engine_speed_radps.max(self.cfg.idle_radps);

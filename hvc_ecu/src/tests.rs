@@ -450,3 +450,38 @@ fn hybrid_sends_surplus_engine_power_to_mg1_not_the_wheels() {
     // the engine runs on its optimal line, within MG1's speed limit
     assert!(out.engine_speed_target_radps >= 83.0);
 }
+
+#[test]
+fn with_a_friction_clutch_mg1_lets_the_engine_land_and_ev_waits_for_the_lock() {
+    let v = Vehicle::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../vehicles/prius-2010.toml")).unwrap();
+    assert!(v.spec.clutch.is_some());
+    let mut b = Bench::new(&v, 0.50, 10.0);
+    b.sensors.engine_coolant_temperature_degc = 90.0; // warm: no warm-up keeps it running
+    b.driver.accel_pedal_frac = 0.05;
+    b.step(); // starting: SOC below the low limit
+    b.engine.engine_state_enum = EngineState::Running as u32;
+    b.sensors.engine_speed_radps = 110.0;
+    b.sensors.clutch_engaged_flag = 0;
+    b.step(); // idle
+    b.sensors.battery_soc_frac = 0.75;
+    b.engine.engine_state_enum = EngineState::FuelCut as u32;
+    let out = b.step(); // the SOC high: stopping
+    assert_eq!(out.hvc_state_enum, HvcState::EngineStopping as u32);
+    assert_eq!((out.mg1_speed_mode_flag, out.clutch_engage_flag), (1, 0), "MG1 pulls the engine down");
+    b.sensors.engine_speed_radps = 3.0;
+    let out = b.step();
+    assert_eq!((out.mg1_speed_mode_flag, out.clutch_engage_flag), (0, 0), "MG1's speed loop lets it go");
+    let pull = out.mg1_torque_req_nm * v.ratios.k1;
+    assert!((pull + LANDING_PULL_NM).abs() < 1e-9, "MG1 pulls it gently to rest: {pull} N*m on carrier 1");
+    b.sensors.engine_speed_radps = 0.01;
+    for _ in 0..100 {
+        let out = b.step();
+        assert_eq!(out.hvc_state_enum, HvcState::EngineStopping as u32, "EV waits for the lock");
+        assert_eq!(out.clutch_engage_flag, 1, "at rest: the clutch engages");
+    }
+    b.sensors.engine_speed_radps = 0.0;
+    b.sensors.clutch_engaged_flag = 1;
+    let out = b.step();
+    assert_eq!(out.hvc_state_enum, HvcState::EvEngineOff as u32);
+    assert_eq!(out.clutch_engage_flag, 1);
+}

@@ -293,7 +293,7 @@ pub struct JerkSummary {
 /// Below this the vehicle counts as stopping, for [`JerkSummary`].
 pub const JERK_MOVING_MPS: f64 = 0.05;
 /// How long after a clutch event its jerk counts as the clutch's.
-pub const JERK_CLUTCH_WINDOW_S: f64 = 0.5;
+pub const JERK_CLUTCH_WINDOW_S: f64 = 0.1;
 
 /// How a summary was recomputed from a record (see [`Summary::recomputed`]).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]

@@ -93,7 +93,7 @@ fn a_record_over_the_limit_is_refused_before_anything_starts_and_the_estimate_is
     let _g = common::shared();
     let d = scratch("first", "size");
     let o = launch_in(&d, &["run", &udds(), "--duration", "1e6", "--hold-end", "-q", "--out", "big"]);
-    refused(&o, &["the record would take about 63.2 GB", "above the limit of 2 GB", "--max-record-gb 64"]);
+    refused(&o, &["the record would take about 64.0 GB", "above the limit of 2 GB", "--max-record-gb 65"]);
     assert!(!d.join("big").exists());
     let small = ["run", &udds(), "--in-process", "--duration", "100", "--raster-ms", "1", "-q", "--out", "r"];
     refused(&launch_in(&d, &[&small[..], &["--max-record-gb", "0.05"]].concat()), &["about 0.1 GB", "0.05 GB"]);

@@ -110,7 +110,7 @@ fn the_plant_fmu_driven_by_a_records_commands_gives_the_records_sensors_bit_for_
         let fmu = export(&d, &format!("plant{fmi}.fmu"), &["--vehicle", PRIUS, "--fmi", fmi]);
         let r = py("replay_plant.py", &[fmu.to_str().unwrap(), record.to_str().unwrap(), "1"]);
         assert_eq!(r["rows"], 40_000, "FMI {fmi}: {r}");
-        assert_eq!(r["outputs"], 37, "FMI {fmi}: {r}");
+        assert_eq!(r["outputs"], 38, "FMI {fmi}: {r}");
         assert_eq!(r["inputs"], 8, "FMI {fmi}: {r}");
         assert_eq!(r["differ"], serde_json::json!({}), "FMI {fmi} at 1 ms: outputs differ from the record: {r}");
     }

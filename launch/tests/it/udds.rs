@@ -191,6 +191,10 @@ fn prius_2010_closes_its_energy_books_and_reports_fuel_economy() {
     assert!((0.3..0.6).contains(&fuelled), "engine fuelled {fuelled}");
     // the clutch engages on an engine at rest: no jolt (it was up to 7 m/s² with 30 rpm of slip)
     assert!(c.clutch_jolt_max_mps2 < 0.5, "clutch jolt {} m/s^2", c.clutch_jolt_max_mps2);
+    // the friction clutch: its slip booked, its engagements' jerk bounded
+    assert!(l.clutch_j > 100.0, "clutch slip {} J", l.clutch_j);
+    let j = s.jerk.as_ref().unwrap();
+    assert!(j.clutch_max_mps3 < 50.0, "jerk {} m/s^3 at the clutch, at {} s", j.clutch_max_mps3, j.clutch_max_time_s);
     let _ = HvcState::EvEngineOff;
 }
 
