@@ -433,15 +433,15 @@ impl Controller for HvcEcu {
             braking_time_s: self.st.braking_time_s,
             ..HvcCmd::default()
         };
+        let modes = self.st.modes.inner();
         out.hvc_state_enum = state as u32;
-        out.start_reason_enum = self.st.modes.inner().start_reason;
+        out.start_reason_enum = modes.start_reason;
         out.friction_brake_torque_req_nm = friction;
         out.regen_wheel_torque_nm = regen;
         // a friction clutch is told to engage once the engine is at rest,
         // and EV waits for it to lock
-        let modes = self.st.modes.inner();
-        let friction_clutch = modes.p.clutch_waits_for_lock;
-        let engaging = friction_clutch && state == HvcState::EngineStopping && modes.engine_at_rest(&cond);
+        let engaging =
+            modes.p.clutch_waits_for_lock && state == HvcState::EngineStopping && modes.engine_at_rest(&cond);
         out.clutch_engage_flag = (clutch || engaging) as u32;
 
         // the engine speed target and its rate limit

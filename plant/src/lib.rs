@@ -103,11 +103,9 @@ impl ClutchActuator {
 
     /// The capacity after one tick from `now`, told to engage or release.
     fn step(&self, now_nm: f64, engage: bool) -> f64 {
-        if engage {
-            now_nm + (self.capacity_nm - now_nm) * self.engage_per_tick
-        } else {
-            now_nm - now_nm * self.release_per_tick
-        }
+        let (target, per_tick) =
+            if engage { (self.capacity_nm, self.engage_per_tick) } else { (0.0, self.release_per_tick) };
+        now_nm + (target - now_nm) * per_tick
     }
 
     fn locked(&self, g: &GearTrainState) -> bool {

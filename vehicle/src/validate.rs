@@ -212,8 +212,7 @@ fn check_clutch(c: &Check<'_>, s: &VehicleSpec) -> R {
     c.positive("clutch.capacity_nm", cl.capacity_nm, 100_000.0)?;
     c.range("clutch.engagement_time_s", cl.engagement_time_s, 0.005, 5.0)?;
     c.range("clutch.release_time_s", cl.release_time_s, 0.005, 5.0)?;
-    let g = &s.gears;
-    let k1 = (g.ps_sun_teeth + g.ps_ring_teeth) as f64 / g.ps_sun_teeth as f64;
+    let k1 = crate::Ratios::from_gears(&s.gears).k1;
     let needed = k1 * s.mg1.max_torque_nm;
     if cl.capacity_nm < needed {
         return Err(c.fail(
