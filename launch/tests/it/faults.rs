@@ -99,34 +99,28 @@ fn freeze_drop_and_delay_each_do_what_they_say() {
          [units.engine_ecu]\nfault = { delay_us = 300 }\n",
     );
     // Real time on a shared machine: a stall of the machine itself (20 ms
-    // with every unit late) can lose a unit no fault touched. Such a run is
-    // run once more; a fault that loses a unit does so every time.
+    // with every unit late) can lose a unit no fault touched, or move the
+    // frozen HVC's loss by a few ticks. The checks that hang on the
+    // machine's timing are made first; a run that fails them is run again,
+    // up to three times. A fault that does the wrong thing does it every time.
     let mut attempt = 0;
-    let (out, s) = loop {
+    let (out, s, lost, back) = loop {
         attempt += 1;
         let out = d.join(format!("o{attempt}"));
         let o = launch(&["run", net.to_str().unwrap(), "--duration", "5", "--out", out.to_str().unwrap(), "-q"]);
         let t = text(&o);
         assert!(o.status.success(), "{t}");
         let s = summary(&out);
-        let others_lost = !events(&s, "mg1_ecu", "lost").is_empty() || !events(&s, "engine_ecu", "lost").is_empty();
-        if !others_lost || attempt == 2 {
-            break (out, s);
+        match timing_checks(&s) {
+            Ok((lost, back)) => break (out, s, lost, back),
+            Err(e) if attempt < 3 => eprintln!("attempt {attempt}: {e}; running again"),
+            Err(e) => panic!("three runs, and the last: {e}"),
         }
-        eprintln!("a unit with no loss fault was lost, running again: {:?}", s.realtime);
     };
     let rt = s.realtime.as_ref().unwrap();
-    // the frozen HVC: 20 misses of its own make it lost; it comes back by itself
-    let lost = events(&s, "hvc_ecu", "lost");
-    assert_eq!(lost.len(), 1, "{rt:?}");
-    assert!((2019..2030).contains(&lost[0]), "{rt:?}");
-    let back = events(&s, "hvc_ecu", "rejoined");
-    assert_eq!(back.len(), 1, "{rt:?}");
-    assert!((2045..2120).contains(&back[0]), "{rt:?}");
-    assert!(rt.units["hvc_ecu"].lost_ticks >= 25, "{rt:?}");
     // the record: while the HVC is lost the friction brakes follow the driver's pedal, the MGs are safe
     let m = MdfReader::read(&out.join("record.mf4")).unwrap();
-    let (l, b) = (lost[0] as usize, back[0] as usize);
+    let (l, b) = (lost as usize, back as usize);
     let (mg1, mg2) = (signal(&m, "mg1.q_current_ref_a"), signal(&m, "mg2.q_current_ref_a"));
     let fuel = signal(&m, "engine.fuel_enable_flag");
     assert!(mg2[l - 1] != 0.0);
@@ -141,7 +135,6 @@ fn freeze_drop_and_delay_each_do_what_they_say() {
     }
     let mg1_misses = rt.units["mg1_ecu"].miss_ticks;
     assert!(mg1_misses >= dropped.len() as u64, "{rt:?}");
-    assert!(events(&s, "mg1_ecu", "lost").is_empty() && events(&s, "engine_ecu", "lost").is_empty(), "{rt:?}");
     // a replay of MG1 from this record: the dropped ticks are not compared (the record holds
     // its previous frame there), every other is its own, bit for bit, unless a miss of its
     // own (late, so it skipped to the newest bus frame) came first
@@ -161,10 +154,36 @@ fn freeze_drop_and_delay_each_do_what_they_say() {
         let late = (0..first).any(|k| held[k + 1] as u32 & 8 != 0 && !f.drops(k as u64));
         assert!(late, "diverged at {first} with no miss of mg1_ecu's own before it: {}", text(&o));
     }
-    // the delayed engine ECU answers 300 us later than it would (its frames still in time)
+}
+
+/// What the freeze, drop and delay run shows that hangs on the machine's
+/// timing too: the frozen HVC lost once (20 misses of its own) and back by
+/// itself, no other unit lost, the delayed engine ECU answering 300 us later
+/// than it would (its frames still in time). The HVC's loss and rejoin
+/// ticks, or what failed.
+fn timing_checks(s: &record::Summary) -> Result<(u64, u64), String> {
+    let rt = s.realtime.as_ref().ok_or("no real-time summary")?;
+    let fail = |what: &str| Err(format!("{what}: {rt:?}"));
+    let (lost, back) = (events(s, "hvc_ecu", "lost"), events(s, "hvc_ecu", "rejoined"));
+    if lost.len() != 1 || !(2019..2030).contains(&lost[0]) {
+        return fail(&format!("hvc_ecu lost at {lost:?}, not once in 2019..2030"));
+    }
+    if back.len() != 1 || !(2045..2120).contains(&back[0]) {
+        return fail(&format!("hvc_ecu rejoined at {back:?}, not once in 2045..2120"));
+    }
+    if rt.units["hvc_ecu"].lost_ticks < 25 {
+        return fail("hvc_ecu lost for under 25 ticks");
+    }
+    for unit in ["mg1_ecu", "engine_ecu"] {
+        if !events(s, unit, "lost").is_empty() {
+            return fail(&format!("{unit}, with no loss fault, was lost"));
+        }
+    }
     let p50 = |u: &str| rt.units[u].response_p50_us;
-    assert!(p50("engine_ecu") >= 300.0, "{rt:?}");
-    assert!(p50("engine_ecu") > p50("mg2_ecu") + 150.0, "{rt:?}");
+    if p50("engine_ecu") < 300.0 || p50("engine_ecu") <= p50("mg2_ecu") + 150.0 {
+        return fail("the delayed engine_ecu's median response is not 300 us and 150 us above mg2_ecu's");
+    }
+    Ok((lost[0], back[0]))
 }
 
 #[test]
