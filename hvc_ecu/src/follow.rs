@@ -250,6 +250,7 @@ mod tests {
             mg2_torque_nm: 0.0,
             bus_w: 0.0,
             fuel_g: 0.0,
+            battery_chemical_j: 0.0,
             costate_g_per_frac: None,
         };
         let o = optimum::Optimum {

@@ -50,7 +50,7 @@ pub enum Command {
     /// share, starts, engine and machine efficiencies, audit closure;
     /// writes DIR/validate.json and each run under DIR.
     Validate {
-        /// The network whose units and calibration run [default: networks/udds.toml].
+        /// The network whose units and calibration run.
         #[arg(long, default_value = "networks/udds.toml")]
         network: PathBuf,
         /// Vehicle file, instead of the network's.

@@ -49,6 +49,9 @@ pub struct Point {
     pub bus_w: f64,
     /// Fuel over the step, a start's included (g).
     pub fuel_g: f64,
+    /// Chemical energy taken from the battery over the step (J; negative: charged).
+    #[serde(default)]
+    pub battery_chemical_j: f64,
     /// What a unit of SOC is worth in fuel at the step's start (g), `-dJ/dSOC`
     /// of the cost to go: the co-state of Pontryagin's minimum principle.
     pub costate_g_per_frac: Option<f64>,
@@ -83,7 +86,29 @@ pub struct Optimum {
 /// The header line of `schedule.csv` (after its `# vehicle = V, cycle = C` line).
 pub const SCHEDULE_HEADER: &str = "time_s,engine_on,engine_power_w,engine_speed_rpm,soc_frac";
 
+/// What the optimal run did over a stretch of its cycle ([`Optimum::part`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Part {
+    pub fuel_g: f64,
+    pub distance_m: f64,
+    pub battery_chemical_j: f64,
+    pub engine_work_j: f64,
+}
+
 impl Optimum {
+    /// The steps that start in `[from_s, to_s)`, added up: how an FTP bag of
+    /// the optimal UDDS is weighed.
+    pub fn part(&self, from_s: f64, to_s: f64) -> Part {
+        let mut p = Part::default();
+        for q in self.points.iter().filter(|q| q.t_s >= from_s && q.t_s < to_s) {
+            p.fuel_g += q.fuel_g;
+            p.distance_m += q.speed_mps * self.dt_s;
+            p.battery_chemical_j += q.battery_chemical_j;
+            p.engine_work_j += q.engine_power_w * self.dt_s;
+        }
+        p
+    }
+
     /// The engine's schedule as `hvc_ecu_follow` reads it (`schedule.csv`):
     /// a comment naming the vehicle and the cycle, the header, one row a step.
     pub fn schedule_csv(&self) -> String {
@@ -204,8 +229,8 @@ fn summarise(
         o.start_fuel_g += start_g;
         o.starts += d.start as u32;
         o.distance_m += s.speed_mps * s.dt_s;
-        let ocv = m.battery.ocv.eval(d.soc_before);
-        o.battery_chemical_j += (d.soc_before - d.soc_after) * m.battery.capacity_as * ocv;
+        let chemical_j = (d.soc_before - d.soc_after) * m.battery.capacity_as * m.battery.ocv.eval(d.soc_before);
+        o.battery_chemical_j += chemical_j;
         o.engine_work_j += power * s.dt_s;
         if c.engine_on {
             on_s += s.dt_s;
@@ -222,6 +247,7 @@ fn summarise(
             mg2_torque_nm: c.mg2_torque_nm,
             bus_w: c.bus_w,
             fuel_g: c.fuel_g + start_g,
+            battery_chemical_j: chemical_j,
             costate_g_per_frac: None,
         });
     }

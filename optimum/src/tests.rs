@@ -144,3 +144,25 @@ fn a_bad_grid_or_start_is_an_error() {
     assert!(matches!(optimize(&v, "x", &t[..2], &sp[..2], &st, &|_, _| ()), Err(OptimizeError::TooShort(_))));
     assert!(optimize(&v, "x", &t, &sp, &st, &|_, _| ()).is_ok());
 }
+
+#[test]
+fn the_parts_of_a_run_add_up_to_it() {
+    let v = prius();
+    let st = Settings { dt_s: 1.0, soc_step_frac: 0.002, soc_start_frac: 0.6, control: ControlGrid::default() };
+    // away to 15 m/s, cruise, brake to rest, twice
+    let t: Vec<f64> = (0..=80).map(f64::from).collect();
+    let sp: Vec<f64> = t.iter().map(|&t| (t % 40.0).min(15.0).min(40.0 - t % 40.0 - 5.0).max(0.0)).collect();
+    let o = optimize(&v, "x", &t, &sp, &st, &|_, _| ()).unwrap();
+    let (a, b, all) = (o.part(0.0, 30.0), o.part(30.0, 1e9), o.part(0.0, 1e9));
+    let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * y.abs().max(1.0);
+    assert!(close(all.fuel_g, o.fuel_g) && close(all.distance_m, o.distance_m), "{all:?} {o:?}");
+    assert!(close(all.battery_chemical_j, o.battery_chemical_j) && close(all.engine_work_j, o.engine_work_j));
+    assert!(
+        close(a.fuel_g + b.fuel_g, o.fuel_g)
+            && close(a.battery_chemical_j + b.battery_chemical_j, o.battery_chemical_j)
+    );
+    assert!(a.distance_m > 0.0 && b.distance_m > 0.0 && o.fuel_g > 0.0, "{a:?} {b:?}");
+    // the battery's energy follows the SOC: charged (negative) where the SOC rose
+    let soc_at = |t_s: f64| o.points.iter().find(|p| p.t_s >= t_s).map_or(o.soc_end_frac, |p| p.soc_frac);
+    assert_eq!(a.battery_chemical_j < 0.0, soc_at(30.0) > o.soc_start_frac, "{a:?}");
+}

@@ -35,7 +35,7 @@ impl From<FormatArg> for report::Format {
 
 #[derive(Debug, Args)]
 pub struct OptimizeArgs {
-    /// The network whose vehicle, cycle and start SOC are used [default: networks/udds.toml].
+    /// The network whose vehicle, cycle and start SOC are used.
     #[arg(long, default_value = "networks/udds.toml")]
     pub network: PathBuf,
     /// Vehicle file, instead of the network's.
@@ -57,6 +57,12 @@ pub struct OptimizeArgs {
     /// Skip solving again on grids of half the step (the check that the grid is fine enough).
     #[arg(long)]
     pub no_check: bool,
+    /// Weigh the optimal UDDS as the FTP's bags (40 CFR 600: 0.43 cold,
+    /// 0.57 hot, every bag SOC-corrected), beside `launch run --ftp`'s
+    /// figure. The optimum knows no engine warm-up, so its bag 3 is its
+    /// bag 1: a bound for every strategy's FTP, whose cold bag costs more.
+    #[arg(long)]
+    pub ftp: bool,
     /// Where optimum.json goes [default: out/optimum-<vehicle>-<cycle>].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,

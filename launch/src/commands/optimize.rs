@@ -25,6 +25,9 @@ struct Written<'a> {
     /// EV splits), and its change from `fuel_g`.
     halved_grids_fuel_g: Option<f64>,
     halved_grids_change_frac: Option<f64>,
+    /// The optimal UDDS weighed as the FTP's bags (`--ftp`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    ftp: Option<record::summary::Ftp>,
 }
 
 pub fn optimize(a: OptimizeArgs) -> Result<ExitCode, Failure> {
@@ -35,6 +38,9 @@ pub fn optimize(a: OptimizeArgs) -> Result<ExitCode, Failure> {
         ..Overrides::default()
     };
     let spec = RunSpec::resolve(&a.network, &o)?;
+    if a.ftp {
+        super::run::check_ftp(&spec)?;
+    }
     if !(a.dt_s > 0.0 && a.dt_s <= 1.0) {
         return Err(Failure::Input(format!("--dt-s {} is not in (0, 1]: the steps are 1 s or finer", a.dt_s)));
     }
@@ -64,15 +70,20 @@ pub fn optimize(a: OptimizeArgs) -> Result<ExitCode, Failure> {
     let (opt, solve_s) = solve(&st, "solving (backward over the cycle)")?;
     let check = if a.no_check { None } else { Some(solve(&st.halved(), "solving again on halved grids")?) };
     let e = &v.spec.engine;
-    let fuel_chemical_j = opt.fuel_g * e.fuel_lhv_j_per_kg / 1000.0;
-    let corrected_g = record::summary::soc_corrected_fuel_g(
-        v,
-        opt.fuel_g,
-        opt.battery_chemical_j,
-        (opt.engine_work_j, fuel_chemical_j),
-    );
-    let mi = opt.distance_m / 1609.344;
+    let whole = optimum::Part {
+        fuel_g: opt.fuel_g,
+        distance_m: opt.distance_m,
+        battery_chemical_j: opt.battery_chemical_j,
+        engine_work_j: opt.engine_work_j,
+    };
+    let corrected_g = soc_corrected_g(v, &whole);
+    let mi = opt.distance_m / record::summary::M_PER_MILE;
     let mpg = |g: f64| record::summary::us_mpg(g, mi, e.fuel_density_kg_per_l);
+    let ftp = a.ftp.then(|| {
+        let bag1 = opt.part(0.0, super::run::FTP_BAG_S);
+        let bag = (soc_corrected_g(v, &bag1), bag1.distance_m / record::summary::M_PER_MILE);
+        record::summary::Ftp::from_fuel([bag, (corrected_g, mi), bag], e.fuel_density_kg_per_l)
+    });
     let change = check.as_ref().map(|(h, _)| (h.fuel_g - opt.fuel_g) / opt.fuel_g.max(1e-9));
     let w = Written {
         optimum: &opt,
@@ -82,6 +93,7 @@ pub fn optimize(a: OptimizeArgs) -> Result<ExitCode, Failure> {
         solve_s,
         halved_grids_fuel_g: check.as_ref().map(|(h, _)| h.fuel_g),
         halved_grids_change_frac: change,
+        ftp,
     };
     let path = dir.join("optimum.json");
     let text = serde_json::to_string_pretty(&w).map_err(Failure::runtime)?;
@@ -92,6 +104,12 @@ pub fn optimize(a: OptimizeArgs) -> Result<ExitCode, Failure> {
     print_result(&w, &st, check.as_ref().map(|c| c.1));
     println!("  wrote {} and {} (the follower's, hvc_ecu_follow)", path.display(), schedule.display());
     Ok(ExitCode::SUCCESS)
+}
+
+/// A stretch's fuel, SOC-corrected as a run's summary corrects it.
+fn soc_corrected_g(v: &vehicle::Vehicle, p: &optimum::Part) -> f64 {
+    let fuel_chemical_j = p.fuel_g * v.spec.engine.fuel_lhv_j_per_kg / 1000.0;
+    record::summary::soc_corrected_fuel_g(v, p.fuel_g, p.battery_chemical_j, (p.engine_work_j, fuel_chemical_j))
 }
 
 fn print_result(w: &Written, st: &Settings, check_s: Option<f64>) {
@@ -118,6 +136,13 @@ fn print_result(w: &Written, st: &Settings, check_s: Option<f64>) {
         o.fuel_g, o.starts, o.start_fuel_g, w.mpg, w.soc_corrected_fuel_g, w.soc_corrected_mpg
     );
     println!("  engine on    {:.1} % of the time", 100.0 * o.engine_on_frac);
+    if let Some(f) = &w.ftp {
+        println!(
+            "  FTP          {:.1} mpg (bag 1 {:.1} g over {:.2} mi, bag 2 {:.1} g over {:.2} mi; \
+             the optimum's engine is warm throughout, so bag 3 is bag 1 and cold = hot)",
+            f.ftp_mpg, f.bag1_fuel_g, f.bag1_mi, f.bag2_fuel_g, f.bag2_mi
+        );
+    }
     match (w.halved_grids_fuel_g, w.halved_grids_change_frac) {
         (Some(h), Some(c)) => println!(
             "  grid check   {h:.1} g on grids of half the step: {:+.2} % ({} 0.5 %)",

@@ -146,7 +146,7 @@ fn swapped_lines(spec: &RunSpec, summary: &record::Summary) -> Vec<String> {
 }
 
 /// `--ftp` runs the FTP: its cold UDDS must be the whole UDDS.
-fn check_ftp(spec: &RunSpec) -> Result<(), Failure> {
+pub fn check_ftp(spec: &RunSpec) -> Result<(), Failure> {
     let udds = driver::Cycle::udds().map_err(|e| Failure::Input(e.to_string()))?;
     let whole = spec.ticks == (udds.duration_s() * bus::TICKS_PER_S as f64).round() as u64;
     if spec.realtime {

@@ -303,4 +303,26 @@ fn validate_puts_the_prius_within_its_dynamometer_figures() {
     let out =
         launch(&["run", &network(), "--in-process", "--ftp", "--duration", "100", "-q", "--out", r.to_str().unwrap()]);
     assert_rejected(&out, "--ftp", &["whole UDDS"]);
+    // the optimum weighed as the FTP: a bound for the rule-based build's
+    // (warm throughout, its bag 3 is its bag 1, so its FTP is its UDDS)
+    let opt = d.join("optimum");
+    let o = launch(&[
+        "optimize",
+        "--vehicle",
+        "vehicles/prius-2010.toml",
+        "--ftp",
+        "--no-check",
+        "-q",
+        "--out",
+        opt.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j = common::json(&opt.join("optimum.json"));
+    let (best, udds) = (j["ftp"]["ftp_mpg"].as_f64().unwrap(), j["soc_corrected_mpg"].as_f64().unwrap());
+    assert!(best > ftp, "the optimum's FTP {best} mpg is not above the rule-based build's {ftp}");
+    assert!((best - udds).abs() < 1e-9 * udds, "{best} vs {udds}");
+    let (b1, b2) = (j["ftp"]["bag1_fuel_g"].as_f64().unwrap(), j["ftp"]["bag2_fuel_g"].as_f64().unwrap());
+    assert!(b1 > 0.0 && b2 > 0.0 && (j["ftp"]["bag1_mi"].as_f64().unwrap() - 3.59).abs() < 0.01, "{}", j["ftp"]);
+    let hw = ["optimize", "--cycle", "hwfet", "--ftp", "-q", "--out", opt.to_str().unwrap(), "--force"];
+    assert_rejected(&launch(&hw), "--ftp", &["whole UDDS"]);
 }

@@ -11,7 +11,8 @@ use super::{
     StartEvent, Summary, TimeShare,
 };
 
-const M_PER_MILE: f64 = 1609.344;
+/// Metres in a statute mile.
+pub const M_PER_MILE: f64 = 1609.344;
 pub(crate) const L_PER_US_GALLON: f64 = 3.785_411_784;
 
 /// Accumulates the summary tick by tick.
