@@ -501,6 +501,7 @@ pub fn engine_vs_mg1(runs: &[&RunData]) -> Figure {
 
 mod energy;
 mod maps;
+pub mod optimum;
 
 pub use energy::energy;
 pub use maps::{bsfc, machine_map};

@@ -96,6 +96,42 @@ pub fn render(dir: &Path, vs: Option<&Path>, format: Format) -> Result<Written> 
     Ok(Written { figures: written, html, unfinished, recomputed })
 }
 
+/// Runs to draw beside an optimum (`launch optimize --vs`): each must be
+/// of the optimum's vehicle and cycle (by name).
+pub fn runs_of(vehicle: &str, cycle: &str, run_dirs: &[PathBuf]) -> Result<Vec<RunData>> {
+    let runs = run_dirs.iter().map(|d| RunData::load(d)).collect::<Result<Vec<_>>>()?;
+    for (r, d) in runs.iter().zip(run_dirs) {
+        if r.vehicle.name() != vehicle || r.cycle.name != cycle {
+            anyhow::bail!(
+                "{}: a run of {} over {}, not of this optimum's {vehicle} over {cycle}",
+                d.display(),
+                r.vehicle.name(),
+                r.cycle.name
+            );
+        }
+    }
+    Ok(runs)
+}
+
+/// The optimum of a cycle beside runs of it ([`runs_of`]): writes
+/// `out/optimum_*.EXT`, the paths returned.
+pub fn render_optimum(
+    out: &Path,
+    o: &figures::optimum::OptimalRun,
+    runs: &[RunData],
+    format: Format,
+) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let refs: Vec<&RunData> = runs.iter().collect();
+    let mut written = Vec::new();
+    for f in figures::optimum::all(o, &refs) {
+        let path = out.join(format!("{}.{}", f.file, format.ext()));
+        render_figure(&f, &path, format).with_context(|| format!("writing {}", path.display()))?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
 /// Text for HTML: `&`, `<` and `>` escaped.
 pub fn escape(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")

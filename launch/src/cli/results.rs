@@ -63,6 +63,14 @@ pub struct OptimizeArgs {
     /// bag 1: a bound for every strategy's FTP, whose cold bag costs more.
     #[arg(long)]
     pub ftp: bool,
+    /// A run of the same vehicle and cycle to draw beside the optimum
+    /// (repeat it for more): SOC trajectories, engine on, operating points
+    /// on the BSFC map, in DIR/figures.
+    #[arg(long, value_name = "RUN_DIR")]
+    pub vs: Vec<PathBuf>,
+    /// The figures' format.
+    #[arg(long, value_enum, default_value_t = FormatArg::Png)]
+    pub format: FormatArg,
     /// Where optimum.json goes [default: out/optimum-<vehicle>-<cycle>].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,

@@ -46,6 +46,12 @@ pub fn optimize(a: OptimizeArgs) -> Result<ExitCode, Failure> {
     }
     let v = &spec.vehicle;
     let cycle = &spec.cycle;
+    // the runs to draw beside it, read before the solve (a wrong one is refused at once)
+    let runs = if a.vs.is_empty() {
+        Vec::new()
+    } else {
+        report::runs_of(v.name(), &cycle.name, &a.vs).map_err(|e| Failure::Input(format!("--vs {e:#}")))?
+    };
     let dir =
         a.out.clone().unwrap_or_else(|| PathBuf::from("out").join(format!("optimum-{}-{}", v.name(), cycle.name)));
     super::shared::fresh_dir(&dir, a.out.is_some(), a.force)?;
@@ -103,7 +109,27 @@ pub fn optimize(a: OptimizeArgs) -> Result<ExitCode, Failure> {
         .map_err(|e| Failure::runtime(format!("writing {}: {e}", schedule.display())))?;
     print_result(&w, &st, check.as_ref().map(|c| c.1));
     println!("  wrote {} and {} (the follower's, hvc_ecu_follow)", path.display(), schedule.display());
+    if !runs.is_empty() {
+        let figures = report::render_optimum(&dir.join("figures"), &optimal_run(&opt), &runs, a.format.into())
+            .map_err(Failure::Runtime)?;
+        for f in figures {
+            println!("  figure       {}", f.display());
+        }
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The optimum as its figures take it.
+fn optimal_run(o: &Optimum) -> report::figures::optimum::OptimalRun {
+    let p = &o.points;
+    report::figures::optimum::OptimalRun {
+        label: "optimum (dynamic programming)".into(),
+        time_s: p.iter().map(|q| q.t_s).collect(),
+        soc_frac: p.iter().map(|q| q.soc_frac).collect(),
+        engine_on: p.iter().map(|q| q.engine_on).collect(),
+        engine_speed_rpm: p.iter().map(|q| q.engine_speed_rpm).collect(),
+        engine_torque_nm: p.iter().map(|q| q.engine_torque_nm).collect(),
+    }
 }
 
 /// A stretch's fuel, SOC-corrected as a run's summary corrects it.

@@ -54,7 +54,26 @@ fn the_optimum_burns_at_most_what_every_shipped_strategy_does_and_its_grid_is_fi
             run.soc_corrected_fuel_g
         );
     }
+    figures_beside_a_run(&s);
     follower_plays_the_schedule(&s, &out, &j);
+}
+
+/// `--vs RUN`: the optimum's figures beside a run of its cycle, and a run
+/// of another cycle refused before any solving.
+fn figures_beside_a_run(s: &std::path::Path) {
+    let run = s.join("networks_udds_toml");
+    let (r, figs) = (run.to_str().unwrap(), s.join("figs"));
+    let args = ["optimize", "--vehicle", "vehicles/prius-2010.toml", "--no-check", "-q", "--vs", r];
+    let o = launch(&[&args[..], &["--cycle", "hwfet", "--out", figs.to_str().unwrap()]].concat());
+    assert!(o.status.success(), "{}", text(&o));
+    for f in ["optimum_soc", "optimum_engine_on", "optimum_engine_bsfc"] {
+        let png = std::fs::read(figs.join("figures").join(format!("{f}.png"))).unwrap();
+        assert!(png.starts_with(b"\x89PNG") && png.len() > 20_000, "{f}: {} bytes", png.len());
+    }
+    let o = launch(&[&args[..], &["--cycle", "udds", "--out", s.join("figs2").to_str().unwrap()]].concat());
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("not of this optimum's prius-2010 over udds"), "{}", text(&o));
+    assert!(!s.join("figs2").join("optimum.json").exists());
 }
 
 /// The follower build plays `schedule.csv` through the full plant: it
@@ -108,6 +127,7 @@ fn bad_optimize_values_are_refused_with_what_is_wrong() {
         (vec!["--dt-s", "2"], "--dt-s 2 is not in (0, 1]"),
         (vec!["--soc-step", "0"], "SOC grid step 0"),
         (vec!["--cycle", "nonesuch.csv"], "nonesuch.csv"),
+        (vec!["--vs", "no/such/run"], "--vs no/such/run"),
     ] {
         let mut all = vec!["optimize", "--no-check", "-q", "--out", d, "--force"];
         all.extend(args.iter().copied());
