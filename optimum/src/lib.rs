@@ -8,6 +8,7 @@
 
 pub mod dp;
 pub mod model;
+pub mod summary;
 
 pub use dp::SocGrid;
 pub use model::{Choice, ControlGrid, Model, Shell, Step};

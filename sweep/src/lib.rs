@@ -6,6 +6,7 @@
 pub mod collect;
 pub mod figures;
 pub mod jobs;
+pub mod optimum_row;
 pub mod plan;
 pub mod row;
 pub mod table;

@@ -190,8 +190,10 @@ impl Plan {
                 (Kind::InitialSoc, v) => o.initial_soc_frac = v.number(),
                 (Kind::Duration, v) => o.duration_s = v.number(),
                 (Kind::Build(unit), Value::Text(b)) => {
+                    // the optimum's row is solved, not run: the base network's HVC checks the rest
                     if let Some(u) = UnitId::from_name(unit)
                         && b != unit
+                        && !(u == UnitId::HvcEcu && b == crate::optimum_row::OPTIMUM_BUILD)
                     {
                         let binary = if b.contains('/') {
                             base.join(b)
@@ -210,6 +212,15 @@ impl Plan {
             }
         }
         o
+    }
+
+    /// Whether the row is the optimum's (`"build.hvc_ecu" = "optimum"`):
+    /// solved by dynamic programming, not run.
+    pub fn is_optimum(&self, row: &Row) -> bool {
+        self.columns.iter().zip(&row.values).any(|(c, v)| {
+            matches!((&c.kind, v), (Kind::Build(u), Some(Value::Text(b)))
+                if u == "hvc_ecu" && b == crate::optimum_row::OPTIMUM_BUILD)
+        })
     }
 
     /// "cycle = hwfet, hvc_ecu.equivalence_factor = 2.5": a row's values.

@@ -126,7 +126,9 @@ pub fn run_row(plan: &Plan, row: &Row, out: &Path, stop: &Arc<AtomicBool>) -> Re
     std::fs::create_dir_all(&dir).map_err(|e| Failure::Input(format!("cannot create {}: {e}", dir.display())))?;
     let spec = plan.spec_into(row, &dir)?;
     let o = Output { dir: dir.clone(), progress: false };
-    let summary = if plan.in_process {
+    let summary = if plan.is_optimum(row) {
+        crate::optimum_row::solve_into(&spec, &dir)?
+    } else if plan.in_process {
         rig::in_process::run_in_process(&spec, &o)?
     } else {
         rig::supervise::run_network(&spec, &o, stop)?

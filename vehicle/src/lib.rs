@@ -123,7 +123,10 @@ impl Vehicle {
     }
 
     /// Validates a spec and builds the derived data.
-    pub fn from_spec(spec: VehicleSpec, path: &Path) -> Result<Vehicle, InputError> {
+    pub fn from_spec(mut spec: VehicleSpec, path: &Path) -> Result<Vehicle, InputError> {
+        // the scale's own bounds first, then every check on the engine it makes
+        validate::check_scale(&spec, path)?;
+        spec.engine = spec.engine.scaled();
         validate::validate(&spec, path)?;
         let t = |key: &str, r: Result<blocks::Table1d, blocks::TableError>| {
             r.map_err(|e| InputError::new(path, e.to_string()).key(key))

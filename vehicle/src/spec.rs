@@ -109,6 +109,15 @@ pub struct Engine {
     /// The engine's thermal state: absent, always warm.
     #[serde(default)]
     pub thermal: Option<EngineThermal>,
+    /// A sizing axis (`vehicle.engine.displacement_scale` in a sweep): the
+    /// engine scaled to this times `displacement_l`, as engines of one
+    /// family scale. Brake, motoring and map torques, idle fuel, inertia,
+    /// start fuel and the thermal mass in proportion; BSFC at the same load
+    /// (brake mean effective pressure) and every speed unchanged; the
+    /// vehicle's mass unchanged. Default 1. A loaded vehicle's engine is
+    /// already scaled (its scale then 1).
+    #[serde(default = "one")]
+    pub displacement_scale: f64,
 }
 
 /// A lumped thermal model of the engine (block, oil and coolant as one
@@ -353,6 +362,29 @@ impl Motor {
 }
 
 impl Engine {
+    /// This engine scaled by its `displacement_scale` (see there), the
+    /// scale then 1; as it is at a scale of 1.
+    pub fn scaled(mut self) -> Engine {
+        let k = self.displacement_scale;
+        if k == 1.0 {
+            return self;
+        }
+        let by = |v: &mut Vec<f64>| v.iter_mut().for_each(|x| *x *= k);
+        by(&mut self.full_load_torque_nm);
+        by(&mut self.motoring_torque_nm);
+        by(&mut self.bsfc_torque_nm);
+        by(&mut self.zero_torque_fuel_rate_gps);
+        self.displacement_l *= k;
+        self.inertia_kgm2 *= k;
+        self.start_fuel_g *= k;
+        if let Some(t) = &mut self.thermal {
+            t.heat_capacity_j_per_k *= k;
+            t.heat_loss_w_per_k *= k;
+        }
+        self.displacement_scale = 1.0;
+        self
+    }
+
     /// The lowest loaded speed (rpm): `min_loaded_speed_rpm`, else idle.
     pub fn min_loaded_rpm(&self) -> f64 {
         self.min_loaded_speed_rpm.unwrap_or(self.idle_speed_rpm)

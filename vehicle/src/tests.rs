@@ -382,3 +382,28 @@ fn every_value_of_a_vehicle_file_has_physical_bounds() {
     assert!(wrong.is_empty(), "{} of {tried}:\n{}", wrong.len(), wrong.join("\n"));
     assert!(tried > 1000, "{tried} values tried");
 }
+
+#[test]
+fn a_displacement_scale_scales_the_engine_as_a_family_and_once() {
+    let path = vehicles_dir().join("prius-2010.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let base = Vehicle::from_toml_str(&text, &path).unwrap();
+    let big = Vehicle::from_toml_str(&with(&text, "engine", "displacement_scale", "1.25"), &path).unwrap();
+    let (b, g) = (&base.engine_maps, &big.engine_maps);
+    let w = 2500.0 * RPM_TO_RADPS;
+    assert!((g.full_load_nm.eval(w) - 1.25 * b.full_load_nm.eval(w)).abs() < 1e-9);
+    assert!((g.motoring_nm.eval(w) - 1.25 * b.motoring_nm.eval(w)).abs() < 1e-9);
+    // the same BSFC at the same load, so 1.25 times the fuel for 1.25 times the torque
+    assert!((g.bsfc.eval(1.25 * 60.0, w) - b.bsfc.eval(60.0, w)).abs() < 1e-9);
+    assert!((g.fuel_gps.eval(1.25 * 60.0, w) - 1.25 * b.fuel_gps.eval(60.0, w)).abs() < 1e-9);
+    let (be, ge) = (&base.spec.engine, &big.spec.engine);
+    assert!((ge.displacement_l - 1.25 * be.displacement_l).abs() < 1e-12 && ge.inertia_kgm2 > be.inertia_kgm2);
+    assert_eq!(ge.bsfc_speed_rpm, be.bsfc_speed_rpm, "speeds unchanged");
+    // a loaded vehicle's engine is scaled already: building it again changes nothing
+    assert_eq!(ge.displacement_scale, 1.0);
+    let again = Vehicle::from_spec(big.spec.clone(), &path).unwrap();
+    assert_eq!(again.spec.engine, big.spec.engine);
+    // out of its bounds, refused naming the key
+    let e = Vehicle::from_toml_str(&with(&text, "engine", "displacement_scale", "3.0"), &path).unwrap_err();
+    assert!(e.to_string().contains("engine.displacement_scale") && e.to_string().contains("0.5 to 2"), "{e}");
+}

@@ -202,6 +202,12 @@ pub(crate) fn validate(s: &VehicleSpec, path: &Path) -> R {
     check_control(&c, s)
 }
 
+/// `engine.displacement_scale`: half to twice the file's engine (its maps
+/// stay a family's within that).
+pub(crate) fn check_scale(s: &VehicleSpec, path: &Path) -> R {
+    Check { path }.range("engine.displacement_scale", s.engine.displacement_scale, 0.5, 2.0)
+}
+
 /// The friction clutch: enough capacity to hold MG1's full torque in EV
 /// (its reaction on carrier 1 is `k1` times it), a time in milliseconds to
 /// seconds.

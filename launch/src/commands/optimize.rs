@@ -76,18 +76,12 @@ pub fn optimize(a: OptimizeArgs) -> Result<ExitCode, Failure> {
     let (opt, solve_s) = solve(&st, "solving (backward over the cycle)")?;
     let check = if a.no_check { None } else { Some(solve(&st.halved(), "solving again on halved grids")?) };
     let e = &v.spec.engine;
-    let whole = optimum::Part {
-        fuel_g: opt.fuel_g,
-        distance_m: opt.distance_m,
-        battery_chemical_j: opt.battery_chemical_j,
-        engine_work_j: opt.engine_work_j,
-    };
-    let corrected_g = soc_corrected_g(v, &whole);
+    let corrected_g = optimum::summary::corrected_g(v, &opt.part(0.0, f64::INFINITY));
     let mi = opt.distance_m / record::summary::M_PER_MILE;
     let mpg = |g: f64| record::summary::us_mpg(g, mi, e.fuel_density_kg_per_l);
     let ftp = a.ftp.then(|| {
         let bag1 = opt.part(0.0, super::run::FTP_BAG_S);
-        let bag = (soc_corrected_g(v, &bag1), bag1.distance_m / record::summary::M_PER_MILE);
+        let bag = (optimum::summary::corrected_g(v, &bag1), bag1.distance_m / record::summary::M_PER_MILE);
         record::summary::Ftp::from_fuel([bag, (corrected_g, mi), bag], e.fuel_density_kg_per_l)
     });
     let change = check.as_ref().map(|(h, _)| (h.fuel_g - opt.fuel_g) / opt.fuel_g.max(1e-9));
@@ -130,12 +124,6 @@ fn optimal_run(o: &Optimum) -> report::figures::optimum::OptimalRun {
         engine_speed_rpm: p.iter().map(|q| q.engine_speed_rpm).collect(),
         engine_torque_nm: p.iter().map(|q| q.engine_torque_nm).collect(),
     }
-}
-
-/// A stretch's fuel, SOC-corrected as a run's summary corrects it.
-fn soc_corrected_g(v: &vehicle::Vehicle, p: &optimum::Part) -> f64 {
-    let fuel_chemical_j = p.fuel_g * v.spec.engine.fuel_lhv_j_per_kg / 1000.0;
-    record::summary::soc_corrected_fuel_g(v, p.fuel_g, p.battery_chemical_j, (p.engine_work_j, fuel_chemical_j))
 }
 
 fn print_result(w: &Written, st: &Settings, check_s: Option<f64>) {

@@ -474,31 +474,47 @@ fn draws_per_seed_reach_the_runs() {
 
 /// A vehicle key's values reach the runs: each run's vehicle.toml has the
 /// key set (and keeps the base vehicle's name), each run completes, and
-/// the collected table has the key's column.
+/// the collected table has the key's column. The optimum is a row too: its
+/// rows are solved, not run, on the row's vehicle and duration, and
+/// tabulated beside the strategy's.
 #[test]
-fn vehicle_keys_reach_the_runs() {
+fn vehicle_keys_reach_the_runs_and_the_optimum_is_a_row() {
     let _g = common::shared();
     let d = scratch("sweep", "vehicle-keys");
     let path = sweep_file(
         &d,
         "fd.toml",
-        "duration_s = 40.0\nrecord = false\n[axes]\n\"vehicle.gears.final_driven_teeth\" = { from = 65, to = 89, step = 24 }\n",
+        "duration_s = 60.0\nrecord = false\n[axes]\n\"build.hvc_ecu\" = [\"hvc_ecu\", \"optimum\"]\n\
+         \"vehicle.gears.final_driven_teeth\" = { from = 65, to = 89, step = 24 }\n",
     );
     let f = path.to_str().unwrap();
     let out = d.join("out");
     ok(&sweep(&[f, "--jobs", "2", "--out", out.to_str().unwrap(), "-q"]));
     let mut teeth = Vec::new();
+    let mut optimum_fuel = Vec::new();
     for e in std::fs::read_dir(out.join("runs")).unwrap() {
         let dir = e.unwrap().path();
         let v = vehicle::Vehicle::load(&dir.join("vehicle.toml")).unwrap();
         assert_eq!(v.name(), "seed-2013", "the base vehicle, one key changed");
         let s = common::summary(&dir);
         assert!(s.distance_km > 0.02, "{}: the car moved", dir.display());
-        teeth.push(v.spec.gears.final_driven_teeth);
+        if dir.to_string_lossy().contains("optimum") {
+            let o = common::json(&dir.join("optimum.json"));
+            assert_eq!(s.mode, "optimum");
+            assert_eq!(o["points"].as_array().unwrap().len(), 60, "the row's 60 s");
+            assert_eq!(s.engine_start_count, o["starts"].as_u64().unwrap());
+            assert!(s.soc_end_frac >= s.soc_start_frac && s.speed_error_rms_mph == 0.0, "{s:?}");
+            optimum_fuel.push((v.spec.gears.final_driven_teeth, s.soc_corrected_fuel_g));
+        } else {
+            teeth.push(v.spec.gears.final_driven_teeth);
+        }
     }
     teeth.sort();
     assert_eq!(teeth, [65, 89]);
+    optimum_fuel.sort_by_key(|t| t.0);
+    assert!(optimum_fuel.len() == 2 && optimum_fuel[0].1 != optimum_fuel[1].1, "the key reached it: {optimum_fuel:?}");
     ok(&sweep(&["collect", out.to_str().unwrap()]));
     let table = csv(&out);
     assert!(table.lines().next().unwrap().contains("vehicle.gears.final_driven_teeth"), "{table}");
+    assert_eq!(table.lines().filter(|l| l.contains(",optimum,")).count(), 2, "{table}");
 }
