@@ -75,6 +75,14 @@ impl CostToGo {
         let base = (2 * k + on as usize) * n;
         &self.values[base..base + n]
     }
+
+    /// The last step from which no state reaches the end (every cost to
+    /// go infinite), when the start cannot: the step no run gets past.
+    pub fn dead_end(&self) -> Option<usize> {
+        let steps = self.values.len() / (2 * self.grid.n);
+        let dead = |k: usize| [false, true].iter().all(|on| self.at(k, *on).iter().all(|v| v.is_infinite()));
+        (0..steps).rev().find(|k| dead(*k))
+    }
 }
 
 /// A state: the SOC (with its open-circuit voltage) and whether the engine runs.

@@ -143,6 +143,13 @@ pub enum OptimizeError {
          ({min:.2} to {max:.2}); try another --soc-start"
     )]
     NoFeasibleRun { soc: f64, min: f64, max: f64 },
+    #[error(
+        "no run gets past t = {t_s:.0} s ({speed_mps:.1} m/s, asking {wheel_nm:.0} N*m at the wheels): \
+         from any SOC and engine state the vehicle cannot follow the trace there within its machines', \
+         engine's and battery's limits and the statechart's rules (a run's driver falls behind there); \
+         the optimum is of a trace the vehicle can follow"
+    )]
+    CannotFollow { t_s: f64, speed_mps: f64, wheel_nm: f64 },
     #[error("the SOC grid step {0} is not between 1e-5 and 0.05")]
     BadGrid(f64),
 }
@@ -183,7 +190,17 @@ pub fn optimize(
     let total = steps.len();
     let j = dp::backward(&m, &steps, &choices, grid, st.soc_start_frac, &|k| progress(k, total));
     let cost = dp::value_at(&j, st.soc_start_frac);
-    let (_, run) = dp::forward(&m, &steps, &choices, &j, st.soc_start_frac).ok_or_else(infeasible)?;
+    let blocked = |k: usize| {
+        let s = &steps[k.min(steps.len() - 1)];
+        OptimizeError::CannotFollow { t_s: s.t_s, speed_mps: s.speed_mps, wheel_nm: s.wheel_torque_nm }
+    };
+    let Some((_, run)) = dp::forward(&m, &steps, &choices, &j, st.soc_start_frac) else {
+        // a step no state gets past (short of the last: the end's SOC is the start's to meet)
+        return Err(match j.dead_end() {
+            Some(k) if k + 1 < steps.len() => blocked(k),
+            _ => infeasible(),
+        });
+    };
     let mut o = summarise(&m, v, cycle_name, st, &steps, &run, cost);
     let mut was_on = false;
     for (k, p) in o.points.iter_mut().enumerate() {

@@ -166,3 +166,23 @@ fn the_parts_of_a_run_add_up_to_it() {
     let soc_at = |t_s: f64| o.points.iter().find(|p| p.t_s >= t_s).map_or(o.soc_end_frac, |p| p.soc_frac);
     assert_eq!(a.battery_chemical_j < 0.0, soc_at(30.0) > o.soc_start_frac, "{a:?}");
 }
+
+#[test]
+fn a_trace_the_vehicle_cannot_follow_is_named_where() {
+    // the US06's last launch: 0 to 51 mph at up to 2.8 m/s², more than the
+    // Prius makes at 47 mph (its driver falls behind there too)
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../cycles/us06.csv")).unwrap();
+    let rows: Vec<(f64, f64)> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split_once(',').unwrap())
+        .map(|(t, v)| (t.parse().unwrap(), v.parse::<f64>().unwrap() * vehicle::MPH_TO_MPS))
+        .filter(|(t, _)| *t >= 540.0 && *t <= 590.0)
+        .collect();
+    let (t, sp): (Vec<f64>, Vec<f64>) = rows.into_iter().unzip();
+    let st = Settings { dt_s: 1.0, soc_step_frac: 0.002, soc_start_frac: 0.65, control: ControlGrid::default() };
+    match optimize(&prius(), "us06", &t, &sp, &st, &|_, _| ()) {
+        Err(OptimizeError::CannotFollow { t_s, .. }) => assert!((570.0..=580.0).contains(&t_s), "{t_s}"),
+        other => panic!("{other:?}"),
+    }
+}
