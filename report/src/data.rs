@@ -27,7 +27,13 @@ pub const SIGNALS: &[&str] = &[
 ];
 
 /// Signals plotted when the record has them (records of earlier builds do not).
-pub const OPTIONAL_SIGNALS: &[&str] = &["sensors.net_held_units_bits", "sensors.net_lost_units_bits"];
+pub const OPTIONAL_SIGNALS: &[&str] = &[
+    "sensors.net_held_units_bits",
+    "sensors.net_lost_units_bits",
+    "sensors.vehicle_accel_mps2",
+    "hvc.clutch_engage_flag",
+    "sensors.clutch_engaged_flag",
+];
 
 /// One run.
 #[derive(Debug, Clone)]

@@ -245,6 +245,7 @@ pub fn all(runs: &[&RunData]) -> Vec<Figure> {
     // the audit is the plant's: a summary recomputed from a record has none
     .chain(runs.iter().any(|r| r.summary.recomputed.is_none()).then(|| energy(runs)))
     .chain(network(runs))
+    .chain(clutch_jerk(runs))
     .collect()
 }
 
@@ -500,10 +501,12 @@ pub fn engine_vs_mg1(runs: &[&RunData]) -> Figure {
 }
 
 mod energy;
+mod jerk;
 mod maps;
 pub mod optimum;
 
 pub use energy::energy;
+pub use jerk::clutch_jerk;
 pub use maps::{bsfc, machine_map};
 
 #[cfg(test)]

@@ -43,7 +43,10 @@ fn run_with_report(d: &Path, vehicle: &str) -> PathBuf {
         "-q",
     ]);
     assert!(o.status.success(), "{}", text(&o));
-    assert!(text(&o).contains("11 figures"), "{}", text(&o));
+    // the Prius's friction clutch releases as the engine starts: its jerk's figure too
+    let prius = vehicle == "prius-2010";
+    assert!(text(&o).contains(if prius { "12 figures" } else { "11 figures" }), "{}", text(&o));
+    assert_eq!(out.join("figures/13_clutch_jerk.png").exists(), prius);
     out
 }
 

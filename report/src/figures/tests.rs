@@ -240,3 +240,27 @@ fn a_run_without_an_audit_is_left_out_of_the_energy_figure_which_says_so() {
     assert!(f.bars.iter().all(|bar| bar.segments.len() == 1));
     assert!(f.caption.contains("Not shown: cut short"), "{}", f.caption);
 }
+
+#[test]
+fn the_clutch_jerk_figure_centres_on_the_summarys_event_and_marks_the_clutch() {
+    let mut r = synthetic();
+    assert!(clutch_jerk(&[&r]).is_none(), "no jerk in the summary, no figure");
+    // the acceleration steps by 0.3 m/s² at 5.00 s (a 30 m/s³ jerk at the 10 ms rows), the clutch told at 4.9 s
+    let n = r.time_s.len();
+    r.signals.insert("sensors.vehicle_accel_mps2".into(), (0..n).map(|i| if i >= 500 { 0.8 } else { 0.5 }).collect());
+    r.signals.insert("hvc.clutch_engage_flag".into(), (0..n).map(|i| f64::from(u8::from(i >= 490))).collect());
+    r.summary.jerk = Some(record::summary::JerkSummary {
+        clutch_max_mps3: 30.0,
+        clutch_max_time_s: 5.0,
+        ..Default::default()
+    });
+    let f = clutch_jerk(&[&r]).unwrap();
+    assert_eq!(f.x_range, (4.4, 5.6));
+    let jerk = f.series.iter().find(|s| s.label == "jerk").unwrap();
+    let peak = jerk.points.iter().cloned().fold((0.0, 0.0), |m: (f64, f64), p| if p.1 > m.1 { p } else { m });
+    assert!((peak.0 - 5.0).abs() < 1e-9 && (peak.1 - 30.0).abs() < 1e-6, "{peak:?}");
+    let told = f.series.iter().find(|s| s.label == "clutch told").unwrap();
+    assert!((told.points[0].0 - 4.9).abs() < 1e-9, "{:?}", told.points);
+    assert!(f.series.iter().any(|s| s.label.starts_with("bound")));
+    assert!(f.y_range.0 < -50.0 && f.y_range.1 > 50.0, "the bound in view: {:?}", f.y_range);
+}
