@@ -249,11 +249,8 @@ fn the_clutch_jerk_figure_centres_on_the_summarys_event_and_marks_the_clutch() {
     let n = r.time_s.len();
     r.signals.insert("sensors.vehicle_accel_mps2".into(), (0..n).map(|i| if i >= 500 { 0.8 } else { 0.5 }).collect());
     r.signals.insert("hvc.clutch_engage_flag".into(), (0..n).map(|i| f64::from(u8::from(i >= 490))).collect());
-    r.summary.jerk = Some(record::summary::JerkSummary {
-        clutch_max_mps3: 30.0,
-        clutch_max_time_s: 5.0,
-        ..Default::default()
-    });
+    r.summary.jerk =
+        Some(record::summary::JerkSummary { clutch_max_mps3: 30.0, clutch_max_time_s: 5.0, ..Default::default() });
     let f = clutch_jerk(&[&r]).unwrap();
     assert_eq!(f.x_range, (4.4, 5.6));
     let jerk = f.series.iter().find(|s| s.label == "jerk").unwrap();
