@@ -26,7 +26,23 @@ pub struct Settings {
     pub control: ControlGrid,
 }
 
+/// The grids `launch optimize` solves on unless told otherwise (a sweep's
+/// optimum rows too): 1 s steps, SOC by 0.001.
+pub const DEFAULT_DT_S: f64 = 1.0;
+pub const DEFAULT_SOC_STEP_FRAC: f64 = 0.001;
+
 impl Settings {
+    /// The default grids ([`DEFAULT_DT_S`], [`DEFAULT_SOC_STEP_FRAC`], the
+    /// default control grid) from a start SOC.
+    pub fn from_soc(soc_start_frac: f64) -> Settings {
+        Settings {
+            dt_s: DEFAULT_DT_S,
+            soc_step_frac: DEFAULT_SOC_STEP_FRAC,
+            soc_start_frac,
+            control: ControlGrid::default(),
+        }
+    }
+
     /// The same problem with every grid halved (time excepted).
     pub fn halved(&self) -> Settings {
         Settings { soc_step_frac: 0.5 * self.soc_step_frac, control: self.control.halved(), ..*self }
@@ -190,15 +206,11 @@ pub fn optimize(
     let total = steps.len();
     let j = dp::backward(&m, &steps, &choices, grid, st.soc_start_frac, &|k| progress(k, total));
     let cost = dp::value_at(&j, st.soc_start_frac);
-    let blocked = |k: usize| {
-        let s = &steps[k.min(steps.len() - 1)];
-        OptimizeError::CannotFollow { t_s: s.t_s, speed_mps: s.speed_mps, wheel_nm: s.wheel_torque_nm }
-    };
     let Some((_, run)) = dp::forward(&m, &steps, &choices, &j, st.soc_start_frac) else {
         // a step no state gets past (short of the last: the end's SOC is the start's to meet)
-        return Err(match j.dead_end() {
-            Some(k) if k + 1 < steps.len() => blocked(k),
-            _ => infeasible(),
+        return Err(match j.dead_end().and_then(|k| steps[..steps.len() - 1].get(k)) {
+            Some(s) => OptimizeError::CannotFollow { t_s: s.t_s, speed_mps: s.speed_mps, wheel_nm: s.wheel_torque_nm },
+            None => infeasible(),
         });
     };
     let mut o = summarise(&m, v, cycle_name, st, &steps, &run, cost);

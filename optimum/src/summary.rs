@@ -3,7 +3,7 @@
 //! SOC-corrected fuel as a run's summary corrects it.
 
 use record::Summary;
-use record::summary::{M_PER_MILE, ProcessInfo, TimeShare, soc_corrected_fuel_g, us_mpg};
+use record::summary::{FuelFigures, M_PER_MILE, ProcessInfo, TimeShare, soc_corrected_fuel_g};
 use vehicle::Vehicle;
 
 use crate::{Optimum, Part};
@@ -11,12 +11,8 @@ use crate::{Optimum, Part};
 /// The optimum's figures as a run's summary: it follows the trace exactly
 /// (no speed error), its audit is its model's (closed by construction).
 pub fn summary_of(o: &Optimum, v: &Vehicle, network: &str) -> Summary {
-    let e = &v.spec.engine;
-    let whole = o.part(0.0, f64::INFINITY);
-    let corrected = corrected_g(v, &whole);
-    let mi = o.distance_m / M_PER_MILE;
-    let mpg = |g: f64| (g > 0.0).then(|| us_mpg(g, mi, e.fuel_density_kg_per_l));
-    let fuel_l = o.fuel_g / 1000.0 / e.fuel_density_kg_per_l;
+    let corrected = corrected_g(v, &o.part(0.0, f64::INFINITY));
+    let fuel = FuelFigures::of(o.fuel_g, corrected, o.distance_m, v.spec.engine.fuel_density_kg_per_l);
     let socs = o.points.iter().map(|p| p.soc_frac).chain([o.soc_end_frac]);
     let (lo, hi) = socs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
     let off = 1.0 - o.engine_on_frac;
@@ -33,13 +29,13 @@ pub fn summary_of(o: &Optimum, v: &Vehicle, network: &str) -> Summary {
         cycle: o.cycle.clone(),
         sim_time_s: o.points.len() as f64 * o.dt_s,
         distance_km: o.distance_m / 1000.0,
-        distance_mi: mi,
+        distance_mi: o.distance_m / M_PER_MILE,
         fuel_g: o.fuel_g,
-        fuel_l,
-        fuel_l_per_100km: (o.distance_m > 0.0).then(|| fuel_l / (o.distance_m / 100_000.0)),
-        mpg: mpg(o.fuel_g),
+        fuel_l: fuel.fuel_l,
+        fuel_l_per_100km: fuel.l_per_100km,
+        mpg: fuel.mpg,
         soc_corrected_fuel_g: corrected,
-        soc_corrected_mpg: mpg(corrected),
+        soc_corrected_mpg: fuel.corrected_mpg,
         soc_start_frac: o.soc_start_frac,
         soc_end_frac: o.soc_end_frac,
         soc_min_frac: lo,

@@ -5,7 +5,7 @@ mod builder;
 mod table;
 
 use builder::L_PER_US_GALLON;
-pub use builder::{M_PER_MILE, SummaryBuilder, fault_name, recompute, soc_corrected_fuel_g};
+pub use builder::{FuelFigures, M_PER_MILE, SummaryBuilder, fault_name, recompute, soc_corrected_fuel_g};
 
 use std::collections::BTreeMap;
 

@@ -8,7 +8,7 @@
 use std::path::Path;
 
 use anyhow::Context;
-use optimum::{ControlGrid, Settings};
+use optimum::Settings;
 use record::Summary;
 use rig::Failure;
 use rig::spec::RunSpec;
@@ -19,12 +19,7 @@ pub const OPTIMUM_BUILD: &str = "optimum";
 /// Solves the row's problem, writes `optimum.json` and `summary.json` into
 /// `dir`, and returns the summary.
 pub fn solve_into(spec: &RunSpec, dir: &Path) -> Result<Summary, Failure> {
-    let st = Settings {
-        dt_s: 1.0,
-        soc_step_frac: 0.001,
-        soc_start_frac: spec.initial_soc_frac,
-        control: ControlGrid::default(),
-    };
+    let st = Settings::from_soc(spec.initial_soc_frac);
     let (v, c) = (&spec.vehicle, &spec.cycle);
     // the row's duration, as its run would have stopped there
     let end_s = spec.ticks as f64 / bus::TICKS_PER_S as f64;

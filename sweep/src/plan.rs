@@ -193,7 +193,7 @@ impl Plan {
                     // the optimum's row is solved, not run: the base network's HVC checks the rest
                     if let Some(u) = UnitId::from_name(unit)
                         && b != unit
-                        && !(u == UnitId::HvcEcu && b == crate::optimum_row::OPTIMUM_BUILD)
+                        && !is_optimum_build(unit, b)
                     {
                         let binary = if b.contains('/') {
                             base.join(b)
@@ -217,10 +217,10 @@ impl Plan {
     /// Whether the row is the optimum's (`"build.hvc_ecu" = "optimum"`):
     /// solved by dynamic programming, not run.
     pub fn is_optimum(&self, row: &Row) -> bool {
-        self.columns.iter().zip(&row.values).any(|(c, v)| {
-            matches!((&c.kind, v), (Kind::Build(u), Some(Value::Text(b)))
-                if u == "hvc_ecu" && b == crate::optimum_row::OPTIMUM_BUILD)
-        })
+        self.columns
+            .iter()
+            .zip(&row.values)
+            .any(|(c, v)| matches!((&c.kind, v), (Kind::Build(u), Some(Value::Text(b))) if is_optimum_build(u, b)))
     }
 
     /// "cycle = hwfet, hvc_ecu.equivalence_factor = 2.5": a row's values.
@@ -401,6 +401,11 @@ pub fn draw(d: &Draw, seed: u64, key: &str) -> f64 {
             m + sd * (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
         }
     }
+}
+
+/// `build.UNIT = b` names the optimum (only the HVC's axis can).
+fn is_optimum_build(unit: &str, b: &str) -> bool {
+    unit == UnitId::HvcEcu.name() && b == crate::optimum_row::OPTIMUM_BUILD
 }
 
 /// `0012-seed-2013_udds_hvc_ecu_ecms_equivalence_factor=2.5`.

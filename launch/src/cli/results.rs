@@ -49,10 +49,10 @@ pub struct OptimizeArgs {
     #[arg(long, value_name = "F")]
     pub soc_start: Option<f64>,
     /// Time step (s): 1 or finer.
-    #[arg(long, default_value_t = 1.0, value_name = "S")]
+    #[arg(long, default_value_t = optimum::DEFAULT_DT_S, value_name = "S")]
     pub dt_s: f64,
     /// SOC grid step (fraction).
-    #[arg(long, default_value_t = 0.001, value_name = "F")]
+    #[arg(long, default_value_t = optimum::DEFAULT_SOC_STEP_FRAC, value_name = "F")]
     pub soc_step: f64,
     /// Skip solving again on grids of half the step (the check that the grid is fine enough).
     #[arg(long)]

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
-use optimum::{ControlGrid, Optimum, Settings};
+use optimum::{Optimum, Settings};
 use rig::Failure;
 use rig::spec::{Overrides, RunSpec};
 
@@ -55,12 +55,7 @@ pub fn optimize(a: OptimizeArgs) -> Result<ExitCode, Failure> {
     let dir =
         a.out.clone().unwrap_or_else(|| PathBuf::from("out").join(format!("optimum-{}-{}", v.name(), cycle.name)));
     super::shared::fresh_dir(&dir, a.out.is_some(), a.force)?;
-    let st = Settings {
-        dt_s: a.dt_s,
-        soc_step_frac: a.soc_step,
-        soc_start_frac: spec.initial_soc_frac,
-        control: ControlGrid::default(),
-    };
+    let st = Settings { dt_s: a.dt_s, soc_step_frac: a.soc_step, ..Settings::from_soc(spec.initial_soc_frac) };
     let show = super::shared::show_progress(a.quiet);
     let solve = |st: &Settings, what: &str| -> Result<(Optimum, f64), Failure> {
         let bar = rig::progress::bar(1, show);

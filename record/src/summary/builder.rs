@@ -221,20 +221,13 @@ impl SummaryBuilder {
         let sim_time_s = self.ticks as f64 * TICK_S;
         let km = self.distance_m / 1000.0;
         let mi = self.distance_m / M_PER_MILE;
-        let fuel_l = self.fuel_g / 1000.0 / e.fuel_density_kg_per_l;
-        let per_100km = |l: f64| {
-            if km > 0.01 { Some(l / km * 100.0) } else { None }
-        };
-        let mpg = |l: f64| {
-            if l > 0.0 && mi > 0.0 { Some(mi / (l / L_PER_US_GALLON)) } else { None }
-        };
         let corrected_g = soc_corrected_fuel_g(
             v,
             self.fuel_g,
             audit.battery_chemical_j,
             (audit.engine_work_j, audit.fuel_chemical_j),
         );
-        let corrected_l = corrected_g / 1000.0 / e.fuel_density_kg_per_l;
+        let fuel = FuelFigures::of(self.fuel_g, corrected_g, self.distance_m, e.fuel_density_kg_per_l);
         let rms = |i: usize| {
             if self.err_n[i] > 0 { (self.err_sq[i] / self.err_n[i] as f64).sqrt() / MPH_TO_MPS } else { 0.0 }
         };
@@ -259,11 +252,11 @@ impl SummaryBuilder {
             distance_km: km,
             distance_mi: mi,
             fuel_g: self.fuel_g,
-            fuel_l,
-            fuel_l_per_100km: per_100km(fuel_l),
-            mpg: mpg(fuel_l),
+            fuel_l: fuel.fuel_l,
+            fuel_l_per_100km: fuel.l_per_100km,
+            mpg: fuel.mpg,
             soc_corrected_fuel_g: corrected_g,
-            soc_corrected_mpg: mpg(corrected_l),
+            soc_corrected_mpg: fuel.corrected_mpg,
             soc_start_frac: self.soc_start,
             soc_end_frac: self.soc_last,
             soc_min_frac: self.soc_min,
@@ -331,6 +324,34 @@ pub fn recompute(
     s.recomputed =
         Some(super::Recomputed { raster_ms, planned_ticks, recorded_ticks: s.ticks, record_finished: finished });
     Some(s)
+}
+
+/// A distance's fuel figures as every summary gives them: the fuel's
+/// litres, L/100 km (over 10 m or more) and US mpg, and the mpg of its
+/// SOC-corrected amount (none without fuel or distance).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FuelFigures {
+    pub fuel_l: f64,
+    pub l_per_100km: Option<f64>,
+    pub mpg: Option<f64>,
+    pub corrected_mpg: Option<f64>,
+}
+
+impl FuelFigures {
+    pub fn of(fuel_g: f64, corrected_g: f64, distance_m: f64, fuel_density_kg_per_l: f64) -> FuelFigures {
+        let (km, mi) = (distance_m / 1000.0, distance_m / M_PER_MILE);
+        let litres = |g: f64| g / 1000.0 / fuel_density_kg_per_l;
+        let mpg = |l: f64| {
+            if l > 0.0 && mi > 0.0 { Some(mi / (l / L_PER_US_GALLON)) } else { None }
+        };
+        let fuel_l = litres(fuel_g);
+        FuelFigures {
+            fuel_l,
+            l_per_100km: if km > 0.01 { Some(fuel_l / km * 100.0) } else { None },
+            mpg: mpg(fuel_l),
+            corrected_mpg: mpg(litres(corrected_g)),
+        }
+    }
 }
 
 /// SOC correction: the fuel (g) plus the net chemical energy taken from the

@@ -100,14 +100,7 @@ pub fn bsfc(runs: &[&RunData]) -> Figure {
         .collect();
     f.line("optimal operating line".into(), (0, 0, 0), Kind::Line, opt);
     for (i, r) in runs.iter().enumerate() {
-        let pts: Vec<(f64, f64)> = r
-            .get("sensors.engine_speed_radps")
-            .iter()
-            .zip(r.get("sensors.engine_torque_nm"))
-            .zip(r.get("sensors.engine_fuel_rate_gps"))
-            .filter(|((_, t), fuel)| **fuel > 0.0 && **t > 0.0)
-            .map(|((w, t), _)| (w * RADPS_TO_RPM, *t))
-            .collect();
+        let pts = fuelled_points(r);
         f.line(named("operating points (fuelled)", r, runs.len()), PALETTE[i][1], Kind::Points, sample(pts, 6000));
     }
     f.legend_outside = true;
@@ -117,6 +110,18 @@ pub fn bsfc(runs: &[&RunData]) -> Figure {
          (dashed). A good controller keeps the points on or near the optimal operating line (black), where each \\
          power costs the least fuel; points far below it are the engine loaded lightly, at a poor BSFC",
     )
+}
+
+/// The engine's operating points (rpm, N*m) of the record's rows on which
+/// it was fuelled and delivered torque.
+pub(super) fn fuelled_points(r: &RunData) -> Vec<(f64, f64)> {
+    r.get("sensors.engine_speed_radps")
+        .iter()
+        .zip(r.get("sensors.engine_torque_nm"))
+        .zip(r.get("sensors.engine_fuel_rate_gps"))
+        .filter(|((_, t), fuel)| **fuel > 0.0 && **t > 0.0)
+        .map(|((w, t), _)| (w * RADPS_TO_RPM, *t))
+        .collect()
 }
 
 /// Fig. 5.11: a machine's operating points on its efficiency map (from the

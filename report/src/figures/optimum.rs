@@ -2,6 +2,7 @@
 //! SOC trajectories side by side, when the engine ran, and where on its
 //! BSFC map.
 
+use super::maps::fuelled_points;
 use super::{Figure, Kind, LIMIT, Rgb, Series, bsfc, sample, spans};
 use crate::data::RunData;
 
@@ -111,19 +112,8 @@ pub fn engine_points(o: &OptimalRun, runs: &[&RunData]) -> Figure {
     // the map's lines, not the first run's points: every run's are added below, in its colour
     f.series.retain(|s| s.kind != Kind::Points);
     for (i, r) in runs.iter().enumerate() {
-        let (w, t, fuel) = (
-            r.get("sensors.engine_speed_radps"),
-            r.get("sensors.engine_torque_nm"),
-            r.get("sensors.engine_fuel_rate_gps"),
-        );
-        let pts: Vec<(f64, f64)> = w
-            .iter()
-            .zip(t)
-            .zip(fuel)
-            .filter(|((_, t), g)| **g > 0.0 && **t > 0.0)
-            .map(|((w, t), _)| (w / vehicle::RPM_TO_RADPS, *t))
-            .collect();
-        f.series.push(Series { label: short(r), color: colour(i), kind: Kind::Points, points: sample(pts, 3000) });
+        let points = sample(fuelled_points(r), 3000);
+        f.series.push(Series { label: short(r), color: colour(i), kind: Kind::Points, points });
     }
     let on = o.engine_on.iter().zip(o.engine_speed_rpm.iter().zip(&o.engine_torque_nm));
     let pts = on.filter(|(on, _)| **on).map(|(_, (s, t))| (*s, *t)).collect();
