@@ -379,3 +379,38 @@ impl crate::Inputs<'_> {
         }
     }
 }
+
+/// The named values of an `_enum` field (by its field name), for the tools that show them (the DBC's value tables);
+/// `None` for a field without.
+pub fn value_table(field: &str) -> Option<&'static [(u32, &'static str)]> {
+    Some(match field {
+        "vehicle_mode_enum" => &[(VehicleMode::Ev as u32, "ev"), (VehicleMode::Hybrid as u32, "hybrid")],
+        "engine_mode_enum" => {
+            &[(EngineMode::Off as u32, "off"), (EngineMode::Idle as u32, "idle"), (EngineMode::Power as u32, "power")]
+        }
+        "engine_state_enum" => &[
+            (EngineState::Stopped as u32, "stopped"),
+            (EngineState::Cranking as u32, "cranking"),
+            (EngineState::Running as u32, "running"),
+            (EngineState::FuelCut as u32, "fuel_cut"),
+        ],
+        "control_mode_enum" => &[(MgControlMode::Torque as u32, "torque"), (MgControlMode::Speed as u32, "speed")],
+        "hvc_state_enum" => &[
+            (HvcState::EvEngineOff as u32, "ev_engine_off"),
+            (HvcState::EngineStarting as u32, "engine_starting"),
+            (HvcState::EngineIdle as u32, "engine_idle"),
+            (HvcState::Hybrid as u32, "hybrid"),
+            (HvcState::EngineStopping as u32, "engine_stopping"),
+        ],
+        "start_reason_enum" => &[
+            (start_reason::NONE, "none"),
+            (start_reason::SOC_LOW, "soc_low"),
+            (start_reason::SOC_EMERGENCY, "soc_emergency"),
+            (start_reason::POWER_DEMAND, "power_demand"),
+            (start_reason::ECMS, "ecms"),
+            (start_reason::EV_SPEED, "ev_speed"),
+            (start_reason::WARM_UP, "warm_up"),
+        ],
+        _ => return None,
+    })
+}

@@ -94,6 +94,20 @@ pub enum Command {
     /// CHARACTERISTIC per unit parameter with its range, the XCP on
     /// Ethernet IF_DATA (address, port, an event per raster: 1, 10, 100 ms).
     A2l(A2lArgs),
+    /// Write the network's DBC, for CAN tools (CANalyzer, CANoe, SavvyCAN,
+    /// cantools, python-can): every frame as CAN messages of fixed 11-bit
+    /// identifiers (frame f's n-th message at 0x100 * (f + 1) + n: sensors
+    /// 0x100, driver 0x200, hvc 0x300, engine 0x400, mg1 0x500, mg2 0x600),
+    /// each field a signal scaled to its physics (the resolution each gets
+    /// is in its comment; --list prints them), a 16-bit tick counter first
+    /// in each, the senders and receivers from the network's units, a cycle
+    /// time of 1 ms. Decodes `launch run --can-log`'s logs and
+    /// `--can-server`'s frames.
+    Dbc(DbcArgs),
+    /// Write the bus log of a finished run from its record.mf4, as `launch
+    /// run --can-log` writes it while the run goes (a row of the record is
+    /// a tick's frames: a record of every tick needs `--raster-ms 1`).
+    CanLog(CanLogArgs),
     /// Write what a controller from another toolchain builds against, from
     /// this build's contract: `c`, a C header (every frame as a struct with
     /// its layout asserted, a unit library's entry points, the interface
@@ -411,6 +425,15 @@ pub struct RunArgs {
     /// The desk's layout (TOML) [default: the shipped layouts/default.toml].
     #[arg(long, value_name = "FILE.toml", requires = "web")]
     pub layout: Option<PathBuf>,
+    /// Write a bus log of every tick's frames as CAN messages (repeatable),
+    /// as its extension says: `.asc` (Vector ASC) or `.mf4` (ASAM MDF 4.1
+    /// bus logging); `launch dbc` writes the DBC that decodes them. For
+    /// BLF, convert the .asc: `python -m can.logconvert run.asc run.blf`.
+    #[arg(long, value_name = "FILE")]
+    pub can_log: Vec<PathBuf>,
+    /// CAN FD: messages of up to 64 bytes, for --can-log (as `launch dbc --fd`).
+    #[arg(long)]
+    pub can_fd: bool,
     /// With --xcp: hold tick 0 until a master has started its DAQ, at most
     /// this long [default: 30 s].
     #[arg(long, value_name = "SECONDS", num_args = 0..=1, default_missing_value = "30", value_parser = rig::spec::parse_duration)]
@@ -487,6 +510,34 @@ pub struct FmuExportArgs {
 pub enum BindingLanguage {
     C,
     Python,
+}
+
+#[derive(Debug, Args)]
+pub struct DbcArgs {
+    /// The network file (e.g. networks/udds.toml).
+    pub network: PathBuf,
+    /// Where to write it [default: <network>.dbc in the current directory, or <network>-fd.dbc].
+    #[arg(long, value_name = "FILE.dbc")]
+    pub out: Option<PathBuf>,
+    /// CAN FD: messages of up to 64 bytes (fewer messages; the DBC says CAN FD).
+    #[arg(long)]
+    pub fd: bool,
+    /// Also print every message and signal with its resolution and range.
+    #[arg(long)]
+    pub list: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct CanLogArgs {
+    /// The run's output directory (its record.mf4).
+    pub run: PathBuf,
+    /// The bus log to write (repeatable), by its extension: `.asc` or `.mf4`
+    /// [default: RUN/can.asc and RUN/can.mf4].
+    #[arg(long, value_name = "FILE")]
+    pub out: Vec<PathBuf>,
+    /// CAN FD: messages of up to 64 bytes (as `launch dbc --fd`).
+    #[arg(long)]
+    pub fd: bool,
 }
 
 #[derive(Debug, Args)]

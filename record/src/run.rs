@@ -36,6 +36,9 @@ pub struct RecordSetup {
     pub how: String,
     /// The calibratable parameters (`unit.param`) and their values at tick 0.
     pub characteristics: Vec<(String, f64)>,
+    /// Bus logs of every tick (`.asc`, `.mf4`), and whether as CAN FD.
+    pub can_logs: Vec<PathBuf>,
+    pub can_fd: bool,
 }
 
 /// The recorder and the summary of a run.
@@ -46,6 +49,8 @@ pub struct RunRecord {
     dir: PathBuf,
     /// `calibration.toml`, once there is an event.
     calibration_file: Option<std::fs::File>,
+    /// The bus logs, where the run asks for them.
+    can: Option<canbus::BusLogs>,
 }
 
 /// The calibration entries (unit and parameter by name) of `events`, as a
@@ -83,8 +88,15 @@ impl RunRecord {
             },
             characteristics: s.characteristics.clone(),
         })?;
+        let can = if s.can_logs.is_empty() {
+            None
+        } else {
+            let bus = if s.can_fd { canbus::Bus::Fd } else { canbus::Bus::Classic };
+            let comment = format!("vehicle {}, cycle {}, network {}", s.vehicle_name, cycle.name, s.network);
+            Some(canbus::BusLogs::create(&s.can_logs, bus, &comment)?)
+        };
         let summary = SummaryBuilder::new(cycle, initial);
-        Ok(RunRecord { recorder, summary, dir: s.dir.clone(), calibration_file: None })
+        Ok(RunRecord { recorder, summary, dir: s.dir.clone(), calibration_file: None, can })
     }
 
     /// Calibration events applied at their ticks: into the record, the
@@ -110,16 +122,40 @@ impl RunRecord {
         Ok(())
     }
 
-    /// Tick `k`'s frames: into the summary, and into the record on the raster.
+    /// Tick `k`'s frames: into the summary, into the record on the raster, and into the bus logs every tick.
     #[inline]
     pub fn observe(&mut self, row: &BusFrames) -> Result<()> {
         self.summary.observe(row);
+        if let Some(c) = self.can.as_mut() {
+            c.write(row)?;
+        }
         self.recorder.observe(row)
     }
 
     /// Completes the record files (whatever happened to the run, they hold
     /// every row observed) and hands over the summary to finish.
     pub fn close(self) -> (Result<()>, SummaryBuilder) {
-        (self.recorder.finish(), self.summary)
+        let can = self.can.map(|c| c.finish());
+        let mut closed = self.recorder.finish();
+        match can {
+            Some(Ok(w)) => {
+                let names: Vec<String> = w.files.iter().map(|p| p.display().to_string()).collect();
+                tracing::info!(
+                    "bus log: {} ticks, {} CAN frames in each of {}",
+                    w.ticks,
+                    w.frames_per_file,
+                    names.join(", ")
+                );
+                if w.saturated > 0 {
+                    tracing::warn!(
+                        "bus log: {} values were outside their signal's range and sent as its end (see launch dbc)",
+                        w.saturated
+                    );
+                }
+            }
+            Some(Err(e)) => closed = closed.and(Err(e.into())),
+            None => {}
+        }
+        (closed, self.summary)
     }
 }

@@ -79,5 +79,7 @@ fn record_setup(spec: &RunSpec, out: &Output) -> RecordSetup {
         network: spec.network_path.display().to_string(),
         how: "in one process".to_string(),
         characteristics: spec.characteristics.iter().map(|c| (c.full_name(), c.value)).collect(),
+        can_logs: spec.can_logs.clone(),
+        can_fd: spec.can_fd,
     }
 }

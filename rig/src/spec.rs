@@ -67,6 +67,9 @@ pub struct RunSpec {
     pub calibration: Vec<CalEntry>,
     /// The plant serves XCP (`--xcp`, `[xcp]`).
     pub xcp: Option<XcpConfig>,
+    /// Bus logs of every tick (`--can-log`), absolute paths; as CAN FD (`--can-fd`).
+    pub can_logs: Vec<PathBuf>,
+    pub can_fd: bool,
 }
 
 /// Overrides from the command line.
@@ -104,6 +107,9 @@ pub struct Overrides {
     /// `--xcp [ADDR:]PORT`, `--xcp-wait SECONDS`.
     pub xcp: Option<String>,
     pub xcp_wait_s: Option<f64>,
+    /// `--can-log FILE` (repeatable), `--can-fd`.
+    pub can_logs: Vec<PathBuf>,
+    pub can_fd: bool,
 }
 
 /// A command-line value that cannot be used: what is wrong and what is expected.
@@ -255,6 +261,38 @@ fn check_record_size(duration_s: f64, raster_ms: u64, csv: bool, max_gb: Option<
         )));
     }
     Ok(())
+}
+
+/// `--can-log`'s files: each a format ([`canbus::LogFormat`]), made absolute (the plant writes them, making
+/// their directories), none twice, none larger than the record's limit.
+fn checked_can_logs(
+    paths: &[PathBuf],
+    duration_s: f64,
+    fd: bool,
+    max_gb: Option<f64>,
+) -> Result<Vec<PathBuf>, Failure> {
+    let limit_gb = max_gb.unwrap_or(DEFAULT_MAX_RECORD_GB);
+    let ticks = (duration_s * TICKS_PER_S as f64).round() as u64;
+    let bus = if fd { canbus::Bus::Fd } else { canbus::Bus::Classic };
+    let mut out: Vec<PathBuf> = Vec::new();
+    for p in paths {
+        let format = canbus::LogFormat::of(p).map_err(|e| Failure::Input(format!("--can-log {e}")))?;
+        let abs = std::path::absolute(p).map_err(|e| Failure::Input(format!("--can-log {}: {e}", p.display())))?;
+        if out.contains(&abs) {
+            return Err(Failure::Input(format!("--can-log {}: given twice", p.display())));
+        }
+        let gb = canbus::log_bytes(ticks, bus, format) / 1e9;
+        if gb > limit_gb {
+            return Err(Failure::Input(format!(
+                "--can-log {}: the bus log of every tick would take about {gb:.1} GB ({duration_s} s), above the limit \
+                 of {limit_gb} GB: give a shorter --duration, or --max-record-gb {} to allow it",
+                p.display(),
+                gb.ceil()
+            )));
+        }
+        out.push(abs);
+    }
+    Ok(out)
 }
 
 /// The command line's faults on the network's units, every fault checked,
@@ -413,6 +451,7 @@ impl RunSpec {
         }
         let record_csv = o.csv || net.file.record_csv;
         check_record_size(duration_s, raster_ms, record_csv, o.max_record_gb)?;
+        let can_logs = checked_can_logs(&o.can_logs, duration_s, o.can_fd, o.max_record_gb)?;
         let initial_soc_frac = o.initial_soc_frac.unwrap_or(net.file.initial_soc_frac);
         let b = &vehicle.spec.battery;
         if !(initial_soc_frac.is_finite() && initial_soc_frac > b.soc_min_frac && initial_soc_frac < b.soc_max_frac) {
@@ -475,6 +514,8 @@ impl RunSpec {
             characteristics: Vec::new(),
             calibration: Vec::new(),
             xcp: xcp_config(network, &net.file.xcp, o)?,
+            can_logs,
+            can_fd: o.can_fd,
         };
         spec.characteristics = spec.checked_characteristics()?;
         spec.characteristics.extend(foreign_characteristics);

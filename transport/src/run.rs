@@ -250,6 +250,11 @@ pub struct RunFile {
     pub raster_ms: u64,
     pub record_mdf: bool,
     pub record_csv: bool,
+    /// Bus logs of every tick the plant writes (`--can-log`: `.asc`, `.mf4`), as CAN FD when `can_fd`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub can_logs: Vec<PathBuf>,
+    #[serde(default)]
+    pub can_fd: bool,
     pub wait: WaitStrategy,
     /// Give up when no frame arrives for this long.
     pub stall_timeout_s: f64,
@@ -330,6 +335,8 @@ impl RunFile {
             raster_ms: 1,
             record_mdf: false,
             record_csv: false,
+            can_logs: Vec::new(),
+            can_fd: false,
             wait: WaitStrategy::default(),
             stall_timeout_s: DEFAULT_STALL_TIMEOUT_S,
             announce_timeout_s: DEFAULT_ANNOUNCE_TIMEOUT_S,

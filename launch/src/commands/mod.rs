@@ -5,6 +5,7 @@
 #[cfg(feature = "a2l")]
 mod a2l;
 mod bench;
+mod can;
 mod fmu;
 mod optimize;
 mod replay;
@@ -43,6 +44,8 @@ pub fn main() -> ExitCode {
         Command::Replay(a) => replay::replay(a),
         Command::Optimize(a) => optimize::optimize(a),
         Command::A2l(a) => a2l(a),
+        Command::Dbc(a) => can::dbc(a),
+        Command::CanLog(a) => can::can_log(a),
         Command::Bindings { language, out } => bindings(language, &out),
         Command::Fmu(crate::cli::FmuCommand::Export(a)) => fmu::export(a),
         Command::Monitor { run } => shared::watch(&run, None).map(|_| ExitCode::SUCCESS),

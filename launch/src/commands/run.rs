@@ -18,6 +18,8 @@ pub fn run(a: RunArgs) -> Result<ExitCode, Failure> {
         calibration: a.calibration.clone(),
         xcp: a.xcp.clone(),
         xcp_wait_s: a.xcp_wait,
+        can_logs: a.can_log.clone(),
+        can_fd: a.can_fd,
         ..overrides(&a.o, a.csv)
     };
     let o = if a.ftp { Overrides { cold_start: true, ..o } } else { o };
@@ -74,6 +76,9 @@ pub fn run(a: RunArgs) -> Result<ExitCode, Failure> {
         println!("  {:<12} {line}", "swapped");
     }
     println!("  {:<12} {}", "written", dir.display());
+    for p in &spec.can_logs {
+        println!("  {:<12} {}", "bus log", p.display());
+    }
     if a.report {
         super::report::report(&dir, None, report::Format::Png)?;
     }

@@ -8,6 +8,7 @@
 mod common;
 
 mod calibration;
+mod can;
 mod cli;
 mod corpus;
 mod faults;

@@ -115,6 +115,8 @@ pub(super) fn run_file(spec: &RunSpec, prefix: &str, root: &Path, out_dir: &Path
     run.raster_ms = spec.raster_ms;
     run.record_mdf = spec.record;
     run.record_csv = spec.record_csv;
+    run.can_logs = spec.can_logs.clone();
+    run.can_fd = spec.can_fd;
     run.wait = spec.wait;
     run.stall_timeout_s = spec.stall_timeout_s;
     // the launcher judges the announcements first (it knows which process

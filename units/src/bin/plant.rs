@@ -72,6 +72,8 @@ fn record_setup(run: &RunFile, vehicle_name: &str) -> RecordSetup {
         network: run.network.clone(),
         how: format!("lockstep ({})", run.wait.describe()),
         characteristics: run.characteristics.iter().map(|c| (c.full_name(), c.value)).collect(),
+        can_logs: run.can_logs.clone(),
+        can_fd: run.can_fd,
     }
 }
 
