@@ -414,3 +414,34 @@ pub fn value_table(field: &str) -> Option<&'static [(u32, &'static str)]> {
         _ => return None,
     })
 }
+
+impl BusFrames {
+    /// Sets the fields of controller frame `frame` ([`FRAMES`] order: 1 driver to 5 mg2) whose bit is set in
+    /// `mask` (bit i: field i; never the tick, field 0) to `values[i]` (an integer field to the value cast, as
+    /// [`Frame::from_values`] does). `false` for the sensors or no such frame: nothing set.
+    pub fn set_fields(&mut self, frame: usize, mask: u64, values: &[f64]) -> bool {
+        fn one<F: Frame>(f: &mut F, mask: u64, values: &[f64]) {
+            let mut v = [0.0; crate::MAX_FIELDS];
+            f.write_values(&mut v);
+            for (i, x) in v.iter_mut().enumerate().take(F::FIELDS.len()).skip(1) {
+                if mask >> i & 1 == 1
+                    && let Some(new) = values.get(i)
+                {
+                    *x = *new;
+                }
+            }
+            if let Some(n) = F::from_values(&v[..F::FIELDS.len()]) {
+                *f = n;
+            }
+        }
+        match frame {
+            1 => one(&mut self.driver, mask, values),
+            2 => one(&mut self.hvc, mask, values),
+            3 => one(&mut self.engine, mask, values),
+            4 => one(&mut self.mg1, mask, values),
+            5 => one(&mut self.mg2, mask, values),
+            _ => return false,
+        }
+        true
+    }
+}

@@ -21,7 +21,7 @@ pub enum Command {
     /// Run a network file: one process per unit in lockstep over iceoryx2
     /// (or all in this process with --in-process), record every signal to
     /// record.mf4, print the summary.
-    Run(RunArgs),
+    Run(Box<RunArgs>),
     /// Run a network twice, as its file has it and with units swapped for
     /// other builds, and print the two side by side (fuel, SOC, tracking,
     /// starts, modes, wall time) with the differences; writes
@@ -431,9 +431,24 @@ pub struct RunArgs {
     /// BLF, convert the .asc: `python -m can.logconvert run.asc run.blf`.
     #[arg(long, value_name = "FILE")]
     pub can_log: Vec<PathBuf>,
-    /// CAN FD: messages of up to 64 bytes, for --can-log (as `launch dbc --fd`).
+    /// CAN FD: messages of up to 64 bytes, for --can-log and --can-server
+    /// (as `launch dbc --fd`).
     #[arg(long)]
     pub can_fd: bool,
+    /// Serve the frames live as CAN over the socketcand protocol (TCP; for
+    /// python-can's `socketcand` interface and the tools that speak it), on
+    /// 127.0.0.1 unless an address is given: every tick's messages as
+    /// `launch dbc` describes them, stamped with the simulation time. A
+    /// client's frame for a unit's message is applied at the next tick (and
+    /// recorded in can_overrides.csv) only where the network file says
+    /// `[units.UNIT] can_override = true`; else refused. A slow client never
+    /// slows the run: what its queue cannot hold is dropped and counted.
+    #[arg(long, value_name = "[ADDR:]PORT", value_parser = parse_web_address)]
+    pub can_server: Option<String>,
+    /// With --can-server: start the run once a client receives (is in raw
+    /// mode), waiting at most this long [default: 30 s].
+    #[arg(long, value_name = "SECONDS", num_args = 0..=1, default_missing_value = "30", requires = "can_server", value_parser = rig::spec::parse_duration)]
+    pub can_wait: Option<f64>,
     /// With --xcp: hold tick 0 until a master has started its DAQ, at most
     /// this long [default: 30 s].
     #[arg(long, value_name = "SECONDS", num_args = 0..=1, default_missing_value = "30", value_parser = rig::spec::parse_duration)]

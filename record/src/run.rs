@@ -51,6 +51,8 @@ pub struct RunRecord {
     calibration_file: Option<std::fs::File>,
     /// The bus logs, where the run asks for them.
     can: Option<canbus::BusLogs>,
+    /// `can_overrides.csv`, once a CAN client has set a frame's fields.
+    overrides_file: Option<std::fs::File>,
 }
 
 /// The calibration entries (unit and parameter by name) of `events`, as a
@@ -96,7 +98,7 @@ impl RunRecord {
             Some(canbus::BusLogs::create(&s.can_logs, bus, &comment)?)
         };
         let summary = SummaryBuilder::new(cycle, initial);
-        Ok(RunRecord { recorder, summary, dir: s.dir.clone(), calibration_file: None, can })
+        Ok(RunRecord { recorder, summary, dir: s.dir.clone(), calibration_file: None, can, overrides_file: None })
     }
 
     /// Calibration events applied at their ticks: into the record, the
@@ -118,6 +120,33 @@ impl RunRecord {
                     .and_then(|_| f.flush())
                     .context("writing calibration.toml")?;
             }
+        }
+        Ok(())
+    }
+
+    /// Fields of controller frame `frame` (of [`bus::FRAMES`]) a CAN client set in tick `tick`'s frames, from
+    /// message `can_id`: a line a field in `can_overrides.csv` (tick, frame.field, value, the message), written
+    /// as they come; the record holds the frames as they were applied.
+    pub fn overridden(&mut self, tick: u64, frame: usize, can_id: u32, fields: &[(usize, f64)]) -> Result<()> {
+        use std::io::Write;
+        if self.overrides_file.is_none() {
+            let p = self.dir.join("can_overrides.csv");
+            let mut f = std::fs::File::create(&p).with_context(|| format!("creating {}", p.display()))?;
+            f.write_all(b"tick,field,value,can_id\n")?;
+            self.overrides_file = Some(f);
+            tracing::info!(
+                "tick {tick}: a CAN client set fields of the {} frame (can_overrides.csv)",
+                bus::FRAMES[frame.min(5)].0
+            );
+        }
+        let mut lines = String::new();
+        let (name, fields_of) = bus::FRAMES[frame.min(5)];
+        for (i, v) in fields {
+            let field = fields_of.get(*i).map(|f| f.name).unwrap_or("?");
+            lines.push_str(&format!("{tick},{name}.{field},{v:?},0x{can_id:03x}\n"));
+        }
+        if let Some(f) = self.overrides_file.as_mut() {
+            f.write_all(lines.as_bytes()).and_then(|_| f.flush()).context("writing can_overrides.csv")?;
         }
         Ok(())
     }

@@ -258,6 +258,9 @@ pub struct Summary {
     /// What the browser desk served, when the run had one (`--web`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub web: Option<WebSummary>,
+    /// What the live CAN view served, when the run had one (`--can-server`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub can_server: Option<CanServerSummary>,
     /// The run went on past the cycle's end (`--hold-end`): the cycle's
     /// length, after which its last speed was held.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -322,6 +325,25 @@ pub struct XcpSummary {
     pub dtos_count: u64,
     /// Real time: ticks not handed to the slave because its queue was full.
     pub dropped_ticks: u64,
+}
+
+/// A run's live CAN view (socketcand): where it listened and what it served.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct CanServerSummary {
+    pub address: String,
+    pub clients_count: u64,
+    /// CAN frames sent to the clients, and frames due that a client too slow to take them did not get (its
+    /// queue was full).
+    pub frames_sent: u64,
+    pub frames_dropped: u64,
+    /// Ticks the view did not get from the plant's rows (itself too slow; the record has every one).
+    pub rows_missed: u64,
+    /// Frames clients sent that were applied (a unit the network file lets be overridden), and refused.
+    pub overrides_count: u64,
+    pub refused_count: u64,
+    /// Client messages that were not socketcand, or a command this server does not serve.
+    pub malformed_count: u64,
+    pub unsupported_count: u64,
 }
 
 /// A run's browser desk: where it listened and what it served.

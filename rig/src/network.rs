@@ -30,6 +30,8 @@
 //! restart_limit = 3                        # optional: restarts at most this often
 //! fault = { delay_us = 300 }               # optional: faults the unit injects, see `FaultSpec`
 //! cpus = [1]                               # optional: pin the unit's process to these CPUs
+//! can_override = true                      # optional: `--can-server` clients may send this unit's
+//!                                          #   messages; each applied at the next tick, recorded
 //!
 //! [units.mg2_ecu]                          # a controller from another toolchain (one of):
 //! fmu = "mg2.fmu"                          #   an FMU (FMI 2.0 or 3.0 co-simulation)
@@ -84,6 +86,9 @@ pub struct UnitEntry {
     /// An FMU's variables mapped to frame fields: `"VARIABLE" = "frame.field"`.
     #[serde(default)]
     pub fmu_map: BTreeMap<String, String>,
+    /// `--can-server` clients may send this unit's messages (each applied at the next tick, recorded).
+    #[serde(default)]
+    pub can_override: bool,
 }
 
 /// `python = "x.py"` or `python = { script = "x.py", interpreter = "..." }`.
@@ -202,6 +207,8 @@ pub struct UnitConfig {
     pub foreign: Option<ForeignUnit>,
     /// `fmu_map`: for the unit's FMU, the file's or one `--swap` gives.
     pub fmu_map: BTreeMap<String, String>,
+    /// `can_override`: a `--can-server` client may send its frame's messages.
+    pub can_override: bool,
 }
 
 /// A unit on another host: the host's name and endpoint, and the binary's
@@ -226,6 +233,7 @@ impl UnitConfig {
             remote: None,
             foreign: None,
             fmu_map: BTreeMap::new(),
+            can_override: false,
         }
     }
 }
@@ -265,6 +273,7 @@ impl Network {
                     cpus: entry.cpus.clone(),
                     foreign,
                     fmu_map: entry.fmu_map.clone(),
+                    can_override: entry.can_override,
                 },
             );
         }
@@ -445,6 +454,9 @@ impl UnitEntry {
         };
         if u == UnitId::Plant && (self.restart != Restart::Never || !self.fault.is_none()) {
             return Err("[units.plant]: the plant holds the run's clock; it takes no `restart` or `fault`".into());
+        }
+        if u == UnitId::Plant && self.can_override {
+            return Err("[units.plant] can_override: the sensors are the plant's state; only a controller's frame can be sent from CAN".into());
         }
         self.fault.validate().map_err(|e| format!("[units.{name}] fault: {e}"))?;
         let have = transport::clock::available_cpus();

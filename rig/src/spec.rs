@@ -70,6 +70,9 @@ pub struct RunSpec {
     /// Bus logs of every tick (`--can-log`), absolute paths; as CAN FD (`--can-fd`).
     pub can_logs: Vec<PathBuf>,
     pub can_fd: bool,
+    /// The plant holds tick 0 until a view subscribes to its rows, at most this long (the launcher sets it
+    /// for its live CAN view).
+    pub rows_hold_s: f64,
 }
 
 /// Overrides from the command line.
@@ -516,6 +519,7 @@ impl RunSpec {
             xcp: xcp_config(network, &net.file.xcp, o)?,
             can_logs,
             can_fd: o.can_fd,
+            rows_hold_s: 0.0,
         };
         spec.characteristics = spec.checked_characteristics()?;
         spec.characteristics.extend(foreign_characteristics);

@@ -244,3 +244,25 @@ impl Rows {
         &self.calibrations[..(self.calibrations_count as usize).min(ROWS_CALIBRATIONS)]
     }
 }
+
+/// A controller's frame fields sent from CAN (`launch run --can-server`, by a unit the network file lets be
+/// overridden): the plant sets them in that unit's frame of the next tick it collects, which it records and
+/// applies as it came, and hands the override to its observers (the recorder writes `can_overrides.csv`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("transport::FrameOverride.v1")]
+pub struct FrameOverride {
+    /// The frame (of [`bus::FRAMES`]: 1 driver to 5 mg2).
+    pub frame_index: u32,
+    /// The CAN message it came in.
+    pub can_id: u32,
+    /// Bit i: field i is set (never the tick).
+    pub fields_mask: u64,
+    pub values: [f64; bus::MAX_FIELDS],
+}
+
+impl Default for FrameOverride {
+    fn default() -> FrameOverride {
+        FrameOverride { frame_index: 0, can_id: 0, fields_mask: 0, values: [0.0; bus::MAX_FIELDS] }
+    }
+}

@@ -41,6 +41,8 @@ pub struct Tick<'a> {
     pub row: &'a BusFrames,
     /// The calibration events applied from tick `k`.
     pub calibrations: &'a [CalEvent],
+    /// Controller frame fields a CAN client set in `row` (`launch run --can-server`).
+    pub overrides: &'a [crate::messages::FrameOverride],
     /// Paced at 1 kHz of wall clock.
     pub realtime: bool,
     /// Real time: the account of misses, losses and events so far.

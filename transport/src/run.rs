@@ -255,6 +255,10 @@ pub struct RunFile {
     pub can_logs: Vec<PathBuf>,
     #[serde(default)]
     pub can_fd: bool,
+    /// The plant holds tick 0 until a view subscribes to its rows, at most this long (the launcher's live CAN
+    /// view, so that it gets every tick); 0: it does not wait.
+    #[serde(default)]
+    pub rows_hold_s: f64,
     pub wait: WaitStrategy,
     /// Give up when no frame arrives for this long.
     pub stall_timeout_s: f64,
@@ -337,6 +341,7 @@ impl RunFile {
             record_csv: false,
             can_logs: Vec::new(),
             can_fd: false,
+            rows_hold_s: 0.0,
             wait: WaitStrategy::default(),
             stall_timeout_s: DEFAULT_STALL_TIMEOUT_S,
             announce_timeout_s: DEFAULT_ANNOUNCE_TIMEOUT_S,

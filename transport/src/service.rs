@@ -10,7 +10,8 @@
 //! process ended), `roster` (launcher -> units: who speaks), `swap` and
 //! `swap_reply` (`launch swap` <-> launcher); for the views: `monitor`
 //! (the plant's snapshots), `rows` (every tick's frames, in batches) and
-//! `calibrate_in` (a view's calibrations, to the plant); and two events:
+//! `calibrate_in` (a view's calibrations, to the plant), `override_in`
+//! (frame fields a CAN client sends, to the plant); and two events:
 //! `tick` (the bus frame of `k` is out, or the run has ended) and `done` (a
 //! controller's frame of `k` is out).
 
@@ -94,6 +95,12 @@ pub const ROWS_BUFFER: usize = 64;
 /// characteristics and applies them at the next tick boundary, as XCP's.
 pub const CALIBRATE_IN: Topic<CalEvent> =
     Topic::new("calibrate_in", 0, "bus::CalEvent.v1").with_buffer(bus::calibration::BUFFER);
+
+/// Frame fields a CAN client sends (`launch run --can-server`), to the plant, applied at the next tick.
+pub const OVERRIDE_IN: Topic<crate::messages::FrameOverride> =
+    Topic::new("override_in", 0, "transport::FrameOverride.v1").with_buffer(OVERRIDE_BUFFER);
+/// The overrides the plant's inbox holds between two ticks (more are dropped, by the service).
+pub const OVERRIDE_BUFFER: usize = 64;
 
 /// A controller frame's service: the frame's short name and type name.
 pub const fn frame_topic<F: Frame>() -> Topic<F> {

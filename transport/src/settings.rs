@@ -33,6 +33,13 @@ pub struct NetSettings {
     /// How long the plant may hold tick 0 after the roll call (an XCP
     /// master's DAQ set-up): the units wait that much longer for it.
     pub start_hold: Duration,
+    /// The plant holds tick 0 until a view subscribes to its rows, at most this long.
+    pub rows_hold: Duration,
+}
+
+/// A run file's rows hold, a finite number of seconds from 0 to 60.
+fn rows_hold_s(r: &RunFile) -> f64 {
+    if r.rows_hold_s.is_finite() { r.rows_hold_s.clamp(0.0, 60.0) } else { 0.0 }
 }
 
 impl NetSettings {
@@ -49,7 +56,10 @@ impl NetSettings {
             lost_after_misses: r.lost_after_misses,
             fault: FaultSpec::default(),
             wait_to_be_named: false,
-            start_hold: Duration::from_secs_f64(r.xcp.as_ref().and_then(|x| x.wait_s).unwrap_or(0.0).max(0.0)),
+            start_hold: Duration::from_secs_f64(
+                r.xcp.as_ref().and_then(|x| x.wait_s).unwrap_or(0.0).max(0.0) + rows_hold_s(r),
+            ),
+            rows_hold: Duration::from_secs_f64(rows_hold_s(r)),
         }
     }
 

@@ -31,14 +31,16 @@ pub(crate) struct Streamer<S: Service> {
     realtime: bool,
     /// A view subscribes (as of the last look).
     watched: bool,
+    /// Tick 0 waits this long at most for a view to subscribe.
+    hold: std::time::Duration,
 }
 
 impl<S: Service> Streamer<S> {
-    pub fn open(node: &Node<S>, realtime: bool) -> Result<Streamer<S>, NetError> {
+    pub fn open(node: &Node<S>, realtime: bool, hold: std::time::Duration) -> Result<Streamer<S>, NetError> {
         let service = service::pubsub(node, &service::ROWS)?;
         let publisher = service.publisher_builder().create().map_err(|e| setup("publisher `rows`", e))?;
         let batch = Box::new(Rows { realtime_flag: realtime as u32, ..Rows::default() });
-        Ok(Streamer { service, publisher, batch, realtime, watched: false })
+        Ok(Streamer { service, publisher, batch, realtime, watched: false, hold })
     }
 
     fn send(&mut self) {
@@ -50,6 +52,25 @@ impl<S: Service> Streamer<S> {
 }
 
 impl<S: Service> Observer for Streamer<S> {
+    fn before_start(&mut self, terminating: &dyn Fn() -> bool) -> Result<(), NetError> {
+        if self.hold.is_zero() {
+            return Ok(());
+        }
+        let t0 = std::time::Instant::now();
+        while self.service.dynamic_config().number_of_subscribers() == 0 {
+            if terminating() {
+                return Err(NetError::Terminated);
+            }
+            if t0.elapsed() > self.hold {
+                tracing::warn!("no view subscribed to the rows within {:?}: the run starts without", self.hold);
+                return Ok(());
+            }
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+        self.watched = true;
+        Ok(())
+    }
+
     fn tick(&mut self, t: &Tick<'_>) -> Result<(), NetError> {
         if t.k.is_multiple_of(LOOK_EVERY) {
             self.watched = self.service.dynamic_config().number_of_subscribers() > 0;

@@ -133,6 +133,7 @@ fn settings(tag: &str, spin_us: u32) -> NetSettings {
         fault: Default::default(),
         wait_to_be_named: false,
         start_hold: Duration::ZERO,
+        rows_hold: Duration::ZERO,
         stall_timeout: Duration::from_secs(10),
         announce_timeout: Duration::from_secs(10),
     }

@@ -61,3 +61,22 @@ fn announce_carries_its_strings() {
     let long = "é".repeat(200);
     assert!(Announce::new(bus::UnitId::Plant, 1, &long, "").binary().len() <= 256);
 }
+
+#[test]
+fn set_fields_sets_what_its_mask_names_and_never_the_tick_or_the_sensors() {
+    let mut f = BusFrames::default();
+    f.hvc.tick = 7;
+    let mut v = [0.0; bus::MAX_FIELDS];
+    v[0] = 99.0;
+    let mg2 = bus::HvcCmd::FIELDS.iter().position(|x| x.name == "mg2_torque_req_nm").unwrap();
+    let clutch = bus::HvcCmd::FIELDS.iter().position(|x| x.name == "clutch_engage_flag").unwrap();
+    v[mg2] = -42.5;
+    v[clutch] = 1.0;
+    assert!(f.set_fields(2, 1 | 1 << mg2 | 1 << clutch, &v));
+    assert_eq!((f.hvc.tick, f.hvc.mg2_torque_req_nm, f.hvc.clutch_engage_flag), (7, -42.5, 1));
+    assert_eq!(f.hvc.mg1_torque_req_nm, 0.0, "a field the mask does not name is kept");
+    let before = f;
+    assert!(!f.set_fields(0, u64::MAX, &v), "the sensors are the plant's");
+    assert!(!f.set_fields(6, u64::MAX, &v));
+    assert_eq!(f, before);
+}

@@ -123,3 +123,62 @@ pub fn can_log(a: CanLogArgs) -> Result<ExitCode, Failure> {
     }
     Ok(ExitCode::SUCCESS)
 }
+
+/// The live CAN view's server, bound now (a port in use is refused before the run).
+pub struct Server {
+    server: canlive::CanServer,
+}
+
+/// `launch run --can-server ADDR`: binds and serves the run that goes into `dir`.
+pub fn start_server(
+    addr: &str,
+    spec: &RunSpec,
+    fd: bool,
+    dir: &std::path::Path,
+    wait_s: Option<f64>,
+) -> Result<Server, Failure> {
+    let addr: std::net::SocketAddr = addr.parse().map_err(|e| Failure::Input(format!("--can-server {addr}: {e}")))?;
+    let overridable = spec.units.iter().filter(|(_, c)| c.can_override).map(|(u, _)| *u).collect();
+    let server = canlive::CanServer::start(canlive::Config { addr, bus: bus_of(fd), overridable }, dir)
+        .map_err(|e| Failure::Input(e.to_string()))?;
+    let at = server.local_addr();
+    eprintln!(
+        "launch: CAN{} over socketcand on {at}, bus can0 (python-can: can.Bus(interface=\"socketcand\", host=\"{}\", port={}, channel=\"can0\"); launch dbc{} gives the DBC)",
+        if fd { " FD" } else { "" },
+        at.ip(),
+        at.port(),
+        if fd { " --fd" } else { "" }
+    );
+    if let Some(w) = wait_s {
+        eprintln!("launch: waiting up to {w} s for a CAN client to receive (--can-wait)");
+        if !server.wait_for_client(std::time::Duration::from_secs_f64(w)) {
+            return Err(Failure::Input(format!("--can-wait: no CAN client in {w} s; the run did not start")));
+        }
+    }
+    Ok(Server { server })
+}
+
+impl Server {
+    /// Ends it (its clients get what their queues hold) and says what it did.
+    pub fn finish(self) -> record::summary::CanServerSummary {
+        let address = self.server.local_addr().to_string();
+        let c = self.server.finish();
+        if c.frames_dropped > 0 || c.rows_missed > 0 {
+            eprintln!(
+                "launch: the CAN server dropped {} frames to slow clients and missed {} ticks of rows (the record has every tick)",
+                c.frames_dropped, c.rows_missed
+            );
+        }
+        record::summary::CanServerSummary {
+            address,
+            clients_count: c.clients,
+            frames_sent: c.frames_sent,
+            frames_dropped: c.frames_dropped,
+            rows_missed: c.rows_missed,
+            overrides_count: c.overrides,
+            refused_count: c.refused,
+            malformed_count: c.malformed,
+            unsupported_count: c.unsupported,
+        }
+    }
+}

@@ -33,7 +33,7 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     transport::log::init("launch");
     let result = match cli.command {
-        Command::Run(a) => run::run(a),
+        Command::Run(a) => run::run(*a),
         Command::Compare(a) => run::compare(a),
         Command::Report(a) => report::report(&a.dir, a.vs.as_deref(), a.format.into()),
         Command::Swap(a) => swap::swap(a),

@@ -38,8 +38,17 @@ pub fn run(a: RunArgs) -> Result<ExitCode, Failure> {
     if a.web.is_some() && a.in_process {
         return Err(Failure::Input("--web watches a network of processes; leave out --in-process".into()));
     }
-    // the desk: its layout checked and its port bound before the run starts
+    if a.can_server.is_some() && a.in_process {
+        return Err(Failure::Input("--can-server serves a network of processes; leave out --in-process".into()));
+    }
+    // the desk: its layout checked and its port bound before the run starts (and the CAN server's)
     let _ = std::fs::remove_file(dir.join("run.toml"));
+    let can = match &a.can_server {
+        Some(addr) => Some(super::can::start_server(addr, &spec, a.can_fd, &dir, a.can_wait)?),
+        None => None,
+    };
+    // the CAN view gets every tick: tick 0 waits for it to subscribe to the rows
+    let spec = if can.is_some() { RunSpec { rows_hold_s: 5.0, ..spec } } else { spec };
     let desk = match &a.web {
         Some(addr) => Some(web_desk(addr, a.layout.as_deref(), &spec, &dir)?),
         None => None,
@@ -62,9 +71,14 @@ pub fn run(a: RunArgs) -> Result<ExitCode, Failure> {
     {
         eprintln!("launch: the monitor: {e}");
     }
+    let can = can.map(|c| c.finish());
     let mut summary = ran?;
     if let Some(d) = desk {
         finish_desk(d, &dir, &mut summary)?;
+    }
+    if let Some(c) = can {
+        summary.can_server = Some(c);
+        record::summary::write_json(&dir, &summary)?;
     }
     if a.ftp {
         let density = spec.vehicle.spec.engine.fuel_density_kg_per_l;
@@ -78,6 +92,19 @@ pub fn run(a: RunArgs) -> Result<ExitCode, Failure> {
     println!("  {:<12} {}", "written", dir.display());
     for p in &spec.can_logs {
         println!("  {:<12} {}", "bus log", p.display());
+    }
+    if let Some(c) = &summary.can_server {
+        println!(
+            "  {:<12} {}: {} clients, {} frames sent, {} dropped, {} overrides applied, {} refused, {} malformed",
+            "can server",
+            c.address,
+            c.clients_count,
+            c.frames_sent,
+            c.frames_dropped,
+            c.overrides_count,
+            c.refused_count,
+            c.malformed_count + c.unsupported_count
+        );
     }
     if a.report {
         super::report::report(&dir, None, report::Format::Png)?;

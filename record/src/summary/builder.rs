@@ -287,6 +287,7 @@ impl SummaryBuilder {
             calibration: std::mem::take(&mut self.calibration),
             xcp: None,
             web: None,
+            can_server: None,
             cycle_held_from_s: (sim_time_s > self.cycle.duration_s() + TICK_S / 2.0).then(|| self.cycle.duration_s()),
             recomputed: None,
             jerk: Some(self.jerk.out),

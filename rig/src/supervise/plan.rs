@@ -117,6 +117,7 @@ pub(super) fn run_file(spec: &RunSpec, prefix: &str, root: &Path, out_dir: &Path
     run.record_csv = spec.record_csv;
     run.can_logs = spec.can_logs.clone();
     run.can_fd = spec.can_fd;
+    run.rows_hold_s = spec.rows_hold_s;
     run.wait = spec.wait;
     run.stall_timeout_s = spec.stall_timeout_s;
     // the launcher judges the announcements first (it knows which process

@@ -18,7 +18,7 @@ use bus::lockstep::{Live, complete};
 use bus::{BusFrames, CalEvent, PerUnit, PlantSide};
 use iceoryx2::prelude::*;
 
-use crate::messages::Progress;
+use crate::messages::{FrameOverride, Progress};
 use crate::monitor::Monitor;
 use crate::observe::{Observer, Probe, Tick, Timing};
 use crate::service::{END_EVENT, notify};
@@ -122,7 +122,7 @@ pub fn run_plant<S: Service, P: PlantSide>(
     ready();
     let roll = ports.roll_call(live, net)?;
     ports.connect();
-    let mut streamer = Streamer::open(&ports.node, net.realtime)?;
+    let mut streamer = Streamer::open(&ports.node, net.realtime, net.rows_hold)?;
     let mut monitor = Monitor::open(&ports.node, ticks, net.realtime, names.clone())?;
     let mut probe = (net.probe_ticks > 0).then(|| Probe::new(net.probe_ticks.min(ticks)));
     let mut all: Vec<&mut dyn Observer> = Vec::with_capacity(observers.len() + 2);
@@ -142,6 +142,7 @@ pub fn run_plant<S: Service, P: PlantSide>(
     let progress_every = if net.realtime { PROGRESS_EVERY_REALTIME } else { PROGRESS_EVERY };
     let t_start = Instant::now();
     let mut due: Vec<CalEvent> = Vec::new();
+    let mut overridden: Vec<FrameOverride> = Vec::new();
     // row: the frames of tick k; before tick 0 the controller frames are the zero defaults
     let mut row = BusFrames::default();
     for k in 0..ticks {
@@ -171,10 +172,12 @@ pub fn run_plant<S: Service, P: PlantSide>(
                 plant.safe_state(&mut row, &lost);
             }
         }
+        ports.overrides(&mut row, &mut overridden)?;
         let t = Tick {
             k,
             row: &row,
             calibrations: &due,
+            overrides: &overridden,
             realtime: pace.is_some(),
             account: pace.as_ref().map(|rt| rt.account()),
             timing: timing.as_ref(),

@@ -12,12 +12,12 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
-use crate::messages::{Progress, Roster, UnitDown};
+use crate::messages::{FrameOverride, Progress, Roster, UnitDown};
 use crate::observe::Timing;
 use crate::port::{Inbox, Outbox};
 use crate::service::{
-    ANNOUNCE, BUS, CALIBRATE, CALIBRATE_IN, DOWN, PROGRESS, ROSTER, TICK_EVENT, config, frame_topic, listener, node,
-    notifier, notify,
+    ANNOUNCE, BUS, CALIBRATE, CALIBRATE_IN, DOWN, OVERRIDE_BUFFER, OVERRIDE_IN, PROGRESS, ROSTER, TICK_EVENT, config,
+    frame_topic, listener, node, notifier, notify,
 };
 use crate::settings::NetSettings;
 use crate::wait::terminating;
@@ -113,6 +113,8 @@ pub(crate) struct Ports<S: Service> {
     calibrate: Outbox<S, CalEvent>,
     /// The views' calibrations (the desk's), checked and scheduled here.
     calibrate_in: Inbox<S, CalEvent>,
+    /// Frame fields a CAN client sent, applied at the next tick.
+    override_in: Inbox<S, FrameOverride>,
 }
 
 impl<S: Service> Ports<S> {
@@ -128,7 +130,21 @@ impl<S: Service> Ports<S> {
         let roster = Inbox::create(&node, &ROSTER, 2)?;
         let calibrate = Outbox::create(&node, &CALIBRATE)?;
         let calibrate_in = Inbox::create(&node, &CALIBRATE_IN, bus::calibration::BUFFER)?;
-        Ok(Ports { node, announce, progress, bus, frames, tick, done, down, roster, calibrate, calibrate_in })
+        let override_in = Inbox::create(&node, &OVERRIDE_IN, OVERRIDE_BUFFER)?;
+        Ok(Ports {
+            node,
+            announce,
+            progress,
+            bus,
+            frames,
+            tick,
+            done,
+            down,
+            roster,
+            calibrate,
+            calibrate_in,
+            override_in,
+        })
     }
 
     /// Before tick 0: every live unit announces itself ready, with this
@@ -187,6 +203,24 @@ impl<S: Service> Ports<S> {
         schedule.due(k, due);
         for e in due.iter() {
             self.calibrate.send(*e).map_err(|e| NetError::Protocol(format!("a calibration of tick {k}: {e}")))?;
+        }
+        Ok(())
+    }
+
+    /// The overrides a CAN client sent since the last tick, set in `row` (the controllers' frames of this tick)
+    /// and kept in `applied`; one for the sensors or no frame is dropped and logged.
+    pub fn overrides(&self, row: &mut BusFrames, applied: &mut Vec<FrameOverride>) -> Result<(), NetError> {
+        applied.clear();
+        while let Some(o) = self.override_in.next()? {
+            if row.set_fields(o.frame_index as usize, o.fields_mask & !1, &o.values) {
+                applied.push(o);
+            } else {
+                tracing::warn!(
+                    "an override of frame {} (CAN 0x{:x}) refused: not a controller's frame",
+                    o.frame_index,
+                    o.can_id
+                );
+            }
         }
         Ok(())
     }

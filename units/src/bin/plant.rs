@@ -53,6 +53,11 @@ impl Observer for Recording<'_> {
         if !t.calibrations.is_empty() {
             self.rec.calibrated(&record::run::entries(self.table, t.calibrations)).map_err(recording)?;
         }
+        for o in t.overrides {
+            let fields: Vec<(usize, f64)> =
+                (1..bus::MAX_FIELDS).filter(|i| o.fields_mask >> i & 1 == 1).map(|i| (i, o.values[i])).collect();
+            self.rec.overridden(t.k, o.frame_index as usize, o.can_id, &fields).map_err(recording)?;
+        }
         self.rec.observe(t.row).map_err(recording)
     }
 }
