@@ -271,6 +271,7 @@ fn in_real_time_a_client_gets_1000_frames_a_second_an_allowed_override_is_applie
     assert!((950.0..1050.0).contains(&rate), "{rate} frames a second of each message");
     assert_eq!(got["override_sent"].as_bool(), Some(true));
     let s = common::summary(&run).can_server.unwrap();
+    eprintln!("the client: {got}\nthe server: {s:?}");
     assert_eq!((s.clients_count, s.overrides_count), (2, 1), "{s:?}");
     assert!(s.refused_count + s.malformed_count + s.unsupported_count >= 5_000, "{s:?}");
     // the override: in can_overrides.csv, and in the record at its tick

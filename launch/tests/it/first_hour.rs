@@ -271,8 +271,8 @@ fn the_docs_are_true_of_this_repo_and_every_command_says_what_it_is_for() {
     // every command's help says what it is for, in more than a word
     let top = String::from_utf8_lossy(&launch_in(&root(), &["--help"]).stdout).into_owned();
     for cmd in [
-        "run", "compare", "replay", "report", "swap", "validate", "optimize", "monitor", "web", "a2l", "sweep",
-        "bench", "agent", "fmu",
+        "run", "compare", "replay", "report", "swap", "validate", "optimize", "monitor", "web", "a2l", "dbc",
+        "can-log", "sweep", "bench", "agent", "fmu",
     ] {
         let line = top.lines().find(|l| l.trim_start().starts_with(&format!("{cmd} "))).unwrap_or("");
         assert!(line.split_whitespace().count() > 5, "`launch --help` on {cmd}: {line:?}");
