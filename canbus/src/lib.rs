@@ -44,11 +44,10 @@ impl Codec {
     /// Calls `visit(message, payload, time_s)` for every message of `row` (every frame of one tick), in
     /// identifier order.
     pub fn each(&mut self, row: &BusFrames, mut visit: impl FnMut(&Message, &[u8], f64)) {
-        let mut f = 0;
-        record_frames(row, |values| {
-            self.values[f][..values.len()].copy_from_slice(values);
-            f += 1;
-        });
+        let inputs = row.inputs(&row.sensors);
+        for (f, values) in self.values.iter_mut().enumerate() {
+            inputs.write_frame_values(f, values);
+        }
         let t0 = row.sensors.tick as f64 * TICK_S;
         for (j, m) in self.layout.messages.iter().enumerate() {
             let data = &mut self.data[..m.len];
@@ -56,22 +55,6 @@ impl Codec {
             visit(m, data, t0 + j as f64 * MESSAGE_SPACING_S);
         }
     }
-}
-
-/// Each frame of a row's values, in [`bus::FRAMES`] order.
-fn record_frames(row: &BusFrames, mut visit: impl FnMut(&[f64])) {
-    use bus::Frame;
-    fn one<F: Frame>(f: &F, visit: &mut impl FnMut(&[f64])) {
-        let mut v = [0.0; bus::MAX_FIELDS];
-        f.write_values(&mut v);
-        visit(&v[..F::FIELDS.len()]);
-    }
-    one(&row.sensors, &mut visit);
-    one(&row.driver, &mut visit);
-    one(&row.hvc, &mut visit);
-    one(&row.engine, &mut visit);
-    one(&row.mg1, &mut visit);
-    one(&row.mg2, &mut visit);
 }
 
 /// A bus log's format, from its file's extension.

@@ -87,6 +87,33 @@ fn channels(payload: u32) -> Vec<Cn> {
     ]
 }
 
+/// The identification block of an unfinished MDF 4.10 (its flags: the cycle count and the DT length to update).
+fn identification(b: &mut Vec<u8>) {
+    b.extend_from_slice(b"UnFinMF 4.10    hev-ecu ");
+    b.extend_from_slice(&[0u8; 4]);
+    b.extend_from_slice(&410u16.to_le_bytes());
+    b.extend_from_slice(&[0u8; 30]);
+    b.extend_from_slice(&(0x0001u16 | 0x0004).to_le_bytes());
+    b.extend_from_slice(&0u16.to_le_bytes());
+}
+
+/// A CN block of `c`; `[next, composition, name, unit]` are the file offsets it links to.
+fn channel_block(b: &mut Vec<u8>, c: &Cn, [next, composition, name, unit]: [u64; 4]) {
+    header(b, b"##CN", CN_LEN, 8);
+    links(b, &[next, composition, name, 0, 0, 0, unit, 0]);
+    b.push(if c.master { 2 } else { 0 }); // channel type
+    b.push(if c.master { 1 } else { 0 }); // sync type: time
+    b.push(c.data_type);
+    b.push(0); // bit offset
+    b.extend_from_slice(&c.byte_offset.to_le_bytes());
+    b.extend_from_slice(&c.bits.to_le_bytes());
+    let flags: u32 = if c.master { 0 } else { 1 << 10 }; // a bus event's
+    b.extend_from_slice(&flags.to_le_bytes());
+    b.extend_from_slice(&0u32.to_le_bytes()); // invalidation bit position
+    b.extend_from_slice(&[0xff, 0, 0, 0]); // precision, reserved, attachments
+    b.extend_from_slice(&[0u8; 48]); // ranges and limits (not set)
+}
+
 /// Writes the bus log.
 #[derive(Debug)]
 pub struct MdfBusLog {
@@ -130,12 +157,7 @@ impl MdfBusLog {
         let dt = at;
         let record_size = 8 + 12 + payload as u32;
         let mut b = Vec::with_capacity(dt as usize + 24);
-        b.extend_from_slice(b"UnFinMF 4.10    hev-ecu ");
-        b.extend_from_slice(&[0u8; 4]);
-        b.extend_from_slice(&410u16.to_le_bytes());
-        b.extend_from_slice(&[0u8; 30]);
-        b.extend_from_slice(&(0x0001u16 | 0x0004).to_le_bytes());
-        b.extend_from_slice(&0u16.to_le_bytes());
+        identification(&mut b);
         let now_ns = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map(|d| d.as_nanos() as u64)
@@ -183,19 +205,7 @@ impl MdfBusLog {
                 _ => places.get(i + 1).map(|p| p.2).unwrap_or(0),
             };
             let composition = if c.structure { places[2].2 } else { 0 };
-            header(&mut b, b"##CN", CN_LEN, 8);
-            links(&mut b, &[next, composition, name, 0, 0, 0, unit, 0]);
-            b.push(if c.master { 2 } else { 0 }); // channel type
-            b.push(if c.master { 1 } else { 0 }); // sync type: time
-            b.push(c.data_type);
-            b.push(0); // bit offset
-            b.extend_from_slice(&c.byte_offset.to_le_bytes());
-            b.extend_from_slice(&c.bits.to_le_bytes());
-            let flags: u32 = if c.master { 0 } else { 1 << 10 }; // a bus event's
-            b.extend_from_slice(&flags.to_le_bytes());
-            b.extend_from_slice(&0u32.to_le_bytes()); // invalidation bit position
-            b.extend_from_slice(&[0xff, 0, 0, 0]); // precision, reserved, attachments
-            b.extend_from_slice(&[0u8; 48]); // ranges and limits (not set)
+            channel_block(&mut b, c, [next, composition, name, unit]);
         }
         debug_assert_eq!(b.len() as u64, dt);
         header(&mut b, b"##DT", 24, 0);

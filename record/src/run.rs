@@ -49,8 +49,8 @@ pub struct RunRecord {
     dir: PathBuf,
     /// `calibration.toml`, once there is an event.
     calibration_file: Option<std::fs::File>,
-    /// The bus logs, where the run asks for them.
-    can: Option<canbus::BusLogs>,
+    /// The bus logs, where the run asks for them: every tick, on a writer thread of their own (as the record's).
+    can: Option<crate::Threaded>,
     /// `can_overrides.csv`, once a CAN client has set a frame's fields.
     overrides_file: Option<std::fs::File>,
 }
@@ -95,7 +95,9 @@ impl RunRecord {
         } else {
             let bus = if s.can_fd { canbus::Bus::Fd } else { canbus::Bus::Classic };
             let comment = format!("vehicle {}, cycle {}, network {}", s.vehicle_name, cycle.name, s.network);
-            Some(canbus::BusLogs::create(&s.can_logs, bus, &comment)?)
+            let logs = canbus::BusLogs::create(&s.can_logs, bus, &comment)?;
+            let what = s.can_logs.first().cloned().unwrap_or_default();
+            Some(crate::Threaded::start(&what, Box::new(CanLogs(logs)))?)
         };
         let summary = SummaryBuilder::new(cycle, initial);
         Ok(RunRecord { recorder, summary, dir: s.dir.clone(), calibration_file: None, can, overrides_file: None })
@@ -156,7 +158,7 @@ impl RunRecord {
     pub fn observe(&mut self, row: &BusFrames) -> Result<()> {
         self.summary.observe(row);
         if let Some(c) = self.can.as_mut() {
-            c.write(row)?;
+            c.push(row)?;
         }
         self.recorder.observe(row)
     }
@@ -164,27 +166,30 @@ impl RunRecord {
     /// Completes the record files (whatever happened to the run, they hold
     /// every row observed) and hands over the summary to finish.
     pub fn close(self) -> (Result<()>, SummaryBuilder) {
-        let can = self.can.map(|c| c.finish());
-        let mut closed = self.recorder.finish();
-        match can {
-            Some(Ok(w)) => {
-                let names: Vec<String> = w.files.iter().map(|p| p.display().to_string()).collect();
-                tracing::info!(
-                    "bus log: {} ticks, {} CAN frames in each of {}",
-                    w.ticks,
-                    w.frames_per_file,
-                    names.join(", ")
-                );
-                if w.saturated > 0 {
-                    tracing::warn!(
-                        "bus log: {} values were outside their signal's range and sent as its end (see launch dbc)",
-                        w.saturated
-                    );
-                }
-            }
-            Some(Err(e)) => closed = closed.and(Err(e.into())),
-            None => {}
-        }
+        let can = self.can.map(|c| c.finish(None));
+        let closed = self.recorder.finish().and(can.transpose().map(|_| ()));
         (closed, self.summary)
+    }
+}
+
+/// The bus logs as a record's writer, so they are written on its thread, off the plant's loop.
+struct CanLogs(canbus::BusLogs);
+
+impl crate::RowWriter for CanLogs {
+    fn write(&mut self, row: &BusFrames) -> Result<()> {
+        Ok(self.0.write(row)?)
+    }
+
+    fn finish(self: Box<Self>, _events: Option<&crate::mdf::EventGroup>) -> Result<u64> {
+        let w = self.0.finish()?;
+        let names: Vec<String> = w.files.iter().map(|p| p.display().to_string()).collect();
+        tracing::info!("bus log: {} ticks, {} CAN frames in each of {}", w.ticks, w.frames_per_file, names.join(", "));
+        if w.saturated > 0 {
+            tracing::warn!(
+                "bus log: {} values were outside their signal's range and sent as its end (see launch dbc)",
+                w.saturated
+            );
+        }
+        Ok(w.ticks)
     }
 }

@@ -85,8 +85,17 @@ pub fn run(a: RunArgs) -> Result<ExitCode, Failure> {
         summary.ftp = Some(ftp_bags(&a.network, &o, &dir, (&summary, density), a.quiet, a.in_process)?);
         record::summary::write_json(&dir, &summary)?;
     }
+    print_run(&spec, &summary, &dir);
+    if a.report {
+        super::report::report(&dir, None, report::Format::Png)?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The run's summary as `launch run` prints it, with what was swapped and where everything went.
+fn print_run(spec: &RunSpec, summary: &record::Summary, dir: &std::path::Path) {
     print!("{}", summary.table());
-    for line in swapped_lines(&spec, &summary) {
+    for line in swapped_lines(spec, summary) {
         println!("  {:<12} {line}", "swapped");
     }
     println!("  {:<12} {}", "written", dir.display());
@@ -106,10 +115,6 @@ pub fn run(a: RunArgs) -> Result<ExitCode, Failure> {
             c.malformed_count + c.unsupported_count
         );
     }
-    if a.report {
-        super::report::report(&dir, None, report::Format::Png)?;
-    }
-    Ok(ExitCode::SUCCESS)
 }
 
 #[cfg(feature = "web")]
