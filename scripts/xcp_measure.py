@@ -9,6 +9,12 @@ Start a network with XCP on, write its A2L, then run this script:
         --signals sensors.vehicle_speed_mps,sensors.battery_soc_frac,hvc.hvc_state_enum \
         --set mg1_ecu.speed_bandwidth_radps=80 --set-at-s 30 --out samples.csv
 
+A run whose XCP is locked (`launch run --xcp-secret FILE`, needed beyond
+127.0.0.1) wants --secret FILE here: the same file, whose bytes key
+pyxcp's seed-and-key hook (General.seed_n_key_function: the key to a seed
+is its HMAC-SHA256 under the secret); the script unlocks calibration and
+DAQ right after CONNECT (pyxcp's cond_unlock).
+
 It connects (TCP by default, --udp for UDP), prints the slave's GET_ID,
 reads each --read measurement or characteristic once by upload, sets up a
 DAQ list of the --signals on the --event channel (tick_1ms, raster_10ms or
@@ -27,6 +33,8 @@ printed), 2 bad arguments or A2L.
 
 import argparse
 import csv
+import hashlib
+import hmac
 import logging
 import re
 import struct
@@ -101,6 +109,25 @@ class Samples:
 
     def finalize(self):
         pass
+
+
+def read_secret(path):
+    """The secret's bytes, as the slave reads them: a trailing newline not counted."""
+    data = open(path, "rb").read()
+    if data.endswith(b"\n"):
+        data = data[:-1]
+        if data.endswith(b"\r"):
+            data = data[:-1]
+    return data
+
+
+def seed_and_key(secret):
+    """pyxcp's seed-and-key hook: (resource, seed) -> key, HMAC-SHA256 of the seed."""
+
+    def key(resource, seed):
+        return hmac.new(secret, bytes(seed), hashlib.sha256).digest()
+
+    return key
 
 
 def pack_odts(signals, objects, max_dto):
@@ -193,6 +220,7 @@ def main():
     ap.add_argument("--watch", default="", help="measurements to read by upload now and then, comma-separated")
     ap.add_argument("--watch-every-s", type=float, default=0.2, help="how often (wall-clock seconds)")
     ap.add_argument("--watch-out", help="write the watched values here (CSV)")
+    ap.add_argument("--secret", help="the run's --xcp-secret file: unlock calibration and DAQ by seed and key")
     ap.add_argument("--connect-timeout-s", type=float, default=30.0, help="how long to try to reach the slave")
     a = ap.parse_args()
     try:
@@ -213,8 +241,15 @@ def main():
             print(f"xcp_measure: `{name}` is not in {a.a2l}", file=sys.stderr)
             return 2
     proto = "UDP" if a.udp else "TCP"
+    general = {"disable_error_handling": True}
+    if a.secret:
+        try:
+            general["seed_n_key_function"] = seed_and_key(read_secret(a.secret))
+        except OSError as e:
+            print(f"xcp_measure: --secret {a.secret}: {e}", file=sys.stderr)
+            return 2
     cfg = {
-        "General": {"disable_error_handling": True},
+        "General": general,
         "Transport": {"Eth": {"host": host, "port": port, "protocol": proto, "tcp_nodelay": True}},
     }
     app = create_application_from_config(cfg, log_level=logging.WARNING)
@@ -234,6 +269,16 @@ def main():
         return 1
     try:
         print(f"connected to {host}:{port} ({proto}): GET_ID {x.identifier(1)!r}")
+        locked = [r for r, on in x.getCurrentProtectionStatus().items() if on]
+        if locked and a.secret:
+            try:
+                x.cond_unlock("calpag,daq")
+            except XcpResponseError as e:
+                print(f"xcp_measure: the slave refused the key from {a.secret} ({e}): is it the run's --xcp-secret?", file=sys.stderr)
+                return 1
+            print(f"unlocked {', '.join(locked)} by seed and key")
+        elif locked:
+            print(f"locked: {', '.join(locked)} (give --secret, the run's --xcp-secret file, to unlock)")
         for name in [s for s in a.read.split(",") if s]:
             _, datatype, address = objects[name]
             fmt, size = TYPES[datatype]

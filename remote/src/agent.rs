@@ -51,6 +51,7 @@ type Shared = ipc_threadsafe::Service;
 #[derive(Debug, Clone)]
 pub struct AgentArgs {
     pub listen: String,
+    pub link: crate::link::LinkArgs,
     pub units_dir: PathBuf,
     pub work_dir: Option<PathBuf>,
 }
@@ -76,12 +77,17 @@ pub fn agent(a: &AgentArgs, stop: &Arc<AtomicBool>) -> Result<ExitCode, Failure>
     if !units_dir.is_dir() {
         return Err(Failure::Input(format!("--units-dir {}: not a directory", units_dir.display())));
     }
-    let session = agent_session(&a.listen).map_err(Failure::input)?;
+    let security = a.link.security("--listen", &a.listen).map_err(Failure::input)?;
+    if let Some(w) = security.warning("this agent", &a.listen) {
+        tracing::warn!("{w}");
+    }
+    let session = agent_session(&a.listen, &security).map_err(Failure::input)?;
     // its units' iceoryx2 files live there for as long as it serves
     let _root = rig::iox_root::hold()?;
     let work_dir =
         a.work_dir.clone().unwrap_or_else(|| std::env::temp_dir().join(format!("hev-agent-{}", std::process::id())));
     std::fs::create_dir_all(&work_dir).map_err(|e| Failure::Input(format!("creating {}: {e}", work_dir.display())))?;
+    let peers = crate::audit::Peers::watch(&session).map_err(Failure::runtime)?;
     let queryable = session.declare_queryable(START_KEY).wait().map_err(Failure::runtime)?;
     tracing::info!(
         "listening on {} and nowhere else; units from {}; interface {INTERFACE_HASH:016x}; Ctrl-C stops it and its units",
@@ -113,13 +119,24 @@ pub fn agent(a: &AgentArgs, stop: &Arc<AtomicBool>) -> Result<ExitCode, Failure>
             }
             Err(e) => return Err(Failure::runtime(format!("the start queryable closed: {e}"))),
         };
+        let who = peers.who(&q);
         let payload = q.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
         let reply = match from_bytes::<StartRequest>(&payload, "start request") {
-            Ok(req) => me.start(req, &mut sessions),
+            Ok(req) => {
+                tracing::info!(
+                    "{who} asks to start {} (binary `{}`, args {:?}) for run {}",
+                    req.unit,
+                    req.binary,
+                    req.args,
+                    req.prefix
+                );
+                me.start(req, &mut sessions)
+            }
             Err(e) => StartReply::Refused { why: Refusal::Input, message: e.into() },
         };
-        if let StartReply::Refused { message, .. } = &reply {
-            tracing::warn!("refused: {message}");
+        match &reply {
+            StartReply::Refused { message, .. } => tracing::warn!("refused {who}: {message}"),
+            StartReply::Started { pid, binary } => tracing::info!("started {binary} as pid {pid} for {who}"),
         }
         if let Err(e) = q.reply(START_KEY, to_bytes(&reply)).wait() {
             tracing::warn!("answering a start request: {e}");
@@ -233,10 +250,7 @@ impl Agent {
             Err(e) => return StartReply::Refused { why: Refusal::Input, message: format!("starting a thread: {e}") },
         }
         match rx.recv() {
-            Ok(Ok(pid)) => {
-                tracing::info!("started {} (pid {pid}, {}) for run {}", unit.name(), binary.display(), req.prefix);
-                StartReply::Started { pid, binary: binary.display().to_string() }
-            }
+            Ok(Ok(pid)) => StartReply::Started { pid, binary: binary.display().to_string() },
             Ok(Err(message)) => StartReply::Refused { why: Refusal::Input, message },
             Err(_) => StartReply::Refused { why: Refusal::Input, message: "the unit's session ended at once".into() },
         }

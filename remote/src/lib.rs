@@ -23,11 +23,14 @@
 //! - [`agent`]: `remote_agent` (or `launch agent`), on the unit's host: starts the binaries of
 //!   its units dir it is asked for (nothing else), and stops them when the
 //!   run ends or its launcher is gone.
-//! - [`wire`]: the bytes on the link; [`link`]: the sessions and keys;
+//! - [`wire`]: the bytes on the link; [`link`]: the sessions (TLS with
+//!   mutual authentication, or plaintext where asked) and keys; [`audit`]:
+//!   who is on an agent's link;
 //!   [`pingpong`]: the bare zenoh baseline of `launch bench latency`
 //!   (`remote_unit ping`).
 
 pub mod agent;
+pub mod audit;
 pub mod link;
 pub mod pingpong;
 pub mod proxy;

@@ -59,13 +59,14 @@ pub fn pong(session: &zenoh::Session, stop: &AtomicBool) -> Result<(), LinkError
 pub fn ping(
     host: &str,
     endpoint: &str,
+    security: &crate::link::LinkSecurity,
     wait: &WaitStrategy,
     samples: usize,
     budget: Duration,
 ) -> Result<Vec<u64>, LinkError> {
     // (with the network's wait: spinning it is faster here than blocking
     // at SCHED_FIFO as the gateway's threads do, so the stricter baseline)
-    let session = client_session(host, endpoint)?;
+    let session = client_session(host, endpoint, security)?;
     let pongs =
         session.declare_subscriber(PONG).with(FifoChannel::new(1024)).wait().map_err(|e| LinkError(e.to_string()))?;
     let pings = session

@@ -44,6 +44,7 @@ type Shared = ipc_threadsafe::Service;
 pub struct ProxyArgs {
     pub host: String,
     pub endpoint: String,
+    pub security: crate::link::LinkSecurity,
     pub unit: String,
     /// The binary's name in the agent's units dir.
     pub binary: String,
@@ -175,7 +176,7 @@ fn proxy<F: Frame + Send + Sync>(unit: UnitId, a: &ProxyArgs, run: &RunFile) -> 
         rest: Mutex::new(rest_tx),
         errors: Mutex::new(errors_tx),
     });
-    let session = client_session(&a.host, &a.endpoint).map_err(runtime)?;
+    let session = client_session(&a.host, &a.endpoint, &a.security).map_err(runtime)?;
     let _up = session
         .declare_subscriber(key(&req.prefix, unit.name(), "up"))
         .callback(move |s| ports.take(&s.payload().to_bytes()))

@@ -26,7 +26,11 @@ fn the_agent_and_the_stand_in_say_what_they_need() {
     let (c, t) = run(unit, &["--host", "b"]);
     assert!(c == Some(2) && t.contains("--endpoint"), "{t}");
     let (c, t) = run(unit, &["ping", "--host", "b", "--endpoint", "udp/10.0.0.1:1"]);
-    assert!(c == Some(1) && t.contains("tcp/ADDRESS:PORT"), "{t}");
-    let (c, t) = run(unit, &["ping", "--host", "b", "--endpoint", "tcp/127.0.0.1:9", "--cpus", "x"]);
+    assert!(c == Some(2) && t.contains("tls/ADDRESS:PORT"), "{t}");
+    let (c, t) = run(unit, &["ping", "--host", "b", "--endpoint", "tcp/127.0.0.1:9"]);
+    assert!(c == Some(2) && t.contains("is plaintext") && t.contains("--insecure"), "{t}");
+    let (c, t) = run(agent, &["--listen", "tls/127.0.0.1:7447", "--units-dir", "/tmp"]);
+    assert!(c == Some(2) && t.contains("--ca"), "TLS needs its files: {t}");
+    let (c, t) = run(unit, &["ping", "--host", "b", "--endpoint", "tcp/127.0.0.1:9", "--insecure", "--cpus", "x"]);
     assert!(c == Some(2) && t.contains("--cpus"), "{t}");
 }

@@ -16,6 +16,7 @@ pub mod builds;
 pub mod cleanup;
 pub mod compare;
 mod failure;
+pub mod hosts;
 pub mod in_process;
 pub mod iox_root;
 pub mod latency;

@@ -52,6 +52,8 @@ use input::InputError;
 use serde::Deserialize;
 use transport::run::{FaultSpec, ForeignKind, ForeignUnit, WaitStrategy};
 
+pub use crate::hosts::{EndpointError, HostEntry, LinkSecurity, check_endpoint};
+
 #[derive(Debug, Clone, Deserialize, PartialEq, Default)]
 #[serde(deny_unknown_fields)]
 pub struct Timeouts {
@@ -99,14 +101,6 @@ pub enum PythonEntry {
     With { script: String, interpreter: Option<String> },
 }
 
-/// `[hosts.NAME]`: another host, where `launch agent` takes units.
-#[derive(Debug, Clone, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct HostEntry {
-    /// The agent's zenoh endpoint, `tcp/ADDRESS:PORT`.
-    pub endpoint: String,
-}
-
 /// What the launcher does when a unit's process ends during a real-time run.
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -138,6 +132,13 @@ pub struct XcpSection {
     pub address: Option<String>,
     /// Hold tick 0 until a master has started its DAQ, at most this long (as `--xcp-wait`).
     pub wait_s: Option<f64>,
+    /// Seed and key (as `--xcp-secret`): the secret's file, relative to the
+    /// network file; calibration and DAQ are locked until unlocked by it.
+    /// Needed off 127.0.0.1; on it, asks for the lock there too.
+    pub secret_file: Option<String>,
+    /// XCP beyond 127.0.0.1 without seed and key (warned about at every run).
+    #[serde(default)]
+    pub insecure: bool,
 }
 
 #[derive(Debug, Clone, Deserialize, PartialEq)]
@@ -218,6 +219,8 @@ pub struct RemoteUnit {
     pub host: String,
     pub endpoint: String,
     pub binary: String,
+    /// How the link to it is secured (its `[hosts.NAME]`'s files).
+    pub security: LinkSecurity,
 }
 
 impl UnitConfig {
@@ -258,7 +261,7 @@ impl Network {
         let mut units: BTreeMap<UnitId, UnitConfig> = UnitId::ALL.iter().map(|u| (*u, UnitConfig::new())).collect();
         for (name, entry) in &file.units {
             let u = entry.check(name).map_err(|why| InputError::new(path, why))?;
-            let remote = file.remote(u, entry).map_err(|why| InputError::new(path, why))?;
+            let remote = file.remote(u, entry, base).map_err(|why| InputError::new(path, why))?;
             let foreign = entry.foreign(name, base).map_err(|why| InputError::new(path, why))?;
             units.insert(
                 u,
@@ -339,31 +342,9 @@ impl NetworkFile {
     }
 }
 
-/// A zenoh endpoint that is not one of ours.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum EndpointError {
-    #[error("`{0}` is not a zenoh TCP endpoint, tcp/ADDRESS:PORT (e.g. tcp/10.231.0.2:7447)")]
-    NotTcp(String),
-    #[error("`{0}`: port 0; give the port (a zenoh TCP endpoint, tcp/ADDRESS:PORT (e.g. tcp/10.231.0.2:7447))")]
-    PortZero(String),
-}
-
-/// Checks a zenoh endpoint of ours: `tcp/ADDRESS:PORT`, an IP address (no
-/// names: an agent binds exactly there).
-pub fn check_endpoint(ep: &str) -> Result<std::net::SocketAddr, EndpointError> {
-    let Some(addr) = ep.strip_prefix("tcp/") else {
-        return Err(EndpointError::NotTcp(ep.into()));
-    };
-    let a: std::net::SocketAddr = addr.parse().map_err(|_| EndpointError::NotTcp(ep.into()))?;
-    if a.port() == 0 {
-        return Err(EndpointError::PortZero(ep.into()));
-    }
-    Ok(a)
-}
-
 impl NetworkFile {
     /// Where `[units.NAME]` runs: its host's entry, checked.
-    fn remote(&self, u: UnitId, entry: &UnitEntry) -> Result<Option<RemoteUnit>, String> {
+    fn remote(&self, u: UnitId, entry: &UnitEntry, base: &Path) -> Result<Option<RemoteUnit>, String> {
         let Some(host) = &entry.host else {
             return Ok(None);
         };
@@ -379,7 +360,7 @@ impl NetworkFile {
                 if known.is_empty() { "there is none".to_string() } else { format!("there are {}", known.join(", ")) };
             return Err(format!("[units.{name}] host = \"{host}\": no [hosts.{host}] in this file ({known})"));
         };
-        check_endpoint(&h.endpoint).map_err(|e| format!("[hosts.{host}] endpoint: {e}"))?;
+        let security = h.security(host, base)?;
         let binary = entry.binary.clone().unwrap_or_else(|| name.to_string());
         let p = Path::new(&binary);
         if p.is_absolute() || !p.components().all(|c| matches!(c, std::path::Component::Normal(_))) {
@@ -387,7 +368,7 @@ impl NetworkFile {
                 "[units.{name}] binary = \"{binary}\": a unit on host `{host}` is a binary of its agent's units dir: give its name there (no absolute path, no `..`)"
             ));
         }
-        Ok(Some(RemoteUnit { host: host.clone(), endpoint: h.endpoint.clone(), binary }))
+        Ok(Some(RemoteUnit { host: host.clone(), endpoint: h.endpoint.clone(), binary, security }))
     }
 }
 

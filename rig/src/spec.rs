@@ -20,11 +20,13 @@ use vehicle::Vehicle;
 
 use crate::builds::{check_binary, in_launch_build, unit_host_binary};
 use crate::failure::Failure;
-use crate::network::{Mode, Network, Restart, UnitConfig, XcpSection, foreign_kind_of};
+use crate::network::{Mode, Network, Restart, UnitConfig, foreign_kind_of};
 
 mod limits;
+mod xcp_config;
 pub use limits::record_size_bytes;
 use limits::{check_record_size, checked_can_logs};
+use xcp_config::xcp_config;
 
 /// Default record raster.
 pub const DEFAULT_RASTER_MS: u64 = 10;
@@ -114,6 +116,11 @@ pub struct Overrides {
     /// `--xcp [ADDR:]PORT`, `--xcp-wait SECONDS`.
     pub xcp: Option<String>,
     pub xcp_wait_s: Option<f64>,
+    /// `--xcp-secret FILE`.
+    pub xcp_secret: Option<PathBuf>,
+    /// Only XCP's address is wanted (`launch a2l`: no slave is served, so
+    /// no secret is asked for).
+    pub xcp_address_only: bool,
     /// `--can-log FILE` (repeatable), `--can-fd`.
     pub can_logs: Vec<PathBuf>,
     pub can_fd: bool,
@@ -160,29 +167,6 @@ pub fn with_fault(f: &FaultSpec, key: &str, value: &toml::Value) -> Result<Fault
     let mut t = toml::Table::try_from(f).map_err(|e| BadArg(e.to_string()))?;
     t.insert(key.to_string(), value.clone());
     FaultSpec::deserialize(toml::Value::Table(t)).map_err(|e| BadArg(input::one_line(e.message())))
-}
-
-/// The XCP slave of the command line and the network file's `[xcp]`; its
-/// GET_ID (the A2L's name) is the network file's stem.
-fn xcp_config(network: &Path, file: &Option<XcpSection>, o: &Overrides) -> Result<Option<XcpConfig>, Failure> {
-    let address = o.xcp.clone().or_else(|| file.as_ref().map(|x| x.address.clone().unwrap_or_default()));
-    let Some(address) = address else {
-        if o.xcp_wait_s.is_some() {
-            return Err(Failure::Input("--xcp-wait: needs --xcp (or [xcp] in the network file)".into()));
-        }
-        return Ok(None);
-    };
-    let address = if address.is_empty() { xcp::DEFAULT_PORT.to_string() } else { address };
-    let address = xcp::parse_address(&address)
-        .map_err(|e| Failure::Input(format!("{}: [xcp] address {e}", network.display())))?
-        .to_string();
-    let wait_s = o.xcp_wait_s.or(file.as_ref().and_then(|x| x.wait_s));
-    if let Some(w) = wait_s
-        && !(w.is_finite() && w > 0.0)
-    {
-        return Err(Failure::Input(format!("{}: [xcp] wait_s = {w}: a positive number of seconds", network.display())));
-    }
-    Ok(Some(XcpConfig { address, wait_s, id: a2l_name(network) }))
 }
 
 /// The A2L's name (and XCP's GET_ID): the network file's stem.

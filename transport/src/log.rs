@@ -47,6 +47,17 @@ where
             Level::WARN => w.write_str("warning: ")?,
             _ => {}
         }
+        if m.target().starts_with("zenoh_link_tls") && *m.level() == Level::WARN {
+            // a refused TLS handshake: zenoh's text, said for what it is here
+            let mut text = String::new();
+            ctx.field_format().format_fields(Writer::new(&mut text), event)?;
+            let why = text.trim_end_matches(". Hint: increase the system open file limit.");
+            if why.len() < text.len() {
+                return writeln!(w, "refused a TLS client before reading anything from it: {why}");
+            }
+            w.write_str(&text)?;
+            return writeln!(w);
+        }
         ctx.field_format().format_fields(w.by_ref(), event)?;
         writeln!(w)
     }

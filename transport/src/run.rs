@@ -169,6 +169,11 @@ pub struct XcpConfig {
     pub wait_s: Option<f64>,
     /// The GET_ID text: the A2L's name.
     pub id: String,
+    /// Seed and key: calibration and DAQ stay locked in every session until
+    /// the master answers a seed with HMAC-SHA256 of it under this file's
+    /// bytes (a trailing newline not counted). `None`: open.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub secret_file: Option<PathBuf>,
 }
 
 /// One unit's part of the run.

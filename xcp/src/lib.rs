@@ -46,6 +46,20 @@ const CALIBRATIONS_QUEUED: usize = 256;
 /// Batches the plant may be ahead of the slave's thread.
 const QUEUE: usize = 32;
 
+/// The seed-and-key secret in `path`: its bytes, a trailing newline not
+/// counted (so `echo`'s or an editor's last line does not change the key).
+pub fn read_secret(path: &std::path::Path) -> Result<proto::seedkey::Secret, NetError> {
+    let fail = |detail: String| NetError::Setup { what: format!("XCP's secret {}", path.display()), detail };
+    let mut bytes = std::fs::read(path).map_err(|e| fail(e.to_string()))?;
+    if bytes.last() == Some(&b'\n') {
+        bytes.pop();
+        if bytes.last() == Some(&b'\r') {
+            bytes.pop();
+        }
+    }
+    proto::seedkey::Secret::new(&bytes).map_err(fail)
+}
+
 /// An XCP address that is not `[ADDR:]PORT`.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("`{0}`: expected [ADDR:]PORT, e.g. 5555 (127.0.0.1:5555) or 0.0.0.0:5555 to listen on every interface")]
@@ -99,7 +113,10 @@ impl XcpServer {
         tcp.set_nonblocking(true).map_err(|e| bind("TCP", e))?;
         let (cal_tx, cal_rx) = sync_channel(CALIBRATIONS_QUEUED);
         let mem = memory::NetMemory::new(&cfg.id, characteristics, cal_tx);
-        let slave = proto::Slave::new(memory::id_address(), mem.id_len(), memory::event_name_address);
+        let secret = cfg.secret_file.as_deref().map(read_secret).transpose()?;
+        let locked = if secret.is_some() { ", calibration and DAQ locked (seed and key)" } else { "" };
+        let slave =
+            proto::Slave::new(memory::id_address(), mem.id_len(), memory::event_name_address).with_secret(secret);
         let shared = Arc::new(Shared::default());
         let (tx, rx) = sync_channel::<Vec<BusFrames>>(QUEUE);
         let (back, recycled) = std::sync::mpsc::channel::<Vec<BusFrames>>();
@@ -112,7 +129,7 @@ impl XcpServer {
                 w.serve(rx)
             })
             .map_err(|e| NetError::Setup { what: "the XCP thread".into(), detail: e.to_string() })?;
-        tracing::info!("XCP on Ethernet at {local} (UDP and TCP), GET_ID `{}`", cfg.id);
+        tracing::info!("XCP on Ethernet at {local} (UDP and TCP), GET_ID `{}`{locked}", cfg.id);
         let wait = cfg.wait_s.map(|s| Duration::from_secs_f64(s.max(0.0)));
         let server = XcpServer {
             shared,

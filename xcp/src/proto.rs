@@ -4,8 +4,9 @@
 //! unbounded: every count a master asks for is checked against the fixed
 //! limits below first.
 //!
-//! Byte order Intel, address granularity byte, no block modes, no seed and
-//! key, dynamic DAQ with absolute ODT numbers as packet identifiers and
+//! Byte order Intel, address granularity byte, no block modes, seed and
+//! key for calibration and DAQ when the slave has a secret ([`seedkey`]),
+//! dynamic DAQ with absolute ODT numbers as packet identifiers and
 //! 4-byte timestamps in units of 1 ms (the tick).
 
 /// Largest command or response packet.
@@ -32,6 +33,8 @@ pub mod cmd {
     pub const SYNCH: u8 = 0xFC;
     pub const GET_COMM_MODE_INFO: u8 = 0xFB;
     pub const GET_ID: u8 = 0xFA;
+    pub const GET_SEED: u8 = 0xF8;
+    pub const UNLOCK: u8 = 0xF7;
     pub const SET_MTA: u8 = 0xF6;
     pub const UPLOAD: u8 = 0xF5;
     pub const SHORT_UPLOAD: u8 = 0xF4;
@@ -99,8 +102,10 @@ pub const EVENTS: [EventChannel; 3] = [
 ];
 
 mod daq;
+pub mod seedkey;
 
 use daq::{DaqList, Phase};
+use seedkey::{Locks, Secret, Unlocked};
 
 /// The slave's state.
 #[derive(Debug, Clone)]
@@ -118,6 +123,8 @@ pub struct Slave {
     event_name_addr: fn(usize) -> u32,
     /// The latest tick (GET_DAQ_CLOCK).
     pub tick: u64,
+    /// Seed and key: what is locked in this session.
+    locks: Locks,
 }
 
 fn u16_at(p: &[u8], i: usize) -> u16 {
@@ -136,6 +143,8 @@ const COMMANDS: &[(u8, &str, usize)] = &[
     (cmd::SYNCH, "SYNCH", 1),
     (cmd::GET_COMM_MODE_INFO, "GET_COMM_MODE_INFO", 1),
     (cmd::GET_ID, "GET_ID", 2),
+    (cmd::GET_SEED, "GET_SEED", 3),
+    (cmd::UNLOCK, "UNLOCK", 2),
     (cmd::SET_MTA, "SET_MTA", 8),
     (cmd::UPLOAD, "UPLOAD", 2),
     (cmd::SHORT_UPLOAD, "SHORT_UPLOAD", 8),
@@ -180,7 +189,20 @@ impl Slave {
             id_len,
             event_name_addr,
             tick: 0,
+            locks: Locks::new(None),
         }
+    }
+
+    /// The slave with calibration and DAQ locked in every session until
+    /// unlocked by seed and key under `secret` (`None`: open).
+    pub fn with_secret(mut self, secret: Option<Secret>) -> Slave {
+        self.locks = Locks::new(secret);
+        self
+    }
+
+    /// The resources locked now (GET_STATUS's protection status).
+    pub fn locked(&self) -> u8 {
+        self.locks.locked
     }
 
     pub fn connected(&self) -> bool {
@@ -189,7 +211,8 @@ impl Slave {
 
     /// Ends the session (the master is gone): DAQ stops, its lists are freed.
     pub fn reset(&mut self) {
-        *self = Slave { tick: self.tick, ..Slave::new(self.id_addr, self.id_len, self.event_name_addr) };
+        let locks = self.locks.relocked();
+        *self = Slave { tick: self.tick, locks, ..Slave::new(self.id_addr, self.id_len, self.event_name_addr) };
     }
 
     /// Handles one command packet; the response (if any: a slave that is
@@ -210,6 +233,10 @@ impl Slave {
             out.extend_from_slice(&[ERR, err::CMD_SYNTAX]);
             return;
         }
+        if self.locks.locked & seedkey::guarding(code) != 0 {
+            out.extend_from_slice(&[ERR, err::ACCESS_LOCKED]);
+            return;
+        }
         out.push(RES);
         let r = self.dispatch(code, p, mem, out);
         if let Err(e) = r {
@@ -227,9 +254,18 @@ impl Slave {
             }
             cmd::GET_STATUS => {
                 let running = if self.daq_running() { 0x40 } else { 0 };
-                out.extend_from_slice(&[running, 0, 0, 0, 0]);
+                out.extend_from_slice(&[running, self.locks.locked, 0, 0, 0]);
                 Ok(())
             }
+            cmd::GET_SEED => self.locks.get_seed(p[1], p[2], out),
+            cmd::UNLOCK => match self.locks.unlock(p, out)? {
+                Unlocked::Yes => Ok(()),
+                Unlocked::WrongKey => {
+                    // the spec's disconnected state: a new guess needs a new session and seed
+                    self.reset();
+                    Err(err::ACCESS_LOCKED)
+                }
+            },
             cmd::SYNCH => Err(err::CMD_SYNCH),
             cmd::GET_COMM_MODE_INFO => {
                 out.extend_from_slice(&[0, 0, 0, 0, 0, 0, 0x10]);
@@ -301,8 +337,8 @@ mod tests {
     use super::*;
 
     /// 64 bytes at 0x1000 (their index as value), writable 0x2000..0x2008.
-    struct Mem {
-        cal: [u8; 8],
+    pub(crate) struct Mem {
+        pub(crate) cal: [u8; 8],
     }
 
     impl Memory for Mem {
@@ -327,7 +363,7 @@ mod tests {
         }
     }
 
-    fn run(s: &mut Slave, m: &mut Mem, p: &[u8]) -> Vec<u8> {
+    pub(crate) fn run(s: &mut Slave, m: &mut Mem, p: &[u8]) -> Vec<u8> {
         let mut out = Vec::new();
         s.command(p, m, &mut out);
         out

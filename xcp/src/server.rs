@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 use bus::BusFrames;
 
 use crate::memory::NetMemory;
-use crate::proto::{ERR, MAX_CTO, Slave, cmd, err};
+use crate::proto::{ERR, MAX_CTO, RES, Slave, cmd, err};
 
 /// How often the sockets are polled for commands.
 const POLL_EVERY: Duration = Duration::from_millis(1);
@@ -38,6 +38,10 @@ pub struct XcpStats {
     /// CONNECTs refused because another master has the session.
     pub refused: u64,
     pub sessions: u64,
+    /// Calibration or DAQ commands refused while their resource was locked.
+    pub locked: u64,
+    /// UNLOCKs with a wrong key (each ended its session).
+    pub wrong_keys: u64,
 }
 
 /// What the plant's side and the thread share.
@@ -272,6 +276,7 @@ impl Worker {
         self.mem.prepare();
         let mut resp = Vec::new();
         self.slave.command(p, &mut self.mem, &mut resp);
+        self.note_locks(peer, p, &resp);
         if self.slave.connected() && self.owner.is_none() {
             self.owner = Some(peer);
             self.stats.sessions += 1;
@@ -290,6 +295,43 @@ impl Worker {
             // DISCONNECT: its answer goes out, then the session is over
             self.flush();
             self.owner = None;
+        }
+    }
+
+    /// A master, for the log.
+    fn peer_name(&self, p: Peer) -> String {
+        match p {
+            Peer::Udp(a) => format!("the master at {a} (UDP)"),
+            Peer::Tcp(id) => match self.conns.iter().find(|c| c.id == id).and_then(|c| c.stream.peer_addr().ok()) {
+                Some(a) => format!("the master at {a} (TCP)"),
+                None => format!("the master on TCP connection {id}"),
+            },
+        }
+    }
+
+    /// Seed and key in the log: a resource unlocked, a wrong key (whose
+    /// session has ended), the first command refused as locked.
+    fn note_locks(&mut self, peer: Peer, p: &[u8], resp: &[u8]) {
+        let code = p.first().copied().unwrap_or(0);
+        match (code, resp) {
+            (cmd::UNLOCK, [RES, left, ..]) => {
+                tracing::info!("XCP: {} unlocked by its key (still locked: {left:#04x})", self.peer_name(peer));
+            }
+            (cmd::UNLOCK, [ERR, err::ACCESS_LOCKED]) => {
+                self.stats.wrong_keys += 1;
+                tracing::warn!("XCP: a wrong key from {}; its session ends", self.peer_name(peer));
+            }
+            (_, [ERR, err::ACCESS_LOCKED]) if self.owner == Some(peer) => {
+                self.stats.locked += 1;
+                if self.stats.locked == 1 {
+                    tracing::warn!(
+                        "XCP: {} asked {} of a locked resource: refused (unlock it by seed and key)",
+                        self.peer_name(peer),
+                        crate::proto::command_name(code)
+                    );
+                }
+            }
+            _ => {}
         }
     }
 

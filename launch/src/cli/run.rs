@@ -119,6 +119,13 @@ pub struct RunArgs {
     /// this long [default: 30 s].
     #[arg(long, value_name = "SECONDS", num_args = 0..=1, default_missing_value = "30", value_parser = rig::spec::parse_duration)]
     pub xcp_wait: Option<f64>,
+    /// With --xcp: lock calibration and DAQ behind seed and key, the key to
+    /// a seed being its HMAC-SHA256 under this file's bytes (at least 16; a
+    /// file only you can read, e.g. `head -c 32 /dev/urandom > xcp.secret;
+    /// chmod 600 xcp.secret`). Needed for an address beyond 127.0.0.1 (as
+    /// `[xcp] secret_file`).
+    #[arg(long, value_name = "FILE")]
+    pub xcp_secret: Option<PathBuf>,
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,

@@ -8,7 +8,8 @@ use rig::spec::{Overrides, RunSpec, a2l_name};
 
 /// Writes the network's A2L and says what it holds.
 pub fn a2l(a: A2lArgs) -> Result<ExitCode, Failure> {
-    let o = Overrides { vehicle: a.vehicle.clone(), xcp: a.xcp.clone(), ..Overrides::default() };
+    let o =
+        Overrides { vehicle: a.vehicle.clone(), xcp: a.xcp.clone(), xcp_address_only: true, ..Overrides::default() };
     let spec = RunSpec::resolve(&a.network, &o)?;
     let address = match &spec.xcp {
         Some(x) => x.address.clone(),

@@ -193,7 +193,12 @@ fn network_with_daq(
         .port();
     let address = format!("127.0.0.1:{port}");
     let mut spec = spec.clone();
-    spec.xcp = Some(transport::run::XcpConfig { address: address.clone(), wait_s: Some(30.0), id: "bench".into() });
+    spec.xcp = Some(transport::run::XcpConfig {
+        address: address.clone(),
+        wait_s: Some(30.0),
+        id: "bench".into(),
+        secret_file: None,
+    });
     let signals = xcp::master::signals(n);
     let master = std::thread::spawn(move || {
         // the master reads in the gaps, as the slave's thread sends in them

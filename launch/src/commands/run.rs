@@ -18,6 +18,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode, Failure> {
         calibration: a.calibration.clone(),
         xcp: a.xcp.clone(),
         xcp_wait_s: a.xcp_wait,
+        xcp_secret: a.xcp_secret.clone(),
         can_logs: a.can_log.clone(),
         can_fd: a.can_fd,
         ..overrides(&a.o, a.csv)

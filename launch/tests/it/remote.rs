@@ -122,9 +122,9 @@ fn mg2_ecu_on_the_second_host_gives_the_single_host_record_bit_for_bit() {
     }
     // mg2_ecu really ran there: its stand-in here says where, the agent's log what it started
     let log = std::fs::read_to_string(net.join("logs/mg2_ecu.log")).unwrap();
-    assert!(log.contains("started on host `b` (tcp/10.231.0.2:7447)"), "{log}");
+    assert!(log.contains("started on host `b` (tls/10.231.0.2:7447)"), "{log}");
     let agent = std::fs::read_to_string("/run/hev-two-hosts/agent.log").unwrap();
-    assert!(agent.contains("started mg2_ecu") && agent.contains("ended (exit status: 0)"), "{agent}");
+    assert!(agent.contains("mg2_ecu as pid") && agent.contains("ended (exit status: 0)"), "{agent}");
     let s = summary(&net);
     assert_eq!(s.mode, "lockstep");
     // nothing left on either host
@@ -168,6 +168,11 @@ fn a_remote_build_of_another_interface_is_refused_before_tick_0_and_named() {
     second_host_clean(Duration::from_secs(5)).unwrap();
 }
 
+/// The launcher's side of the link to the second host: the rig's CA and
+/// this host's certificate, which `scripts/two-hosts up` makes.
+const TWO_HOSTS_PKI: &str = "ca = \"/run/hev-two-hosts/pki/ca.pem\"\ncertificate = \"/run/hev-two-hosts/pki/a.pem\"\n\
+                             key = \"/run/hev-two-hosts/pki/a.key\"\n";
+
 /// A real-time network of the seed vehicle on a drive that moves from the
 /// first second, mg2_ecu on the second host.
 fn realtime_remote(dir: &Path, extra: &str) -> PathBuf {
@@ -181,7 +186,7 @@ fn realtime_remote(dir: &Path, extra: &str) -> PathBuf {
         "net.toml",
         &format!(
             "cycle = \"drive.csv\"\ninitial_soc_frac = 0.65\nraster_ms = 1\n{extra}\n[wait]\nspin_us = 100\n{cpus}\
-             [hosts.b]\nendpoint = \"tcp/10.231.0.2:7447\"\n[units.mg2_ecu]\nhost = \"b\"\n"
+             [hosts.b]\nendpoint = \"tls/10.231.0.2:7447\"\n{TWO_HOSTS_PKI}[units.mg2_ecu]\nhost = \"b\"\n"
         ),
     )
 }
@@ -281,7 +286,7 @@ fn cutting_the_link_in_lockstep_ends_the_run_naming_host_and_unit_and_leaves_not
     assert_eq!(status.code(), Some(1), "{t}");
     // within the stall timeout (10 s), naming the host and the unit
     assert!(ended < Duration::from_secs(10), "ended {ended:?} after the cut: {t}");
-    assert!(t.contains("mg2_ecu") && t.contains("lost the link to host `b` (tcp/10.231.0.2:7447)"), "{t}");
+    assert!(t.contains("mg2_ecu") && t.contains("lost the link to host `b` (tls/10.231.0.2:7447)"), "{t}");
     assert!(common::leftovers(&prefix_of(&out)).is_empty(), "{:?}", common::leftovers(&prefix_of(&out)));
     // the agent stopped the unit when the launcher's side went silent
     second_host_clean(Duration::from_secs(10)).unwrap();
@@ -299,7 +304,7 @@ impl LoopAgent {
     fn start(units: &Path, work: &Path) -> LoopAgent {
         let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
         let child = common::launch_cmd()
-            .args(["agent", "--listen", &format!("tcp/127.0.0.1:{port}"), "--units-dir"])
+            .args(["agent", "--listen", &format!("tcp/127.0.0.1:{port}"), "--insecure", "--units-dir"])
             .arg(units)
             .arg("--work-dir")
             .arg(work)
@@ -366,7 +371,8 @@ fn the_agent_starts_only_its_units_for_its_network_and_binds_only_where_told() {
     assert_eq!(listening[0].1, format!("0100007F:{port_hex}"), "{socks:?}");
     assert!(!socks.iter().any(|(p, _, _)| p.starts_with("udp")), "{socks:?}");
 
-    let session = remote::link::client_session("test", &format!("tcp/127.0.0.1:{}", agent.port)).unwrap();
+    let ep = format!("tcp/127.0.0.1:{}", agent.port);
+    let session = remote::link::client_session("test", &ep, &remote::link::LinkSecurity::Insecure).unwrap();
     let ok = StartRequest {
         wire_version: WIRE_VERSION,
         interface_hash: bus::INTERFACE_HASH,
@@ -417,8 +423,10 @@ fn the_agent_refuses_bad_arguments_and_a_network_file_a_remote_binary_path() {
     let d = scratch(TAG, "args");
     let work = d.join("work");
     for (args, want) in [
-        (vec!["agent", "--listen", "10.0.0.1:7447", "--units-dir", "."], "tcp/ADDRESS:PORT"),
-        (vec!["agent", "--listen", "tcp/127.0.0.1:7447", "--units-dir", "/no/such/dir"], "/no/such/dir"),
+        (vec!["agent", "--listen", "10.0.0.1:7447", "--units-dir", "."], "tls/ADDRESS:PORT"),
+        (vec!["agent", "--listen", "tcp/127.0.0.1:7447", "--insecure", "--units-dir", "/no/such/dir"], "/no/such/dir"),
+        (vec!["agent", "--listen", "tcp/127.0.0.1:7447", "--units-dir", "."], "or give --insecure"),
+        (vec!["agent", "--listen", "tls/127.0.0.1:7447", "--units-dir", "."], "give --ca, --cert and --key"),
     ] {
         let mut args = args.clone();
         args.extend(["--work-dir", work.to_str().unwrap()]);
@@ -428,16 +436,24 @@ fn the_agent_refuses_bad_arguments_and_a_network_file_a_remote_binary_path() {
         assert!(text(&o).contains(want), "{}", text(&o));
     }
     for (body, want) in [
-        ("[units.mg2_ecu]\nhost = \"c\"\n[hosts.b]\nendpoint = \"tcp/10.231.0.2:7447\"\n", "no [hosts.c]"),
+        ("[units.mg2_ecu]\nhost = \"c\"\n[hosts.b]\nendpoint = \"tls/10.231.0.2:7447\"\n", "no [hosts.c]"),
         (
-            "[units.mg2_ecu]\nhost = \"b\"\nbinary = \"../../bin/sh\"\n[hosts.b]\nendpoint = \"tcp/10.231.0.2:7447\"\n",
+            "[units.mg2_ecu]\nhost = \"b\"\nbinary = \"../../bin/sh\"\n[hosts.b]\nendpoint = \"tcp/10.231.0.2:7447\"\ninsecure = true\n",
             "its agent's units dir",
         ),
         (
-            "[units.plant]\nhost = \"b\"\n[hosts.b]\nendpoint = \"tcp/10.231.0.2:7447\"\n",
+            "[units.plant]\nhost = \"b\"\n[hosts.b]\nendpoint = \"tcp/10.231.0.2:7447\"\ninsecure = true\n",
             "the plant runs on the launcher's host",
         ),
-        ("[units.mg2_ecu]\nhost = \"b\"\n[hosts.b]\nendpoint = \"10.231.0.2\"\n", "tcp/ADDRESS:PORT"),
+        ("[units.mg2_ecu]\nhost = \"b\"\n[hosts.b]\nendpoint = \"10.231.0.2\"\n", "tls/ADDRESS:PORT"),
+        (
+            "[units.mg2_ecu]\nhost = \"b\"\n[hosts.b]\nendpoint = \"tcp/10.231.0.2:7447\"\n",
+            "is plaintext, which anyone on that network can read and forge",
+        ),
+        (
+            "[units.mg2_ecu]\nhost = \"b\"\n[hosts.b]\nendpoint = \"tls/10.231.0.2:7447\"\nca = \"ca.pem\"\n",
+            "give the rig's ca, this side's certificate and its key",
+        ),
     ] {
         let net = network_file(&d, "bad.toml", &format!("cycle = \"udds\"\ninitial_soc_frac = 0.65\n{body}"));
         let o =

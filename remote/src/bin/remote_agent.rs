@@ -14,9 +14,13 @@ use clap::Parser;
 #[derive(Debug, Parser)]
 #[command(name = "remote_agent", version, about = "Take units of networks launched on another host, over zenoh")]
 struct Args {
-    /// The zenoh endpoint to listen on, and nowhere else: tcp/ADDRESS:PORT.
-    #[arg(long, value_name = "tcp/ADDR:PORT")]
+    /// The zenoh endpoint to listen on, and nowhere else: tls/ADDRESS:PORT
+    /// (with --ca, --cert and --key: only a launcher with a certificate of
+    /// that CA gets in), or tcp/ADDRESS:PORT with --insecure.
+    #[arg(long, value_name = "tls/ADDR:PORT")]
     listen: String,
+    #[command(flatten)]
+    link: remote::link::LinkArgs,
     /// The only directory it starts binaries from (e.g. target/release).
     #[arg(long, value_name = "DIR")]
     units_dir: PathBuf,
@@ -28,7 +32,8 @@ struct Args {
 fn main() -> ExitCode {
     let a = Args::parse();
     transport::log::init("agent");
-    let args = remote::agent::AgentArgs { listen: a.listen, units_dir: a.units_dir, work_dir: a.work_dir };
+    let args =
+        remote::agent::AgentArgs { listen: a.listen, link: a.link, units_dir: a.units_dir, work_dir: a.work_dir };
     match remote::agent::agent(&args, &rig::stop_flag()) {
         Ok(code) => code,
         Err(e) => {

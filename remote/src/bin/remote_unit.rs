@@ -25,9 +25,11 @@ struct Args {
     /// The unit's host (its `[hosts.NAME]`).
     #[arg(long, required = true)]
     host: Option<String>,
-    /// The host's agent: tcp/ADDRESS:PORT.
+    /// The host's agent: tls/ADDRESS:PORT (or tcp/ with --insecure).
     #[arg(long, required = true)]
     endpoint: Option<String>,
+    #[command(flatten)]
+    link: remote::link::LinkArgs,
     /// The unit it stands in for.
     #[arg(long, required = true)]
     unit: Option<String>,
@@ -50,6 +52,8 @@ enum Ping {
         host: String,
         #[arg(long)]
         endpoint: String,
+        #[command(flatten)]
+        link: remote::link::LinkArgs,
         #[arg(long, default_value_t = 20_000)]
         samples: usize,
         /// Time bound, seconds.
@@ -65,8 +69,27 @@ enum Ping {
     },
 }
 
-fn ping(host: &str, endpoint: &str, samples: usize, budget_s: f64, wait: WaitStrategy, cpus: &str) -> ExitCode {
+/// What `remote_unit ping` measures: to which agent, how much, how.
+struct PingArgs {
+    host: String,
+    endpoint: String,
+    link: remote::link::LinkArgs,
+    samples: usize,
+    budget_s: f64,
+    wait: WaitStrategy,
+    cpus: String,
+}
+
+fn ping(p: PingArgs) -> ExitCode {
+    let PingArgs { host, endpoint, link, samples, budget_s, wait, cpus } = p;
     transport::log::init("ping");
+    let security = match link.security("--endpoint", &endpoint) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("ping: {e}");
+            return ExitCode::from(2);
+        }
+    };
     let cpus: Result<Vec<usize>, _> = cpus.split(',').filter(|c| !c.is_empty()).map(str::parse).collect();
     let Ok(cpus) = cpus else {
         eprintln!("ping: --cpus: a comma-separated list of CPU numbers");
@@ -77,7 +100,7 @@ fn ping(host: &str, endpoint: &str, samples: usize, budget_s: f64, wait: WaitStr
         return ExitCode::from(2);
     }
     let budget = Duration::from_secs_f64(budget_s.clamp(0.001, 3600.0));
-    match remote::pingpong::ping(host, endpoint, &wait, samples, budget) {
+    match remote::pingpong::ping(&host, &endpoint, &security, &wait, samples, budget) {
         Ok(v) => {
             let text = v.iter().map(u64::to_string).collect::<Vec<_>>().join(",");
             println!("[{text}]");
@@ -92,8 +115,9 @@ fn ping(host: &str, endpoint: &str, samples: usize, budget_s: f64, wait: WaitStr
 
 fn main() -> ExitCode {
     let a = Args::parse();
-    if let Some(Ping::Ping { host, endpoint, samples, budget_s, spin_us, busy_poll, cpus }) = a.ping {
-        return ping(&host, &endpoint, samples, budget_s, WaitStrategy { spin_us, busy_poll }, &cpus);
+    if let Some(Ping::Ping { host, endpoint, link, samples, budget_s, spin_us, busy_poll, cpus }) = a.ping {
+        let wait = WaitStrategy { spin_us, busy_poll };
+        return ping(PingArgs { host, endpoint, link, samples, budget_s, wait, cpus });
     }
     let (Some(host), Some(endpoint), Some(unit), Some(binary), Some(run)) =
         (a.host, a.endpoint, a.unit, a.binary, a.run)
@@ -103,5 +127,20 @@ fn main() -> ExitCode {
     };
     // its messages beside the remote unit's own, in the unit's log
     transport::log::init(format!("{unit}@{host}").leak());
-    remote::proxy::main(&remote::proxy::ProxyArgs { host, endpoint, unit, binary, unit_args: a.unit_args, run })
+    let security = match a.link.security("--endpoint", &endpoint) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("remote_unit: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    remote::proxy::main(&remote::proxy::ProxyArgs {
+        host,
+        endpoint,
+        security,
+        unit,
+        binary,
+        unit_args: a.unit_args,
+        run,
+    })
 }

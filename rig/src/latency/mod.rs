@@ -29,6 +29,7 @@ use self::baselines::{atomics, iceoryx2, uds};
 pub use self::measure::*;
 pub use self::network::network;
 use crate::failure::Failure;
+use crate::hosts::LinkSecurity;
 use crate::spec::RunSpec;
 
 /// The ratios of the network's round trip to the bare ping-pong's.
@@ -161,13 +162,13 @@ pub fn measure(
             progress(&format!("iceoryx2 ping-pong, {tag}"));
             let v = iceoryx2(*layout, *wait, o.samples, o.budget)?;
             ms.push(summarize(BARE_IOX, layout.name(), &wait.describe(), v));
-            for (host, endpoint) in remote_hosts(spec) {
+            for (host, endpoint, security) in remote_hosts(spec) {
                 progress(&format!("zenoh ping-pong to host {host}, {tag}"));
                 let cpus = match layout {
                     Layout::AsNetwork => spec.cpus.get(&bus::UnitId::Plant).cloned().unwrap_or_default(),
                     l => l.ends(&transport::clock::available_cpus()).map_err(Failure::input)?.0,
                 };
-                let v = zenoh_ping(&host, &endpoint, wait, &cpus, o.samples, o.budget)?;
+                let v = zenoh_ping(&host, &endpoint, &security, wait, &cpus, o.samples, o.budget)?;
                 ms.push(summarize(&bare_zenoh(&host), layout.name(), &wait.describe(), v));
             }
         }
@@ -182,12 +183,16 @@ pub fn measure(
     Ok(ms)
 }
 
-/// The hosts of the network's remote units: name and endpoint, once each.
-fn remote_hosts(spec: &RunSpec) -> Vec<(String, String)> {
-    let mut v: Vec<(String, String)> =
-        spec.units.values().filter_map(|u| u.remote.as_ref()).map(|r| (r.host.clone(), r.endpoint.clone())).collect();
-    v.sort();
-    v.dedup();
+/// The hosts of the network's remote units: name, endpoint and the link's
+/// security, once each.
+fn remote_hosts(spec: &RunSpec) -> Vec<(String, String, LinkSecurity)> {
+    let mut v: Vec<(String, String, LinkSecurity)> = Vec::new();
+    for r in spec.units.values().filter_map(|u| u.remote.as_ref()) {
+        if !v.iter().any(|(h, _, _)| *h == r.host) {
+            v.push((r.host.clone(), r.endpoint.clone(), r.security.clone()));
+        }
+    }
+    v.sort_by(|a, b| a.0.cmp(&b.0));
     v
 }
 
@@ -197,6 +202,7 @@ fn remote_hosts(spec: &RunSpec) -> Vec<(String, String)> {
 fn zenoh_ping(
     host: &str,
     ep: &str,
+    security: &LinkSecurity,
     wait: &WaitStrategy,
     cpus: &[usize],
     samples: usize,
@@ -206,6 +212,7 @@ fn zenoh_ping(
     let cpus: Vec<String> = cpus.iter().map(|c| c.to_string()).collect();
     let mut cmd = std::process::Command::new(&bin);
     cmd.args(["ping", "--host", host, "--endpoint", ep, "--samples", &samples.to_string()])
+        .args(security.args())
         .args(["--budget-s", &budget.as_secs_f64().to_string(), "--spin-us", &wait.spin_us.to_string()])
         .args(["--cpus", &cpus.join(",")]);
     if wait.busy_poll {

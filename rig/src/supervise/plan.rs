@@ -96,6 +96,10 @@ fn remote_unit(unit: UnitId, cfg: &UnitConfig) -> Result<UnitBinary, Failure> {
     ] {
         args.extend([k.to_string(), v.clone()]);
     }
+    args.extend(r.security.args());
+    if let Some(w) = r.security.warning(&format!("the link to host `{}`", r.host), &r.endpoint) {
+        tracing::warn!("{w}");
+    }
     for a in &cfg.args {
         args.extend(["--unit-arg".to_string(), a.clone()]);
     }
