@@ -217,7 +217,9 @@ fn ten_thousand_hostile_packets_leave_the_agent_serving() {
     let log = agent.log();
     let refused = log.matches("refused a TLS client").count();
     eprintln!("the agent refused {refused} TLS handshakes");
-    assert!(refused >= 40, "{log}");
+    // each connection that failed its handshake: random bytes, no certificate
+    assert!(refused >= 20, "{log}");
+    assert!(log.contains("InvalidContentType") && log.contains("peer sent no certificates"), "{log}");
     // the garbage inside valid TLS started nothing: one unit, the launcher's
     assert_eq!(log.matches("asks to start").count(), 1, "{log}");
 }

@@ -82,14 +82,18 @@ def flood(addr, port, ca, cert, key, packets):
         counts["half_open"] += 1
         counts["connections"] += 1
     budget = packets - counts["half_open"]
-    per = {"random": budget * 4 // 10, "tls_no_cert": budget * 2 // 10}
+    # a refused handshake costs ~100 ms (zenoh's listener pauses after each
+    # failed one), so the kinds that fail in the handshake send as much as
+    # they can per connection, and TLS without a certificate (about one
+    # packet per connection) is 1 % of them
+    per = {"random": budget * 45 // 100, "tls_no_cert": budget // 100}
     per["tls_garbage_inside"] = budget - per["random"] - per["tls_no_cert"]
     good, bad = tls_context(ca, cert, key), tls_context(ca)
     while per["random"] > counts["random"]:
         # random bytes, many to a connection until the agent drops it
         with connect(addr, port) as s:
             counts["connections"] += 1
-            n = send_all(s, min(100, per["random"] - counts["random"]), rng)
+            n = send_all(s, min(200, per["random"] - counts["random"]), rng)
             counts["random"] += max(n, 1)
     # TLS without a certificate (refused in the handshake), then with the
     # rig's and garbage inside
