@@ -11,21 +11,16 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use record::mdf::{MdfFile, MdfReader};
 use remote::wire::{Refusal, StartReply, StartRequest, WIRE_VERSION};
 
 use crate::common;
-use common::{launch, network_file, root, scratch, summary, text};
+use common::{launch, network_file, root, scratch, summary, text, two_hosts};
 
 const TAG: &str = "remote";
-
-fn two_hosts(args: &[&str]) -> Output {
-    let build = Path::new(env!("CARGO_BIN_EXE_launch")).parent().unwrap().to_path_buf();
-    Command::new(root().join("scripts/two-hosts")).env("HEV_BUILD_DIR", build).args(args).output().unwrap()
-}
 
 /// The second host, its agent started (the test build's units); down when dropped.
 struct Hosts;

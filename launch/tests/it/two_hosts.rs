@@ -13,11 +13,7 @@ use std::time::Duration;
 
 use crate::common;
 
-use common::{root, text};
-
-fn two_hosts(args: &[&str]) -> Output {
-    Command::new(root().join("scripts/two-hosts")).args(args).output().unwrap()
-}
+use common::{root, text, two_hosts};
 
 fn ok(o: &Output) {
     assert!(o.status.success(), "{}", text(o));

@@ -32,10 +32,6 @@ fn free_port() -> u16 {
     }
 }
 
-fn python() -> PathBuf {
-    root().join(".venv/bin/python")
-}
-
 /// The network's A2L with the slave at `port`.
 fn a2l(dir: &Path, port: u16) -> PathBuf {
     let out = dir.join("udds.a2l");
@@ -66,7 +62,7 @@ fn finish(child: Child) -> Output {
 
 /// scripts/xcp_measure.py with `args`.
 fn measure(args: &[&str]) -> Output {
-    Command::new(python()).current_dir(root()).arg("scripts/xcp_measure.py").args(args).output().unwrap()
+    Command::new(common::venv_python()).current_dir(root()).arg("scripts/xcp_measure.py").args(args).output().unwrap()
 }
 
 fn mdf(dir: &Path) -> MdfFile {

@@ -9,17 +9,13 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 
 use crate::common;
-use common::{launch, root, scratch, text};
+use common::{launch, root, scratch, text, two_hosts};
 
 /// This machine's end of the second host's veth.
 const ADDR: &str = "10.231.0.1";
-
-fn two_hosts(args: &[&str]) -> Output {
-    Command::new(root().join("scripts/two-hosts")).args(args).output().unwrap()
-}
 
 /// The second host's link, without its agent; down when dropped.
 struct Link;
@@ -45,10 +41,6 @@ fn secret(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
     std::fs::write(&p, bytes).unwrap();
     std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o600)).unwrap();
     p
-}
-
-fn python() -> PathBuf {
-    root().join(".venv/bin/python")
 }
 
 #[test]
@@ -108,7 +100,7 @@ fn xcp_off_the_loopback_answers_calibration_and_daq_only_to_the_key() {
     assert!(raw.contains("UNLOCK wrong key: ERR 0x25") && raw.contains("after the wrong key: no answer"), "{raw}");
     // pyxcp without the key, then with a wrong one: refused
     let measure = |extra: &[&str]| {
-        let mut c = Command::new(python());
+        let mut c = Command::new(common::venv_python());
         c.current_dir(root()).arg("scripts/xcp_measure.py").args(["--a2l", a2l.to_str().unwrap()]);
         c.args(extra).output().unwrap()
     };

@@ -285,6 +285,18 @@ pub fn python_with_asammdf() -> PathBuf {
     py
 }
 
+/// `scripts/two-hosts ARGS` (as root), its agent starting the units of this
+/// test build.
+pub fn two_hosts(args: &[&str]) -> Output {
+    let build = Path::new(env!("CARGO_BIN_EXE_launch")).parent().unwrap().to_path_buf();
+    Command::new(root().join("scripts/two-hosts")).env("HEV_BUILD_DIR", build).args(args).output().unwrap()
+}
+
+/// The tests' venv's Python (pyxcp, asammdf, ...: `scripts/test` makes it).
+pub fn venv_python() -> PathBuf {
+    root().join(".venv/bin/python")
+}
+
 /// The iceoryx2 prefix of the run in `dir` (its run file's).
 pub fn prefix_of(dir: &Path) -> String {
     transport::run::RunFile::load(&dir.join("run.toml")).unwrap().iceoryx_prefix
