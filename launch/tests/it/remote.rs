@@ -118,8 +118,13 @@ fn mg2_ecu_on_the_second_host_gives_the_single_host_record_bit_for_bit() {
     // mg2_ecu really ran there: its stand-in here says where, the agent's log what it started
     let log = std::fs::read_to_string(net.join("logs/mg2_ecu.log")).unwrap();
     assert!(log.contains("started on host `b` (tls/10.231.0.2:7447)"), "{log}");
-    let agent = std::fs::read_to_string("/run/hev-two-hosts/agent.log").unwrap();
-    assert!(agent.contains("mg2_ecu as pid") && agent.contains("ended (exit status: 0)"), "{agent}");
+    // the agent logs the end once it has removed the unit's resources, which
+    // may be after the launcher has its exit status and is gone
+    let agent = || std::fs::read_to_string("/run/hev-two-hosts/agent.log").unwrap();
+    assert!(agent().contains("mg2_ecu as pid"), "{}", agent());
+    common::wait_for("the agent's log of mg2_ecu's end", Duration::from_secs(10), || {
+        agent().contains("ended (exit status: 0)")
+    });
     let s = summary(&net);
     assert_eq!(s.mode, "lockstep");
     // nothing left on either host
