@@ -20,7 +20,7 @@
 //!
 //! [realtime]                               # optional: only for mode = "realtime"
 //! lost_after_misses = 20                   # a unit missing this many deadlines in a row is lost
-//! priority = 50                            # SCHED_FIFO priority for every unit, where the OS allows
+//! priority = 50                            # SCHED_FIFO for the controllers (the plant 51), where the OS allows
 //!
 //! [units.hvc_ecu]
 //! binary = "../target/release/hvc_ecu"     # optional: default the workspace's build next to `launch`
@@ -120,7 +120,7 @@ pub const DEFAULT_RESTART_LIMIT: u32 = 3;
 #[serde(deny_unknown_fields)]
 pub struct RealtimeSection {
     pub lost_after_misses: Option<u64>,
-    /// SCHED_FIFO priority (1..99) every unit asks for.
+    /// SCHED_FIFO priority (1..99) every controller asks for (the plant one more).
     pub priority: Option<u8>,
 }
 

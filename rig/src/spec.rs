@@ -64,7 +64,7 @@ pub struct RunSpec {
     pub realtime: bool,
     /// Real time: consecutive misses that make a unit lost.
     pub lost_after_misses: u64,
-    /// Real time: the SCHED_FIFO priority every unit asks for.
+    /// Real time: the controllers' SCHED_FIFO priority (the plant asks for one more).
     pub rt_priority: Option<u8>,
     /// The units' calibratable parameters (a swapped unit's are its own
     /// build's business: not listed) with their values at tick 0.

@@ -65,6 +65,14 @@ pub fn set_fifo_priority(priority: u8) -> Result<(), ClockError> {
     Err(ClockError::FifoNotAllowed { priority, os: e.to_string(), rtprio })
 }
 
+/// A unit's SCHED_FIFO priority in a run at `priority`: the plant, which
+/// keeps the deadlines, one above the controllers, so its wake-up preempts
+/// a controller still running (SCHED_FIFO does not share a CPU between
+/// equals).
+pub fn priority_of(unit: bus::UnitId, priority: u8) -> u8 {
+    if unit == bus::UnitId::Plant { priority.saturating_add(1).min(99) } else { priority }
+}
+
 /// Puts the calling thread under SCHED_IDLE: it runs only when nothing
 /// else wants the CPU (a process leaving a run, so its teardown does not
 /// delay the units that go on). Best effort.
@@ -100,6 +108,15 @@ mod tests {
         std::thread::sleep(std::time::Duration::from_millis(2));
         let b = monotonic_ns();
         assert!(a > 0 && b >= a + 1_000_000, "{a} {b}");
+    }
+
+    #[test]
+    fn the_plant_runs_one_level_above_the_controllers_within_fifos_range() {
+        assert_eq!(priority_of(bus::UnitId::Plant, 50), 51);
+        assert_eq!(priority_of(bus::UnitId::Plant, 99), 99);
+        for u in bus::UnitId::CONTROLLERS {
+            assert_eq!(priority_of(u, 50), 50, "{u:?}");
+        }
     }
 
     #[test]

@@ -287,7 +287,8 @@ pub struct RunFile {
     /// the others answer) is lost, and the plant applies its safe state.
     #[serde(default = "default_lost_after")]
     pub lost_after_misses: u64,
-    /// Real time: every unit asks for this SCHED_FIFO priority (1..99).
+    /// Real time: the controllers' SCHED_FIFO priority (1..99); the plant
+    /// asks for one more ([`crate::clock::priority_of`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rt_priority: Option<u8>,
     pub units: BTreeMap<String, UnitRun>,

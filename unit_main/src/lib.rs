@@ -115,7 +115,7 @@ pub fn load_run_from(unit: UnitId, path: &std::path::Path) -> Result<RunFile, Ex
     }
     if run.realtime
         && let Some(p) = run.rt_priority
-        && let Err(e) = transport::clock::set_fifo_priority(p)
+        && let Err(e) = transport::clock::set_fifo_priority(transport::clock::priority_of(unit, p))
     {
         // where the OS does not allow it, the run goes on and says so
         tracing::warn!("{e}");

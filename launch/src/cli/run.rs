@@ -62,8 +62,9 @@ pub struct RunArgs {
     /// others answer) is lost [default: the network's, else 20].
     #[arg(long, value_name = "TICKS")]
     pub lost_after: Option<u64>,
-    /// Real time: every unit asks for this SCHED_FIFO priority (1..99);
-    /// where the OS does not allow it the run says so and goes on.
+    /// Real time: every controller asks for this SCHED_FIFO priority (1..99),
+    /// the plant for one more (it keeps the deadlines); where the OS does
+    /// not allow it the run says so and goes on.
     #[arg(long, value_name = "PRIO", value_parser = clap::value_parser!(u8).range(1..=99))]
     pub priority: Option<u8>,
     /// Apply the calibration events of this file at their ticks: `[[event]]`

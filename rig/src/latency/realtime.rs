@@ -91,12 +91,13 @@ pub struct RealtimeBench {
 }
 
 /// The bare deadline loop for `ticks` ms, on a thread placed as the plant
-/// is: its CPUs, its SCHED_FIFO priority.
+/// is: its CPUs, its SCHED_FIFO priority (one above the controllers').
 fn bare_loop(ticks: u64, cpus: &[usize], priority: Option<u8>) -> Result<Spread, Failure> {
     let cpus = cpus.to_vec();
     let t = std::thread::Builder::new().name("bare-deadlines".into()).spawn(move || -> Result<Spread, String> {
         transport::clock::pin(&cpus).map_err(|e| e.to_string())?;
         if let Some(p) = priority {
+            let p = transport::clock::priority_of(bus::UnitId::Plant, p);
             transport::clock::set_fifo_priority(p).map_err(|e| e.to_string())?;
         }
         let mut s = Spread::default();
@@ -210,7 +211,13 @@ pub fn run(
 
 /// The table `launch bench realtime` prints.
 pub fn print(b: &RealtimeBench) {
-    let prio = b.priority.map(|p| format!("SCHED_FIFO {p}")).unwrap_or_else(|| "normal priority".into());
+    let prio = b
+        .priority
+        .map(|p| {
+            let plant = transport::clock::priority_of(bus::UnitId::Plant, p);
+            format!("SCHED_FIFO {plant} (the controllers {p})")
+        })
+        .unwrap_or_else(|| "normal priority".into());
     let cpus = if b.plant_cpus.is_empty() { "unpinned".to_string() } else { format!("CPUs {:?}", b.plant_cpus) };
     println!(
         "real-time lateness at the 1 ms deadline: {}, {} rounds of {} s (bare loop, then network); plant's {cpus}, {prio}",
