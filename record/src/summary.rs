@@ -325,6 +325,11 @@ pub struct XcpSummary {
     pub dtos_count: u64,
     /// Real time: ticks not handed to the slave because its queue was full.
     pub dropped_ticks: u64,
+    /// Lockstep: how often the plant found the slave's queue full and waited, and for how long in all.
+    #[serde(default)]
+    pub waits_count: u64,
+    #[serde(default)]
+    pub waited_s: f64,
 }
 
 /// A run's live CAN view (socketcand): where it listened and what it served.

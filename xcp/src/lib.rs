@@ -43,8 +43,13 @@ pub const DEFAULT_PORT: u16 = 5555;
 const BATCH: usize = 64;
 /// Calibration writes waiting for their tick boundary (more: ERR_CMD_BUSY).
 const CALIBRATIONS_QUEUED: usize = 256;
-/// Batches the plant may be ahead of the slave's thread.
-const QUEUE: usize = 32;
+/// Batches the plant may be ahead of the slave's thread: in lockstep
+/// 65,536 rows, about a second at the 60,000 to 100,000 ticks/s a network
+/// runs here, so that a slave merely late (its thread at SCHED_IDLE gets the
+/// CPU in bursts) never holds the plant; in real time 1,024 rows (one a
+/// hand-over), a second. The batches are made as the queue needs them and
+/// reused: a slave that keeps up holds a few.
+const QUEUE: usize = 1024;
 
 /// The seed-and-key secret in `path`: its bytes, a trailing newline not
 /// counted (so `echo`'s or an editor's last line does not change the key).
@@ -70,6 +75,16 @@ pub fn parse_address(s: &str) -> Result<SocketAddr, BadAddress> {
     transport::run::listen_address(s).ok_or_else(|| BadAddress(s.trim().to_string()))
 }
 
+/// The plant's side of the hand-over to the slave's thread, over a run.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Handover {
+    /// Real time: rows not handed over because the queue was full.
+    pub dropped_rows: u64,
+    /// Lockstep: hand-overs that found the queue full and waited, and how long in all.
+    pub waits: u64,
+    pub waited_s: f64,
+}
+
 /// The slave: its thread, and the plant's side of the hand-over (an
 /// [`Observer`] of the plant's loop).
 pub struct XcpServer {
@@ -82,8 +97,9 @@ pub struct XcpServer {
     wait: Option<Duration>,
     local: SocketAddr,
     dropped_rows: u64,
-    /// Lockstep: hand-overs that waited for the slave's thread.
+    /// Lockstep: hand-overs that waited for the slave's thread, and how long in all.
     waits: u64,
+    waited: Duration,
 }
 
 impl std::fmt::Debug for XcpServer {
@@ -141,6 +157,7 @@ impl XcpServer {
             local,
             dropped_rows: 0,
             waits: 0,
+            waited: Duration::ZERO,
         };
         Ok((server, cal_rx))
     }
@@ -167,7 +184,10 @@ impl XcpServer {
             match tx.try_send(batch) {
                 Err(TrySendError::Full(b)) => {
                     self.waits += 1;
-                    tx.send(b).map_err(|_| ())
+                    let t0 = Instant::now();
+                    let r = tx.send(b).map_err(|_| ());
+                    self.waited += t0.elapsed();
+                    r
                 }
                 r => r.map_err(|_| ()),
             }
@@ -179,20 +199,21 @@ impl XcpServer {
     }
 
     /// Ends the slave: sends what is queued, stops the thread. Returns what it did.
-    pub fn finish(mut self) -> (XcpStats, u64) {
+    pub fn finish(mut self) -> (XcpStats, Handover) {
         self.stop()
     }
 
-    fn stop(&mut self) -> (XcpStats, u64) {
+    fn stop(&mut self) -> (XcpStats, Handover) {
         if !self.batch.is_empty() {
             self.hand_over(false);
         }
         self.tx = None;
         let stats = self.worker.take().and_then(|h| h.join().ok()).unwrap_or_default();
-        if self.waits > 0 {
-            tracing::info!("XCP: the plant waited for the slave's queue {} times", self.waits);
+        let h = Handover { dropped_rows: self.dropped_rows, waits: self.waits, waited_s: self.waited.as_secs_f64() };
+        if h.waits > 0 {
+            tracing::info!("XCP: the plant waited for the slave's queue {} times, {:.3} s in all", h.waits, h.waited_s);
         }
-        (stats, self.dropped_rows)
+        (stats, h)
     }
 }
 

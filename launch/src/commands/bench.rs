@@ -46,6 +46,8 @@ struct Walls {
     net_rust: Vec<f64>,
     bare: Vec<f64>,
     with_xcp: Vec<f64>,
+    /// Each XCP run's waits on the slave's queue: (count, seconds).
+    xcp_waits: Vec<(u64, f64)>,
     with_web: Vec<f64>,
     /// What each run's page took (with --web).
     pages: Vec<String>,
@@ -121,7 +123,9 @@ fn measure(
         }
         w.bare.push(rig::supervise::run_bare(spec, &out("bare")?, &stop)?);
         if let Some(n) = xcp {
-            w.with_xcp.push(network_with_daq(spec, &out("xcp")?, &stop, n as usize)?);
+            let (wall, waits) = network_with_daq(spec, &out("xcp")?, &stop, n as usize)?;
+            w.with_xcp.push(wall);
+            w.xcp_waits.push(waits);
         }
         if let Some(n) = web {
             let watched = watched_network(spec, &out("web")?, &stop, n as usize)?;
@@ -160,6 +164,8 @@ fn print_walls(w: &Walls, ticks: f64, rust: bool, (xcp, web): (Option<u32>, Opti
     if xcp.is_some() {
         let cost = 1.0 - min(&w.net) / min(&w.with_xcp);
         println!("  XCP DAQ cost               {:8.1} % of the lockstep rate (every tick sampled)", 100.0 * cost);
+        let waits: Vec<String> = w.xcp_waits.iter().map(|(n, s)| format!("{n} ({:.0} ms)", 1e3 * s)).collect();
+        println!("  plant waited for the slave {} (times a run, and how long in all)", waits.join(", "));
     }
     if web.is_some() {
         let cost = 1.0 - min(&w.net) / min(&w.with_web);
@@ -179,14 +185,15 @@ fn print_walls(w: &Walls, ticks: f64, rust: bool, (xcp, web): (Option<u32>, Opti
 }
 
 /// The network as processes with the plant serving XCP on TCP and a master
-/// sampling `n` signals every tick; its wall time from tick 0. `Err` if a
+/// sampling `n` signals every tick; its wall time from tick 0, and how
+/// often and how long the plant waited for the slave's queue. `Err` if a
 /// tick's sample is missing.
 fn network_with_daq(
     spec: &RunSpec,
     out: &Output,
     stop: &std::sync::Arc<std::sync::atomic::AtomicBool>,
     n: usize,
-) -> Result<f64, Failure> {
+) -> Result<(f64, (u64, f64)), Failure> {
     let port = std::net::UdpSocket::bind("127.0.0.1:0")
         .and_then(|s| s.local_addr())
         .map_err(|e| Failure::runtime(format!("finding a free port: {e}")))?
@@ -210,7 +217,8 @@ fn network_with_daq(
     if samples != spec.ticks {
         return Err(Failure::runtime(format!("the XCP master got {samples} samples of {} ticks", spec.ticks)));
     }
-    Ok(summary.wall_time_s)
+    let waits = summary.xcp.as_ref().map(|x| (x.waits_count, x.waited_s)).unwrap_or_default();
+    Ok((summary.wall_time_s, waits))
 }
 
 /// A network run with the desk serving a page that plots `n` signals.

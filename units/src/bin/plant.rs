@@ -148,7 +148,8 @@ fn go(run: &RunFile) -> Result<(), (u8, String)> {
 /// Ends the XCP slave (what is queued goes out) and says what it did.
 fn xcp_summary(x: XcpServer) -> XcpSummary {
     let address = x.local_addr().to_string();
-    let (st, dropped) = x.finish();
+    let (st, h) = x.finish();
+    let dropped = h.dropped_rows;
     let not_sampled = if dropped > 0 { format!(", {dropped} ticks not sampled (queue full)") } else { String::new() };
     tracing::info!(
         "XCP: {} sessions, {} commands ({} errors, {} refused, {} malformed frames), {} DAQ packets{not_sampled}",
@@ -168,5 +169,7 @@ fn xcp_summary(x: XcpServer) -> XcpSummary {
         malformed_count: st.malformed,
         dtos_count: st.dtos,
         dropped_ticks: dropped,
+        waits_count: h.waits,
+        waited_s: h.waited_s,
     }
 }
