@@ -50,6 +50,15 @@ macro_rules! frame {
             fn write_values(&self, out: &mut [f64]) {
                 out[..Self::FIELDS.len()].copy_from_slice(&[$(self.$field as f64),*]);
             }
+            #[inline]
+            fn write_le(&self, out: &mut [u8]) {
+                let out = &mut out[..<Self as Frame>::SIZE];
+                $({
+                    const AT: usize = ::core::mem::offset_of!($name, $field);
+                    let b = self.$field.to_le_bytes();
+                    out[AT..AT + b.len()].copy_from_slice(&b);
+                })*
+            }
             fn from_values(values: &[f64]) -> Option<Self> {
                 let mut v = values.iter();
                 Some($name { $( $field: *v.next()? as $ty, )* })

@@ -92,6 +92,9 @@ pub trait Frame:
     fn tick(&self) -> u64;
     /// Writes every field as `f64`, in [`Frame::FIELDS`] order, to `out[..FIELDS.len()]`.
     fn write_values(&self, out: &mut [f64]);
+    /// Writes every field little-endian at its offset in `out[..SIZE]` (the
+    /// `#[repr(C)]` layout; padding is left as it is).
+    fn write_le(&self, out: &mut [u8]);
     /// A frame from its values as [`Frame::write_values`] gives them (integers are exact in `f64`); `None` if there are
     /// too few.
     fn from_values(values: &[f64]) -> Option<Self>;

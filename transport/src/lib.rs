@@ -12,6 +12,7 @@
 
 pub mod clock;
 mod controller;
+pub mod handover;
 pub mod log;
 pub mod messages;
 pub mod monitor;

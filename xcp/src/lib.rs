@@ -24,12 +24,13 @@ mod server;
 use std::net::{SocketAddr, TcpListener, UdpSocket};
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
-use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+use std::sync::mpsc::{Receiver, sync_channel};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use bus::BusFrames;
 use bus::calibration::{CalEvent, Characteristic};
+use transport::handover::{Depth, Handover, HandoverStats, handover};
 use transport::run::XcpConfig;
 use transport::{NetError, Observer, Tick};
 
@@ -39,17 +40,12 @@ use server::{Shared, Worker};
 
 /// The default XCP port (XCP on Ethernet's registered port).
 pub const DEFAULT_PORT: u16 = 5555;
-/// Rows handed over at a time in lockstep.
-const BATCH: usize = 64;
 /// Calibration writes waiting for their tick boundary (more: ERR_CMD_BUSY).
 const CALIBRATIONS_QUEUED: usize = 256;
-/// Batches the plant may be ahead of the slave's thread: in lockstep
-/// 65,536 rows, about a second at the 60,000 to 100,000 ticks/s a network
-/// runs here, so that a slave merely late (its thread at SCHED_IDLE gets the
-/// CPU in bursts) never holds the plant; in real time 1,024 rows (one a
-/// hand-over), a second. The batches are made as the queue needs them and
-/// reused: a slave that keeps up holds a few.
-const QUEUE: usize = 1024;
+/// The plant's rows to the slave's thread: about a second of lockstep (so
+/// that a slave merely late, its thread at SCHED_IDLE getting the CPU in
+/// bursts, never holds the plant), a quarter second of real time.
+const ROWS_QUEUE: Depth = Depth::LOCKSTEP_SECOND;
 
 /// The seed-and-key secret in `path`: its bytes, a trailing newline not
 /// counted (so `echo`'s or an editor's last line does not change the key).
@@ -75,31 +71,14 @@ pub fn parse_address(s: &str) -> Result<SocketAddr, BadAddress> {
     transport::run::listen_address(s).ok_or_else(|| BadAddress(s.trim().to_string()))
 }
 
-/// The plant's side of the hand-over to the slave's thread, over a run.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct Handover {
-    /// Real time: rows not handed over because the queue was full.
-    pub dropped_rows: u64,
-    /// Lockstep: hand-overs that found the queue full and waited, and how long in all.
-    pub waits: u64,
-    pub waited_s: f64,
-}
-
 /// The slave: its thread, and the plant's side of the hand-over (an
 /// [`Observer`] of the plant's loop).
 pub struct XcpServer {
     shared: Arc<Shared>,
-    tx: Option<SyncSender<Vec<BusFrames>>>,
-    /// Emptied batches come back to be filled again (no allocation per batch).
-    recycled: Receiver<Vec<BusFrames>>,
-    batch: Vec<BusFrames>,
+    rows: Handover<BusFrames>,
     worker: Option<JoinHandle<XcpStats>>,
     wait: Option<Duration>,
     local: SocketAddr,
-    dropped_rows: u64,
-    /// Lockstep: hand-overs that waited for the slave's thread, and how long in all.
-    waits: u64,
-    waited: Duration,
 }
 
 impl std::fmt::Debug for XcpServer {
@@ -134,31 +113,19 @@ impl XcpServer {
         let slave =
             proto::Slave::new(memory::id_address(), mem.id_len(), memory::event_name_address).with_secret(secret);
         let shared = Arc::new(Shared::default());
-        let (tx, rx) = sync_channel::<Vec<BusFrames>>(QUEUE);
-        let (back, recycled) = std::sync::mpsc::channel::<Vec<BusFrames>>();
-        let w = Worker::new(udp, tcp, slave, mem, shared.clone(), back);
+        let (rows, taker) = handover::<BusFrames>(ROWS_QUEUE);
+        let w = Worker::new(udp, tcp, slave, mem, shared.clone());
         let worker = std::thread::Builder::new()
             .name("xcp".into())
             .spawn(move || {
                 // it works in the units' gaps: never ahead of a unit that has a tick to finish
                 transport::clock::set_idle_priority();
-                w.serve(rx)
+                w.serve(taker)
             })
             .map_err(|e| NetError::Setup { what: "the XCP thread".into(), detail: e.to_string() })?;
         tracing::info!("XCP on Ethernet at {local} (UDP and TCP), GET_ID `{}`{locked}", cfg.id);
         let wait = cfg.wait_s.map(|s| Duration::from_secs_f64(s.max(0.0)));
-        let server = XcpServer {
-            shared,
-            tx: Some(tx),
-            recycled,
-            batch: Vec::with_capacity(BATCH),
-            worker: Some(worker),
-            wait,
-            local,
-            dropped_rows: 0,
-            waits: 0,
-            waited: Duration::ZERO,
-        };
+        let server = XcpServer { shared, rows, worker: Some(worker), wait, local };
         Ok((server, cal_rx))
     }
 
@@ -167,49 +134,15 @@ impl XcpServer {
         self.local
     }
 
-    fn hand_over(&mut self, realtime: bool) {
-        let Some(tx) = &self.tx else { return };
-        let next = self.recycled.try_recv().unwrap_or_else(|_| Vec::with_capacity(BATCH));
-        let batch = std::mem::replace(&mut self.batch, next);
-        let n = batch.len() as u64;
-        let sent = if realtime {
-            match tx.try_send(batch) {
-                Err(TrySendError::Full(_)) => {
-                    self.dropped_rows += n;
-                    Ok(())
-                }
-                r => r.map_err(|_| ()),
-            }
-        } else {
-            match tx.try_send(batch) {
-                Err(TrySendError::Full(b)) => {
-                    self.waits += 1;
-                    let t0 = Instant::now();
-                    let r = tx.send(b).map_err(|_| ());
-                    self.waited += t0.elapsed();
-                    r
-                }
-                r => r.map_err(|_| ()),
-            }
-        };
-        if sent.is_err() {
-            tracing::warn!("XCP: the slave's thread has stopped; the run goes on without it");
-            self.tx = None;
-        }
-    }
-
-    /// Ends the slave: sends what is queued, stops the thread. Returns what it did.
-    pub fn finish(mut self) -> (XcpStats, Handover) {
+    /// Ends the slave: sends what is queued, stops the thread. Returns what
+    /// it did, and what the plant's side of the hand-over did.
+    pub fn finish(mut self) -> (XcpStats, HandoverStats) {
         self.stop()
     }
 
-    fn stop(&mut self) -> (XcpStats, Handover) {
-        if !self.batch.is_empty() {
-            self.hand_over(false);
-        }
-        self.tx = None;
+    fn stop(&mut self) -> (XcpStats, HandoverStats) {
+        let h = self.rows.close(true);
         let stats = self.worker.take().and_then(|h| h.join().ok()).unwrap_or_default();
-        let h = Handover { dropped_rows: self.dropped_rows, waits: self.waits, waited_s: self.waited.as_secs_f64() };
         if h.waits > 0 {
             tracing::info!("XCP: the plant waited for the slave's queue {} times, {:.3} s in all", h.waits, h.waited_s);
         }
@@ -246,12 +179,13 @@ impl Observer for XcpServer {
 
     fn tick(&mut self, t: &Tick<'_>) -> Result<(), NetError> {
         let realtime = t.realtime;
-        if !self.shared.connected.load(Ordering::Acquire) && self.batch.is_empty() {
+        if !self.shared.connected.load(Ordering::Acquire) && self.rows.pending() == 0 {
             return Ok(());
         }
-        self.batch.push(*t.row);
-        if realtime || self.batch.len() >= BATCH {
-            self.hand_over(realtime);
+        // lockstep: nothing lost (a full queue waits); real time: never waits
+        let was_open = self.rows.open();
+        if !self.rows.push(*t.row, realtime, !realtime) && was_open {
+            tracing::warn!("XCP: the slave's thread has stopped; the run goes on without it");
         }
         Ok(())
     }

@@ -11,7 +11,7 @@
 
 use std::sync::mpsc::{SyncSender, TrySendError};
 
-use bus::{BusFrames, FieldInfo, FieldType, Frame};
+use bus::{BusFrames, FieldInfo, Frame};
 
 use bus::calibration::{CalEvent, CalTable, Characteristic};
 
@@ -31,6 +31,18 @@ pub const FRAMES: [(&str, &[FieldInfo], usize); 6] = [
     (bus::Mg1Cmd::NAME, bus::Mg1Cmd::FIELDS, bus::Mg1Cmd::SIZE),
     (bus::Mg2Cmd::NAME, bus::Mg2Cmd::FIELDS, bus::Mg2Cmd::SIZE),
 ];
+
+/// Where each frame's bytes start in the image (the frames back to back).
+const FRAME_BASE: [usize; 6] = {
+    let mut base = [0; 6];
+    let mut i = 1;
+    while i < 6 {
+        base[i] = base[i - 1] + FRAMES[i - 1].2;
+        i += 1;
+    }
+    base
+};
+const IMAGE_LEN: usize = FRAME_BASE[5] + FRAMES[5].2;
 
 /// The address of field `field` of frame `frame` (its index in [`FRAMES`]).
 pub fn measurement_address(frame: usize, field: &FieldInfo) -> u32 {
@@ -52,17 +64,9 @@ pub fn event_name_address(e: usize) -> u32 {
     EVENT_NAME_BASE + 0x40 * e as u32
 }
 
-fn encode<F: Frame>(f: &F, out: &mut [u8]) {
-    let mut v = [0.0; bus::MAX_FIELDS];
-    f.write_values(&mut v);
-    for (x, field) in v.iter().zip(F::FIELDS) {
-        let at = field.offset;
-        match field.ty {
-            FieldType::F64 => out[at..at + 8].copy_from_slice(&x.to_le_bytes()),
-            FieldType::U64 => out[at..at + 8].copy_from_slice(&(*x as u64).to_le_bytes()),
-            FieldType::U32 => out[at..at + 4].copy_from_slice(&(*x as u32).to_le_bytes()),
-        }
-    }
+/// Frame `f`'s bytes in the image.
+fn frame_bytes(f: usize) -> std::ops::Range<usize> {
+    FRAME_BASE[f]..FRAME_BASE[f] + FRAMES[f].2
 }
 
 /// The slave's memory: the latest tick's frames, the characteristics'
@@ -70,7 +74,8 @@ fn encode<F: Frame>(f: &F, out: &mut [u8]) {
 #[derive(Debug)]
 pub struct NetMemory {
     row: BusFrames,
-    image: [Vec<u8>; 6],
+    /// The frames' bytes, back to back (frame `f` at `FRAME_BASE[f]`).
+    image: Vec<u8>,
     encoded: bool,
     table: CalTable,
     values: Vec<f64>,
@@ -83,7 +88,7 @@ impl NetMemory {
         let values = characteristics.iter().map(|c| c.value).collect();
         NetMemory {
             row: BusFrames::default(),
-            image: std::array::from_fn(|i| vec![0; FRAMES[i].2]),
+            image: vec![0; IMAGE_LEN],
             encoded: false,
             table: CalTable::new(characteristics),
             values,
@@ -107,13 +112,13 @@ impl NetMemory {
         if self.encoded {
             return;
         }
-        let r = &self.row;
-        encode(&r.sensors, &mut self.image[0]);
-        encode(&r.driver, &mut self.image[1]);
-        encode(&r.hvc, &mut self.image[2]);
-        encode(&r.engine, &mut self.image[3]);
-        encode(&r.mg1, &mut self.image[4]);
-        encode(&r.mg2, &mut self.image[5]);
+        let (r, img) = (&self.row, &mut self.image);
+        r.sensors.write_le(&mut img[frame_bytes(0)]);
+        r.driver.write_le(&mut img[frame_bytes(1)]);
+        r.hvc.write_le(&mut img[frame_bytes(2)]);
+        r.engine.write_le(&mut img[frame_bytes(3)]);
+        r.mg1.write_le(&mut img[frame_bytes(4)]);
+        r.mg2.write_le(&mut img[frame_bytes(5)]);
         self.encoded = true;
     }
 
@@ -136,10 +141,9 @@ impl Memory for NetMemory {
             return Err(err::OUT_OF_RANGE);
         }
         let frame = (addr / FRAME_STRIDE).wrapping_sub(1) as usize;
-        if let Some(img) = self.image.get(frame) {
-            let at = (addr % FRAME_STRIDE) as usize;
-            let src = img.get(at..at + out.len()).ok_or(err::OUT_OF_RANGE)?;
-            out.copy_from_slice(src);
+        if frame < FRAMES.len() {
+            let at = self.locate(ext, addr, out.len()).ok_or(err::OUT_OF_RANGE)?;
+            out.copy_from_slice(&self.image[at..at + out.len()]);
             return Ok(());
         }
         if addr >= CHAR_BASE && addr < CHAR_BASE + 8 * self.values.len() as u32 {
@@ -156,6 +160,16 @@ impl Memory for NetMemory {
         let text = self.text(addr).ok_or(err::OUT_OF_RANGE)?;
         out.copy_from_slice(text.get(..n as usize).ok_or(err::OUT_OF_RANGE)?);
         Ok(())
+    }
+
+    fn locate(&self, ext: u8, addr: u32, size: usize) -> Option<usize> {
+        let frame = (addr / FRAME_STRIDE).wrapping_sub(1) as usize;
+        let at = (addr % FRAME_STRIDE) as usize;
+        (ext == 0 && frame < FRAMES.len() && at + size <= FRAMES[frame].2).then(|| FRAME_BASE[frame] + at)
+    }
+
+    fn image(&self) -> &[u8] {
+        &self.image
     }
 
     /// Only a characteristic, whole: its new value, checked against its

@@ -83,6 +83,16 @@ pub trait Memory {
     fn read(&self, ext: u8, addr: u32, out: &mut [u8]) -> Result<(), u8>;
     /// Writes `data` at `addr`; `Err(code)` if refused (nothing changes then).
     fn write(&mut self, ext: u8, addr: u32, data: &[u8]) -> Result<(), u8>;
+    /// Where the `size` bytes at `addr` are in [`Memory::image`], if they
+    /// are part of it: a DAQ entry found there when it is written is
+    /// sampled by a copy from the image, not by a `read` each tick.
+    fn locate(&self, _ext: u8, _addr: u32, _size: usize) -> Option<usize> {
+        None
+    }
+    /// The bytes [`Memory::locate`] points into, as of the latest tick.
+    fn image(&self) -> &[u8] {
+        &[]
+    }
 }
 
 /// An event channel: its name and its cycle in ticks.
@@ -294,7 +304,7 @@ impl Slave {
                 let data = p.get(8..8 + n).ok_or(err::CMD_SYNTAX)?;
                 self.download((p[3], u32_at(p, 4)), data, mem)
             }
-            _ => self.daq_command(code, p, out),
+            _ => self.daq_command(code, p, &*mem, out),
         }
     }
 

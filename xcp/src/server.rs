@@ -7,10 +7,10 @@ use std::io::{ErrorKind, Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream, UdpSocket};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender};
 use std::time::{Duration, Instant};
 
 use bus::BusFrames;
+use transport::handover::{Taken, Taker};
 
 use crate::memory::NetMemory;
 use crate::proto::{ERR, MAX_CTO, RES, Slave, cmd, err};
@@ -80,19 +80,10 @@ pub(crate) struct Worker {
     pub shared: Arc<Shared>,
     pub stats: XcpStats,
     scratch: Vec<u8>,
-    /// Where emptied batches go back to the plant's side.
-    recycle: Sender<Vec<BusFrames>>,
 }
 
 impl Worker {
-    pub fn new(
-        udp: UdpSocket,
-        tcp: TcpListener,
-        slave: Slave,
-        mem: NetMemory,
-        shared: Arc<Shared>,
-        recycle: Sender<Vec<BusFrames>>,
-    ) -> Worker {
+    pub fn new(udp: UdpSocket, tcp: TcpListener, slave: Slave, mem: NetMemory, shared: Arc<Shared>) -> Worker {
         Worker {
             udp,
             tcp,
@@ -107,28 +98,27 @@ impl Worker {
             shared,
             stats: XcpStats::default(),
             scratch: Vec::new(),
-            recycle,
         }
     }
 
     /// Serves until the plant's side closes `rows` (the run is over), then
     /// sends what is left.
-    pub fn serve(mut self, rows: Receiver<Vec<BusFrames>>) -> XcpStats {
+    pub fn serve(mut self, rows: Taker<BusFrames>) -> XcpStats {
         let mut polled = Instant::now();
         loop {
-            match rows.recv_timeout(POLL_EVERY) {
-                Ok(batch) => {
-                    self.rows(batch);
+            match rows.take(POLL_EVERY) {
+                Taken::Batch(batch) => {
+                    self.rows(&batch);
+                    rows.give_back(batch);
                     // a few more if they are there, then the commands
                     for _ in 0..8 {
-                        match rows.try_recv() {
-                            Ok(b) => self.rows(b),
-                            Err(_) => break,
-                        }
+                        let Some(b) = rows.try_take() else { break };
+                        self.rows(&b);
+                        rows.give_back(b);
                     }
                 }
-                Err(RecvTimeoutError::Timeout) => {}
-                Err(RecvTimeoutError::Disconnected) => break,
+                Taken::Nothing => {}
+                Taken::Closed => break,
             }
             // the sockets at most every POLL_EVERY while rows flow
             if polled.elapsed() >= POLL_EVERY {
@@ -143,10 +133,8 @@ impl Worker {
         self.stats
     }
 
-    fn rows(&mut self, mut batch: Vec<BusFrames>) {
+    fn rows(&mut self, batch: &[BusFrames]) {
         batch.iter().for_each(|r| self.row(r));
-        batch.clear();
-        let _ = self.recycle.send(batch);
     }
 
     /// A tick's frames: the latest for uploads, sampled by the running DAQ lists.

@@ -36,6 +36,44 @@ fn values_follow_field_order() {
     assert_eq!(v, vec![7.0, 0.5, 12.0, 1.0, 2.0]);
 }
 
+/// `write_le` puts each field's value, little-endian, at its offset: what
+/// `write_values` says, byte for byte.
+fn check_le<F: Frame>(f: &F) {
+    let mut v = vec![0.0; F::FIELDS.len()];
+    f.write_values(&mut v);
+    let mut b = vec![0xAAu8; F::SIZE + 3];
+    f.write_le(&mut b);
+    for (x, field) in v.iter().zip(F::FIELDS) {
+        let at = &b[field.offset..field.offset + field.ty.size()];
+        let got = match field.ty {
+            FieldType::F64 => f64::from_le_bytes(at.try_into().unwrap()),
+            FieldType::U64 => u64::from_le_bytes(at.try_into().unwrap()) as f64,
+            FieldType::U32 => u32::from_le_bytes(at.try_into().unwrap()) as f64,
+        };
+        assert_eq!(got.to_bits(), x.to_bits(), "{}.{}", F::NAME, field.name);
+    }
+    assert_eq!(&b[F::SIZE..], &[0xAA; 3], "{} writes past its size", F::NAME);
+}
+
+#[test]
+fn each_field_s_bytes_are_its_value_little_endian_at_its_offset() {
+    let mut s =
+        Sensors { tick: 0x0102_0304_0506, vehicle_speed_mps: -1.5, fault_bits: 0xDEAD_BEEF, ..Sensors::default() };
+    s.mg2_torque_nm = 1e300;
+    check_le(&s);
+    check_le(&EngineCmd {
+        tick: 9,
+        throttle_frac: 0.25,
+        torque_target_nm: -3.0,
+        fuel_enable_flag: 1,
+        engine_state_enum: 3,
+    });
+    check_le(&DriverCmd { tick: 3, ..DriverCmd::default() });
+    check_le(&HvcCmd { tick: 4, ..HvcCmd::default() });
+    check_le(&Mg1Cmd { tick: 5, ..Mg1Cmd::default() });
+    check_le(&Mg2Cmd { tick: 6, ..Mg2Cmd::default() });
+}
+
 #[test]
 fn frames_round_trip_through_their_values() {
     let mut s =

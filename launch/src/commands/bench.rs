@@ -164,6 +164,7 @@ fn print_walls(w: &Walls, ticks: f64, rust: bool, (xcp, web): (Option<u32>, Opti
     if xcp.is_some() {
         let cost = 1.0 - min(&w.net) / min(&w.with_xcp);
         println!("  XCP DAQ cost               {:8.1} % of the lockstep rate (every tick sampled)", 100.0 * cost);
+        paired_costs("XCP DAQ cost, run by run", &w.net, &w.with_xcp);
         let waits: Vec<String> = w.xcp_waits.iter().map(|(n, s)| format!("{n} ({:.0} ms)", 1e3 * s)).collect();
         println!("  plant waited for the slave {} (times a run, and how long in all)", waits.join(", "));
     }
@@ -173,15 +174,21 @@ fn print_walls(w: &Walls, ticks: f64, rust: bool, (xcp, web): (Option<u32>, Opti
             "  desk cost                  {:8.1} % of the lockstep rate (a page, every tick plotted)",
             100.0 * cost
         );
-        // each run's pair measured back to back: less of the machine's drift
-        let mut paired: Vec<f64> = w.net.iter().zip(&w.with_web).map(|(n, v)| 100.0 * (1.0 - n / v)).collect();
-        paired.sort_by(f64::total_cmp);
-        let shown: Vec<String> = paired.iter().map(|c| format!("{c:.1}")).collect();
-        println!("  desk cost, run by run      {:8.1} % median of [{}]", paired[paired.len() / 2], shown.join(", "));
+        paired_costs("desk cost, run by run", &w.net, &w.with_web);
         for p in &w.pages {
             println!("  {p}");
         }
     }
+}
+
+/// Each run's cost of `with` against the plain network of the same round
+/// (measured back to back: less of the machine's drift), sorted, and their median.
+fn paired_costs(what: &str, net: &[f64], with: &[f64]) {
+    let mut paired: Vec<f64> = net.iter().zip(with).map(|(n, v)| 100.0 * (1.0 - n / v)).collect();
+    paired.sort_by(f64::total_cmp);
+    let shown: Vec<String> = paired.iter().map(|c| format!("{c:.1}")).collect();
+    let median = paired.get(paired.len() / 2).copied().unwrap_or(f64::NAN);
+    println!("  {what:<26} {median:8.1} % median of [{}]", shown.join(", "));
 }
 
 /// The network as processes with the plant serving XCP on TCP and a master

@@ -149,7 +149,7 @@ fn go(run: &RunFile) -> Result<(), (u8, String)> {
 fn xcp_summary(x: XcpServer) -> XcpSummary {
     let address = x.local_addr().to_string();
     let (st, h) = x.finish();
-    let dropped = h.dropped_rows;
+    let dropped = h.dropped;
     let not_sampled = if dropped > 0 { format!(", {dropped} ticks not sampled (queue full)") } else { String::new() };
     tracing::info!(
         "XCP: {} sessions, {} commands ({} errors, {} refused, {} malformed frames), {} DAQ packets{not_sampled}",

@@ -13,6 +13,8 @@ pub(super) struct Entry {
     ext: u8,
     addr: u32,
     size: u8,
+    /// Where the entry's bytes are in the memory's image, if there.
+    src: Option<u32>,
 }
 
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -46,7 +48,7 @@ impl Slave {
         self.lists.iter().any(|l| l.running)
     }
 
-    pub(super) fn daq_command(&mut self, code: u8, p: &[u8], out: &mut Vec<u8>) -> Reply {
+    pub(super) fn daq_command(&mut self, code: u8, p: &[u8], mem: &dyn Memory, out: &mut Vec<u8>) -> Reply {
         match code {
             cmd::FREE_DAQ => {
                 if self.daq_running() {
@@ -59,7 +61,7 @@ impl Slave {
             cmd::ALLOC_ODT => self.alloc_odt(u16_at(p, 2) as usize, p[4] as usize),
             cmd::ALLOC_ODT_ENTRY => self.alloc_entries(u16_at(p, 2) as usize, p[4] as usize, p[5] as usize),
             cmd::SET_DAQ_PTR => self.set_ptr(u16_at(p, 2) as usize, p[4] as usize, p[5] as usize),
-            cmd::WRITE_DAQ => self.write_daq(p[1], p[2], p[3], u32_at(p, 4)),
+            cmd::WRITE_DAQ => self.write_daq((p[1], p[2]), (p[3], u32_at(p, 4)), mem),
             cmd::CLEAR_DAQ_LIST => {
                 let l = self.lists.get_mut(u16_at(p, 2) as usize).ok_or(err::OUT_OF_RANGE)?;
                 if l.running {
@@ -155,7 +157,7 @@ impl Slave {
         if !o.is_empty() {
             return Err(err::SEQUENCE);
         }
-        *o = vec![Entry { ext: 0, addr: 0, size: 0 }; n];
+        *o = vec![Entry { ext: 0, addr: 0, size: 0, src: None }; n];
         self.entries += n;
         self.phase = Phase::Entries;
         Ok(())
@@ -171,7 +173,7 @@ impl Slave {
         Ok(())
     }
 
-    fn write_daq(&mut self, bit_offset: u8, size: u8, ext: u8, addr: u32) -> Reply {
+    fn write_daq(&mut self, (bit_offset, size): (u8, u8), (ext, addr): (u8, u32), mem: &dyn Memory) -> Reply {
         let (d, o, e) = self.ptr.ok_or(err::DAQ_CONFIG)?;
         if bit_offset != 0xFF || size == 0 || size > MAX_ENTRY_SIZE {
             return Err(err::OUT_OF_RANGE);
@@ -184,7 +186,8 @@ impl Slave {
         if 1 + TIMESTAMP_SIZE + others + size as usize > MAX_DTO {
             return Err(err::DAQ_CONFIG);
         }
-        odt[e] = Entry { ext, addr, size };
+        let src = mem.locate(ext, addr, size as usize).and_then(|s| u32::try_from(s).ok());
+        odt[e] = Entry { ext, addr, size, src };
         self.ptr = Some((d, o, e + 1));
         Ok(())
     }
@@ -243,9 +246,16 @@ impl Slave {
                 if i == 0 && l.mode & MODE_TIMESTAMP != 0 {
                     buf.extend_from_slice(&(tick as u32).to_le_bytes());
                 }
+                let image = mem.image();
                 for e in odt.iter().filter(|e| e.size > 0) {
+                    let n = e.size as usize;
+                    // a frame field: a copy from the tick's image
+                    if let Some(b) = e.src.and_then(|s| image.get(s as usize..s as usize + n)) {
+                        buf.extend_from_slice(b);
+                        continue;
+                    }
                     let at = buf.len();
-                    buf.resize(at + e.size as usize, 0);
+                    buf.resize(at + n, 0);
                     if mem.read(e.ext, e.addr, &mut buf[at..]).is_err() {
                         buf[at..].fill(0);
                     }
