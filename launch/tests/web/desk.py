@@ -100,8 +100,11 @@ def main():
         box = field.find_element(By.CSS_SELECTOR, "input")
         box.clear()
         box.send_keys("1000", Keys.ENTER)
-        msg = field.find_element(By.CSS_SELECTOR, ".msg.bad")
-        result["refusal"] = wait("the refusal on the page", lambda: msg.text if "refused" in msg.text else None)
+        # the message turns "bad" when the desk's answer comes back, not at once
+        def refusal():
+            bad = field.find_elements(By.CSS_SELECTOR, ".msg.bad")
+            return bad[0].text if bad and "refused" in bad[0].text else None
+        result["refusal"] = wait("the refusal on the page", refusal)
         time.sleep(0.5)
         result["applied_after_refusal"] = frame(a)["calibrations"]
         if shot:
