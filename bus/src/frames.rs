@@ -424,7 +424,35 @@ pub fn value_table(field: &str) -> Option<&'static [(u32, &'static str)]> {
     })
 }
 
+/// Where each frame starts in [`BusFrames::write_le`]'s bytes ([`FRAMES`] order).
+pub const FRAME_LE_OFFSETS: [usize; 6] = {
+    let sizes = [Sensors::SIZE, DriverCmd::SIZE, HvcCmd::SIZE, EngineCmd::SIZE, Mg1Cmd::SIZE, Mg2Cmd::SIZE];
+    let mut at = [0; 6];
+    let mut i = 1;
+    while i < 6 {
+        at[i] = at[i - 1] + sizes[i - 1];
+        i += 1;
+    }
+    at
+};
+
 impl BusFrames {
+    /// Bytes of [`BusFrames::write_le`].
+    pub const LE_SIZE: usize = FRAME_LE_OFFSETS[5] + Mg2Cmd::SIZE;
+
+    /// The six frames back to back in [`FRAMES`] order, each its
+    /// `#[repr(C)]` layout little-endian ([`Frame::write_le`]), into
+    /// `out[..LE_SIZE]`: a record row after its time, XCP's frame memory.
+    pub fn write_le(&self, out: &mut [u8]) {
+        let at = |f: usize, size: usize| FRAME_LE_OFFSETS[f]..FRAME_LE_OFFSETS[f] + size;
+        self.sensors.write_le(&mut out[at(0, Sensors::SIZE)]);
+        self.driver.write_le(&mut out[at(1, DriverCmd::SIZE)]);
+        self.hvc.write_le(&mut out[at(2, HvcCmd::SIZE)]);
+        self.engine.write_le(&mut out[at(3, EngineCmd::SIZE)]);
+        self.mg1.write_le(&mut out[at(4, Mg1Cmd::SIZE)]);
+        self.mg2.write_le(&mut out[at(5, Mg2Cmd::SIZE)]);
+    }
+
     /// Sets the fields of controller frame `frame` ([`FRAMES`] order: 1 driver to 5 mg2) whose bit is set in
     /// `mask` (bit i: field i; never the tick, field 0) to `values[i]` (an integer field to the value cast, as
     /// [`Frame::from_values`] does). `false` for the sensors or no such frame: nothing set.

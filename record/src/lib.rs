@@ -81,15 +81,8 @@ pub fn each_frame(f: &BusFrames, mut visit: impl FnMut(&[f64], &'static [FieldIn
 pub fn row_bytes(f: &BusFrames, out: &mut Vec<u8>) {
     out.clear();
     out.extend_from_slice(&(f.sensors.tick as f64 * TICK_S).to_le_bytes());
-    each_frame(f, |values, fields| {
-        for (x, field) in values.iter().zip(fields) {
-            match field.ty {
-                FieldType::F64 => out.extend_from_slice(&x.to_le_bytes()),
-                FieldType::U64 => out.extend_from_slice(&(*x as u64).to_le_bytes()),
-                FieldType::U32 => out.extend_from_slice(&(*x as u32).to_le_bytes()),
-            }
-        }
-    });
+    out.resize(8 + BusFrames::LE_SIZE, 0);
+    f.write_le(&mut out[8..]);
 }
 
 /// A record row from its bytes.

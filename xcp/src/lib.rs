@@ -183,8 +183,7 @@ impl Observer for XcpServer {
             return Ok(());
         }
         // lockstep: nothing lost (a full queue waits); real time: never waits
-        let was_open = self.rows.open();
-        if !self.rows.push(*t.row, realtime, !realtime) && was_open {
+        if self.rows.open() && !self.rows.push(*t.row, realtime, !realtime) {
             tracing::warn!("XCP: the slave's thread has stopped; the run goes on without it");
         }
         Ok(())

@@ -32,18 +32,6 @@ pub const FRAMES: [(&str, &[FieldInfo], usize); 6] = [
     (bus::Mg2Cmd::NAME, bus::Mg2Cmd::FIELDS, bus::Mg2Cmd::SIZE),
 ];
 
-/// Where each frame's bytes start in the image (the frames back to back).
-const FRAME_BASE: [usize; 6] = {
-    let mut base = [0; 6];
-    let mut i = 1;
-    while i < 6 {
-        base[i] = base[i - 1] + FRAMES[i - 1].2;
-        i += 1;
-    }
-    base
-};
-const IMAGE_LEN: usize = FRAME_BASE[5] + FRAMES[5].2;
-
 /// The address of field `field` of frame `frame` (its index in [`FRAMES`]).
 pub fn measurement_address(frame: usize, field: &FieldInfo) -> u32 {
     FRAME_STRIDE * (1 + frame as u32) + field.offset as u32
@@ -64,17 +52,12 @@ pub fn event_name_address(e: usize) -> u32 {
     EVENT_NAME_BASE + 0x40 * e as u32
 }
 
-/// Frame `f`'s bytes in the image.
-fn frame_bytes(f: usize) -> std::ops::Range<usize> {
-    FRAME_BASE[f]..FRAME_BASE[f] + FRAMES[f].2
-}
-
 /// The slave's memory: the latest tick's frames, the characteristics'
 /// values (as last written), and the texts.
 #[derive(Debug)]
 pub struct NetMemory {
     row: BusFrames,
-    /// The frames' bytes, back to back (frame `f` at `FRAME_BASE[f]`).
+    /// The frames' bytes, back to back (`BusFrames::write_le`).
     image: Vec<u8>,
     encoded: bool,
     table: CalTable,
@@ -88,7 +71,7 @@ impl NetMemory {
         let values = characteristics.iter().map(|c| c.value).collect();
         NetMemory {
             row: BusFrames::default(),
-            image: vec![0; IMAGE_LEN],
+            image: vec![0; BusFrames::LE_SIZE],
             encoded: false,
             table: CalTable::new(characteristics),
             values,
@@ -112,13 +95,7 @@ impl NetMemory {
         if self.encoded {
             return;
         }
-        let (r, img) = (&self.row, &mut self.image);
-        r.sensors.write_le(&mut img[frame_bytes(0)]);
-        r.driver.write_le(&mut img[frame_bytes(1)]);
-        r.hvc.write_le(&mut img[frame_bytes(2)]);
-        r.engine.write_le(&mut img[frame_bytes(3)]);
-        r.mg1.write_le(&mut img[frame_bytes(4)]);
-        r.mg2.write_le(&mut img[frame_bytes(5)]);
+        self.row.write_le(&mut self.image);
         self.encoded = true;
     }
 
@@ -165,7 +142,7 @@ impl Memory for NetMemory {
     fn locate(&self, ext: u8, addr: u32, size: usize) -> Option<usize> {
         let frame = (addr / FRAME_STRIDE).wrapping_sub(1) as usize;
         let at = (addr % FRAME_STRIDE) as usize;
-        (ext == 0 && frame < FRAMES.len() && at + size <= FRAMES[frame].2).then(|| FRAME_BASE[frame] + at)
+        (ext == 0 && frame < FRAMES.len() && at + size <= FRAMES[frame].2).then(|| bus::FRAME_LE_OFFSETS[frame] + at)
     }
 
     fn image(&self) -> &[u8] {

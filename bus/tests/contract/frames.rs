@@ -75,6 +75,23 @@ fn each_field_s_bytes_are_its_value_little_endian_at_its_offset() {
 }
 
 #[test]
+fn a_row_s_bytes_are_its_frames_back_to_back() {
+    let mut f = BusFrames::default();
+    (f.sensors.tick, f.sensors.vehicle_speed_mps, f.hvc.tick, f.mg2.q_current_ref_a) = (7, 2.5, 7, -3.0);
+    let mut b = vec![0u8; BusFrames::LE_SIZE];
+    f.write_le(&mut b);
+    let one = |at: usize, size: usize, w: &dyn Fn(&mut [u8])| {
+        let mut x = vec![0u8; size];
+        w(&mut x);
+        assert_eq!(&b[at..at + size], &x[..], "at {at}");
+    };
+    one(FRAME_LE_OFFSETS[0], Sensors::SIZE, &|x| f.sensors.write_le(x));
+    one(FRAME_LE_OFFSETS[2], HvcCmd::SIZE, &|x| f.hvc.write_le(x));
+    one(FRAME_LE_OFFSETS[5], Mg2Cmd::SIZE, &|x| f.mg2.write_le(x));
+    assert_eq!(FRAME_LE_OFFSETS[5] + Mg2Cmd::SIZE, BusFrames::LE_SIZE);
+}
+
+#[test]
 fn frames_round_trip_through_their_values() {
     let mut s =
         Sensors { tick: 42, vehicle_speed_mps: 1.5, clutch_engaged_flag: 1, fault_bits: 7, ..Sensors::default() };
