@@ -23,10 +23,10 @@ pub struct Depth {
 
 impl Depth {
     /// About a second of a lockstep run here (60,000 to 100,000 ticks/s):
-    /// 256 batches of 256 rows (a wake-up of the serving thread per 256
-    /// ticks). In real time each tick is its own hand-over, so the same 256
-    /// are a quarter of a second at 1 kHz.
-    pub const LOCKSTEP_SECOND: Depth = Depth { batch: 256, batches: 256 };
+    /// 64 batches of 1,024 rows (a wake-up of the serving thread per 1,024
+    /// ticks: each of its turns on a CPU is one the units' do not get). In
+    /// real time each tick is its own hand-over, so the 64 are 64 ms at 1 kHz.
+    pub const LOCKSTEP_SECOND: Depth = Depth { batch: 1024, batches: 64 };
 }
 
 /// What the plant's side did over a run.

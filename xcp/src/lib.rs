@@ -44,7 +44,7 @@ pub const DEFAULT_PORT: u16 = 5555;
 const CALIBRATIONS_QUEUED: usize = 256;
 /// The plant's rows to the slave's thread: about a second of lockstep (so
 /// that a slave merely late, its thread at SCHED_IDLE getting the CPU in
-/// bursts, never holds the plant), a quarter second of real time.
+/// bursts, never holds the plant), 64 ms of real time.
 const ROWS_QUEUE: Depth = Depth::LOCKSTEP_SECOND;
 
 /// The seed-and-key secret in `path`: its bytes, a trailing newline not

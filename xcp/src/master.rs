@@ -28,19 +28,28 @@ fn frame(packet: &[u8]) -> Vec<u8> {
     f
 }
 
+/// Bytes a read may take at once (many DTOs: one wake-up of the master each).
+const READ_BYTES: usize = 256 * 1024;
+
 /// A connection to a slave, reading its frames.
 struct Conn {
     s: TcpStream,
+    /// Read bytes are `buf[at..end]` (allocated once, never zeroed again).
     buf: Vec<u8>,
     /// Where the next frame starts in `buf`.
     at: usize,
+    end: usize,
 }
 
 impl Conn {
+    fn new(s: TcpStream) -> Conn {
+        Conn { s, buf: vec![0; READ_BYTES], at: 0, end: 0 }
+    }
+
     /// The next frame's packet; `None` at the end of the stream.
     fn packet(&mut self) -> std::io::Result<Option<&[u8]>> {
         loop {
-            let rest = &self.buf[self.at..];
+            let rest = &self.buf[self.at..self.end];
             if rest.len() >= 4 {
                 let len = u16::from_le_bytes([rest[0], rest[1]]) as usize;
                 if rest.len() >= 4 + len {
@@ -49,16 +58,15 @@ impl Conn {
                     return Ok(Some(&self.buf[start..start + len]));
                 }
             }
-            // keep the partial frame, read more after it
-            self.buf.drain(..self.at);
+            // keep the partial frame (at most 4 + 65535 bytes), read more after it
+            self.buf.copy_within(self.at..self.end, 0);
+            self.end -= self.at;
             self.at = 0;
-            let n = self.buf.len();
-            self.buf.resize(n + 65536, 0);
-            let got = self.s.read(&mut self.buf[n..])?;
-            self.buf.truncate(n + got);
+            let got = self.s.read(&mut self.buf[self.end..])?;
             if got == 0 {
                 return Ok(None);
             }
+            self.end += got;
         }
     }
 
@@ -103,7 +111,7 @@ pub fn daq_count(addr: &str, signals: &[(u8, u32)], timeout: Duration) -> Result
         }
     };
     let _ = s.set_nodelay(true);
-    let mut c = Conn { s, buf: Vec::new(), at: 0 };
+    let mut c = Conn::new(s);
     c.ask(&[0xFF, 0])?;
     c.ask(&[0xD6])?;
     c.ask(&[0xD5, 0, 1, 0])?;

@@ -90,6 +90,12 @@ impl NetMemory {
         self.encoded = false;
     }
 
+    /// The frames of the latest tick, in the image at once (a DAQ samples it).
+    pub fn encode(&mut self, row: &BusFrames) {
+        row.write_le(&mut self.image);
+        self.encoded = true;
+    }
+
     /// Brings the image up to the latest row (before reads).
     pub fn prepare(&mut self) {
         if self.encoded {

@@ -15,8 +15,11 @@ use transport::handover::{Taken, Taker};
 use crate::memory::NetMemory;
 use crate::proto::{ERR, MAX_CTO, RES, Slave, cmd, err};
 
-/// How often the sockets are polled for commands.
+/// How often the sockets are polled for commands with no DAQ running.
 const POLL_EVERY: Duration = Duration::from_millis(1);
+/// How often while a DAQ runs and its rows flow (each poll is a wake-up of
+/// this thread in the units' time; a master's command waits at most this).
+const POLL_DAQ: Duration = Duration::from_millis(10);
 /// Bytes of XCP frames per datagram (several DTOs share one).
 const DATAGRAM_MAX: usize = 8192;
 /// A client that takes no more data for this long is gone.
@@ -106,7 +109,8 @@ impl Worker {
     pub fn serve(mut self, rows: Taker<BusFrames>) -> XcpStats {
         let mut polled = Instant::now();
         loop {
-            match rows.take(POLL_EVERY) {
+            let every = if self.slave.daq_running() { POLL_DAQ } else { POLL_EVERY };
+            match rows.take(every.saturating_sub(polled.elapsed())) {
                 Taken::Batch(batch) => {
                     self.rows(&batch);
                     rows.give_back(batch);
@@ -120,8 +124,8 @@ impl Worker {
                 Taken::Nothing => {}
                 Taken::Closed => break,
             }
-            // the sockets at most every POLL_EVERY while rows flow
-            if polled.elapsed() >= POLL_EVERY {
+            // the sockets at most every `every` while rows flow
+            if polled.elapsed() >= every {
                 self.poll_udp();
                 self.poll_tcp();
                 polled = Instant::now();
@@ -133,18 +137,22 @@ impl Worker {
         self.stats
     }
 
+    /// A batch's rows: sampled by the running DAQ lists; the last one is the
+    /// latest, for uploads.
     fn rows(&mut self, batch: &[BusFrames]) {
+        if !self.slave.daq_running() {
+            if let Some(last) = batch.last() {
+                self.mem.set_row(last);
+                self.slave.tick = last.sensors.tick;
+            }
+            return;
+        }
         batch.iter().for_each(|r| self.row(r));
     }
 
-    /// A tick's frames: the latest for uploads, sampled by the running DAQ lists.
+    /// A tick's frames, sampled by the running DAQ lists.
     fn row(&mut self, row: &BusFrames) {
-        self.mem.set_row(row);
-        self.slave.tick = row.sensors.tick;
-        if !self.slave.daq_running() {
-            return;
-        }
-        self.mem.prepare();
+        self.mem.encode(row);
         let (out, ctr, stats) = (&mut self.out, &mut self.ctr, &mut self.stats);
         self.slave.sample(row.sensors.tick, &self.mem, &mut self.scratch, &mut |dto| {
             frame(out, ctr, dto);

@@ -117,16 +117,26 @@ fn measure(
             Ok(o)
         };
         w.inproc.push(rig::in_process::run_in_process(rust.unwrap_or(spec), &out("in-process")?)?.wall_time_s);
+        // the network and the network with the DAQ back to back, in turns
+        // first (so that the machine's drift falls on both alike)
+        let daq = |w: &mut Walls, n: u32| -> Result<(), Failure> {
+            let (wall, waits) = network_with_daq(spec, &out("xcp")?, &stop, n as usize)?;
+            w.with_xcp.push(wall);
+            w.xcp_waits.push(waits);
+            Ok(())
+        };
+        let daq_first = r % 2 == 1;
+        if let Some(n) = xcp.filter(|_| daq_first) {
+            daq(&mut w, n)?;
+        }
         w.net.push(rig::supervise::run_network(spec, &out("network")?, &stop)?.wall_time_s);
+        if let Some(n) = xcp.filter(|_| !daq_first) {
+            daq(&mut w, n)?;
+        }
         if let Some(rust) = rust {
             w.net_rust.push(rig::supervise::run_network(rust, &out("network-rust")?, &stop)?.wall_time_s);
         }
         w.bare.push(rig::supervise::run_bare(spec, &out("bare")?, &stop)?);
-        if let Some(n) = xcp {
-            let (wall, waits) = network_with_daq(spec, &out("xcp")?, &stop, n as usize)?;
-            w.with_xcp.push(wall);
-            w.xcp_waits.push(waits);
-        }
         if let Some(n) = web {
             let watched = watched_network(spec, &out("web")?, &stop, n as usize)?;
             w.with_web.push(watched.summary.wall_time_s);
@@ -162,9 +172,12 @@ fn print_walls(w: &Walls, ticks: f64, rust: bool, (xcp, web): (Option<u32>, Opti
     }
     println!("  network / bare loop        {:8.2}", min(&w.net) / min(&w.bare));
     if xcp.is_some() {
+        let (median, shown) = paired_costs(&w.net, &w.with_xcp);
+        println!(
+            "  XCP DAQ cost               {median:8.1} % of the lockstep rate (every tick sampled; median of the pairs)"
+        );
         let cost = 1.0 - min(&w.net) / min(&w.with_xcp);
-        println!("  XCP DAQ cost               {:8.1} % of the lockstep rate (every tick sampled)", 100.0 * cost);
-        paired_costs("XCP DAQ cost, run by run", &w.net, &w.with_xcp);
+        println!("  XCP DAQ cost, pair by pair  [{shown}] %; minimum against minimum {:.1} %", 100.0 * cost);
         let waits: Vec<String> = w.xcp_waits.iter().map(|(n, s)| format!("{n} ({:.0} ms)", 1e3 * s)).collect();
         println!("  plant waited for the slave {} (times a run, and how long in all)", waits.join(", "));
     }
@@ -174,7 +187,8 @@ fn print_walls(w: &Walls, ticks: f64, rust: bool, (xcp, web): (Option<u32>, Opti
             "  desk cost                  {:8.1} % of the lockstep rate (a page, every tick plotted)",
             100.0 * cost
         );
-        paired_costs("desk cost, run by run", &w.net, &w.with_web);
+        let (median, shown) = paired_costs(&w.net, &w.with_web);
+        println!("  desk cost, run by run      {median:8.1} % median of [{shown}]");
         for p in &w.pages {
             println!("  {p}");
         }
@@ -182,13 +196,14 @@ fn print_walls(w: &Walls, ticks: f64, rust: bool, (xcp, web): (Option<u32>, Opti
 }
 
 /// Each run's cost of `with` against the plain network of the same round
-/// (measured back to back: less of the machine's drift), sorted, and their median.
-fn paired_costs(what: &str, net: &[f64], with: &[f64]) {
+/// (measured back to back: less of the machine's drift): their median, and
+/// all of them sorted.
+fn paired_costs(net: &[f64], with: &[f64]) -> (f64, String) {
     let mut paired: Vec<f64> = net.iter().zip(with).map(|(n, v)| 100.0 * (1.0 - n / v)).collect();
     paired.sort_by(f64::total_cmp);
     let shown: Vec<String> = paired.iter().map(|c| format!("{c:.1}")).collect();
     let median = paired.get(paired.len() / 2).copied().unwrap_or(f64::NAN);
-    println!("  {what:<26} {median:8.1} % median of [{}]", shown.join(", "));
+    (median, shown.join(", "))
 }
 
 /// The network as processes with the plant serving XCP on TCP and a master
@@ -214,11 +229,14 @@ fn network_with_daq(
         secret_file: None,
     });
     let signals = xcp::master::signals(n);
-    let master = std::thread::spawn(move || {
-        // the master reads in the gaps, as the slave's thread sends in them
-        transport::clock::set_idle_priority();
-        xcp::master::daq_count(&address, &signals, std::time::Duration::from_secs(30))
-    });
+    let master = std::thread::Builder::new()
+        .name("xcp-master".into())
+        .spawn(move || {
+            // the master reads in the gaps, as the slave's thread sends in them
+            transport::clock::set_idle_priority();
+            xcp::master::daq_count(&address, &signals, std::time::Duration::from_secs(30))
+        })
+        .map_err(|e| Failure::runtime(format!("starting the XCP master: {e}")))?;
     let summary = rig::supervise::run_network(&spec, out, stop)?;
     let samples = master.join().map_err(|_| Failure::runtime("the XCP master panicked"))?.map_err(Failure::runtime)?;
     if samples != spec.ticks {
