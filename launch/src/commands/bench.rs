@@ -43,6 +43,8 @@ pub fn realtime(
 struct Walls {
     inproc: Vec<f64>,
     net: Vec<f64>,
+    /// With --xcp: a plain run after each DAQ run.
+    net_after: Vec<f64>,
     net_rust: Vec<f64>,
     bare: Vec<f64>,
     with_xcp: Vec<f64>,
@@ -117,21 +119,15 @@ fn measure(
             Ok(o)
         };
         w.inproc.push(rig::in_process::run_in_process(rust.unwrap_or(spec), &out("in-process")?)?.wall_time_s);
-        // the network and the network with the DAQ back to back, in turns
-        // first (so that the machine's drift falls on both alike)
-        let daq = |w: &mut Walls, n: u32| -> Result<(), Failure> {
+        w.net.push(rig::supervise::run_network(spec, &out("network")?, &stop)?.wall_time_s);
+        // the network with the DAQ between two plain runs, measured against
+        // their mean: the machine's drift, and what a run leaves to the next,
+        // fall on both sides of it alike
+        if let Some(n) = xcp {
             let (wall, waits) = network_with_daq(spec, &out("xcp")?, &stop, n as usize)?;
             w.with_xcp.push(wall);
             w.xcp_waits.push(waits);
-            Ok(())
-        };
-        let daq_first = r % 2 == 1;
-        if let Some(n) = xcp.filter(|_| daq_first) {
-            daq(&mut w, n)?;
-        }
-        w.net.push(rig::supervise::run_network(spec, &out("network")?, &stop)?.wall_time_s);
-        if let Some(n) = xcp.filter(|_| !daq_first) {
-            daq(&mut w, n)?;
+            w.net_after.push(rig::supervise::run_network(spec, &out("network-after")?, &stop)?.wall_time_s);
         }
         if let Some(rust) = rust {
             w.net_rust.push(rig::supervise::run_network(rust, &out("network-rust")?, &stop)?.wall_time_s);
@@ -153,7 +149,8 @@ fn print_walls(w: &Walls, ticks: f64, rust: bool, (xcp, web): (Option<u32>, Opti
         println!("  {what:<28} {t:8.3} s  {:>9.0} ticks/s  {:>7.0}x real time", ticks / t, ticks / 1000.0 / t);
     };
     row(if rust { "in one process (Rust units)" } else { "in one process" }, min(&w.inproc));
-    row("6 processes, lockstep", min(&w.net));
+    let nets: Vec<f64> = w.net.iter().chain(&w.net_after).copied().collect();
+    row("6 processes, lockstep", min(&nets));
     if rust {
         row("6 processes, Rust units", min(&w.net_rust));
     }
@@ -170,14 +167,18 @@ fn print_walls(w: &Walls, ticks: f64, rust: bool, (xcp, web): (Option<u32>, Opti
     if let Some(n) = web {
         row(&format!("6 processes + desk, {n} signals"), min(&w.with_web));
     }
-    println!("  network / bare loop        {:8.2}", min(&w.net) / min(&w.bare));
+    println!("  network / bare loop        {:8.2}", min(&nets) / min(&w.bare));
     if xcp.is_some() {
-        let (median, shown) = paired_costs(&w.net, &w.with_xcp);
+        let around: Vec<f64> = w.net.iter().zip(&w.net_after).map(|(a, b)| 0.5 * (a + b)).collect();
+        let (median, shown) = paired_costs(&around, &w.with_xcp);
         println!(
-            "  XCP DAQ cost               {median:8.1} % of the lockstep rate (every tick sampled; median of the pairs)"
+            "  XCP DAQ cost               {median:8.1} % of the lockstep rate (every tick sampled; median of the rounds)"
         );
-        let cost = 1.0 - min(&w.net) / min(&w.with_xcp);
-        println!("  XCP DAQ cost, pair by pair  [{shown}] %; minimum against minimum {:.1} %", 100.0 * cost);
+        let cost = 1.0 - min(&nets) / min(&w.with_xcp);
+        println!("  XCP DAQ cost, round by round [{shown}] %; minimum against minimum {:.1} %", 100.0 * cost);
+        println!(
+            "                             (a round: the DAQ's run against the mean of the plain runs before and after it)"
+        );
         let waits: Vec<String> = w.xcp_waits.iter().map(|(n, s)| format!("{n} ({:.0} ms)", 1e3 * s)).collect();
         println!("  plant waited for the slave {} (times a run, and how long in all)", waits.join(", "));
     }
