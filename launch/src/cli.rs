@@ -204,7 +204,8 @@ pub enum Bench {
         runs: u32,
         /// Also as six processes with the plant serving XCP on TCP and a
         /// master sampling this many frame fields every tick (DAQ on the 1
-        /// ms event): what measuring a run costs.
+        /// ms event): what measuring a run costs, each round a plain run,
+        /// the DAQ's run and a plain run again (the DAQ against their mean).
         #[arg(long, value_name = "SIGNALS", num_args = 0..=1, default_missing_value = "50", value_parser = clap::value_parser!(u32).range(1..=200))]
         xcp: Option<u32>,
         /// Also as six processes with the browser desk serving a page
