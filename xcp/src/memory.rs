@@ -56,10 +56,8 @@ pub fn event_name_address(e: usize) -> u32 {
 /// values (as last written), and the texts.
 #[derive(Debug)]
 pub struct NetMemory {
-    row: BusFrames,
     /// The frames' bytes, back to back (`BusFrames::write_le`).
     image: Vec<u8>,
-    encoded: bool,
     table: CalTable,
     values: Vec<f64>,
     id: Vec<u8>,
@@ -70,9 +68,7 @@ impl NetMemory {
     pub fn new(id: &str, characteristics: Vec<Characteristic>, calibrations: SyncSender<CalEvent>) -> NetMemory {
         let values = characteristics.iter().map(|c| c.value).collect();
         NetMemory {
-            row: BusFrames::default(),
             image: vec![0; BusFrames::LE_SIZE],
-            encoded: false,
             table: CalTable::new(characteristics),
             values,
             id: id.as_bytes().to_vec(),
@@ -84,25 +80,10 @@ impl NetMemory {
         self.id.len() as u32
     }
 
-    /// The frames of the latest tick.
+    /// The frames of the latest tick, into the image (what uploads read
+    /// and a DAQ samples).
     pub fn set_row(&mut self, row: &BusFrames) {
-        self.row = *row;
-        self.encoded = false;
-    }
-
-    /// The frames of the latest tick, in the image at once (a DAQ samples it).
-    pub fn encode(&mut self, row: &BusFrames) {
         row.write_le(&mut self.image);
-        self.encoded = true;
-    }
-
-    /// Brings the image up to the latest row (before reads).
-    pub fn prepare(&mut self) {
-        if self.encoded {
-            return;
-        }
-        self.row.write_le(&mut self.image);
-        self.encoded = true;
     }
 
     fn text(&self, addr: u32) -> Option<&[u8]> {

@@ -152,7 +152,7 @@ impl Worker {
 
     /// A tick's frames, sampled by the running DAQ lists.
     fn row(&mut self, row: &BusFrames) {
-        self.mem.encode(row);
+        self.mem.set_row(row);
         let (out, ctr, stats) = (&mut self.out, &mut self.ctr, &mut self.stats);
         self.slave.sample(row.sensors.tick, &self.mem, &mut self.scratch, &mut |dto| {
             frame(out, ctr, dto);
@@ -269,7 +269,6 @@ impl Worker {
             self.slave.reset();
             self.owner = None;
         }
-        self.mem.prepare();
         let mut resp = Vec::new();
         self.slave.command(p, &mut self.mem, &mut resp);
         self.note_locks(peer, p, &resp);

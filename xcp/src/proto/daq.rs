@@ -235,6 +235,7 @@ impl Slave {
     /// handed to `emit`. An entry that cannot be read is sent as zeros.
     pub fn sample(&mut self, tick: u64, mem: &dyn Memory, buf: &mut Vec<u8>, emit: &mut dyn FnMut(&[u8])) {
         self.tick = tick;
+        let image = mem.image();
         for l in self.lists.iter().filter(|l| l.running) {
             let cycle = EVENTS[l.event as usize].cycle_ticks * l.prescaler as u64;
             if !tick.is_multiple_of(cycle) {
@@ -246,7 +247,6 @@ impl Slave {
                 if i == 0 && l.mode & MODE_TIMESTAMP != 0 {
                     buf.extend_from_slice(&(tick as u32).to_le_bytes());
                 }
-                let image = mem.image();
                 for e in odt.iter().filter(|e| e.size > 0) {
                     let n = e.size as usize;
                     // a frame field: a copy from the tick's image
