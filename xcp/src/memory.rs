@@ -166,3 +166,77 @@ impl Memory for NetMemory {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::proto::{RES, Slave};
+
+    fn ask(s: &mut Slave, m: &mut NetMemory, p: &[u8]) {
+        let mut out = Vec::new();
+        s.command(p, m, &mut out);
+        assert_eq!(out.first(), Some(&RES), "{p:02x?} -> {out:02x?}");
+    }
+
+    /// One list, one ODT of `entries` (size, address), on the 1 ms event with timestamps, started.
+    fn daq(s: &mut Slave, m: &mut NetMemory, entries: &[(u8, u32)]) {
+        ask(s, m, &[0xDD, 0]); // START_STOP_SYNCH: stop all
+        ask(s, m, &[0xD6]);
+        ask(s, m, &[0xD5, 0, 1, 0]);
+        ask(s, m, &[0xD4, 0, 0, 0, 1]);
+        ask(s, m, &[0xD3, 0, 0, 0, 0, entries.len() as u8]);
+        ask(s, m, &[0xE2, 0, 0, 0, 0, 0]);
+        for (size, addr) in entries {
+            ask(s, m, &[&[0xE1, 0xFF, *size, 0][..], &addr.to_le_bytes()].concat());
+        }
+        ask(s, m, &[0xE0, 0x10, 0, 0, 0, 0, 1, 0]);
+        ask(s, m, &[0xDE, 2, 0, 0]);
+        ask(s, m, &[0xDD, 1]);
+    }
+
+    /// What a DTO of `entries` holds at `tick`, read entry by entry.
+    fn expected(m: &NetMemory, tick: u64, entries: &[(u8, u32)]) -> Vec<u8> {
+        let mut dto = vec![0];
+        dto.extend_from_slice(&(tick as u32).to_le_bytes());
+        for &(size, addr) in entries {
+            let mut b = vec![0; size as usize];
+            if m.read(0, addr, &mut b).is_err() {
+                b.fill(0);
+            }
+            dto.extend_from_slice(&b);
+        }
+        dto
+    }
+
+    #[test]
+    fn a_compiled_daq_samples_what_reading_each_entry_reads() {
+        let (tx, _rx) = std::sync::mpsc::sync_channel(1);
+        let mut m = NetMemory::new("rig", Vec::new(), tx);
+        let mut s = Slave::new(id_address(), m.id_len(), event_name_address);
+        ask(&mut s, &mut m, &[0xFF, 0]);
+        // gaps, across frames, one again, the id text, nothing there, neighbours (one copy), backwards
+        let mut entries = crate::master::signals(40);
+        entries.extend([(8, measurement_address(0, &bus::Sensors::FIELDS[1])), (2, id_address()), (4, 0x0050_0000)]);
+        let every_field = crate::master::signals(1000);
+        entries.extend(every_field.iter().take(6));
+        entries.extend(every_field.iter().rev().take(5));
+        daq(&mut s, &mut m, &entries);
+        let mut row = BusFrames::default();
+        let mut buf = Vec::new();
+        for tick in 0..5u64 {
+            row.sensors.tick = tick;
+            row.sensors.vehicle_speed_mps = 1.5 * tick as f64;
+            row.mg2.torque_cmd_nm = -(tick as f64);
+            m.set_row(&row);
+            let mut dtos = Vec::new();
+            s.sample(tick, &m, &mut buf, &mut |d| dtos.push(d.to_vec()));
+            assert_eq!(dtos, [expected(&m, tick, &entries)], "tick {tick}");
+        }
+        // a new configuration is compiled anew
+        let fewer = &entries[3..9];
+        daq(&mut s, &mut m, fewer);
+        let mut dtos = Vec::new();
+        s.sample(9, &m, &mut buf, &mut |d| dtos.push(d.to_vec()));
+        assert_eq!(dtos, [expected(&m, 9, fewer)]);
+    }
+}

@@ -114,7 +114,7 @@ pub const EVENTS: [EventChannel; 3] = [
 mod daq;
 pub mod seedkey;
 
-use daq::{DaqList, Phase};
+use daq::{DaqList, Phase, Plan};
 use seedkey::{Locks, Secret, Unlocked};
 
 /// The slave's state.
@@ -123,6 +123,8 @@ pub struct Slave {
     connected: bool,
     mta: (u8, u32),
     lists: Vec<DaqList>,
+    /// The running lists, compiled (`None`: again at the next sample).
+    plan: Option<Plan>,
     phase: Phase,
     odts: usize,
     entries: usize,
@@ -191,6 +193,7 @@ impl Slave {
             connected: false,
             mta: (0, 0),
             lists: Vec::new(),
+            plan: None,
             phase: Phase::Free,
             odts: 0,
             entries: 0,

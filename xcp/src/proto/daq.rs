@@ -49,6 +49,8 @@ impl Slave {
     }
 
     pub(super) fn daq_command(&mut self, code: u8, p: &[u8], mem: &dyn Memory, out: &mut Vec<u8>) -> Reply {
+        // what is sampled may change: compiled again at the next sample
+        self.plan = None;
         match code {
             cmd::FREE_DAQ => {
                 if self.daq_running() {
@@ -231,37 +233,128 @@ impl Slave {
     }
 
     /// Samples every running DAQ list of the events due at `tick` into DTO
-    /// packets (PID, the first ODT's timestamp, the entries' bytes), each
-    /// handed to `emit`. An entry that cannot be read is sent as zeros.
+    /// packets, each handed to `emit` (see [`Plan::sample`]). The running
+    /// lists are compiled once after any DAQ command.
     pub fn sample(&mut self, tick: u64, mem: &dyn Memory, buf: &mut Vec<u8>, emit: &mut dyn FnMut(&[u8])) {
         self.tick = tick;
+        self.plan.get_or_insert_with(|| Plan::of(&self.lists)).sample(tick, mem, buf, emit);
+    }
+}
+
+/// The running DAQ lists, compiled into copies from the image (an entry
+/// that starts where the previous one ended extends its copy).
+#[derive(Debug, Clone)]
+pub(super) struct Plan {
+    lists: Vec<PlanList>,
+}
+
+#[derive(Debug, Clone)]
+struct PlanList {
+    cycle_ticks: u64,
+    odts: Vec<PlanOdt>,
+}
+
+#[derive(Debug, Clone)]
+struct PlanOdt {
+    pid: u8,
+    timestamp: bool,
+    copies: Vec<Part>,
+}
+
+/// Bytes of a DTO, in order: a run of the image, or an entry read.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Part {
+    Image { at: usize, len: usize },
+    Read(Entry),
+}
+
+impl Plan {
+    /// Samples the lists of the events due at `tick` into DTO packets (PID,
+    /// the first ODT's timestamp, the entries' bytes), each handed to
+    /// `emit`. An entry that cannot be read is sent as zeros.
+    fn sample(&self, tick: u64, mem: &dyn Memory, buf: &mut Vec<u8>, emit: &mut dyn FnMut(&[u8])) {
         let image = mem.image();
-        for l in self.lists.iter().filter(|l| l.running) {
-            let cycle = EVENTS[l.event as usize].cycle_ticks * l.prescaler as u64;
-            if !tick.is_multiple_of(cycle) {
+        for l in &self.lists {
+            if l.cycle_ticks > 1 && !tick.is_multiple_of(l.cycle_ticks) {
                 continue;
             }
-            for (i, odt) in l.odts.iter().enumerate() {
+            for odt in &l.odts {
                 buf.clear();
-                buf.push(l.first_pid.wrapping_add(i as u8));
-                if i == 0 && l.mode & MODE_TIMESTAMP != 0 {
+                buf.push(odt.pid);
+                if odt.timestamp {
                     buf.extend_from_slice(&(tick as u32).to_le_bytes());
                 }
-                for e in odt.iter().filter(|e| e.size > 0) {
-                    let n = e.size as usize;
-                    // a frame field: a copy from the tick's image
-                    if let Some(b) = e.src.and_then(|s| image.get(s as usize..s as usize + n)) {
-                        buf.extend_from_slice(b);
-                        continue;
-                    }
-                    let at = buf.len();
-                    buf.resize(at + n, 0);
-                    if mem.read(e.ext, e.addr, &mut buf[at..]).is_err() {
-                        buf[at..].fill(0);
+                for &c in &odt.copies {
+                    match c {
+                        Part::Image { at, len } => match image.get(at..at + len) {
+                            Some(b) => buf.extend_from_slice(b),
+                            None => buf.resize(buf.len() + len, 0),
+                        },
+                        Part::Read(e) => {
+                            let at = buf.len();
+                            buf.resize(at + e.size as usize, 0);
+                            if mem.read(e.ext, e.addr, &mut buf[at..]).is_err() {
+                                buf[at..].fill(0);
+                            }
+                        }
                     }
                 }
                 emit(buf);
             }
         }
+    }
+
+    fn of(lists: &[DaqList]) -> Plan {
+        let lists = lists
+            .iter()
+            .filter(|l| l.running)
+            .map(|l| PlanList {
+                cycle_ticks: EVENTS[l.event as usize].cycle_ticks * l.prescaler as u64,
+                odts: l
+                    .odts
+                    .iter()
+                    .enumerate()
+                    .map(|(i, odt)| PlanOdt {
+                        pid: l.first_pid.wrapping_add(i as u8),
+                        timestamp: i == 0 && l.mode & MODE_TIMESTAMP != 0,
+                        copies: copies(odt),
+                    })
+                    .collect(),
+            })
+            .collect();
+        Plan { lists }
+    }
+}
+
+/// An ODT's entries as copies: an entry in the image that starts where the
+/// previous one ended extends its copy.
+fn copies(odt: &[Entry]) -> Vec<Part> {
+    let mut out: Vec<Part> = Vec::new();
+    for e in odt.iter().filter(|e| e.size > 0) {
+        let len = e.size as usize;
+        match (e.src, out.last_mut()) {
+            (Some(src), Some(Part::Image { at, len: run })) if *at + *run == src as usize => *run += len,
+            (Some(src), _) => out.push(Part::Image { at: src as usize, len }),
+            (None, _) => out.push(Part::Read(*e)),
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn neighbouring_entries_of_the_image_are_one_copy() {
+        let e = |src: Option<u32>, size: u8| Entry { ext: 0, addr: 7, size, src };
+        let odt =
+            [e(Some(0), 8), e(Some(8), 4), e(None, 2), e(Some(12), 4), e(Some(20), 1), e(Some(0), 0), e(Some(21), 2)];
+        let image = |at, len| Part::Image { at, len };
+        assert_eq!(
+            copies(&odt),
+            [image(0, 12), Part::Read(e(None, 2)), image(12, 4), image(20, 3)],
+            "not across a read, an unset entry skipped"
+        );
     }
 }
