@@ -98,6 +98,36 @@ pub fn signals(n: usize) -> Vec<(u8, u32)> {
     all.into_iter().step_by(step).take(n).collect()
 }
 
+/// The commands, after CONNECT, that set up and start one DAQ list of
+/// `signals` (size, address) on the 1 ms event with timestamps: one ODT per
+/// 1400 bytes (the first also holds the 4-byte timestamp).
+pub fn daq_commands(signals: &[(u8, u32)]) -> Vec<Vec<u8>> {
+    let mut odts: Vec<Vec<(u8, u32)>> = vec![Vec::new()];
+    let mut used = 5;
+    for &sig in signals {
+        if used + sig.0 as usize > 1400 {
+            odts.push(Vec::new());
+            used = 1;
+        }
+        used += sig.0 as usize;
+        if let Some(o) = odts.last_mut() {
+            o.push(sig);
+        }
+    }
+    let mut cmds = vec![vec![0xD6], vec![0xD5, 0, 1, 0], vec![0xD4, 0, 0, 0, odts.len() as u8]];
+    for (i, o) in odts.iter().enumerate() {
+        cmds.push(vec![0xD3, 0, 0, 0, i as u8, o.len() as u8]);
+    }
+    for (i, o) in odts.iter().enumerate() {
+        cmds.push(vec![0xE2, 0, 0, 0, i as u8, 0]);
+        for (size, addr) in o {
+            cmds.push([&[0xE1, 0xFF, *size, 0][..], &addr.to_le_bytes()].concat());
+        }
+    }
+    cmds.extend([vec![0xE0, 0x10, 0, 0, 0, 0, 1, 0], vec![0xDE, 2, 0, 0], vec![0xDD, 1]]);
+    cmds
+}
+
 /// Connects to the slave at `addr` (trying for `timeout`), DAQs `signals`
 /// on the 1 ms event with timestamps, and counts the samples until the
 /// slave closes the connection (the run has ended).
@@ -113,34 +143,9 @@ pub fn daq_count(addr: &str, signals: &[(u8, u32)], timeout: Duration) -> Result
     let _ = s.set_nodelay(true);
     let mut c = Conn::new(s);
     c.ask(&[0xFF, 0])?;
-    c.ask(&[0xD6])?;
-    c.ask(&[0xD5, 0, 1, 0])?;
-    // one ODT per 1400 bytes (the first also holds the 4-byte timestamp)
-    let mut odts: Vec<Vec<(u8, u32)>> = vec![Vec::new()];
-    let mut used = 5;
-    for &sig in signals {
-        if used + sig.0 as usize > 1400 {
-            odts.push(Vec::new());
-            used = 1;
-        }
-        used += sig.0 as usize;
-        if let Some(o) = odts.last_mut() {
-            o.push(sig);
-        }
+    for p in daq_commands(signals) {
+        c.ask(&p)?;
     }
-    c.ask(&[0xD4, 0, 0, 0, odts.len() as u8])?;
-    for (i, o) in odts.iter().enumerate() {
-        c.ask(&[0xD3, 0, 0, 0, i as u8, o.len() as u8])?;
-    }
-    for (i, o) in odts.iter().enumerate() {
-        c.ask(&[0xE2, 0, 0, 0, i as u8, 0])?;
-        for (size, addr) in o {
-            c.ask(&[&[0xE1, 0xFF, *size, 0][..], &addr.to_le_bytes()].concat())?;
-        }
-    }
-    c.ask(&[0xE0, 0x10, 0, 0, 0, 0, 1, 0])?;
-    c.ask(&[0xDE, 2, 0, 0])?;
-    c.ask(&[0xDD, 1])?;
     let mut samples = 0;
     while let Some(p) = c.packet()? {
         if p.first() == Some(&0) {

@@ -178,20 +178,12 @@ mod tests {
         assert_eq!(out.first(), Some(&RES), "{p:02x?} -> {out:02x?}");
     }
 
-    /// One list, one ODT of `entries` (size, address), on the 1 ms event with timestamps, started.
+    /// One list of `entries` (size, address: one ODT's worth), set up and started as the bench's master does.
     fn daq(s: &mut Slave, m: &mut NetMemory, entries: &[(u8, u32)]) {
         ask(s, m, &[0xDD, 0]); // START_STOP_SYNCH: stop all
-        ask(s, m, &[0xD6]);
-        ask(s, m, &[0xD5, 0, 1, 0]);
-        ask(s, m, &[0xD4, 0, 0, 0, 1]);
-        ask(s, m, &[0xD3, 0, 0, 0, 0, entries.len() as u8]);
-        ask(s, m, &[0xE2, 0, 0, 0, 0, 0]);
-        for (size, addr) in entries {
-            ask(s, m, &[&[0xE1, 0xFF, *size, 0][..], &addr.to_le_bytes()].concat());
+        for p in crate::master::daq_commands(entries) {
+            ask(s, m, &p);
         }
-        ask(s, m, &[0xE0, 0x10, 0, 0, 0, 0, 1, 0]);
-        ask(s, m, &[0xDE, 2, 0, 0]);
-        ask(s, m, &[0xDD, 1]);
     }
 
     /// What a DTO of `entries` holds at `tick`, read entry by entry.

@@ -197,8 +197,8 @@ fn print_walls(w: &Walls, ticks: f64, rust: bool, (xcp, web): (Option<u32>, Opti
 }
 
 /// Each run's cost of `with` against the plain network of the same round
-/// (measured back to back: less of the machine's drift): their median, and
-/// all of them sorted.
+/// (run next to it, or the mean of the two around it: less of the
+/// machine's drift): their median, and all of them sorted.
 fn paired_costs(net: &[f64], with: &[f64]) -> (f64, String) {
     let mut paired: Vec<f64> = net.iter().zip(with).map(|(n, v)| 100.0 * (1.0 - n / v)).collect();
     paired.sort_by(f64::total_cmp);
