@@ -204,8 +204,11 @@ pub enum Bench {
         runs: u32,
         /// Also as six processes with the plant serving XCP on TCP and a
         /// master sampling this many frame fields every tick (DAQ on the 1
-        /// ms event): what measuring a run costs, each round a plain run,
-        /// the DAQ's run and a plain run again (the DAQ against their mean).
+        /// ms event): what measuring a run costs. Each round a run whose
+        /// master's sessions come and go every 100 ms (the ticks with the
+        /// DAQ against those without, timed by the plant), and a plain run,
+        /// a run with the DAQ throughout and a plain run again (the DAQ's
+        /// run against their mean).
         #[arg(long, value_name = "SIGNALS", num_args = 0..=1, default_missing_value = "50", value_parser = clap::value_parser!(u32).range(1..=200))]
         xcp: Option<u32>,
         /// Also as six processes with the browser desk serving a page

@@ -330,6 +330,21 @@ pub struct XcpSummary {
     pub waits_count: u64,
     #[serde(default)]
     pub waited_s: f64,
+    /// The run in spans of ticks whose rows went to the slave (a master connected) and spans they did not, in
+    /// the plant's wall clock from tick 0.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub spans: Vec<XcpSpan>,
+}
+
+/// Ticks `from_tick..to_tick` of a run with XCP, from `from_s` to `to_s` after tick 0 began; `handed`: their rows
+/// went to the slave.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct XcpSpan {
+    pub from_tick: u64,
+    pub to_tick: u64,
+    pub from_s: f64,
+    pub to_s: f64,
+    pub handed: bool,
 }
 
 /// A run's live CAN view (socketcand): where it listened and what it served.

@@ -20,6 +20,7 @@ pub mod master;
 pub mod memory;
 pub mod proto;
 mod server;
+mod spans;
 
 use std::net::{SocketAddr, TcpListener, UdpSocket};
 use std::sync::Arc;
@@ -35,8 +36,10 @@ use transport::run::XcpConfig;
 use transport::{NetError, Observer, Tick};
 
 pub use server::XcpStats;
+pub use spans::Span;
 
 use server::{Shared, Worker};
+use spans::Spans;
 
 /// The default XCP port (XCP on Ethernet's registered port).
 pub const DEFAULT_PORT: u16 = 5555;
@@ -76,6 +79,7 @@ pub fn parse_address(s: &str) -> Result<SocketAddr, BadAddress> {
 pub struct XcpServer {
     shared: Arc<Shared>,
     rows: Handover<BusFrames>,
+    spans: Spans,
     worker: Option<JoinHandle<XcpStats>>,
     wait: Option<Duration>,
     local: SocketAddr,
@@ -125,7 +129,7 @@ impl XcpServer {
             .map_err(|e| NetError::Setup { what: "the XCP thread".into(), detail: e.to_string() })?;
         tracing::info!("XCP on Ethernet at {local} (UDP and TCP), GET_ID `{}`{locked}", cfg.id);
         let wait = cfg.wait_s.map(|s| Duration::from_secs_f64(s.max(0.0)));
-        let server = XcpServer { shared, rows, worker: Some(worker), wait, local };
+        let server = XcpServer { shared, rows, spans: Spans::default(), worker: Some(worker), wait, local };
         Ok((server, cal_rx))
     }
 
@@ -135,9 +139,12 @@ impl XcpServer {
     }
 
     /// Ends the slave: sends what is queued, stops the thread. Returns what
-    /// it did, and what the plant's side of the hand-over did.
-    pub fn finish(mut self) -> (XcpStats, HandoverStats) {
-        self.stop()
+    /// it did, what the plant's side of the hand-over did, and the spans of
+    /// ticks it handed over and did not.
+    pub fn finish(mut self) -> (XcpStats, HandoverStats, Vec<Span>) {
+        let spans = self.spans.end();
+        let (stats, h) = self.stop();
+        (stats, h, spans)
     }
 
     fn stop(&mut self) -> (XcpStats, HandoverStats) {
@@ -179,7 +186,9 @@ impl Observer for XcpServer {
 
     fn tick(&mut self, t: &Tick<'_>) -> Result<(), NetError> {
         let realtime = t.realtime;
-        if !self.shared.connected.load(Ordering::Acquire) && self.rows.pending() == 0 {
+        let handed = self.shared.connected.load(Ordering::Acquire) || self.rows.pending() > 0;
+        self.spans.tick(t.k, handed);
+        if !handed {
             return Ok(());
         }
         // lockstep: nothing lost (a full queue waits); real time: never waits

@@ -19,6 +19,8 @@ pub enum MasterError {
     Refused { command: u8, code: u8 },
     #[error("the slave closed the connection")]
     Closed,
+    #[error("DAQ sample of tick {got} after tick {after}: a tick missed or twice")]
+    OutOfOrder { after: u64, got: u64 },
 }
 
 fn frame(packet: &[u8]) -> Vec<u8> {
@@ -72,6 +74,16 @@ impl Conn {
 
     /// Sends a command; `Err` unless it is answered positively.
     fn ask(&mut self, packet: &[u8]) -> Result<Vec<u8>, MasterError> {
+        self.ask_with(packet, &mut |_| Ok(()))
+    }
+
+    /// Sends a command, handing `dto` each DAQ packet that comes before the
+    /// answer; `Err` unless it is answered positively.
+    fn ask_with(
+        &mut self,
+        packet: &[u8],
+        dto: &mut dyn FnMut(&[u8]) -> Result<(), MasterError>,
+    ) -> Result<Vec<u8>, MasterError> {
         self.s.write_all(&frame(packet))?;
         loop {
             match self.packet()? {
@@ -80,7 +92,7 @@ impl Conn {
                     let code = p.get(1).copied().unwrap_or(0);
                     return Err(MasterError::Refused { command: packet.first().copied().unwrap_or(0), code });
                 }
-                Some(_) => {}
+                Some(p) => dto(p)?,
                 None => return Err(MasterError::Closed),
             }
         }
@@ -153,4 +165,131 @@ pub fn daq_count(addr: &str, signals: &[(u8, u32)], timeout: Duration) -> Result
         }
     }
     Ok(samples)
+}
+
+/// One session of [`daq_sessions`]: the ticks its DAQ sampled, every one
+/// once and in order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Session {
+    pub first_tick: u64,
+    pub last_tick: u64,
+}
+
+/// The sampled ticks of a session so far; `Err` on a tick missed or twice.
+#[derive(Default)]
+struct Sampled {
+    first: Option<u64>,
+    last: u64,
+}
+
+impl Sampled {
+    /// A DAQ packet: the first ODT (PID 0) carries the tick as timestamp.
+    fn dto(&mut self, p: &[u8]) -> Result<(), MasterError> {
+        let (Some(&0), Some(ts)) = (p.first(), p.get(1..5)) else { return Ok(()) };
+        let tick = u32::from_le_bytes([ts[0], ts[1], ts[2], ts[3]]) as u64;
+        match self.first {
+            None => self.first = Some(tick),
+            Some(_) if tick == self.last + 1 => {}
+            Some(_) => return Err(MasterError::OutOfOrder { after: self.last, got: tick }),
+        }
+        self.last = tick;
+        Ok(())
+    }
+
+    fn session(&self) -> Option<Session> {
+        self.first.map(|first_tick| Session { first_tick, last_tick: self.last })
+    }
+}
+
+/// Sessions in turn with pauses between, until the run ends: connects to
+/// the slave at `addr` (the first time trying for `timeout`), DAQs
+/// `signals` on the 1 ms event for `on` from its first sample, stops the
+/// DAQ and disconnects, stays away for `off`, and again. A run's ticks
+/// then fall in spans with a DAQ and spans without, alike in the
+/// machine's state (for `launch bench network --xcp`). Every session's
+/// samples are checked: each tick once, in order.
+pub fn daq_sessions(
+    addr: &str,
+    signals: &[(u8, u32)],
+    (on, off): (Duration, Duration),
+    timeout: Duration,
+) -> Result<Vec<Session>, MasterError> {
+    let t0 = Instant::now();
+    let mut sessions = Vec::new();
+    loop {
+        let s = match TcpStream::connect(addr) {
+            Ok(s) => s,
+            // the run has ended (the slave is gone)
+            Err(_) if !sessions.is_empty() => return Ok(sessions),
+            Err(source) if t0.elapsed() > timeout => return Err(MasterError::Connect { addr: addr.into(), source }),
+            Err(_) => {
+                std::thread::sleep(Duration::from_millis(50));
+                continue;
+            }
+        };
+        let _ = s.set_nodelay(true);
+        let mut c = Conn::new(s);
+        let mut sampled = Sampled::default();
+        let ended = session(&mut c, signals, on, &mut sampled);
+        if let Some(s) = sampled.session() {
+            sessions.push(s);
+        }
+        match ended {
+            Ok(()) => {}
+            // the run ended during the session
+            Err(MasterError::Closed) if !sessions.is_empty() => return Ok(sessions),
+            Err(MasterError::Io(_)) if !sessions.is_empty() => return Ok(sessions),
+            Err(e) => return Err(e),
+        }
+        drop(c);
+        std::thread::sleep(off);
+    }
+}
+
+/// One session on `c`: CONNECT, the DAQ for `on` from its first sample,
+/// then stopped and DISCONNECT; the samples into `sampled`.
+fn session(c: &mut Conn, signals: &[(u8, u32)], on: Duration, sampled: &mut Sampled) -> Result<(), MasterError> {
+    c.ask(&[0xFF, 0])?;
+    let mut dto = |p: &[u8]| sampled.dto(p);
+    for p in daq_commands(signals) {
+        c.ask_with(&p, &mut dto)?;
+    }
+    let mut started: Option<Instant> = None;
+    while started.is_none_or(|t| t.elapsed() < on) {
+        let Some(p) = c.packet()? else { return Err(MasterError::Closed) };
+        dto(p)?;
+        started.get_or_insert_with(Instant::now);
+    }
+    // START_STOP_SYNCH stop all, DISCONNECT
+    c.ask_with(&[0xDD, 0], &mut dto)?;
+    c.ask_with(&[0xFE], &mut dto)?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dto(pid: u8, tick: u32) -> Vec<u8> {
+        [&[pid][..], &tick.to_le_bytes(), &[7, 7]].concat()
+    }
+
+    #[test]
+    fn a_session_takes_each_tick_once_in_order_and_nothing_else() {
+        let mut s = Sampled::default();
+        assert_eq!(s.session(), None);
+        for k in 40..45 {
+            s.dto(&dto(0, k)).unwrap();
+            // a second ODT of the same tick carries no timestamp
+            s.dto(&dto(1, 99)).unwrap();
+        }
+        assert_eq!(s.session(), Some(Session { first_tick: 40, last_tick: 44 }));
+        // a tick missed, a tick twice
+        let mut gap = Sampled::default();
+        gap.dto(&dto(0, 1)).unwrap();
+        assert!(matches!(gap.dto(&dto(0, 3)), Err(MasterError::OutOfOrder { after: 1, got: 3 })));
+        let mut twice = Sampled::default();
+        twice.dto(&dto(0, 5)).unwrap();
+        assert!(matches!(twice.dto(&dto(0, 5)), Err(MasterError::OutOfOrder { after: 5, got: 5 })));
+    }
 }

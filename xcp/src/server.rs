@@ -15,8 +15,12 @@ use transport::handover::{Taken, Taker};
 use crate::memory::NetMemory;
 use crate::proto::{ERR, MAX_CTO, RES, Slave, cmd, err};
 
-/// How often the sockets are polled for commands with no DAQ running.
+/// How often the sockets are polled with a master in session and no DAQ
+/// running (its commands, uploads say, wait at most this).
 const POLL_EVERY: Duration = Duration::from_millis(1);
+/// How often with no master in session (a CONNECT or a new TCP connection
+/// waits at most this; no rows flow then).
+const POLL_IDLE: Duration = Duration::from_millis(10);
 /// How often while a DAQ runs and its rows flow (each poll is a wake-up of
 /// this thread in the units' time; a master's command waits at most this).
 const POLL_DAQ: Duration = Duration::from_millis(10);
@@ -109,7 +113,13 @@ impl Worker {
     pub fn serve(mut self, rows: Taker<BusFrames>) -> XcpStats {
         let mut polled = Instant::now();
         loop {
-            let every = if self.slave.daq_running() { POLL_DAQ } else { POLL_EVERY };
+            let every = if self.slave.daq_running() {
+                POLL_DAQ
+            } else if self.slave.connected() {
+                POLL_EVERY
+            } else {
+                POLL_IDLE
+            };
             match rows.take(every.saturating_sub(polled.elapsed())) {
                 Taken::Batch(batch) => {
                     self.rows(&batch);

@@ -9,6 +9,8 @@ use crate::cli::{CommonArgs, LatencyArgs};
 use rig::Failure;
 use rig::spec::{Output, Overrides, RunSpec};
 
+mod daq;
+
 fn network_file(network: Option<PathBuf>) -> PathBuf {
     network.unwrap_or_else(|| PathBuf::from("networks/udds.toml"))
 }
@@ -50,6 +52,8 @@ struct Walls {
     with_xcp: Vec<f64>,
     /// Each XCP run's waits on the slave's queue: (count, seconds).
     xcp_waits: Vec<(u64, f64)>,
+    /// With --xcp: a run of DAQ sessions coming and going a round.
+    xcp_sessions: Vec<daq::Sessions>,
     with_web: Vec<f64>,
     /// What each run's page took (with --web).
     pages: Vec<String>,
@@ -124,10 +128,11 @@ fn measure(
         // their mean: the machine's drift, and what a run leaves to the next,
         // fall on both sides of it alike
         if let Some(n) = xcp {
-            let (wall, waits) = network_with_daq(spec, &out("xcp")?, &stop, n as usize)?;
+            let (wall, waits) = daq::network_with_daq(spec, &out("xcp")?, &stop, n as usize)?;
             w.with_xcp.push(wall);
             w.xcp_waits.push(waits);
             w.net_after.push(rig::supervise::run_network(spec, &out("network-after")?, &stop)?.wall_time_s);
+            w.xcp_sessions.push(daq::network_with_sessions(spec, &out("xcp-sessions")?, &stop, n as usize)?);
         }
         if let Some(rust) = rust {
             w.net_rust.push(rig::supervise::run_network(rust, &out("network-rust")?, &stop)?.wall_time_s);
@@ -169,18 +174,7 @@ fn print_walls(w: &Walls, ticks: f64, rust: bool, (xcp, web): (Option<u32>, Opti
     }
     println!("  network / bare loop        {:8.2}", min(&nets) / min(&w.bare));
     if xcp.is_some() {
-        let around: Vec<f64> = w.net.iter().zip(&w.net_after).map(|(a, b)| 0.5 * (a + b)).collect();
-        let (median, shown) = paired_costs(&around, &w.with_xcp);
-        println!(
-            "  XCP DAQ cost               {median:8.1} % of the lockstep rate (every tick sampled; median of the rounds)"
-        );
-        let cost = 1.0 - min(&nets) / min(&w.with_xcp);
-        println!("  XCP DAQ cost, round by round [{shown}] %; minimum against minimum {:.1} %", 100.0 * cost);
-        println!(
-            "                             (a round: the DAQ's run against the mean of the plain runs before and after it)"
-        );
-        let waits: Vec<String> = w.xcp_waits.iter().map(|(n, s)| format!("{n} ({:.0} ms)", 1e3 * s)).collect();
-        println!("  plant waited for the slave {} (times a run, and how long in all)", waits.join(", "));
+        print_xcp(w, &nets);
     }
     if web.is_some() {
         let cost = 1.0 - min(&w.net) / min(&w.with_web);
@@ -196,55 +190,50 @@ fn print_walls(w: &Walls, ticks: f64, rust: bool, (xcp, web): (Option<u32>, Opti
     }
 }
 
+/// The DAQ's costs: within runs of sessions, and of whole runs.
+fn print_xcp(w: &Walls, nets: &[f64]) {
+    let min = |v: &[f64]| v.iter().cloned().fold(f64::INFINITY, f64::min);
+    let costs: Vec<f64> = w.xcp_sessions.iter().filter_map(|s| s.cost_pct).collect();
+    let sessions: Vec<String> = w.xcp_sessions.iter().map(|s| s.count.to_string()).collect();
+    if costs.is_empty() {
+        println!(
+            "  XCP DAQ cost                    -    (the run is too short for spans with and without a DAQ: --duration 60 or more)"
+        );
+    } else {
+        let (median, shown) = median_of(costs);
+        println!(
+            "  XCP DAQ cost               {median:8.1} % of the lockstep rate (within a run: the ticks with a DAQ against those without; median of the runs)"
+        );
+        println!(
+            "  XCP DAQ cost, run by run   [{shown}] %; {} sessions a run, every tick of each sampled once, in order",
+            sessions.join(", ")
+        );
+    }
+    let around: Vec<f64> = w.net.iter().zip(&w.net_after).map(|(a, b)| 0.5 * (a + b)).collect();
+    let (median, shown) = paired_costs(&around, &w.with_xcp);
+    println!("  XCP DAQ cost, whole runs   {median:8.1} % median of the rounds (every tick sampled)");
+    let cost = 1.0 - min(nets) / min(&w.with_xcp);
+    println!("  XCP DAQ cost, round by round [{shown}] %; minimum against minimum {:.1} %", 100.0 * cost);
+    println!(
+        "                             (a round: the DAQ's run against the mean of the plain runs before and after it)"
+    );
+    let waits: Vec<String> = w.xcp_waits.iter().map(|(n, s)| format!("{n} ({:.0} ms)", 1e3 * s)).collect();
+    println!("  plant waited for the slave {} (times a run, and how long in all)", waits.join(", "));
+}
+
 /// Each run's cost of `with` against the plain network of the same round
 /// (run next to it, or the mean of the two around it: less of the
 /// machine's drift): their median, and all of them sorted.
 fn paired_costs(net: &[f64], with: &[f64]) -> (f64, String) {
-    let mut paired: Vec<f64> = net.iter().zip(with).map(|(n, v)| 100.0 * (1.0 - n / v)).collect();
-    paired.sort_by(f64::total_cmp);
-    let shown: Vec<String> = paired.iter().map(|c| format!("{c:.1}")).collect();
-    let median = paired.get(paired.len() / 2).copied().unwrap_or(f64::NAN);
-    (median, shown.join(", "))
+    median_of(net.iter().zip(with).map(|(n, v)| 100.0 * (1.0 - n / v)).collect())
 }
 
-/// The network as processes with the plant serving XCP on TCP and a master
-/// sampling `n` signals every tick; its wall time from tick 0, and how
-/// often and how long the plant waited for the slave's queue. `Err` if a
-/// tick's sample is missing.
-fn network_with_daq(
-    spec: &RunSpec,
-    out: &Output,
-    stop: &std::sync::Arc<std::sync::atomic::AtomicBool>,
-    n: usize,
-) -> Result<(f64, (u64, f64)), Failure> {
-    let port = std::net::UdpSocket::bind("127.0.0.1:0")
-        .and_then(|s| s.local_addr())
-        .map_err(|e| Failure::runtime(format!("finding a free port: {e}")))?
-        .port();
-    let address = format!("127.0.0.1:{port}");
-    let mut spec = spec.clone();
-    spec.xcp = Some(transport::run::XcpConfig {
-        address: address.clone(),
-        wait_s: Some(30.0),
-        id: "bench".into(),
-        secret_file: None,
-    });
-    let signals = xcp::master::signals(n);
-    let master = std::thread::Builder::new()
-        .name("xcp-master".into())
-        .spawn(move || {
-            // the master reads in the gaps, as the slave's thread sends in them
-            transport::clock::set_idle_priority();
-            xcp::master::daq_count(&address, &signals, std::time::Duration::from_secs(30))
-        })
-        .map_err(|e| Failure::runtime(format!("starting the XCP master: {e}")))?;
-    let summary = rig::supervise::run_network(&spec, out, stop)?;
-    let samples = master.join().map_err(|_| Failure::runtime("the XCP master panicked"))?.map_err(Failure::runtime)?;
-    if samples != spec.ticks {
-        return Err(Failure::runtime(format!("the XCP master got {samples} samples of {} ticks", spec.ticks)));
-    }
-    let waits = summary.xcp.as_ref().map(|x| (x.waits_count, x.waited_s)).unwrap_or_default();
-    Ok((summary.wall_time_s, waits))
+/// Costs, %: their median, and all of them sorted (one decimal).
+fn median_of(mut costs: Vec<f64>) -> (f64, String) {
+    costs.sort_by(f64::total_cmp);
+    let shown: Vec<String> = costs.iter().map(|c| format!("{c:.1}")).collect();
+    let median = costs.get(costs.len() / 2).copied().unwrap_or(f64::NAN);
+    (median, shown.join(", "))
 }
 
 /// A network run with the desk serving a page that plots `n` signals.

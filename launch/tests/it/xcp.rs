@@ -142,6 +142,47 @@ fn daq_delivers_every_tick_in_lockstep_and_uploads_read_the_record() {
     assert_eq!((x.sessions_count, x.dtos_count, x.dropped_ticks), (1, 60_000, 0));
 }
 
+/// What `launch bench network --xcp` measures within a run: a master's
+/// sessions come and go (each one's ticks sampled once, in order: the
+/// master checks), and the plant's spans of ticks handed to the slave and
+/// not, in its own clock, cover the run in order, alternate, and hold
+/// every session's ticks.
+#[test]
+fn sessions_coming_and_going_fall_in_the_plants_spans_in_order() {
+    let _g = common::shared();
+    let s = scratch("xcp", "sessions");
+    let port = free_port();
+    let run = start_run(&s.join("run"), port, 60, &[]);
+    let addr = format!("127.0.0.1:{port}");
+    let on_off = (Duration::from_millis(100), Duration::from_millis(300));
+    let sessions =
+        xcp::master::daq_sessions(&addr, &xcp::master::signals(50), on_off, Duration::from_secs(60)).unwrap();
+    finish(run);
+    let x = common::summary(&s.join("run")).xcp.unwrap();
+    assert!(sessions.len() >= 2, "{sessions:?}");
+    assert_eq!(x.sessions_count, sessions.len() as u64);
+    // the DAQ held tick 0: the first span is handed, and the run is all spans, in order
+    let spans = &x.spans;
+    assert!(spans[0].handed && spans[0].from_tick == 0 && spans[0].from_s == 0.0, "{spans:?}");
+    assert_eq!(spans.last().unwrap().to_tick, 60_000);
+    for w in spans.windows(2) {
+        assert_eq!((w[0].to_tick, w[0].to_s), (w[1].from_tick, w[1].from_s), "{spans:?}");
+        assert_ne!(w[0].handed, w[1].handed, "{spans:?}");
+        assert!(w[0].from_tick < w[0].to_tick && w[0].from_s <= w[0].to_s, "{spans:?}");
+    }
+    assert!(spans.iter().any(|p| !p.handed), "the master stayed away: {spans:?}");
+    // what the slave sampled, it was handed (the first session from tick 0)
+    assert_eq!(sessions[0].first_tick, 0);
+    for q in &sessions {
+        assert!(
+            spans.iter().any(|p| p.handed && p.from_tick <= q.first_tick && q.last_tick < p.to_tick),
+            "{q:?} in {spans:?}"
+        );
+    }
+    let sampled: u64 = sessions.iter().map(|q| q.last_tick - q.first_tick + 1).sum();
+    assert_eq!(x.dtos_count, sampled, "one DAQ packet a sampled tick (50 signals: one ODT)");
+}
+
 #[test]
 #[ignore = "long tier, scripts/test runs it: real time, on the machine alone"]
 fn daq_in_real_time_delivers_at_least_999_in_1000_over_udp() {

@@ -15,7 +15,7 @@ use std::time::Instant;
 use bus::calibration::{CalEvent, CalTable, Schedule};
 use bus::{INTERFACE_HASH, UnitId};
 use record::run::{RecordSetup, RunRecord};
-use record::summary::{ProcessInfo, RealtimeSummary, RunInfo, XcpSummary, write_json};
+use record::summary::{ProcessInfo, RealtimeSummary, RunInfo, XcpSpan, XcpSummary, write_json};
 use transport::run::RunFile;
 use transport::{NetError, NetSettings, Observer, PlantEnd, PlantRun, Tick, run_plant};
 use unit_main::{EXIT_INPUT, EXIT_RUNTIME, exit_code, identity, load_run};
@@ -148,7 +148,7 @@ fn go(run: &RunFile) -> Result<(), (u8, String)> {
 /// Ends the XCP slave (what is queued goes out) and says what it did.
 fn xcp_summary(x: XcpServer) -> XcpSummary {
     let address = x.local_addr().to_string();
-    let (st, h) = x.finish();
+    let (st, h, spans) = x.finish();
     let dropped = h.dropped;
     let not_sampled = if dropped > 0 { format!(", {dropped} ticks not sampled (queue full)") } else { String::new() };
     tracing::info!(
@@ -171,5 +171,15 @@ fn xcp_summary(x: XcpServer) -> XcpSummary {
         dropped_ticks: dropped,
         waits_count: h.waits,
         waited_s: h.waited_s,
+        spans: spans
+            .iter()
+            .map(|s| XcpSpan {
+                from_tick: s.from_tick,
+                to_tick: s.to_tick,
+                from_s: s.from_s,
+                to_s: s.to_s,
+                handed: s.handed,
+            })
+            .collect(),
     }
 }

@@ -1,0 +1,159 @@
+//! `launch bench network --xcp`: the network with a DAQ of every tick, in
+//! two ways. A whole run with the DAQ against plain runs around it; and a
+//! run in which a master's sessions come and go, the plant's own clock
+//! timing the spans of ticks with the DAQ and those without. The second
+//! sees the machine alike on both sides: this VM's two CPUs move between
+//! host cores every few seconds (a cross-core round trip of 0.13 or
+//! 0.35 us), which moves a whole run's wall time by 30 % or more.
+
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
+
+use record::summary::XcpSpan;
+use rig::Failure;
+use rig::spec::{Output, RunSpec};
+
+/// How long a session's DAQ runs, and how long the master then stays away.
+const SESSION: (Duration, Duration) = (Duration::from_millis(100), Duration::from_millis(100));
+
+/// `spec` with the plant serving XCP on TCP at a free port of loopback.
+fn with_slave(spec: &RunSpec) -> Result<(RunSpec, String), Failure> {
+    let port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .map_err(|e| Failure::runtime(format!("finding a free port: {e}")))?
+        .port();
+    let address = format!("127.0.0.1:{port}");
+    let mut spec = spec.clone();
+    spec.xcp = Some(transport::run::XcpConfig {
+        address: address.clone(),
+        wait_s: Some(30.0),
+        id: "bench".into(),
+        secret_file: None,
+    });
+    Ok((spec, address))
+}
+
+/// The network with a master on a thread of its own (at idle priority: it
+/// reads in the gaps, as the slave's thread sends in them) running
+/// `master` against the slave's address; the run's summary and what the
+/// master returned.
+fn with_master<T: Send + 'static>(
+    spec: &RunSpec,
+    out: &Output,
+    stop: &Arc<AtomicBool>,
+    master: impl FnOnce(&str) -> Result<T, xcp::master::MasterError> + Send + 'static,
+) -> Result<(record::Summary, T), Failure> {
+    let (spec, address) = with_slave(spec)?;
+    let thread = std::thread::Builder::new()
+        .name("xcp-master".into())
+        .spawn(move || {
+            transport::clock::set_idle_priority();
+            master(&address)
+        })
+        .map_err(|e| Failure::runtime(format!("starting the XCP master: {e}")))?;
+    let summary = rig::supervise::run_network(&spec, out, stop)?;
+    let got = thread.join().map_err(|_| Failure::runtime("the XCP master panicked"))?.map_err(Failure::runtime)?;
+    Ok((summary, got))
+}
+
+/// The network as processes with a master sampling `n` signals every
+/// tick; its wall time from tick 0, and how often and how long the plant
+/// waited for the slave's queue. `Err` if a tick's sample is missing.
+pub(super) fn network_with_daq(
+    spec: &RunSpec,
+    out: &Output,
+    stop: &Arc<AtomicBool>,
+    n: usize,
+) -> Result<(f64, (u64, f64)), Failure> {
+    let signals = xcp::master::signals(n);
+    let (summary, samples) = with_master(spec, out, stop, move |address| {
+        xcp::master::daq_count(address, &signals, Duration::from_secs(30))
+    })?;
+    if samples != spec.ticks {
+        return Err(Failure::runtime(format!("the XCP master got {samples} samples of {} ticks", spec.ticks)));
+    }
+    let waits = summary.xcp.as_ref().map(|x| (x.waits_count, x.waited_s)).unwrap_or_default();
+    Ok((summary.wall_time_s, waits))
+}
+
+/// What a run of sessions measured.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Sessions {
+    pub count: usize,
+    /// The DAQ's cost of the lockstep rate, %: `None` if the run was too
+    /// short for spans of both kinds.
+    pub cost_pct: Option<f64>,
+}
+
+/// The network with a master whose sessions of a DAQ of `n` signals come
+/// and go (each checked: every tick of it sampled once, in order), and the
+/// DAQ's cost from the plant's spans. `Err` if a session sampled a tick
+/// the plant did not hand over.
+pub(super) fn network_with_sessions(
+    spec: &RunSpec,
+    out: &Output,
+    stop: &Arc<AtomicBool>,
+    n: usize,
+) -> Result<Sessions, Failure> {
+    let signals = xcp::master::signals(n);
+    let (summary, sessions) = with_master(spec, out, stop, move |address| {
+        xcp::master::daq_sessions(address, &signals, SESSION, Duration::from_secs(30))
+    })?;
+    let spans = summary.xcp.map(|x| x.spans).unwrap_or_default();
+    for s in &sessions {
+        let inside = spans.iter().any(|p| p.handed && p.from_tick <= s.first_tick && s.last_tick < p.to_tick);
+        if !inside {
+            return Err(Failure::runtime(format!(
+                "a DAQ session sampled ticks {}..={} the plant did not hand to the slave in one span",
+                s.first_tick, s.last_tick
+            )));
+        }
+    }
+    Ok(Sessions { count: sessions.len(), cost_pct: span_cost_pct(&spans) })
+}
+
+/// The cost of the handed spans' rate against the others', %, over every
+/// span but the last (which the run's end cuts short); `None` without a
+/// span of each kind.
+pub(super) fn span_cost_pct(spans: &[XcpSpan]) -> Option<f64> {
+    let body = &spans[..spans.len().saturating_sub(1)];
+    let rate = |handed: bool| {
+        let (ticks, s) = body
+            .iter()
+            .filter(|p| p.handed == handed)
+            .fold((0u64, 0.0), |(t, s), p| (t + (p.to_tick - p.from_tick), s + (p.to_s - p.from_s)));
+        (ticks > 0 && s > 0.0).then(|| ticks as f64 / s)
+    };
+    Some(100.0 * (1.0 - rate(true)? / rate(false)?))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn span(from_tick: u64, to_tick: u64, from_s: f64, to_s: f64, handed: bool) -> XcpSpan {
+        XcpSpan { from_tick, to_tick, from_s, to_s, handed }
+    }
+
+    #[test]
+    fn the_cost_is_the_handed_spans_rate_against_the_others_without_the_cut_last_span() {
+        // handed: 200 ticks in 2.5 s (80/s); not: 200 in 2 s (100/s); the last span is left out
+        let spans = [
+            span(0, 100, 0.0, 1.25, true),
+            span(100, 200, 1.25, 2.25, false),
+            span(200, 300, 2.25, 3.5, true),
+            span(300, 400, 3.5, 4.5, false),
+            span(400, 410, 4.5, 9.0, true),
+        ];
+        let cost = span_cost_pct(&spans).expect("both kinds");
+        assert!((cost - 20.0).abs() < 1e-9, "{cost}");
+    }
+
+    #[test]
+    fn without_a_span_of_each_kind_there_is_no_cost() {
+        assert_eq!(span_cost_pct(&[]), None);
+        assert_eq!(span_cost_pct(&[span(0, 100, 0.0, 1.0, true), span(100, 200, 1.0, 2.0, false)]), None);
+        assert_eq!(span_cost_pct(&[span(0, 100, 0.0, 1.0, true), span(100, 200, 1.0, 2.0, true)]), None);
+    }
+}
