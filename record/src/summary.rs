@@ -330,14 +330,14 @@ pub struct XcpSummary {
     pub waits_count: u64,
     #[serde(default)]
     pub waited_s: f64,
-    /// The run in spans of ticks whose rows went to the slave (a master connected) and spans they did not, in
-    /// the plant's wall clock from tick 0.
+    /// The run in spans of ticks whose rows went to the slave (a master connected), with a DAQ running or not, and
+    /// spans they did not, in the plant's wall clock from tick 0.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub spans: Vec<XcpSpan>,
 }
 
 /// Ticks `from_tick..to_tick` of a run with XCP, from `from_s` to `to_s` after tick 0 began; `handed`: their rows
-/// went to the slave.
+/// went to the slave (a master connected); `daq`: and a DAQ list ran.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct XcpSpan {
     pub from_tick: u64,
@@ -345,6 +345,8 @@ pub struct XcpSpan {
     pub from_s: f64,
     pub to_s: f64,
     pub handed: bool,
+    #[serde(default)]
+    pub daq: bool,
 }
 
 /// A run's live CAN view (socketcand): where it listened and what it served.

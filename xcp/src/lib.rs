@@ -187,7 +187,7 @@ impl Observer for XcpServer {
     fn tick(&mut self, t: &Tick<'_>) -> Result<(), NetError> {
         let realtime = t.realtime;
         let handed = self.shared.connected.load(Ordering::Acquire) || self.rows.pending() > 0;
-        self.spans.tick(t.k, handed);
+        self.spans.tick(t.k, handed, handed && self.shared.daq_running.load(Ordering::Acquire));
         if !handed {
             return Ok(());
         }

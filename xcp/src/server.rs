@@ -58,6 +58,8 @@ pub(crate) struct Shared {
     pub connected: AtomicBool,
     /// A DAQ list has been started (what `--xcp-wait` waits for).
     pub daq_started: AtomicBool,
+    /// A DAQ list runs now (the plant's spans say when).
+    pub daq_running: AtomicBool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -140,6 +142,7 @@ impl Worker {
                 self.poll_tcp();
                 polled = Instant::now();
                 self.shared.connected.store(self.slave.connected(), Ordering::Release);
+                self.shared.daq_running.store(self.slave.daq_running(), Ordering::Release);
             }
             self.flush();
         }
@@ -293,6 +296,7 @@ impl Worker {
         if !resp.is_empty() {
             frame(&mut self.out, &mut self.ctr, &resp);
         }
+        self.shared.daq_running.store(self.slave.daq_running(), Ordering::Release);
         if self.slave.daq_running() {
             self.shared.daq_started.store(true, Ordering::Release);
         }

@@ -1,8 +1,9 @@
 //! The run cut into spans of ticks whose rows the plant handed to the slave
-//! (a master connected) and spans it did not, each timed by the plant's
-//! own clock from tick 0: a DAQ's share of a run, seen from where the
-//! time goes (`launch bench network --xcp` compares the two kinds of span
-//! within one run).
+//! (a master connected), with a DAQ running or not, and spans it did not,
+//! each timed by the plant's own clock from tick 0: a DAQ's share of a
+//! run, seen from where the time goes (`launch bench network --xcp`
+//! compares the spans with a DAQ against those without a master within
+//! one run).
 
 use std::time::Instant;
 
@@ -11,7 +12,8 @@ use std::time::Instant;
 const MAX_SPANS: usize = 10_000;
 
 /// Ticks `from_tick..to_tick`, from `from_s` to `to_s` of wall time after
-/// tick 0 began; `handed`: their rows went to the slave.
+/// tick 0 began; `handed`: their rows went to the slave; `daq`: and a DAQ
+/// list ran.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Span {
     pub from_tick: u64,
@@ -19,7 +21,11 @@ pub struct Span {
     pub from_s: f64,
     pub to_s: f64,
     pub handed: bool,
+    pub daq: bool,
 }
+
+/// What a span is: handed, DAQ.
+type Kind = (bool, bool);
 
 /// The spans so far: a clock read at tick 0 and at each change, none
 /// between.
@@ -27,26 +33,27 @@ pub struct Span {
 pub(crate) struct Spans {
     t0: Option<Instant>,
     done: Vec<Span>,
-    /// The open span: its first tick, its start, whether it is handed.
-    open: Option<(u64, f64, bool)>,
+    /// The open span: its first tick, its start, its kind.
+    open: Option<(u64, f64, Kind)>,
     /// The tick after the last one seen.
     next_tick: u64,
 }
 
 impl Spans {
-    /// Tick `k`, handed to the slave or not.
-    pub(crate) fn tick(&mut self, k: u64, handed: bool) {
+    /// Tick `k`, handed to the slave or not, with a DAQ running or not.
+    pub(crate) fn tick(&mut self, k: u64, handed: bool, daq: bool) {
+        let kind = (handed, daq);
         if self.done.len() >= MAX_SPANS {
             return;
         }
         self.next_tick = k + 1;
         match self.open {
-            Some((_, _, was)) if was == handed => {}
+            Some((_, _, was)) if was == kind => {}
             _ => {
                 let now = self.seconds();
                 self.close(k, now);
                 if self.done.len() < MAX_SPANS {
-                    self.open = Some((k, now, handed));
+                    self.open = Some((k, now, kind));
                 }
             }
         }
@@ -60,8 +67,8 @@ impl Spans {
     }
 
     fn close(&mut self, to_tick: u64, to_s: f64) {
-        if let Some((from_tick, from_s, handed)) = self.open.take() {
-            self.done.push(Span { from_tick, to_tick, from_s, to_s, handed });
+        if let Some((from_tick, from_s, (handed, daq))) = self.open.take() {
+            self.done.push(Span { from_tick, to_tick, from_s, to_s, handed, daq });
         }
     }
 
@@ -85,15 +92,27 @@ mod tests {
     fn the_spans_alternate_and_cover_every_tick_once_in_order() {
         let mut s = Spans::default();
         let handed = |k: u64| (10..25).contains(&k) || (40..41).contains(&k) || k >= 90;
+        let daq = |k: u64| (12..20).contains(&k) || k >= 95;
         for k in 0..100 {
-            s.tick(k, handed(k));
+            s.tick(k, handed(k), daq(k));
         }
         let spans = s.end();
-        let ticks: Vec<(u64, u64, bool)> = spans.iter().map(|s| (s.from_tick, s.to_tick, s.handed)).collect();
-        assert_eq!(
-            ticks,
-            [(0, 10, false), (10, 25, true), (25, 40, false), (40, 41, true), (41, 90, false), (90, 100, true)]
-        );
+        let ticks: Vec<(u64, u64, bool, bool)> =
+            spans.iter().map(|s| (s.from_tick, s.to_tick, s.handed, s.daq)).collect();
+        let (n, h, d) = ((false, false), (true, false), (true, true));
+        let want: Vec<(u64, u64, (bool, bool))> = vec![
+            (0, 10, n),
+            (10, 12, h),
+            (12, 20, d),
+            (20, 25, h),
+            (25, 40, n),
+            (40, 41, h),
+            (41, 90, n),
+            (90, 95, h),
+            (95, 100, d),
+        ];
+        let want: Vec<(u64, u64, bool, bool)> = want.into_iter().map(|(a, b, (h, d))| (a, b, h, d)).collect();
+        assert_eq!(ticks, want);
         assert_eq!(spans[0].from_s, 0.0);
         for w in spans.windows(2) {
             assert_eq!(w[0].to_s, w[1].from_s);
@@ -105,7 +124,7 @@ mod tests {
     fn a_master_that_comes_and_goes_all_day_leaves_at_most_max_spans() {
         let mut s = Spans::default();
         for k in 0..3 * MAX_SPANS as u64 {
-            s.tick(k, k % 2 == 0);
+            s.tick(k, k % 2 == 0, false);
         }
         let spans = s.end();
         assert_eq!(spans.len(), MAX_SPANS);

@@ -149,7 +149,7 @@ fn measure(
 
 /// The table: each layout's minimum wall time, and the ratios and costs.
 fn print_walls(w: &Walls, ticks: f64, rust: bool, (xcp, web): (Option<u32>, Option<u32>)) {
-    let min = |v: &[f64]| v.iter().cloned().fold(f64::INFINITY, f64::min);
+    let min = minimum;
     let row = |what: &str, t: f64| {
         println!("  {what:<28} {t:8.3} s  {:>9.0} ticks/s  {:>7.0}x real time", ticks / t, ticks / 1000.0 / t);
     };
@@ -190,9 +190,13 @@ fn print_walls(w: &Walls, ticks: f64, rust: bool, (xcp, web): (Option<u32>, Opti
     }
 }
 
+/// The least of `v` (infinity if empty).
+fn minimum(v: &[f64]) -> f64 {
+    v.iter().cloned().fold(f64::INFINITY, f64::min)
+}
+
 /// The DAQ's costs: within runs of sessions, and of whole runs.
 fn print_xcp(w: &Walls, nets: &[f64]) {
-    let min = |v: &[f64]| v.iter().cloned().fold(f64::INFINITY, f64::min);
     let costs: Vec<f64> = w.xcp_sessions.iter().filter_map(|s| s.cost_pct).collect();
     let sessions: Vec<String> = w.xcp_sessions.iter().map(|s| s.count.to_string()).collect();
     if costs.is_empty() {
@@ -202,7 +206,7 @@ fn print_xcp(w: &Walls, nets: &[f64]) {
     } else {
         let (median, shown) = median_of(costs);
         println!(
-            "  XCP DAQ cost               {median:8.1} % of the lockstep rate (within a run: the ticks with a DAQ against those without; median of the runs)"
+            "  XCP DAQ cost               {median:8.1} % of the lockstep rate (within a run: the ticks with a DAQ against those with no master; median of the runs)"
         );
         println!(
             "  XCP DAQ cost, run by run   [{shown}] %; {} sessions a run, every tick of each sampled once, in order",
@@ -212,7 +216,7 @@ fn print_xcp(w: &Walls, nets: &[f64]) {
     let around: Vec<f64> = w.net.iter().zip(&w.net_after).map(|(a, b)| 0.5 * (a + b)).collect();
     let (median, shown) = paired_costs(&around, &w.with_xcp);
     println!("  XCP DAQ cost, whole runs   {median:8.1} % median of the rounds (every tick sampled)");
-    let cost = 1.0 - min(nets) / min(&w.with_xcp);
+    let cost = 1.0 - minimum(nets) / minimum(&w.with_xcp);
     println!("  XCP DAQ cost, round by round [{shown}] %; minimum against minimum {:.1} %", 100.0 * cost);
     println!(
         "                             (a round: the DAQ's run against the mean of the plain runs before and after it)"

@@ -144,9 +144,9 @@ fn daq_delivers_every_tick_in_lockstep_and_uploads_read_the_record() {
 
 /// What `launch bench network --xcp` measures within a run: a master's
 /// sessions come and go (each one's ticks sampled once, in order: the
-/// master checks), and the plant's spans of ticks handed to the slave and
-/// not, in its own clock, cover the run in order, alternate, and hold
-/// every session's ticks.
+/// master checks), and the plant's spans of ticks handed to the slave (a
+/// DAQ running or not) and not, in its own clock, cover the run in order,
+/// one a session's DAQ, and hold every session's ticks.
 #[test]
 fn sessions_coming_and_going_fall_in_the_plants_spans_in_order() {
     let _g = common::shared();
@@ -167,17 +167,23 @@ fn sessions_coming_and_going_fall_in_the_plants_spans_in_order() {
     assert_eq!(spans.last().unwrap().to_tick, 60_000);
     for w in spans.windows(2) {
         assert_eq!((w[0].to_tick, w[0].to_s), (w[1].from_tick, w[1].from_s), "{spans:?}");
-        assert_ne!(w[0].handed, w[1].handed, "{spans:?}");
+        assert_ne!((w[0].handed, w[0].daq), (w[1].handed, w[1].daq), "{spans:?}");
         assert!(w[0].from_tick < w[0].to_tick && w[0].from_s <= w[0].to_s, "{spans:?}");
     }
+    assert!(spans.iter().all(|p| p.handed || !p.daq), "{spans:?}");
     assert!(spans.iter().any(|p| !p.handed), "the master stayed away: {spans:?}");
-    // what the slave sampled, it was handed (the first session from tick 0)
+    // a DAQ ran in the first span, and in a span a session (the last one's
+    // may have started as the run ended, before a sample reached the master)
+    assert!(spans[0].daq, "{spans:?}");
+    let daqs = spans.iter().filter(|p| p.daq).count();
+    assert!(daqs == sessions.len() || daqs == sessions.len() + 1, "{sessions:?} {spans:?}");
+    // what the slave sampled, it was handed (the first session from tick 0;
+    // a session's first ticks may precede its DAQ span: the slave's thread
+    // samples rows the plant handed it a little earlier)
     assert_eq!(sessions[0].first_tick, 0);
     for q in &sessions {
-        assert!(
-            spans.iter().any(|p| p.handed && p.from_tick <= q.first_tick && q.last_tick < p.to_tick),
-            "{q:?} in {spans:?}"
-        );
+        let (first, last) = (q.first_tick, q.last_tick);
+        assert!(spans.iter().all(|p| p.handed || p.to_tick <= first || last < p.from_tick), "{q:?} in {spans:?}");
     }
     let sampled: u64 = sessions.iter().map(|q| q.last_tick - q.first_tick + 1).sum();
     assert_eq!(x.dtos_count, sampled, "one DAQ packet a sampled tick (50 signals: one ODT)");

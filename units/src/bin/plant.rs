@@ -179,6 +179,7 @@ fn xcp_summary(x: XcpServer) -> XcpSummary {
                 from_s: s.from_s,
                 to_s: s.to_s,
                 handed: s.handed,
+                daq: s.daq,
             })
             .collect(),
     }

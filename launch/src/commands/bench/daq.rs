@@ -1,7 +1,7 @@
 //! `launch bench network --xcp`: the network with a DAQ of every tick, in
 //! two ways. A whole run with the DAQ against plain runs around it; and a
 //! run in which a master's sessions come and go, the plant's own clock
-//! timing the spans of ticks with the DAQ and those without. The second
+//! timing the spans of ticks with the DAQ and those without a master. The second
 //! sees the machine alike on both sides: this VM's two CPUs move between
 //! host cores every few seconds (a cross-core round trip of 0.13 or
 //! 0.35 us), which moves a whole run's wall time by 30 % or more.
@@ -17,12 +17,22 @@ use rig::spec::{Output, RunSpec};
 /// How long a session's DAQ runs, and how long the master then stays away.
 const SESSION: (Duration, Duration) = (Duration::from_millis(100), Duration::from_millis(100));
 
+/// A port of loopback free for UDP and TCP alike (now).
+fn free_port() -> Result<u16, Failure> {
+    let fail = |e: std::io::Error| Failure::runtime(format!("finding a free port: {e}"));
+    for _ in 0..100 {
+        let udp = std::net::UdpSocket::bind("127.0.0.1:0").map_err(fail)?;
+        let port = udp.local_addr().map_err(fail)?.port();
+        if std::net::TcpListener::bind(("127.0.0.1", port)).is_ok() {
+            return Ok(port);
+        }
+    }
+    Err(Failure::runtime("finding a free port: none free for UDP and TCP in 100 tries"))
+}
+
 /// `spec` with the plant serving XCP on TCP at a free port of loopback.
 fn with_slave(spec: &RunSpec) -> Result<(RunSpec, String), Failure> {
-    let port = std::net::UdpSocket::bind("127.0.0.1:0")
-        .and_then(|s| s.local_addr())
-        .map_err(|e| Failure::runtime(format!("finding a free port: {e}")))?
-        .port();
+    let port = free_port()?;
     let address = format!("127.0.0.1:{port}");
     let mut spec = spec.clone();
     spec.xcp = Some(transport::run::XcpConfig {
@@ -102,49 +112,53 @@ pub(super) fn network_with_sessions(
     })?;
     let spans = summary.xcp.map(|x| x.spans).unwrap_or_default();
     for s in &sessions {
-        let inside = spans.iter().any(|p| p.handed && p.from_tick <= s.first_tick && s.last_tick < p.to_tick);
-        if !inside {
+        let (first, last) = (s.first_tick, s.last_tick);
+        if let Some(p) = spans.iter().find(|p| !p.handed && p.from_tick <= last && first < p.to_tick) {
             return Err(Failure::runtime(format!(
-                "a DAQ session sampled ticks {}..={} the plant did not hand to the slave in one span",
-                s.first_tick, s.last_tick
+                "a DAQ session sampled ticks {first}..={last}, but the plant did not hand ticks {}..{} to the slave",
+                p.from_tick, p.to_tick
             )));
         }
     }
     Ok(Sessions { count: sessions.len(), cost_pct: span_cost_pct(&spans) })
 }
 
-/// The cost of the handed spans' rate against the others', %, over every
-/// span but the last (which the run's end cuts short); `None` without a
-/// span of each kind.
+/// The cost of the rate of the spans with a DAQ against that of the spans
+/// without a master, %, over every span but the last (which the run's end
+/// cuts short); the sessions' set-up and end (a master, no DAQ) are in
+/// neither. `None` without a span of each kind.
 pub(super) fn span_cost_pct(spans: &[XcpSpan]) -> Option<f64> {
     let body = &spans[..spans.len().saturating_sub(1)];
-    let rate = |handed: bool| {
+    let rate = |pick: &dyn Fn(&XcpSpan) -> bool| {
         let (ticks, s) = body
             .iter()
-            .filter(|p| p.handed == handed)
+            .filter(|p| pick(p))
             .fold((0u64, 0.0), |(t, s), p| (t + (p.to_tick - p.from_tick), s + (p.to_s - p.from_s)));
         (ticks > 0 && s > 0.0).then(|| ticks as f64 / s)
     };
-    Some(100.0 * (1.0 - rate(true)? / rate(false)?))
+    Some(100.0 * (1.0 - rate(&|p| p.daq)? / rate(&|p| !p.handed)?))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn span(from_tick: u64, to_tick: u64, from_s: f64, to_s: f64, handed: bool) -> XcpSpan {
-        XcpSpan { from_tick, to_tick, from_s, to_s, handed }
+    /// A span of `kind`: 'd' a DAQ, 'h' a master without one, 'n' no master.
+    fn span(from_tick: u64, to_tick: u64, from_s: f64, to_s: f64, kind: char) -> XcpSpan {
+        XcpSpan { from_tick, to_tick, from_s, to_s, handed: kind != 'n', daq: kind == 'd' }
     }
 
     #[test]
-    fn the_cost_is_the_handed_spans_rate_against_the_others_without_the_cut_last_span() {
-        // handed: 200 ticks in 2.5 s (80/s); not: 200 in 2 s (100/s); the last span is left out
+    fn the_cost_is_the_daqs_rate_against_no_masters_without_set_ups_or_the_cut_last_span() {
+        // DAQ: 200 ticks in 2.5 s (80/s); no master: 200 in 2 s (100/s); the set-ups and the last span left out
         let spans = [
-            span(0, 100, 0.0, 1.25, true),
-            span(100, 200, 1.25, 2.25, false),
-            span(200, 300, 2.25, 3.5, true),
-            span(300, 400, 3.5, 4.5, false),
-            span(400, 410, 4.5, 9.0, true),
+            span(0, 100, 0.0, 1.25, 'd'),
+            span(100, 200, 1.25, 2.25, 'n'),
+            span(200, 210, 2.25, 4.0, 'h'),
+            span(210, 310, 4.0, 5.25, 'd'),
+            span(310, 320, 5.25, 6.0, 'h'),
+            span(320, 420, 6.0, 7.0, 'n'),
+            span(420, 430, 7.0, 9.0, 'd'),
         ];
         let cost = span_cost_pct(&spans).expect("both kinds");
         assert!((cost - 20.0).abs() < 1e-9, "{cost}");
@@ -153,7 +167,10 @@ mod tests {
     #[test]
     fn without_a_span_of_each_kind_there_is_no_cost() {
         assert_eq!(span_cost_pct(&[]), None);
-        assert_eq!(span_cost_pct(&[span(0, 100, 0.0, 1.0, true), span(100, 200, 1.0, 2.0, false)]), None);
-        assert_eq!(span_cost_pct(&[span(0, 100, 0.0, 1.0, true), span(100, 200, 1.0, 2.0, true)]), None);
+        assert_eq!(span_cost_pct(&[span(0, 100, 0.0, 1.0, 'd'), span(100, 200, 1.0, 2.0, 'n')]), None);
+        assert_eq!(
+            span_cost_pct(&[span(0, 100, 0.0, 1.0, 'd'), span(100, 200, 1.0, 2.0, 'h'), span(200, 201, 2.0, 2.1, 'n')]),
+            None
+        );
     }
 }
