@@ -1,10 +1,10 @@
 //! `launch bench network --xcp`: the network with a DAQ of every tick, in
 //! two ways. A whole run with the DAQ against plain runs around it; and a
 //! run in which a master's sessions come and go, the plant's own clock
-//! timing the spans of ticks with the DAQ and those without a master. The second
-//! sees the machine alike on both sides: this VM's two CPUs move between
-//! host cores every few seconds (a cross-core round trip of 0.13 or
-//! 0.35 us), which moves a whole run's wall time by 30 % or more.
+//! timing the spans of ticks with the DAQ and those without a master. The
+//! second sees the machine alike on both sides: this VM's two CPUs move
+//! between host cores every few seconds (a cross-core round trip of 0.13
+//! or 0.35 us), which moves a whole run's wall time by 30 % or more.
 
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -133,7 +133,7 @@ pub(super) fn span_cost_pct(spans: &[XcpSpan]) -> Option<f64> {
         let (ticks, s) = body
             .iter()
             .filter(|p| pick(p))
-            .fold((0u64, 0.0), |(t, s), p| (t + (p.to_tick - p.from_tick), s + (p.to_s - p.from_s)));
+            .fold((0u64, 0.0), |(t, s), p| (t + p.to_tick.saturating_sub(p.from_tick), s + (p.to_s - p.from_s)));
         (ticks > 0 && s > 0.0).then(|| ticks as f64 / s)
     };
     Some(100.0 * (1.0 - rate(&|p| p.daq)? / rate(&|p| !p.handed)?))
