@@ -140,24 +140,43 @@ pub fn daq_commands(signals: &[(u8, u32)]) -> Vec<Vec<u8>> {
     cmds
 }
 
+/// A connection to the slave at `addr`: tried every 50 ms until `timeout`
+/// from `t0` passes if `retry`, else once.
+fn connect(addr: &str, (t0, timeout): (Instant, Duration), retry: bool) -> Result<Conn, MasterError> {
+    loop {
+        match TcpStream::connect(addr) {
+            Ok(s) => {
+                let _ = s.set_nodelay(true);
+                return Ok(Conn::new(s));
+            }
+            Err(source) if !retry || t0.elapsed() > timeout => {
+                return Err(MasterError::Connect { addr: addr.into(), source });
+            }
+            Err(_) => std::thread::sleep(Duration::from_millis(50)),
+        }
+    }
+}
+
+/// CONNECT, then [`daq_commands`] for `signals` (the DAQ started), each
+/// DAQ packet that comes before an answer handed to `dto`.
+fn start_daq(
+    c: &mut Conn,
+    signals: &[(u8, u32)],
+    dto: &mut dyn FnMut(&[u8]) -> Result<(), MasterError>,
+) -> Result<(), MasterError> {
+    c.ask(&[0xFF, 0])?;
+    for p in daq_commands(signals) {
+        c.ask_with(&p, dto)?;
+    }
+    Ok(())
+}
+
 /// Connects to the slave at `addr` (trying for `timeout`), DAQs `signals`
 /// on the 1 ms event with timestamps, and counts the samples until the
 /// slave closes the connection (the run has ended).
 pub fn daq_count(addr: &str, signals: &[(u8, u32)], timeout: Duration) -> Result<u64, MasterError> {
-    let t0 = Instant::now();
-    let s = loop {
-        match TcpStream::connect(addr) {
-            Ok(s) => break s,
-            Err(source) if t0.elapsed() > timeout => return Err(MasterError::Connect { addr: addr.into(), source }),
-            Err(_) => std::thread::sleep(Duration::from_millis(50)),
-        }
-    };
-    let _ = s.set_nodelay(true);
-    let mut c = Conn::new(s);
-    c.ask(&[0xFF, 0])?;
-    for p in daq_commands(signals) {
-        c.ask(&p)?;
-    }
+    let mut c = connect(addr, (Instant::now(), timeout), true)?;
+    start_daq(&mut c, signals, &mut |_| Ok(()))?;
     let mut samples = 0;
     while let Some(p) = c.packet()? {
         if p.first() == Some(&0) {
@@ -217,18 +236,12 @@ pub fn daq_sessions(
     let t0 = Instant::now();
     let mut sessions = Vec::new();
     loop {
-        let s = match TcpStream::connect(addr) {
-            Ok(s) => s,
+        let mut c = match connect(addr, (t0, timeout), sessions.is_empty()) {
+            Ok(c) => c,
             // the run has ended (the slave is gone)
             Err(_) if !sessions.is_empty() => return Ok(sessions),
-            Err(source) if t0.elapsed() > timeout => return Err(MasterError::Connect { addr: addr.into(), source }),
-            Err(_) => {
-                std::thread::sleep(Duration::from_millis(50));
-                continue;
-            }
+            Err(e) => return Err(e),
         };
-        let _ = s.set_nodelay(true);
-        let mut c = Conn::new(s);
         let mut sampled = Sampled::default();
         let ended = session(&mut c, signals, on, &mut sampled);
         if let Some(s) = sampled.session() {
@@ -249,11 +262,8 @@ pub fn daq_sessions(
 /// One session on `c`: CONNECT, the DAQ for `on` from its first sample,
 /// then stopped and DISCONNECT; the samples into `sampled`.
 fn session(c: &mut Conn, signals: &[(u8, u32)], on: Duration, sampled: &mut Sampled) -> Result<(), MasterError> {
-    c.ask(&[0xFF, 0])?;
     let mut dto = |p: &[u8]| sampled.dto(p);
-    for p in daq_commands(signals) {
-        c.ask_with(&p, &mut dto)?;
-    }
+    start_daq(c, signals, &mut dto)?;
     let mut started: Option<Instant> = None;
     while started.is_none_or(|t| t.elapsed() < on) {
         let Some(p) = c.packet()? else { return Err(MasterError::Closed) };

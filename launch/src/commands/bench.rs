@@ -149,35 +149,34 @@ fn measure(
 
 /// The table: each layout's minimum wall time, and the ratios and costs.
 fn print_walls(w: &Walls, ticks: f64, rust: bool, (xcp, web): (Option<u32>, Option<u32>)) {
-    let min = minimum;
     let row = |what: &str, t: f64| {
         println!("  {what:<28} {t:8.3} s  {:>9.0} ticks/s  {:>7.0}x real time", ticks / t, ticks / 1000.0 / t);
     };
-    row(if rust { "in one process (Rust units)" } else { "in one process" }, min(&w.inproc));
+    row(if rust { "in one process (Rust units)" } else { "in one process" }, minimum(&w.inproc));
     let nets: Vec<f64> = w.net.iter().chain(&w.net_after).copied().collect();
-    row("6 processes, lockstep", min(&nets));
+    row("6 processes, lockstep", minimum(&nets));
     if rust {
-        row("6 processes, Rust units", min(&w.net_rust));
+        row("6 processes, Rust units", minimum(&w.net_rust));
     }
-    row("bare 6-process tick loop", min(&w.bare));
+    row("bare 6-process tick loop", minimum(&w.bare));
     if rust {
         println!(
             "  foreign / Rust units           {:8.2}  (lockstep wall time, 6 processes)",
-            min(&w.net) / min(&w.net_rust)
+            minimum(&w.net) / minimum(&w.net_rust)
         );
     }
     if let Some(n) = xcp {
-        row(&format!("6 processes + XCP DAQ of {n}"), min(&w.with_xcp));
+        row(&format!("6 processes + XCP DAQ of {n}"), minimum(&w.with_xcp));
     }
     if let Some(n) = web {
-        row(&format!("6 processes + desk, {n} signals"), min(&w.with_web));
+        row(&format!("6 processes + desk, {n} signals"), minimum(&w.with_web));
     }
-    println!("  network / bare loop        {:8.2}", min(&nets) / min(&w.bare));
+    println!("  network / bare loop        {:8.2}", minimum(&nets) / minimum(&w.bare));
     if xcp.is_some() {
         print_xcp(w, &nets);
     }
     if web.is_some() {
-        let cost = 1.0 - min(&w.net) / min(&w.with_web);
+        let cost = 1.0 - minimum(&w.net) / minimum(&w.with_web);
         println!(
             "  desk cost                  {:8.1} % of the lockstep rate (a page, every tick plotted)",
             100.0 * cost
