@@ -160,7 +160,10 @@ fn sessions_coming_and_going_fall_in_the_plants_spans_in_order() {
     finish(run);
     let x = common::summary(&s.join("run")).xcp.unwrap();
     assert!(sessions.len() >= 2, "{sessions:?}");
-    assert_eq!(x.sessions_count, sessions.len() as u64);
+    // the slave counts a session the run's end cut short before its first
+    // sample reached the master; the master does not
+    let n = sessions.len() as u64;
+    assert!(x.sessions_count == n || x.sessions_count == n + 1, "{} sessions, {sessions:?}", x.sessions_count);
     // the DAQ held tick 0: the first span is handed, and the run is all spans, in order
     let spans = &x.spans;
     assert!(spans[0].handed && spans[0].from_tick == 0 && spans[0].from_s == 0.0, "{spans:?}");
