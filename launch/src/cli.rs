@@ -205,8 +205,9 @@ pub enum Bench {
         /// Also as six processes with the plant serving XCP on TCP and a
         /// master sampling this many frame fields every tick (DAQ on the 1
         /// ms event): what measuring a run costs. Each round a run whose
-        /// master's sessions come and go every 100 ms (the ticks with the
-        /// DAQ against those without, timed by the plant), and a plain run,
+        /// master's sessions come and go every 100 ms (each DAQ's ticks
+        /// against those without a master either side of it, timed by the
+        /// plant; the mean of the comparisons), and a plain run,
         /// a run with the DAQ throughout and a plain run again (the DAQ's
         /// run against their mean).
         #[arg(long, value_name = "SIGNALS", num_args = 0..=1, default_missing_value = "50", value_parser = clap::value_parser!(u32).range(1..=200))]

@@ -18,6 +18,12 @@ use crate::proto::{ERR, MAX_CTO, RES, Slave, cmd, err};
 /// How often the sockets are polled with a master in session and no DAQ
 /// running (its commands, uploads say, wait at most this).
 const POLL_EVERY: Duration = Duration::from_millis(1);
+/// How often while a master is in conversation (it spoke in the last
+/// [`CONVERSATION`]) and no DAQ runs: a DAQ's set-up is tens of commands,
+/// each sent when the last is answered (60 ms at 1 ms a command).
+const POLL_BUSY: Duration = Duration::from_micros(100);
+/// A master that spoke this recently is in conversation.
+const CONVERSATION: Duration = Duration::from_millis(20);
 /// How often with no master in session (a CONNECT or a new TCP connection
 /// waits at most this; no rows flow then).
 const POLL_IDLE: Duration = Duration::from_millis(10);
@@ -84,6 +90,8 @@ pub(crate) struct Worker {
     pub mem: NetMemory,
     owner: Option<Peer>,
     last_heard: Instant,
+    /// The last look for new TCP connections.
+    accepted: Instant,
     out: Vec<u8>,
     ctr: u16,
     pub shared: Arc<Shared>,
@@ -102,6 +110,7 @@ impl Worker {
             mem,
             owner: None,
             last_heard: Instant::now(),
+            accepted: Instant::now(),
             out: Vec::new(),
             ctr: 0,
             shared,
@@ -117,6 +126,8 @@ impl Worker {
         loop {
             let every = if self.slave.daq_running() {
                 POLL_DAQ
+            } else if self.owner.is_some() && self.last_heard.elapsed() < CONVERSATION {
+                POLL_BUSY
             } else if self.slave.connected() {
                 POLL_EVERY
             } else {
@@ -198,14 +209,11 @@ impl Worker {
     }
 
     fn poll_tcp(&mut self) {
-        while let Ok((stream, _)) = self.tcp.accept() {
-            if self.conns.len() >= MAX_CONNECTIONS || stream.set_nonblocking(true).is_err() {
-                self.stats.refused += 1;
-                continue;
-            }
-            let _ = stream.set_nodelay(true);
-            self.next_conn += 1;
-            self.conns.push(Conn { id: self.next_conn, stream, rbuf: Vec::new() });
+        // an accept that finds no connection still makes (and drops) a
+        // socket's file: new connections at most every POLL_EVERY
+        if self.accepted.elapsed() >= POLL_EVERY {
+            self.accepted = Instant::now();
+            self.accept();
         }
         let mut i = 0;
         while i < self.conns.len() {
@@ -225,6 +233,19 @@ impl Worker {
                 let c = self.conns.remove(i);
                 self.gone(Peer::Tcp(c.id), "closed its connection");
             }
+        }
+    }
+
+    /// New TCP connections (beyond MAX_CONNECTIONS refused).
+    fn accept(&mut self) {
+        while let Ok((stream, _)) = self.tcp.accept() {
+            if self.conns.len() >= MAX_CONNECTIONS || stream.set_nonblocking(true).is_err() {
+                self.stats.refused += 1;
+                continue;
+            }
+            let _ = stream.set_nodelay(true);
+            self.next_conn += 1;
+            self.conns.push(Conn { id: self.next_conn, stream, rbuf: Vec::new() });
         }
     }
 

@@ -196,19 +196,31 @@ fn minimum(v: &[f64]) -> f64 {
 
 /// The DAQ's costs: within runs of sessions, and of whole runs.
 fn print_xcp(w: &Walls, nets: &[f64]) {
-    let costs: Vec<f64> = w.xcp_sessions.iter().filter_map(|s| s.cost_pct).collect();
     let sessions: Vec<String> = w.xcp_sessions.iter().map(|s| s.count.to_string()).collect();
-    if costs.is_empty() {
+    let mut all: Vec<f64> = w.xcp_sessions.iter().flat_map(|s| s.costs_pct.iter().copied()).collect();
+    all.sort_by(f64::total_cmp);
+    if all.is_empty() {
         println!(
             "  XCP DAQ cost                    -    (the run is too short for spans with and without a DAQ: --duration 60 or more)"
         );
     } else {
-        let (median, shown) = median_of(costs);
+        let q = |f: f64| all[((all.len() - 1) as f64 * f).round() as usize];
         println!(
-            "  XCP DAQ cost               {median:8.1} % of the lockstep rate (within a run: the ticks with a DAQ against those with no master; median of the runs)"
+            "  XCP DAQ cost               {:8.1} % of the lockstep rate (within runs: each DAQ's ticks against those with no master either side; the mean of {})",
+            mean(&all),
+            all.len()
         );
         println!(
-            "  XCP DAQ cost, run by run   [{shown}] %; {} sessions a run, every tick of each sampled once, in order",
+            "                             median {:.1} %, half of them from {:.1} to {:.1} %",
+            q(0.5),
+            q(0.25),
+            q(0.75)
+        );
+        let means: Vec<f64> =
+            w.xcp_sessions.iter().filter(|s| !s.costs_pct.is_empty()).map(|s| mean(&s.costs_pct)).collect();
+        let (_, shown) = median_of(means);
+        println!(
+            "  XCP DAQ cost, run by run   [{shown}] % (means); {} sessions a run, every tick of each sampled once, in order",
             sessions.join(", ")
         );
     }
@@ -229,6 +241,11 @@ fn print_xcp(w: &Walls, nets: &[f64]) {
 /// machine's drift): their median, and all of them sorted.
 fn paired_costs(net: &[f64], with: &[f64]) -> (f64, String) {
     median_of(net.iter().zip(with).map(|(n, v)| 100.0 * (1.0 - n / v)).collect())
+}
+
+/// The mean of `v` (NaN if empty).
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len() as f64
 }
 
 /// Costs, %: their median, and all of them sorted (one decimal).

@@ -88,12 +88,11 @@ pub(super) fn network_with_daq(
 }
 
 /// What a run of sessions measured.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub(super) struct Sessions {
     pub count: usize,
-    /// The DAQ's cost of the lockstep rate, %: `None` if the run was too
-    /// short for spans of both kinds.
-    pub cost_pct: Option<f64>,
+    /// Each DAQ span's cost against the spans without a master next to it, %.
+    pub costs_pct: Vec<f64>,
 }
 
 /// The network with a master whose sessions of a DAQ of `n` signals come
@@ -120,23 +119,36 @@ pub(super) fn network_with_sessions(
             )));
         }
     }
-    Ok(Sessions { count: sessions.len(), cost_pct: span_cost_pct(&spans) })
+    Ok(Sessions { count: sessions.len(), costs_pct: span_costs_pct(&spans) })
 }
 
-/// The cost of the rate of the spans with a DAQ against that of the spans
-/// without a master, %, over every span but the last (which the run's end
-/// cuts short); the sessions' set-up and end (a master, no DAQ) are in
-/// neither. `None` without a span of each kind.
-pub(super) fn span_cost_pct(spans: &[XcpSpan]) -> Option<f64> {
-    let body = &spans[..spans.len().saturating_sub(1)];
-    let rate = |pick: &dyn Fn(&XcpSpan) -> bool| {
-        let (ticks, s) = body
-            .iter()
-            .filter(|p| pick(p))
-            .fold((0u64, 0.0), |(t, s), p| (t + p.to_tick.saturating_sub(p.from_tick), s + (p.to_s - p.from_s)));
-        (ticks > 0 && s > 0.0).then(|| ticks as f64 / s)
+/// Each span with a DAQ against the spans without a master either side of
+/// it (the nearest before and after, their ticks over their time): its
+/// cost of their rate, %. The machine's own slowdowns, a few hundred ms
+/// each here, fall on both sides of a comparison this close, or on one
+/// comparison only. Left out: the first span (the run's start: its first
+/// ticks map memory and fill caches, whatever runs), the last (which the
+/// run's end cuts short) and the sessions' set-ups and ends (a master, no
+/// DAQ).
+pub(super) fn span_costs_pct(spans: &[XcpSpan]) -> Vec<f64> {
+    let body = spans.get(1..spans.len().saturating_sub(1)).unwrap_or_default();
+    let ticks = |p: &XcpSpan| p.to_tick.saturating_sub(p.from_tick) as f64;
+    let rate = |ps: &[&XcpSpan]| {
+        let s: f64 = ps.iter().map(|p| p.to_s - p.from_s).sum();
+        (s > 0.0).then(|| ps.iter().map(|p| ticks(p)).sum::<f64>() / s)
     };
-    Some(100.0 * (1.0 - rate(&|p| p.daq)? / rate(&|p| !p.handed)?))
+    let mut costs = Vec::new();
+    for (i, d) in body.iter().enumerate().filter(|(_, p)| p.daq) {
+        let before = body[..i].iter().rev().find(|p| !p.handed);
+        let after = body[i + 1..].iter().find(|p| !p.handed);
+        let around: Vec<&XcpSpan> = before.into_iter().chain(after).collect();
+        if let (Some(r_daq), Some(r_around)) = (rate(&[d]), rate(&around))
+            && ticks(d) > 0.0
+        {
+            costs.push(100.0 * (1.0 - r_daq / r_around));
+        }
+    }
+    costs
 }
 
 #[cfg(test)]
@@ -149,28 +161,32 @@ mod tests {
     }
 
     #[test]
-    fn the_cost_is_the_daqs_rate_against_no_masters_without_set_ups_or_the_cut_last_span() {
-        // DAQ: 200 ticks in 2.5 s (80/s); no master: 200 in 2 s (100/s); the set-ups and the last span left out
+    fn each_daq_span_is_against_the_spans_without_a_master_either_side_of_it() {
         let spans = [
-            span(0, 100, 0.0, 1.25, 'd'),
-            span(100, 200, 1.25, 2.25, 'n'),
-            span(200, 210, 2.25, 4.0, 'h'),
-            span(210, 310, 4.0, 5.25, 'd'),
-            span(310, 320, 5.25, 6.0, 'h'),
-            span(320, 420, 6.0, 7.0, 'n'),
-            span(420, 430, 7.0, 9.0, 'd'),
+            // the run's start: left out
+            span(0, 100, 0.0, 5.0, 'd'),
+            span(100, 200, 5.0, 6.0, 'n'),
+            span(200, 210, 6.0, 7.0, 'h'),
+            // 100 ticks/s against (100 + 100) / (1 + 1.5) = 80/s: -25 %
+            span(210, 310, 7.0, 8.0, 'd'),
+            span(310, 320, 8.0, 9.0, 'h'),
+            span(320, 420, 9.0, 10.5, 'n'),
+            // 80/s against the one before: 100 / 1.5 = 66.7/s; the last (cut short) left out
+            span(420, 520, 10.5, 11.75, 'd'),
+            span(520, 530, 11.75, 14.0, 'n'),
         ];
-        let cost = span_cost_pct(&spans).expect("both kinds");
-        assert!((cost - 20.0).abs() < 1e-9, "{cost}");
+        let c = span_costs_pct(&spans);
+        assert_eq!(c.len(), 2, "{c:?}");
+        assert!((c[0] + 25.0).abs() < 1e-9, "{c:?}");
+        assert!((c[1] + 20.0).abs() < 1e-9, "{c:?}");
     }
 
     #[test]
-    fn without_a_span_of_each_kind_there_is_no_cost() {
-        assert_eq!(span_cost_pct(&[]), None);
-        assert_eq!(span_cost_pct(&[span(0, 100, 0.0, 1.0, 'd'), span(100, 200, 1.0, 2.0, 'n')]), None);
-        assert_eq!(
-            span_cost_pct(&[span(0, 100, 0.0, 1.0, 'd'), span(100, 200, 1.0, 2.0, 'h'), span(200, 201, 2.0, 2.1, 'n')]),
-            None
-        );
+    fn without_spans_of_both_kinds_there_is_no_cost() {
+        assert!(span_costs_pct(&[]).is_empty());
+        let start = span(0, 1, 0.0, 0.1, 'd');
+        assert!(span_costs_pct(&[start, span(1, 100, 0.1, 1.0, 'd'), span(100, 200, 1.0, 2.0, 'n')]).is_empty());
+        let h = span(100, 200, 1.0, 2.0, 'h');
+        assert!(span_costs_pct(&[start, span(1, 100, 0.1, 1.0, 'd'), h, span(200, 201, 2.0, 2.1, 'n')]).is_empty());
     }
 }
