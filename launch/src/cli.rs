@@ -204,7 +204,7 @@ pub enum Bench {
         runs: u32,
         /// Also as six processes with the plant serving XCP on TCP and a
         /// master sampling this many frame fields every tick (DAQ on the 1
-        /// ms event): what measuring a run costs. Each round a run whose
+        /// ms event): what measuring a run costs. Each round two runs whose
         /// master's sessions come and go every 100 ms (each DAQ's ticks
         /// against those without a master either side of it, timed by the
         /// plant; the mean of the comparisons), and a plain run,

@@ -138,6 +138,11 @@ fn measure(
             w.net_rust.push(rig::supervise::run_network(rust, &out("network-rust")?, &stop)?.wall_time_s);
         }
         w.bare.push(rig::supervise::run_bare(spec, &out("bare")?, &stop)?);
+        if let Some(n) = xcp {
+            // a second run of sessions, apart from the first: twice the
+            // comparisons, in another of the VM's spells
+            w.xcp_sessions.push(daq::network_with_sessions(spec, &out("xcp-sessions-2")?, &stop, n as usize)?);
+        }
         if let Some(n) = web {
             let watched = watched_network(spec, &out("web")?, &stop, n as usize)?;
             w.with_web.push(watched.summary.wall_time_s);
