@@ -97,10 +97,9 @@ mod tests {
             s.tick(k, handed(k), daq(k));
         }
         let spans = s.end();
-        let ticks: Vec<(u64, u64, bool, bool)> =
-            spans.iter().map(|s| (s.from_tick, s.to_tick, s.handed, s.daq)).collect();
+        let ticks: Vec<(u64, u64, Kind)> = spans.iter().map(|s| (s.from_tick, s.to_tick, (s.handed, s.daq))).collect();
         let (n, h, d) = ((false, false), (true, false), (true, true));
-        let want: Vec<(u64, u64, (bool, bool))> = vec![
+        let want = [
             (0, 10, n),
             (10, 12, h),
             (12, 20, d),
@@ -111,7 +110,6 @@ mod tests {
             (90, 95, h),
             (95, 100, d),
         ];
-        let want: Vec<(u64, u64, bool, bool)> = want.into_iter().map(|(a, b, (h, d))| (a, b, h, d)).collect();
         assert_eq!(ticks, want);
         assert_eq!(spans[0].from_s, 0.0);
         for w in spans.windows(2) {

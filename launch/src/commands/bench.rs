@@ -204,12 +204,12 @@ fn print_xcp(w: &Walls, nets: &[f64]) {
     let sessions: Vec<String> = w.xcp_sessions.iter().map(|s| s.count.to_string()).collect();
     let mut all: Vec<f64> = w.xcp_sessions.iter().flat_map(|s| s.costs_pct.iter().copied()).collect();
     all.sort_by(f64::total_cmp);
+    let q = |f: f64| quantile(&all, f);
     if all.is_empty() {
         println!(
             "  XCP DAQ cost                    -    (the run is too short for spans with and without a DAQ: --duration 60 or more)"
         );
     } else {
-        let q = |f: f64| all[((all.len() - 1) as f64 * f).round() as usize];
         println!(
             "  XCP DAQ cost               {:8.1} % of the lockstep rate (within runs: each DAQ's ticks against those with no master either side; the mean of {})",
             mean(&all),
@@ -253,12 +253,17 @@ fn mean(v: &[f64]) -> f64 {
     v.iter().sum::<f64>() / v.len() as f64
 }
 
+/// The `f` quantile of `sorted` (the nearest rank; NaN if empty).
+fn quantile(sorted: &[f64], f: f64) -> f64 {
+    let last = sorted.len().saturating_sub(1);
+    sorted.get((last as f64 * f).round() as usize).copied().unwrap_or(f64::NAN)
+}
+
 /// Costs, %: their median, and all of them sorted (one decimal).
 fn median_of(mut costs: Vec<f64>) -> (f64, String) {
     costs.sort_by(f64::total_cmp);
     let shown: Vec<String> = costs.iter().map(|c| format!("{c:.1}")).collect();
-    let median = costs.get(costs.len() / 2).copied().unwrap_or(f64::NAN);
-    (median, shown.join(", "))
+    (quantile(&costs, 0.5), shown.join(", "))
 }
 
 /// A network run with the desk serving a page that plots `n` signals.
@@ -352,5 +357,18 @@ pub fn peer(
             tracing::error!("{e}");
             ExitCode::from(1)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantiles_take_the_nearest_rank_and_the_median_the_upper_middle() {
+        let v = [1.0, 2.0, 3.0, 4.0];
+        assert_eq!((quantile(&v, 0.0), quantile(&v, 0.25), quantile(&v, 0.5), quantile(&v, 1.0)), (1.0, 2.0, 3.0, 4.0));
+        assert_eq!(median_of(vec![4.0, 1.0, 3.0, 2.0]), (3.0, "1.0, 2.0, 3.0, 4.0".to_string()));
+        assert!(quantile(&[], 0.5).is_nan());
     }
 }
